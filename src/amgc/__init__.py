@@ -3,7 +3,7 @@
 Quick tour::
 
     import amgc
-    robot = amgc.robots.heavy_duty_4r()           # SPEC §3 benchmark, world z down
+    robot = amgc.robots.heavy_duty_4r()           # docs/BENCHMARK.md §3 benchmark, world z down
     tau = robot.inverse_dynamics(q, dq, ddq)       # the paper's recursions Vi, Ai, Fi
 """
 

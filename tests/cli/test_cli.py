@@ -32,7 +32,7 @@ def test_simulate_json_prints_the_spec_metrics(controller):
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout.strip().splitlines()[-1])
     assert set(METRIC_KEYS) <= set(doc)
-    assert doc["e_max_p"] == pytest.approx(1.370, abs=1e-3)  # SPEC §3: the initial tip error
+    assert doc["e_max_p"] == pytest.approx(1.370, abs=1e-3)  # docs/BENCHMARK.md §3: the initial tip error
 
 
 def test_simulate_amgc_reports_min_eig():

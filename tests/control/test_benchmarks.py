@@ -5,7 +5,7 @@
   dynamics of the desired motion (VDC on any chain, armature included; GIC on chains whose
   tip Jacobian has full column rank: UR5, a random 6-dof chain, and the 4R);
 - the 4R tracks a joint-sine reference from a perfect start under GIC to < 1e-6 m;
-- closed-loop convergence on the heavy 4R from the SPEC check configuration;
+- closed-loop convergence on the heavy 4R from the benchmark check configuration;
 - the two skew-symmetric Coriolis choices of VDC and the ``d/dt Ad_{g_ed}`` formula of GIC
   (against finite differences);
 - bad gains raise :class:`amgc.errors.InputError` naming the gain.
@@ -247,7 +247,7 @@ def test_gic_tracks_tip_motion_from_perfect_start_on_4r(heavy4r):
 # ---------------------------------------------------------------------------- closed loop
 @pytest.mark.parametrize("cls", [VirtualDecompositionController, GeometricImpedanceController])
 def test_closed_loop_converges_on_heavy_4r(cls, heavy4r):
-    """Default gains, from the SPEC check configuration to a fixed pose, 3 s, RK4 at 2 ms
+    """Default gains, from the benchmark check configuration to a fixed pose, 3 s, RK4 at 2 ms
     with zero-order hold. Measured (default gains): tip error 1.37 m -> 0.061 m (VDC),
     -> 0.043 m (GIC), monotonically."""
     robot = heavy4r

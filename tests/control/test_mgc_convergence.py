@@ -1,4 +1,4 @@
-"""MGC converges from an initial error: the benchmark 4R (SPEC S1, 60 s, slow), Panda from
+"""MGC converges from an initial error: the benchmark 4R (benchmark S1 (docs/BENCHMARK.md §4), 60 s, slow), Panda from
 URDF with the pose-circle and joint-sine references, and a random 6-joint chain, on MuJoCo.
 
 Gains for the light robots (documented in docs/DECISIONS.md): ``Gamma = 10 I`` [1/s] and the
@@ -58,7 +58,7 @@ def test_mgc_random_chain_on_mujoco_converges():
 
 @pytest.mark.slow
 def test_mgc_s1_converges_with_the_paper_gains():
-    """SPEC S1: from theta(0) = [-10, 70, -90, -70] deg, MGC with the paper's gains ends the 60 s
+    """benchmark S1 (docs/BENCHMARK.md §4): from theta(0) = [-10, 70, -90, -70] deg, MGC with the paper's gains ends the 60 s
     run with tip error below 1 mm and orientation error below 0.01 deg."""
     robot = amgc.robots.heavy_duty_4r()
     ref = make_reference("circle", robot)
@@ -66,6 +66,6 @@ def test_mgc_s1_converges_with_the_paper_gains():
     res = simulate(ModularGeometricController(robot), ref, duration=60.0, plant="native", q0=q0, dq0=dq0,
                    progress=False)
     m = res.metrics()
-    assert m["e_max_p"] == pytest.approx(1.370, abs=1e-3)  # the initial error, SPEC §3
+    assert m["e_max_p"] == pytest.approx(1.370, abs=1e-3)  # the initial error, docs/BENCHMARK.md §3
     assert m["e_ss_p"] < 1e-3
     assert abs(res.orientation_error_deg[-1]) < 0.01

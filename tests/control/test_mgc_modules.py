@@ -36,7 +36,7 @@ def _trajectory(n: int, seed: int):
 
 @pytest.mark.parametrize("robot", [amgc.robots.heavy_duty_4r(armature=10.0), random_chain(6, 4)], ids=["4r", "chain6"])
 def test_required_acceleration_is_derivative_of_required_twist(robot):
-    """Gravity rides along as the base acceleration A_0 (SPEC §1), so
+    """Gravity rides along as the base acceleration A_0 (docs/BENCHMARK.md §1), so
     ``dV^r_i/dt = A^r_i - Ad_{T_i^{-1}} A_0`` with ``T_i`` the body's actual world pose."""
     from amgc.lie import se3
 

@@ -405,7 +405,7 @@ def test_trace_representation_is_a_linear_bijection():
 @FAST
 @given(spd4(1.0), generic_vectors6(), generic_vectors6(), generic_vectors6(), generic_vectors6())
 def test_trace_pairing_equals_regressor_power(L, s, V, W, A):
-    # SPEC M_adapt: tr(L Lhat) = s^T Y(V, V^r, A^r) phi(L) with Lhat = trace_representation(Y^T s)
+    # docs/BENCHMARK.md §2, M_adapt: tr(L Lhat) = s^T Y(V, V^r, A^r) phi(L) with Lhat = trace_representation(Y^T s)
     Y = pi.wrench_regressor(A, V, W)
     Lhat = pi.trace_representation(Y.T @ s)
     phi = pi.params_from_pseudo(L)

@@ -1,4 +1,4 @@
-"""SPEC §3 check values for the benchmark heavy-duty 4R."""
+"""docs/BENCHMARK.md §3 check values for the benchmark heavy-duty 4R."""
 
 from __future__ import annotations
 

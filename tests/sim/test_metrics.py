@@ -1,4 +1,4 @@
-"""SPEC §5 metrics on hand-made signals with known answers."""
+"""docs/BENCHMARK.md §5 metrics on hand-made signals with known answers."""
 
 from __future__ import annotations
 

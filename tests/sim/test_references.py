@@ -1,4 +1,4 @@
-"""Desired trajectories (amgc.sim.references): IK accuracy, exact derivatives, SPEC values,
+"""Desired trajectories (amgc.sim.references): IK accuracy, exact derivatives, benchmark values,
 workspace and singularity errors, the factory."""
 
 from __future__ import annotations

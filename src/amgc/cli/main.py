@@ -27,7 +27,7 @@ def _load_robot(args: argparse.Namespace):
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--robot", default="heavy4r", help="built-in robot: heavy4r (SPEC §3 benchmark)")
+    g.add_argument("--robot", default="heavy4r", help="built-in robot: heavy4r (docs/BENCHMARK.md §3 benchmark)")
     g.add_argument("--urdf", help="URDF file of a serial-chain robot (use with --tip)")
     p.add_argument("--tip", help="tip link or frame of the URDF chain")
 
@@ -203,11 +203,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="summarise a robot model and cross-check it against Pinocchio")
     add_robot_arguments(p)
-    p.add_argument("--q", nargs="+", type=float, help="joint configuration [deg] (default: SPEC θ^d(0) for heavy4r, zeros otherwise)")
+    p.add_argument("--q", nargs="+", type=float, help="joint configuration [deg] (default: θ^d(0) of docs/BENCHMARK.md §3 for heavy4r, zeros otherwise)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("simulate", help="run one closed loop and print its SPEC §5 metrics")
+    p = sub.add_parser("simulate", help="run one closed loop and print its docs/BENCHMARK.md §5 metrics")
     add_robot_arguments(p)
     p.add_argument("--controller", default="mgc", help="mgc | amgc | vdc | gic | ctc | ...")
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])

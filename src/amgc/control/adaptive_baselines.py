@@ -1,4 +1,4 @@
-"""Adaptive baselines beside AMGC (SPEC §6), on the same per-link regressor.
+"""Adaptive baselines beside AMGC (docs/BENCHMARK.md §6), on the same per-link regressor.
 
 Both are the joint-space adaptive controller of Slotine and Li, written with the recursive
 Newton-Euler structure of Niemeyer and Slotine so that it uses the same per-link regressor

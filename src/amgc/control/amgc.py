@@ -5,7 +5,7 @@ Each rigid-body module uses its estimate ``M_hat_i = f^{-1}(L_hat_i)`` in the re
 
     dL_hat/dt = (1/gamma) L_hat  Lcal_hat  L_hat  -  sigma (L_hat - L0)
 
-Derivation of ``Lcal_hat_i`` (SPEC §2). With ``s_i = V^r_i - V_i`` and the regressor
+Derivation of ``Lcal_hat_i`` (docs/BENCHMARK.md §2). With ``s_i = V^r_i - V_i`` and the regressor
 ``Y_i phi = M(phi) A^r_i - ad_{V_i}^T (M(phi) V^r_i)``, subtracting eq. ``Fi`` from
 eq. ``Fr_ad`` gives ``M s_dot = (F^r - F) - Y (phi_hat - phi) + ad_V^T M s - K_v s
 - Ad^T (F^r_{i+1} - F_{i+1})``, so ``d/dt (1/2 s^T M s)`` contains the cross term
@@ -44,7 +44,7 @@ from amgc.lie.se3 import hat
 from amgc.lie.se3 import ad as ad_matrix
 from amgc.model.robot import Robot
 
-#: The paper's adaptation gains (§Results, SPEC §4).
+#: The paper's adaptation gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA_ADAPT = 1e4
 PAPER_SIGMA = 0.1
 

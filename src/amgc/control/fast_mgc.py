@@ -519,7 +519,7 @@ def _body_required_motion(P, S, n, i):
     - ``V^e_i = Ad_{e^{-1}} V^d_i - V_i`` (eq. ``Ve``)
     - ``V^r_i = Ad_{e^{-1}} V^d_i - Gamma eta_i`` (eq. ``Vri``)
     - ``A^r_i = Ad_{e^{-1}} A^d_i + [V^e_i, Ad_{e^{-1}} V^d_i] - Gamma eta_dot_i`` with
-      ``eta_dot = -J_r(eta)^{-1} V^e`` (SPEC §2).
+      ``eta_dot = -J_r(eta)^{-1} V^e`` (docs/BENCHMARK.md §2).
     """
     ta = n * (_ACT + _PTW) + 16 * i
     td = n * (_DES + _PTW) + 16 * i
@@ -584,7 +584,7 @@ def _body_required_motion(P, S, n, i):
 @njit(**_helper)
 def _joint_required_velocity(P, S, n, i):
     """Joint ``i``'s required velocity and its exact derivative
-    (``JointController.required_joint_velocity``, eq. ``dthetar``, SPEC §2):
+    (``JointController.required_joint_velocity``, eq. ``dthetar``, docs/BENCHMARK.md §2):
 
     ``xi_i dtheta^r_i = V^r_i - X_i V^r_{i-1}`` by least squares, ``dtheta^r = xi^T w / xi^T xi``,
     residual ``w - xi dtheta^r``; ``ddtheta^r = xi^T (A^r_i - X_i A^r_{i-1}

@@ -7,7 +7,7 @@ control on SE(3) for robotic manipulators", IFAC-PapersOnLine 56(2), 2023 (IFAC 
 Congress), the tracking law eq. (32) with the elastic wrench of its SE(3) potential.
 
 [SPRCH] orders twists and wrenches **linear first**, ``(v, omega)``, ``(f, m)``; everything
-below is translated to the package's ``(omega, v)``, ``(tau, f)`` (SPEC §1), so gains act in
+below is translated to the package's ``(omega, v)``, ``(tau, f)`` (docs/BENCHMARK.md §1), so gains act in
 our order too: ``K_d`` (6, 6) has its **angular block first**.
 
 Notation: actual tip pose ``g = (R, p)`` and desired ``g_d = (R_d, p_d)`` (the forward
@@ -68,7 +68,7 @@ UR5 or a Panda, re-tune there): the joint stiffness the law induces is about
 closed-loop natural frequencies of 2.1, 3.0, 3.4 rad/s (and 17 rad/s for the light tool)
 at the check configuration; ``K_d = diag(1e4 1_3, 2e4 1_3)`` makes the slow modes slightly
 over-damped (no overshoot). From the
-SPEC check configuration ``(-10, 70, -90, -70) deg`` to ``(2.60, 55.81, -80.19, -65.62) deg``
+benchmark check configuration ``(-10, 70, -90, -70) deg`` to ``(2.60, 55.81, -80.19, -65.62) deg``
 the tip error falls monotonically from 1.37 m to 0.043 m in 3 s (rotation error 0.0095 rad).
 
 Joint-space quantities (``M`` with armature, ``C``, ``G``, ``J_b``, ``dJ_b``, the actual

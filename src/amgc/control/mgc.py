@@ -31,7 +31,7 @@ from amgc.control.base import Controller
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
 from amgc.model.robot import Robot, _jit_disabled_by_environment
 
-#: The paper's gains (§Results, SPEC §4).
+#: The paper's gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA = (30.0, 30.0, 30.0, 20.0, 0.1, 10.0)
 PAPER_KV = 2000.0
 

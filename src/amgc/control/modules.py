@@ -51,7 +51,7 @@ class RigidBodyController:
         - ``V^e_i = Ad_{e^{-1}} V^d_i - V_i`` (eq. ``Ve``)
         - ``V^r_i = Ad_{e^{-1}} V^d_i - Gamma eta_i`` (eq. ``Vri``)
         - ``A^r_i = Ad_{e^{-1}} A^d_i + [V^e_i, Ad_{e^{-1}} V^d_i] - Gamma eta_dot_i`` (after ``Vri``),
-          with the exact ``eta_dot = -J_r(eta)^{-1} V^e`` (SPEC §2): ``d/dt e = -e (V^e)^``.
+          with the exact ``eta_dot = -J_r(eta)^{-1} V^e`` (docs/BENCHMARK.md §2): ``d/dt e = -e (V^e)^``.
         """
         e = se3.inverse(T_d) @ T
         eta = se3.log(e)
@@ -115,7 +115,7 @@ class JointController:
         dtheta: float,
         row: "ModuleRow",
     ) -> None:
-        """Required joint velocity and its exact derivative (eq. ``dthetar``, SPEC §2):
+        """Required joint velocity and its exact derivative (eq. ``dthetar``, docs/BENCHMARK.md §2):
 
         ``xi_i dtheta^r_i = V^r_i - Ad_{T_{i-1,i}^{-1}} V^r_{i-1}`` solved by least squares,
         ``dtheta^r = xi^T w / xi^T xi`` with ``w`` the right side; the residual

@@ -10,7 +10,7 @@ Sources
   2021 (full title to be checked against the paper; the form used here: joint-space
   required velocity, required twists and wrenches by the recursions below).
 
-Conventions are the package's (SPEC §1): body twists ``V = (omega, v)``, wrenches
+Conventions are the package's (docs/BENCHMARK.md §1): body twists ``V = (omega, v)``, wrenches
 ``F = (tau, f)``, ``X_i = Ad_{T_{i-1,i}^{-1}}`` (from the **actual** configuration),
 spatial inertias ``M_i`` about the body-frame origin. [Zhu] orders twists ``(v, omega)``;
 every block below is permuted to ``(omega, v)``.
@@ -80,7 +80,7 @@ Default gains (for the benchmark heavy-duty 4R, 9350 kg; re-tune for other robot
 every body's twist error equally; ``lambda = 5 1/s`` then makes the joint-error loop faster
 than the ``K``-limited velocity loop (rates of ``sum_i J_i^T K_i J_i`` against the joint
 inertia: 1.1-1.3 1/s for the three heavy modes at the check configuration), so the
-tip converges smoothly and monotonically: from the SPEC check configuration
+tip converges smoothly and monotonically: from the benchmark check configuration
 ``(-10, 70, -90, -70) deg`` to ``(2.60, 55.81, -80.19, -65.62) deg`` the tip error falls
 from 1.37 m to 0.06 m in 3 s (``lambda = 2``: 0.10 m; ``lambda = 2, K = 2e4 1_6``: 0.004 m), with an
 initial torque step (besides gravity) of about 74 kN m on the slew joint. ``k_a = 0`` as

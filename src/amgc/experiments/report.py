@@ -30,7 +30,7 @@ def _runs_by(doc: dict, reference: str) -> dict[tuple[str, str], dict]:
 
 
 def headline_percentages(doc: dict, reference: str) -> list[dict[str, Any]]:
-    """The paper's headline reductions (SPEC §5) recomputed from our S1 runs."""
+    """The paper's headline reductions (docs/BENCHMARK.md §5) recomputed from our S1 runs."""
     from amgc.experiments.reproduce import paper_table
 
     claims = paper_table()["headlines"]
@@ -319,7 +319,7 @@ def _discussion(doc: dict) -> str:
     if s1:
         tau = ", ".join(f"{LABELS[c]} {m['tau_rms']:.1f}" for c, m in s1.items())
     return f"""
-<p>The robot is our benchmark model of SPEC §3, not the authors' machine (its parameters are not
+<p>The robot is our benchmark model of docs/BENCHMARK.md §3, not the authors' machine (its parameters are not
 published), so absolute numbers differ. In particular its gravity load is lower than the paper's
 τ<sub>rms</sub> ≈ 262 kN·m suggests (ours: {tau} kN·m), which is why controllers are compared with each
 other at matched effort and not torque to the paper's torque.</p>
@@ -332,7 +332,7 @@ that the paper's benchmark gains were tuned by hand, while ours are searched for
 e<sub>rms</sub><sup>p</sup> under an explicit effort constraint, and that our robot and its gravity load are not
 the authors'. We report the ranking as measured and do not adjust it.</p>
 <p>The paper's printed reference (<code>paper-literal</code>) is a straight segment, not the circle its text
-describes (SPEC §2 item 1); both are reported in the tables.</p>"""
+describes (docs/BENCHMARK.md §2 item 1); both are reported in the tables.</p>"""
 
 
 def compact_gains(g) -> str:

@@ -1,4 +1,4 @@
-"""``amgc reproduce``: the paper's study (SPEC §4) in one command.
+"""``amgc reproduce``: the paper's study (docs/BENCHMARK.md §4) in one command.
 
 Runs, for each reference (``circle``, ``paper-literal``):
 - S1 ``nominal``: MGC, VDC, GIC (paper rows) and computed torque (extra row), exact model;
@@ -157,7 +157,7 @@ def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = 
     doc = {
         "quick": quick,
         "note": ("QUICK RUN: every horizon is shortened tenfold; numbers are not comparable to the paper's"
-                 if quick else "full reproduction of SPEC §4"),
+                 if quick else "full reproduction of docs/BENCHMARK.md §4"),
         "plant": plant,
         "versions": _versions(),
         "wall_time_s": total,

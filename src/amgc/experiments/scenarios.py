@@ -1,4 +1,4 @@
-"""SPEC §4 scenarios: initial conditions, plant densities and durations.
+"""docs/BENCHMARK.md §4 scenarios: initial conditions, plant densities and durations.
 
 - ``nominal`` (S1): ``theta(0) = [-10, 70, -90, -70] deg``, ``dtheta(0) = 0``, exact model, 60 s.
 - ``adaptive-minus10`` / ``adaptive-plus10`` (S2): ``theta(0) = theta^d(0)``, every link's

@@ -1,7 +1,7 @@
 """``amgc tune``: benchmark gains tuned fairly, by a documented bounded search.
 
 The paper tuned its benchmarks "for competitive tracking at comparable effort". Here that is
-a procedure (SPEC §4, issue "fair benchmark gains"):
+a procedure (docs/BENCHMARK.md §4, issue "fair benchmark gains"):
 
     minimise  e_rms_p  on S1 (nominal scenario, circle reference, horizon ``H``)
     subject to  |tau_rms / tau_rms(MGC) - 1| <= 2 %            (matched overall effort)

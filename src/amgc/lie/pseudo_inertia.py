@@ -229,7 +229,7 @@ def spatial_from_params(phi: np.ndarray) -> np.ndarray:
     p = _array(phi, "phi", (10,), "parameter vector [m, h, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]")
     M = np.zeros((6, 6))
     H = hat3(p[1:4])
-    # [MR §8.2; SPEC §1]: M = [[I_O, hat(h)], [hat(h)^T, m 1]], h = m c
+    # [MR §8.2; docs/BENCHMARK.md §1]: M = [[I_O, hat(h)], [hat(h)^T, m 1]], h = m c
     M[:3, :3] = _inertia_from_vec(p[4:])
     M[:3, 3:] = H
     M[3:, :3] = H.T
@@ -516,7 +516,7 @@ def trace_representation(g: np.ndarray) -> np.ndarray:
     ``A = tr(G_I) 1 - G_I``, ``b = g_h / 2``, ``c = g_m``. Uniqueness: ``phi -> L`` is a
     bijection onto the symmetric 4x4 matrices, on which the trace pairing is non-degenerate.
 
-    This gives the paper's ``\\mathscr{L}_i`` (SPEC, ``M_adapt``) as
+    This gives the paper's ``\\mathscr{L}_i`` (docs/BENCHMARK.md §2, ``M_adapt``) as
     ``trace_representation(Y.T @ s)``.
     """
     v = _array(g, "g", (10,), "linear functional on [m, h, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]")
@@ -549,7 +549,7 @@ def _momentum_regressor(X: np.ndarray) -> np.ndarray:
 
     ``M X = (I_O w + h x v, m v - h x w)`` = ``(I_O w - hat(v) h, m v + hat(w) h)``.
     """
-    # [SPEC §1]: M X = (I_O w + hat(h) v, hat(h)^T w + m v)
+    # [docs/BENCHMARK.md §1]: M X = (I_O w + hat(h) v, hat(h)^T w + m v)
     w, v = X[:3], X[3:]
     K = np.zeros((6, 10))
     K[3:, 0] = v

@@ -1,7 +1,7 @@
 """SE(3) in the paper's ordering: twists ``V = (omega, v)``, wrenches ``F = (tau, f)``.
 
 Shapes: twists/wrenches ``(6,)``; poses ``T`` ``(4, 4)`` homogeneous; adjoint matrices
-``(6, 6)``. Body twists are left-trivialised, ``dT/dt = T V^`` (SPEC §1).
+``(6, 6)``. Body twists are left-trivialised, ``dT/dt = T V^`` (docs/BENCHMARK.md §1).
 
 - ``Ad_T = [[R, 0], [p^ R, R]]`` maps body twists of a frame ``{b}`` to frame ``{a}`` when
   ``T = T_ab``; ``ad_V = [[w^, 0], [v^, w^]]`` is the Lie bracket ``ad_V W = [V, W]``.
@@ -82,7 +82,7 @@ def log(T: np.ndarray) -> np.ndarray:
 
 
 def Ad(T: np.ndarray) -> np.ndarray:
-    """Adjoint ``Ad_T = [[R, 0], [p^ R, R]]`` (SPEC §1). (4, 4) -> (6, 6).
+    """Adjoint ``Ad_T = [[R, 0], [p^ R, R]]`` (docs/BENCHMARK.md §1). (4, 4) -> (6, 6).
 
     Satisfies ``T xi^ T^{-1} = (Ad_T xi)^``.
     """

@@ -5,7 +5,7 @@
 construction. Every evaluation writes into a :class:`RobotData` that a control loop creates
 once (``robot.create_data()``) and reuses, so no call allocates a new workspace.
 
-Gravity enters as the base acceleration ``A_0 = (0, -g)`` (SPEC §1, Featherstone's device):
+Gravity enters as the base acceleration ``A_0 = (0, -g)`` (docs/BENCHMARK.md §1, Featherstone's device):
 the same recursions then give gravity torques.
 
 Two implementations of the dynamics passes: ``inverse_dynamics``, ``mass_matrix`` and
@@ -188,7 +188,7 @@ class Robot:
 
     @property
     def base_acceleration(self) -> np.ndarray:
-        """``A_0 = (0, -g)``: gravity as a base acceleration (SPEC §1), (6,)."""
+        """``A_0 = (0, -g)``: gravity as a base acceleration (docs/BENCHMARK.md §1), (6,)."""
         return np.concatenate([np.zeros(3), -self.gravity])
 
     @property

@@ -1,4 +1,4 @@
-"""Ready-made robots: the benchmark heavy-duty 4R (SPEC §3) and random serial chains.
+"""Ready-made robots: the benchmark heavy-duty 4R (docs/BENCHMARK.md §3) and random serial chains.
 
 The heavy-duty 4R's parameters are not published with the paper; this is the project's
 benchmark model, consistent with the paper's figures (total mass 9350 kg, reach 7 m). The
@@ -16,7 +16,7 @@ from amgc.lie.so3 import exp_so3
 from amgc.model.modules import BodyModule, JointModule
 from amgc.model.robot import Robot
 
-#: SPEC §3 check configuration, deg.
+#: docs/BENCHMARK.md §3 check configuration, deg.
 HEAVY4R_CHECK_Q_DEG = (-10.0, 70.0, -90.0, -70.0)
 
 
@@ -32,7 +32,7 @@ def _cylinder_x(mass: float, radius: float, length: float) -> np.ndarray:
 
 
 def heavy_duty_4r(density_scale: float = 1.0, armature: float = 0.0) -> Robot:
-    """The benchmark redundant heavy-duty 4R of SPEC §3 (slew, boom, arm, tool; world z down).
+    """The benchmark redundant heavy-duty 4R of docs/BENCHMARK.md §3 (slew, boom, arm, tool; world z down).
 
     ``density_scale`` scales every link's density (mass, first and second moments together),
     as in the paper's adaptive study (0.9 and 1.1). ``armature`` is each joint's motor

@@ -1,4 +1,4 @@
-"""Tracking metrics of SPEC §5 (the paper's §Quantitative Analysis).
+"""Tracking metrics of docs/BENCHMARK.md §5 (the paper's §Quantitative Analysis).
 
 ``e^p(t) = P^d(t) - P(t)`` [m], ``e^o(t) = zeta_d - zeta(t)`` [deg], sampled at the control
 rate on ``[0, T]`` (both ends included):
@@ -36,7 +36,7 @@ def tracking_metrics(
     tau: np.ndarray,
     gravity_torque: np.ndarray | None = None,
 ) -> dict[str, float | list[float]]:
-    """SPEC §5 metrics from sampled signals.
+    """docs/BENCHMARK.md §5 metrics from sampled signals.
 
     Parameters
     ----------

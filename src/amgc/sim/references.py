@@ -23,7 +23,7 @@ References provided (:func:`make_reference` by name):
   through its home pose, orientation held, for robots with at least 6 joints; inverse
   kinematics by damped-least-squares differential IK on SE(3) with a null-space pull to home.
 
-Conventions: twists ``(omega, v)``, body twists left-trivialised ``dT/dt = T V^`` (SPEC §1);
+Conventions: twists ``(omega, v)``, body twists left-trivialised ``dT/dt = T V^`` (docs/BENCHMARK.md §1);
 the benchmark 4R's world frame has z pointing down.
 
 References
@@ -588,7 +588,7 @@ class CircleReference(_Benchmark4RTaskReference):
 
     ``P^d(t) = R_x(pi/6) [5 + 0.5 cos(2 pi t/T), 0, -0.5 + 0.5 sin(2 pi t/T)]`` [m], ``T = 60 s``,
     ``zeta^d = -pi/2``; ``theta^d(0) = (2.60, 55.81, -80.19, -65.62) deg`` and
-    ``P^d(0) = (5.5, 0.25, -0.433) m`` (SPEC check). ``center``, ``radius``, ``tilt``,
+    ``P^d(0) = (5.5, 0.25, -0.433) m`` (benchmark check, docs/BENCHMARK.md §3). ``center``, ``radius``, ``tilt``,
     ``period`` and ``pitch`` default to the paper's values.
     """
 

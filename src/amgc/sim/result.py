@@ -61,7 +61,7 @@ class SimulationResult:
         return self.meta.get("status", "ok")
 
     def metrics(self) -> dict[str, Any]:
-        """SPEC §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
+        """docs/BENCHMARK.md §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
         declares (e.g. ``min_eig_Lhat``)."""
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
