@@ -1,4 +1,4 @@
-"""The compiled control steps of the benchmark controllers (``amgc.control.fast_benchmarks``)
+"""The compiled control steps of the benchmark controllers (``amgc.compiled.benchmarks``)
 against their pure-numpy reference paths (each controller's ``step_reference``).
 
 - agreement to 1e-10 (relative to the largest entry, floored at 1) of the torques, every
@@ -45,7 +45,7 @@ JIT = fast.JIT_ENABLED and not fast.jit_disabled_by_environment()
 requires_jit = pytest.mark.skipif(not JIT, reason="compiled path disabled (AMGC_DISABLE_JIT / NUMBA_DISABLE_JIT)")
 
 if JIT:
-    from amgc.control import fast_benchmarks as fb
+    from amgc.compiled import benchmarks as fb
 
 
 def _rel(a, b) -> float:
@@ -553,7 +553,7 @@ def test_environment_variable_selects_the_reference_path(rng):
         "            assert c._fast is None\n"
         "            out[key] = c.step(0.0, *args).tolist()\n"
         "    assert later or 'numba' not in sys.modules\n"
-        "    assert 'amgc.control.fast_benchmarks' not in sys.modules\n"
+        "    assert 'amgc.compiled.benchmarks' not in sys.modules\n"
         "print(json.dumps(out))\n"
     )
     env = dict(os.environ, AMGC_DISABLE_JIT="1", PYTHONPATH=str(src) + os.pathsep + os.environ.get("PYTHONPATH", ""))

@@ -1,4 +1,4 @@
-"""The compiled MGC/AMGC tick (:mod:`amgc.control.fast_mgc`) against the numpy reference path.
+"""The compiled MGC/AMGC tick (:mod:`amgc.compiled.mgc`) against the numpy reference path.
 
 ``controller.step`` runs the kernel, ``controller.step_reference`` the module objects of
 :mod:`amgc.control.modules` and the reference adaptation of :mod:`amgc.control.amgc`. Every
@@ -36,7 +36,7 @@ RTOL = 1e-10
 def _jit_on() -> bool:
     if _jit_disabled_by_environment():
         return False
-    from amgc.control import fast_mgc
+    from amgc.compiled import mgc as fast_mgc
 
     return fast_mgc.JIT_ENABLED
 
@@ -486,7 +486,7 @@ def test_environment_variable_selects_the_reference_path(rng):
         "        c.step(0.0, *s)\n"
         "    out.append((c.tau.copy(), {k: v.copy() for k, v in c.diagnostics().items()}))\n"
         "    pickle.loads(pickle.dumps(c)).step(0.0, *states[0])\n"
-        "assert 'numba' not in sys.modules and 'amgc.control.fast_mgc' not in sys.modules\n"
+        "assert 'numba' not in sys.modules and 'amgc.compiled.mgc' not in sys.modules\n"
         "sys.stdout.buffer.write(pickle.dumps(out))\n"
     )
     env = dict(os.environ, AMGC_DISABLE_JIT="1", PYTHONPATH=str(src) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -501,12 +501,3 @@ def test_environment_variable_selects_the_reference_path(rng):
         assert _rel(c.tau, tau) < RTOL
         for k, v in diag.items():
             assert _rel(c.diagnostics()[k], v, floor=1e-300 if k.startswith("Lhat") else 1.0) < RTOL, k
-
-
-def test_cached_kernels_saw_the_current_constants():
-    """The disk cache follows only fast_mgc.py; the constants the kernels import from
-    amgc.dynamics.fast and amgc.lie are checked on import (recompiled if stale)."""
-    from amgc.control import fast_mgc
-
-    assert tuple(fast_mgc._compiled_constants()) == fast_mgc._constants_now()
-    assert fast_mgc._recompile_if_stale() is False

@@ -244,20 +244,6 @@ def test_default_is_the_compiled_loop(robot, ref, monkeypatch):
     assert used
 
 
-def test_stale_cache_is_recompiled(robot, ref, monkeypatch):
-    """numba keys the loop's disk cache on fast_loop.py only, while the loop inlines the passes
-    of amgc.dynamics.fast: the loop and the tip pass return the fingerprint of fast.py they
-    were compiled with, and are recompiled when it is not the current one (here: recorded,
-    not done), once per process."""
-    calls = []
-    monkeypatch.setattr(fast_loop, "_ready", {})
-    monkeypatch.setattr(fast_loop, "_FP_DYNAMICS", fast_loop._FP_DYNAMICS + 1)
-    monkeypatch.setattr(fast_loop, "_recompile", lambda d: calls.append(d.py_func.__name__))
-    for name in ("ctc", "mgc", "ctc"):
-        simulate(make_controller(name, robot), ref, duration=0.01, progress=False, compiled=True)
-    assert calls == ["_loop", "_tip_and_gravity"]
-
-
 def test_disable_jit_environment_switch_still_works():
     """``AMGC_DISABLE_JIT=1``: the Python loop on the reference paths, numba never imported,
     and ``compiled=True`` says why it cannot apply."""

@@ -22,7 +22,7 @@ Control law (joint space, regressor per link):
   (so ``Y_i = Y(V_i, V^r_i, A^r_i + [V_i, V^r_i])`` in the Euler-Poincare regressor), and
   ``s_i = V^r_i - V_i = J_i (dq_r - dq)``.
 
-Two paths: ``step`` runs :func:`amgc.control.fast_benchmarks.adaptive_kernel` (the law, the
+Two paths: ``step`` runs :func:`amgc.compiled.benchmarks.adaptive_kernel` (the law, the
 diagnostics and the update as compiled stages, one call per tick); ``step_reference`` is the
 pure-numpy reference, used when ``AMGC_DISABLE_JIT=1``, by subclasses with another
 ``_update``, and for any tick the kernel refuses (bad input, or an update the reference
@@ -81,9 +81,10 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
             type(self)._update)
         if natural is None:
             return None
-        from amgc.control import fast_benchmarks
+        from amgc.compiled import load
 
-        return fast_benchmarks.bind_adaptive(self, natural) if fast_benchmarks.JIT_ENABLED else None
+        kernels = load("benchmarks")
+        return None if kernels is None else kernels.bind_adaptive(self, natural)
 
     def _set_scalar(self, name: str, value: float) -> None:
         """Store a scalar gain and copy it into the compiled path's constants."""
@@ -105,12 +106,15 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
     def reset(self) -> None:
         self.L_hat[:] = self.L0
 
+    #: This class's compiled kernel computes its ``step_reference`` (control.base.CompiledTick).
+    compiled_tick = CompiledStep.compiled_tick
+
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in pure numpy (the reference path)."""
         robot, data, n = self.robot, self._data, self.robot.dof
         dq_r = dq_d + self.Lambda * (q_d - q)
         ddq_r = ddq_d + self.Lambda * (dq_d - dq)
-        robot._forward_pass(q, dq, np.zeros(n), data, np.zeros(6))
+        robot.forward_pass(q, dq, np.zeros(n), data, np.zeros(6))
         Vp, Ap = np.zeros(6), robot.base_acceleration
         for i in range(n):
             X, xi = data.X[i], robot.screws[i]

@@ -22,7 +22,7 @@ Discrete update (default ``"exp"``): the affine-invariant exponential map
 (``L <- L + dt D``) is offered to show what it costs.
 
 As for MGC, :meth:`~AdaptiveModularGeometricController.step` runs the compiled tick
-(:func:`amgc.control.fast_mgc.amgc_step_kernel`: the MGC tick with ``M_hat``, the adaptation
+(:func:`amgc.compiled.mgc.amgc_step_kernel`: the MGC tick with ``M_hat``, the adaptation
 diagnostics, then eq. ``M_adapt`` for every body) and
 :meth:`~AdaptiveModularGeometricController.step_reference` the numpy reference; ``L_hat``,
 ``M_hat``, ``L0`` and ``L_true`` are views of the packed buffers. A step the compiled
@@ -207,6 +207,9 @@ class AdaptiveModularGeometricController(ModularGeometricController):
     def _inertia(self, i: int) -> np.ndarray:
         return self.M_hat[i]
 
+    #: ``amgc_step_kernel`` computes this class's ``step_reference`` (control.base.CompiledTick).
+    compiled_tick = ModularGeometricController.compiled_tick
+
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in numpy: the MGC reference tick with ``M_hat`` (eq. ``Fr_ad``), the
         adaptation diagnostics, then :meth:`_adapt` (the reference implementation)."""
@@ -216,7 +219,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         return tau
 
     def _kernel_status(self, status: int) -> None:
-        from amgc.control.fast_mgc import ADAPT_FALLBACK
+        from amgc.compiled.core import ADAPT_FALLBACK
 
         if status != ADAPT_FALLBACK:
             super()._kernel_status(status)

@@ -9,10 +9,50 @@ joint trajectory sample; it returns joint torques and keeps the tick's diagnosti
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
 from amgc.model.robot import Robot
+
+
+class CompiledTick(NamedTuple):
+    """A controller's compiled tick: the one way compiled code (:mod:`amgc.sim.fast_loop`)
+    calls a controller, returned by :meth:`Controller.compiled_tick`.
+
+    - ``step``: the tick kernel, a numba dispatcher of signature
+      :data:`amgc.compiled.core.TICK` ``(P, S, q, dq, q_d, dq_d, ddq_d) -> status``
+      (``0`` = done; anything else: call ``finish``);
+    - ``P``: its constants (2-D C-contiguous float64), ``S``: its state (1-D C-contiguous
+      writable float64). The controller's ``tau`` and every array of ``diagnostics()`` are
+      views of ``S``, so the caller reads them from ``S`` by offset;
+    - ``power``: the power-flow kernel :data:`amgc.compiled.core.POWER` ``(S, F) -> status``
+      that :meth:`observe_plant_wrench` runs (MGC/AMGC), or ``None``;
+    - ``finish(t, status, q, dq, q_d, dq_d, ddq_d) -> tau``: what ``step`` does after the
+      kernel returned ``status != 0`` (convert/validate and retry, the reference step, the
+      reference adaptation...; raises what ``step`` raises).
+    """
+
+    step: Any
+    P: np.ndarray
+    S: np.ndarray
+    power: Any
+    finish: Callable
+
+
+#: What a compiled tick must cover: a class that defines one of these after (below) the class
+#: that defines ``compiled_tick`` changes the law the kernel computes, and is not run compiled.
+COMPILED_TICK_COVERS = ("step", "step_reference", "diagnostics", "observe_plant_wrench")
+
+
+def compiled_tick_applies(controller) -> bool:
+    """Whether ``controller.compiled_tick()`` computes what its ``step`` does: the class that
+    defines ``compiled_tick`` is also the most derived one defining each of
+    :data:`COMPILED_TICK_COVERS` (a subclass changing the law without a new kernel runs the
+    Python path)."""
+    from amgc.compiled import binding_covers
+
+    return binding_covers(controller, "compiled_tick", COMPILED_TICK_COVERS)
 
 
 class Controller(ABC):
@@ -53,6 +93,13 @@ class Controller(ABC):
         """The controller's gains, JSON-serialisable (for reports)."""
         return {}
 
+    def compiled_tick(self) -> CompiledTick | None:
+        """The controller's compiled tick (:class:`CompiledTick`), or ``None`` when it has none
+        or runs its reference path (``AMGC_DISABLE_JIT``). A subclass that overrides
+        ``step``, ``step_reference``, ``diagnostics`` or ``observe_plant_wrench`` must define
+        ``compiled_tick`` too (:func:`compiled_tick_applies`)."""
+        return None
+
 
 class ScalarGain:
     """A validated scalar gain attribute: stored as ``_<name>`` and handed to the owner's
@@ -86,9 +133,9 @@ class CompiledStep:
 
     def _attach_fast(self) -> None:
         """Bind the compiled step unless the JIT is disabled."""
-        from amgc.model.robot import _jit_disabled_by_environment
+        from amgc.compiled import jit_disabled_by_environment
 
-        self._fast = None if _jit_disabled_by_environment() else self._bind_fast()
+        self._fast = None if jit_disabled_by_environment() else self._bind_fast()
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -103,3 +150,17 @@ class CompiledStep:
         if self._fast is not None:
             return self._fast.step(t, q, dq, q_d, dq_d, ddq_d)
         return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
+
+    def compiled_tick(self) -> CompiledTick | None:
+        """:class:`CompiledTick` of the bound step (no power flows); ``finish`` runs the
+        reference step, as :meth:`step` does when the kernel refuses a tick. Concrete classes
+        that define ``step_reference`` re-declare it (``compiled_tick = CompiledStep.compiled_tick``)
+        to state that their kernel computes it."""
+        fast = self._fast
+        if fast is None:
+            return None
+
+        def finish(t, status, q, dq, q_d, dq_d, ddq_d):
+            return fast.reference(t, q, dq, q_d, dq_d, ddq_d)
+
+        return CompiledTick(fast.kernel, fast.K, fast.W, None, finish)

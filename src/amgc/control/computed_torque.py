@@ -5,7 +5,7 @@ model's inverse dynamics (gravity included). With a perfect model the closed loo
 ``e'' + K_d e' + K_p e = 0`` in every joint [Spong, Hutchinson, Vidyasagar, *Robot Modeling
 and Control*, 2nd ed., 2020, §9.3; Siciliano et al., *Robotics*, 2009, §8.5.2].
 
-Two paths: ``step`` runs the compiled kernel of :mod:`amgc.control.fast_benchmarks` (one call
+Two paths: ``step`` runs the compiled kernel of :mod:`amgc.compiled.benchmarks` (one call
 per tick: the law above and the compiled RNEA); ``step_reference`` is the pure-numpy
 reference (:meth:`amgc.model.robot.Robot.inverse_dynamics_reference`), used when
 ``AMGC_DISABLE_JIT=1`` and for any tick the kernel refuses (bad input: it raises the
@@ -43,11 +43,15 @@ class ComputedTorque(CompiledStep, Controller):
 
     # ------------------------------------------------------------------ compiled path
     def _bind_fast(self):
-        from amgc.control import fast_benchmarks
+        from amgc.compiled import load
 
-        return fast_benchmarks.bind_ctc(self) if fast_benchmarks.JIT_ENABLED else None
+        kernels = load("benchmarks")
+        return None if kernels is None else kernels.bind_ctc(self)
 
     # ------------------------------------------------------------------ control law
+    #: This class's compiled kernel computes its ``step_reference`` (control.base.CompiledTick).
+    compiled_tick = CompiledStep.compiled_tick
+
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in pure numpy (the reference path)."""
         e = self._diag["joint_error"]

@@ -94,7 +94,7 @@ the Christoffel-consistent ``C``: the reference takes Pinocchio's, the compiled 
 the same matrix (applied to ``u``, from the formula above). Pinocchio's ``LOCAL`` Jacobian
 time variation is the exact time derivative of ``J_b`` (checked by finite differences).
 
-Two paths: ``step`` runs :func:`amgc.control.fast_benchmarks.gic_kernel`, which computes all
+Two paths: ``step`` runs :func:`amgc.compiled.benchmarks.gic_kernel`, which computes all
 of the above itself (tip Jacobian and its derivative by the twist/acceleration recursions,
 ``M`` by the CRBA and ``G`` by the RNEA of :mod:`amgc.dynamics.fast`, ``C u`` by an O(n)
 recursion without forming ``C``, the Cholesky factor, ``L^-T`` and the pseudo-inverse by a
@@ -180,9 +180,10 @@ class GeometricImpedanceController(CompiledStep, Controller):
 
     # ------------------------------------------------------------------ compiled path
     def _bind_fast(self):
-        from amgc.control import fast_benchmarks
+        from amgc.compiled import load
 
-        return fast_benchmarks.bind_gic(self) if fast_benchmarks.JIT_ENABLED else None
+        kernels = load("benchmarks")
+        return None if kernels is None else kernels.bind_gic(self)
 
     # ------------------------------------------------------------------ model terms
     def _actual_terms(self, q: np.ndarray, dq: np.ndarray):
@@ -205,8 +206,8 @@ class GeometricImpedanceController(CompiledStep, Controller):
         """Desired tip pose (4, 4), body twist ``V_d`` and body acceleration ``dV_d`` (6,)
         (eq. G1), by the package's recursions with gravity off."""
         robot, des = self.robot, self._des
-        robot._forward_pass(q_d, dq_d, ddq_d, des, self._zero6)
-        X_tip = robot._X_tip
+        robot.forward_pass(q_d, dq_d, ddq_d, des, self._zero6)
+        X_tip = robot.tip_adjoint_inverse
         return des.T_world_tip, X_tip @ des.V[-1], X_tip @ des.A[-1]
 
     @staticmethod
@@ -225,6 +226,9 @@ class GeometricImpedanceController(CompiledStep, Controller):
         return Lit @ np.linalg.pinv(J @ Lit)
 
     # ------------------------------------------------------------------ control law
+    #: This class's compiled kernel computes its ``step_reference`` (control.base.CompiledTick).
+    compiled_tick = CompiledStep.compiled_tick
+
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` with Pinocchio's joint-space terms and numpy (the reference path)."""
         n = self.robot.dof

@@ -10,7 +10,7 @@ One tick (see docs/ARCHITECTURE.md):
   6. joint torques ``tau_i = xi_i^T F^r_i + J^r_i`` (eqs. ``tau_i``, ``Jri``).
 
 Two implementations of the tick: :meth:`ModularGeometricController.step` runs the compiled
-kernel of :mod:`amgc.control.fast_mgc` (the same module laws, one numba function each);
+kernel of :mod:`amgc.compiled.mgc` (the same module laws, one numba function each);
 :meth:`~ModularGeometricController.step_reference` is the readable pure-numpy reference
 (``RigidBodyController`` / ``JointController`` of :mod:`amgc.control.modules`) it is tested
 against (agreement ~1e-13). With the compiled path the controller's numbers live in two packed
@@ -27,9 +27,10 @@ import math
 import numpy as np
 
 from amgc._validation import as_array, nonnegative_scalar, positive_scalar
-from amgc.control.base import Controller
+from amgc.control.base import CompiledTick, Controller
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
-from amgc.model.robot import Robot, _jit_disabled_by_environment
+from amgc.compiled import load
+from amgc.model.robot import Robot
 
 #: The paper's gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA = (30.0, 30.0, 30.0, 20.0, 0.1, 10.0)
@@ -47,13 +48,9 @@ def _per_body(name: str, value, n: int, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _fast_module():
-    """:mod:`amgc.control.fast_mgc` when the compiled path is enabled, else ``None`` (numba is
+    """:mod:`amgc.compiled.mgc` when the compiled path is enabled, else ``None`` (numba is
     then not imported)."""
-    if _jit_disabled_by_environment():
-        return None
-    from amgc.control import fast_mgc
-
-    return fast_mgc if fast_mgc.JIT_ENABLED else None
+    return load("mgc")
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -183,7 +180,7 @@ class ModularGeometricController(Controller):
 
     def step(self, t, q, dq, q_d, dq_d, ddq_d):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
-        the compiled tick (:mod:`amgc.control.fast_mgc`), else :meth:`step_reference`.
+        the compiled tick (:mod:`amgc.compiled.mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
         kernel = self._kernel
         if kernel is None:
@@ -196,6 +193,21 @@ class ModularGeometricController(Controller):
             self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
         return self.tau
 
+    def compiled_tick(self) -> CompiledTick | None:
+        """The compiled tick (:class:`~amgc.control.base.CompiledTick`): the kernel of
+        :mod:`amgc.compiled.mgc` on the packed ``P``/``S``, the power-flow kernel of
+        :meth:`observe_plant_wrench`, and ``finish`` = what :meth:`step` does after a refused
+        tick (validate and retry; AMGC: the reference adaptation). ``None`` on the reference
+        path."""
+        if self._kernel is None:
+            return None
+
+        def finish(t, status, q, dq, q_d, dq_d, ddq_d):
+            self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
+            return self.tau
+
+        return CompiledTick(self._kernel, self._P, self._S, self._power_kernel, finish)
+
     def _check_inputs(self, q, dq, q_d, dq_d, ddq_d) -> list[np.ndarray]:
         """The five joint-state inputs as finite (n,) float64 arrays, else :class:`InputError`
         naming the first bad one."""
@@ -206,7 +218,7 @@ class ModularGeometricController(Controller):
     def _kernel_failed(self, status: int, q, dq, q_d, dq_d, ddq_d) -> None:
         """The kernel refused the inputs (dispatch ``TypeError``, wrong length, non-finite) or
         asked for the reference: raise as the reference path does, or retry / finish."""
-        from amgc.control import fast_mgc
+        from amgc.compiled import core as fast_mgc
 
         if status in (-1, fast_mgc.NON_FINITE, fast_mgc.BAD_SHAPE):
             args = self._check_inputs(q, dq, q_d, dq_d, ddq_d)
@@ -224,8 +236,8 @@ class ModularGeometricController(Controller):
         n = robot.dof
         zero = np.zeros(n)
         # 1-2. actual and desired passes through the plant-model recursions (Ti, Vi, Ai).
-        robot._forward_pass(q, dq, zero, act, np.zeros(6))
-        robot._forward_pass(q_d, dq_d, ddq_d, des, robot.base_acceleration)
+        robot.forward_pass(q, dq, zero, act, np.zeros(6))
+        robot.forward_pass(q_d, dq_d, ddq_d, des, robot.base_acceleration)
         # 3. body modules: required twist and acceleration.
         for i, body in enumerate(self.bodies):
             body.required_motion(act.T_world[i], act.V[i], des.T_world[i], des.V[i], des.A[i], st.rows[i])
@@ -261,7 +273,7 @@ class ModularGeometricController(Controller):
         ``p_i = <F^r_i - F_i, V^r_i - V_i>`` (eq. ``eq:vpf``), and the part of the summed
         flows that does not cancel because eq. ``dthetar`` has a residual:
         ``sum_i <F^r_i - F_i, w_i - xi_i dtheta^r_i>``. Compiled when available
-        (:func:`amgc.control.fast_mgc.power_flow_kernel`), else :meth:`observe_plant_wrench_reference`."""
+        (:func:`amgc.compiled.mgc.power_flow_kernel`), else :meth:`observe_plant_wrench_reference`."""
         kernel = self._power_kernel
         if kernel is not None and "power_flow" in self._diag:
             try:

@@ -92,7 +92,7 @@ plant's body accelerations for ``ddtheta_d`` (gravity included), so
 ``F*_r,i = M_i A_i - ad_{V_i}^T M_i V_i`` and ``tau`` equals the inverse dynamics of the
 desired motion (armature included).
 
-Two paths: ``step`` runs :func:`amgc.control.fast_benchmarks.vdc_kernel` (the equations above
+Two paths: ``step`` runs :func:`amgc.compiled.benchmarks.vdc_kernel` (the equations above
 as compiled stages, one call per tick); ``step_reference`` is the pure-numpy reference, used
 when ``AMGC_DISABLE_JIT=1`` and for any tick the kernel refuses (bad input: it raises the
 reference's errors). Both agree to ~1e-15 (tests/control/test_fast_benchmarks.py).
@@ -252,15 +252,19 @@ class VirtualDecompositionController(CompiledStep, Controller):
 
     # ------------------------------------------------------------------ compiled path
     def _bind_fast(self):
-        from amgc.control import fast_benchmarks
+        from amgc.compiled import load
 
-        return fast_benchmarks.bind_vdc(self) if fast_benchmarks.JIT_ENABLED else None
+        kernels = load("benchmarks")
+        return None if kernels is None else kernels.bind_vdc(self)
 
     # ------------------------------------------------------------------ control law
     def _C(self, i: int, V: np.ndarray) -> np.ndarray:
         if self.coriolis == "zhu":
             return zhu_coriolis(self._M[i], V[:3])
         return lie_coriolis(self._M[i], V)
+
+    #: This class's compiled kernel computes its ``step_reference`` (control.base.CompiledTick).
+    compiled_tick = CompiledStep.compiled_tick
 
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in pure numpy (the reference path)."""
@@ -273,7 +277,7 @@ class VirtualDecompositionController(CompiledStep, Controller):
         np.add(dq_d, self.lam * e, out=self.dq_r)
         np.add(ddq_d, self.lam * (dq_d - dq), out=self.ddq_r)
         # Actual pass: X_i and V_i from the measured state (A unused).
-        robot._forward_pass(q, dq, self._zero, act, np.zeros(6))
+        robot.forward_pass(q, dq, self._zero, act, np.zeros(6))
         # (VDC2)-(VDC3) required twists and their exact derivatives, base to tip.
         V_p, A_p = np.zeros(6), self._A0
         for i in range(n):

@@ -96,6 +96,8 @@ CONSISTENCY_RTOL = 1e-10
 _EXP_LIMIT = 700.0
 #: Below this ``|lambda - 1|`` the Bregman summand ``lambda - 1 - log(lambda)`` uses a series.
 _SERIES_CUTOFF = 1e-2
+#: Public names of the two thresholds above (the compiled layer bakes them in).
+EXP_LIMIT, SERIES_CUTOFF = _EXP_LIMIT, _SERIES_CUTOFF
 
 
 class InertiaError(InputError):

@@ -162,6 +162,8 @@ Q_SERIES_ANGLE = 0.25
 _Q_A = tuple((-1.0) ** n / math.factorial(2 * n + 3) for n in range(6))
 _Q_B = tuple((-1.0) ** n / math.factorial(2 * n + 4) for n in range(6))
 _Q_C = tuple((-1.0) ** n * (n + 1) / math.factorial(2 * n + 5) for n in range(6))
+#: The three Taylor coefficient tuples ``(a, b, c)`` of ``Q`` (public, for the compiled layer).
+Q_SERIES_COEFFS = (_Q_A, _Q_B, _Q_C)
 
 
 def _horner(coeffs: tuple[float, ...], x: float) -> float:

@@ -19,7 +19,6 @@ the reference path (with ``AMGC_DISABLE_JIT``, numba is not even imported).
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field, replace
 from typing import Sequence
 
@@ -33,6 +32,7 @@ from amgc.dynamics.recursions import (
     wrench_recursion,
 )
 from amgc.errors import InputError, UnknownNameError
+from amgc.compiled import jit_disabled_by_environment
 from amgc.lie import se3
 from amgc.model.modules import BodyModule, JointModule, screw_kind
 
@@ -81,9 +81,8 @@ class RobotData:
         self.cholesky = np.zeros((n, n))
 
 
-def _jit_disabled_by_environment() -> bool:
-    """``AMGC_DISABLE_JIT`` set to a true value (anything but empty, 0, false, no, off)."""
-    return os.environ.get("AMGC_DISABLE_JIT", "").strip().lower() not in ("", "0", "false", "no", "off")
+#: ``AMGC_DISABLE_JIT`` set to a true value (:func:`amgc.compiled.jit_disabled_by_environment`).
+_jit_disabled_by_environment = jit_disabled_by_environment
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,9 +132,10 @@ class Robot:
             object.__setattr__(self, attr, value)
 
     # ------------------------------------------------------------------ derived state
-    def _fast(self):
-        """The compiled :class:`~amgc.dynamics.fast.FastDynamics` of this robot, built on first
-        use and kept as derived (not model) state; ``None`` when the JIT is disabled."""
+    def compiled_dynamics(self):
+        """The compiled :class:`~amgc.dynamics.fast.FastDynamics` of this robot (its packed
+        constants ``C`` and the bound robot-pass kernels), built on first use and kept as
+        derived (not model) state; ``None`` when the JIT is disabled."""
         try:
             return self.__dict__["_fast_dynamics"]
         except KeyError:
@@ -148,6 +148,8 @@ class Robot:
                 fast = fast_module.FastDynamics(self)
         object.__setattr__(self, "_fast_dynamics", fast)
         return fast
+
+    _fast = compiled_dynamics  # the name the methods below use
 
     def __getstate__(self) -> dict:
         """Pickle the model only: the compiled-dynamics cache is rebuilt on first use."""
@@ -175,6 +177,11 @@ class Robot:
     def pseudo_inertias(self) -> np.ndarray:
         """Pseudo-inertias ``L_i`` (n, 4, 4)."""
         return np.array([b.pseudo_inertia for b in self.bodies])
+
+    @property
+    def tip_adjoint_inverse(self) -> np.ndarray:
+        """``Ad_{T_last_tip^{-1}}`` (6, 6): a last-body twist expressed in the tip frame."""
+        return self._X_tip
 
     @property
     def armature(self) -> np.ndarray:
@@ -266,8 +273,12 @@ class Robot:
         data = self.kinematics(q, data or self.create_data())
         return Poses(data.T_world.copy(), data.T_world_tip.copy())
 
-    def _forward_pass(self, q, dq, ddq, data: RobotData, A0: np.ndarray) -> None:
-        """Kinematics plus the twist and acceleration recursions (eqs. ``Vi``, ``Ai``)."""
+    def forward_pass(self, q, dq, ddq, data: RobotData, A0: np.ndarray) -> None:
+        """Kinematics plus the twist and acceleration recursions (eqs. ``Ti``, ``Vi``, ``Ai``)
+        into ``data`` (``q``, ``dq``, ``ddq`` recorded; ``T_local``, ``X``, ``T_world``,
+        ``T_world_tip``, ``V``, ``A`` (n, 6) filled) with the base acceleration ``A0`` (6,)
+        (``robot.base_acceleration`` for gravity, zeros for none). No wrenches: the controllers'
+        actual and desired passes (MGC, AMGC, VDC, GIC, the adaptive baselines) use it."""
         self.kinematics(q, data)
         data.dq[:] = dq
         data.ddq[:] = ddq
@@ -321,7 +332,7 @@ class Robot:
         own = data is None
         data = data or self.create_data()
         A0 = self.base_acceleration if gravity else np.zeros(6)
-        self._forward_pass(q, dq, ddq, data, A0)
+        self.forward_pass(q, dq, ddq, data, A0)
         self._backward_pass(data, ddq)
         return data.tau.copy() if own else data.tau
 

@@ -251,9 +251,9 @@ def simulate(
 def _compiled_run(controller, plant, **kw):
     """:func:`amgc.sim.fast_loop.plan` (``(run, "")`` or ``(None, reason)``); numba is not
     imported when the JIT is disabled by ``AMGC_DISABLE_JIT``."""
-    from amgc.model.robot import _jit_disabled_by_environment
+    from amgc.compiled import jit_disabled_by_environment
 
-    if _jit_disabled_by_environment():
+    if jit_disabled_by_environment():
         return None, "the JIT is disabled (AMGC_DISABLE_JIT)"
     from amgc.sim import fast_loop
 

@@ -11,9 +11,10 @@ every field with ``np.array_equal``):
 1. screen the plant state (non-finite, ``|dq| > velocity_bound``);
 2. the measured state (noise drawn up front, delay) if a
    :class:`~amgc.sim.measurement.Measurement` is given;
-3. the controller's compiled step on its packed buffers: :mod:`amgc.control.fast_mgc`
-   (``mgc_step_kernel``, ``amgc_step_kernel``) or :mod:`amgc.control.fast_benchmarks`
-   (``ctc_kernel``, ``vdc_kernel``, ``gic_kernel``, ``adaptive_kernel``);
+3. the controller's compiled tick on its packed buffers, obtained the one documented way,
+   :meth:`Controller.compiled_tick() <amgc.control.base.Controller.compiled_tick>`
+   (:class:`~amgc.control.base.CompiledTick`: kernel, ``P``, ``S``, power-flow kernel,
+   ``finish``);
 4. non-finite torque check, saturation, recording of ``q``, ``dq``, ``tau``;
 5. MGC/AMGC's virtual power flows (``observe_plant_wrench``): the plant's acceleration (the
    first RK4 stage of the step below, which is the same evaluation: ``M(q)^-1 (tau - d dq -
@@ -21,11 +22,13 @@ every field with ``np.array_equal``):
    ``power_flow_kernel``;
 6. the controller's diagnostics (read from its buffer at offsets computed once by
    :func:`plan`, since the controller's ``diagnostics()`` arrays are views of it);
-7. the plant's RK4 (:func:`amgc.dynamics.fast.rk4_step_kernel`'s arithmetic, stage by stage)
-   and its checks.
+7. the plant's RK4 (:func:`amgc.compiled.dynamics.rk4`, the arithmetic of the native plant's
+   own step) and its checks; the plant is driven through
+   :meth:`NativePlant.compiled_plant() <amgc.sim.plants.NativePlant.compiled_plant>`.
 
 The controller model's tip poses and ``G(q)`` of the recorded ``q`` (what ``simulate``
-computes after the Python loop, by ``rnea_kernel``) are computed by :func:`_tip_and_gravity`
+computes after the Python loop, by ``rnea_kernel``) are computed by
+:func:`amgc.compiled.loop.tip_and_gravity`
 in a second thread, one chunk behind the loop (both release the GIL).
 
 Anything the compiled tick does not do itself goes back to Python for that tick, which then
@@ -38,347 +41,52 @@ not numerically positive definite (or a non-finite acceleration) in the power-fl
 the Python loop would have made during them (the same calls, in bursts).
 
 Not covered (the Python loop runs): other plants, Coulomb friction (the numpy RK4), a
-controller on its numpy reference path or of another class than the package's seven, a
-controller that overrides ``diagnostics()``.
+controller without a compiled tick (``compiled_tick()`` is ``None``: the JIT is off, or no
+kernel), or whose class changes the law below the class that defines ``compiled_tick``
+(:func:`amgc.control.base.compiled_tick_applies`), or that overrides ``diagnostics()``.
 
-Compilation: one loop, :func:`_loop`, for every controller: the controller's step and power
-flow kernels are *arguments* (numba first-class functions: the compiled kernels' C entry
-points, called through a pointer), so the loop neither links nor recompiles them and is never
-stale with respect to them. It has an explicit signature, is compiled when this module is
-first imported (~6 s of CPU once) and cached on disk (``cache=True``; ~0.1 s to load). The
-numba cache is keyed on this file only, while the loop inlines the passes of
-:mod:`amgc.dynamics.fast`: a fingerprint of that file is compiled in (returned by a call on an
-empty tick range) and checked on first use; a stale loop is recompiled and re-cached.
+The loop itself, :func:`amgc.compiled.loop.run_ticks`, is in the compiled layer; this module is
+its Python side: planning, chunks, fallbacks, progress, the tip/gravity worker thread.
 """
 
 from __future__ import annotations
 
-import hashlib
-import math
 import os
-import sys
-from collections import namedtuple
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import numpy as np
-from numba import njit, types
 
-from amgc.dynamics import fast as _fast
-from amgc.dynamics.fast import _A0, _fd, _finite, _fk, _rnea
+from amgc.compiled import jit_disabled_by_environment
+from amgc.compiled.cache import import_kernels
 
-#: Ticks per call of the compiled loop (a multiple of 500: ``progress_callback``'s period).
-CHUNK = 2000
+import_kernels("loop")  # compiles (announced on stderr) or loads the loop
+from amgc.compiled.core import JIT_ENABLED  # noqa: E402
+from amgc.compiled.loop import (  # noqa: E402
+    AFTER_CONTROLLER,
+    AFTER_WRENCH,
+    CHUNK,
+    CTRL_FALLBACK,
+    DIVERGED_STATE,
+    DONE,
+    PLANT_NONFINITE,
+    PLANT_NOT_PD,
+    START,
+    TAU_NONFINITE,
+    WRENCH_FALLBACK,
+    no_power_flow,
+    run_ticks,
+    tip_and_gravity,
+)
 
-# ----------------------------------------------------------------------------- status codes
-DONE = 0             # the chunk ran to its end
-DIVERGED_STATE = 1   # tick k: non-finite state or |dq| > velocity_bound (nothing done)
-CTRL_FALLBACK = 2    # tick k: the controller kernel returned aux != OK (measured state ready)
-TAU_NONFINITE = 3    # tick k: torque aux is non-finite (nothing recorded)
-WRENCH_FALLBACK = 4  # tick k: power-flow acceleration failed (M(q) not pos. def.) or non-finite
-PLANT_NOT_PD = 5     # tick k: the plant's RK4 met a non positive definite M(q)
-PLANT_NONFINITE = 6  # tick k: the plant's state after the RK4 is non-finite
+__all__ = ["CHUNK", "PLANT_COVERS", "CompiledRun", "plan"]
 
-# resume stages of a tick
-_START, _AFTER_CONTROLLER, _AFTER_WRENCH = 0, 1, 2
-
-_jit = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
-_inl = dict(fastmath=False, error_model="numpy", forceinline=True)
-
-# ----------------------------------------------------------------------------- signatures
-_f8, _i8, _b1 = types.float64, types.int64, types.boolean
-_v = types.Array(_f8, 1, "C")
-_m = types.Array(_f8, 2, "C")
-_t = types.Array(_f8, 3, "C")
-_vin = types.Array(_f8, 1, "C", readonly=True)
-_min = types.Array(_f8, 2, "C", readonly=True)
-_iv = types.Array(_i8, 1, "C")
-#: A controller kernel ``(P, S, q, dq, q_d, dq_d, ddq_d) -> status`` (fast_mgc's and
-#: fast_benchmarks' share it) and a power-flow kernel ``(S, F) -> status``.
-_STEP = types.FunctionType(_i8(_m, _v, _vin, _vin, _vin, _vin, _vin))
-_POWER = types.FunctionType(_i8(_v, _min))
-_LOOP = types.UniTuple(_i8, 3)(
-    _STEP, _POWER, _m, _v, _iv, _iv, _b1,    # step, power, P, S, tau_idx, diag_idx, wrench
-    _i8, _i8, _i8, _i8,                      # k0, k1, stage, steps
-    _m, _v, _v, _v, _f8, _i8, _v,            # Cp, q, dq, visc, dt, substeps, clock
-    _min, _min, _min,                        # s_q, s_dq, s_ddq
-    _b1, _i8, _m, _m,                        # measure, delay, meas_q, meas_dq
-    _b1, _v, _f8,                            # has_limit, limit, bound
-    _m, _m, _m, _m, _v)                      # rec_q, rec_dq, rec_tau, rec_diag, tau_k
-_TIP = _i8(_m, _m, _i8, _i8, _t, _m)
-
-# ----------------------------------------------------------------------------- freshness
-#: Fingerprint of the source the loops inline (:mod:`amgc.dynamics.fast`).
-_FP_DYNAMICS = int(hashlib.sha256((Path(_fast.__file__)).read_bytes()).hexdigest()[:15], 16)
-_ready: dict[str, bool] = {}
-
-
-def _recompile(dispatcher) -> None:
-    """``Dispatcher.recompile()`` for the declared signatures (``args -> return``), under which
-    numba keys their cache entries (``recompile()`` passes the argument types only), as
-    :func:`amgc.control.fast_mgc._recompile` does."""
-    try:
-        sigs = [cres.signature for cres in dispatcher.overloads.values()]
-        can_compile = dispatcher._can_compile
-        dispatcher._make_finalizer()()
-        dispatcher._reset_overloads()
-        dispatcher._cache.flush()
-    except AttributeError:  # numba internals changed: the public method
-        dispatcher.recompile()
-        return
-    dispatcher._can_compile = True
-    try:
-        for sig in sigs:
-            dispatcher.compile(sig)
-    finally:
-        dispatcher._can_compile = can_compile
-
-
-def _fresh(name: str, dispatcher, call) -> None:
-    """Once per process and function: ``call()`` runs it on an empty tick range, which returns
-    the fingerprint compiled into it; if that is not :data:`_FP_DYNAMICS` (``fast.py`` changed
-    since it was cached), recompile it."""
-    if _ready.get(name):
-        return
-    if call() != _FP_DYNAMICS:
-        _recompile(dispatcher)
-    _ready[name] = True
-
-
-# ----------------------------------------------------------------------------- work arrays
-#: The plant's RK4 workspace (``rk4_step_kernel``'s carving of its work buffer, as arrays).
-_PlantWork = namedtuple("_PlantWork",
-                        "T_local X T_world T_world_tip V A F bias zdd Ic H L qs vs kq kv tt acc tau")
-#: The controller model's tip pose and gravity pass.
-_ModelWork = namedtuple("_ModelWork", "T_local X T_world T_world_tip V A F zero")
-
-
-@njit(**_inl)
-def _plant_work(n):
-    return _PlantWork(np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4)), np.zeros((4, 4)),
-                      np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n), np.zeros(n),
-                      np.zeros((n, 6, 6)), np.zeros((n, n)), np.zeros((n, n)), np.zeros(n), np.zeros(n),
-                      np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
-
-
-@njit(**_inl)
-def _model_work(n):
-    return _ModelWork(np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4)), np.zeros((4, 4)),
-                      np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n))
-
-
-# ----------------------------------------------------------------------------- tick pieces
-@njit(**_inl)
-def _state_ok(q, dq, bound):
-    """The Python loop's screen: finite ``q``, ``dq`` and ``max |dq| <= bound`` (not ``>``)."""
-    n = q.shape[0]
-    for j in range(n):
-        if not (math.isfinite(q[j]) and math.isfinite(dq[j])):
-            return False
-    for j in range(n):
-        if abs(dq[j]) > bound:
-            return False
-    return True
-
-
-@njit(**_inl)
-def _finite_state(q, dq):
-    for j in range(q.shape[0]):
-        if not (math.isfinite(q[j]) and math.isfinite(dq[j])):
-            return False
-    return True
-
-
-@njit(**_inl)
-def _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq):
-    """The measured state of tick ``k``, in place in ``meas_q[k]``, ``meas_dq[k]`` (the Python
-    loop's ``q_c += q if j == k else rec_q[j]``, ``j = max(k - delay, 0)``)."""
-    j = k - delay if k > delay else 0
-    for i in range(q.shape[0]):
-        if j == k:
-            meas_q[k, i] += q[i]
-            meas_dq[k, i] += dq[i]
-        else:
-            meas_q[k, i] += rec_q[j, i]
-            meas_dq[k, i] += rec_dq[j, i]
-
-
-@njit(**_inl)
-def _torque(k, stage, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq, rec_tau):
-    """The controller's torque into ``tau_k`` (unless a Python fallback left it there), the
-    finiteness check (index of the first non-finite entry, else ``-1``), ``np.clip`` to the
-    limits, and the records of the tick."""
-    n = q.shape[0]
-    if stage == _START:
-        for i in range(n):
-            tau_k[i] = S[tau_idx[i]]
-    for i in range(n):
-        if not math.isfinite(tau_k[i]):
-            return i
-    if has_limit:
-        for i in range(n):
-            x = tau_k[i]
-            lo = -limit[i]
-            if x < lo:
-                x = lo
-            if x > limit[i]:
-                x = limit[i]
-            tau_k[i] = x
-    for i in range(n):
-        rec_q[k, i] = q[i]
-        rec_dq[k, i] = dq[i]
-        rec_tau[k, i] = tau_k[i]
-    return -1
-
-
-@njit(**_inl)
-def _stage0(Cp, q, dq, tau, visc, w):
-    """The first RK4 stage ``w.acc = M(q)^-1 (tau - visc dq - h(q, dq))`` on the plant's
-    constants (also the plant acceleration of the power-flow diagnostic); ``False`` when
-    ``M(q)`` is not numerically positive definite."""
-    for i in range(q.shape[0]):
-        w.tt[i] = tau[i] - visc[i] * dq[i]
-    return _fd(Cp, q, dq, w.tt, w.T_local, w.X, w.T_world, w.T_world_tip, w.V, w.A, w.F, w.bias, w.zdd,
-               w.Ic, w.H, w.L, w.acc)
-
-
-@njit(**_inl)
-def _rk4(Cp, q, dq, tau, visc, dt, substeps, w, have_stage0):
-    """:func:`amgc.dynamics.fast.rk4_step_kernel` on ``(q, dq)`` in place (the same stage
-    arithmetic), its very first stage taken from ``w.acc`` when ``have_stage0``. ``False``
-    when a stage's ``M(q)`` is not positive definite (``q``, ``dq`` then hold the state after
-    the previous substep, as the kernel leaves them)."""
-    n = q.shape[0]
-    qs, vs, kq, kv, acc, tt = w.qs, w.vs, w.kq, w.kv, w.acc, w.tt
-    h = dt / substeps
-    for sub in range(substeps):
-        for stage in range(4):
-            if not (have_stage0 and sub == 0 and stage == 0):
-                qx = q if stage == 0 else qs
-                vx = dq if stage == 0 else vs
-                for k in range(n):
-                    tt[k] = tau[k] - visc[k] * vx[k]
-                if not _fd(Cp, qx, vx, tt, w.T_local, w.X, w.T_world, w.T_world_tip, w.V, w.A, w.F,
-                           w.bias, w.zdd, w.Ic, w.H, w.L, acc):
-                    return False
-            if stage == 0:
-                for k in range(n):
-                    kq[k] = dq[k]
-                    kv[k] = acc[k]
-                    qs[k] = 0.5 * h * dq[k] + q[k]
-                    vs[k] = 0.5 * h * acc[k] + dq[k]
-            elif stage < 3:
-                c = 0.5 * h if stage == 1 else h
-                for k in range(n):
-                    kq[k] += 2.0 * vs[k]
-                    kv[k] += 2.0 * acc[k]
-                    qs[k] = c * vs[k] + q[k]
-                    vs[k] = c * acc[k] + dq[k]
-            else:
-                for k in range(n):
-                    kq[k] += vs[k]
-                    kv[k] += acc[k]
-                    q[k] += (h / 6.0) * kq[k]
-                    dq[k] += (h / 6.0) * kv[k]
-    return True
-
-
-@njit(**_inl)
-def _finish_tick(k, steps, S, diag_idx, rec_diag, q, dq, tau_k, Cp, visc, dt, substeps, clock, w, have0):
-    """The rest of a tick: the controller's diagnostics, then the plant's step and its checks
-    (a status)."""
-    for j in range(diag_idx.shape[0]):
-        rec_diag[k, j] = S[diag_idx[j]]
-    if k < steps:
-        if not _rk4(Cp, q, dq, tau_k, visc, dt, substeps, w, have0):
-            return PLANT_NOT_PD
-        clock[0] += dt
-        if not _finite_state(q, dq):
-            return PLANT_NONFINITE
-    return DONE
-
-
-@njit(_i8(_v, _min), **_jit)
-def _no_power_flow(S, F):
-    """The power-flow argument of controllers without one (never called: ``wrench`` is off)."""
-    return 0
-
-
-@njit(_TIP, **_jit)
-def _tip_and_gravity(Cc, rec_q, k0, k1, rec_T, rec_G):
-    """The controller model's tip poses and ``G(q)`` of the recorded ``q`` of ticks ``k0 ..
-    k1 - 1`` (``rnea_kernel(Cc, True, q, 0, 0)``: ``simulate``'s ``_tip_poses_and_gravity``).
-    Runs in a second thread, one chunk behind the loop. Returns :data:`_FP_DYNAMICS` as
-    compiled."""
-    g = _model_work(rec_q.shape[1])
-    for k in range(k0, k1):
-        _fk(Cc, rec_q[k], g.T_local, g.X, g.T_world, rec_T[k])
-        _rnea(Cc, _A0, g.zero, g.zero, g.T_local, g.V, g.A, g.F, rec_G[k])
-    return _FP_DYNAMICS
-
-
-# ----------------------------------------------------------------------------- the loop
-@njit(_LOOP, **_jit)
-def _loop(step, power, P, S, tau_idx, diag_idx, wrench, k0, k1, stage, steps,
-          Cp, q, dq, visc, dt, substeps, clock, s_q, s_dq, s_ddq, measure, delay, meas_q, meas_dq,
-          has_limit, limit, bound, rec_q, rec_dq, rec_tau, rec_diag, tau_k):
-    """Ticks ``k0 .. k1 - 1`` of the controller with kernel ``step`` on its buffers ``P``,
-    ``S`` (and ``power`` for its power flows when ``wrench``) on the native plant with
-    constants ``Cp`` and state ``q``, ``dq`` (integrated in place), the first tick from
-    ``stage``. Returns ``(status, tick, aux)``; ``(DONE, k1, _FP_DYNAMICS as compiled)`` at
-    the end of the range."""
-    n = q.shape[0]
-    w = _plant_work(n)
-    for k in range(k0, k1):
-        st = stage if k == k0 else _START
-        if st == _START:
-            if not _state_ok(q, dq, bound):
-                return DIVERGED_STATE, k, 0
-            if measure:
-                _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq)
-                cq, cdq = meas_q[k], meas_dq[k]
-            else:
-                cq, cdq = q, dq
-            cs = step(P, S, cq, cdq, s_q[k], s_dq[k], s_ddq[k])
-            if cs != 0:
-                return CTRL_FALLBACK, k, cs
-        if st <= _AFTER_CONTROLLER:
-            j = _torque(k, st, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq, rec_tau)
-            if j >= 0:
-                return TAU_NONFINITE, k, j
-        have0 = False
-        if wrench and st <= _AFTER_CONTROLLER:
-            # the plant's acceleration, also the first stage of its RK4 step below
-            have0 = _stage0(Cp, q, dq, tau_k, visc, w)
-            if not (have0 and _finite(w.acc)):  # numpy's solve, or the error Python raises
-                return WRENCH_FALLBACK, k, 0
-            # the plant's joint wrenches at (q, dq, ddq) (rnea_kernel on its kinematics above)
-            _rnea(Cp, _A0, dq, w.acc, w.T_local, w.V, w.A, w.F, w.tau)
-            power(S, w.F)
-        status = _finish_tick(k, steps, S, diag_idx, rec_diag, q, dq, tau_k, Cp, visc, dt, substeps, clock, w,
-                              have0)
-        if status != DONE:
-            return status, k, 0
-    return DONE, k1, _FP_DYNAMICS
-
-
-# ============================================================================= Python side
-_MGC_KERNELS = ("mgc_step_kernel", "amgc_step_kernel")
-#: The controller classes the loop runs, ``(module, name) -> kernel module``.
-_KNOWN = {
-    ("amgc.control.mgc", "ModularGeometricController"): "mgc",
-    ("amgc.control.amgc", "AdaptiveModularGeometricController"): "mgc",
-    ("amgc.control.computed_torque", "ComputedTorque"): "bench",
-    ("amgc.control.vdc", "VirtualDecompositionController"): "bench",
-    ("amgc.control.gic", "GeometricImpedanceController"): "bench",
-    ("amgc.control.adaptive_baselines", "SlotineLiController"): "bench",
-    ("amgc.control.adaptive_baselines", "NaturalAdaptiveController"): "bench",
-}
-_BENCH_KERNELS = ("ctc_kernel", "vdc_kernel", "gic_kernel", "adaptive_kernel")
+#: A plant class that defines one of these below the one defining ``compiled_plant`` steps
+#: differently from the compiled RK4 (:func:`amgc.compiled.binding_covers`).
+PLANT_COVERS = ("step", "_advance", "acceleration", "_ddq")
 
 
 def _jit_available() -> bool:
-    return _fast.JIT_ENABLED and not _fast.jit_disabled_by_environment()
+    return JIT_ENABLED and not jit_disabled_by_environment()
 
 
 def _indices(buffer: np.ndarray, view) -> np.ndarray | None:
@@ -410,39 +118,6 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _controller_family(controller):
-    """``((family, step kernel, power kernel, P, S), "")`` of a controller whose compiled step
-    the loop can call, else ``(None, reason)``. Exactly the package's classes (a subclass may
-    change the step); looked up without importing the other controllers' modules."""
-    cls = type(controller)
-    known = _KNOWN.get((cls.__module__, cls.__qualname__))
-    module = sys.modules.get(cls.__module__)
-    if known is None or getattr(module, cls.__qualname__, None) is not cls:
-        return None, f"no compiled loop for {cls.__name__} (only the package's compiled controllers)"
-    if known == "mgc":
-        kernel = controller.__dict__.get("_kernel")
-        name = getattr(kernel, "__name__", None)
-        if kernel is None or name not in _MGC_KERNELS or controller.__dict__.get("_layout") is None:
-            return None, "the controller runs its reference (numpy) step"
-        from amgc.control import fast_mgc
-
-        if getattr(fast_mgc, name) is not kernel:
-            return None, "the controller's kernel is not amgc.control.fast_mgc's"
-        return ("mgc", kernel, fast_mgc.power_flow_kernel, controller._P, controller._S), ""
-    if known == "bench":
-        fast = controller.__dict__.get("_fast")
-        kernel = getattr(fast, "kernel", None)
-        name = getattr(kernel, "__name__", None)
-        if fast is None or name not in _BENCH_KERNELS:
-            return None, "the controller runs its reference (numpy) step"
-        from amgc.control import fast_benchmarks
-
-        if getattr(fast_benchmarks, name) is not kernel:
-            return None, "the controller's kernel is not amgc.control.fast_benchmarks'"
-        return ("bench", kernel, _no_power_flow, fast.K, fast.W), ""
-    return None, f"no compiled loop for {cls.__name__} (only the package's compiled controllers)"
-
-
 class CompiledRun:
     """One run of the compiled loop, set up by :func:`plan` with the arrays ``simulate``
     allocated; :meth:`run` fills them and returns ``(status, message, k_end)`` as the Python
@@ -460,7 +135,7 @@ class CompiledRun:
             status, message, k_end = self._run(bar, progress_callback)
             self._post(k_end)
         finally:
-            self.plant._time = float(self.clock[0])
+            self.plant.set_time(float(self.clock[0]))
             if self._pool is not None:
                 self._pool.shutdown(wait=True)
         for job in self._jobs:
@@ -477,28 +152,25 @@ class CompiledRun:
             return
         args = (self.Cc, self.rec_q, k0, upto, self.T_tip, self.gravity_torque)
         if self._pool is None:
-            _tip_and_gravity(*args)
+            tip_and_gravity(*args)
         else:
-            self._jobs.append(self._pool.submit(_tip_and_gravity, *args))
+            self._jobs.append(self._pool.submit(tip_and_gravity, *args))
 
     def _run(self, bar, progress_callback) -> tuple[str, str, int]:
         from amgc.errors import DivergenceError, InputError
 
         N, steps = self.N, self.steps
-        _fresh("loop", _loop, lambda: _loop(*self._args(0, 0, _START))[2])
-        _fresh("tip", _tip_and_gravity,
-               lambda: _tip_and_gravity(self.Cc, self.rec_q, 0, 0, self.T_tip, self.gravity_torque))
-        k, stage = 0, _START
+        k, stage = 0, START
         self._bar_done = self._cb_done = 0
         while True:
             k1 = min((k // CHUNK + 1) * CHUNK, N)
-            status, kk, aux = _loop(*self._args(k, k1, stage))
+            status, kk, aux = run_ticks(*self._args(k, k1, stage))
             self._post(k1 if status == DONE else kk)  # rows final from here on
             self._progress(bar, progress_callback, min(k1, steps) if status == DONE else kk)
             if status == DONE:
                 if k1 >= N:
                     return "ok", "", N
-                k, stage = k1, _START
+                k, stage = k1, START
                 continue
             t = self.times[kk]
             if status == DIVERGED_STATE:
@@ -511,7 +183,7 @@ class CompiledRun:
                     return "diverged", (f"simulation diverged at t = {t:.4f} s: controller "
                                         f"{self.controller.name!r} failed: {exc}"), kk
                 self.tau_k[:] = tau
-                k, stage = kk, _AFTER_CONTROLLER
+                k, stage = kk, AFTER_CONTROLLER
                 continue
             if status == TAU_NONFINITE:
                 j = int(aux)
@@ -524,7 +196,7 @@ class CompiledRun:
                 ddq = plant.acceleration(q, dq, tau)
                 plant.robot.inverse_dynamics(q, dq, ddq, self.plant_data)
                 self.controller.observe_plant_wrench(self.plant_data.F)
-                k, stage = kk, _AFTER_WRENCH
+                k, stage = kk, AFTER_WRENCH
                 continue
             dt, kind = self.dt, self.plant.kind
             if status == PLANT_NOT_PD:
@@ -541,7 +213,7 @@ class CompiledRun:
         state arrays are integrated in place)."""
         return (self.step, self.power, self.P, self.S, self.tau_idx, self.diag_idx, self.wrench,
                 k0, k1, stage, self.steps,
-                self.Cp, self.plant._q, self.plant._dq, self.visc, self.dt, self.substeps, self.clock,
+                self.Cp, self.cplant.q, self.cplant.dq, self.visc, self.dt, self.substeps, self.clock,
                 self.s_q, self.s_dq, self.s_ddq, self.measure, self.delay, self.meas_q, self.meas_dq,
                 self.has_limit, self.limit, self.bound, self.rec_q, self.rec_dq, self.rec_tau, self.rec_diag,
                 self.tau_k)
@@ -549,16 +221,11 @@ class CompiledRun:
     def _controller_fallback(self, k: int, status: int):
         """Tick ``k``'s controller step the way ``controller.step`` finishes it after its
         kernel returned ``status`` (what the Python loop would have run)."""
-        c = self.controller
         if self.measure:
             q_c, dq_c = self.meas_q[k], self.meas_dq[k]
         else:
             q_c, dq_c = self.plant.q, self.plant.dq
-        args = (q_c, dq_c, self.s_q[k], self.s_dq[k], self.s_ddq[k])
-        if self.family == "mgc":
-            c._kernel_failed(status, *args)
-            return c.tau
-        return c._fast.reference(self.times[k], *args)
+        return self.tick.finish(self.times[k], status, q_c, dq_c, self.s_q[k], self.s_dq[k], self.s_ddq[k])
 
     def _progress(self, bar, callback, completed: int) -> None:
         """The bar's ``update(100)`` and ``callback(k + 1, steps)`` calls the Python loop makes
@@ -592,36 +259,40 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     not cover it (then the Python loop runs). ``simulate`` calls it after ``controller.reset()``
     with the arrays it allocated (the run fills ``rec_q``, ``rec_dq``, ``rec_tau`` and, through
     :meth:`CompiledRun.run`, the diagnostics)."""
-    from amgc.control.base import Controller
-    from amgc.sim.plants import NativePlant
+    from amgc.compiled import binding_covers
+    from amgc.control.base import Controller, compiled_tick_applies
 
     def no(reason):
         return None, reason
 
     if not _jit_available():
         return no("the JIT is disabled (AMGC_DISABLE_JIT or NUMBA_DISABLE_JIT)")
-    if type(plant) is not NativePlant:
-        return no(f"the plant is {type(plant).__name__}, not a NativePlant")
-    if np.any(plant.friction_coulomb > 0.0):
-        return no("the plant has Coulomb friction (numpy RK4)")
+    binder = getattr(plant, "compiled_plant", None)
+    if binder is None or not binding_covers(plant, "compiled_plant", PLANT_COVERS):
+        return no(f"the plant ({type(plant).__name__}) has no compiled step (not a NativePlant)")
+    cplant = binder()
+    if cplant is None:
+        return no("the plant's step is not compiled (JIT disabled or Coulomb friction: numpy RK4)")
     robot = controller.robot
-    fd_plant, fd_model = plant.robot._fast(), robot._fast()
-    if fd_plant is None or fd_model is None:
-        return no("no compiled dynamics for the robots")
+    fd_model = robot.compiled_dynamics()
+    if fd_model is None:
+        return no("no compiled dynamics for the controller's robot")
     if type(controller).diagnostics is not Controller.diagnostics:
         return no("the controller overrides diagnostics()")
     real = (int, float, np.integer, np.floating)
     if isinstance(velocity_bound, bool) or not isinstance(velocity_bound, real):
         return no("velocity_bound is not a real number")
-    found, reason = _controller_family(controller)
-    if found is None:
-        return no(reason)
-    family, step, power, P, S = found
+    tick = controller.compiled_tick()
+    if tick is None:
+        return no("the controller has no compiled tick (it runs its reference (numpy) step)")
+    if not compiled_tick_applies(controller):
+        return no(f"{type(controller).__name__} changes the law below its compiled tick")
+    step, power, P, S = tick.step, tick.power, tick.P, tick.S
     if not (P.dtype == np.float64 and P.ndim == 2 and P.flags.c_contiguous and P.flags.writeable
             and S.dtype == np.float64 and S.ndim == 1 and S.flags.c_contiguous and S.flags.writeable):
         return no("the controller's buffers are not C-contiguous float64 arrays")
     if wants_wrench:
-        if family != "mgc" or "power_flow" not in controller._diag or controller._power_kernel is None:
+        if power is None or "power_flow" not in controller.diagnostics():
             return no("plant-wrench diagnostics of this controller are not compiled")
     n = robot.dof
     tau_idx = _indices(S, controller.tau)
@@ -637,19 +308,19 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
         slices[name] = (col, col + idx.size, tuple(np.shape(value)))
         col += idx.size
     diag_idx = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
-    q_arr, dq_arr = plant._q, plant._dq
-    for a in (q_arr, dq_arr):
+    for a in (cplant.q, cplant.dq):
         if not (a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable and a.shape == (n,)):
             return no("the plant's state arrays are not writable C-contiguous float64")
     N = steps + 1
-    Cp, Cc = fd_plant.C, fd_model.C
+    Cp, Cc = cplant.C, fd_model.C
     measure = measurement is not None
     run = CompiledRun(
-        family=family, step=step, power=power, P=P, S=S, controller=controller, plant=plant, robot=robot,
+        tick=tick, step=step, power=power if power is not None else no_power_flow, P=P, S=S,
+        controller=controller, plant=plant, cplant=cplant, robot=robot,
         tau_idx=tau_idx, diag_idx=diag_idx, diag_slices=slices, wrench=bool(wants_wrench),
-        N=N, steps=int(steps), times=times, dt=float(dt), substeps=int(plant.substeps),
+        N=N, steps=int(steps), times=times, dt=float(dt), substeps=cplant.substeps,
         Cp=Cp, Cc=Cc,
-        visc=np.ascontiguousarray(plant.damping + plant.friction_viscous, dtype=np.float64),
+        visc=cplant.viscous,
         clock=np.array([float(plant.time)]),
         s_q=_read_only(samples.q), s_dq=_read_only(samples.dq), s_ddq=_read_only(samples.ddq),
         measure=measure, delay=int(measurement.delay_ticks) if measure else 0,

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 
 from abc import ABC, abstractmethod
+from typing import NamedTuple
 
 import numpy as np
 
@@ -104,6 +105,10 @@ class Plant(ABC):
     def dq(self) -> np.ndarray:
         """Joint velocities (n,) [rad/s or m/s] (a copy)."""
         return self._dq.copy()
+
+    def set_time(self, t: float) -> None:
+        """Set the plant clock [s] (after compiled code advanced the state, :class:`CompiledPlant`)."""
+        self._time = float(t)
 
     @property
     def time(self) -> float:
@@ -225,6 +230,21 @@ class _RK4Plant(Plant):
             v += (h / 6.0) * kv
 
 
+class CompiledPlant(NamedTuple):
+    """A plant's compiled step (:meth:`NativePlant.compiled_plant`), the one way compiled code
+    (:mod:`amgc.sim.fast_loop`) drives a plant: the packed constants ``C`` of its robot
+    (:mod:`amgc.compiled.layout`), its live state arrays ``q``, ``dq`` (n,) (writable,
+    integrated in place), the viscous coefficients ``viscous`` (n,) [N m s/rad] of the passive
+    force ``-viscous * dq``, and the RK4 ``substeps`` per control tick. After advancing the
+    state, the caller sets the clock with :meth:`Plant.set_time`."""
+
+    C: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    viscous: np.ndarray
+    substeps: int
+
+
 class NativePlant(_RK4Plant):
     """RK4 on our :meth:`Robot.forward_dynamics` (recursive Newton-Euler bias + CRBA + solve).
 
@@ -243,12 +263,21 @@ class NativePlant(_RK4Plant):
     def _ddq(self, q, dq, tau_total):
         return self.robot.forward_dynamics(q, dq, tau_total, self._data)
 
+    def compiled_plant(self) -> CompiledPlant | None:
+        """This plant's :class:`CompiledPlant` (live state arrays), or ``None`` when its step is
+        not compiled (JIT disabled, or Coulomb friction: the numpy RK4)."""
+        fd = self.robot.compiled_dynamics()
+        if fd is None or np.any(self.friction_coulomb > 0.0):
+            return None
+        viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=np.float64)
+        return CompiledPlant(fd.C, self._q, self._dq, viscous, int(self.substeps))
+
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         """The compiled RK4 (:meth:`FastDynamics.rk4_step`) when the passive forces are
         viscous only; the numpy RK4 of :class:`_RK4Plant` otherwise (smooth Coulomb friction)."""
         fast = self.__dict__.get("_fast_rk4", False)
         if fast is False:  # decided once per plant
-            fd = self.robot._fast()
+            fd = self.robot.compiled_dynamics()
             fast = None if fd is None or np.any(self.friction_coulomb > 0.0) else fd
             self._fast_rk4 = fast
             self._viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=float)

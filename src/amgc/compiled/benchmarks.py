@@ -7,12 +7,12 @@ this module that ``step`` calls. One kernel per controller does the whole tick; 
 from small compiled stages, one per equation of the controller's module docstring:
 
 - :func:`ctc_kernel`: ``ddq_cmd = ddq_d + K_d (dq_d - dq) + K_p (q_d - q)``, then the RNEA of
-  :mod:`amgc.dynamics.fast` (:mod:`amgc.control.computed_torque`);
+  :mod:`amgc.compiled.dynamics` (:mod:`amgc.control.computed_torque`);
 - :func:`vdc_kernel`: (VDC1)-(VDC6) of :mod:`amgc.control.vdc` with either skew-symmetric
   Coriolis matrix (:func:`_zhu_coriolis_apply`, :func:`_lie_coriolis_apply`);
 - :func:`gic_kernel`: (G1)-(G6) of :mod:`amgc.control.gic`: tip body Jacobian and its time
   derivative (:func:`_tip_jacobians`), ``M(q)`` by the CRBA and ``G(q)`` by the RNEA of
-  :mod:`amgc.dynamics.fast`, the Christoffel-consistent Coriolis matrix applied to a vector
+  :mod:`amgc.compiled.dynamics`, the Christoffel-consistent Coriolis matrix applied to a vector
   by an O(n) recursion (:func:`_coriolis_apply`, equal to Pinocchio's
   ``computeCoriolisMatrix``), the dynamically consistent inverse by Cholesky and a one-sided
   Jacobi SVD (:func:`_cholesky`, :func:`_lower_inverse_T`, :func:`_pinv`);
@@ -25,11 +25,11 @@ from small compiled stages, one per equation of the controller's module docstrin
 Conventions are the package's: twists ``(omega, v)``, wrenches ``(tau, f)``,
 ``X_i = Ad_{T_{i-1,i}^{-1}}``, spatial inertias about the body-frame origin.
 
-Data layout (the style of :mod:`amgc.dynamics.fast`: explicit scalar loops, nothing
+Data layout (the style of :mod:`amgc.compiled.dynamics`: explicit scalar loops, nothing
 allocated per tick, a dispatcher argument costs ~60 ns):
 
 - one C-contiguous ``(rows, 59)`` float64 constants array ``K`` per controller: rows
-  ``0..n`` are :func:`amgc.dynamics.fast.pack_constants` of the controller's model (so the
+  ``0..n`` are :func:`amgc.compiled.layout.pack_constants` of the controller's model (so the
   compiled kinematics, RNEA and CRBA passes read it directly), then one row per body with that
   body's gains, then one row of global gains (column offsets ``_CTC_*``, ``_VDC_*``,
   ``_GIC_*``, ``_AD_*`` below);
@@ -57,10 +57,9 @@ arrays do.
 
 Kernels carry explicit signatures and are compiled when this module is first imported
 (~15-17 s of CPU once per environment; :func:`coriolis_matrix_kernel`, for tests, on first
-use), then loaded from numba's disk cache (``cache=True``, ~0.2 s). numba's cache is keyed
-on this file only: after editing :mod:`amgc.dynamics.fast`, clear
-``__pycache__/fast_benchmarks.*`` too. ``AMGC_DISABLE_JIT=1`` (read when a controller is
-built or unpickled) keeps the controllers on the reference path and this module unimported.
+use), then loaded from numba's disk cache (``cache=True``, ~0.2 s). The package's one
+fingerprint (:mod:`amgc.compiled.cache`) keeps that cache consistent with the helpers the
+kernels inline. ``AMGC_DISABLE_JIT=1`` (read when a controller is built or unpickled) keeps the controllers on the reference path and this module unimported.
 Thread safety: the kernels hold the GIL, and each controller owns its work buffer.
 """
 
@@ -71,25 +70,42 @@ import math
 import numpy as np
 from numba import njit, types
 
-from amgc.dynamics.fast import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
+from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
     BAD_SHAPE,
     JIT_ENABLED,
+    HELPER_NP,
+    KERNEL_NP,
     NON_FINITE,
     NOT_POSITIVE_DEFINITE,
     OK,
-    _A0,
-    _IM,
-    _MI,
-    _NCOL,
-    _TIP,
-    _XI,
-    _Z6,
-    _crba,
-    _finite,
-    _fk,
-    _rnea,
-    pack_constants,
+    TICK,
 )
+from amgc.compiled.dynamics import crba as _crba
+from amgc.compiled.dynamics import finite as _finite
+from amgc.compiled.dynamics import fk as _fk
+from amgc.compiled.dynamics import rnea as _rnea
+from amgc.compiled.layout import A0 as _A0
+from amgc.compiled.layout import IM as _IM
+from amgc.compiled.layout import MI as _MI
+from amgc.compiled.layout import NCOL as _NCOL
+from amgc.compiled.layout import TIP as _TIP
+from amgc.compiled.layout import XI as _XI
+from amgc.compiled.layout import Z6 as _Z6
+from amgc.compiled.layout import pack_constants
+from amgc.compiled.linalg import JACOBI_SWEEPS as _JACOBI_SWEEPS
+from amgc.compiled.linalg import JACOBI_TOL as _JACOBI_TOL
+from amgc.compiled.linalg import cholesky as _cholesky
+from amgc.compiled.linalg import eigh4 as _eigh4
+from amgc.compiled.linalg import lower_inverse_T as _lower_inverse_T
+from amgc.compiled.linalg import mm4 as _mm4
+from amgc.compiled.linalg import mm4_tn as _mm4_tn
+from amgc.compiled.linalg import spectral4 as _spectral4
+from amgc.compiled.spatial import X as _X
+from amgc.compiled.spatial import XT as _XT
+from amgc.compiled.spatial import ad_inv_apply
+from amgc.compiled.spatial import ad_T as _ad_T
+from amgc.compiled.spatial import bracket as _bracket
+from amgc.compiled.spatial import cross as _cross
 from amgc.lie import pseudo_inertia as p4
 
 #: Status: an adaptation step the reference path refuses (estimate not SPD, ``exp`` out of
@@ -107,99 +123,35 @@ _vin = types.Array(_f8, 1, "C", readonly=True)
 _T3 = types.UniTuple(_f8, 3)
 _T6 = types.UniTuple(_f8, 6)
 
-_jit = dict(cache=True, fastmath=False, error_model="numpy")
-_inl = dict(_jit, forceinline=True)
-_KERNEL = _i8(_m, _v, _vin, _vin, _vin, _vin, _vin)  # (K, W, q, dq, q_d, dq_d, ddq_d) -> status
+_jit = KERNEL_NP
+_inl = HELPER_NP  # helpers: compiled with (and inlined into) the kernels that call them
+_KERNEL = TICK  # (K, W, q, dq, q_d, dq_d, ddq_d) -> status
 
-#: Jacobi iterations: a rotation is skipped when the off-diagonal entry (or the column inner
-#: product) is below ``_JACOBI_TOL`` times the geometric mean of the diagonal entries (column
-#: norms), the criterion that keeps Jacobi's high relative accuracy; sweeps are capped.
-_JACOBI_TOL = 2.220446049250313e-16
-_JACOBI_SWEEPS = 60
+# Jacobi iterations (``_pinv``): amgc.compiled.linalg.JACOBI_TOL, JACOBI_SWEEPS.
 #: ``np.linalg.pinv``'s default cutoff: singular values <= 1e-15 * max are dropped.
 _PINV_RCOND = 1e-15
 #: :func:`amgc.lie.pseudo_inertia.spd_exp_step`'s bound on ``|eig(dt L^-1/2 D L^-1/2)|``.
-_EXP_LIMIT = p4._EXP_LIMIT
+_EXP_LIMIT = p4.EXP_LIMIT
 #: :func:`_spd_exp_step` takes ``expm`` from its Taylor series up to this ``|X|_F``.
 _TAYLOR_NORM = 0.5
 #: :func:`amgc.lie.pseudo_inertia._lambda_minus_log_minus_one`'s series cutoff.
-_SERIES_CUTOFF = p4._SERIES_CUTOFF
+_SERIES_CUTOFF = p4.SERIES_CUTOFF
 #: :mod:`amgc.lie.so3`'s Taylor branch of the logarithm (its near-pi branch gives the same
 #: angle, ``atan2(|skew|, cos)``).
 _SMALL_ANGLE = 1e-4
 
 
 # ============================================================================= small helpers
-@njit(_T3(_f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _cross(a0, a1, a2, b0, b1, b2):
-    """``a x b``."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-
-
-@njit(_T6(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2):
-    """``[V, W] = ad_V W = (w x x, w x y - x x v)`` for ``V = (w, v)``, ``W = (x, y)``
-    (:func:`amgc.lie.se3.bracket`)."""
-    a0, a1, a2 = _cross(w0, w1, w2, x0, x1, x2)
-    b0, b1, b2 = _cross(w0, w1, w2, y0, y1, y2)
-    c0, c1, c2 = _cross(x0, x1, x2, v0, v1, v2)
-    return a0, a1, a2, b0 - c0, b1 - c1, b2 - c2
-
-
-@njit(_T6(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2):
-    """``ad_V^T F = (t x w + f x v, f x w)`` for ``V = (w, v)``, ``F = (t, f)``."""
-    a0, a1, a2 = _cross(t0, t1, t2, w0, w1, w2)
-    b0, b1, b2 = _cross(f0, f1, f2, v0, v1, v2)
-    c0, c1, c2 = _cross(f0, f1, f2, w0, w1, w2)
-    return a0 + b0, a1 + b1, a2 + b2, c0, c1, c2
-
-
-@njit(_T6(_t, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _X(T, i, w0, w1, w2, v0, v1, v2):
-    """``X_i W = Ad_{T_i^{-1}} W = (R^T w, R^T (v - p x w))`` for ``(R, p) = T[i]``."""
-    p0, p1, p2 = T[i, 0, 3], T[i, 1, 3], T[i, 2, 3]
-    y0 = v0 - (p1 * w2 - p2 * w1)
-    y1 = v1 - (p2 * w0 - p0 * w2)
-    y2 = v2 - (p0 * w1 - p1 * w0)
-    return (T[i, 0, 0] * w0 + T[i, 1, 0] * w1 + T[i, 2, 0] * w2,
-            T[i, 0, 1] * w0 + T[i, 1, 1] * w1 + T[i, 2, 1] * w2,
-            T[i, 0, 2] * w0 + T[i, 1, 2] * w1 + T[i, 2, 2] * w2,
-            T[i, 0, 0] * y0 + T[i, 1, 0] * y1 + T[i, 2, 0] * y2,
-            T[i, 0, 1] * y0 + T[i, 1, 1] * y1 + T[i, 2, 1] * y2,
-            T[i, 0, 2] * y0 + T[i, 1, 2] * y1 + T[i, 2, 2] * y2)
-
-
-@njit(_T6(_t, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _XT(T, i, t0, t1, t2, f0, f1, f2):
-    """``X_i^T F = (R t + p x (R f), R f)`` for ``(R, p) = T[i]`` (a child wrench in the
-    parent's frame)."""
-    rf0 = T[i, 0, 0] * f0 + T[i, 0, 1] * f1 + T[i, 0, 2] * f2
-    rf1 = T[i, 1, 0] * f0 + T[i, 1, 1] * f1 + T[i, 1, 2] * f2
-    rf2 = T[i, 2, 0] * f0 + T[i, 2, 1] * f1 + T[i, 2, 2] * f2
-    p0, p1, p2 = T[i, 0, 3], T[i, 1, 3], T[i, 2, 3]
-    return (T[i, 0, 0] * t0 + T[i, 0, 1] * t1 + T[i, 0, 2] * t2 + (p1 * rf2 - p2 * rf1),
-            T[i, 1, 0] * t0 + T[i, 1, 1] * t1 + T[i, 1, 2] * t2 + (p2 * rf0 - p0 * rf2),
-            T[i, 2, 0] * t0 + T[i, 2, 1] * t1 + T[i, 2, 2] * t2 + (p0 * rf1 - p1 * rf0),
-            rf0, rf1, rf2)
-
-
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _X_tip(K, n, w0, w1, w2, v0, v1, v2):
     """``X_tip W = Ad_{T_tip^{-1}} W`` for the constant tip offset ``T_tip = K[n, _TIP:]``."""
-    p0, p1, p2 = K[n, _TIP + 3], K[n, _TIP + 7], K[n, _TIP + 11]
-    y0 = v0 - (p1 * w2 - p2 * w1)
-    y1 = v1 - (p2 * w0 - p0 * w2)
-    y2 = v2 - (p0 * w1 - p1 * w0)
-    r00, r01, r02 = K[n, _TIP], K[n, _TIP + 1], K[n, _TIP + 2]
-    r10, r11, r12 = K[n, _TIP + 4], K[n, _TIP + 5], K[n, _TIP + 6]
-    r20, r21, r22 = K[n, _TIP + 8], K[n, _TIP + 9], K[n, _TIP + 10]
-    return (r00 * w0 + r10 * w1 + r20 * w2, r01 * w0 + r11 * w1 + r21 * w2,
-            r02 * w0 + r12 * w1 + r22 * w2, r00 * y0 + r10 * y1 + r20 * y2,
-            r01 * y0 + r11 * y1 + r21 * y2, r02 * y0 + r12 * y1 + r22 * y2)
+    o = _TIP
+    return ad_inv_apply(K[n, o], K[n, o + 1], K[n, o + 2], K[n, o + 4], K[n, o + 5], K[n, o + 6],
+                        K[n, o + 8], K[n, o + 9], K[n, o + 10], K[n, o + 3], K[n, o + 7], K[n, o + 11],
+                        w0, w1, w2, v0, v1, v2)
 
 
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _M(K, i, x0, x1, x2, x3, x4, x5):
     """``M_i x`` with the model's spatial inertia ``M_i = K[i, _MI:_MI + 36]`` (6x6)."""
     o = _MI
@@ -211,7 +163,7 @@ def _M(K, i, x0, x1, x2, x3, x4, x5):
             K[i, o + 30] * x0 + K[i, o + 31] * x1 + K[i, o + 32] * x2 + K[i, o + 33] * x3 + K[i, o + 34] * x4 + K[i, o + 35] * x5)
 
 
-@njit(_T6(_m, _i8, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
     """``G x`` for a 6x6 gain stored row-major in ``K[r, c:c + 36]``."""
     return (K[r, c] * x0 + K[r, c + 1] * x1 + K[r, c + 2] * x2 + K[r, c + 3] * x3 + K[r, c + 4] * x4 + K[r, c + 5] * x5,
@@ -222,14 +174,14 @@ def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
             K[r, c + 30] * x0 + K[r, c + 31] * x1 + K[r, c + 32] * x2 + K[r, c + 33] * x3 + K[r, c + 34] * x4 + K[r, c + 35] * x5)
 
 
-@njit(_f8(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _xi_dot(K, i, t0, t1, t2, f0, f1, f2):
     """``xi_i^T F`` (the joint's share of a wrench, eq. ``Ji``)."""
     return (K[i, _XI] * t0 + K[i, _XI + 1] * t1 + K[i, _XI + 2] * t2 + K[i, _XI + 3] * f0
             + K[i, _XI + 4] * f1 + K[i, _XI + 5] * f2)
 
 
-@njit(_b1(_i8, _vin, _vin, _vin, _vin, _vin), **_inl)
+@njit(**_inl)
 def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
     """All five joint vectors have ``n`` entries and are finite."""
     return (q.shape[0] == n and dq.shape[0] == n and q_d.shape[0] == n and dq_d.shape[0] == n
@@ -238,7 +190,7 @@ def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
 
 
 # ============================================================================= recursions
-@njit(types.none(_m, _t, _vin, _m), **_inl)
+@njit(**_inl)
 def _twists(K, T, dq, V):
     """Body twists (eq. ``Vi``): ``V_i = X_i V_{i-1} + xi_i dq_i``, ``V_0 = 0``."""
     n = dq.shape[0]
@@ -257,7 +209,7 @@ def _twists(K, T, dq, V):
         V[i, 5] = a5 + K[i, _XI + 5] * d
 
 
-@njit(_f8(_m, _i8, _i8, _vin, _vin, _vin, _vin, _vin, _v, _v), **_inl)
+@njit(**_inl)
 def _required_joint_rates(K, g, col, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r):
     """``dq_r = dq_d + Lambda (q_d - q)``, ``ddq_r = ddq_d + Lambda (dq_d - dq)`` with
     ``Lambda_k = K[g + k, col]`` (VDC and the Slotine-Li structure); returns ``|q_d - q|^2``."""
@@ -271,7 +223,7 @@ def _required_joint_rates(K, g, col, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r):
     return e2
 
 
-@njit(types.none(_m, _i8, _t, _vin, _vin, _vin, _m, _m), **_inl)
+@njit(**_inl)
 def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
     """Required twists and their exact derivatives (eqs. ``Vi``, ``Ai`` driven by ``dq_r``,
     ``ddq_r``; (VDC2)-(VDC3)), ``X_i`` moving with the actual ``dq``::
@@ -310,7 +262,7 @@ def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
         A_r[i, 5] = y5 - b5 + K[i, _XI + 5] * rr
 
 
-@njit(types.none(_m, _t, _m, _vin, _vin, _m, _m, _m, _v), **_inl)
+@njit(**_inl)
 def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
     """``out = C(q, dq) u`` for the Christoffel-consistent Coriolis matrix (the one of
     Pinocchio's ``computeCoriolisMatrix``), in body frames::
@@ -385,45 +337,7 @@ def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
 
 
 # ============================================================================= linear algebra
-@njit(_b1(_m, _m), **_inl)
-def _cholesky(H, L):
-    """``H = L L^T`` (``L`` lower triangular, zeros above); ``False`` when ``H`` is not
-    numerically positive definite (``np.linalg.cholesky`` would raise)."""
-    n = H.shape[0]
-    for j in range(n):
-        s = H[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            s = H[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / d
-            L[j, i] = 0.0
-    return True
-
-
-@njit(types.none(_m, _m), **_inl)
-def _lower_inverse_T(L, Lit):
-    """``Lit = L^{-T}`` (upper triangular) for a lower-triangular ``L`` by forward
-    substitution on the columns of ``L^{-1}`` (``Lit[j, i] = (L^{-1})[i, j]``)."""
-    n = L.shape[0]
-    for j in range(n):
-        for i in range(j):
-            Lit[j, i] = 0.0
-        Lit[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, n):
-            s = 0.0
-            for k in range(j, i):
-                s += L[i, k] * Lit[j, k]
-            Lit[j, i] = -s / L[i, i]
-
-
-@njit(types.none(_m, _m, _m, _m), **_inl)
+@njit(**_inl)
 def _pinv(A, G, Vs, out):
     """``out = A^+`` (n, 6), the Moore-Penrose inverse of ``A`` (6, n) with
     ``np.linalg.pinv``'s cutoff (singular values ``<= 1e-15 * max`` dropped).
@@ -499,95 +413,7 @@ def _pinv(A, G, Vs, out):
                     out[r, c] += a * G[c, k]
 
 
-@njit(types.none(_m, _v, _m, _b1), **_inl)
-def _eigh4(A, w, U, vectors):
-    """Eigen-decomposition of the symmetric 4x4 ``A`` (destroyed) by cyclic Jacobi
-    rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,) unsorted, eigenvectors the
-    columns of ``U`` (accumulated only if ``vectors``). Backward stable like LAPACK's
-    ``syevd`` (what ``np.linalg.eigh`` calls) and more accurate for small eigenvalues of
-    graded matrices; the results differ from numpy's by rounding, except for the order and
-    signs of the eigenvectors, which no caller depends on."""
-    if vectors:
-        for r in range(4):
-            for c in range(4):
-                U[r, c] = 1.0 if r == c else 0.0
-    for _ in range(_JACOBI_SWEEPS):
-        rotated = False
-        for p in range(3):
-            for q in range(p + 1, 4):
-                apq = A[p, q]
-                if apq == 0.0:
-                    continue
-                app, aqq = A[p, p], A[q, q]
-                if abs(apq) <= _JACOBI_TOL * math.sqrt(abs(app * aqq)):
-                    A[p, q] = 0.0
-                    A[q, p] = 0.0
-                    continue
-                rotated = True
-                theta = (aqq - app) / (2.0 * apq)
-                if abs(theta) > 1e150:
-                    t = 0.5 / theta
-                else:
-                    t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(4):
-                    if k != p and k != q:
-                        akp, akq = A[k, p], A[k, q]
-                        A[k, p] = c * akp - s * akq
-                        A[p, k] = A[k, p]
-                        A[k, q] = s * akp + c * akq
-                        A[q, k] = A[k, q]
-                A[p, p] = app - t * apq
-                A[q, q] = aqq + t * apq
-                A[p, q] = 0.0
-                A[q, p] = 0.0
-                if not vectors:
-                    continue
-                for k in range(4):
-                    ukp, ukq = U[k, p], U[k, q]
-                    U[k, p] = c * ukp - s * ukq
-                    U[k, q] = s * ukp + c * ukq
-        if not rotated:
-            break
-    for k in range(4):
-        w[k] = A[k, k]
-
-
-@njit(types.none(_m, _m, _m), **_inl)
-def _mm4(A, B, out):
-    """``out = A B`` (4x4)."""
-    for r in range(4):
-        a0, a1, a2, a3 = A[r, 0], A[r, 1], A[r, 2], A[r, 3]
-        for c in range(4):
-            out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
-
-
-@njit(types.none(_m, _m, _m), **_inl)
-def _mm4_tn(A, B, out):
-    """``out = A^T B`` (4x4)."""
-    for r in range(4):
-        a0, a1, a2, a3 = A[0, r], A[1, r], A[2, r], A[3, r]
-        for c in range(4):
-            out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
-
-
-@njit(types.none(_m, _v, _b1, _m), **_inl)
-def _spectral4(U, w, inverse, out):
-    """``out = U diag(r) U^T`` with ``r = sqrt(w)`` (``L^{1/2}``) or, if ``inverse``,
-    ``U diag(1/r) U^T`` (``L^{-1/2}``), as :func:`amgc.lie.pseudo_inertia.spd_exp_step` forms
-    ``(U * r) @ U.T`` and ``(U / r) @ U.T``."""
-    r0, r1, r2, r3 = math.sqrt(w[0]), math.sqrt(w[1]), math.sqrt(w[2]), math.sqrt(w[3])
-    for r in range(4):
-        if inverse:
-            a0, a1, a2, a3 = U[r, 0] / r0, U[r, 1] / r1, U[r, 2] / r2, U[r, 3] / r3
-        else:
-            a0, a1, a2, a3 = U[r, 0] * r0, U[r, 1] * r1, U[r, 2] * r2, U[r, 3] * r3
-        for c in range(4):
-            out[r, c] = a0 * U[c, 0] + a1 * U[c, 1] + a2 * U[c, 2] + a3 * U[c, 3]
-
-
-@njit(_f8(_m), **_inl)
+@njit(**_inl)
 def _rotation_angle(R):
     """``|log_so3(R)|`` (rad) by the branches of :func:`amgc.lie.so3.log_so3`: the Taylor
     branch below ``SMALL_ANGLE``, ``atan2(|skew|, cos)`` elsewhere."""
@@ -614,7 +440,7 @@ def ctc_workspace(n: int) -> list:
             ("V", (n, 6)), ("A", (n, 6)), ("F", (n, 6))]
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
 def ctc_work_size(n):
     """Length of :func:`ctc_kernel`'s ``W`` (the sizes of :func:`ctc_workspace`)."""
     return 3 * n + (68 * n + 16) + 18 * n
@@ -657,7 +483,7 @@ _VDC_LAM, _VDC_KA, _VDC_KV, _VDC_MASS, _VDC_COM, _VDC_IC = 0, 1, 2, 38, 39, 42
 _VDC_LIE = 0
 
 
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
     """[Zhu]'s ``C(omega) x`` (:func:`amgc.control.vdc.zhu_coriolis`), by its blocks::
 
@@ -685,7 +511,7 @@ def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
             -m * e0 + m * g0, -m * e1 + m * g1, -m * e2 + m * g2)
 
 
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _lie_coriolis_apply(K, i, w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5):
     """``C(V) x = (M ad_V - ad_V^T M) x = M [V, x] - ad_V^T (M x)``
     (:func:`amgc.control.vdc.lie_coriolis`)."""
@@ -705,7 +531,7 @@ def vdc_workspace(n: int) -> list:
             ("V", (n, 6))]
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
 def vdc_work_size(n):
     """Length of :func:`vdc_kernel`'s ``W`` (the sizes of :func:`vdc_workspace`)."""
     return 3 * n + 18 * n + 1 + 2 * n + (68 * n + 16) + 6 * n
@@ -783,7 +609,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
 _GIC_KP, _GIC_KR, _GIC_KD = 0, 9, 18
 
 
-@njit(types.none(_m, _t, _vin, _m, _m), **_inl)
+@njit(**_inl)
 def _tip_jacobians(K, T, dq, J, dJ):
     """Tip body Jacobian ``J`` (6, n) and its time derivative ``dJ`` (6, n) (eq. G1).
 
@@ -823,7 +649,7 @@ def gic_workspace(n: int) -> list:
                ("Cu", (n,)), ("w", (n,)), ("vec6", (10, 6)), ("R3", (3, 3))])
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
 def gic_work_size(n):
     """Length of :func:`gic_kernel`'s ``W`` (the sizes of :func:`gic_workspace`)."""
     k = min(6, n)
@@ -1061,7 +887,7 @@ _AD_LAM, _AD_L0, _AD_LTRUE = 0, 1, 17
 _AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE = 0, 36, 37, 38, 39, 40
 
 
-@njit(_T6(_t, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _M_hat(L, i, x0, x1, x2, x3, x4, x5):
     """``M(L_i) x`` for the spatial inertia of the (symmetrised) pseudo-inertia ``L[i]``
     (:func:`amgc.lie.pseudo_inertia.spatial_from_pseudo`): ``I_O = tr(Sigma) 1 - Sigma``,
@@ -1083,7 +909,7 @@ def _M_hat(L, i, x0, x1, x2, x3, x4, x5):
             m * x3 - b0, m * x4 - b1, m * x5 - b2)
 
 
-@njit(types.none(_m, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _hat4(out, w0, w1, w2, v0, v1, v2):
     """``out = [[w^, v], [0, 0]]`` (:func:`amgc.lie.se3.hat`)."""
     out[0, 0], out[0, 1], out[0, 2], out[0, 3] = 0.0, -w2, w1, v0
@@ -1092,7 +918,7 @@ def _hat4(out, w0, w1, w2, v0, v1, v2):
     out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 0.0
 
 
-@njit(types.none(_v, _v, _v, _v, _t, _m), **_inl)
+@njit(**_inl)
 def _adaptation_direction(s, V, V_r, A, S4, out):
     """``out = Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)`` (4, 4), the symmetric matrix with
     ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)`` (:func:`amgc.control.amgc.adaptation_direction`).
@@ -1109,7 +935,7 @@ def _adaptation_direction(s, V, V_r, A, S4, out):
             out[r, c] = 0.5 * ((S4[2, r, c] - S4[3, r, c]) + (S4[2, c, r] - S4[3, c, r]))
 
 
-@njit(_b1(_m, _m, _m, _f8, _t, _v, _m), **_inl)
+@njit(**_inl)
 def _spd_exp_step(S, Si, D, dt, S4, mu, out):
     """``out = Exp_L(dt D) = L^{1/2} expm(X) L^{1/2}``, ``X = sym(dt Si sym(D) Si)`` (4, 4)
     for ``S = L^{1/2}``, ``Si = L^{-1/2}``, written as the Gram matrix ``out = sym(C C^T)``
@@ -1176,7 +1002,7 @@ def _spd_exp_step(S, Si, D, dt, S4, mu, out):
     return True
 
 
-@njit(_f8(_m, _m, _m, _f8, _t, _v), **_inl)
+@njit(**_inl)
 def _bregman(Lt, Lh, Si, gamma, S4, lam):
     """Log-det Bregman divergence ``gamma sum_j (lambda_j - 1 - log lambda_j)`` over the
     eigenvalues of ``Lh^{-1} Lt`` (those of ``Si sym(Lt) Si``, ``Si = Lh^{-1/2}``), with the
@@ -1222,13 +1048,13 @@ def adaptive_workspace(n: int) -> list:
             ("mat4", (8, 4, 4)), ("scratch4", (4, 4, 4)), ("vec4", (3, 4)), ("s", (6,)), ("phi", (3, 10))]
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
 def adaptive_work_size(n):
     """Length of :func:`adaptive_kernel`'s ``W`` (the sizes of :func:`adaptive_workspace`)."""
     return n + 18 * n + 16 * n + 3 * n + 1 + 2 * n + (68 * n + 16) + 12 * n + 16 * n + 128 + 64 + 12 + 6 + 30
 
 
-@njit(types.none(_m, _i8, _i8, _m), **_inl)
+@njit(**_inl)
 def _K4(K, r, c, out):
     """``out`` (4, 4) from ``K[r, c:c + 16]`` (row-major)."""
     for a in range(4):
@@ -1236,7 +1062,7 @@ def _K4(K, r, c, out):
             out[a, b] = K[r, c + 4 * a + b]
 
 
-@njit(types.none(_m, _v), **_inl)
+@njit(**_inl)
 def _params(L, phi):
     """``phi`` (10,) of the symmetrised ``L`` (4, 4), Pinocchio order
     (:func:`amgc.lie.pseudo_inertia.params_from_pseudo`): ``I_O = tr(Sigma) 1 - Sigma``."""
@@ -1254,7 +1080,7 @@ def _params(L, phi):
     phi[9] = tr - s22
 
 
-@njit(types.none(_v, _m), **_inl)
+@njit(**_inl)
 def _pseudo(phi, L):
     """``L`` (4, 4) of ``phi`` (:func:`amgc.lie.pseudo_inertia.pseudo_from_params`):
     ``Sigma = 1/2 tr(I_O) 1 - I_O``."""
@@ -1269,7 +1095,7 @@ def _pseudo(phi, L):
     L[3, 3] = phi[0]
 
 
-@njit(types.none(_v, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4, x5):
     """``out += sign K(x)^T a`` (10,): ``K(x)`` the momentum regressor, ``K(x) phi = M(phi) x``
     (:func:`amgc.lie.pseudo_inertia._momentum_regressor`), so ``K(x)^T a`` is the gradient
@@ -1289,7 +1115,7 @@ def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4
     out[9] += sign * (x2 * a2)
 
 
-@njit(types.none(_v, _v, _v, _v, _v), **_inl)
+@njit(**_inl)
 def _regressor_T(s, V, V_r, A, out):
     """``out = Y^T s`` (10,) for ``Y = wrench_regressor(A, V, V_r) = K(A) - ad_V^T K(V_r)``
     (:func:`amgc.lie.pseudo_inertia.wrench_regressor`): ``Y^T s = K(A)^T s - K(V_r)^T [V, s]``."""

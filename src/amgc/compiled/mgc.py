@@ -29,7 +29,7 @@ Layout (why: numba's dispatcher costs ~60-70 ns per array argument and a reshape
 kernel ~25 ns, so a step passes seven arrays and indexes flat buffers by offsets):
 
 - ``P`` (n + 1, :data:`NP`) float64, the constants, built once by :func:`pack`: columns
-  ``0 .. 58`` are :func:`amgc.dynamics.fast.pack_constants` (``T0``, screw, nominal ``M``,
+  ``0 .. 58`` are :func:`amgc.compiled.layout.pack_constants` (``T0``, screw, nominal ``M``,
   armature per body; tip pose and ``A0`` in row ``n``), then per body the gains ``Gamma``
   (6), ``Kv`` (36, row-major), ``Kz`` (36), ``k_a``, ``xi^T xi``, AMGC's ``L0`` (16) and the
   true pseudo-inertia ``L`` (16, diagnostics); row ``n`` holds ``gamma``, ``sigma``, ``dt``,
@@ -53,11 +53,9 @@ reference ``_adapt``, which raises the same :class:`~amgc.lie.pseudo_inertia.Ine
 on overflow). Eigenvalues (``lambda_min(L_hat)``, those of ``L_hat^{-1} L`` through
 ``G^{-1} L G^{-T}``) come from a cyclic Jacobi solver for symmetric 4x4 matrices.
 
-Numba's disk cache is invalidated only when *this* file changes, while the kernels bake in
-constants imported from elsewhere (the column layout of
-:func:`amgc.dynamics.fast.pack_constants`, the small-angle thresholds and series of
-:mod:`amgc.lie`): on import, :func:`_compiled_constants` (cached like the kernels) is compared
-with their current values and every kernel is recompiled if they differ.
+The kernels inline the shared helpers of :mod:`amgc.compiled.spatial` and bake in constants
+of :mod:`amgc.lie`; the package's one fingerprint (:mod:`amgc.compiled.cache`) keeps their
+disk cache consistent with all of them.
 
 Kernels return an integer status and never raise: ``OK`` (0), ``NON_FINITE`` (1) or
 ``BAD_SHAPE`` (2) for inputs (nothing written), ``ADAPT_FALLBACK`` (4, AMGC only): the MGC
@@ -73,26 +71,24 @@ import math
 import numpy as np
 from numba import njit, types
 
-from amgc.dynamics.fast import (
-    BAD_SHAPE,
-    JIT_ENABLED,
-    NON_FINITE,
-    OK,
-    _A0,
-    _IM,
-    _NCOL,
-    _T0,
-    _TIP,
-    _XI,
-    _Z6,
-    _finite,
-    _jit,
-    pack_constants,
-)
-from amgc.dynamics.fast import SMALL_ANGLE as _EXP_SMALL_ANGLE
-from amgc.lie.pseudo_inertia import _SERIES_CUTOFF
-from amgc.lie.se3 import _Q_A, _Q_B, _Q_C, Q_SERIES_ANGLE
+from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK
+from amgc.compiled.dynamics import finite as _finite
+from amgc.compiled.layout import A0 as _A0
+from amgc.compiled.layout import IM as _IM
+from amgc.compiled.layout import NCOL as _NCOL
+from amgc.compiled.layout import TIP as _TIP
+from amgc.compiled.layout import XI as _XI
+from amgc.compiled.layout import Z6 as _Z6
+from amgc.compiled.layout import pack_constants
+from amgc.compiled.spatial import ad_inv_apply, screw_exp
+from amgc.compiled.spatial import bracket as _bracket
+from amgc.compiled.spatial import cross as _cross
+from amgc.lie.pseudo_inertia import SERIES_CUTOFF as _SERIES_CUTOFF
+from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
+
+_Q_A, _Q_B, _Q_C = Q_SERIES_COEFFS
+_jit = KERNEL
 
 __all__ = [
     "JIT_ENABLED", "OK", "NON_FINITE", "BAD_SHAPE", "ADAPT_FALLBACK", "NP", "BODY_BLOCKS",
@@ -100,8 +96,7 @@ __all__ = [
     "power_flow_kernel",
 ]
 
-#: Status of :func:`amgc_step_kernel`: finish the tick's adaptation on the reference path.
-ADAPT_FALLBACK = 4
+# ADAPT_FALLBACK (amgc.compiled.core): finish the tick's adaptation on the reference path.
 
 #: ``|Y|_F`` up to which the exponential map uses the Taylor series of ``expm(Y/2)``.
 TAYLOR_MAX_NORM = 1.0
@@ -233,9 +228,9 @@ def pack(robot, Gamma, Kv, Kz, k_a) -> tuple[np.ndarray, np.ndarray]:
 # ----------------------------------------------------------------------------- signatures
 # Kernels: explicit signatures (compiled at import, the dispatcher is the type check) and
 # ``cache=True``. Helpers: compiled only while a kernel compiles and inlined into it at the
-# LLVM level (``forceinline``, as in amgc.dynamics.fast), not cached themselves (a kernel
+# LLVM level (``forceinline``, :data:`amgc.compiled.core.HELPER`), not cached themselves (a kernel
 # loaded from the cache needs none of them; caching them would only cost time and files).
-_helper = dict(fastmath=False, forceinline=True)
+_helper = HELPER
 _f8 = types.float64
 _i8 = types.int64
 _v = types.Array(_f8, 1, "C")
@@ -252,12 +247,6 @@ _BREGMAN_SERIES = tuple(((-1.0) ** k) / k for k in range(13, 1, -1))
 
 
 # ----------------------------------------------------------------------------- small algebra
-@njit(**_helper)
-def _cross(a0, a1, a2, b0, b1, b2):
-    """``a x b`` as three scalars."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-
-
 @njit(**_helper)
 def _horner(coeffs, x):
     """``sum_k c_k x^k`` with ``coeffs`` highest order first."""
@@ -355,24 +344,8 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
 @njit(**_helper)
 def _x_apply(S, tl, w0, w1, w2, v0, v1, v2):
     """``X W = Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))`` for ``T = (R, p)`` at ``S[tl:tl+16]``."""
-    p0, p1, p2 = S[tl + 3], S[tl + 7], S[tl + 11]
-    c0, c1, c2 = _cross(p0, p1, p2, w0, w1, w2)
-    y0, y1, y2 = v0 - c0, v1 - c1, v2 - c2
-    return (S[tl] * w0 + S[tl + 4] * w1 + S[tl + 8] * w2,
-            S[tl + 1] * w0 + S[tl + 5] * w1 + S[tl + 9] * w2,
-            S[tl + 2] * w0 + S[tl + 6] * w1 + S[tl + 10] * w2,
-            S[tl] * y0 + S[tl + 4] * y1 + S[tl + 8] * y2,
-            S[tl + 1] * y0 + S[tl + 5] * y1 + S[tl + 9] * y2,
-            S[tl + 2] * y0 + S[tl + 6] * y1 + S[tl + 10] * y2)
-
-
-@njit(**_helper)
-def _bracket(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
-    """Lie bracket ``[A, B] = (wa x wb, wa x vb - wb x va)`` (se3.bracket)."""
-    c0, c1, c2 = _cross(a0, a1, a2, b0, b1, b2)
-    d0, d1, d2 = _cross(a0, a1, a2, b3, b4, b5)
-    e0, e1, e2 = _cross(b0, b1, b2, a3, a4, a5)
-    return c0, c1, c2, d0 - e0, d1 - e1, d2 - e2
+    return ad_inv_apply(S[tl], S[tl + 1], S[tl + 2], S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 8],
+                        S[tl + 9], S[tl + 10], S[tl + 3], S[tl + 7], S[tl + 11], w0, w1, w2, v0, v1, v2)
 
 
 # ----------------------------------------------------------------------------- robot passes
@@ -383,48 +356,16 @@ def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
     at ``S[g]`` (``g = n * _ACT`` or ``n * _DES``); base acceleration ``(b0, ..., b5)``; the tip
     pose goes to ``S[tip:tip+16]``.
 
-    Same arithmetic as :func:`amgc.dynamics.fast._fk` and the forward half of
-    :func:`amgc.dynamics.fast._rnea`, on this module's layout. (Offsets are passed as run-time
+    The same helpers as :func:`amgc.compiled.dynamics.fk` (:func:`~amgc.compiled.spatial.screw_exp`)
+    and the forward half of :func:`amgc.compiled.dynamics.rnea`, on this module's layout. (Offsets are passed as run-time
     integers: numba would compile one specialisation per literal argument.)
     """
     for i in range(n):
         tl = g + n * _PTL + 16 * i
         xo = g + n * _PX + 36 * i
         tw = g + n * _PTW + 16 * i
-        qi = S[g + n * _PQ + i]
-        # T_local = T0 exp(xi^ q) (closed form with the same series as fast._fk)
-        w0, w1, w2 = P[i, _XI] * qi, P[i, _XI + 1] * qi, P[i, _XI + 2] * qi
-        u0, u1, u2 = P[i, _XI + 3] * qi, P[i, _XI + 4] * qi, P[i, _XI + 5] * qi
-        t2 = w0 * w0 + w1 * w1 + w2 * w2
-        theta = math.sqrt(t2)
-        if theta < _EXP_SMALL_ANGLE:
-            a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
-            b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
-            c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
-        else:
-            s, co = math.sin(theta), math.cos(theta)
-            a = s / theta
-            b = (1.0 - co) / t2
-            c = (theta - s) / (t2 * theta)
-        e00 = 1.0 + b * (w0 * w0 - t2)
-        e11 = 1.0 + b * (w1 * w1 - t2)
-        e22 = 1.0 + b * (w2 * w2 - t2)
-        e01 = -a * w2 + b * w0 * w1
-        e10 = a * w2 + b * w0 * w1
-        e02 = a * w1 + b * w0 * w2
-        e20 = -a * w1 + b * w0 * w2
-        e12 = -a * w0 + b * w1 * w2
-        e21 = a * w0 + b * w1 * w2
-        wu = w0 * u0 + w1 * u1 + w2 * u2
-        pe0 = u0 + b * (w1 * u2 - w2 * u1) + c * (w0 * wu - t2 * u0)
-        pe1 = u1 + b * (w2 * u0 - w0 * u2) + c * (w1 * wu - t2 * u1)
-        pe2 = u2 + b * (w0 * u1 - w1 * u0) + c * (w2 * wu - t2 * u2)
-        for r in range(3):
-            r0, r1, r2 = P[i, _T0 + 4 * r], P[i, _T0 + 4 * r + 1], P[i, _T0 + 4 * r + 2]
-            S[tl + 4 * r] = r0 * e00 + r1 * e10 + r2 * e20
-            S[tl + 4 * r + 1] = r0 * e01 + r1 * e11 + r2 * e21
-            S[tl + 4 * r + 2] = r0 * e02 + r1 * e12 + r2 * e22
-            S[tl + 4 * r + 3] = r0 * pe0 + r1 * pe1 + r2 * pe2 + P[i, _T0 + 4 * r + 3]
+        (S[tl], S[tl + 1], S[tl + 2], S[tl + 3], S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 7],
+         S[tl + 8], S[tl + 9], S[tl + 10], S[tl + 11]) = screw_exp(P, i, S[g + n * _PQ + i])
         S[tl + 12] = 0.0
         S[tl + 13] = 0.0
         S[tl + 14] = 0.0
@@ -533,22 +474,10 @@ def _body_required_motion(P, S, n, i):
     vd = n * (_DES + _PV) + 6 * i
     ad = n * (_DES + _PA) + 6 * i
     va = n * (_ACT + _PV) + 6 * i
-    c0, c1, c2 = _cross(pe0, pe1, pe2, S[vd], S[vd + 1], S[vd + 2])
-    y0, y1, y2 = S[vd + 3] - c0, S[vd + 4] - c1, S[vd + 5] - c2
-    h0 = e00 * S[vd] + e10 * S[vd + 1] + e20 * S[vd + 2]
-    h1 = e01 * S[vd] + e11 * S[vd + 1] + e21 * S[vd + 2]
-    h2 = e02 * S[vd] + e12 * S[vd + 1] + e22 * S[vd + 2]
-    h3 = e00 * y0 + e10 * y1 + e20 * y2
-    h4 = e01 * y0 + e11 * y1 + e21 * y2
-    h5 = e02 * y0 + e12 * y1 + e22 * y2
-    c0, c1, c2 = _cross(pe0, pe1, pe2, S[ad], S[ad + 1], S[ad + 2])
-    y0, y1, y2 = S[ad + 3] - c0, S[ad + 4] - c1, S[ad + 5] - c2
-    g0 = e00 * S[ad] + e10 * S[ad + 1] + e20 * S[ad + 2]
-    g1 = e01 * S[ad] + e11 * S[ad + 1] + e21 * S[ad + 2]
-    g2 = e02 * S[ad] + e12 * S[ad + 1] + e22 * S[ad + 2]
-    g3 = e00 * y0 + e10 * y1 + e20 * y2
-    g4 = e01 * y0 + e11 * y1 + e21 * y2
-    g5 = e02 * y0 + e12 * y1 + e22 * y2
+    h0, h1, h2, h3, h4, h5 = ad_inv_apply(e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
+                                          S[vd], S[vd + 1], S[vd + 2], S[vd + 3], S[vd + 4], S[vd + 5])
+    g0, g1, g2, g3, g4, g5 = ad_inv_apply(e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
+                                          S[ad], S[ad + 1], S[ad + 2], S[ad + 3], S[ad + 4], S[ad + 5])
     # V^e = Ad_{e^{-1}} V_d - V
     u0, u1, u2 = h0 - S[va], h1 - S[va + 1], h2 - S[va + 2]
     u3, u4, u5 = h3 - S[va + 3], h4 - S[va + 4], h5 - S[va + 5]
@@ -1186,7 +1115,7 @@ def _commit_estimate(S, n, i):
 
 
 # ----------------------------------------------------------------------------- kernels
-@njit(_i8(_m, _v, _vin, _vin, _vin, _vin, _vin), **_jit)
+@njit(TICK, **_jit)
 def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick (``ModularGeometricController.step_reference``): actual pass, desired
     pass with gravity as base acceleration, body modules (``V^r``, ``A^r``), joint modules
@@ -1194,7 +1123,7 @@ def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
 
 
-@njit(_i8(_m, _v, _vin, _vin, _vin, _vin, _vin), **_jit)
+@njit(TICK, **_jit)
 def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One AMGC tick (``AdaptiveModularGeometricController.step_reference``): the MGC tick with
     the module inertias ``M = M_hat`` (eq. ``Fr_ad``), the adaptation diagnostics on the
@@ -1242,56 +1171,3 @@ def power_flow_kernel(S, F):
         S[n * _D_PF + i] = p
     S[n * _BODY_WIDTH + _T_PRES] = res
     return OK
-
-
-# ----------------------------------------------------------------------------- stale caches
-def _constants_now() -> tuple:
-    return (float(_NCOL), float(_T0), float(_XI), float(_IM), float(_TIP), float(_A0), float(_Z6),
-            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF) + _Q_A + _Q_B + _Q_C
-
-
-_N_CONSTANTS = len(_constants_now())
-
-
-@njit(types.UniTuple(_f8, _N_CONSTANTS)(), **_jit)
-def _compiled_constants():
-    """The imported constants as the cached kernels saw them when they were compiled."""
-    return (float(_NCOL), float(_T0), float(_XI), float(_IM), float(_TIP), float(_A0), float(_Z6),
-            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF) + _Q_A + _Q_B + _Q_C
-
-
-def _recompile(kernel) -> None:
-    """Dispatcher.recompile(), but compiling the declared signatures (``args -> return``):
-    numba keys cache entries by the signature as given, and ``recompile()`` passes the
-    argument types only, which the next process (compiling the declared signature) would not
-    find in the cache."""
-    try:
-        sigs = [cres.signature for cres in kernel.overloads.values()]
-        can_compile = kernel._can_compile
-        kernel._make_finalizer()()
-        kernel._reset_overloads()
-        kernel._cache.flush()
-    except AttributeError:  # numba internals changed: the public method (one extra compile later)
-        kernel.recompile()
-        return
-    kernel._can_compile = True
-    try:
-        for sig in sigs:
-            kernel.compile(sig)
-    finally:
-        kernel._can_compile = can_compile
-
-
-def _recompile_if_stale(expected: tuple | None = None) -> bool:
-    """Recompile (and re-cache) every kernel when the constants baked into the cached ones
-    differ from ``expected`` (default: the current values); ``True`` if it did."""
-    expected = _constants_now() if expected is None else expected
-    if tuple(_compiled_constants()) == tuple(expected):
-        return False
-    if hasattr(mgc_step_kernel, "overloads"):  # not under NUMBA_DISABLE_JIT
-        for kernel in (_compiled_constants, mgc_step_kernel, amgc_step_kernel, power_flow_kernel):
-            _recompile(kernel)
-    return True
-
-
-_recompile_if_stale()

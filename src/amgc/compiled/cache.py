@@ -1,0 +1,143 @@
+"""One fingerprint over the compiled layer, and the disk cache kept consistent with it.
+
+Numba keys each cached kernel on the modification stamp of the file that defines it, but a
+kernel here inlines helpers from the other files of the package and bakes in constants from
+:mod:`amgc.lie` (numba#1833): editing ``spatial.py`` would leave ``mgc.py``'s cached kernels
+stale. So the whole package has ONE fingerprint, :func:`fingerprint` (SHA-256 of every
+source file of the package and of the imported constants' values). :func:`ensure_fresh`
+compares it with the stamp file written next to the cache (``amgc-compiled.fingerprint`` in
+numba's cache directory of the package) and, when they differ, deletes every cached kernel
+of the package (``*.nbi``, ``*.nbc``) before any kernel module is imported, so the kernels
+compile again and are cached under the new stamp.
+
+:func:`import_kernels` is how a kernel module is imported: the first time in a process, with
+a message on stderr (``amgc: compiling kernels (once): mgc ...``) when its kernels are not in
+the cache, and the seconds it took.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import sys
+import time
+from pathlib import Path
+
+#: The kernel modules of the package, in dependency order.
+KERNEL_MODULES = ("dynamics", "mgc", "benchmarks", "loop")
+STAMP = "amgc-compiled.fingerprint"
+_PACKAGE = Path(__file__).resolve().parent
+_state = {"checked": None}
+
+
+def _constants() -> tuple:
+    """The constants the kernels import from :mod:`amgc.lie` (baked in when they compile)."""
+    from amgc.lie import pseudo_inertia, se3, so3
+
+    return (so3.SMALL_ANGLE, so3.NEAR_PI, se3.Q_SERIES_ANGLE, se3.Q_SERIES_COEFFS,
+            pseudo_inertia.EXP_LIMIT, pseudo_inertia.SERIES_CUTOFF)
+
+
+def fingerprint(package: Path | None = None, constants: tuple | None = None) -> str:
+    """SHA-256 (hex) of the package's sources (every ``*.py`` under ``package``, default this
+    package, in sorted order, with their relative paths) and of ``constants`` (default the
+    values imported from :mod:`amgc.lie`)."""
+    package = _PACKAGE if package is None else Path(package)
+    h = hashlib.sha256()
+    for f in sorted(package.rglob("*.py")):
+        h.update(str(f.relative_to(package)).encode())
+        h.update(b"\0")
+        h.update(f.read_bytes())
+    h.update(repr(_constants() if constants is None else constants).encode())
+    return h.hexdigest()
+
+
+def cache_dir(package: Path | None = None) -> Path | None:
+    """Numba's cache directory for the kernels defined in ``package`` (``None`` if numba
+    finds no writable place: then nothing is cached)."""
+    from numba.core import caching
+
+    source = str((_PACKAGE if package is None else Path(package)) / "core.py")
+    for cls in caching.CacheImpl._locator_classes:
+        try:
+            locator = cls.from_function(_probe, source)
+            if locator is None:
+                continue
+            locator.ensure_cache_path()
+            return Path(locator.get_cache_path())
+        except (OSError, AttributeError, TypeError, ValueError):
+            continue
+    return None
+
+
+def _probe():  # a function for numba's cache locators (they look at its code object)
+    return None
+
+
+def invalidate_if_stale(directory: Path, current: str) -> bool:
+    """Delete the cached kernels (``*.nbi``, ``*.nbc``) in ``directory`` unless its stamp
+    file holds ``current``, then write ``current`` into it. ``True`` if the cache was stale
+    (or absent)."""
+    directory = Path(directory)
+    stamp = directory / STAMP
+    try:
+        if stamp.read_text().strip() == current:
+            return False
+    except OSError:
+        pass
+    for pattern in ("*.nbi", "*.nbc"):
+        for f in directory.glob(pattern):
+            try:
+                f.unlink()
+            except OSError:
+                pass
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(current + "\n")
+    except OSError:
+        pass
+    return True
+
+
+def ensure_fresh() -> bool:
+    """Once per process, before the first kernel module is imported: drop the package's
+    cached kernels if they were compiled from other sources. ``True`` if they were dropped."""
+    if _state["checked"] is None:
+        directory = cache_dir()
+        _state["checked"] = bool(directory is not None and invalidate_if_stale(directory, fingerprint()))
+    return _state["checked"]
+
+
+def _cached(name: str) -> bool:
+    """Whether module ``name``'s kernels are in the disk cache (an index file exists)."""
+    directory = cache_dir()
+    return directory is not None and any(directory.glob(f"{name}.*.nbi"))
+
+
+def import_kernels(name: str):
+    """Import ``amgc.compiled.<name>`` (compiling its kernels, or loading them from the
+    cache), announcing a compilation on stderr."""
+    if name not in KERNEL_MODULES:
+        raise ValueError(f"name: expected one of {KERNEL_MODULES}, got {name!r}")
+    full = f"amgc.compiled.{name}"
+    module = sys.modules.get(full)
+    if module is not None:
+        return module
+    ensure_fresh()
+    # the modules this one imports first, each with its own message
+    for dep in KERNEL_MODULES[:KERNEL_MODULES.index(name)]:
+        if dep in _DEPENDS.get(name, ()):
+            import_kernels(dep)
+    cold = not _cached(name)
+    if cold:
+        print(f"amgc: compiling kernels (once): {name} ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    module = importlib.import_module(full)
+    if cold:
+        print(f"amgc: compiled {name} in {time.perf_counter() - t0:.1f} s (cached for next time)",
+              file=sys.stderr, flush=True)
+    return module
+
+
+#: Which kernel modules a kernel module imports (their kernels compile first).
+_DEPENDS = {"mgc": ("dynamics",), "benchmarks": ("dynamics",), "loop": ("dynamics",)}

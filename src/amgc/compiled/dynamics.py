@@ -1,0 +1,488 @@
+"""Compiled robot passes: kinematics, RNEA, CRBA, forward dynamics, RK4, and their kernels.
+
+The same recursions as :class:`amgc.model.robot.Robot`'s pure-numpy reference methods
+(``inverse_dynamics_reference``, ``mass_matrix_reference``, ``forward_dynamics_reference``),
+written as explicit scalar loops so that a pass allocates nothing:
+
+- ``T_{i-1,i}(q_i) = T_{i-1,i}(0) exp(xi_i^ q_i)`` (eq. ``Ti``;
+  :func:`amgc.compiled.spatial.screw_exp`), ``X_i = Ad_{T_{i-1,i}^{-1}}``;
+- ``V_i = X_i V_{i-1} + xi_i dq_i``, ``A_i = X_i A_{i-1} - [xi_i dq_i, X_i V_{i-1}] + xi_i ddq_i``
+  (eqs. ``Vi``, ``Ai``), ``A_0 = (0, -g)``;
+- ``F_i = M_i A_i - ad_{V_i}^T (M_i V_i) + X_{i+1}^T F_{i+1}`` (eq. ``Fi``),
+  ``tau_i = xi_i^T F_i + I_m ddq_i``;
+- composite rigid bodies ``Ic_i = M_i + X_{i+1}^T Ic_{i+1} X_{i+1}`` for ``M(q)``;
+- forward dynamics ``M(q) ddq = tau - h(q, dq)`` by :func:`amgc.compiled.linalg.cholesky`;
+- classic RK4 on ``(q, dq)`` with ``tau`` held and a generalized damping force ``-d dq``
+  (:func:`rk4`, also the plant step of the compiled loop).
+
+Products with ``X_i`` use its structure: ``X V = (R^T w, R^T (v - p x w))`` and
+``X^T F = (R t + p x (R f), R f)`` for ``T_{i-1,i} = (R, p)``; the 6x6 ``X_i`` is still written
+into the workspace, as the reference path does.
+
+Kernels (``*_kernel``) return a status (:mod:`amgc.compiled.core`: ``OK``, ``NON_FINITE``,
+``BAD_SHAPE``, ``NOT_POSITIVE_DEFINITE``) and never raise; nothing is written unless the
+inputs pass the shape and finiteness checks. :class:`amgc.dynamics.fast.FastDynamics` binds
+them to a robot and turns a status into the reference path's exceptions.
+Thread safety: the kernels hold the GIL (no ``nogil``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
+    BAD_SHAPE,
+    HELPER,
+    JIT_ENABLED,
+    KERNEL,
+    NON_FINITE,
+    NOT_POSITIVE_DEFINITE,
+    OK,
+    b1,
+    f8,
+    i8,
+    mat,
+    ten,
+    vec,
+    vin,
+)
+from amgc.compiled.layout import A0 as _A0
+from amgc.compiled.layout import IM as _IM
+from amgc.compiled.layout import MI as _MI
+from amgc.compiled.layout import NCOL as _NCOL
+from amgc.compiled.layout import TIP as _TIP
+from amgc.compiled.layout import XI as _XI
+from amgc.compiled.layout import Z6 as _Z6
+from amgc.compiled.linalg import cholesky, cholesky_solve
+from amgc.compiled.spatial import screw_exp
+
+_f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
+
+
+# ----------------------------------------------------------------------------- helpers
+@njit(**HELPER)
+def finite(x):
+    for k in range(x.shape[0]):
+        if not math.isfinite(x[k]):
+            return False
+    return True
+
+
+@njit(**HELPER)
+def kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip):
+    return (
+        C.shape[0] == n + 1 and C.shape[1] == _NCOL
+        and T_local.shape[0] == n and T_local.shape[1] == 4 and T_local.shape[2] == 4
+        and X.shape[0] == n and X.shape[1] == 6 and X.shape[2] == 6
+        and T_world.shape[0] == n and T_world.shape[1] == 4 and T_world.shape[2] == 4
+        and T_world_tip.shape[0] == 4 and T_world_tip.shape[1] == 4
+    )
+
+
+@njit(**HELPER)
+def body_shapes_ok(n, V, A, F, tau):
+    return (
+        V.shape[0] == n and V.shape[1] == 6 and A.shape[0] == n and A.shape[1] == 6
+        and F.shape[0] == n and F.shape[1] == 6 and tau.shape[0] == n
+    )
+
+
+# ----------------------------------------------------------------------------- passes
+@njit(**HELPER)
+def fk(C, q, T_local, X, T_world, T_world_tip):
+    """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`~amgc.compiled.spatial.screw_exp`),
+    ``X[i] = Ad_inv(T_local[i])``, ``T_world``, tip."""
+    n = q.shape[0]
+    for i in range(n):
+        (T_local[i, 0, 0], T_local[i, 0, 1], T_local[i, 0, 2], T_local[i, 0, 3],
+         T_local[i, 1, 0], T_local[i, 1, 1], T_local[i, 1, 2], T_local[i, 1, 3],
+         T_local[i, 2, 0], T_local[i, 2, 1], T_local[i, 2, 2], T_local[i, 2, 3]) = screw_exp(C, i, q[i])
+        T_local[i, 3, 0] = 0.0
+        T_local[i, 3, 1] = 0.0
+        T_local[i, 3, 2] = 0.0
+        T_local[i, 3, 3] = 1.0
+        # X = Ad_{T^{-1}} = [[R^T, 0], [-R^T p^, R^T]]; (-R^T p^)[r, k] = (p x R[:, r])_k.
+        p0, p1, p2 = T_local[i, 0, 3], T_local[i, 1, 3], T_local[i, 2, 3]
+        for r in range(3):
+            c0, c1, c2 = T_local[i, 0, r], T_local[i, 1, r], T_local[i, 2, r]
+            for k in range(3):
+                X[i, r, k] = T_local[i, k, r]
+                X[i, r, 3 + k] = 0.0
+                X[i, 3 + r, 3 + k] = T_local[i, k, r]
+            X[i, 3 + r, 0] = p1 * c2 - p2 * c1
+            X[i, 3 + r, 1] = p2 * c0 - p0 * c2
+            X[i, 3 + r, 2] = p0 * c1 - p1 * c0
+        # T_world[i] = T_world[i-1] @ T_local[i]
+        if i == 0:
+            for r in range(4):
+                for k in range(4):
+                    T_world[0, r, k] = T_local[0, r, k]
+        else:
+            for r in range(4):
+                for k in range(4):
+                    s4 = 0.0
+                    for m in range(4):
+                        s4 += T_world[i - 1, r, m] * T_local[i, m, k]
+                    T_world[i, r, k] = s4
+    for r in range(4):
+        for k in range(4):
+            s4 = 0.0
+            for m in range(4):
+                s4 += T_world[n - 1, r, m] * C[n, _TIP + 4 * m + k]
+            T_world_tip[r, k] = s4
+
+
+@njit(**HELPER)
+def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
+    """Twist/acceleration recursions and wrench recursion on the kinematics in ``T_local``;
+    the base acceleration is ``C[n, a0:a0 + 6]``."""
+    n = dq.shape[0]
+    for i in range(n):
+        # parent twist (zero for i = 0) and acceleration (A0 for i = 0)
+        if i == 0:
+            pw0, pw1, pw2, pv0, pv1, pv2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            aw0, aw1, aw2 = C[n, a0], C[n, a0 + 1], C[n, a0 + 2]
+            av0, av1, av2 = C[n, a0 + 3], C[n, a0 + 4], C[n, a0 + 5]
+        else:
+            pw0, pw1, pw2 = V[i - 1, 0], V[i - 1, 1], V[i - 1, 2]
+            pv0, pv1, pv2 = V[i - 1, 3], V[i - 1, 4], V[i - 1, 5]
+            aw0, aw1, aw2 = A[i - 1, 0], A[i - 1, 1], A[i - 1, 2]
+            av0, av1, av2 = A[i - 1, 3], A[i - 1, 4], A[i - 1, 5]
+        # X W = (R^T w, R^T (v - p x w)) for W = (w, v), (R, p) = T_local[i]
+        p0, p1, p2 = T_local[i, 0, 3], T_local[i, 1, 3], T_local[i, 2, 3]
+        y0 = pv0 - (p1 * pw2 - p2 * pw1)
+        y1 = pv1 - (p2 * pw0 - p0 * pw2)
+        y2 = pv2 - (p0 * pw1 - p1 * pw0)
+        z0 = av0 - (p1 * aw2 - p2 * aw1)
+        z1 = av1 - (p2 * aw0 - p0 * aw2)
+        z2 = av2 - (p0 * aw1 - p1 * aw0)
+        for r in range(3):
+            c0, c1, c2 = T_local[i, 0, r], T_local[i, 1, r], T_local[i, 2, r]
+            V[i, r] = c0 * pw0 + c1 * pw1 + c2 * pw2
+            V[i, 3 + r] = c0 * y0 + c1 * y1 + c2 * y2
+            A[i, r] = c0 * aw0 + c1 * aw1 + c2 * aw2
+            A[i, 3 + r] = c0 * z0 + c1 * z1 + c2 * z2
+        # A_i = X A_{i-1} - [s, X V_{i-1}] + xi ddq, s = xi dq;
+        # [s, W] = (s_w x w, s_w x v - w x s_v)
+        d = dq[i]
+        sw0, sw1, sw2 = C[i, _XI] * d, C[i, _XI + 1] * d, C[i, _XI + 2] * d
+        sv0, sv1, sv2 = C[i, _XI + 3] * d, C[i, _XI + 4] * d, C[i, _XI + 5] * d
+        ow0, ow1, ow2 = V[i, 0], V[i, 1], V[i, 2]
+        ov0, ov1, ov2 = V[i, 3], V[i, 4], V[i, 5]
+        A[i, 0] -= sw1 * ow2 - sw2 * ow1
+        A[i, 1] -= sw2 * ow0 - sw0 * ow2
+        A[i, 2] -= sw0 * ow1 - sw1 * ow0
+        A[i, 3] -= (sw1 * ov2 - sw2 * ov1) - (ow1 * sv2 - ow2 * sv1)
+        A[i, 4] -= (sw2 * ov0 - sw0 * ov2) - (ow2 * sv0 - ow0 * sv2)
+        A[i, 5] -= (sw0 * ov1 - sw1 * ov0) - (ow0 * sv1 - ow1 * sv0)
+        dd = ddq[i]
+        for r in range(6):
+            A[i, r] += C[i, _XI + r] * dd
+            V[i, r] += C[i, _XI + r] * d
+    for i in range(n - 1, -1, -1):
+        # (t, f) = M V and g = M A (six independent accumulators each)
+        t0 = t1 = t2 = f0 = f1 = f2 = 0.0
+        g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+        for k in range(6):
+            x = V[i, k]
+            y = A[i, k]
+            m0, m1, m2 = C[i, _MI + k], C[i, _MI + 6 + k], C[i, _MI + 12 + k]
+            m3, m4, m5 = C[i, _MI + 18 + k], C[i, _MI + 24 + k], C[i, _MI + 30 + k]
+            t0 += m0 * x
+            t1 += m1 * x
+            t2 += m2 * x
+            f0 += m3 * x
+            f1 += m4 * x
+            f2 += m5 * x
+            g0 += m0 * y
+            g1 += m1 * y
+            g2 += m2 * y
+            g3 += m3 * y
+            g4 += m4 * y
+            g5 += m5 * y
+        w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2]
+        v0, v1, v2 = V[i, 3], V[i, 4], V[i, 5]
+        # M A - ad_V^T (t, f), ad_V^T (t, f) = (t x w + f x v, f x w)
+        g0 -= (t1 * w2 - t2 * w1) + (f1 * v2 - f2 * v1)
+        g1 -= (t2 * w0 - t0 * w2) + (f2 * v0 - f0 * v2)
+        g2 -= (t0 * w1 - t1 * w0) + (f0 * v1 - f1 * v0)
+        g3 -= f1 * w2 - f2 * w1
+        g4 -= f2 * w0 - f0 * w2
+        g5 -= f0 * w1 - f1 * w0
+        if i + 1 < n:
+            # + X_{i+1}^T F_{i+1} = (R t + p x (R f), R f), (R, p) = T_local[i+1]
+            j = i + 1
+            ct0, ct1, ct2 = F[j, 0], F[j, 1], F[j, 2]
+            cf0, cf1, cf2 = F[j, 3], F[j, 4], F[j, 5]
+            rf0 = T_local[j, 0, 0] * cf0 + T_local[j, 0, 1] * cf1 + T_local[j, 0, 2] * cf2
+            rf1 = T_local[j, 1, 0] * cf0 + T_local[j, 1, 1] * cf1 + T_local[j, 1, 2] * cf2
+            rf2 = T_local[j, 2, 0] * cf0 + T_local[j, 2, 1] * cf1 + T_local[j, 2, 2] * cf2
+            q0, q1, q2 = T_local[j, 0, 3], T_local[j, 1, 3], T_local[j, 2, 3]
+            g0 += T_local[j, 0, 0] * ct0 + T_local[j, 0, 1] * ct1 + T_local[j, 0, 2] * ct2 + (q1 * rf2 - q2 * rf1)
+            g1 += T_local[j, 1, 0] * ct0 + T_local[j, 1, 1] * ct1 + T_local[j, 1, 2] * ct2 + (q2 * rf0 - q0 * rf2)
+            g2 += T_local[j, 2, 0] * ct0 + T_local[j, 2, 1] * ct1 + T_local[j, 2, 2] * ct2 + (q0 * rf1 - q1 * rf0)
+            g3 += rf0
+            g4 += rf1
+            g5 += rf2
+        F[i, 0] = g0
+        F[i, 1] = g1
+        F[i, 2] = g2
+        F[i, 3] = g3
+        F[i, 4] = g4
+        F[i, 5] = g5
+        tau[i] = (C[i, _XI] * g0 + C[i, _XI + 1] * g1 + C[i, _XI + 2] * g2 + C[i, _XI + 3] * g3
+                  + C[i, _XI + 4] * g4 + C[i, _XI + 5] * g5) + C[i, _IM] * ddq[i]
+
+
+@njit(**HELPER)
+def crba(C, T_local, X, Ic, H):
+    """Composite inertias ``Ic`` (n, 6, 6) and ``H = M(q)`` (n, n) from ``_fk``'s output.
+
+    ``Ic_i = M_i + X_{i+1}^T (Ic_{i+1} X_{i+1})``: the product goes into ``Ic[i]`` first, then
+    column by column (six scalars) into the result; both skip the zero upper-right block of
+    ``X`` (``X[k, c] = 0`` for ``k < 3 <= c``). ``H[i, j] = xi_j^T X_{j+1}^T ... X_i^T Ic_i xi_i``.
+    """
+    n = H.shape[0]
+    for i in range(n - 1, -1, -1):
+        if i + 1 == n:
+            for r in range(6):
+                for c in range(6):
+                    Ic[i, r, c] = C[i, _MI + 6 * r + c]
+            continue
+        j = i + 1
+        # Ic[i] <- Ic[j] @ X[j]
+        for r in range(6):
+            y0 = y1 = y2 = y3 = y4 = y5 = 0.0
+            for k in range(3):
+                a = Ic[j, r, k]
+                y0 += a * X[j, k, 0]
+                y1 += a * X[j, k, 1]
+                y2 += a * X[j, k, 2]
+            for k in range(3, 6):
+                a = Ic[j, r, k]
+                y0 += a * X[j, k, 0]
+                y1 += a * X[j, k, 1]
+                y2 += a * X[j, k, 2]
+                y3 += a * X[j, k, 3]
+                y4 += a * X[j, k, 4]
+                y5 += a * X[j, k, 5]
+            Ic[i, r, 0] = y0
+            Ic[i, r, 1] = y1
+            Ic[i, r, 2] = y2
+            Ic[i, r, 3] = y3
+            Ic[i, r, 4] = y4
+            Ic[i, r, 5] = y5
+        # Ic[i][:, c] <- M_i[:, c] + X[j]^T Ic[i][:, c]
+        for c in range(6):
+            y0, y1, y2 = Ic[i, 0, c], Ic[i, 1, c], Ic[i, 2, c]
+            y3, y4, y5 = Ic[i, 3, c], Ic[i, 4, c], Ic[i, 5, c]
+            for r in range(3):
+                Ic[i, r, c] = C[i, _MI + 6 * r + c] + (
+                    X[j, 0, r] * y0 + X[j, 1, r] * y1 + X[j, 2, r] * y2
+                    + X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
+            for r in range(3, 6):
+                Ic[i, r, c] = C[i, _MI + 6 * r + c] + (
+                    X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
+    for i in range(n):
+        t0 = t1 = t2 = f0 = f1 = f2 = 0.0
+        for k in range(6):
+            s = C[i, _XI + k]
+            t0 += Ic[i, 0, k] * s
+            t1 += Ic[i, 1, k] * s
+            t2 += Ic[i, 2, k] * s
+            f0 += Ic[i, 3, k] * s
+            f1 += Ic[i, 4, k] * s
+            f2 += Ic[i, 5, k] * s
+        H[i, i] = (C[i, _XI] * t0 + C[i, _XI + 1] * t1 + C[i, _XI + 2] * t2 + C[i, _XI + 3] * f0
+                   + C[i, _XI + 4] * f1 + C[i, _XI + 5] * f2) + C[i, _IM]
+        for j in range(i - 1, -1, -1):
+            # (t, f) <- X_{j+1}^T (t, f) = (R t + p x (R f), R f), (R, p) = T_local[j+1]
+            J = j + 1
+            rf0 = T_local[J, 0, 0] * f0 + T_local[J, 0, 1] * f1 + T_local[J, 0, 2] * f2
+            rf1 = T_local[J, 1, 0] * f0 + T_local[J, 1, 1] * f1 + T_local[J, 1, 2] * f2
+            rf2 = T_local[J, 2, 0] * f0 + T_local[J, 2, 1] * f1 + T_local[J, 2, 2] * f2
+            q0, q1, q2 = T_local[J, 0, 3], T_local[J, 1, 3], T_local[J, 2, 3]
+            rt0 = T_local[J, 0, 0] * t0 + T_local[J, 0, 1] * t1 + T_local[J, 0, 2] * t2 + (q1 * rf2 - q2 * rf1)
+            rt1 = T_local[J, 1, 0] * t0 + T_local[J, 1, 1] * t1 + T_local[J, 1, 2] * t2 + (q2 * rf0 - q0 * rf2)
+            rt2 = T_local[J, 2, 0] * t0 + T_local[J, 2, 1] * t1 + T_local[J, 2, 2] * t2 + (q0 * rf1 - q1 * rf0)
+            t0, t1, t2, f0, f1, f2 = rt0, rt1, rt2, rf0, rf1, rf2
+            h = (C[j, _XI] * t0 + C[j, _XI + 1] * t1 + C[j, _XI + 2] * t2 + C[j, _XI + 3] * f0
+                 + C[j, _XI + 4] * f1 + C[j, _XI + 5] * f2)
+            H[i, j] = h
+            H[j, i] = h
+
+
+@njit(inline="always", fastmath=False)  # numba-IR inlined into its callers
+def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out):
+    """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
+    pass's); ``False`` if ``M(q)`` is not numerically positive definite."""
+    n = q.shape[0]
+    fk(C, q, T_local, X, T_world, T_world_tip)
+    for k in range(n):
+        ddq[k] = 0.0
+    rnea(C, _A0, dq, ddq, T_local, V, A, F, tau)
+    crba(C, T_local, X, Ic, H)
+    for k in range(n):
+        ddq_out[k] = tau_in[k] - tau[k]
+    if not cholesky(H, L):
+        return False
+    cholesky_solve(L, ddq_out, ddq_out)
+    return True
+
+
+@njit(**HELPER)
+def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
+        Ic, H, L, qs, vs, kq, kv, tt, acc, have_stage0):
+    """Classic RK4 on ``(q, dq)`` in place: ``substeps`` steps of ``dt / substeps`` with ``tau``
+    held and the generalized damping force ``-visc * dq`` (the stage arithmetic of
+    :class:`amgc.sim.plants._RK4Plant`); the very first stage's acceleration is taken from
+    ``acc`` when ``have_stage0`` (the compiled loop evaluated it already). ``False`` when a
+    stage's ``M(q)`` is not positive definite (``q``, ``dq`` then hold the state after the
+    previous substep)."""
+    n = q.shape[0]
+    h = dt / substeps
+    for sub in range(substeps):
+        for stage in range(4):
+            if not (have_stage0 and sub == 0 and stage == 0):
+                qx = q if stage == 0 else qs
+                vx = dq if stage == 0 else vs
+                for k in range(n):
+                    tt[k] = tau[k] - visc[k] * vx[k]
+                if not fd(C, qx, vx, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
+                           Ic, H, L, acc):
+                    return False
+            if stage == 0:
+                for k in range(n):
+                    kq[k] = dq[k]
+                    kv[k] = acc[k]
+                    qs[k] = 0.5 * h * dq[k] + q[k]
+                    vs[k] = 0.5 * h * acc[k] + dq[k]
+            elif stage < 3:
+                c = 0.5 * h if stage == 1 else h
+                for k in range(n):
+                    kq[k] += 2.0 * vs[k]
+                    kv[k] += 2.0 * acc[k]
+                    qs[k] = c * vs[k] + q[k]
+                    vs[k] = c * acc[k] + dq[k]
+            else:
+                for k in range(n):
+                    kq[k] += vs[k]
+                    kv[k] += acc[k]
+                    q[k] += (h / 6.0) * kq[k]
+                    dq[k] += (h / 6.0) * kv[k]
+    return True
+
+
+# ----------------------------------------------------------------------------- kernels
+# Every kernel takes the constants ``C`` first and returns a status code (module docstring);
+# nothing is written unless the inputs pass the shape and finiteness checks.
+
+@njit(_i8(_m, _vin, _v, _t, _t, _t, _m), **KERNEL)
+def fk_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip):
+    """Kinematics: ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q``; ``q_rec[:] = q``."""
+    n = q.shape[0]
+    if q_rec.shape[0] != n or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip):
+        return BAD_SHAPE
+    if not finite(q):
+        return NON_FINITE
+    q_rec[:] = q
+    fk(C, q, T_local, X, T_world, T_world_tip)
+    return OK
+
+
+@njit(_i8(_m, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v), **KERNEL)
+def rnea_kernel(C, gravity, q, dq, ddq, q_rec, dq_rec, ddq_rec,
+                T_local, X, T_world, T_world_tip, V, A, F, tau):
+    """Inverse dynamics: kinematics, body ``V``, ``A``, ``F`` and joint ``tau`` (base
+    acceleration ``A0`` if ``gravity`` else 0); ``(q, dq, ddq)`` recorded."""
+    n = q.shape[0]
+    if (dq.shape[0] != n or ddq.shape[0] != n or q_rec.shape[0] != n
+            or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
+            or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
+            or not body_shapes_ok(n, V, A, F, tau)):
+        return BAD_SHAPE
+    if not (finite(q) and finite(dq) and finite(ddq)):
+        return NON_FINITE
+    q_rec[:] = q
+    dq_rec[:] = dq
+    ddq_rec[:] = ddq
+    fk(C, q, T_local, X, T_world, T_world_tip)
+    rnea(C, _A0 if gravity else _Z6, dq, ddq, T_local, V, A, F, tau)
+    return OK
+
+
+@njit(_i8(_m, _vin, _v, _t, _t, _t, _m, _t, _m), **KERNEL)
+def crba_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip, Ic, H):
+    """Mass matrix ``H = M(q)`` (armature on the diagonal), composite inertias ``Ic``."""
+    n = q.shape[0]
+    if (q_rec.shape[0] != n or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
+            or Ic.shape[0] != n or Ic.shape[1] != 6 or Ic.shape[2] != 6
+            or H.shape[0] != n or H.shape[1] != n):
+        return BAD_SHAPE
+    if not finite(q):
+        return NON_FINITE
+    q_rec[:] = q
+    fk(C, q, T_local, X, T_world, T_world_tip)
+    crba(C, T_local, X, Ic, H)
+    return OK
+
+
+@njit(_i8(_m, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v, _t, _m, _m, _v), **KERNEL)
+def forward_dynamics_kernel(C, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
+                            T_local, X, T_world, T_world_tip, V, A, F, tau, Ic, H, L, ddq_out):
+    """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))``: ``h`` = RNEA at ``ddq = 0`` with gravity
+    (left in ``tau``, ``V``, ``A``, ``F``; ``ddq_rec`` zeroed), ``M(q)`` in ``H``, its
+    Cholesky factor in ``L``."""
+    n = q.shape[0]
+    if (dq.shape[0] != n or tau_in.shape[0] != n or q_rec.shape[0] != n
+            or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
+            or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
+            or not body_shapes_ok(n, V, A, F, tau)
+            or Ic.shape[0] != n or Ic.shape[1] != 6 or Ic.shape[2] != 6
+            or H.shape[0] != n or H.shape[1] != n or L.shape[0] != n or L.shape[1] != n
+            or ddq_out.shape[0] != n):
+        return BAD_SHAPE
+    if not (finite(tau_in) and finite(q) and finite(dq)):
+        return NON_FINITE
+    q_rec[:] = q
+    dq_rec[:] = dq
+    if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq_rec,
+               Ic, H, L, ddq_out):
+        return NOT_POSITIVE_DEFINITE
+    return OK
+
+
+@njit(_i8(_m, _v, _v, _v, _vin, _vin, _f8, _i8), **KERNEL)
+def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
+    """Advance ``(q, dq)`` in place by ``substeps`` classic RK4 steps of ``dt / substeps`` with
+    ``tau`` held and the generalized damping force ``-damping * dq`` (per joint).
+
+    ``work``: :func:`work_size` ``(n)`` floats. Same stage arithmetic as
+    :class:`amgc.sim.plants._RK4Plant`. If a substep fails (NOT_POSITIVE_DEFINITE), ``q``,
+    ``dq`` hold the state after the previous substep.
+    """
+    n = q.shape[0]
+    if (dq.shape[0] != n or tau.shape[0] != n or damping.shape[0] != n
+            or C.shape[0] != n + 1 or C.shape[1] != _NCOL
+            or work.shape[0] != 130 * n + 2 * n * n + 16):  # work_size(n)
+        return BAD_SHAPE
+    if not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):
+        return NON_FINITE
+    o = 0
+    T_local = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
+    X = work[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
+    T_world = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
+    T_world_tip = work[o:o + 16].reshape((4, 4)); o += 16
+    VAF = work[o:o + 18 * n].reshape((3, n, 6)); o += 18 * n
+    Ic = work[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
+    HL = work[o:o + 2 * n * n].reshape((2, n, n)); o += 2 * n * n
+    vv = work[o:o + 8 * n].reshape((8, n))
+    V, A, F = VAF[0], VAF[1], VAF[2]
+    H, L = HL[0], HL[1]
+    bias, zdd, qs, vs, kq, kv, tt, acc = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]
+    if not rk4(C, q, dq, tau, damping, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F,
+               bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, False):
+        return NOT_POSITIVE_DEFINITE
+    return OK

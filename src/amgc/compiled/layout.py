@@ -1,0 +1,50 @@
+"""The packed robot constants ``C``: a named, public description of the buffer every kernel
+reads the robot from (pure numpy; no numba needed).
+
+The robot's constants travel to the kernels as ONE C-contiguous ``(n + 1, NCOL)`` float64
+array (numba's dispatcher costs ~60 ns per array argument and a reshape inside a kernel
+~20 ns, so neither separate arrays nor views of a flat buffer):
+
+- row ``i < n``: ``T_{i-1,i}(0)`` (4x4, row-major) | ``xi_i`` (6) | ``M_i`` (6x6, row-major)
+  | ``I_m,i``;
+- row ``n``: ``T_last_tip`` (4x4) | ``A_0 = (0, -g)`` (6) | zeros (6, the base acceleration
+  without gravity) | unused.
+
+Controllers append their own columns after :data:`NCOL` (:mod:`amgc.compiled.mgc`) or rows
+after ``n`` (:mod:`amgc.compiled.benchmarks`).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+#: Column of each field: ``C[i, T0 + 4 r + c] = T_{i-1,i}(0)[r, c]``, ``C[i, XI + k] = xi_i[k]``,
+#: ``C[i, MI + 6 r + c] = M_i[r, c]``, ``C[i, IM] = I_m,i``; in row ``n``:
+#: ``C[n, TIP + 4 r + c] = T_last_tip[r, c]``, ``C[n, A0 + k] = A_0[k]``, ``C[n, Z6 + k] = 0``.
+RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6")
+ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=59, TIP=0, A0=16, Z6=22)
+
+T0, XI, MI, IM, NCOL, TIP, A0, Z6 = ROBOT_COLUMNS
+
+
+def pack_constants(robot) -> np.ndarray:
+    """The ``(n + 1, NCOL)`` constants array ``C`` of ``robot`` (layout above)."""
+    n = robot.dof
+    C = np.zeros((n + 1, NCOL))
+    for i, body in enumerate(robot.bodies):
+        C[i, T0:T0 + 16] = np.asarray(body.T_parent_body_zero, dtype=float).ravel()
+        C[i, XI:XI + 6] = robot.screws[i]
+        C[i, MI:MI + 36] = robot.spatial_inertias[i].ravel()
+        C[i, IM] = robot.armature[i]
+    C[n, TIP:TIP + 16] = np.asarray(robot.T_last_tip, dtype=float).ravel()
+    C[n, A0:A0 + 6] = robot.base_acceleration
+    return C
+
+
+def work_size(n: int) -> int:
+    """Length of the flat RK4 work buffer of ``rk4_step_kernel`` for ``n`` joints: ``T_local``
+    16n, ``X`` 36n, ``T_world`` 16n, ``T_world_tip`` 16, ``V``/``A``/``F`` 18n, ``Ic`` 36n,
+    ``H``/``L`` 2n^2, and eight (n,) vectors (bias, zero ddq, qs, vs, kq, kv, tau_total, acc)."""
+    return 130 * n + 2 * n * n + 16

@@ -1,0 +1,135 @@
+"""Scalar spatial algebra of the compiled layer (helpers: no signatures, inlined).
+
+Twists ``(w, v)`` and wrenches ``(t, f)`` travel as six scalars, poses ``T = (R, p)`` are read
+from where the caller keeps them (a ``(n, 4, 4)`` array or a flat row-major buffer) and
+passed on as twelve scalars, so nothing allocates. Each operation is written once here:
+
+- :func:`cross`, :func:`bracket` (``[V, W] = ad_V W``, :func:`amgc.lie.se3.bracket`),
+  :func:`ad_T` (``ad_V^T F``);
+- :func:`ad_inv_apply` (``Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))``) and
+  :func:`ad_inv_T_apply` (``Ad_{T^{-1}}^T F = (R t + p x (R f), R f)``), with the
+  array-storage forms :func:`X`, :func:`XT`;
+- :func:`screw_exp`: ``T_{i-1,i}(q) = T_{i-1,i}(0) exp(xi^ q)`` in closed form (eq. ``Ti``)
+  with the small-angle series of :func:`amgc.lie.se3.exp` below :data:`EXP_SMALL_ANGLE`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from amgc.compiled.core import HELPER
+from amgc.compiled.layout import T0, XI
+from amgc.lie.so3 import SMALL_ANGLE as EXP_SMALL_ANGLE
+
+
+@njit(**HELPER)
+def cross(a0, a1, a2, b0, b1, b2):
+    """``a x b`` as three scalars."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(**HELPER)
+def bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2):
+    """``[V, W] = ad_V W = (w x x, w x y - x x v)`` for ``V = (w, v)``, ``W = (x, y)``
+    (:func:`amgc.lie.se3.bracket`)."""
+    a0, a1, a2 = cross(w0, w1, w2, x0, x1, x2)
+    b0, b1, b2 = cross(w0, w1, w2, y0, y1, y2)
+    c0, c1, c2 = cross(x0, x1, x2, v0, v1, v2)
+    return a0, a1, a2, b0 - c0, b1 - c1, b2 - c2
+
+
+@njit(**HELPER)
+def ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2):
+    """``ad_V^T F = (t x w + f x v, f x w)`` for ``V = (w, v)``, ``F = (t, f)``."""
+    a0, a1, a2 = cross(t0, t1, t2, w0, w1, w2)
+    b0, b1, b2 = cross(f0, f1, f2, v0, v1, v2)
+    c0, c1, c2 = cross(f0, f1, f2, w0, w1, w2)
+    return a0 + b0, a1 + b1, a2 + b2, c0, c1, c2
+
+
+@njit(**HELPER)
+def ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, w0, w1, w2, v0, v1, v2):
+    """``Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))`` for ``T = (R, p)``, ``W = (w, v)``."""
+    y0 = v0 - (p1 * w2 - p2 * w1)
+    y1 = v1 - (p2 * w0 - p0 * w2)
+    y2 = v2 - (p0 * w1 - p1 * w0)
+    return (r00 * w0 + r10 * w1 + r20 * w2, r01 * w0 + r11 * w1 + r21 * w2,
+            r02 * w0 + r12 * w1 + r22 * w2, r00 * y0 + r10 * y1 + r20 * y2,
+            r01 * y0 + r11 * y1 + r21 * y2, r02 * y0 + r12 * y1 + r22 * y2)
+
+
+@njit(**HELPER)
+def ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, t0, t1, t2, f0, f1, f2):
+    """``Ad_{T^{-1}}^T F = (R t + p x (R f), R f)`` for ``T = (R, p)``: a child's wrench
+    ``F = (t, f)`` expressed in the parent's frame."""
+    rf0 = r00 * f0 + r01 * f1 + r02 * f2
+    rf1 = r10 * f0 + r11 * f1 + r12 * f2
+    rf2 = r20 * f0 + r21 * f1 + r22 * f2
+    return (r00 * t0 + r01 * t1 + r02 * t2 + (p1 * rf2 - p2 * rf1),
+            r10 * t0 + r11 * t1 + r12 * t2 + (p2 * rf0 - p0 * rf2),
+            r20 * t0 + r21 * t1 + r22 * t2 + (p0 * rf1 - p1 * rf0),
+            rf0, rf1, rf2)
+
+
+@njit(**HELPER)
+def X(T, i, w0, w1, w2, v0, v1, v2):
+    """``X_i W = Ad_{T_i^{-1}} W`` for ``(R, p) = T[i]`` (``T``: (n, 4, 4))."""
+    return ad_inv_apply(T[i, 0, 0], T[i, 0, 1], T[i, 0, 2], T[i, 1, 0], T[i, 1, 1], T[i, 1, 2],
+                        T[i, 2, 0], T[i, 2, 1], T[i, 2, 2], T[i, 0, 3], T[i, 1, 3], T[i, 2, 3],
+                        w0, w1, w2, v0, v1, v2)
+
+
+@njit(**HELPER)
+def XT(T, i, t0, t1, t2, f0, f1, f2):
+    """``X_i^T F`` for ``(R, p) = T[i]`` (a child wrench in the parent's frame)."""
+    return ad_inv_T_apply(T[i, 0, 0], T[i, 0, 1], T[i, 0, 2], T[i, 1, 0], T[i, 1, 1], T[i, 1, 2],
+                          T[i, 2, 0], T[i, 2, 1], T[i, 2, 2], T[i, 0, 3], T[i, 1, 3], T[i, 2, 3],
+                          t0, t1, t2, f0, f1, f2)
+
+
+@njit(**HELPER)
+def screw_exp(C, i, qi):
+    """``T_{i-1,i}(q_i) = T_{i-1,i}(0) exp(xi_i^ q_i)`` (eq. ``Ti``) from the packed constants
+    ``C`` (:mod:`amgc.compiled.layout`), as its top three rows (12 scalars, row-major).
+
+    ``exp``: ``R = I + a W + b W^2``, ``p = (I + b W + c W^2) u`` for ``xi q = (w, u)``, with
+    ``W^2 = w w^T - |w|^2 I`` and the Taylor series of ``a, b, c`` below
+    :data:`EXP_SMALL_ANGLE` (as :func:`amgc.lie.se3.exp`)."""
+    w0, w1, w2 = C[i, XI] * qi, C[i, XI + 1] * qi, C[i, XI + 2] * qi
+    u0, u1, u2 = C[i, XI + 3] * qi, C[i, XI + 4] * qi, C[i, XI + 5] * qi
+    t2 = w0 * w0 + w1 * w1 + w2 * w2
+    theta = math.sqrt(t2)
+    if theta < EXP_SMALL_ANGLE:
+        a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
+        b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+        c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
+    else:
+        s, co = math.sin(theta), math.cos(theta)
+        a = s / theta
+        b = (1.0 - co) / t2
+        c = (theta - s) / (t2 * theta)
+    e00 = 1.0 + b * (w0 * w0 - t2)
+    e11 = 1.0 + b * (w1 * w1 - t2)
+    e22 = 1.0 + b * (w2 * w2 - t2)
+    e01 = -a * w2 + b * w0 * w1
+    e10 = a * w2 + b * w0 * w1
+    e02 = a * w1 + b * w0 * w2
+    e20 = -a * w1 + b * w0 * w2
+    e12 = -a * w0 + b * w1 * w2
+    e21 = a * w0 + b * w1 * w2
+    wu = w0 * u0 + w1 * u1 + w2 * u2
+    pe0 = u0 + b * (w1 * u2 - w2 * u1) + c * (w0 * wu - t2 * u0)
+    pe1 = u1 + b * (w2 * u0 - w0 * u2) + c * (w1 * wu - t2 * u1)
+    pe2 = u2 + b * (w0 * u1 - w1 * u0) + c * (w2 * wu - t2 * u2)
+    # T0 @ E, row by row
+    r0, r1, r2 = C[i, T0], C[i, T0 + 1], C[i, T0 + 2]
+    s0, s1, s2 = C[i, T0 + 4], C[i, T0 + 5], C[i, T0 + 6]
+    k0, k1, k2 = C[i, T0 + 8], C[i, T0 + 9], C[i, T0 + 10]
+    return (r0 * e00 + r1 * e10 + r2 * e20, r0 * e01 + r1 * e11 + r2 * e21,
+            r0 * e02 + r1 * e12 + r2 * e22, r0 * pe0 + r1 * pe1 + r2 * pe2 + C[i, T0 + 3],
+            s0 * e00 + s1 * e10 + s2 * e20, s0 * e01 + s1 * e11 + s2 * e21,
+            s0 * e02 + s1 * e12 + s2 * e22, s0 * pe0 + s1 * pe1 + s2 * pe2 + C[i, T0 + 7],
+            k0 * e00 + k1 * e10 + k2 * e20, k0 * e01 + k1 * e11 + k2 * e21,
+            k0 * e02 + k1 * e12 + k2 * e22, k0 * pe0 + k1 * pe1 + k2 * pe2 + C[i, T0 + 11])
