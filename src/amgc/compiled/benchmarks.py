@@ -81,6 +81,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     TICK,
 )
 from amgc.compiled.dynamics import crba as _crba
+from amgc.compiled.dynamics import kinematics_views
 from amgc.compiled.dynamics import finite as _finite
 from amgc.compiled.dynamics import fk as _fk
 from amgc.compiled.dynamics import rnea as _rnea
@@ -96,13 +97,14 @@ from amgc.compiled.linalg import JACOBI_SWEEPS as _JACOBI_SWEEPS
 from amgc.compiled.linalg import JACOBI_TOL as _JACOBI_TOL
 from amgc.compiled.linalg import cholesky as _cholesky
 from amgc.compiled.linalg import eigh4 as _eigh4
+from amgc.compiled.linalg import jacobi_rotation
 from amgc.compiled.linalg import lower_inverse_T as _lower_inverse_T
 from amgc.compiled.linalg import mm4 as _mm4
 from amgc.compiled.linalg import mm4_tn as _mm4_tn
 from amgc.compiled.linalg import spectral4 as _spectral4
 from amgc.compiled.spatial import X as _X
 from amgc.compiled.spatial import XT as _XT
-from amgc.compiled.spatial import ad_inv_apply
+from amgc.compiled.spatial import ad_inv_apply, add_child_wrench
 from amgc.compiled.spatial import ad_T as _ad_T
 from amgc.compiled.spatial import bracket as _bracket
 from amgc.compiled.spatial import cross as _cross
@@ -154,13 +156,7 @@ def _X_tip(K, n, w0, w1, w2, v0, v1, v2):
 @njit(**_inl)
 def _M(K, i, x0, x1, x2, x3, x4, x5):
     """``M_i x`` with the model's spatial inertia ``M_i = K[i, _MI:_MI + 36]`` (6x6)."""
-    o = _MI
-    return (K[i, o] * x0 + K[i, o + 1] * x1 + K[i, o + 2] * x2 + K[i, o + 3] * x3 + K[i, o + 4] * x4 + K[i, o + 5] * x5,
-            K[i, o + 6] * x0 + K[i, o + 7] * x1 + K[i, o + 8] * x2 + K[i, o + 9] * x3 + K[i, o + 10] * x4 + K[i, o + 11] * x5,
-            K[i, o + 12] * x0 + K[i, o + 13] * x1 + K[i, o + 14] * x2 + K[i, o + 15] * x3 + K[i, o + 16] * x4 + K[i, o + 17] * x5,
-            K[i, o + 18] * x0 + K[i, o + 19] * x1 + K[i, o + 20] * x2 + K[i, o + 21] * x3 + K[i, o + 22] * x4 + K[i, o + 23] * x5,
-            K[i, o + 24] * x0 + K[i, o + 25] * x1 + K[i, o + 26] * x2 + K[i, o + 27] * x3 + K[i, o + 28] * x4 + K[i, o + 29] * x5,
-            K[i, o + 30] * x0 + K[i, o + 31] * x1 + K[i, o + 32] * x2 + K[i, o + 33] * x3 + K[i, o + 34] * x4 + K[i, o + 35] * x5)
+    return _K6(K, i, _MI, x0, x1, x2, x3, x4, x5)
 
 
 @njit(**_inl)
@@ -179,6 +175,32 @@ def _xi_dot(K, i, t0, t1, t2, f0, f1, f2):
     """``xi_i^T F`` (the joint's share of a wrench, eq. ``Ji``)."""
     return (K[i, _XI] * t0 + K[i, _XI + 1] * t1 + K[i, _XI + 2] * t2 + K[i, _XI + 3] * f0
             + K[i, _XI + 4] * f1 + K[i, _XI + 5] * f2)
+
+
+@njit(**_inl)
+def _three_vectors(W, o, n):
+    """Three consecutive (n,) views of the workspace ``W`` from offset ``o``, and the next offset."""
+    return W[o:o + n], W[o + n:o + 2 * n], W[o + 2 * n:o + 3 * n], o + 3 * n
+
+
+@njit(**_inl)
+def _three_sixes(W, o, n):
+    """Three consecutive (n, 6) views of ``W`` from offset ``o`` (twists or wrenches per
+    body), and the next offset."""
+    return (W[o:o + 6 * n].reshape((n, 6)), W[o + 6 * n:o + 12 * n].reshape((n, 6)),
+            W[o + 12 * n:o + 18 * n].reshape((n, 6)), o + 18 * n)
+
+
+@njit(**_inl)
+def _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d):
+    """A benchmark kernel's input check: ``BAD_SHAPE`` unless ``K`` is ``(rows, NCOL)`` and
+    ``W`` has ``size`` floats, ``NON_FINITE`` unless the five joint vectors have ``n`` finite
+    entries, else ``OK``."""
+    if K.shape[0] != rows or K.shape[1] != _NCOL or W.shape[0] != size:
+        return BAD_SHAPE
+    if not _inputs_ok(q.shape[0], q, dq, q_d, dq_d, ddq_d):
+        return NON_FINITE
+    return OK
 
 
 @njit(**_inl)
@@ -281,32 +303,10 @@ def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
     matrix and Christoffel symbols for rigid-body systems", J. Comput. Nonlinear Dynam. 16(9),
     2021); ``dM/dt - 2 C`` is skew."""
     n = dq.shape[0]
-    for i in range(n):
-        if i == 0:
-            x0 = x1 = x2 = x3 = x4 = x5 = 0.0
-            y0 = y1 = y2 = y3 = y4 = y5 = 0.0
-        else:
-            x0, x1, x2, x3, x4, x5 = _X(T, i, P[i - 1, 0], P[i - 1, 1], P[i - 1, 2],
-                                        P[i - 1, 3], P[i - 1, 4], P[i - 1, 5])
-            y0, y1, y2, y3, y4, y5 = _X(T, i, Q[i - 1, 0], Q[i - 1, 1], Q[i - 1, 2],
-                                        Q[i - 1, 3], Q[i - 1, 4], Q[i - 1, 5])
-        d = dq[i]
-        b0, b1, b2, b3, b4, b5 = _bracket(K[i, _XI] * d, K[i, _XI + 1] * d, K[i, _XI + 2] * d,
-                                          K[i, _XI + 3] * d, K[i, _XI + 4] * d, K[i, _XI + 5] * d,
-                                          x0, x1, x2, x3, x4, x5)
-        r = u[i]
-        P[i, 0] = x0 + K[i, _XI] * r
-        P[i, 1] = x1 + K[i, _XI + 1] * r
-        P[i, 2] = x2 + K[i, _XI + 2] * r
-        P[i, 3] = x3 + K[i, _XI + 3] * r
-        P[i, 4] = x4 + K[i, _XI + 4] * r
-        P[i, 5] = x5 + K[i, _XI + 5] * r
-        Q[i, 0] = y0 - b0
-        Q[i, 1] = y1 - b1
-        Q[i, 2] = y2 - b2
-        Q[i, 3] = y3 - b3
-        Q[i, 4] = y4 - b4
-        Q[i, 5] = y5 - b5
+    # P = J u, Q = dJ u: the required-twist recursion driven by (u, 0) from a resting base
+    for k in range(n):
+        out[k] = 0.0
+    _required(K, _Z6, T, dq, u, out, P, Q)
     for i in range(n - 1, -1, -1):
         w0, w1, w2, v0, v1, v2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
         p0, p1, p2, p3, p4_, p5 = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
@@ -323,15 +323,7 @@ def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
         g3 += 0.5 * (a3 - e3 - f3)
         g4 += 0.5 * (a4 - e4 - f4)
         g5 += 0.5 * (a5 - e5 - f5)
-        if i + 1 < n:
-            k0, k1, k2, k3, k4, k5 = _XT(T, i + 1, F[i + 1, 0], F[i + 1, 1], F[i + 1, 2],
-                                         F[i + 1, 3], F[i + 1, 4], F[i + 1, 5])
-            g0 += k0
-            g1 += k1
-            g2 += k2
-            g3 += k3
-            g4 += k4
-            g5 += k5
+        g0, g1, g2, g3, g4, g5 = add_child_wrench(T, F, i, g0, g1, g2, g3, g4, g5)
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
         out[i] = _xi_dot(K, i, g0, g1, g2, g3, g4, g5)
 
@@ -368,13 +360,7 @@ def _pinv(A, G, Vs, out):
                 if gamma == 0.0 or abs(gamma) <= _JACOBI_TOL * math.sqrt(alpha * beta):
                     continue
                 rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                if abs(zeta) > 1e150:
-                    t = 0.5 / zeta
-                else:
-                    t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
+                t, c, s = jacobi_rotation((beta - alpha) / (2.0 * gamma))
                 for r in range(mm):
                     a, b = G[r, p], G[r, q]
                     G[r, p] = c * a - s * b
@@ -451,21 +437,13 @@ def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Computed torque: ``e = q_d - q``, ``ddq_cmd = ddq_d + (kd (dq_d - dq) + kp e)``,
     ``tau = RNEA(q, dq, ddq_cmd)`` with gravity (:mod:`amgc.control.computed_torque`)."""
     n = q.shape[0]
-    if K.shape[0] != 2 * n + 1 or K.shape[1] != _NCOL or W.shape[0] != ctc_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
+    status = _inputs_status(K, 2 * n + 1, W, ctc_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
     o = 0
-    tau = W[o:o + n]; o += n
-    e = W[o:o + n]; o += n
-    cmd = W[o:o + n]; o += n
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
-    V = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    F = W[o:o + 6 * n].reshape((n, 6))
+    tau, e, cmd, o = _three_vectors(W, o, n)
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
+    V, A, F, o = _three_sixes(W, o, n)
     g = n + 1
     for k in range(n):
         e[k] = q_d[k] - q[k]
@@ -541,24 +519,16 @@ def vdc_work_size(n):
 def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """VDC, eqs. (VDC1)-(VDC6) of :mod:`amgc.control.vdc`."""
     n = q.shape[0]
-    if K.shape[0] != 2 * n + 2 or K.shape[1] != _NCOL or W.shape[0] != vdc_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
+    status = _inputs_status(K, 2 * n + 2, W, vdc_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
     o = 0
-    tau = W[o:o + n]; o += n
-    dq_r = W[o:o + n]; o += n
-    ddq_r = W[o:o + n]; o += n
-    V_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    F_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
+    tau, dq_r, ddq_r, o = _three_vectors(W, o, n)
+    V_r, A_r, F_r, o = _three_sixes(W, o, n)
     jen = W[o:o + 1]; o += 1
     ten = W[o:o + n]; o += n
     rve = W[o:o + n]; o += n
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V = W[o:o + 6 * n].reshape((n, 6))
     g = n + 1
     lie = K[2 * n + 1, _VDC_LIE] != 0.0
@@ -582,15 +552,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         d0, d1, d2, d3, d4, d5 = _K6(K, r, _VDC_KV, x0 - w0, x1 - w1, x2 - w2, x3 - v0, x4 - v1, x5 - v2)
         f0, f1, f2 = (a0 + c0) + d0, (a1 + c1) + d1, (a2 + c2) + d2
         f3, f4, f5 = (a3 + c3) + d3, (a4 + c4) + d4, (a5 + c5) + d5
-        if i + 1 < n:
-            k0, k1, k2, k3, k4, k5 = _XT(T_local, i + 1, F_r[i + 1, 0], F_r[i + 1, 1], F_r[i + 1, 2],
-                                         F_r[i + 1, 3], F_r[i + 1, 4], F_r[i + 1, 5])
-            f0 += k0
-            f1 += k1
-            f2 += k2
-            f3 += k3
-            f4 += k4
-            f5 += k5
+        f0, f1, f2, f3, f4, f5 = add_child_wrench(T_local, F_r, i, f0, f1, f2, f3, f4, f5)
         F_r[i, 0], F_r[i, 1], F_r[i, 2], F_r[i, 3], F_r[i, 4], F_r[i, 5] = f0, f1, f2, f3, f4, f5
         tau[i] = ((_xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, _IM] * ddq_r[i])
                   + K[r, _VDC_KA] * (dq_r[i] - dq[i]))
@@ -660,22 +622,15 @@ def gic_work_size(n):
 def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`."""
     n = q.shape[0]
-    if K.shape[0] != n + 2 or K.shape[1] != _NCOL or W.shape[0] != gic_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
+    status = _inputs_status(K, n + 2, W, gic_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
     kk = min(6, n)
     o = 0
     tau = W[o:o + n]; o += n
     diag = W[o:o + 3]; o += 3
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
-    T_local_d = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X_d = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world_d = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip_d = W[o:o + 16].reshape((4, 4)); o += 16
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
+    T_local_d, X_d, T_world_d, T_tip_d, o = kinematics_views(W, o, n)
     B6 = W[o:o + 54 * n].reshape((9, n, 6)); o += 54 * n
     V, V_des, A_des, V_g, A_g, F_g, P, Q, F_c = B6[0], B6[1], B6[2], B6[3], B6[4], B6[5], B6[6], B6[7], B6[8]
     Ic = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
@@ -846,11 +801,7 @@ def coriolis_matrix_kernel(K, q, dq, work, out):
     column (for tests and inspection; :func:`gic_kernel` only applies it to a vector).
     ``work``: ``94 n + 16`` floats. No checks: see :func:`coriolis_matrix`."""
     n = q.shape[0]
-    o = 0
-    T_local = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = work[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = work[o:o + 16].reshape((4, 4)); o += 16
+    T_local, X, T_world, T_tip, o = kinematics_views(work, 0, n)
     B6 = work[o:o + 24 * n].reshape((4, n, 6)); o += 24 * n
     vecs = work[o:o + 2 * n].reshape((2, n))
     V, P, Q, F = B6[0], B6[1], B6[2], B6[3]
@@ -1133,26 +1084,18 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     motion, regressor wrenches with the current ``L_hat``, joint torques, the diagnostics on
     ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed)."""
     n = q.shape[0]
-    if K.shape[0] != 2 * n + 2 or K.shape[1] != _NCOL or W.shape[0] != adaptive_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
+    status = _inputs_status(K, 2 * n + 2, W, adaptive_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
     o = 0
     tau = W[o:o + n]; o += n
-    V_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    F = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
+    V_r, A_r, F, o = _three_sixes(W, o, n)
     L_hat = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
     min_eig = W[o:o + n]; o += n
     fro = W[o:o + n]; o += n
     jen = W[o:o + 1]; o += 1
-    breg = W[o:o + n]; o += n
-    dq_r = W[o:o + n]; o += n
-    ddq_r = W[o:o + n]; o += n
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
+    breg, dq_r, ddq_r, o = _three_vectors(W, o, n)
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
     A_eff = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
     L_new = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
@@ -1188,15 +1131,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         d0, d1, d2, d3, d4, d5 = _K6(K, G, _AD_KV, x0 - w0, x1 - w1, x2 - w2, x3 - v0, x4 - v1, x5 - v2)
         f0, f1, f2 = (a0 - c0) + d0, (a1 - c1) + d1, (a2 - c2) + d2
         f3, f4, f5 = (a3 - c3) + d3, (a4 - c4) + d4, (a5 - c5) + d5
-        if i + 1 < n:
-            k0, k1, k2, k3, k4, k5 = _XT(T_local, i + 1, F[i + 1, 0], F[i + 1, 1], F[i + 1, 2],
-                                         F[i + 1, 3], F[i + 1, 4], F[i + 1, 5])
-            f0 += k0
-            f1 += k1
-            f2 += k2
-            f3 += k3
-            f4 += k4
-            f5 += k5
+        f0, f1, f2, f3, f4, f5 = add_child_wrench(T_local, F, i, f0, f1, f2, f3, f4, f5)
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = f0, f1, f2, f3, f4, f5
         tau[i] = _xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, _IM] * ddq_r[i]
     jen[0] = math.sqrt(e2)

@@ -56,7 +56,7 @@ from amgc.compiled.layout import TIP as _TIP
 from amgc.compiled.layout import XI as _XI
 from amgc.compiled.layout import Z6 as _Z6
 from amgc.compiled.linalg import cholesky, cholesky_solve
-from amgc.compiled.spatial import screw_exp
+from amgc.compiled.spatial import inertia_apply2, screw_exp
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
 
@@ -182,26 +182,8 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
             A[i, r] += C[i, _XI + r] * dd
             V[i, r] += C[i, _XI + r] * d
     for i in range(n - 1, -1, -1):
-        # (t, f) = M V and g = M A (six independent accumulators each)
-        t0 = t1 = t2 = f0 = f1 = f2 = 0.0
-        g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-        for k in range(6):
-            x = V[i, k]
-            y = A[i, k]
-            m0, m1, m2 = C[i, _MI + k], C[i, _MI + 6 + k], C[i, _MI + 12 + k]
-            m3, m4, m5 = C[i, _MI + 18 + k], C[i, _MI + 24 + k], C[i, _MI + 30 + k]
-            t0 += m0 * x
-            t1 += m1 * x
-            t2 += m2 * x
-            f0 += m3 * x
-            f1 += m4 * x
-            f2 += m5 * x
-            g0 += m0 * y
-            g1 += m1 * y
-            g2 += m2 * y
-            g3 += m3 * y
-            g4 += m4 * y
-            g5 += m5 * y
+        # (t, f) = M V and g = M A
+        t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5 = inertia_apply2(C[i], _MI, V[i], 0, A[i], 0)
         w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2]
         v0, v1, v2 = V[i, 3], V[i, 4], V[i, 5]
         # M A - ad_V^T (t, f), ad_V^T (t, f) = (t x w + f x v, f x w)
@@ -375,6 +357,21 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
     return True
 
 
+@njit(**HELPER)
+def kinematics_views(work, o, n):
+    """``T_local`` (n, 4, 4), ``X`` (n, 6, 6), ``T_world`` (n, 4, 4), ``T_world_tip`` (4, 4)
+    carved from the flat ``work`` buffer from offset ``o`` (``68 n + 16`` floats), and the
+    offset after them."""
+    T_local = work[o:o + 16 * n].reshape((n, 4, 4))
+    o += 16 * n
+    X = work[o:o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    T_world = work[o:o + 16 * n].reshape((n, 4, 4))
+    o += 16 * n
+    T_world_tip = work[o:o + 16].reshape((4, 4))
+    return T_local, X, T_world, T_world_tip, o + 16
+
+
 # ----------------------------------------------------------------------------- kernels
 # Every kernel takes the constants ``C`` first and returns a status code (module docstring);
 # nothing is written unless the inputs pass the shape and finiteness checks.
@@ -470,11 +467,7 @@ def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
         return BAD_SHAPE
     if not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):
         return NON_FINITE
-    o = 0
-    T_local = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = work[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_world_tip = work[o:o + 16].reshape((4, 4)); o += 16
+    T_local, X, T_world, T_world_tip, o = kinematics_views(work, 0, n)
     VAF = work[o:o + 18 * n].reshape((3, n, 6)); o += 18 * n
     Ic = work[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
     HL = work[o:o + 2 * n * n].reshape((2, n, n)); o += 2 * n * n

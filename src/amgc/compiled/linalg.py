@@ -23,6 +23,19 @@ JACOBI_SWEEPS = 60
 
 
 @njit(**HELPER)
+def jacobi_rotation(theta):
+    """``(t, c, s)`` of the Jacobi rotation for ``theta = (a_qq - a_pp) / (2 a_pq)`` (Golub &
+    Van Loan's smaller angle: ``t = sgn(theta) / (|theta| + sqrt(theta^2 + 1))``, ``1 / (2 theta)``
+    beyond 1e150 where ``theta^2`` would overflow), ``c = 1 / sqrt(t^2 + 1)``, ``s = t c``."""
+    if abs(theta) > 1e150:
+        t = 0.5 / theta
+    else:
+        t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+    c = 1.0 / math.sqrt(t * t + 1.0)
+    return t, c, t * c
+
+
+@njit(**HELPER)
 def cholesky(H, L):
     """``H = L L^T`` (``L`` lower triangular, zeros above); ``False`` when ``H`` is not
     numerically positive definite (``np.linalg.cholesky`` would raise)."""
@@ -102,13 +115,7 @@ def eigh4(A, w, U, vectors):
                     A[q, p] = 0.0
                     continue
                 rotated = True
-                theta = (aqq - app) / (2.0 * apq)
-                if abs(theta) > 1e150:
-                    t = 0.5 / theta
-                else:
-                    t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
+                t, c, s = jacobi_rotation((aqq - app) / (2.0 * apq))
                 for k in range(4):
                     if k != p and k != q:
                         akp, akq = A[k, p], A[k, q]

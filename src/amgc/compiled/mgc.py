@@ -80,7 +80,7 @@ from amgc.compiled.layout import TIP as _TIP
 from amgc.compiled.layout import XI as _XI
 from amgc.compiled.layout import Z6 as _Z6
 from amgc.compiled.layout import pack_constants
-from amgc.compiled.spatial import ad_inv_apply, screw_exp
+from amgc.compiled.spatial import ad_inv_apply, inertia_apply2, screw_exp
 from amgc.compiled.spatial import bracket as _bracket
 from amgc.compiled.spatial import cross as _cross
 from amgc.lie.pseudo_inertia import SERIES_CUTOFF as _SERIES_CUTOFF
@@ -139,19 +139,17 @@ BODY_BLOCKS = (
 TAIL_BLOCKS = (("a_T_world_tip", 16), ("d_T_world_tip", 16), ("lyapunov_total", 1),
                ("power_residual", 1), ("lyapunov_adaptive_total", 1))
 
-_B = {}
-_w = 0
-for _name, _width in BODY_BLOCKS:
-    _B[_name] = _w
-    _w += _width
-_BODY_WIDTH = _w
-_T = {}
-_w = 0
-for _name, _width in TAIL_BLOCKS:
-    _T[_name] = _w
-    _w += _width
-_TAIL_WIDTH = _w
-del _w, _name, _width
+def _offsets(blocks) -> tuple[dict[str, int], int]:
+    """``name -> offset`` of consecutive ``(name, width)`` blocks, and their total width."""
+    offsets, w = {}, 0
+    for name, width in blocks:
+        offsets[name] = w
+        w += width
+    return offsets, w
+
+
+_B, _BODY_WIDTH = _offsets(BODY_BLOCKS)
+_T, _TAIL_WIDTH = _offsets(TAIL_BLOCKS)
 
 # block starts (multiplied by n at run time) as plain ints for numba
 _ACT = _B["a_q"]                 # first block of the actual pass
@@ -567,25 +565,7 @@ def _body_required_wrench(P, S, n, i):
     vr = n * _VR + 6 * i
     ar = n * _AR + 6 * i
     # (t, f) = M V^r and g = M A^r
-    t0 = t1 = t2 = f0 = f1 = f2 = 0.0
-    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-    for k in range(6):
-        x = S[vr + k]
-        y = S[ar + k]
-        m0, m1, m2 = S[mo + k], S[mo + 6 + k], S[mo + 12 + k]
-        m3, m4, m5 = S[mo + 18 + k], S[mo + 24 + k], S[mo + 30 + k]
-        t0 += m0 * x
-        t1 += m1 * x
-        t2 += m2 * x
-        f0 += m3 * x
-        f1 += m4 * x
-        f2 += m5 * x
-        g0 += m0 * y
-        g1 += m1 * y
-        g2 += m2 * y
-        g3 += m3 * y
-        g4 += m4 * y
-        g5 += m5 * y
+    t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5 = inertia_apply2(S, mo, S, vr, S, ar)
     w0, w1, w2 = S[va], S[va + 1], S[va + 2]
     v0, v1, v2 = S[va + 3], S[va + 4], S[va + 5]
     # - ad_V^T (t, f) = -(t x w + f x v, f x w)

@@ -133,3 +133,42 @@ def screw_exp(C, i, qi):
             s0 * e02 + s1 * e12 + s2 * e22, s0 * pe0 + s1 * pe1 + s2 * pe2 + C[i, T0 + 7],
             k0 * e00 + k1 * e10 + k2 * e20, k0 * e01 + k1 * e11 + k2 * e21,
             k0 * e02 + k1 * e12 + k2 * e22, k0 * pe0 + k1 * pe1 + k2 * pe2 + C[i, T0 + 11])
+
+
+@njit(**HELPER)
+def add_child_wrench(T, F, i, g0, g1, g2, g3, g4, g5):
+    """``G + X_{i+1}^T F_{i+1}`` when body ``i`` has a child (``i + 1 < n``, ``F``: (n, 6)
+    wrenches, ``T``: (n, 4, 4) local poses), else ``G``: the wrench recursion's (eq. ``Fi``)
+    only message from the child."""
+    if i + 1 < F.shape[0]:
+        j = i + 1
+        k0, k1, k2, k3, k4, k5 = XT(T, j, F[j, 0], F[j, 1], F[j, 2], F[j, 3], F[j, 4], F[j, 5])
+        return g0 + k0, g1 + k1, g2 + k2, g3 + k3, g4 + k4, g5 + k5
+    return g0, g1, g2, g3, g4, g5
+
+
+@njit(**HELPER)
+def inertia_apply2(B, o, X, xo, Y, yo):
+    """``(M x, M y)`` (12 scalars) for the 6x6 ``M`` stored row-major at ``B[o:o+36]`` and the
+    6-vectors ``x = X[xo:xo+6]``, ``y = Y[yo:yo+6]`` (all 1-D), six independent accumulators
+    each (``M V`` and ``M A`` of the wrench recursion, eq. ``Fi``)."""
+    t0 = t1 = t2 = f0 = f1 = f2 = 0.0
+    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+    for k in range(6):
+        x = X[xo + k]
+        y = Y[yo + k]
+        m0, m1, m2 = B[o + k], B[o + 6 + k], B[o + 12 + k]
+        m3, m4, m5 = B[o + 18 + k], B[o + 24 + k], B[o + 30 + k]
+        t0 += m0 * x
+        t1 += m1 * x
+        t2 += m2 * x
+        f0 += m3 * x
+        f1 += m4 * x
+        f2 += m5 * x
+        g0 += m0 * y
+        g1 += m1 * y
+        g2 += m2 * y
+        g3 += m3 * y
+        g4 += m4 * y
+        g5 += m5 * y
+    return t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5

@@ -1,0 +1,204 @@
+"""The compiled layer as a whole: one cache fingerprint over the package, invalidation of a
+stale disk cache, the binding protocols, and no private names imported across packages."""
+
+from __future__ import annotations
+
+import ast
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import amgc
+from amgc.compiled import binding_covers, cache, jit_disabled_by_environment
+
+SRC = Path(amgc.__file__).resolve().parent
+JIT = not jit_disabled_by_environment()
+
+
+# ----------------------------------------------------------------------------- fingerprint
+def _copy_package(tmp_path: Path) -> Path:
+    dst = tmp_path / "compiled"
+    shutil.copytree(SRC / "compiled", dst, ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
+
+
+def test_fingerprint_covers_every_file_of_the_package(tmp_path):
+    pkg = _copy_package(tmp_path)
+    fp = cache.fingerprint(pkg)
+    assert fp == cache.fingerprint(pkg)
+    for name in ("spatial.py", "linalg.py", "mgc.py", "layout.py"):
+        f = pkg / name
+        text = f.read_text()
+        f.write_text(text + "\n# edited\n")
+        assert cache.fingerprint(pkg) != fp, name
+        f.write_text(text)
+        assert cache.fingerprint(pkg) == fp, name
+    (pkg / "extra.py").write_text("X = 1\n")
+    assert cache.fingerprint(pkg) != fp
+
+
+def test_fingerprint_covers_the_imported_constants(tmp_path):
+    pkg = _copy_package(tmp_path)
+    c = cache._constants()
+    assert cache.fingerprint(pkg, c) == cache.fingerprint(pkg)
+    bumped = (c[0] * 2,) + c[1:]
+    assert cache.fingerprint(pkg, bumped) != cache.fingerprint(pkg, c)
+
+
+def test_a_changed_kernel_file_invalidates_the_cache(tmp_path):
+    """A cache directory stamped with one fingerprint: unchanged sources keep the cached
+    kernels, an edit of one kernel file drops every one of them (not only that file's)."""
+    pkg = _copy_package(tmp_path)
+    cdir = tmp_path / "cache"
+    cdir.mkdir()
+    assert cache.invalidate_if_stale(cdir, cache.fingerprint(pkg)) is True  # no stamp yet
+    entries = ["mgc.amgc_step_kernel-1.py311.nbi", "mgc.amgc_step_kernel-1.py311.1.nbc",
+               "dynamics.rnea_kernel-3.py311.nbi", "loop.run_ticks-9.py311.nbi"]
+    for e in entries:
+        (cdir / e).write_bytes(b"cached")
+    assert cache.invalidate_if_stale(cdir, cache.fingerprint(pkg)) is False
+    assert sorted(p.name for p in cdir.glob("*.nb?")) == sorted(entries)
+    spatial = pkg / "spatial.py"
+    spatial.write_text(spatial.read_text().replace("EXP_SMALL_ANGLE", "EXP_SMALL_ANGLE ", 1))
+    assert cache.invalidate_if_stale(cdir, cache.fingerprint(pkg)) is True
+    assert list(cdir.glob("*.nb?")) == []
+    assert (cdir / cache.STAMP).read_text().strip() == cache.fingerprint(pkg)
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_the_package_cache_is_stamped_with_the_current_fingerprint():
+    from amgc.compiled import mgc  # noqa: F401  (imported: the check ran)
+
+    directory = cache.cache_dir()
+    if directory is None:
+        pytest.skip("numba found no writable cache directory")
+    assert (directory / cache.STAMP).read_text().strip() == cache.fingerprint()
+    assert cache.ensure_fresh() in (True, False)  # once per process: no second invalidation
+    assert cache.invalidate_if_stale(directory, cache.fingerprint()) is False
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_end_to_end_a_stale_cache_is_recompiled(tmp_path):
+    """A copy of the package: first import compiles and caches the kernels; editing a helper
+    file that numba's own per-file stamp would not notice makes the next import recompile."""
+    root = tmp_path / "src"
+    shutil.copytree(SRC, root / "amgc", ignore=shutil.ignore_patterns("__pycache__"))
+    env = dict(os.environ, PYTHONPATH=str(root))
+    env.pop("NUMBA_CACHE_DIR", None)
+    code = "import amgc.compiled.dynamics"
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert "compiling kernels (once): dynamics" in first.stderr
+    second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert "compiling" not in second.stderr
+    linalg = root / "amgc" / "compiled" / "linalg.py"
+    linalg.write_text(linalg.read_text() + "\n# a change in an inlined helper\n")
+    third = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert "compiling kernels (once): dynamics" in third.stderr
+
+
+# ----------------------------------------------------------------------------- protocols
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+@pytest.mark.parametrize("name", ["mgc", "amgc", "ctc", "vdc", "gic", "slotine-li", "lee-natural"])
+def test_every_compiled_controller_exposes_its_tick_one_way(name):
+    from amgc.control.base import CompiledTick, compiled_tick_applies
+    from amgc.control.registry import make_controller
+    from amgc.model.robots import heavy_duty_4r
+
+    robot = heavy_duty_4r()
+    ctrl = make_controller(name, robot)
+    tick = ctrl.compiled_tick()
+    assert isinstance(tick, CompiledTick) and compiled_tick_applies(ctrl)
+    assert tick.S.ndim == 1 and tick.P.ndim == 2
+    assert np.shares_memory(ctrl.tau, tick.S)
+    for v in ctrl.diagnostics().values():
+        assert np.shares_memory(v, tick.S)
+    n = robot.dof
+    q = np.full(n, 0.1)
+    z = np.zeros(n)
+    ctrl.reset()
+    assert tick.step(tick.P, tick.S, q, z, z, z, z) == 0
+    tau = ctrl.tau.copy()
+    ctrl.reset()
+    assert np.array_equal(ctrl.step(0.0, q, z, z, z, z), tau)
+    ctrl.reset()
+    assert np.allclose(tick.finish(0.0, -1, q, z, z, z, z), tau, rtol=1e-10, atol=1e-9)  # retry / reference
+
+
+def test_a_subclass_changing_the_law_is_not_covered():
+    class Base:
+        def compiled_tick(self):
+            return None
+
+        def step_reference(self):
+            return 1
+
+    class Same(Base):
+        pass
+
+    class Changed(Base):
+        def step_reference(self):
+            return 2
+
+    class Declared(Changed):
+        compiled_tick = Base.compiled_tick
+
+    assert binding_covers(Base(), "compiled_tick", ("step_reference",))
+    assert binding_covers(Same(), "compiled_tick", ("step_reference",))
+    assert not binding_covers(Changed(), "compiled_tick", ("step_reference",))
+    assert binding_covers(Declared(), "compiled_tick", ("step_reference",))
+    assert not binding_covers(object(), "compiled_tick", ("step_reference",))
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_the_native_plant_exposes_its_compiled_step():
+    from amgc.model.robots import heavy_duty_4r
+    from amgc.sim.plants import CompiledPlant, make_plant
+
+    robot = heavy_duty_4r()
+    plant = make_plant("native", robot, damping=0.5)
+    cp = plant.compiled_plant()
+    assert isinstance(cp, CompiledPlant) and cp.substeps == plant.substeps
+    plant.reset(np.full(robot.dof, 0.2))
+    assert np.array_equal(cp.q, plant.q)  # the live state
+    assert np.array_equal(cp.viscous, np.full(robot.dof, 0.5))
+    assert make_plant("native", robot, friction_coulomb=1.0).compiled_plant() is None
+    plant.set_time(0.25)
+    assert plant.time == 0.25
+
+
+# ----------------------------------------------------------------------------- private names
+def _private_imports() -> list[str]:
+    """``from amgc.<pkg>... import _name`` in a module of another package of amgc."""
+    found = []
+    for f in sorted(SRC.rglob("*.py")):
+        parts = f.relative_to(SRC.parent).with_suffix("").parts
+        pkg = parts[1] if len(parts) > 2 else None
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("amgc."):
+                src_parts = node.module.split(".")
+                if src_parts[1] == pkg or not (SRC / src_parts[1]).is_dir():
+                    continue  # the same package, or a module of the root package (amgc._validation)
+                for alias in node.names:
+                    if alias.name.startswith("_") or any(p.startswith("_") for p in src_parts[2:]):
+                        found.append(f"{f.relative_to(SRC.parent)}:{node.lineno}: {node.module}.{alias.name}")
+    return found
+
+
+def test_no_module_imports_another_packages_private_names():
+    assert _private_imports() == []
+
+
+def test_the_private_import_check_can_fail(tmp_path, monkeypatch):
+    root = tmp_path / "amgc"
+    (root / "a").mkdir(parents=True)
+    (root / "b").mkdir()
+    (root / "b" / "m.py").write_text("from amgc.a.x import _hidden\n")
+    (root / "a" / "x.py").write_text("from amgc.a.y import _ok\n")
+    monkeypatch.setattr(sys.modules[__name__], "SRC", root)
+    assert _private_imports() == ["amgc/b/m.py:1: amgc.a.x._hidden"]
