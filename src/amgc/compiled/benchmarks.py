@@ -96,14 +96,19 @@ from amgc.compiled.layout import pack_constants
 from amgc.compiled.linalg import JACOBI_SWEEPS as _JACOBI_SWEEPS
 from amgc.compiled.linalg import JACOBI_TOL as _JACOBI_TOL
 from amgc.compiled.linalg import cholesky as _cholesky
+from amgc.compiled.inertia import (
+    EXP_OK,
+    adaptation_direction,
+    adaptation_rate,
+    bregman,
+    spatial_apply,
+    spd_exp_step,
+)
 from amgc.compiled.linalg import eigh4 as _eigh4
 from amgc.compiled.linalg import jacobi_rotation
 from amgc.compiled.linalg import lower_inverse_T as _lower_inverse_T
-from amgc.compiled.linalg import mm4 as _mm4
-from amgc.compiled.linalg import mm4_tn as _mm4_tn
 from amgc.compiled.linalg import spectral4 as _spectral4
 from amgc.compiled.spatial import X as _X
-from amgc.compiled.spatial import XT as _XT
 from amgc.compiled.spatial import ad_inv_apply, add_child_wrench
 from amgc.compiled.spatial import ad_T as _ad_T
 from amgc.compiled.spatial import bracket as _bracket
@@ -839,154 +844,12 @@ _AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE = 0, 36, 37, 38,
 
 
 @njit(**_inl)
-def _M_hat(L, i, x0, x1, x2, x3, x4, x5):
-    """``M(L_i) x`` for the spatial inertia of the (symmetrised) pseudo-inertia ``L[i]``
-    (:func:`amgc.lie.pseudo_inertia.spatial_from_pseudo`): ``I_O = tr(Sigma) 1 - Sigma``,
-    ``M x = (I_O x_w + h x x_v, m x_v - h x x_w)``."""
-    s00, s11, s22 = L[i, 0, 0], L[i, 1, 1], L[i, 2, 2]
-    s01 = 0.5 * (L[i, 0, 1] + L[i, 1, 0])
-    s02 = 0.5 * (L[i, 0, 2] + L[i, 2, 0])
-    s12 = 0.5 * (L[i, 1, 2] + L[i, 2, 1])
-    h0 = 0.5 * (L[i, 0, 3] + L[i, 3, 0])
-    h1 = 0.5 * (L[i, 1, 3] + L[i, 3, 1])
-    h2 = 0.5 * (L[i, 2, 3] + L[i, 3, 2])
-    m = L[i, 3, 3]
-    tr = s00 + s11 + s22
-    a0, a1, a2 = _cross(h0, h1, h2, x3, x4, x5)
-    b0, b1, b2 = _cross(h0, h1, h2, x0, x1, x2)
-    return ((tr - s00) * x0 - s01 * x1 - s02 * x2 + a0,
-            -s01 * x0 + (tr - s11) * x1 - s12 * x2 + a1,
-            -s02 * x0 - s12 * x1 + (tr - s22) * x2 + a2,
-            m * x3 - b0, m * x4 - b1, m * x5 - b2)
-
-
-@njit(**_inl)
-def _hat4(out, w0, w1, w2, v0, v1, v2):
-    """``out = [[w^, v], [0, 0]]`` (:func:`amgc.lie.se3.hat`)."""
-    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = 0.0, -w2, w1, v0
-    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = w2, 0.0, -w0, v1
-    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = -w1, w0, 0.0, v2
-    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 0.0
-
-
-@njit(**_inl)
-def _adaptation_direction(s, V, V_r, A, S4, out):
-    """``out = Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)`` (4, 4), the symmetric matrix with
-    ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)`` (:func:`amgc.control.amgc.adaptation_direction`).
-    ``S4``: (4, 4, 4) scratch."""
-    _hat4(S4[0], s[0], s[1], s[2], s[3], s[4], s[5])
-    _hat4(S4[1], A[0], A[1], A[2], A[3], A[4], A[5])
-    _mm4_tn(S4[0], S4[1], S4[2])
-    u0, u1, u2, u3, u4, u5 = _bracket(V[0], V[1], V[2], V[3], V[4], V[5], s[0], s[1], s[2], s[3], s[4], s[5])
-    _hat4(S4[0], u0, u1, u2, u3, u4, u5)
-    _hat4(S4[1], V_r[0], V_r[1], V_r[2], V_r[3], V_r[4], V_r[5])
-    _mm4_tn(S4[0], S4[1], S4[3])
-    for r in range(4):
-        for c in range(4):
-            out[r, c] = 0.5 * ((S4[2, r, c] - S4[3, r, c]) + (S4[2, c, r] - S4[3, c, r]))
-
-
-@njit(**_inl)
 def _spd_exp_step(S, Si, D, dt, S4, mu, out):
-    """``out = Exp_L(dt D) = L^{1/2} expm(X) L^{1/2}``, ``X = sym(dt Si sym(D) Si)`` (4, 4)
-    for ``S = L^{1/2}``, ``Si = L^{-1/2}``, written as the Gram matrix ``out = sym(C C^T)``
-    with ``C = S expm(X / 2)``, as :func:`amgc.lie.pseudo_inertia.spd_exp_step` does with
-    ``C = S V exp(mu / 2)`` (``X = V diag(mu) V^T``; the two ``C`` differ by the orthogonal
-    ``V^T`` on the right, so ``C C^T`` is the same).
-
-    ``|X|_F <= _TAYLOR_NORM`` (every step of a run: on the 4R's circle from an offset start,
-    ``|X|_F`` <= 2.3e-3, median 3e-4, at 1 kHz): ``expm(X / 2)``
-    by its Taylor series to full precision (terms below 1e-17), and ``|mu| <= |X|_F`` is far
-    inside the reference's bound. Otherwise exactly the reference's steps: ``mu, V`` by
-    :func:`_eigh4`, ``False`` (``out`` untouched) where the reference raises (``|mu| > 700``),
-    ``C = S V exp(mu / 2)``. ``False`` also for a non-finite result. ``S4``: (4, 4, 4) scratch."""
-    T1, T2, E, P = S4[0], S4[1], S4[2], S4[3]
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (D[r, c] + D[c, r])
-    _mm4(Si, T1, T2)
-    _mm4(T2, Si, T1)
-    for r in range(4):
-        for c in range(4):
-            T2[r, c] = dt * T1[r, c]
-    x2 = 0.0
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (T2[r, c] + T2[c, r])
-            x2 += T1[r, c] * T1[r, c]
-    if x2 <= _TAYLOR_NORM * _TAYLOR_NORM:
-        # E = expm(X/2) = sum_k (X/2)^k / k!, P the current term
-        for r in range(4):
-            for c in range(4):
-                P[r, c] = 0.5 * T1[r, c]
-                E[r, c] = (1.0 if r == c else 0.0) + P[r, c]
-        for k in range(2, 40):
-            _mm4(P, T1, T2)
-            big = 0.0
-            for r in range(4):
-                for c in range(4):
-                    P[r, c] = T2[r, c] * (0.5 / k)
-                    E[r, c] += P[r, c]
-                    big = max(big, abs(P[r, c]))
-            if big <= 1e-17:
-                break
-        _mm4(S, E, T2)
-    else:
-        _eigh4(T1, mu, E, True)
-        lo = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
-        hi = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
-        if lo < -_EXP_LIMIT or hi > _EXP_LIMIT:
-            return False
-        _mm4(S, E, T2)
-        for c in range(4):
-            e = math.exp(0.5 * mu[c])
-            for r in range(4):
-                T2[r, c] *= e
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = T2[r, 0] * T2[c, 0] + T2[r, 1] * T2[c, 1] + T2[r, 2] * T2[c, 2] + T2[r, 3] * T2[c, 3]
-            if not math.isfinite(T1[r, c]):
-                return False
-    for r in range(4):
-        for c in range(4):
-            out[r, c] = 0.5 * (T1[r, c] + T1[c, r])
-    return True
-
-
-@njit(**_inl)
-def _bregman(Lt, Lh, Si, gamma, S4, lam):
-    """Log-det Bregman divergence ``gamma sum_j (lambda_j - 1 - log lambda_j)`` over the
-    eigenvalues of ``Lh^{-1} Lt`` (those of ``Si sym(Lt) Si``, ``Si = Lh^{-1/2}``), with the
-    series of :func:`amgc.lie.pseudo_inertia._lambda_minus_log_minus_one` near 1 and
-    exactly 0.0 for identical inputs (:func:`amgc.lie.pseudo_inertia.bregman_logdet`)."""
-    equal = True
-    for r in range(4):
-        for c in range(4):
-            if Lt[r, c] != Lh[r, c]:
-                equal = False
-    if equal:
-        return 0.0
-    T1, T2, U = S4[0], S4[1], S4[2]
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (Lt[r, c] + Lt[c, r])
-    _mm4(Si, T1, T2)
-    _mm4(T2, Si, T1)
-    for r in range(4):
-        for c in range(4):
-            T2[r, c] = 0.5 * (T1[r, c] + T1[c, r])
-    _eigh4(T2, lam, U, False)
-    total = 0.0
-    for j in range(4):
-        x = lam[j] - 1.0
-        if abs(x) < _SERIES_CUTOFF:
-            acc = 0.0
-            for k in range(13, 1, -1):
-                acc = acc * x + ((1.0 if k % 2 == 0 else -1.0) / k)
-            total += acc * x * x
-        else:
-            total += x - math.log1p(x)
-    return gamma * total
+    """Lee-Kwon-Park's exponential-map step: :func:`amgc.compiled.inertia.spd_exp_step` with
+    ``G = S = L^{1/2}``, ``G^{-T} = Si = L^{-1/2}``, the Taylor series up to
+    ``|X|_F <= _TAYLOR_NORM`` and the reference's eigenvalue route beyond; ``False`` (``out``
+    untouched) where the reference raises or the result is not finite."""
+    return spd_exp_step(S, Si, D, dt, _TAYLOR_NORM, True, S4, mu, out) == EXP_OK
 
 
 def adaptive_workspace(n: int) -> list:
@@ -1124,9 +987,9 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         b0, b1, b2, b3, b4, b5 = _bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5)
         A_eff[i, 0], A_eff[i, 1], A_eff[i, 2] = A_r[i, 0] + b0, A_r[i, 1] + b1, A_r[i, 2] + b2
         A_eff[i, 3], A_eff[i, 4], A_eff[i, 5] = A_r[i, 3] + b3, A_r[i, 4] + b4, A_r[i, 5] + b5
-        a0, a1, a2, a3, a4, a5 = _M_hat(L_hat, i, A_eff[i, 0], A_eff[i, 1], A_eff[i, 2],
+        a0, a1, a2, a3, a4, a5 = spatial_apply(L_hat[i], A_eff[i, 0], A_eff[i, 1], A_eff[i, 2],
                                         A_eff[i, 3], A_eff[i, 4], A_eff[i, 5])
-        m0, m1, m2, m3, m4, m5 = _M_hat(L_hat, i, x0, x1, x2, x3, x4, x5)
+        m0, m1, m2, m3, m4, m5 = spatial_apply(L_hat[i], x0, x1, x2, x3, x4, x5)
         c0, c1, c2, c3, c4, c5 = _ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)
         d0, d1, d2, d3, d4, d5 = _K6(K, G, _AD_KV, x0 - w0, x1 - w1, x2 - w2, x3 - v0, x4 - v1, x5 - v2)
         f0, f1, f2 = (a0 - c0) + d0, (a1 - c1) + d1, (a2 - c2) + d2
@@ -1155,7 +1018,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         if has_true:
             if spd:
                 _K4(K, g + i, _AD_LTRUE, Lt)
-                breg[i] = _bregman(Lt, Lh, Si, gamma, S4, lam)
+                breg[i] = bregman(Lt, Lh, Si, gamma, S4, lam)
             else:
                 breg[i] = math.inf
         for k in range(6):
@@ -1165,12 +1028,9 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
             if not spd:
                 status = ADAPTATION_REFUSED
                 continue
-            _adaptation_direction(s, V[i], V_r[i], A_eff[i], S4, Lc)
-            _mm4(Lh, Lc, T4)
-            _mm4(T4, Lh, D)
-            for r in range(4):
-                for c in range(4):
-                    D[r, c] = D[r, c] / gamma - sigma * (Lh[r, c] - K[g + i, _AD_L0 + 4 * r + c])
+            adaptation_direction(V[i], 0, V_r[i], 0, A_eff[i], 0, S4, Lc)
+            _K4(K, g + i, _AD_L0, A4)
+            adaptation_rate(Lh, Lc, A4, gamma, sigma, T4, D)
             if not _spd_exp_step(Sq, Si, D, dt, S4, mu, L_new[i]):
                 status = ADAPTATION_REFUSED
         else:

@@ -79,11 +79,20 @@ from amgc.compiled.layout import NCOL as _NCOL
 from amgc.compiled.layout import TIP as _TIP
 from amgc.compiled.layout import XI as _XI
 from amgc.compiled.layout import Z6 as _Z6
+from amgc.compiled.inertia import (
+    EXP_OK,
+    adaptation_direction,
+    adaptation_rate,
+    bregman,
+    relative_eigvals,
+    spatial_store,
+    spd_exp_step,
+)
 from amgc.compiled.layout import pack_constants
+from amgc.compiled.linalg import cholesky, eigh4, lower_inverse_T
 from amgc.compiled.spatial import ad_inv_apply, inertia_apply2, screw_exp
 from amgc.compiled.spatial import bracket as _bracket
 from amgc.compiled.spatial import cross as _cross
-from amgc.lie.pseudo_inertia import SERIES_CUTOFF as _SERIES_CUTOFF
 from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
 
@@ -137,7 +146,7 @@ BODY_BLOCKS = (
 )
 #: Blocks after the per-body ones: (name, numbers).
 TAIL_BLOCKS = (("a_T_world_tip", 16), ("d_T_world_tip", 16), ("lyapunov_total", 1),
-               ("power_residual", 1), ("lyapunov_adaptive_total", 1))
+               ("power_residual", 1), ("lyapunov_adaptive_total", 1), ("work4", 132))
 
 def _offsets(blocks) -> tuple[dict[str, int], int]:
     """``name -> offset`` of consecutive ``(name, width)`` blocks, and their total width."""
@@ -166,7 +175,7 @@ _D_ETA, _D_TWE, _D_LYB, _D_LYJ, _D_RES, _D_PF = (
 _D_LN, _D_LMIN, _D_BREG, _D_DR, _D_LMAX = (
     _B[k] for k in ("Lhat_norm", "Lhat_min_eig", "bregman", "riemannian_distance", "lambda_max_ratio"))
 _LN = _B["L_new"]
-_T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA = (_T[k] for k, _ in TAIL_BLOCKS)
+_T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA, _T_W4 = (_T[k] for k, _ in TAIL_BLOCKS)
 
 
 def state_size(n: int) -> int:
@@ -240,8 +249,6 @@ _min = types.Array(_f8, 2, "C", readonly=True)
 _Q_A_R = tuple(reversed(_Q_A))
 _Q_B_R = tuple(reversed(_Q_B))
 _Q_C_R = tuple(reversed(_Q_C))
-# x - log(1 + x) = sum_{k>=2} (-1)^k x^k / k, coefficients k = 13 .. 2 (pseudo_inertia)
-_BREGMAN_SERIES = tuple(((-1.0) ** k) / k for k in range(13, 1, -1))
 
 
 # ----------------------------------------------------------------------------- small algebra
@@ -721,234 +728,18 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
     return OK
 
 
-# ----------------------------------------------------------------------------- 4x4 algebra
-# Kept in registers: a symmetric 4x4 as the 10 numbers of its upper triangle, row by row
-# (s00, s01, s02, s03, s11, s12, s13, s22, s23, s33); a lower-triangular one as
-# (g00, g10, g11, g20, g21, g22, g30, g31, g32, g33); rows as 4-tuples.
+# ----------------------------------------------------------------------------- adaptation
+# AMGC's step of eq. ``M_adapt`` on the pseudo-inertia algebra shared with Lee-Kwon-Park
+# (amgc.compiled.inertia); 4x4 matrices are views of ``S`` (``L_hat``, ``L_new``, the scratch
+# block ``work4``) and of ``P`` (``L0``, ``L_true``).
 @njit(**_helper)
-def _sym_load(S, o):
-    """The symmetric 4x4 at ``S[o:o+16]`` (row-major; upper triangle read)."""
-    return (S[o], S[o + 1], S[o + 2], S[o + 3], S[o + 5], S[o + 6], S[o + 7], S[o + 10], S[o + 11],
-            S[o + 15])
-
-
-@njit(**_helper)
-def _sym_load_p(P, i, c):
-    """The symmetric 4x4 at ``P[i, c:c+16]`` (row-major; upper triangle read)."""
-    return (P[i, c], P[i, c + 1], P[i, c + 2], P[i, c + 3], P[i, c + 5], P[i, c + 6], P[i, c + 7],
-            P[i, c + 10], P[i, c + 11], P[i, c + 15])
-
-
-@njit(**_helper)
-def _sym_store(S, o, a):
-    """Write the symmetric ``a`` (both triangles) to ``S[o:o+16]``."""
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    S[o], S[o + 1], S[o + 2], S[o + 3] = a00, a01, a02, a03
-    S[o + 4], S[o + 5], S[o + 6], S[o + 7] = a01, a11, a12, a13
-    S[o + 8], S[o + 9], S[o + 10], S[o + 11] = a02, a12, a22, a23
-    S[o + 12], S[o + 13], S[o + 14], S[o + 15] = a03, a13, a23, a33
-
-
-@njit(**_helper)
-def _sym_rows(a):
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    return (a00, a01, a02, a03), (a01, a11, a12, a13), (a02, a12, a22, a23), (a03, a13, a23, a33)
-
-
-@njit(**_helper)
-def _dot4(x, y):
-    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3]
-
-
-@njit(**_helper)
-def _upper_of_product(r0, r1, r2, r3, c0, c1, c2, c3):
-    """Upper triangle of the product with rows ``r_k`` (left factor) and columns ``c_k``
-    (right factor), for products known to be symmetric."""
-    return (_dot4(r0, c0), _dot4(r0, c1), _dot4(r0, c2), _dot4(r0, c3), _dot4(r1, c1), _dot4(r1, c2),
-            _dot4(r1, c3), _dot4(r2, c2), _dot4(r2, c3), _dot4(r3, c3))
-
-
-@njit(**_helper)
-def _combine(a, x, b, y):
-    """``a x + b y`` for two 4-tuples."""
-    return a * x[0] + b * y[0], a * x[1] + b * y[1], a * x[2] + b * y[2], a * x[3] + b * y[3]
-
-
-@njit(**_helper)
-def _lower_rows_times(g, m0, m1, m2, m3):
-    """Rows of ``G M`` for the lower-triangular ``g`` and the rows ``m_k`` of ``M``."""
-    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = g
-    r0 = (g00 * m0[0], g00 * m0[1], g00 * m0[2], g00 * m0[3])
-    r1 = _combine(g10, m0, g11, m1)
-    t2 = _combine(g20, m0, g21, m1)
-    r2 = (t2[0] + g22 * m2[0], t2[1] + g22 * m2[1], t2[2] + g22 * m2[2], t2[3] + g22 * m2[3])
-    t3 = _combine(g30, m0, g31, m1)
-    u3 = _combine(g32, m2, g33, m3)
-    r3 = (t3[0] + u3[0], t3[1] + u3[1], t3[2] + u3[2], t3[3] + u3[3])
-    return r0, r1, r2, r3
-
-
-@njit(**_helper)
-def _lower_rows(g):
-    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = g
-    return (g00, 0.0, 0.0, 0.0), (g10, g11, 0.0, 0.0), (g20, g21, g22, 0.0), (g30, g31, g32, g33)
-
-
-@njit(**_helper)
-def _congruence(gi, a):
-    """``Gi A Gi^T`` (symmetric) for the lower-triangular ``gi`` and the symmetric ``a``."""
-    a0, a1, a2, a3 = _sym_rows(a)
-    t0, t1, t2, t3 = _lower_rows_times(gi, a0, a1, a2, a3)
-    h0, h1, h2, h3 = _lower_rows(gi)
-    return _upper_of_product(t0, t1, t2, t3, h0, h1, h2, h3)
-
-
-@njit(**_helper)
-def _cholesky(a):
-    """``(ok, G)``: the lower Cholesky factor of the symmetric ``a``; ``ok`` is ``False`` when
-    ``a`` is not numerically positive definite."""
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if not a00 > 0.0:
-        return False, z
-    g00 = math.sqrt(a00)
-    g10, g20, g30 = a01 / g00, a02 / g00, a03 / g00
-    d = a11 - g10 * g10
-    if not d > 0.0:
-        return False, z
-    g11 = math.sqrt(d)
-    g21 = (a12 - g20 * g10) / g11
-    g31 = (a13 - g30 * g10) / g11
-    d = a22 - g20 * g20 - g21 * g21
-    if not d > 0.0:
-        return False, z
-    g22 = math.sqrt(d)
-    g32 = (a23 - g30 * g20 - g31 * g21) / g22
-    d = a33 - g30 * g30 - g31 * g31 - g32 * g32
-    if not d > 0.0:
-        return False, z
-    return True, (g00, g10, g11, g20, g21, g22, g30, g31, g32, math.sqrt(d))
-
-
-@njit(**_helper)
-def _lower_inverse(g):
-    """Inverse of the lower-triangular ``g`` (lower-triangular)."""
-    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = g
-    h00, h11, h22, h33 = 1.0 / g00, 1.0 / g11, 1.0 / g22, 1.0 / g33
-    h10 = -(g10 * h00) * h11
-    h21 = -(g21 * h11) * h22
-    h20 = -(g20 * h00 + g21 * h10) * h22
-    h32 = -(g32 * h22) * h33
-    h31 = -(g31 * h11 + g32 * h21) * h33
-    h30 = -(g30 * h00 + g31 * h10 + g32 * h20) * h33
-    return h00, h10, h11, h20, h21, h22, h30, h31, h32, h33
-
-
-@njit(**_helper)
-def _jacobi_rotation(app, aqq, apq, arp, arq, asp, asq):
-    """One Jacobi rotation annihilating ``a_pq`` of a symmetric 4x4 (``r``, ``s``: the other
-    two indices; Rutishauser's smaller angle); ``rotated`` is ``False`` (nothing changes, and
-    ``a_pq`` is then dropped) when ``|a_pq|`` is negligible against ``sqrt(|a_pp a_qq|)``."""
-    if apq == 0.0 or apq * apq <= 1e-36 * abs(app * aqq):
-        return app, aqq, arp, arq, asp, asq, False
-    h = aqq - app
-    if abs(apq) * 1e8 < abs(h):
-        # |theta| > 5e7: t^2 < 1e-16, so c = 1/sqrt(1 + t^2) rounds to 1
-        t = apq / h
-        c = 1.0
-        s = t
-    else:
-        # t = sgn(theta) / (|theta| + sqrt(theta^2 + 1)), theta = h / g, g = 2 a_pq, written as
-        # t = +-|g| / d, d = |h| + sqrt(h^2 + g^2), so c = d / rho, s = t c = +-|g| / rho
-        g = 2.0 * apq
-        d = abs(h) + math.sqrt(h * h + g * g)
-        inv = 1.0 / math.sqrt(d * d + g * g)
-        t = abs(g) / d
-        s = abs(g) * inv
-        if (h < 0.0) != (g < 0.0):
-            t = -t
-            s = -s
-        c = d * inv
-    return (app - t * apq, aqq + t * apq, c * arp - s * arq, s * arp + c * arq,
-            c * asp - s * asq, s * asp + c * asq, True)
-
-
-@njit(**_helper)
-def _sym4_eigvals(a):
-    """Eigenvalues (ascending) of the symmetric ``a`` by cyclic Jacobi sweeps until every
-    off-diagonal entry is negligible against its diagonal pair (high relative accuracy for
-    definite matrices)."""
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    for sweep in range(60):
-        # pair (p, q) and the other indices (r, s): arguments a_pp, a_qq, a_pq, a_rp, a_rq, a_sp, a_sq
-        a00, a11, a02, a12, a03, a13, r1 = _jacobi_rotation(a00, a11, a01, a02, a12, a03, a13)
-        a01 = 0.0 if r1 else a01
-        a00, a22, a01, a12, a03, a23, r2 = _jacobi_rotation(a00, a22, a02, a01, a12, a03, a23)
-        a02 = 0.0 if r2 else a02
-        a00, a33, a01, a13, a02, a23, r3 = _jacobi_rotation(a00, a33, a03, a01, a13, a02, a23)
-        a03 = 0.0 if r3 else a03
-        a11, a22, a01, a02, a13, a23, r4 = _jacobi_rotation(a11, a22, a12, a01, a02, a13, a23)
-        a12 = 0.0 if r4 else a12
-        a11, a33, a01, a03, a12, a23, r5 = _jacobi_rotation(a11, a33, a13, a01, a03, a12, a23)
-        a13 = 0.0 if r5 else a13
-        a22, a33, a02, a03, a12, a13, r6 = _jacobi_rotation(a22, a33, a23, a02, a03, a12, a13)
-        a23 = 0.0 if r6 else a23
-        if not (r1 or r2 or r3 or r4 or r5 or r6):
-            break
-    l0, l1, l2, l3 = a00, a11, a22, a33
-    if l0 > l1:
-        l0, l1 = l1, l0
-    if l2 > l3:
-        l2, l3 = l3, l2
-    if l0 > l2:
-        l0, l2 = l2, l0
-    if l1 > l3:
-        l1, l3 = l3, l1
-    if l1 > l2:
-        l1, l2 = l2, l1
-    return l0, l1, l2, l3
-
-
-@njit(**_helper)
-def _bregman_term(lam):
-    """``lambda - 1 - log(lambda)`` with the series near 1 (pseudo_inertia's)."""
-    x = lam - 1.0
-    if abs(x) < _SERIES_CUTOFF:
-        acc = 0.0
-        for ck in _BREGMAN_SERIES:
-            acc = acc * x + ck
-        return acc * x * x
-    return x - math.log1p(x)
-
-
-@njit(**_helper)
-def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
-    """``sym(hat(a)^T hat(b))`` for twists ``a``, ``b`` (4x4 hats):
-    ``[[(wa.wb) 1 - (wb wa^T + wa wb^T)/2, (vb x wa + va x wb)/2], [sym., va.vb]]``."""
-    ww = a0 * b0 + a1 * b1 + a2 * b2
-    c0, c1, c2 = _cross(b3, b4, b5, a0, a1, a2)
-    d0, d1, d2 = _cross(a3, a4, a5, b0, b1, b2)
-    return (ww - b0 * a0, -0.5 * (b0 * a1 + a0 * b1), -0.5 * (b0 * a2 + a0 * b2), 0.5 * (c0 + d0),
-            ww - b1 * a1, -0.5 * (b1 * a2 + a1 * b2), 0.5 * (c1 + d1),
-            ww - b2 * a2, 0.5 * (c2 + d2),
-            a3 * b3 + a4 * b4 + a5 * b5)
-
-
-@njit(**_helper)
-def _adaptation_direction(S, n, i):
-    """``Lcal_hat_i`` (``amgc.adaptation_direction``):
-    ``sym(s_hat^T A_hat^r) - sym((ad_V s)_hat^T V_hat^r)``, ``s = V^r - V``."""
-    va = n * (_ACT + _PV) + 6 * i
-    vr = n * _VR + 6 * i
-    ar = n * _AR + 6 * i
-    s0, s1, s2 = S[vr] - S[va], S[vr + 1] - S[va + 1], S[vr + 2] - S[va + 2]
-    s3, s4, s5 = S[vr + 3] - S[va + 3], S[vr + 4] - S[va + 4], S[vr + 5] - S[va + 5]
-    u0, u1, u2, u3, u4, u5 = _bracket(S[va], S[va + 1], S[va + 2], S[va + 3], S[va + 4], S[va + 5],
-                                      s0, s1, s2, s3, s4, s5)
-    x = _sym_hat_product(s0, s1, s2, s3, s4, s5, S[ar], S[ar + 1], S[ar + 2], S[ar + 3], S[ar + 4], S[ar + 5])
-    y = _sym_hat_product(u0, u1, u2, u3, u4, u5, S[vr], S[vr + 1], S[vr + 2], S[vr + 3], S[vr + 4], S[vr + 5])
-    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3], x[4] - y[4], x[5] - y[5], x[6] - y[6],
-            x[7] - y[7], x[8] - y[8], x[9] - y[9])
+def _work4(S, n):
+    """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
+    ``Git``, ``D``, ``A`` (4, 4) and ``mu`` (4,)."""
+    o = n * _BODY_WIDTH + _T_W4
+    return (S[o:o + 64].reshape((4, 4, 4)), S[o + 64:o + 80].reshape((4, 4)),
+            S[o + 80:o + 96].reshape((4, 4)), S[o + 96:o + 112].reshape((4, 4)),
+            S[o + 112:o + 128].reshape((4, 4)), S[o + 128:o + 132])
 
 
 @njit(**_helper)
@@ -958,8 +749,9 @@ def _adapt_diagnostics_body(P, S, n, i):
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
-    (those of ``G^{-1} L G^{-T}``, ``L_hat = G G^T``). ``False``: the reference must decide
-    (not finite, or ``lambda_min > 0`` but the Cholesky factorisation fails)."""
+    (:func:`~amgc.compiled.inertia.relative_eigvals` with the Cholesky factor of ``L_hat``).
+    ``False``: the reference must decide (not finite, or ``lambda_min > 0`` but the Cholesky
+    factorisation fails)."""
     lh = n * _LH + 16 * i
     ss = 0.0
     for k in range(16):
@@ -967,10 +759,15 @@ def _adapt_diagnostics_body(P, S, n, i):
         ss += x * x
     if not math.isfinite(ss):
         return False
-    L = _sym_load(S, lh)
-    l0, l1, l2, l3 = _sym4_eigvals(L)
-    if not math.isfinite(l0 + l3):  # overflow in the rotations: let the reference decide
-        return False
+    S4, G, Git, D, A, mu = _work4(S, n)
+    L = S[lh:lh + 16].reshape((4, 4))
+    for r in range(4):
+        for c in range(4):
+            A[r, c] = 0.5 * (L[r, c] + L[c, r])
+    eigh4(A, mu, G, False)
+    l0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+    if not math.isfinite(l0 + max(max(mu[0], mu[1]), max(mu[2], mu[3]))):
+        return False  # overflow in the rotations: let the reference decide
     S[n * _D_LN + i] = math.sqrt(ss)
     S[n * _D_LMIN + i] = l0
     if P[n, _HAS_TRUE] == 0.0:
@@ -980,22 +777,16 @@ def _adapt_diagnostics_body(P, S, n, i):
         S[n * _D_DR + i] = math.inf
         S[n * _D_LMAX + i] = math.inf
         return True
-    ok, G = _cholesky(L)
-    if not ok:
+    if not cholesky(L, G):
         return False
-    m0, m1, m2, m3 = _sym4_eigvals(_congruence(_lower_inverse(G), _sym_load_p(P, i, _LT + 0 * i)))
-    same = True
-    for k in range(16):
-        if P[i, _LT + k] != S[lh + k]:
-            same = False
-    if same:
-        S[n * _D_BREG + i] = 0.0
-    else:
-        S[n * _D_BREG + i] = P[n, _GAMMA] * (_bregman_term(m0) + _bregman_term(m1)
-                                             + _bregman_term(m2) + _bregman_term(m3))
+    lower_inverse_T(G, Git)
+    Lt = P[i, _LT:_LT + 16].reshape((4, 4))
+    relative_eigvals(Lt, Git, S4, mu)
+    m0, m1, m2, m3 = mu[0], mu[1], mu[2], mu[3]
+    S[n * _D_BREG + i] = bregman(Lt, L, Git, P[n, _GAMMA], S4, mu)  # 0.0 when L_hat = L
     g0, g1, g2, g3 = math.log(m0), math.log(m1), math.log(m2), math.log(m3)
     S[n * _D_DR + i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3)
-    S[n * _D_LMAX + i] = m3
+    S[n * _D_LMAX + i] = max(max(m0, m1), max(m2, m3))
     return True
 
 
@@ -1004,94 +795,40 @@ def _adapt_body(P, S, n, i):
     """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
 
-    ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``, then ``"exp"``:
-    ``L_new = Exp_{L_hat}(dt D) = G expm(Y) G^T`` with ``Y = dt G^{-1} D G^{-T}`` and
-    ``L_hat = G G^T``, as the Gram matrix ``C C^T``, ``C = G expm(Y/2)`` (Taylor series in
-    Horner form, ``|Y|_F <= 1``), or ``"euler"``: ``L_new = L_hat + dt D``. ``False``: the
-    reference must take this step (Cholesky failure, large or non-finite ``Y``)."""
+    ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``
+    (:func:`~amgc.compiled.inertia.adaptation_rate`), then ``"exp"``:
+    ``L_new = Exp_{L_hat}(dt D)`` by :func:`~amgc.compiled.inertia.spd_exp_step` with the
+    Cholesky factor ``L_hat = G G^T`` and its series while ``|X|_F <= TAYLOR_MAX_NORM``, or
+    ``"euler"``: ``L_new = L_hat + dt sym(D)``. ``False``: the reference must take this step
+    (Cholesky failure, a large or non-finite step)."""
     lh = n * _LH + 16 * i
-    L = _sym_load(S, lh)
-    L0 = _sym_load_p(P, i, _L0 + 0 * i)
-    l0, l1, l2, l3 = _sym_rows(L)
-    c0, c1, c2, c3 = _sym_rows(_adaptation_direction(S, n, i))
-    # rows of W = L Lcal, then D = W L (upper; symmetric up to round-off)
-    w0 = (_dot4(l0, c0), _dot4(l0, c1), _dot4(l0, c2), _dot4(l0, c3))
-    w1 = (_dot4(l1, c0), _dot4(l1, c1), _dot4(l1, c2), _dot4(l1, c3))
-    w2 = (_dot4(l2, c0), _dot4(l2, c1), _dot4(l2, c2), _dot4(l2, c3))
-    w3 = (_dot4(l3, c0), _dot4(l3, c1), _dot4(l3, c2), _dot4(l3, c3))
-    LLL = _upper_of_product(w0, w1, w2, w3, l0, l1, l2, l3)
-    gamma, sigma, dt = P[n, _GAMMA], P[n, _SIGMA], P[n, _DT]
-    d00, d01, d02, d03, d11, d12, d13, d22, d23, d33 = (
-        LLL[0] / gamma - sigma * (L[0] - L0[0]), LLL[1] / gamma - sigma * (L[1] - L0[1]),
-        LLL[2] / gamma - sigma * (L[2] - L0[2]), LLL[3] / gamma - sigma * (L[3] - L0[3]),
-        LLL[4] / gamma - sigma * (L[4] - L0[4]), LLL[5] / gamma - sigma * (L[5] - L0[5]),
-        LLL[6] / gamma - sigma * (L[6] - L0[6]), LLL[7] / gamma - sigma * (L[7] - L0[7]),
-        LLL[8] / gamma - sigma * (L[8] - L0[8]), LLL[9] / gamma - sigma * (L[9] - L0[9]))
     ln = n * _LN + 16 * i
+    L = S[lh:lh + 16].reshape((4, 4))
+    L_new = S[ln:ln + 16].reshape((4, 4))
+    S4, G, Git, D, A, mu = _work4(S, n)
+    adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
+    adaptation_rate(L, A, P[i, _L0:_L0 + 16].reshape((4, 4)), P[n, _GAMMA], P[n, _SIGMA], G, D)
+    dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
-        _sym_store(S, ln, (L[0] + dt * d00, L[1] + dt * d01, L[2] + dt * d02, L[3] + dt * d03,
-                           L[4] + dt * d11, L[5] + dt * d12, L[6] + dt * d13, L[7] + dt * d22,
-                           L[8] + dt * d23, L[9] + dt * d33))
+        for r in range(4):
+            for c in range(4):
+                L_new[r, c] = L[r, c] + dt * (0.5 * (D[r, c] + D[c, r]))
         return True
-    ok, G = _cholesky(L)
-    if not ok:
+    if not cholesky(L, G):
         return False
-    Y = _congruence(_lower_inverse(G), (d00, d01, d02, d03, d11, d12, d13, d22, d23, d33))
-    y00, y01, y02, y03, y11, y12, y13, y22, y23, y33 = Y
-    ny = math.sqrt(y00 * y00 + y11 * y11 + y22 * y22 + y33 * y33
-                   + 2.0 * (y01 * y01 + y02 * y02 + y03 * y03 + y12 * y12 + y13 * y13 + y23 * y23))
-    ny *= dt
-    if not ny <= TAYLOR_MAX_NORM:  # also catches NaN
-        return False
-    # X = Y/2 = (dt/2) G^{-1} D G^{-T}; expm(X) = I + X (I + X/2 (I + ... (I + X/m))) with the
-    # degree m of the first neglected term |X|^(m+1)/(m+1)! below 1e-17
-    h = 0.5 * dt
-    X = (h * y00, h * y01, h * y02, h * y03, h * y11, h * y12, h * y13, h * y22, h * y23, h * y33)
-    x0, x1, x2, x3 = _sym_rows(X)
-    nx = 0.5 * ny
-    m = 1
-    bound = 0.5 * nx * nx
-    while bound > 1e-17 and m < 30:
-        m += 1
-        bound *= nx / (m + 1)
-    B = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0)
-    for k in range(m, 0, -1):
-        b0, b1, b2, b3 = _sym_rows(B)
-        XB = _upper_of_product(x0, x1, x2, x3, b0, b1, b2, b3)  # X B (commuting, symmetric)
-        f = 1.0 / k
-        B = (1.0 + f * XB[0], f * XB[1], f * XB[2], f * XB[3], 1.0 + f * XB[4], f * XB[5], f * XB[6],
-             1.0 + f * XB[7], f * XB[8], 1.0 + f * XB[9])
-    # C = G expm(Y/2), L_new = C C^T
-    b0, b1, b2, b3 = _sym_rows(B)
-    r0, r1, r2, r3 = _lower_rows_times(G, b0, b1, b2, b3)
-    _sym_store(S, ln, _upper_of_product(r0, r1, r2, r3, r0, r1, r2, r3))
-    return True
+    lower_inverse_T(G, Git)
+    return spd_exp_step(G, Git, D, dt, TAYLOR_MAX_NORM, False, S4, mu, L_new) == EXP_OK
 
 
 @njit(**_helper)
 def _commit_estimate(S, n, i):
-    """``L_hat_i <- L_new`` and ``M_hat_i = f^{-1}(L_hat_i) = [[tr(Sigma) 1 - Sigma, h^],
-    [h^T, m 1]]`` (``pseudo_inertia.spatial_from_pseudo``; paper §4)."""
+    """``L_hat_i <- L_new`` and ``M_hat_i = f^{-1}(L_hat_i)``
+    (:func:`~amgc.compiled.inertia.spatial_store`; paper §4)."""
     lh = n * _LH + 16 * i
     ln = n * _LN + 16 * i
-    mo = n * _M + 36 * i
     for k in range(16):
         S[lh + k] = S[ln + k]
-    tr = S[lh] + S[lh + 5] + S[lh + 10]
-    for r in range(3):
-        for c in range(3):
-            S[mo + 6 * r + c] = (tr if r == c else 0.0) - S[lh + 4 * min(r, c) + max(r, c)]
-    h0, h1, h2, m = S[lh + 3], S[lh + 7], S[lh + 11], S[lh + 15]
-    # upper right hat(h), lower left hat(h)^T, lower right m 1
-    S[mo + 3], S[mo + 4], S[mo + 5] = 0.0, -h2, h1
-    S[mo + 9], S[mo + 10], S[mo + 11] = h2, 0.0, -h0
-    S[mo + 15], S[mo + 16], S[mo + 17] = -h1, h0, 0.0
-    S[mo + 18], S[mo + 19], S[mo + 20] = 0.0, h2, -h1
-    S[mo + 24], S[mo + 25], S[mo + 26] = -h2, 0.0, h0
-    S[mo + 30], S[mo + 31], S[mo + 32] = h1, -h0, 0.0
-    for r in range(3):
-        for c in range(3):
-            S[mo + 6 * (3 + r) + 3 + c] = m if r == c else 0.0
+    spatial_store(S[lh:lh + 16].reshape((4, 4)), S, n * _M + 36 * i)
 
 
 # ----------------------------------------------------------------------------- kernels

@@ -1,0 +1,233 @@
+"""Pseudo-inertia algebra of the compiled layer (paper §4; helpers: no signatures, inlined),
+shared by AMGC (:mod:`amgc.compiled.mgc`) and the Lee-Kwon-Park / Slotine-Li baselines
+(:mod:`amgc.compiled.benchmarks`). 4x4 matrices are ``(4, 4)`` C-contiguous arrays (views
+of the kernels' buffers); ``S4`` is ``(4, 4, 4)`` scratch.
+
+- :func:`inertia_from_pseudo`: ``M = f^{-1}(L)``'s parameters (``I_O = tr(Sigma) 1 - Sigma``,
+  ``h``, ``m``; :func:`amgc.lie.pseudo_inertia.spatial_from_pseudo`), :func:`spatial_apply`
+  (``M x``) and :func:`spatial_store` (the 6x6);
+- :func:`adaptation_direction` (``Lcal``, :func:`amgc.control.amgc.adaptation_direction`) and
+  :func:`adaptation_rate` (``D = L Lcal L / gamma - sigma (L - L0)``, eq. ``M_adapt``);
+- :func:`spd_exp_step`: the affine-invariant exponential map ``Exp_L(dt D)``, the ONE
+  algorithm of both adaptive laws on P(4);
+- :func:`relative_eigvals` (of ``L_hat^{-1} L``), :func:`bregman_term`, :func:`bregman`
+  (eqs. ``Bregman``, ``d_h lam``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from amgc.compiled.core import HELPER_NP
+from amgc.compiled.linalg import eigh4, mm4, mm4_tn
+from amgc.compiled.spatial import bracket, cross
+from amgc.lie.pseudo_inertia import EXP_LIMIT, SERIES_CUTOFF
+
+#: :func:`spd_exp_step` statuses.
+EXP_OK, EXP_REFUSED, EXP_BEYOND_SERIES = 0, 1, 2
+
+# x - log(1 + x) = sum_{k>=2} (-1)^k x^k / k, coefficients k = 13 .. 2 (Horner)
+_BREGMAN_SERIES = tuple(((-1.0) ** k) / k for k in range(13, 1, -1))
+
+
+@njit(**HELPER_NP)
+def inertia_from_pseudo(L):
+    """``(I00, I01, I02, I11, I12, I22, h0, h1, h2, m)`` of ``M = f^{-1}(L)`` for the
+    (symmetrised) pseudo-inertia ``L`` (4, 4): ``I_O = tr(Sigma) 1 - Sigma``, ``h = L[:3, 3]``,
+    ``m = L[3, 3]`` (:func:`amgc.lie.pseudo_inertia.spatial_from_pseudo`)."""
+    s00, s11, s22 = L[0, 0], L[1, 1], L[2, 2]
+    s01 = 0.5 * (L[0, 1] + L[1, 0])
+    s02 = 0.5 * (L[0, 2] + L[2, 0])
+    s12 = 0.5 * (L[1, 2] + L[2, 1])
+    tr = s00 + s11 + s22
+    return (tr - s00, -s01, -s02, tr - s11, -s12, tr - s22,
+            0.5 * (L[0, 3] + L[3, 0]), 0.5 * (L[1, 3] + L[3, 1]), 0.5 * (L[2, 3] + L[3, 2]), L[3, 3])
+
+
+@njit(**HELPER_NP)
+def spatial_apply(L, x0, x1, x2, x3, x4, x5):
+    """``f^{-1}(L) x = (I_O x_w + h x x_v, m x_v - h x x_w)`` without forming the 6x6."""
+    i00, i01, i02, i11, i12, i22, h0, h1, h2, m = inertia_from_pseudo(L)
+    a0, a1, a2 = cross(h0, h1, h2, x3, x4, x5)
+    b0, b1, b2 = cross(h0, h1, h2, x0, x1, x2)
+    return (i00 * x0 + i01 * x1 + i02 * x2 + a0, i01 * x0 + i11 * x1 + i12 * x2 + a1,
+            i02 * x0 + i12 * x1 + i22 * x2 + a2, m * x3 - b0, m * x4 - b1, m * x5 - b2)
+
+
+@njit(**HELPER_NP)
+def spatial_store(L, out, o):
+    """``out[o:o+36] = f^{-1}(L)`` (6x6 row-major): ``[[I_O, h^], [h^T, m 1]]``."""
+    i00, i01, i02, i11, i12, i22, h0, h1, h2, m = inertia_from_pseudo(L)
+    out[o], out[o + 1], out[o + 2] = i00, i01, i02
+    out[o + 6], out[o + 7], out[o + 8] = i01, i11, i12
+    out[o + 12], out[o + 13], out[o + 14] = i02, i12, i22
+    # upper right hat(h), lower left hat(h)^T, lower right m 1
+    out[o + 3], out[o + 4], out[o + 5] = 0.0, -h2, h1
+    out[o + 9], out[o + 10], out[o + 11] = h2, 0.0, -h0
+    out[o + 15], out[o + 16], out[o + 17] = -h1, h0, 0.0
+    out[o + 18], out[o + 19], out[o + 20] = 0.0, h2, -h1
+    out[o + 24], out[o + 25], out[o + 26] = -h2, 0.0, h0
+    out[o + 30], out[o + 31], out[o + 32] = h1, -h0, 0.0
+    for r in range(3):
+        for c in range(3):
+            out[o + 6 * (3 + r) + 3 + c] = m if r == c else 0.0
+
+
+@njit(**HELPER_NP)
+def hat4(out, w0, w1, w2, v0, v1, v2):
+    """``out = [[w^, v], [0, 0]]`` (:func:`amgc.lie.se3.hat`)."""
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = 0.0, -w2, w1, v0
+    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = w2, 0.0, -w0, v1
+    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = -w1, w0, 0.0, v2
+    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 0.0
+
+
+@njit(**HELPER_NP)
+def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
+    """``out = Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)`` (4, 4), ``s = V_r - V``, the
+    symmetric matrix with ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)``
+    (:func:`amgc.control.amgc.adaptation_direction`), for the 6-vectors at ``V[vo:]``,
+    ``V_r[ro:]``, ``A[ao:]`` (1-D buffers)."""
+    s0, s1, s2 = V_r[ro] - V[vo], V_r[ro + 1] - V[vo + 1], V_r[ro + 2] - V[vo + 2]
+    s3, s4, s5 = V_r[ro + 3] - V[vo + 3], V_r[ro + 4] - V[vo + 4], V_r[ro + 5] - V[vo + 5]
+    hat4(S4[0], s0, s1, s2, s3, s4, s5)
+    hat4(S4[1], A[ao], A[ao + 1], A[ao + 2], A[ao + 3], A[ao + 4], A[ao + 5])
+    mm4_tn(S4[0], S4[1], S4[2])
+    u0, u1, u2, u3, u4, u5 = bracket(V[vo], V[vo + 1], V[vo + 2], V[vo + 3], V[vo + 4], V[vo + 5],
+                                     s0, s1, s2, s3, s4, s5)
+    hat4(S4[0], u0, u1, u2, u3, u4, u5)
+    hat4(S4[1], V_r[ro], V_r[ro + 1], V_r[ro + 2], V_r[ro + 3], V_r[ro + 4], V_r[ro + 5])
+    mm4_tn(S4[0], S4[1], S4[3])
+    for r in range(4):
+        for c in range(4):
+            out[r, c] = 0.5 * ((S4[2, r, c] - S4[3, r, c]) + (S4[2, c, r] - S4[3, c, r]))
+
+
+@njit(**HELPER_NP)
+def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
+    """``D = L Lcal L / gamma - sigma (L - L0)`` (4, 4), the rate of eq. ``M_adapt``
+    (``T4``: 4x4 scratch)."""
+    mm4(L, Lc, T4)
+    mm4(T4, L, D)
+    for r in range(4):
+        for c in range(4):
+            D[r, c] = D[r, c] / gamma - sigma * (L[r, c] - L0[r, c])
+
+
+@njit(**HELPER_NP)
+def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
+    """``out = Exp_L(dt D) = G expm(X) G^T``, ``X = sym(dt G^{-1} sym(D) G^{-T})``, for any
+    factor ``L = G G^T`` given with ``Git = G^{-T}`` (AMGC: the Cholesky factor; Lee-Kwon-Park:
+    ``G = L^{1/2}``, ``Git = L^{-1/2}``): the affine-invariant exponential map of
+    :func:`amgc.lie.pseudo_inertia.spd_exp_step` (the same matrix for every factor, since two
+    factors differ by an orthogonal matrix on the right), as the Gram matrix
+    ``out = sym(C C^T)``, ``C = G expm(X / 2)``.
+
+    ``|X|_F <= series_max``: ``expm(X / 2)`` by its Taylor series to full precision (terms
+    below 1e-17). Otherwise, when ``eigen_route``, the reference's steps: ``mu, V`` of ``X`` by
+    :func:`~amgc.compiled.linalg.eigh4`, :data:`EXP_REFUSED` (``out`` untouched) where the
+    reference raises (``|mu| > EXP_LIMIT``), ``C = G V exp(mu / 2)``; without it
+    :data:`EXP_BEYOND_SERIES` (``out`` untouched: the caller hands the step to the reference).
+    :data:`EXP_REFUSED` also for a non-finite result."""
+    T1, T2, E, P = S4[0], S4[1], S4[2], S4[3]
+    for r in range(4):
+        for c in range(4):
+            T1[r, c] = 0.5 * (D[r, c] + D[c, r])
+    mm4_tn(Git, T1, T2)
+    mm4(T2, Git, T1)
+    for r in range(4):
+        for c in range(4):
+            T2[r, c] = dt * T1[r, c]
+    x2 = 0.0
+    for r in range(4):
+        for c in range(4):
+            T1[r, c] = 0.5 * (T2[r, c] + T2[c, r])
+            x2 += T1[r, c] * T1[r, c]
+    if x2 <= series_max * series_max:
+        # E = expm(X/2) = sum_k (X/2)^k / k!, P the current term
+        for r in range(4):
+            for c in range(4):
+                P[r, c] = 0.5 * T1[r, c]
+                E[r, c] = (1.0 if r == c else 0.0) + P[r, c]
+        for k in range(2, 40):
+            mm4(P, T1, T2)
+            big = 0.0
+            for r in range(4):
+                for c in range(4):
+                    P[r, c] = T2[r, c] * (0.5 / k)
+                    E[r, c] += P[r, c]
+                    big = max(big, abs(P[r, c]))
+            if big <= 1e-17:
+                break
+        mm4(G, E, T2)
+    elif not eigen_route:  # also a NaN |X|: the reference decides
+        return EXP_BEYOND_SERIES
+    else:
+        eigh4(T1, mu, E, True)
+        lo = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+        hi = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
+        if lo < -EXP_LIMIT or hi > EXP_LIMIT:
+            return EXP_REFUSED
+        mm4(G, E, T2)
+        for c in range(4):
+            e = math.exp(0.5 * mu[c])
+            for r in range(4):
+                T2[r, c] *= e
+    for r in range(4):
+        for c in range(4):
+            T1[r, c] = T2[r, 0] * T2[c, 0] + T2[r, 1] * T2[c, 1] + T2[r, 2] * T2[c, 2] + T2[r, 3] * T2[c, 3]
+            if not math.isfinite(T1[r, c]):
+                return EXP_REFUSED
+    for r in range(4):
+        for c in range(4):
+            out[r, c] = 0.5 * (T1[r, c] + T1[c, r])
+    return EXP_OK
+
+
+@njit(**HELPER_NP)
+def relative_eigvals(Lt, Git, S4, lam):
+    """``lam`` (4,): the eigenvalues (unsorted) of ``L_hat^{-1} L`` for ``L = Lt`` and
+    ``L_hat = G G^T``, ``Git = G^{-T}``: those of the symmetric ``G^{-1} sym(Lt) G^{-T}``."""
+    T1, T2, U = S4[0], S4[1], S4[2]
+    for r in range(4):
+        for c in range(4):
+            T1[r, c] = 0.5 * (Lt[r, c] + Lt[c, r])
+    mm4_tn(Git, T1, T2)
+    mm4(T2, Git, T1)
+    for r in range(4):
+        for c in range(4):
+            T2[r, c] = 0.5 * (T1[r, c] + T1[c, r])
+    eigh4(T2, lam, U, False)
+
+
+@njit(**HELPER_NP)
+def bregman_term(lam):
+    """``lambda - 1 - log(lambda)``, with the series of
+    :func:`amgc.lie.pseudo_inertia.bregman_eigenvalues` for ``|lambda - 1| < SERIES_CUTOFF``."""
+    x = lam - 1.0
+    if abs(x) < SERIES_CUTOFF:
+        acc = 0.0
+        for ck in _BREGMAN_SERIES:
+            acc = acc * x + ck
+        return acc * x * x
+    return x - math.log1p(x)
+
+
+@njit(**HELPER_NP)
+def bregman(Lt, Lh, Git, gamma, S4, lam):
+    """Log-det Bregman divergence ``gamma sum_j (lambda_j - 1 - log lambda_j)`` over the
+    eigenvalues of ``Lh^{-1} Lt`` (:func:`relative_eigvals`, left in ``lam``), exactly 0.0 for
+    identical inputs (:func:`amgc.lie.pseudo_inertia.bregman_logdet`; ``lam`` then not
+    computed)."""
+    equal = True
+    for r in range(4):
+        for c in range(4):
+            if Lt[r, c] != Lh[r, c]:
+                equal = False
+    if equal:
+        return 0.0
+    relative_eigvals(Lt, Git, S4, lam)
+    return gamma * (bregman_term(lam[0]) + bregman_term(lam[1]) + bregman_term(lam[2])
+                    + bregman_term(lam[3]))
