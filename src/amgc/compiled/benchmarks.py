@@ -218,22 +218,27 @@ def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
 
 # ============================================================================= recursions
 @njit(**_inl)
+def _twist_step(K, T, i, V, r):
+    """``V_i = X_i V_{i-1} + xi_i r`` (``V_0 = xi_0 r``) into ``V[i]``; returns ``X_i V_{i-1}``."""
+    if i == 0:
+        x0 = x1 = x2 = x3 = x4 = x5 = 0.0
+    else:
+        x0, x1, x2, x3, x4, x5 = _X(T, i, V[i - 1, 0], V[i - 1, 1], V[i - 1, 2],
+                                    V[i - 1, 3], V[i - 1, 4], V[i - 1, 5])
+    V[i, 0] = x0 + K[i, _XI] * r
+    V[i, 1] = x1 + K[i, _XI + 1] * r
+    V[i, 2] = x2 + K[i, _XI + 2] * r
+    V[i, 3] = x3 + K[i, _XI + 3] * r
+    V[i, 4] = x4 + K[i, _XI + 4] * r
+    V[i, 5] = x5 + K[i, _XI + 5] * r
+    return x0, x1, x2, x3, x4, x5
+
+
+@njit(**_inl)
 def _twists(K, T, dq, V):
     """Body twists (eq. ``Vi``): ``V_i = X_i V_{i-1} + xi_i dq_i``, ``V_0 = 0``."""
-    n = dq.shape[0]
-    for i in range(n):
-        if i == 0:
-            a0 = a1 = a2 = a3 = a4 = a5 = 0.0
-        else:
-            a0, a1, a2, a3, a4, a5 = _X(T, i, V[i - 1, 0], V[i - 1, 1], V[i - 1, 2],
-                                        V[i - 1, 3], V[i - 1, 4], V[i - 1, 5])
-        d = dq[i]
-        V[i, 0] = a0 + K[i, _XI] * d
-        V[i, 1] = a1 + K[i, _XI + 1] * d
-        V[i, 2] = a2 + K[i, _XI + 2] * d
-        V[i, 3] = a3 + K[i, _XI + 3] * d
-        V[i, 4] = a4 + K[i, _XI + 4] * d
-        V[i, 5] = a5 + K[i, _XI + 5] * d
+    for i in range(dq.shape[0]):
+        _twist_step(K, T, i, V, dq[i])
 
 
 @njit(**_inl)
@@ -262,25 +267,17 @@ def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
     n = dq.shape[0]
     for i in range(n):
         if i == 0:
-            x0 = x1 = x2 = x3 = x4 = x5 = 0.0
             y0, y1, y2, y3, y4, y5 = _X(T, 0, K[n, a0], K[n, a0 + 1], K[n, a0 + 2],
                                         K[n, a0 + 3], K[n, a0 + 4], K[n, a0 + 5])
         else:
-            x0, x1, x2, x3, x4, x5 = _X(T, i, V_r[i - 1, 0], V_r[i - 1, 1], V_r[i - 1, 2],
-                                        V_r[i - 1, 3], V_r[i - 1, 4], V_r[i - 1, 5])
             y0, y1, y2, y3, y4, y5 = _X(T, i, A_r[i - 1, 0], A_r[i - 1, 1], A_r[i - 1, 2],
                                         A_r[i - 1, 3], A_r[i - 1, 4], A_r[i - 1, 5])
+        x0, x1, x2, x3, x4, x5 = _twist_step(K, T, i, V_r, dq_r[i])
         d = dq[i]
         b0, b1, b2, b3, b4, b5 = _bracket(K[i, _XI] * d, K[i, _XI + 1] * d, K[i, _XI + 2] * d,
                                           K[i, _XI + 3] * d, K[i, _XI + 4] * d, K[i, _XI + 5] * d,
                                           x0, x1, x2, x3, x4, x5)
-        r, rr = dq_r[i], ddq_r[i]
-        V_r[i, 0] = x0 + K[i, _XI] * r
-        V_r[i, 1] = x1 + K[i, _XI + 1] * r
-        V_r[i, 2] = x2 + K[i, _XI + 2] * r
-        V_r[i, 3] = x3 + K[i, _XI + 3] * r
-        V_r[i, 4] = x4 + K[i, _XI + 4] * r
-        V_r[i, 5] = x5 + K[i, _XI + 5] * r
+        rr = ddq_r[i]
         A_r[i, 0] = y0 - b0 + K[i, _XI] * rr
         A_r[i, 1] = y1 - b1 + K[i, _XI + 1] * rr
         A_r[i, 2] = y2 - b2 + K[i, _XI + 2] * rr
@@ -445,8 +442,7 @@ def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     status = _inputs_status(K, 2 * n + 1, W, ctc_work_size(n), q, dq, q_d, dq_d, ddq_d)
     if status != OK:
         return status
-    o = 0
-    tau, e, cmd, o = _three_vectors(W, o, n)
+    tau, e, cmd, o = _three_vectors(W, 0, n)
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V, A, F, o = _three_sixes(W, o, n)
     g = n + 1
@@ -527,12 +523,14 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     status = _inputs_status(K, 2 * n + 2, W, vdc_work_size(n), q, dq, q_d, dq_d, ddq_d)
     if status != OK:
         return status
-    o = 0
-    tau, dq_r, ddq_r, o = _three_vectors(W, o, n)
+    tau, dq_r, ddq_r, o = _three_vectors(W, 0, n)
     V_r, A_r, F_r, o = _three_sixes(W, o, n)
-    jen = W[o:o + 1]; o += 1
-    ten = W[o:o + n]; o += n
-    rve = W[o:o + n]; o += n
+    jen = W[o:o + 1]
+    o += 1
+    ten = W[o:o + n]
+    o += n
+    rve = W[o:o + n]
+    o += n
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V = W[o:o + 6 * n].reshape((n, 6))
     g = n + 1
@@ -617,6 +615,21 @@ def gic_workspace(n: int) -> list:
 
 
 @njit(**_inl)
+def _matvec2(A, x, y, ax, ay, transposed):
+    """``ax = A x``, ``ay = A y`` (``A^T`` when ``transposed``), one pass over ``A``."""
+    rows, cols = (A.shape[1], A.shape[0]) if transposed else (A.shape[0], A.shape[1])
+    for r in range(rows):
+        s1 = 0.0
+        s2 = 0.0
+        for c in range(cols):
+            a = A[c, r] if transposed else A[r, c]
+            s1 += a * x[c]
+            s2 += a * y[c]
+        ax[r] = s1
+        ay[r] = s2
+
+
+@njit(**_inl)
 def gic_work_size(n):
     """Length of :func:`gic_kernel`'s ``W`` (the sizes of :func:`gic_workspace`)."""
     k = min(6, n)
@@ -632,25 +645,39 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         return status
     kk = min(6, n)
     o = 0
-    tau = W[o:o + n]; o += n
-    diag = W[o:o + 3]; o += 3
+    tau = W[o:o + n]
+    o += n
+    diag = W[o:o + 3]
+    o += 3
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     T_local_d, X_d, T_world_d, T_tip_d, o = kinematics_views(W, o, n)
-    B6 = W[o:o + 54 * n].reshape((9, n, 6)); o += 54 * n
+    B6 = W[o:o + 54 * n].reshape((9, n, 6))
+    o += 54 * n
     V, V_des, A_des, V_g, A_g, F_g, P, Q, F_c = B6[0], B6[1], B6[2], B6[3], B6[4], B6[5], B6[6], B6[7], B6[8]
-    Ic = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    Hs = W[o:o + 3 * n * n].reshape((3, n, n)); o += 3 * n * n
+    Ic = W[o:o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    Hs = W[o:o + 3 * n * n].reshape((3, n, n))
+    o += 3 * n * n
     H, L, Lit = Hs[0], Hs[1], Hs[2]
-    J = W[o:o + 6 * n].reshape((6, n)); o += 6 * n
-    dJ = W[o:o + 6 * n].reshape((6, n)); o += 6 * n
-    JL = W[o:o + 6 * n].reshape((6, n)); o += 6 * n
-    Ap = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    Jinv = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    Gs = W[o:o + 6 * n].reshape((max(6, n), kk)); o += 6 * n
-    Vs = W[o:o + kk * kk].reshape((kk, kk)); o += kk * kk
-    vecs = W[o:o + 7 * n].reshape((7, n)); o += 7 * n
+    J = W[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    dJ = W[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    JL = W[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    Ap = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    Jinv = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    Gs = W[o:o + 6 * n].reshape((max(6, n), kk))
+    o += 6 * n
+    Vs = W[o:o + kk * kk].reshape((kk, kk))
+    o += kk * kk
+    vecs = W[o:o + 7 * n].reshape((7, n))
+    o += 7 * n
     Gq, zero, u, a1, a2, Cu, w = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5], vecs[6]
-    v6 = W[o:o + 60].reshape((10, 6)); o += 60
+    v6 = W[o:o + 60].reshape((10, 6))
+    o += 60
     R3 = W[o:o + 9].reshape((3, 3))
     G = n + 1
     # ---- actual motion: tip pose, J_b, dJ_b, M(q), G(q), body twists (for C(q, dq))
@@ -745,14 +772,7 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 s += Lit[r, k] * Ap[k, c]
             Jinv[r, c] = s
     # ---- (G6) w = M J^-1 dV*_d + C J^-1 V*_d - M J^-1 dJ_b J^-1 V*_d
-    for r in range(n):
-        s1 = 0.0
-        s2 = 0.0
-        for c in range(6):
-            s1 += Jinv[r, c] * v6[3, c]
-            s2 += Jinv[r, c] * v6[4, c]
-        u[r] = s1
-        a1[r] = s2
+    _matvec2(Jinv, v6[3], v6[4], u, a1, False)
     _coriolis_apply(K, T_local, V, dq, u, P, Q, F_c, Cu)
     for r in range(6):
         s = 0.0
@@ -780,13 +800,9 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     d0, d1, d2, d3, d4, d5 = _K6(K, G, _GIC_KD, v6[5, 0], v6[5, 1], v6[5, 2], v6[5, 3], v6[5, 4], v6[5, 5])
     v6[9, 0], v6[9, 1], v6[9, 2] = v6[6, 0] + d0, v6[6, 1] + d1, v6[6, 2] + d2
     v6[9, 3], v6[9, 4], v6[9, 5] = v6[6, 3] + d3, v6[6, 4] + d4, v6[6, 5] + d5
+    _matvec2(J, v6[8], v6[9], a1, a2, True)
     for k in range(n):
-        s1 = 0.0
-        s2 = 0.0
-        for r in range(6):
-            s1 += J[r, k] * v6[8, r]
-            s2 += J[r, k] * v6[9, r]
-        tau[k] = s1 - s2 + Gq[k]
+        tau[k] = a1[k] - a2[k] + Gq[k]
     # ---- diagnostics
     diag[0] = math.sqrt(dp0 * dp0 + dp1 * dp1 + dp2 * dp2)
     for r in range(3):  # R_d^T R = R_e^T
@@ -807,7 +823,8 @@ def coriolis_matrix_kernel(K, q, dq, work, out):
     ``work``: ``94 n + 16`` floats. No checks: see :func:`coriolis_matrix`."""
     n = q.shape[0]
     T_local, X, T_world, T_tip, o = kinematics_views(work, 0, n)
-    B6 = work[o:o + 24 * n].reshape((4, n, 6)); o += 24 * n
+    B6 = work[o:o + 24 * n].reshape((4, n, 6))
+    o += 24 * n
     vecs = work[o:o + 2 * n].reshape((2, n))
     V, P, Q, F = B6[0], B6[1], B6[2], B6[3]
     u, col = vecs[0], vecs[1]
@@ -951,21 +968,33 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     if status != OK:
         return status
     o = 0
-    tau = W[o:o + n]; o += n
+    tau = W[o:o + n]
+    o += n
     V_r, A_r, F, o = _three_sixes(W, o, n)
-    L_hat = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    min_eig = W[o:o + n]; o += n
-    fro = W[o:o + n]; o += n
-    jen = W[o:o + 1]; o += 1
+    L_hat = W[o:o + 16 * n].reshape((n, 4, 4))
+    o += 16 * n
+    min_eig = W[o:o + n]
+    o += n
+    fro = W[o:o + n]
+    o += n
+    jen = W[o:o + 1]
+    o += 1
     breg, dq_r, ddq_r, o = _three_vectors(W, o, n)
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
-    V = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A_eff = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    L_new = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    M4 = W[o:o + 128].reshape((8, 4, 4)); o += 128
-    S4 = W[o:o + 64].reshape((4, 4, 4)); o += 64
-    v4 = W[o:o + 12].reshape((3, 4)); o += 12
-    s = W[o:o + 6]; o += 6
+    V = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    A_eff = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    L_new = W[o:o + 16 * n].reshape((n, 4, 4))
+    o += 16 * n
+    M4 = W[o:o + 128].reshape((8, 4, 4))
+    o += 128
+    S4 = W[o:o + 64].reshape((4, 4, 4))
+    o += 64
+    v4 = W[o:o + 12].reshape((3, 4))
+    o += 12
+    s = W[o:o + 6]
+    o += 6
     phis = W[o:o + 30].reshape((3, 10))
     A4, U4, Sq, Si, Lt, Lc, D, T4 = M4[0], M4[1], M4[2], M4[3], M4[4], M4[5], M4[6], M4[7]
     wL, mu, lam = v4[0], v4[1], v4[2]

@@ -468,9 +468,12 @@ def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
     if not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):
         return NON_FINITE
     T_local, X, T_world, T_world_tip, o = kinematics_views(work, 0, n)
-    VAF = work[o:o + 18 * n].reshape((3, n, 6)); o += 18 * n
-    Ic = work[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    HL = work[o:o + 2 * n * n].reshape((2, n, n)); o += 2 * n * n
+    VAF = work[o:o + 18 * n].reshape((3, n, 6))
+    o += 18 * n
+    Ic = work[o:o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    HL = work[o:o + 2 * n * n].reshape((2, n, n))
+    o += 2 * n * n
     vv = work[o:o + 8 * n].reshape((8, n))
     V, A, F = VAF[0], VAF[1], VAF[2]
     H, L = HL[0], HL[1]

@@ -117,6 +117,17 @@ def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
 
 
 @njit(**HELPER_NP)
+def congruence_sym(Git, A, T1, T2):
+    """``T1 = Git^T sym(A) Git`` (= ``G^{-1} sym(A) G^{-T}`` for ``Git = G^{-T}``; ``T2``
+    scratch; not symmetrised)."""
+    for r in range(4):
+        for c in range(4):
+            T1[r, c] = 0.5 * (A[r, c] + A[c, r])
+    mm4_tn(Git, T1, T2)
+    mm4(T2, Git, T1)
+
+
+@njit(**HELPER_NP)
 def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     """``out = Exp_L(dt D) = G expm(X) G^T``, ``X = sym(dt G^{-1} sym(D) G^{-T})``, for any
     factor ``L = G G^T`` given with ``Git = G^{-T}`` (AMGC: the Cholesky factor; Lee-Kwon-Park:
@@ -132,11 +143,7 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     :data:`EXP_BEYOND_SERIES` (``out`` untouched: the caller hands the step to the reference).
     :data:`EXP_REFUSED` also for a non-finite result."""
     T1, T2, E, P = S4[0], S4[1], S4[2], S4[3]
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (D[r, c] + D[c, r])
-    mm4_tn(Git, T1, T2)
-    mm4(T2, Git, T1)
+    congruence_sym(Git, D, T1, T2)
     for r in range(4):
         for c in range(4):
             T2[r, c] = dt * T1[r, c]
@@ -191,11 +198,7 @@ def relative_eigvals(Lt, Git, S4, lam):
     """``lam`` (4,): the eigenvalues (unsorted) of ``L_hat^{-1} L`` for ``L = Lt`` and
     ``L_hat = G G^T``, ``Git = G^{-T}``: those of the symmetric ``G^{-1} sym(Lt) G^{-T}``."""
     T1, T2, U = S4[0], S4[1], S4[2]
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (Lt[r, c] + Lt[c, r])
-    mm4_tn(Git, T1, T2)
-    mm4(T2, Git, T1)
+    congruence_sym(Git, Lt, T1, T2)
     for r in range(4):
         for c in range(4):
             T2[r, c] = 0.5 * (T1[r, c] + T1[c, r])

@@ -148,27 +148,25 @@ def add_child_wrench(T, F, i, g0, g1, g2, g3, g4, g5):
 
 
 @njit(**HELPER)
-def inertia_apply2(B, o, X, xo, Y, yo):
-    """``(M x, M y)`` (12 scalars) for the 6x6 ``M`` stored row-major at ``B[o:o+36]`` and the
-    6-vectors ``x = X[xo:xo+6]``, ``y = Y[yo:yo+6]`` (all 1-D), six independent accumulators
-    each (``M V`` and ``M A`` of the wrench recursion, eq. ``Fi``)."""
+def inertia_apply(B, o, X, xo):
+    """``M x`` (6 scalars) for the 6x6 ``M`` stored row-major at ``B[o:o+36]`` and the
+    6-vector ``x = X[xo:xo+6]`` (both 1-D), six independent accumulators."""
     t0 = t1 = t2 = f0 = f1 = f2 = 0.0
-    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
     for k in range(6):
         x = X[xo + k]
-        y = Y[yo + k]
-        m0, m1, m2 = B[o + k], B[o + 6 + k], B[o + 12 + k]
-        m3, m4, m5 = B[o + 18 + k], B[o + 24 + k], B[o + 30 + k]
-        t0 += m0 * x
-        t1 += m1 * x
-        t2 += m2 * x
-        f0 += m3 * x
-        f1 += m4 * x
-        f2 += m5 * x
-        g0 += m0 * y
-        g1 += m1 * y
-        g2 += m2 * y
-        g3 += m3 * y
-        g4 += m4 * y
-        g5 += m5 * y
+        t0 += B[o + k] * x
+        t1 += B[o + 6 + k] * x
+        t2 += B[o + 12 + k] * x
+        f0 += B[o + 18 + k] * x
+        f1 += B[o + 24 + k] * x
+        f2 += B[o + 30 + k] * x
+    return t0, t1, t2, f0, f1, f2
+
+
+@njit(**HELPER)
+def inertia_apply2(B, o, X, xo, Y, yo):
+    """``(M x, M y)`` (12 scalars) by :func:`inertia_apply` (``M V`` and ``M A`` of the wrench
+    recursion, eq. ``Fi``)."""
+    t0, t1, t2, f0, f1, f2 = inertia_apply(B, o, X, xo)
+    g0, g1, g2, g3, g4, g5 = inertia_apply(B, o, Y, yo)
     return t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from amgc.lie.so3 import (
-    SMALL_ANGLE,
+    SMALL_ANGLE,  # noqa: F401  (re-exported: se3.SMALL_ANGLE)
     exp_so3,
     hat3,
     left_jacobian_inv_so3,

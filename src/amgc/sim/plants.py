@@ -211,18 +211,24 @@ class _RK4Plant(Plant):
             a1 = self._f(q, v, tau)
             kq[:] = v
             kv[:] = a1
-            np.multiply(0.5 * h, v, out=qs); qs += q
-            np.multiply(0.5 * h, a1, out=vs); vs += v
+            np.multiply(0.5 * h, v, out=qs)
+            qs += q
+            np.multiply(0.5 * h, a1, out=vs)
+            vs += v
             a2 = self._f(qs, vs, tau)
             kq += 2.0 * vs
             kv += 2.0 * a2
-            np.multiply(0.5 * h, vs, out=qs); qs += q  # vs holds the stage-2 velocity
-            np.multiply(0.5 * h, a2, out=vs); vs += v
+            np.multiply(0.5 * h, vs, out=qs)  # vs holds the stage-2 velocity
+            qs += q
+            np.multiply(0.5 * h, a2, out=vs)
+            vs += v
             a3 = self._f(qs, vs, tau)
             kq += 2.0 * vs
             kv += 2.0 * a3
-            np.multiply(h, vs, out=qs); qs += q
-            np.multiply(h, a3, out=vs); vs += v
+            np.multiply(h, vs, out=qs)
+            qs += q
+            np.multiply(h, a3, out=vs)
+            vs += v
             a4 = self._f(qs, vs, tau)
             kq += vs
             kv += a4

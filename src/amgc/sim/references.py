@@ -50,7 +50,7 @@ import numpy as np
 
 from amgc._validation import as_array, nonnegative_scalar, positive_scalar
 from amgc.errors import InputError, InputTypeError, UnknownNameError, WorkspaceError
-from amgc.lie import se3
+from amgc.lie import batch, se3
 from amgc.model.robot import Robot
 
 __all__ = [
@@ -112,17 +112,9 @@ class ReferenceSamples:
 # ============================================================================================
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product along the last axis (broadcasting), without ``np.cross``'s overhead."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _bracket(V: np.ndarray, W: np.ndarray) -> np.ndarray:
-    """Lie bracket ``[V, W] = (w1 x w2, w1 x v2 - w2 x v1)`` along the last axis (..., 6)."""
-    w1, v1, w2, v2 = V[..., :3], V[..., 3:], W[..., :3], W[..., 3:]
-    return np.concatenate([_cross(w1, w2), _cross(w1, v2) - _cross(w2, v1)], axis=-1)
+# cross products, brackets, poses, the SE(3) log and J_r^{-1}: amgc.lie.batch (the branches and
+# thresholds of amgc.lie.so3 / se3)
+_cross, _bracket, _make_poses = batch.cross, batch.bracket, batch.make_poses
 
 
 class _ChainKinematics:
@@ -180,14 +172,6 @@ class _ChainKinematics:
         return _make_poses(R_t, p_t)
 
 
-def _make_poses(R: np.ndarray, p: np.ndarray) -> np.ndarray:
-    T = np.zeros(R.shape[:-2] + (4, 4))
-    T[..., :3, :3] = R
-    T[..., :3, 3] = p
-    T[..., 3, 3] = 1.0
-    return T
-
-
 def _jacobian_dot(J: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """Exact time derivative of the tip body Jacobian (N, 6, n) along ``dq`` (N, n).
 
@@ -206,49 +190,6 @@ def _tip_bias_acceleration(J: np.ndarray, dq: np.ndarray) -> np.ndarray:
     ``Ad_{T_last,tip}^{-1} A_n`` of the acceleration recursion (eq. ``Ai``) with ``ddq = 0``:
     ``sum_{j<k} dq_j dq_k [J_j, J_k]``."""
     return np.einsum("nij,nj->ni", _jacobian_dot(J, dq), dq)
-
-
-def _log_se3_batch(R: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """SE(3) logarithm (N, 6) of poses ``(R, p)`` (N, 3, 3), (N, 3), as :func:`se3.log`.
-
-    ``theta = atan2(|s|, cos)``, ``s = (R - R^T)^vee / 2``, ``w = (theta/|s|) s``,
-    ``v = J_l^{-1}(w) p = p - w x p / 2 + d(theta) w x (w x p)`` [Barfoot eqs. 7.78, 7.95].
-    Rows with a rotation angle near pi fall back to :func:`se3.log`.
-    """
-    s = 0.5 * np.stack(
-        [R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=-1
-    )
-    c = 0.5 * (R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0)
-    sn = np.sqrt(np.einsum("ni,ni->n", s, s))
-    th = np.arctan2(sn, c)
-    t2 = th * th
-    small = th < 1e-2
-    safe_sn = np.where(small, 1.0, sn)
-    safe_th = np.where(small, 1.0, th)
-    ratio = np.where(small, 1.0 + t2 / 6.0 + 7.0 * t2 * t2 / 360.0, th / safe_sn)
-    w = ratio[:, None] * s
-    d = np.where(
-        small,
-        1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0,
-        1.0 / (safe_th * safe_th) - (1.0 + c) / (2.0 * safe_th * safe_sn),
-    )
-    wxp = _cross(w, p)
-    v = p - 0.5 * wxp + d[:, None] * _cross(w, wxp)
-    out = np.concatenate([w, v], axis=-1)
-    for k in np.flatnonzero(c < -0.9):  # near pi: the dedicated branch of se3.log
-        out[k] = se3.log(_make_poses(R[k], p[k]))
-    return out
-
-
-def _right_jacobian_inv_apply(eta: np.ndarray, xi: np.ndarray) -> np.ndarray:
-    """``J_r^{-1}(eta) xi`` (N, 6). For ``|eta| < 1e-3`` the series
-    ``xi + [eta, xi]/2 + [eta, [eta, xi]]/12`` (truncation ``O(|eta|^4)/720``, below rounding);
-    otherwise :func:`se3.right_jacobian_inv`."""
-    b1 = _bracket(eta, xi)
-    out = xi + 0.5 * b1 + _bracket(eta, b1) / 12.0
-    for k in np.flatnonzero(np.max(np.abs(eta), axis=1) >= 1e-3):
-        out[k] = se3.right_jacobian_inv(eta[k]) @ xi[k]
-    return out
 
 
 # ============================================================================================
@@ -829,7 +770,7 @@ class PoseCircleReference(Reference):
         T_d, V_d, A_d = self.desired_pose(t)
         R_e = np.einsum("nba,nbc->nac", R_t, T_d[:, :3, :3])  # R^T R_d
         p_e = np.einsum("nba,nb->na", R_t, T_d[:, :3, 3] - p_t)  # R^T (p_d - p)
-        eta = _log_se3_batch(R_e, p_e)
+        eta = batch.log_se3(R_e, p_e)
         w_d = np.einsum("nij,nj->ni", R_e, V_d[:, :3])
         v_d = np.einsum("nij,nj->ni", R_e, V_d[:, 3:])
         AdV = np.concatenate([w_d, _cross(p_e, w_d) + v_d], axis=1)
@@ -856,7 +797,7 @@ class PoseCircleReference(Reference):
         inner = _bracket(xi_e, r.V_d) + r.A_d
         w_i = mv(r.R_e, inner[:, :3])
         d_AdV = np.concatenate([w_i, _cross(r.p_e, w_i) + mv(r.R_e, inner[:, 3:])], axis=1)
-        dy = d_AdV + self.pose_gain * _right_jacobian_inv_apply(r.eta, xi_e)
+        dy = d_AdV + self.pose_gain * batch.right_jacobian_inv_apply(r.eta, xi_e)
         JdT = Jd.transpose(0, 2, 1)
         Md = Jd @ J.transpose(0, 2, 1) + J @ JdT
         dJp = JdT @ Minv - Jp @ Md @ Minv
