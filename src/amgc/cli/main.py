@@ -198,6 +198,109 @@ def cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------- amgc hil (issue 17)
+def cmd_hil(args: argparse.Namespace) -> int:
+    """The controller against a simulated robot in its own process at 1 kHz (UDP on loopback),
+    through the safety layer; tracking metrics plus timing figures (docs/HARDWARE.md)."""
+    from amgc.hardware import Fault, SafetyConfig, SimulatedRobot, run_hil
+
+    if args.duration is None:
+        args.duration = 10.0
+    robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
+    faults = [Fault.parse(f) for f in args.fault or []]
+    safety = SafetyConfig(
+        torque_limit=args.torque_limit, velocity_limit=args.velocity_limit,
+        velocity_filter_hz=args.velocity_filter_hz, stale_ticks=args.stale_ticks,
+        frozen_ticks=args.frozen_ticks, max_consecutive_misses=args.max_misses)
+    prio = args.rt_priority or None
+    with SimulatedRobot(plant_robot, duration=duration, plant=args.plant, dt=args.dt, substeps=args.substeps,
+                        q0=q0, dq0=dq0, faults=faults, seed=args.seed, rt_priority=prio,
+                        cpu=args.robot_cpu) as sim:
+        result = run_hil(controller, reference, sim, duration=duration, q0=q0, dq0=dq0, safety=safety,
+                         faults=faults, seed=args.seed, rt_priority=prio, cpu=args.cpu,
+                         lock_memory=not args.no_mlock, warmup_ticks=args.warmup_ticks, plant_robot=plant_robot,
+                         meta={"scenario": scenario.name, "density_scale": scenario.density_scale})
+    hil = result.meta["hil"]
+    out_doc = result.metrics()
+    out_doc["status"] = result.status
+    out_doc.update({k: hil[k] for k in (
+        "ticks", "ticks_run", "ticks_stopped", "ticks_missed", "period_p50_us", "period_p99_us",
+        "period_max_us", "deadline_misses", "misses_per_1e5_ticks", "latency_p50_us", "latency_p99_us",
+        "latency_max_us", "state_delivery_p99_us", "safety_trips")})
+    out_doc["trips"] = result.meta["safety"]["trips"]
+    out_doc["robot_counts"] = result.meta["robot"].get("counts", {})
+    out_doc["realtime_not_set"] = result.meta["realtime"]["runner"]["not_set"]
+    if args.out:
+        import matplotlib.pyplot as plt
+
+        from amgc.hardware.figures import plot_timing
+        from amgc.sim.plotting import animate
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        result.save(out / "result.npz")
+        for kind in ("tracking", "errors", "torques"):
+            fig = result.plot(kind)
+            fig.savefig(out / f"{kind}.png", dpi=110)
+            plt.close(fig)
+        fig = plot_timing(result)
+        fig.savefig(out / "timing.png", dpi=110)
+        plt.close(fig)
+        animate(result, robot, out / "animation.gif")
+        (out / "metrics.json").write_text(json.dumps(out_doc, indent=2))
+    if args.json:
+        print(json.dumps(out_doc))
+    else:
+        print(f"{controller.name} against a {args.plant} robot process, reference {reference.name}, scenario"
+              f" {scenario.name}, {duration:g} s at {1 / args.dt:g} Hz: {result.status}"
+              + (f" ({result.meta['message']})" if result.meta["message"] else ""))
+        for k, v in out_doc.items():
+            if k in ("trips", "robot_counts", "realtime_not_set"):
+                continue
+            val = ", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else (f"{v:.6g}" if isinstance(v, float) else v)
+            print(f"  {k:<22} {val}")
+        for tr in out_doc["trips"]:
+            print(f"  trip at t = {tr['t']:.4f} s (tick {tr['seq']}): {tr['cause']} {tr['detail']}")
+        print(f"  robot: {out_doc['robot_counts']}")
+        print(f"  real-time set-up not set: {out_doc['realtime_not_set']}")
+    return 0 if result.status == "ok" else 3
+
+
+def add_hil_parser(sub) -> None:
+    """The ``amgc hil`` sub-command (issue 17)."""
+    from amgc.hardware.faults import FAULT_KINDS
+
+    p = sub.add_parser("hil", help="hardware-in-the-loop: the controller against a simulated robot process at 1 kHz")
+    add_robot_arguments(p)
+    p.add_argument("--controller", default="mgc", help="mgc | amgc | vdc | gic | ctc | ...")
+    p.add_argument("--plant", default="native", choices=["native", "mujoco", "pinocchio"],
+                   help="the robot process' plant")
+    p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle")
+    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking")
+    p.add_argument("--duration", type=float, help="seconds of streaming (default 10)")
+    p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
+    p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per tick")
+    p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle")
+    p.add_argument("--gains", help="controller gains as a JSON object")
+    p.add_argument("--fault", action="append", metavar="KIND[:RATE][@START[-STOP]][/TICKS]",
+                   help=f"inject a fault (repeatable); KIND one of {', '.join(FAULT_KINDS)}")
+    p.add_argument("--seed", type=int, default=0, help="seed of the fault draws")
+    p.add_argument("--torque-limit", type=float, nargs="+", help="|tau| limits [N m] (default: effort limits or 3x the reference's inverse dynamics)")
+    p.add_argument("--velocity-limit", type=float, nargs="+", help="|dq| limits [rad/s] (default none)")
+    p.add_argument("--velocity-filter-hz", type=float, help="low-pass the measured velocity (default off)")
+    p.add_argument("--stale-ticks", type=int, default=5, help="trip after this many ticks without a fresh state")
+    p.add_argument("--frozen-ticks", type=int, default=20, help="trip after this many bit-identical states (0: off)")
+    p.add_argument("--max-misses", type=int, default=5, help="trip after this many deadline misses in a row")
+    p.add_argument("--rt-priority", type=int, default=50, help="SCHED_FIFO priority of both processes (0: normal scheduling)")
+    p.add_argument("--cpu", type=int, help="pin the runner to this CPU")
+    p.add_argument("--robot-cpu", type=int, help="pin the robot process to this CPU")
+    p.add_argument("--no-mlock", action="store_true", help="do not lock the runner's memory")
+    p.add_argument("--warmup-ticks", type=int, default=200, help="controller steps before the run (compilation, caches)")
+    p.add_argument("--out", help="directory for result.npz, metrics.json, figures and timing.png")
+    p.add_argument("--json", action="store_true", help="print metrics and timing as one JSON object")
+    p.set_defaults(func=cmd_hil)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="amgc", description="Adaptive Modular Geometric Control of robot manipulators")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -256,6 +359,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dry-run", action="store_true", help="print the plan (runs per controller, grid) and exit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_study)
+
+    add_hil_parser(sub)
     return parser
 
 

@@ -65,7 +65,7 @@ class Fault:
             raise InputError(f"fault {self.kind} ticks: expected a non-negative integer, got {self.ticks!r}")
 
     @classmethod
-    def parse(cls, text: str) -> "Fault":
+    def parse(cls, text: str) -> Fault:
         """``KIND[:RATE][@START[-STOP]][/TICKS]`` (module docstring), e.g. ``drop-state:0.05``,
         ``freeze-sensor@1``, ``lose-command@1-1.2``, ``delay-state:0.1/3``."""
         m = _SYNTAX.match(text.strip()) if isinstance(text, str) else None

@@ -45,8 +45,20 @@ class RobotState:
     stopped it; ``skipped`` valid states that were overtaken by a newer one in the same read.
     """
 
-    __slots__ = ("seq", "t", "q", "dq", "wrench", "has_wrench", "t_send", "t_recv", "ack",
-                 "braked", "robot_watchdog", "skipped")
+    __slots__ = (
+        "ack",
+        "braked",
+        "dq",
+        "has_wrench",
+        "q",
+        "robot_watchdog",
+        "seq",
+        "skipped",
+        "t",
+        "t_recv",
+        "t_send",
+        "wrench",
+    )
 
     def __init__(self, dof: int) -> None:
         self.seq = -1

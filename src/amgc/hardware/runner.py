@@ -162,7 +162,7 @@ def run_hil(
         raise InputError(f"duration: expected a positive number of seconds, got {duration!r}")
     if not (0.0 < deadline <= 1.0):
         raise InputError(f"deadline: expected a fraction of the period in (0, 1], got {deadline!r}")
-    N = int(round(duration / dt)) + 1
+    N = round(duration / dt) + 1
     times = np.arange(N) * dt
     samples = reference.sample(times)
     s_q, s_dq, s_ddq = samples.q, samples.dq, samples.ddq
@@ -195,10 +195,10 @@ def run_hil(
     diag_rec: dict[str, np.ndarray] = {}
     counts = {"states_out_of_order": 0, "states_skipped_in_read": 0, "stale_reads": 0,
               "injected_nan_torque": 0, "injected_stall_controller": 0}
-    dt_ns = int(round(dt * 1e9))
-    deadline_ns = int(round(deadline * dt_ns))
+    dt_ns = round(dt * 1e9)
+    deadline_ns = round(deadline * dt_ns)
     stale_ns = cfg.stale_ticks * dt_ns
-    last_seq, last_fresh, consecutive = -1, 0, 0
+    last_seq, last_fresh, consecutive, stream_end = -1, 0, 0, 0
     aborted = ""
     tripped = False
 
@@ -222,11 +222,13 @@ def run_hil(
                 if not got:
                     now = iface.clock()
                     counts["stale_reads"] += 1
-                    if last_seq >= 0 and now - last_fresh > stale_ns and not tripped:
+                    if last_seq >= 0 and now - last_fresh > stale_ns and not tripped and now < stream_end:
                         trip(last_seq * dt, last_seq, sf.STALE_STATE,
                              f"no state for {(now - last_fresh) * 1e-6:.1f} ms after state {last_seq}")
                     if tripped:  # keep asking for the brakes while the stream is silent
                         iface.write_torque(max(last_seq, 0), layer.tau_out * 0.0, True)
+                    if last_seq >= 0 and now > stream_end + stale_ns:
+                        break  # the robot's schedule is over (its last states were lost)
                     if now > hard_end or (last_seq < 0 and now > first_by):
                         aborted = "the robot stopped streaming" if last_seq >= 0 else "the robot never streamed"
                         break
@@ -236,6 +238,8 @@ def run_hil(
                     counts["states_out_of_order"] += 1
                     continue
                 counts["states_skipped_in_read"] += state.skipped
+                if last_seq < 0:  # when the robot will send its last state (its clock)
+                    stream_end = state.t_send + (N - 1 - k) * dt_ns
                 last_seq, last_fresh = k, state.t_recv
                 t = state.t
                 q, dq = state.q, state.dq

@@ -37,6 +37,7 @@ import subprocess
 import sys
 import time
 from multiprocessing.connection import Connection
+from typing import Self
 
 import numpy as np
 
@@ -103,8 +104,8 @@ def _robot_main(conn, cfg: dict) -> None:  # pragma: no cover - runs in the chil
 def _stream(conn, ep, plant, draws: FaultDraws, cfg: dict, parent: int) -> dict:  # pragma: no cover - child
     """The robot's real-time loop over ``cfg["ticks"]`` states; its log and counts."""
     dt, N, n = cfg["dt"], cfg["ticks"], plant.dof
-    dt_ns = int(round(dt * 1e9))
-    cutoff_ns = int(round(cfg["cutoff"] * dt_ns))
+    dt_ns = round(dt * 1e9)
+    cutoff_ns = round(cfg["cutoff"] * dt_ns)
     state = pk.PacketCodec(pk.KIND_STATE, n)
     cmd = pk.PacketCodec(pk.KIND_COMMAND, n)
     log_q, log_dq, log_tau = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
@@ -117,8 +118,8 @@ def _stream(conn, ep, plant, draws: FaultDraws, cfg: dict, parent: int) -> dict:
     braked = watchdog = False
     ack = pk.ACK_NONE
     missing = 0
-    counts = dict(commands_accepted=0, commands_stale=0, commands_rejected=0, commands_nonfinite=0,
-                  command_timeouts=0, states_sent=0, overruns=0, diverged=False)
+    counts = {"commands_accepted": 0, "commands_stale": 0, "commands_rejected": 0, "commands_nonfinite": 0,
+                  "command_timeouts": 0, "states_sent": 0, "overruns": 0, "diverged": False}
     has_drop, has_delay = draws.has("drop-state"), draws.has("delay-state")
     has_freeze, has_lose = draws.has("freeze-sensor"), draws.has("lose-command")
     T0 = monotonic_ns() + 2_000_000
@@ -262,15 +263,15 @@ class SimulatedRobot:
             raise InputError(f"duration: expected a positive number of seconds, got {duration!r}")
         n = robot.dof
         self.robot, self.dof, self.dt = robot, n, dt
-        self.ticks = int(round(duration / dt)) + 1
+        self.ticks = round(duration / dt) + 1
         self.faults = tuple(f if isinstance(f, Fault) else Fault.parse(f) for f in faults)
-        self._cfg = dict(
-            robot=robot, plant=plant, dt=dt, substeps=substeps, damping=damping,
-            q0=np.zeros(n) if q0 is None else np.asarray(q0, dtype=float),
-            dq0=np.zeros(n) if dq0 is None else np.asarray(dq0, dtype=float),
-            faults=self.faults, seed=seed, cutoff=cutoff, watchdog_ticks=watchdog_ticks,
-            rt_priority=rt_priority, cpu=cpu, lock_memory=lock_memory, ticks=self.ticks,
-            start_timeout=start_timeout)
+        self._cfg = {
+            "robot": robot, "plant": plant, "dt": dt, "substeps": substeps, "damping": damping,
+            "q0": np.zeros(n) if q0 is None else np.asarray(q0, dtype=float),
+            "dq0": np.zeros(n) if dq0 is None else np.asarray(dq0, dtype=float),
+            "faults": self.faults, "seed": seed, "cutoff": cutoff, "watchdog_ticks": watchdog_ticks,
+            "rt_priority": rt_priority, "cpu": cpu, "lock_memory": lock_memory, "ticks": self.ticks,
+            "start_timeout": start_timeout}
         self.start_timeout = start_timeout
         self.plant = plant
         self._state = pk.PacketCodec(pk.KIND_STATE, n)
@@ -282,7 +283,7 @@ class SimulatedRobot:
         self.report: dict | None = None
 
     # ------------------------------------------------------------------ lifecycle
-    def __enter__(self) -> "SimulatedRobot":
+    def __enter__(self) -> Self:
         self.open()
         return self
 

@@ -20,6 +20,7 @@ machine. A datagram from any other peer than the connected one is dropped by the
 from __future__ import annotations
 
 import socket
+from typing import Self
 
 from amgc.errors import InputError
 
@@ -67,11 +68,11 @@ class UdpEndpoint:
         """Receive one datagram into ``buffer`` within ``timeout`` [s] (0: only if one is
         waiting); its size in bytes, or 0 if none came."""
         if timeout != self._timeout:
-            self._sock.settimeout(timeout if timeout > 0.0 else 0.0)
+            self._sock.settimeout(max(0.0, timeout))
             self._timeout = timeout
         try:
             return self._sock.recv_into(buffer)
-        except (BlockingIOError, socket.timeout, InterruptedError):
+        except (TimeoutError, BlockingIOError, InterruptedError):
             return 0
         except ConnectionRefusedError:  # an ICMP "port unreachable" of an earlier send
             return 0
@@ -79,7 +80,7 @@ class UdpEndpoint:
     def close(self) -> None:
         self._sock.close()
 
-    def __enter__(self) -> "UdpEndpoint":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc) -> None:
