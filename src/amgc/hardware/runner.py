@@ -223,7 +223,7 @@ def run_hil(
                     now = iface.clock()
                     counts["stale_reads"] += 1
                     if last_seq >= 0 and now - last_fresh > stale_ns and not tripped and now < stream_end:
-                        trip(last_seq * dt, last_seq, sf.STALE_STATE,
+                        trip(last_seq * dt + (now - last_fresh) * 1e-9, last_seq, sf.STALE_STATE,
                              f"no state for {(now - last_fresh) * 1e-6:.1f} ms after state {last_seq}")
                     if tripped:  # keep asking for the brakes while the stream is silent
                         iface.write_torque(max(last_seq, 0), layer.tau_out * 0.0, True)
