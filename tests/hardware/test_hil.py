@@ -26,6 +26,7 @@ from amgc.hardware import SafetyConfig, SimulatedRobot, run_hil
 from amgc.hardware import safety as sf
 from amgc.hardware.sim_robot import LOG_BRAKED, LOG_COMMAND_ON_TIME
 from amgc.sim.closed_loop import simulate
+from amgc.sim.result import SimulationResult
 from amgc.sim.references import make_reference
 
 ROBOT = amgc.robots.heavy_duty_4r()
@@ -163,22 +164,32 @@ def test_ctrl_c_trips_and_stops_cleanly():
     _stopped(res)
 
 
-def test_amgc_hil_cli_two_seconds_accounts_for_every_tick(tmp_path):
+def _cli(*args):
     cmd = [sys.executable, "-m", "amgc.cli.main", "hil", "--robot", "heavy4r", "--controller", "amgc",
-           "--scenario", "adaptive-minus10", "--duration", "2", "--json", "--out", str(tmp_path)]
+           "--scenario", "adaptive-minus10", "--json", *args]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert out.returncode in (0, 3), out.stderr
     doc = json.loads(out.stdout)
+    assert (out.returncode == 0) == (doc["safety_trips"] == 0)
+    return doc
+
+
+def test_amgc_hil_cli_two_seconds_accounts_for_every_tick():
+    doc = _cli("--duration", "2")
     for key in ("ticks", "period_p50_us", "period_p99_us", "period_max_us", "deadline_misses",
-                "latency_p99_us", "safety_trips", "e_rms_p"):
+                "latency_p99_us", "safety_trips", "e_rms_p", "tau_rms"):
         assert key in doc
     assert doc["ticks"] == 2001 == doc["ticks_run"] + doc["ticks_stopped"] + doc["ticks_missed"]
-    assert (out.returncode == 0) == (doc["safety_trips"] == 0)
-    for name in ("result.npz", "metrics.json", "timing.png", "tracking.png"):
+
+
+@pytest.mark.slow
+def test_amgc_hil_cli_writes_the_result_files(tmp_path):
+    doc = _cli("--duration", "1", "--fault", "drop-state:0.02", "--out", str(tmp_path))
+    for name in ("result.npz", "metrics.json", "timing.png", "tracking.png", "errors.png", "torques.png"):
         assert (tmp_path / name).is_file()
-    loaded = amgc.SimulationResult.load(tmp_path / "result.npz") if hasattr(amgc, "SimulationResult") else None
-    if loaded is not None:
-        assert loaded.meta["hil"]["ticks"] == 2001
+    loaded = SimulationResult.load(tmp_path / "result.npz")
+    assert loaded.meta["hil"]["ticks"] == doc["ticks"] == 1001
+    assert loaded.meta["robot"]["counts"]["injected_drop_state"] > 0
 
 
 def test_bad_arguments():
