@@ -174,7 +174,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Speed against Pinocchio in the same run."""
     from amgc.experiments.bench import bench, format_table
 
-    doc = bench(quick=args.quick, reproduce=args.reproduce, repeats=args.repeats)
+    doc = bench(quick=args.quick, reproduce=args.reproduce, repeats=args.repeats, hil_seconds=args.hil)
     if args.json:
         print(json.dumps(doc["summary"] | {"details": doc}))
     else:
@@ -227,6 +227,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
         "ticks", "ticks_run", "ticks_stopped", "ticks_missed", "period_p50_us", "period_p99_us",
         "period_max_us", "deadline_misses", "misses_per_1e5_ticks", "latency_p50_us", "latency_p99_us",
         "latency_max_us", "state_delivery_p99_us", "safety_trips")})
+    out_doc.update({k: hil[k] for k in ("robot_commands_not_on_time", "round_trip_p99_us") if k in hil})
     out_doc["trips"] = result.meta["safety"]["trips"]
     out_doc["robot_counts"] = result.meta["robot"].get("counts", {})
     out_doc["realtime_not_set"] = result.meta["realtime"]["runner"]["not_set"]
@@ -349,6 +350,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="10 s closed-loop runs instead of 60 s")
     p.add_argument("--reproduce", action="store_true", help="also time the full amgc reproduce")
     p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--hil", type=float, default=0.0, metavar="SECONDS",
+                   help="also time amgc hil runs of SECONDS (MGC, AMGC on the 4R and Panda; docs/HARDWARE.md)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("study", help="Monte Carlo robustness study or gain sweep (TOML file; docs/STUDIES.md)")

@@ -11,6 +11,7 @@ Ratios to ``pin.rnea`` are reported beside the absolute numbers.
 from __future__ import annotations
 
 import json
+import re
 import tempfile
 import time
 import timeit
@@ -122,8 +123,9 @@ def bench_closed_loop(plants=("native", "pinocchio", "mujoco"), duration: float 
     return out
 
 
-def bench(quick: bool = False, reproduce: bool = False, repeats: int = 7) -> dict:
-    """Everything ``amgc bench`` reports; ``quick`` shortens the closed-loop run to 10 s."""
+def bench(quick: bool = False, reproduce: bool = False, repeats: int = 7, hil_seconds: float = 0.0) -> dict:
+    """Everything ``amgc bench`` reports; ``quick`` shortens the closed-loop run to 10 s;
+    ``hil_seconds`` > 0 adds the hardware-in-the-loop timings (:func:`bench_hil`)."""
     robots = [__import__("amgc").robots.heavy_duty_4r()]
     panda = _panda()
     if panda is not None:
@@ -163,6 +165,12 @@ def bench(quick: bool = False, reproduce: bool = False, repeats: int = 7) -> dic
         doc["summary"]["reproduce_note"] = "not measured: pass --reproduce (runs the full study)"
     if quick:
         doc["summary"]["note"] = "--quick: closed loop over 10 s instead of 60 s"
+    if hil_seconds:
+        doc["hil"] = bench_hil(hil_seconds, robots=robots)
+        for key, v in doc["hil"].items():
+            for name in ("period_p50_us", "period_p99_us", "period_max_us", "latency_p50_us", "latency_p99_us",
+                         "latency_max_us", "misses_per_1e5_ticks"):
+                doc["summary"][f"hil_{key}_{name}"] = v.get(name)
     return doc
 
 
@@ -181,6 +189,14 @@ def format_table(doc: dict) -> str:
     for p, v in doc["closed_loop"].items():
         lines.append(f"  {p:<10} {v['duration_s']:.0f} s simulated: loop {v['loop_wall_s']:.2f} s (real-time factor"
                      f" {v['rtf']:.1f}); end to end {v['wall_s']:.2f} s ({v['rtf_end_to_end']:.1f})")
+    if doc.get("hil"):
+        lines.append("hardware in the loop at 1 kHz (robot process over UDP; µs; misses per 1e5 ticks):")
+        lines.append(f"  {'run':<14} {'ticks':>7} {'period p50':>10} {'p99':>8} {'max':>8} {'latency p50':>11}"
+                     f" {'p99':>7} {'max':>8} {'misses/1e5':>10} {'trips':>5}")
+        for key, v in doc["hil"].items():
+            lines.append(f"  {key:<14} {v['ticks']:>7} {v['period_p50_us']:>10.1f} {v['period_p99_us']:>8.1f}"
+                         f" {v['period_max_us']:>8.1f} {v['latency_p50_us']:>11.1f} {v['latency_p99_us']:>7.1f}"
+                         f" {v['latency_max_us']:>8.1f} {v['misses_per_1e5_ticks']:>10.1f} {v['safety_trips']:>5}")
     s = doc["summary"]
     if s.get("reproduce_s") is not None:
         lines.append(f"amgc reproduce{' --quick' if s.get('reproduce_quick') else ''}: {s['reproduce_s']:.1f} s")
@@ -191,3 +207,64 @@ def format_table(doc: dict) -> str:
 
 def to_json(doc: dict) -> str:
     return json.dumps(doc)
+
+
+# ---------------------------------------------------------------------------- hardware in the loop (issue 17)
+def hil_case(robot, controller: str):
+    """Controller, reference, initial state and plant robot of a ``bench_hil`` run: the 4R on
+    S2 (``adaptive-minus10``, circle), other robots tracking ``pose-circle`` from the default home."""
+    from amgc.control.registry import make_controller
+    from amgc.experiments.scenarios import get_scenario
+    from amgc.sim.references import default_home, make_reference
+
+    if robot.name.startswith("heavy_duty_4r"):
+        ref = make_reference("circle", robot)
+        scenario = get_scenario("adaptive-minus10")
+        plant_robot = robot.with_density_scale(scenario.density_scale)
+    else:
+        ref = make_reference("pose-circle", robot, q_home=default_home(robot))
+        scenario = get_scenario("tracking")
+        plant_robot = robot
+    q0, dq0 = scenario.initial_state(ref)
+    return make_controller(controller, robot, **_controller_gains(controller, robot)), ref, q0, dq0, plant_robot
+
+
+def bench_hil(seconds: float = 10.0, robots=None, controllers=("mgc", "amgc"), plant: str = "native",
+              compare: bool = True) -> dict:
+    """Timing of :func:`amgc.hardware.run_hil` at 1 kHz against the simulated robot process,
+    per robot and controller: period, latency, deadline misses per 1e5 ticks, trips; with
+    ``compare`` also how far the run's tracking is from the same :func:`~amgc.sim.closed_loop.simulate`
+    run (``e_rms_p`` both ways, the largest joint difference, the ticks whose command the robot
+    did not get in time)."""
+    from amgc.hardware import SimulatedRobot, run_hil
+    from amgc.hardware.sim_robot import LOG_COMMAND_ON_TIME
+    from amgc.sim.closed_loop import simulate
+
+    if robots is None:
+        robots = [__import__("amgc").robots.heavy_duty_4r()]
+        panda = _panda()
+        if panda is not None:
+            robots.append(panda)
+    out = {}
+    for robot in robots:
+        tag = "4r" if robot.name.startswith("heavy_duty_4r") else re.split(r"[^a-z0-9]", robot.name.lower())[0] or "robot"
+        for name in controllers:
+            ctrl, ref, q0, dq0, plant_robot = hil_case(robot, name)
+            with SimulatedRobot(plant_robot, duration=seconds, plant=plant, q0=q0, dq0=dq0) as sim:
+                res = run_hil(ctrl, ref, sim, duration=seconds, q0=q0, dq0=dq0, plant_robot=plant_robot)
+            rec = {k: v for k, v in res.meta["hil"].items()}
+            rec.update(status=res.status, message=res.meta["message"], e_rms_p=res.metrics()["e_rms_p"],
+                       realtime_not_set=res.meta["realtime"]["runner"]["not_set"])
+            if compare:
+                ctrl2, ref2, *_ = hil_case(robot, name)
+                sim_res = simulate(ctrl2, ref2, duration=seconds, plant_robot=plant_robot, q0=q0, dq0=dq0,
+                                   progress=False)
+                K = len(res.q)
+                flags = res.diagnostics["robot_flags"].astype(int)[:-1]
+                rec.update(simulate_e_rms_p=sim_res.metrics()["e_rms_p"],
+                           max_abs_q_diff_vs_simulate=float(np.abs(res.q - sim_res.q[:K]).max()),
+                           max_tip_diff_vs_simulate_m=float(np.linalg.norm(
+                               res.T_tip[:, :3, 3] - sim_res.T_tip[:K, :3, 3], axis=1).max()),
+                           commands_not_on_time=int((flags & LOG_COMMAND_ON_TIME == 0).sum()))
+            out[f"{tag}_{name}"] = rec
+    return out

@@ -306,6 +306,14 @@ def run_hil(
     timing = timing_summary(rec_status, rec_send, rec_recv, rec_write, rec_late,
                             counts["states_skipped_in_read"], dt)
     timing.update(counts)
+    if "flags" in report and len(report["flags"]) > 1:  # the robot's view: commands it did not get in time
+        from amgc.hardware.sim_robot import LOG_BRAKED, LOG_COMMAND_ON_TIME
+
+        f = report["flags"][:-1].astype(int)
+        timing["robot_commands_not_on_time"] = int(((f & LOG_COMMAND_ON_TIME == 0) & (f & LOG_BRAKED == 0)).sum())
+        lat = report["command_latency_ns"][:-1]
+        lat = lat[lat >= 0] * 1e-3
+        timing["round_trip_p50_us"], timing["round_trip_p99_us"], timing["round_trip_max_us"], _ = _percentiles(lat)
     timing["safety_trips"] = len(layer.trips)
     timing["aborted"] = aborted
 
