@@ -58,7 +58,7 @@ def test_simulate_cli_style_errors_and_divergence_keep_partial_result(robot):
     from amgc.errors import DivergenceError
 
     ref = make_reference("circle", robot)
-    ctrl = make_controller("mgc", robot, Kv=-1e7)  # destabilising damping
+    ctrl = make_controller("mgc", robot, Kv=1e12)  # damping far too stiff for dt: RK4 blows up
     with pytest.raises(DivergenceError) as info:
         simulate(ctrl, ref, duration=5.0, plant="pinocchio", velocity_bound=50.0, progress=False)
     err = info.value

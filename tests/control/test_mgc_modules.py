@@ -104,7 +104,7 @@ def test_gain_validation_names_the_gain():
         ModularGeometricController(robot, Gamma=[1.0, 2.0])
     with pytest.raises(InputError, match="Kv"):
         ModularGeometricController(robot, Kv=np.ones((5, 5)))
-    with pytest.raises(InputError, match=r"k_a\[0\]"):
+    with pytest.raises(InputError, match=r"k_a: expected non-negative values, got -1.0 at index \(0,\)"):
         ModularGeometricController(robot, k_a=-1.0)
 
 

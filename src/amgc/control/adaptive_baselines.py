@@ -37,9 +37,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from amgc._validation import as_array, nonnegative_scalar, positive_scalar
 from amgc.control.amgc import adaptation_direction
 from amgc.control.base import CompiledStep, Controller, ScalarGain
+from amgc.control.gains import Gain, GainSet, scalar_validator
 from amgc.dynamics.recursions import twist_recursion
 from amgc.lie import pseudo_inertia as p4
 from amgc.lie.se3 import bracket
@@ -52,16 +52,28 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
     #: Default adaptation gain; the Euclidean law needs a very different scale (see subclasses).
     DEFAULT_GAMMA = 1e4
 
-    def __init__(self, robot: Robot, *, Lambda=5.0, Kv=2000.0, gamma=None, sigma=0.0, dt=1e-3,
+    #: The declared gains (:mod:`amgc.control.gains`); ``gamma``'s default is the subclass's
+    #: ``DEFAULT_GAMMA``.
+    GAINS = GainSet(
+        "slotine-li",
+        Gain("Lambda", "joint", "positive", default=5.0, doc="joint error bandwidth [1/s]"),
+        Gain("Kv", "matrix6", "spd", default=2000.0, doc="twist-error damping [N m s | N s]"),
+        Gain("gamma", "scalar", "positive", default=None, doc="adaptation gain (> 0)"),
+        Gain("sigma", "scalar", "nonnegative", default=0.0, doc="leakage toward L0 [1/s]"),
+        Gain("dt", "scalar", "positive", default=1e-3, doc="period of the discrete update [s]"),
+        Gain("plant_wrench_diagnostics", "flag", default=False),
+    )
+
+    def __init__(self, robot: Robot, *, Lambda=None, Kv=None, gamma=None, sigma=None, dt=None,
                  plant_wrench_diagnostics: bool = False):
+        g = self.GAINS.resolve(robot, Lambda=Lambda, Kv=Kv, gamma=gamma, sigma=sigma, dt=dt,
+                               plant_wrench_diagnostics=plant_wrench_diagnostics)
         super().__init__(robot)
         n = robot.dof
-        self.Lambda = as_array("Lambda", np.broadcast_to(np.asarray(Lambda, dtype=float), (n,)), (n,)).copy()
-        Kv = np.asarray(Kv, dtype=float)
-        self.Kv = as_array("Kv", Kv * np.eye(6) if Kv.ndim == 0 else Kv, (6, 6))
-        self.gamma = positive_scalar("gamma", self.DEFAULT_GAMMA if gamma is None else gamma)
-        self.sigma = nonnegative_scalar("sigma", sigma)
-        self.dt = positive_scalar("dt", dt)
+        self.Lambda, self.Kv = g["Lambda"], g["Kv"]
+        self.gamma = self.DEFAULT_GAMMA if g["gamma"] is None else g["gamma"]
+        self.sigma = g["sigma"]
+        self.dt = g["dt"]
         self.L0 = robot.pseudo_inertias
         self.L_hat = self.L0.copy()
         self._data = robot.create_data()
@@ -91,9 +103,9 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
         if self.__dict__.get("_fast") is not None:
             self._fast.sync(self)
 
-    gamma = ScalarGain(positive_scalar, "Adaptation gain (> 0).")
-    sigma = ScalarGain(nonnegative_scalar, "Leakage toward ``L0`` [1/s] (>= 0).")
-    dt = ScalarGain(positive_scalar, "Period of the discrete update [s] (> 0); the simulation sets the control period.")
+    gamma = ScalarGain(scalar_validator("positive"), "Adaptation gain (> 0).")
+    sigma = ScalarGain(scalar_validator("nonnegative"), "Leakage toward ``L0`` [1/s] (>= 0).")
+    dt = ScalarGain(scalar_validator("positive"), "Period of the discrete update [s] (> 0); the simulation sets the control period.")
 
     # ------------------------------------------------------------------ control law
     def attach_plant_model(self, plant_robot: Robot) -> None:
@@ -175,6 +187,7 @@ class NaturalAdaptiveController(_JointSpaceAdaptive):
     the exponential map (stays SPD)."""
 
     name = "lee-natural"
+    GAINS = _JointSpaceAdaptive.GAINS.extend("lee-natural")
 
     def _update(self, i, Y, s):
         # Lcal with tr(L Lcal) = s^T Y phi(L); Y = Y_EP(V, V_r, A_r + [V, V_r]).

@@ -35,13 +35,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from amgc._validation import positive_scalar, nonnegative_scalar
 from amgc.control.base import ScalarGain
+from amgc.control.gains import Gain, as_real, scalar_validator, show
 from amgc.control.mgc import ModularGeometricController
-from amgc.errors import InputError
+from amgc.errors import InputError, InputTypeError
 from amgc.lie import pseudo_inertia as p4
-from amgc.lie.se3 import hat
 from amgc.lie.se3 import ad as ad_matrix
+from amgc.lie.se3 import hat
 from amgc.model.robot import Robot
 
 #: The paper's adaptation gains (§Results, docs/BENCHMARK.md §4).
@@ -61,6 +61,14 @@ def adaptation_direction(s: np.ndarray, V: np.ndarray, V_r: np.ndarray, A_r: np.
     return 0.5 * (X + X.T)
 
 
+def _robot_argument(name: str, value, robot) -> Robot:
+    if not isinstance(value, Robot):
+        raise InputTypeError(f"{name}: expected an amgc Robot, got {type(value).__name__}")
+    if value.dof != robot.dof:
+        raise InputError(f"{name}: expected a robot with {robot.dof} joints, got {value.dof}")
+    return value
+
+
 class AdaptiveModularGeometricController(ModularGeometricController):
     """AMGC: MGC gains plus ``gamma`` (one for the whole manipulator), leakage ``sigma`` [1/s],
     nominal ``L0`` (default: the controller model's pseudo-inertias) and ``L_hat(0) = L0``.
@@ -73,36 +81,53 @@ class AdaptiveModularGeometricController(ModularGeometricController):
 
     name = "amgc"
 
+    #: MGC's gains plus the adaptation's (:mod:`amgc.control.gains`).
+    GAINS = ModularGeometricController.GAINS.extend(
+        "amgc",
+        Gain("gamma", "scalar", "positive", default=PAPER_GAMMA_ADAPT, doc="adaptation gain (> 0)"),
+        Gain("sigma", "scalar", "nonnegative", default=PAPER_SIGMA, doc="leakage toward L0 [1/s] (>= 0)"),
+        Gain("L0", "object", default=None, parse=lambda name, v, robot: AdaptiveModularGeometricController
+             ._pseudo_stack(name, v, robot.dof), doc="nominal pseudo-inertias (n, 4, 4) in P(4)"),
+        Gain("L_hat0", "object", default=None, parse=lambda name, v, robot: AdaptiveModularGeometricController
+             ._pseudo_stack(name, v, robot.dof), doc="initial estimates (n, 4, 4) in P(4)"),
+        Gain("update", "choice", choices=("exp", "euler"), default="exp"),
+        Gain("dt", "scalar", "positive", default=1e-3, doc="period of the discrete update [s]"),
+        Gain("true_robot", "object", default=None, parse=_robot_argument, doc="an amgc Robot"),
+    )
+
     def __init__(
         self,
         robot: Robot,
         Gamma=None,
         Kv=None,
-        k_a=0.0,
+        k_a=None,
         Kz=None,
         *,
-        gamma: float = PAPER_GAMMA_ADAPT,
-        sigma: float = PAPER_SIGMA,
+        gamma: float | None = None,
+        sigma: float | None = None,
         L0: np.ndarray | None = None,
         L_hat0: np.ndarray | None = None,
-        update: str = "exp",
-        dt: float = 1e-3,
+        update: str | None = None,
+        dt: float | None = None,
         true_robot: Robot | None = None,
         Kv_per_inertia: float | None = None,
         plant_wrench_diagnostics: bool = True,
     ):
-        from amgc.control.mgc import PAPER_GAMMA, PAPER_KV
-
-        super().__init__(robot, PAPER_GAMMA if Gamma is None else Gamma, PAPER_KV if Kv is None else Kv,
-                         k_a, Kz, Kv_per_inertia=Kv_per_inertia,
-                         plant_wrench_diagnostics=plant_wrench_diagnostics)
+        if Kv is not None and Kv_per_inertia is not None:
+            raise InputError("Kv_per_inertia: give Kv or Kv_per_inertia, not both")
+        g = self.GAINS.resolve(robot, Gamma=Gamma, Kv=Kv, k_a=k_a, Kz=Kz, Kv_per_inertia=Kv_per_inertia,
+                               plant_wrench_diagnostics=plant_wrench_diagnostics, gamma=gamma, sigma=sigma,
+                               L0=L0, L_hat0=L_hat0, update=update, dt=dt, true_robot=true_robot)
+        self._init_gains(robot, g)
+        gamma, sigma, dt, update, L0, L_hat0, true_robot = (
+            g[k] for k in ("gamma", "sigma", "dt", "update", "L0", "L_hat0", "true_robot"))
         n = robot.dof
         self.gamma = gamma
         self.sigma = sigma
         self.dt = dt
         self.update = update
-        L0 = self._pseudo_stack("L0", robot.pseudo_inertias if L0 is None else L0)
-        self.L_hat0 = self._pseudo_stack("L_hat0", L0 if L_hat0 is None else L_hat0)
+        L0 = robot.pseudo_inertias if L0 is None else L0
+        self.L_hat0 = L0.copy() if L_hat0 is None else L_hat0
         if self._layout is None:
             self.L0 = L0
             self.L_hat = self.L_hat0.copy()
@@ -130,9 +155,9 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         if self.__dict__.get("_layout") is not None:
             self._P[self.robot.dof, self._layout["P_row_n"][name]] = value
 
-    gamma = ScalarGain(positive_scalar, "Adaptation gain ``gamma`` (> 0; one for the whole manipulator).")
-    sigma = ScalarGain(nonnegative_scalar, "Leakage ``sigma`` [1/s] (>= 0).")
-    dt = ScalarGain(positive_scalar, "Period of the discrete adaptation step [s] (the control period).")
+    gamma = ScalarGain(scalar_validator("positive"), "Adaptation gain ``gamma`` (> 0; one for the whole manipulator).")
+    sigma = ScalarGain(scalar_validator("nonnegative"), "Leakage ``sigma`` [1/s] (>= 0).")
+    dt = ScalarGain(scalar_validator("positive"), "Period of the discrete adaptation step [s] (the control period).")
 
     @property
     def update(self) -> str:
@@ -177,10 +202,12 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self.L_true = self._constant("L_true")
 
     @staticmethod
-    def _pseudo_stack(name: str, L) -> np.ndarray:
-        arr = np.asarray(L, dtype=float)
-        if arr.ndim != 3 or arr.shape[1:] != (4, 4):
-            raise InputError(f"{name}: expected (n, 4, 4) pseudo-inertias, got shape {arr.shape}")
+    def _pseudo_stack(name: str, L, n: int) -> np.ndarray:
+        arr = as_real(name, L, f"({n}, 4, 4) pseudo-inertias")
+        if arr.shape != (n, 4, 4):
+            raise InputError(f"{name}: expected ({n}, 4, 4) pseudo-inertias, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{name}: expected finite values, got {show(arr)}")
         for i, Li in enumerate(arr):
             if not p4.is_physically_consistent(Li):
                 raise InputError(f"{name}[{i}]: expected a symmetric positive-definite pseudo-inertia")

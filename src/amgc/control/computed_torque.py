@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from amgc._validation import as_array
 from amgc.control.base import CompiledStep, Controller
+from amgc.control.gains import Gain, GainSet
 from amgc.model.robot import Robot
 
 
@@ -31,11 +31,19 @@ class ComputedTorque(CompiledStep, Controller):
 
     name = "ctc"
 
-    def __init__(self, robot: Robot, kp: float | np.ndarray = 9.0, kd: float | np.ndarray = 6.0):
+    #: The declared gains (:mod:`amgc.control.gains`); ``kp, kd > 0`` make the error dynamics
+    #: ``e'' + kd e' + kp e = 0`` stable.
+    GAINS = GainSet(
+        "ctc",
+        Gain("kp", "joint", "positive", default=9.0, doc="position gain [1/s^2]"),
+        Gain("kd", "joint", "positive", default=6.0, doc="velocity gain [1/s]"),
+    )
+
+    def __init__(self, robot: Robot, kp: float | np.ndarray | None = None, kd: float | np.ndarray | None = None):
+        g = self.GAINS.resolve(robot, kp=kp, kd=kd)
         super().__init__(robot)
         n = robot.dof
-        self.kp = as_array("kp", np.broadcast_to(np.asarray(kp, dtype=float), (n,)), (n,)).copy()
-        self.kd = as_array("kd", np.broadcast_to(np.asarray(kd, dtype=float), (n,)), (n,)).copy()
+        self.kp, self.kd = g["kp"], g["kd"]
         self._data = robot.create_data()
         self._ddq_cmd = np.zeros(n)
         self._diag = {"joint_error": np.zeros(n)}

@@ -112,7 +112,7 @@ import pinocchio as pin
 
 from amgc._validation import as_array
 from amgc.control.base import CompiledStep, Controller
-from amgc.control.vdc import matrix_gain
+from amgc.control.gains import Gain, GainSet
 from amgc.lie import se3
 from amgc.lie.so3 import log_so3, vee3
 from amgc.model.pinocchio_bridge import to_pinocchio
@@ -161,11 +161,18 @@ class GeometricImpedanceController(CompiledStep, Controller):
 
     name = "gic"
 
-    def __init__(self, robot: Robot, K_p=DEFAULT_KP, K_R=DEFAULT_KR, K_d=DEFAULT_KD):
+    #: The declared gains (:mod:`amgc.control.gains`).
+    GAINS = GainSet(
+        "gic",
+        Gain("K_p", "matrix3", "spd", default=DEFAULT_KP, doc="translational stiffness [N/m]"),
+        Gain("K_R", "matrix3", "spd", default=DEFAULT_KR, doc="rotational stiffness [N m]"),
+        Gain("K_d", "matrix6", "spd", default=DEFAULT_KD, doc="twist-error damping [N m s | N s]"),
+    )
+
+    def __init__(self, robot: Robot, K_p=None, K_R=None, K_d=None):
+        g = self.GAINS.resolve(robot, K_p=K_p, K_R=K_R, K_d=K_d)
         super().__init__(robot)
-        self.K_p = matrix_gain("K_p", K_p, 3)
-        self.K_R = matrix_gain("K_R", K_R, 3)
-        self.K_d = matrix_gain("K_d", K_d, 6)
+        self.K_p, self.K_R, self.K_d = g["K_p"], g["K_R"], g["K_d"]
         self.pin_model = to_pinocchio(robot)
         self.pin_data = self.pin_model.createData()
         self._tip = self.pin_model.getFrameId("tip")

@@ -26,24 +26,16 @@ import math
 
 import numpy as np
 
-from amgc._validation import as_array, nonnegative_scalar, positive_scalar
+from amgc._validation import as_array
 from amgc.control.base import Controller
+from amgc.control.gains import Gain, GainSet
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
+from amgc.errors import InputError
 from amgc.model.robot import Robot, _jit_disabled_by_environment
 
 #: The paper's gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA = (30.0, 30.0, 30.0, 20.0, 0.1, 10.0)
 PAPER_KV = 2000.0
-
-
-def _per_body(name: str, value, n: int, shape: tuple[int, ...]) -> np.ndarray:
-    """Broadcast a gain given once for all bodies, or per body, to (n, *shape)."""
-    arr = np.asarray(value, dtype=float)
-    if arr.shape == () and shape == (6, 6):
-        arr = arr * np.eye(6)
-    if arr.shape == shape:
-        arr = np.broadcast_to(arr, (n,) + shape)
-    return as_array(name, arr, (n,) + shape)
 
 
 def _fast_module():
@@ -72,26 +64,47 @@ class ModularGeometricController(Controller):
 
     name = "mgc"
 
+    #: The declared gains (:mod:`amgc.control.gains`): shapes, constraints, defaults.
+    GAINS = GainSet(
+        "mgc",
+        Gain("Gamma", "body6", "positive", default=PAPER_GAMMA,
+             doc="position-error weights of eq. Vr, (6,) or (n, 6) > 0 [1/s]"),
+        Gain("Kv_per_inertia", "scalar", "positive", default=None,
+             doc="K_v,i = kappa M_i: a uniform velocity bandwidth kappa [1/s] (instead of Kv)"),
+        Gain("Kv", "body_matrix6", "spd",
+             default=lambda robot, g: PAPER_KV if g["Kv_per_inertia"] is None
+             else g["Kv_per_inertia"] * robot.spatial_inertias,
+             doc="twist-error damping of eq. Fri, SPD [N m s | N s]"),
+        Gain("Kz", "body_matrix6", "psd", default=lambda robot, g: g["Kv"],
+             doc="configuration-energy weight (diagnostics only), PSD"),
+        Gain("k_a", "joint", "nonnegative", default=0.0, doc="joint velocity gain >= 0 [N m s]"),
+        Gain("plant_wrench_diagnostics", "flag", default=True),
+    )
+
     def __init__(
         self,
         robot: Robot,
-        Gamma=PAPER_GAMMA,
-        Kv=PAPER_KV,
-        k_a=0.0,
+        Gamma=None,
+        Kv=None,
+        k_a=None,
         Kz=None,
         *,
         Kv_per_inertia: float | None = None,
         plant_wrench_diagnostics: bool = True,
     ):
+        if Kv is not None and Kv_per_inertia is not None:
+            raise InputError(f"Kv_per_inertia: give Kv or Kv_per_inertia, not both (got Kv_per_inertia ="
+                             f" {Kv_per_inertia!r} and a Kv)")
+        g = self.GAINS.resolve(robot, Gamma=Gamma, Kv=Kv, k_a=k_a, Kz=Kz, Kv_per_inertia=Kv_per_inertia,
+                               plant_wrench_diagnostics=plant_wrench_diagnostics)
+        self._init_gains(robot, g)
+
+    def _init_gains(self, robot: Robot, g: dict) -> None:
+        """Build the modules (or the packed buffers) from the resolved gains ``g``."""
         super().__init__(robot)
         n = robot.dof
-        self.Gamma = _per_body("Gamma", Gamma, n, (6,))
-        if Kv_per_inertia is not None:  # K_v,i = kappa M_i: a uniform velocity bandwidth [1/s]
-            Kv = positive_scalar("Kv_per_inertia", Kv_per_inertia) * robot.spatial_inertias
-        self.Kv = _per_body("Kv", Kv, n, (6, 6))
-        self.Kz = self.Kv.copy() if Kz is None else _per_body("Kz", Kz, n, (6, 6))
-        k_a = np.broadcast_to(np.asarray(k_a, dtype=float), (n,))
-        self.k_a = np.array([nonnegative_scalar(f"k_a[{i}]", k) for i, k in enumerate(k_a)])
+        plant_wrench_diagnostics = g["plant_wrench_diagnostics"]
+        self.Gamma, self.Kv, self.Kz, self.k_a = g["Gamma"], g["Kv"], g["Kz"], g["k_a"]
         self.wants_plant_wrench = plant_wrench_diagnostics
         self._layout = None  # where the packed buffers keep what (compiled path only)
         self._kernel = self._power_kernel = None

@@ -107,8 +107,8 @@ import numpy as np
 
 from amgc._validation import as_array
 from amgc.control.base import CompiledStep, Controller
+from amgc.control.gains import Gain, GainSet
 from amgc.dynamics.recursions import acceleration_recursion
-from amgc.errors import InputError, InputTypeError
 from amgc.lie import se3
 from amgc.lie.so3 import hat3
 from amgc.model.robot import Robot
@@ -119,58 +119,6 @@ DEFAULT_LAMBDA = 5.0
 DEFAULT_KV = 2000.0
 
 _CORIOLIS = ("zhu", "lie")
-
-
-def _as_float(name: str, value) -> np.ndarray:
-    """``value`` as a float array of any shape, or :class:`InputTypeError` naming ``name``."""
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputTypeError(f"{name}: expected a number or a numeric array, got {value!r}") from exc
-
-
-def per_joint_gain(name: str, value, n: int, *, positive: bool) -> np.ndarray:
-    """A scalar or (n,) gain as a finite (n,) array, every entry > 0 (or >= 0 if not
-    ``positive``); :class:`InputError` naming ``name`` otherwise."""
-    arr = _as_float(name, value)
-    arr = as_array(name, np.full(n, float(arr)) if arr.shape == () else arr, (n,)).copy()
-    bad = arr <= 0.0 if positive else arr < 0.0
-    if np.any(bad):
-        i = int(np.argmax(bad))
-        kind = "positive" if positive else "non-negative"
-        raise InputError(f"{name}: expected {kind} values, got {arr[i]} at index ({i},)")
-    return arr
-
-
-def check_spd(name: str, K: np.ndarray) -> np.ndarray:
-    """Return ``K`` (square) if it is symmetric positive definite, else :class:`InputError`."""
-    asym = float(np.abs(K - K.T).max())
-    if asym > 1e-9 * max(1.0, float(np.abs(K).max())):
-        raise InputError(f"{name}: expected a symmetric matrix, got asymmetry {asym:.3g}")
-    lo = float(np.linalg.eigvalsh(K).min())
-    if lo <= 0.0:
-        raise InputError(f"{name}: expected a positive definite matrix, got smallest eigenvalue {lo:.3g}")
-    return K
-
-
-def matrix_gain(name: str, value, size: int) -> np.ndarray:
-    """A gain given as a scalar ``k`` (``k 1``), a (size,) diagonal or a (size, size) matrix,
-    returned as a symmetric positive definite (size, size) array."""
-    arr = _as_float(name, value)
-    if arr.shape == ():
-        arr = float(arr) * np.eye(size)
-    elif arr.shape == (size,):
-        arr = np.diag(arr)
-    return check_spd(name, as_array(name, arr, (size, size)).copy())
-
-
-def _per_body_gain(name: str, value, n: int) -> np.ndarray:
-    """``K``: scalar, (6,), (6, 6) (the same for every body) or (n, 6, 6) -> (n, 6, 6) SPD."""
-    arr = _as_float(name, value)
-    if arr.ndim == 3:
-        K = as_array(name, arr, (n, 6, 6)).copy()
-        return np.array([check_spd(f"{name}[{i}]", K[i]) for i in range(n)])
-    return np.broadcast_to(matrix_gain(name, arr, 6), (n, 6, 6)).copy()
 
 
 def zhu_coriolis(M: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -215,23 +163,28 @@ class VirtualDecompositionController(CompiledStep, Controller):
 
     name = "vdc"
 
+    #: The declared gains (:mod:`amgc.control.gains`).
+    GAINS = GainSet(
+        "vdc",
+        Gain("lam", "joint", "positive", default=DEFAULT_LAMBDA, doc="required-velocity bandwidth [1/s]"),
+        Gain("Kv", "body_matrix6", "spd", default=DEFAULT_KV, doc="K_i [N m s | N s]"),
+        Gain("k_a", "joint", "nonnegative", default=0.0, doc="joint velocity gain [N m s]"),
+        Gain("coriolis", "choice", choices=_CORIOLIS, default="zhu"),
+    )
+
     def __init__(
         self,
         robot: Robot,
-        lam: float | np.ndarray = DEFAULT_LAMBDA,
-        Kv: float | np.ndarray = DEFAULT_KV,
-        k_a: float | np.ndarray = 0.0,
+        lam: float | np.ndarray | None = None,
+        Kv: float | np.ndarray | None = None,
+        k_a: float | np.ndarray | None = None,
         *,
-        coriolis: str = "zhu",
+        coriolis: str | None = None,
     ):
+        g = self.GAINS.resolve(robot, lam=lam, Kv=Kv, k_a=k_a, coriolis=coriolis)
         super().__init__(robot)
         n = robot.dof
-        self.lam = per_joint_gain("lam", lam, n, positive=True)
-        self.Kv = _per_body_gain("Kv", Kv, n)
-        self.k_a = per_joint_gain("k_a", k_a, n, positive=False)
-        if coriolis not in _CORIOLIS:
-            raise InputError(f"coriolis: expected one of {list(_CORIOLIS)}, got {coriolis!r}")
-        self.coriolis = coriolis
+        self.lam, self.Kv, self.k_a, self.coriolis = g["lam"], g["Kv"], g["k_a"], g["coriolis"]
         self._M = robot.spatial_inertias
         self._screws = robot.screws
         self._armature = robot.armature
