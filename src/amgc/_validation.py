@@ -46,9 +46,11 @@ def check_pose(name: str, T, tol: float = 1e-6) -> np.ndarray:
 
 def positive_scalar(name: str, value) -> float:
     """Return ``value`` as a positive finite float, or raise :class:`InputError`."""
+    if isinstance(value, (bool, np.bool_)) or isinstance(value, (complex, np.complexfloating)):
+        raise InputTypeError(f"{name}: expected a positive number, got {value!r}")
     try:
         x = float(value)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InputTypeError(f"{name}: expected a positive number, got {value!r}") from exc
     if not np.isfinite(x) or x <= 0.0:
         raise InputError(f"{name}: expected a positive finite number, got {x}")
@@ -57,9 +59,11 @@ def positive_scalar(name: str, value) -> float:
 
 def nonnegative_scalar(name: str, value) -> float:
     """Return ``value`` as a non-negative finite float, or raise :class:`InputError`."""
+    if isinstance(value, (bool, np.bool_)) or isinstance(value, (complex, np.complexfloating)):
+        raise InputTypeError(f"{name}: expected a non-negative number, got {value!r}")
     try:
         x = float(value)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InputTypeError(f"{name}: expected a non-negative number, got {value!r}") from exc
     if not np.isfinite(x) or x < 0.0:
         raise InputError(f"{name}: expected a non-negative finite number, got {x}")

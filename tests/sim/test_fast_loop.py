@@ -162,14 +162,15 @@ def test_progress_callback_gets_the_same_calls(robot, ref):
 
 # ----------------------------------------------------------------------------- divergence
 def test_divergence_past_the_velocity_bound(robot, ref):
-    res, err = assert_same_runs(lambda: make_controller("mgc", robot, Kv=-1e7), ref, duration=1.0,
+    res, err = assert_same_runs(lambda: make_controller("mgc", robot, Kv=1e7), ref, duration=1.0,
                                 velocity_bound=50.0, plant_factory=lambda: NativePlant(robot))
     assert "exceeds the bound 50" in str(err) and res.status == "diverged" and 0 < len(res.t) < 1001
     assert err.result is not None
 
 
-@pytest.mark.parametrize("Kv, what", [(-1e7, "non-finite state in an RK4 stage"),
-                                      (-1e5, "non-finite state at t")])
+# damping far too stiff for the 1 ms step (the gain layer refuses destabilising signs)
+@pytest.mark.parametrize("Kv, what", [(1e7, "non-finite state in an RK4 stage"),
+                                      (1e10, "non-finite state at t")])
 def test_divergence_of_the_plant(robot, ref, Kv, what):
     """No velocity bound: the plant's RK4 meets a NaN mass matrix, or its state overflows."""
     _, err = assert_same_runs(lambda: make_controller("mgc", robot, Kv=Kv, plant_wrench_diagnostics=False),
@@ -184,7 +185,7 @@ def test_non_finite_acceleration_in_the_power_flows_raises_as_the_python_loop(ro
     errors = []
     for compiled in (False, True):
         with pytest.raises(InputError) as info:
-            simulate(make_controller("mgc", robot, Kv=-1e7), ref, duration=1.0, velocity_bound=np.inf,
+            simulate(make_controller("mgc", robot, Kv=1e7), ref, duration=1.0, velocity_bound=np.inf,
                      progress=False, compiled=compiled)
         errors.append(str(info.value))
     assert errors[0] == errors[1]

@@ -4,13 +4,100 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
-from amgc.errors import AmgcError
+from amgc.errors import AmgcError, InputError, InputTypeError
+
+
+# ----------------------------------------------------------------------------- user errors (#14)
+# Every error a user can cause ends as one line ``amgc CMD: error: ...`` and exit status 2; an
+# unexpected failure as one line and status 1 (``AMGC_DEBUG=1`` shows its traceback).
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block) and exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _number_type(kind: type, test, what: str):
+    def parse(text: str):
+        try:
+            x = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not test(x):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
+        return x
+
+    parse.__name__ = what
+    return parse
+
+
+positive_int = _number_type(int, lambda x: x > 0, "a positive integer")
+nonnegative_int = _number_type(int, lambda x: x >= 0, "a non-negative integer")
+positive_float = _number_type(float, lambda x: np.isfinite(x) and x > 0, "a positive finite number")
+nonnegative_float = _number_type(float, lambda x: np.isfinite(x) and x >= 0, "a non-negative finite number")
+
+
+def parse_gains(text: str | None) -> dict:
+    """``--gains`` JSON as a dict, or :class:`InputError` saying what is wrong with it."""
+    if not text:
+        return {}
+    try:
+        gains = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"--gains: expected a JSON object, got invalid JSON ({exc.msg} at character"
+                         f" {exc.pos}): {text[:80]!r}") from None
+    except RecursionError:
+        raise InputError("--gains: expected a JSON object, got JSON nested too deeply") from None
+    if not isinstance(gains, dict):
+        raise InputTypeError(f"--gains: expected a JSON object like '{{\"Kv\": 1500}}', got a JSON"
+                             f" {type(gains).__name__}: {text[:80]!r}")
+    return gains
+
+
+def check_out_dir(path: str | None, option: str = "--out") -> Path | None:
+    """Create the output directory ``path`` now (before any run) and check it is writable,
+    else :class:`InputError` naming ``option``."""
+    if path is None:
+        return None
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option}: expected a directory, got the existing file {str(out)!r}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".amgc-write-check"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"{option}: cannot write to the directory {str(out)!r}: {exc.strerror or exc}") from None
+    return out
+
+
+def check_out_file(path: str, option: str = "--out") -> Path:
+    """Check the output file ``path`` can be written (its directory exists or can be made,
+    it is not a directory), else :class:`InputError` naming ``option``."""
+    out = Path(path)
+    if out.is_dir():
+        raise InputError(f"{option}: expected a file, got the directory {str(out)!r}")
+    check_out_dir(str(out.parent) if str(out.parent) else ".", option)
+    return out
+
+
+def _json_safe(x):
+    """``x`` with non-finite floats as ``null`` (strict JSON)."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
 
 
 def _load_robot(args: argparse.Namespace):
@@ -18,11 +105,11 @@ def _load_robot(args: argparse.Namespace):
 
     if getattr(args, "urdf", None):
         if not args.tip:
-            raise SystemExit("amgc: --urdf needs --tip LINK (the end of the serial chain)")
+            raise InputError("--urdf needs --tip LINK (the end of the serial chain)")
         return amgc.Robot.from_urdf(args.urdf, tip=args.tip)
     if args.robot in ("heavy4r", "heavy_duty_4r"):
         return amgc.robots.heavy_duty_4r(density_scale=getattr(args, "density_scale", 1.0))
-    raise SystemExit(f"amgc: --robot: expected 'heavy4r', got {args.robot!r}")
+    raise InputError(f"--robot: expected 'heavy4r', got {args.robot!r}")
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
@@ -84,7 +171,7 @@ def build_run(args: argparse.Namespace):
     if ref_name in ("pose-circle", "joint-sine"):
         ref_kwargs["q_home"] = np.deg2rad(np.array(args.home, dtype=float)) if args.home else default_home(robot)
     reference = make_reference(ref_name, robot, **ref_kwargs)
-    gains = json.loads(args.gains) if args.gains else {}
+    gains = parse_gains(args.gains)
     controller = make_controller(args.controller, robot, **gains)
     plant_robot = robot.with_density_scale(scenario.density_scale) if scenario.density_scale != 1.0 else robot
     q0, dq0 = scenario.initial_state(reference)
@@ -97,6 +184,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from amgc.errors import DivergenceError
     from amgc.sim.closed_loop import simulate
 
+    out = check_out_dir(args.out)  # before the run: a bad --out must not cost the result
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
     try:
         result = simulate(controller, reference, duration=duration, plant=args.plant, plant_robot=plant_robot,
@@ -108,24 +196,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"amgc simulate: {exc}", file=sys.stderr)
     metrics = result.metrics()
     metrics["status"] = result.status
-    if args.out:
-        from pathlib import Path
-
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    if result.status != "ok":  # when and why, and over how many samples the metrics are
+        metrics.update(diverged_at_s=result.meta.get("diverged_at_s"), cause=result.meta.get("cause"),
+                       samples=len(result.t))
+    metrics = _json_safe(metrics)
+    if out is not None:
         result.save(out / "result.npz")
-        for kind in ("tracking", "errors", "torques", "diagnostics"):
-            fig = result.plot(kind)
-            fig.savefig(out / f"{kind}.png", dpi=110)
+        if len(result.t):
             import matplotlib.pyplot as plt
 
-            plt.close(fig)
-        from amgc.sim.plotting import animate
+            for kind in ("tracking", "errors", "torques", "diagnostics"):
+                fig = result.plot(kind)
+                fig.savefig(out / f"{kind}.png", dpi=110)
+                plt.close(fig)
+            from amgc.sim.plotting import animate
 
-        animate(result, robot, out / "animation.gif")
+            animate(result, robot, out / "animation.gif")
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     if args.json:
-        print(json.dumps(metrics))
+        print(json.dumps(metrics, allow_nan=False))
     else:
         from amgc.sim.metrics import METRIC_UNITS
 
@@ -133,7 +222,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
               f" {duration:g} s at {1 / args.dt:g} Hz ({result.meta['wall_time_s']:.1f} s wall)")
         for k, v in metrics.items():
             unit = METRIC_UNITS.get(k, "")
-            val = ", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else (f"{v:.6g}" if isinstance(v, float) else v)
+            val = (", ".join("-" if x is None else f"{x:.4g}" for x in v) if isinstance(v, list)
+                   else (f"{v:.6g}" if isinstance(v, float) else v))
             print(f"  {k:<18} {val} {unit}")
     return 0 if result.status == "ok" else 3
 
@@ -142,6 +232,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """The paper's study: table, figures and report in --out."""
     from amgc.experiments.reproduce import reproduce
 
+    check_out_dir(args.out)
     doc = reproduce(args.out, plant=args.plant, quick=args.quick, workers=args.workers)
     bad = [r["key"] for r in doc["runs"] if r["status"] != "ok"]
     print(f"amgc reproduce: {len(doc['runs'])} runs in {doc['wall_time_s']:.1f} s -> {args.out}/"
@@ -156,6 +247,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     """Tune benchmark gains at matched effort and write them where the reproduction reads them."""
     from amgc.experiments.tune import tune, write_tuned
 
+    check_out_file(args.out)
     records = []
     for name in args.controller:
         rec = tune(name, horizon=args.horizon, samples=args.samples, refine=args.refine, seed=args.seed,
@@ -187,6 +279,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     from amgc.experiments.study import describe_plan, load_spec, plan, run_study
 
     spec = load_spec(args.spec)
+    if args.out is not None and not args.dry_run:
+        check_out_dir(args.out)
     if args.dry_run:
         print(describe_plan(spec, plan(spec)))
         return 0
@@ -199,8 +293,8 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="amgc", description="Adaptive Modular Geometric Control of robot manipulators")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="amgc", description="Adaptive Modular Geometric Control of robot manipulators")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("info", help="summarise a robot model and cross-check it against Pinocchio")
     add_robot_arguments(p)
     p.add_argument("--q", nargs="+", type=float, help="joint configuration [deg] (default: θ^d(0) of docs/BENCHMARK.md §3 for heavy4r, zeros otherwise)")
@@ -213,9 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle (default: circle for heavy4r, pose-circle for URDF robots)")
     p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r)")
-    p.add_argument("--duration", type=float, help="seconds (default: the scenario's, 60 s)")
-    p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per control tick")
+    p.add_argument("--duration", type=positive_float, help="seconds (default: the scenario's, 60 s)")
+    p.add_argument("--dt", type=positive_float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
+    p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps of the plant per control tick")
     p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle")
     p.add_argument("--gains", help="controller gains as a JSON object, e.g. '{\"Kv\": 1500}'")
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
@@ -226,16 +320,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output directory (default: results)")
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--quick", action="store_true", help="tenfold shorter horizons (for CI and a first look)")
-    p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
+    p.add_argument("--workers", type=positive_int, help="parallel processes (default: all cores)")
     p.set_defaults(func=cmd_reproduce)
 
     from amgc.experiments.reproduce import tuned_gains_path
 
     p = sub.add_parser("tune", help="tune benchmark gains (VDC, GIC, CTC) on S1 at matched effort")
     p.add_argument("--controller", nargs="+", default=["vdc", "gic", "ctc"], choices=["vdc", "gic", "ctc"])
-    p.add_argument("--horizon", type=float, default=20.0, help="S1 horizon of each evaluation [s] (default 20)")
-    p.add_argument("--samples", type=int, default=32, help="Sobol samples of the bounded log-gain box")
-    p.add_argument("--refine", type=int, default=40, help="Nelder-Mead evaluations after the sample")
+    p.add_argument("--horizon", type=positive_float, default=20.0, help="S1 horizon of each evaluation [s] (default 20)")
+    p.add_argument("--samples", type=positive_int, default=32, help="Sobol samples of the bounded log-gain box")
+    p.add_argument("--refine", type=nonnegative_int, default=40, help="Nelder-Mead evaluations after the sample")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--out", default=str(tuned_gains_path()), help="gains file (default: the package's, read by reproduce)")
@@ -245,13 +339,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON object: summary keys plus details")
     p.add_argument("--quick", action="store_true", help="10 s closed-loop runs instead of 60 s")
     p.add_argument("--reproduce", action="store_true", help="also time the full amgc reproduce")
-    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--repeats", type=positive_int, default=7, help="timing repeats (> 0)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("study", help="Monte Carlo robustness study or gain sweep (TOML file; docs/STUDIES.md)")
     p.add_argument("spec", help="study file (TOML)")
     p.add_argument("--out", help="output directory (default: results/study-NAME); completed runs there are reused")
-    p.add_argument("--workers", type=int, help="processes of the local Dask cluster (default: all cores; 0: no Dask, in this process)")
+    p.add_argument("--workers", type=nonnegative_int, help="processes of the local Dask cluster (default: all cores; 0: no Dask, in this process)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--dry-run", action="store_true", help="print the plan (runs per controller, grid) and exit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -265,8 +359,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except AmgcError as exc:
-        print(f"amgc {args.command}: error: {exc}", file=sys.stderr)
+        print(f"amgc {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except OSError as exc:  # files the user named: missing, unreadable, unwritable
+        print(f"amgc {args.command}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"amgc {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not the user's mistake: one line, unless debugging
+        if os.environ.get("AMGC_DEBUG"):
+            raise
+        print(f"amgc {args.command}: internal error: {type(exc).__name__}: {_one_line(exc)}"
+              " (AMGC_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":  # pragma: no cover

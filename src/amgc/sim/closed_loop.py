@@ -90,7 +90,8 @@ def simulate(
     q0, dq0 : initial state (n,) (default: the desired state at t = 0)
     torque_limit : symmetric saturation ``|tau_i| <= limit_i`` [N m] (scalar or (n,))
     damping : joint viscous damping of the plant [N m s/rad]
-    velocity_bound : a joint speed above this [rad/s or m/s] counts as divergence
+    velocity_bound : a joint speed above this [rad/s or m/s] counts as divergence (> 0; ``inf``
+        disables the bound; NaN is refused)
     progress : show a progress bar (default: only for runs that last over a second)
     progress_callback : ``f(ticks_done, ticks_total)`` called every 500 ticks (for
         progress displays of parallel studies; the compiled loop makes the same calls in
@@ -104,27 +105,31 @@ def simulate(
         controllers on its compiled path): ``None`` (default) when it applies, ``False``
         never, ``True`` or :class:`InputError` saying why it does not apply
     """
+    if not isinstance(controller, Controller):
+        raise InputTypeError(f"controller: expected an amgc Controller, got {type(controller).__name__}")
+    if not hasattr(reference, "sample"):
+        raise InputTypeError(f"reference: expected an amgc Reference (with .sample(times)), got"
+                             f" {type(reference).__name__}")
     duration = positive_scalar("duration", duration)
     dt = positive_scalar("dt", dt)
+    velocity_bound = _velocity_bound(velocity_bound)
     robot = controller.robot
     n = robot.dof
+    steps = _check_size(duration, dt, n)
+    if plant is None or not isinstance(plant, (str, Plant)):
+        raise InputTypeError(f"plant: expected 'native', 'pinocchio', 'mujoco' or an amgc Plant, got"
+                             f" {type(plant).__name__} {plant!r}"[:200])
     if isinstance(plant, str):
         plant = make_plant(plant, plant_robot or robot, dt=dt, substeps=substeps, damping=damping)
     elif plant_robot is not None:
         raise InputError("plant_robot: give it only when plant is a name; a Plant instance carries its robot")
     if plant.robot.dof != n:
         raise InputError(f"plant: expected a robot with {n} joints like the controller's, got {plant.robot.dof}")
-    steps = int(round(duration / dt))
     times = np.arange(steps + 1) * dt
     samples = reference.sample(times)  # validates the whole reference before the run
     q0 = samples.q[0] if q0 is None else as_array("q0", q0, (n,))
     dq0 = samples.dq[0] if dq0 is None else as_array("dq0", dq0, (n,))
-    if torque_limit is not None:
-        limit = np.broadcast_to(np.asarray(torque_limit, dtype=float), (n,)).copy()
-        if np.any(~(limit > 0)):
-            raise InputError(f"torque_limit: expected positive limits, got {limit.tolist()}")
-    else:
-        limit = None
+    limit = None if torque_limit is None else _torque_limit(torque_limit, n)
     zeta_d = getattr(samples, "zeta", None)
 
     N = steps + 1
@@ -244,8 +249,68 @@ def simulate(
         },
     )
     if status != "ok":
-        raise DivergenceError(message, time=float(times[min(k_end, steps)]), where=message.split(": ", 1)[-1], result=result)
+        t_fail = float(times[min(k_end, steps)])
+        result.meta.update(diverged_at_s=t_fail, cause=message.split(": ", 1)[-1])
+        raise DivergenceError(message, time=t_fail, where=message.split(": ", 1)[-1], result=result)
     return result
+
+
+#: Largest run :func:`simulate` allocates, in bytes of its records (``AMGC_MAX_RUN_BYTES``
+#: overrides; default: a quarter of the physical memory, at most 16 GiB).
+def max_run_bytes() -> int:
+    """The memory bound of one run's records [bytes]."""
+    import os
+
+    env = os.environ.get("AMGC_MAX_RUN_BYTES")
+    if env:
+        return int(float(env))
+    try:
+        phys = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        phys = 8 << 30
+    return int(min(phys // 4, 16 << 30))
+
+
+def run_bytes(samples: int, n: int) -> int:
+    """Estimated bytes of a run's records for ``samples`` ticks of an ``n``-joint robot: the
+    desired samples, the recorded state and torques, tip poses, errors and about ``10 n``
+    diagnostics per tick (float64)."""
+    per_tick = 8 * (3 * n + 3 * n + 2 * 16 + 4 + n + 10 * n)
+    return int(samples) * per_tick
+
+
+def _check_size(duration: float, dt: float, n: int) -> int:
+    """``round(duration / dt)`` ticks, or :class:`InputError` before anything is allocated
+    when the run's records would not fit the bound of :func:`max_run_bytes`."""
+    ticks = duration / dt
+    need = run_bytes(ticks + 1, n) if ticks < 1e15 else float("inf")
+    limit = max_run_bytes()
+    if need > limit:
+        raise InputError(
+            f"duration: {duration:g} s at dt = {dt:g} s is {ticks + 1:.3g} samples, whose records need"
+            f" about {need / 2**30:.3g} GiB; the bound is {limit / 2**30:.3g} GiB (shorten the run, raise"
+            " dt, or set AMGC_MAX_RUN_BYTES)")
+    return int(round(ticks))
+
+
+def _velocity_bound(value) -> float:
+    """``velocity_bound`` > 0 (``inf``: no bound, explicitly); NaN, 0, negatives and
+    non-numbers are refused (a NaN bound would silently disable the divergence check)."""
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) and value == np.inf:
+        return float("inf")
+    return positive_scalar("velocity_bound", value)
+
+
+def _torque_limit(torque_limit, n: int) -> np.ndarray:
+    """A scalar or (n,) torque limit as a positive finite (n,) array, else a clear error."""
+    from amgc.control.gains import Gain
+
+    return Gain("torque_limit", "joint", "positive").validate(torque_limit, _Dof(n))
+
+
+class _Dof:
+    def __init__(self, n: int):
+        self.dof = n
 
 
 def _compiled_run(controller, plant, **kw):

@@ -40,15 +40,16 @@ def tracking_metrics(
 
     Parameters
     ----------
-    t : (N,) sample times [s], increasing, N >= 2
+    t : (N,) sample times [s], increasing, N >= 1 (one sample: a run that stopped in its
+        first tick; ``e_iae_p`` is then 0)
     position_error : (N, 3) ``P^d - P`` [m]
     orientation_error_deg : (N,) ``zeta_d - zeta`` (or a geodesic angle) [deg]
     tau : (N, n) applied joint torques [N m]
     gravity_torque : (N, n) ``G(q)`` along the run [N m] (optional; gives ``tau_feedback_rms``)
     """
     t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
-        raise InputError(f"t: expected an increasing (N,) time grid with N >= 2, got shape {t.shape}")
+    if t.ndim != 1 or t.size < 1 or np.any(np.diff(t) <= 0):
+        raise InputError(f"t: expected an increasing (N,) time grid with N >= 1, got shape {t.shape}")
     N = t.size
     ep = as_array("position_error", position_error, (N, 3))
     eo = as_array("orientation_error_deg", orientation_error_deg, (N,))

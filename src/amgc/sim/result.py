@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from amgc.sim.metrics import tracking_metrics
+from amgc.sim.metrics import METRIC_KEYS, tracking_metrics
 
 
 @dataclass
@@ -64,6 +64,8 @@ class SimulationResult:
         """docs/BENCHMARK.md §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
         declares (e.g. ``min_eig_Lhat``)."""
+        if len(self.t) == 0:  # stopped before its first sample was recorded
+            return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None}
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
         for name, (diag, reducer) in self.meta.get("summaries", {}).items():
             if diag in self.diagnostics and self.diagnostics[diag].size:
