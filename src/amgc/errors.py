@@ -36,6 +36,10 @@ class UnknownNameError(InputError):
     """A link, joint, frame, controller or reference name does not exist."""
 
 
+class UnknownGainError(UnknownNameError, TypeError):
+    """A gain the controller does not have (a ``TypeError`` too, like an unknown keyword)."""
+
+
 class WorkspaceError(InputError):
     """A reference leaves the reachable workspace or passes too close to a singularity."""
 

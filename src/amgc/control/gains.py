@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from amgc.errors import InputError, InputTypeError
+from amgc.errors import InputError, InputTypeError, UnknownGainError
 
 #: Marks a gain without a default (it must be given).
 REQUIRED = object()
@@ -261,7 +261,7 @@ class GainSet:
         with the accepted ones."""
         unknown = [k for k in given if k not in self.names]
         if unknown:
-            raise InputError(f"{self.controller} gains: unknown {'key' if len(unknown) == 1 else 'keys'} "
+            raise UnknownGainError(f"{self.controller} gains: unknown {'key' if len(unknown) == 1 else 'keys'} "
                              f"{', '.join(map(repr, unknown))}; accepted: {', '.join(self.names)}")
 
     def resolve(self, robot, **given) -> dict[str, Any]:
