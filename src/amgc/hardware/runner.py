@@ -147,7 +147,7 @@ def run_hil(
     the robot's counts; diagnostics add ``hil_tick_status``, ``hil_period_us``,
     ``hil_latency_us``, ``measured_q``, ``measured_dq`` and ``tau_commanded``.
     """
-    from amgc.sim.closed_loop import _orientation_errors_deg, _tip_poses_and_gravity
+    from amgc.sim.closed_loop import orientation_errors_deg, tip_poses_and_gravity
 
     if not isinstance(controller, Controller):
         raise InputTypeError(f"controller: expected an amgc Controller, got {type(controller).__name__}")
@@ -325,7 +325,7 @@ def run_hil(
         K = last_seq + 1 if last_seq >= 0 else 0
         q_rec, dq_rec, tau_rec = (_hold(a[:K]) for a in (rec_qm, rec_dqm, rec_tau))
     sl = slice(0, K)
-    T_tip, gravity_torque = _tip_poses_and_gravity(robot, q_rec)
+    T_tip, gravity_torque = tip_poses_and_gravity(robot, q_rec)
     T_des = samples.T_tip[sl]
     zeta_d = getattr(samples, "zeta", None)
     period_us = np.full(N, np.nan)
@@ -346,7 +346,7 @@ def run_hil(
     return SimulationResult(
         t=times[sl], q=q_rec, dq=dq_rec, q_desired=s_q[sl], dq_desired=s_dq[sl], tau=tau_rec,
         T_tip=T_tip, T_tip_desired=T_des, position_error=T_des[:, :3, 3] - T_tip[:, :3, 3],
-        orientation_error_deg=_orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl]),
+        orientation_error_deg=orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl]),
         gravity_torque=gravity_torque, diagnostics=diag,
         meta={
             "controller": controller.name, "label": label or f"{controller.name} (hil)", "gains": controller.gains(),

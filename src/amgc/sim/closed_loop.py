@@ -31,7 +31,7 @@ from amgc.sim.plants import Plant, make_plant
 from amgc.sim.result import SimulationResult
 
 
-def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tip poses (N, 4, 4) and gravity torques ``G(q)`` (N, n) of the controller's model along
     the recorded joint path (after the run, so the loop itself stays lean)."""
     data = robot.create_data()
@@ -45,7 +45,7 @@ def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return T, G
 
 
-def _orientation_errors_deg(T: np.ndarray, T_d: np.ndarray, zeta_d: np.ndarray | None) -> np.ndarray:
+def orientation_errors_deg(T: np.ndarray, T_d: np.ndarray, zeta_d: np.ndarray | None) -> np.ndarray:
     """``zeta_d - zeta`` (wrapped, deg) for the 4R's pitch task, ``zeta = atan2(-R20, R22)``;
     else the geodesic angle of ``R_d^T R`` [deg] (atan2 form, accurate at 0 and pi)."""
     if zeta_d is not None:
@@ -225,10 +225,10 @@ def simulate(
     if fast_run is not None:  # computed along the compiled loop
         T_tip, gravity_torque = fast_run.T_tip[sl], fast_run.gravity_torque[sl]
     else:
-        T_tip, gravity_torque = _tip_poses_and_gravity(robot, rec_q[sl])
+        T_tip, gravity_torque = tip_poses_and_gravity(robot, rec_q[sl])
     T_des = samples.T_tip[sl]
     position_error = T_des[:, :3, 3] - T_tip[:, :3, 3]
-    orientation_error = _orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl])
+    orientation_error = orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl])
     wall = time.perf_counter() - wall0
     if measurement is not None:
         diag_rec["measured_q"], diag_rec["measured_dq"] = meas_q, meas_dq
