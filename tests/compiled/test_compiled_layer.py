@@ -71,6 +71,20 @@ def test_a_changed_kernel_file_invalidates_the_cache(tmp_path):
 
 
 @pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_kernels_compile_on_first_use_only():
+    """Importing a kernel module compiles nothing; ``ready`` compiles the declared signature
+    once and then refuses other argument types (the dispatcher is the type check)."""
+    from amgc.compiled import benchmarks
+
+    k = benchmarks.ctc_kernel
+    assert cache.ready(k) is k and k.amgc_ready
+    assert k.signatures == [tuple(k.amgc_signature.args)]
+    with pytest.raises(TypeError):
+        k(np.zeros((3, 59)), np.zeros(3), [0.0], [0.0], [0.0], [0.0], [0.0])
+    assert len(k.signatures) == 1
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
 def test_the_package_cache_is_stamped_with_the_current_fingerprint():
     from amgc.compiled import mgc  # noqa: F401  (imported: the check ran)
 
@@ -85,21 +99,22 @@ def test_the_package_cache_is_stamped_with_the_current_fingerprint():
 @pytest.mark.slow
 @pytest.mark.skipif(not JIT, reason="the JIT is disabled")
 def test_end_to_end_a_stale_cache_is_recompiled(tmp_path):
-    """A copy of the package: first import compiles and caches the kernels; editing a helper
-    file that numba's own per-file stamp would not notice makes the next import recompile."""
+    """A copy of the package: the first use compiles and caches a kernel, the second loads it;
+    editing a helper file that numba's own per-file stamp would not notice (``linalg.py``,
+    inlined into ``dynamics.py``'s kernels) makes the next use compile again."""
     root = tmp_path / "src"
     shutil.copytree(SRC, root / "amgc", ignore=shutil.ignore_patterns("__pycache__"))
     env = dict(os.environ, PYTHONPATH=str(root))
     env.pop("NUMBA_CACHE_DIR", None)
-    code = "import amgc.compiled.dynamics"
+    code = "from amgc.compiled import cache, dynamics; cache.ready(dynamics.rnea_kernel)"
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert "compiling kernels (once): dynamics" in first.stderr
+    assert "compiling kernels (once): dynamics.rnea_kernel" in first.stderr
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert "compiling" not in second.stderr
     linalg = root / "amgc" / "compiled" / "linalg.py"
     linalg.write_text(linalg.read_text() + "\n# a change in an inlined helper\n")
     third = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert "compiling kernels (once): dynamics" in third.stderr
+    assert "compiling kernels (once): dynamics.rnea_kernel" in third.stderr
 
 
 # ----------------------------------------------------------------------------- protocols

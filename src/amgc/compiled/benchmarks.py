@@ -80,6 +80,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     OK,
     TICK,
 )
+from amgc.compiled.core import kernel
 from amgc.compiled.dynamics import crba as _crba
 from amgc.compiled.dynamics import kinematics_views
 from amgc.compiled.dynamics import finite as _finite
@@ -434,7 +435,7 @@ def ctc_work_size(n):
     return 3 * n + (68 * n + 16) + 18 * n
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Computed torque: ``e = q_d - q``, ``ddq_cmd = ddq_d + (kd (dq_d - dq) + kp e)``,
     ``tau = RNEA(q, dq, ddq_cmd)`` with gravity (:mod:`amgc.control.computed_torque`)."""
@@ -516,7 +517,7 @@ def vdc_work_size(n):
     return 3 * n + 18 * n + 1 + 2 * n + (68 * n + 16) + 6 * n
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """VDC, eqs. (VDC1)-(VDC6) of :mod:`amgc.control.vdc`."""
     n = q.shape[0]
@@ -636,7 +637,7 @@ def gic_work_size(n):
     return n + 3 + 2 * (68 * n + 16) + 54 * n + 36 * n + 3 * n * n + 30 * n + 6 * n + k * k + 7 * n + 60 + 9
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`."""
     n = q.shape[0]
@@ -958,7 +959,7 @@ def _regressor_T(s, V, V_r, A, out):
                            V_r[0], V_r[1], V_r[2], V_r[3], V_r[4], V_r[5])
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Slotine-Li / Lee-Kwon-Park (:mod:`amgc.control.adaptive_baselines`): required
     motion, regressor wrenches with the current ``L_hat``, joint torques, the diagnostics on
@@ -1097,7 +1098,9 @@ class FastStep:
     """
 
     def __init__(self, kernel, K: np.ndarray, W: np.ndarray, views: dict, reference, scalars=None):
-        self.kernel = kernel
+        from amgc.compiled.cache import ready
+
+        self.kernel = ready(kernel)  # compiled on first use (once per environment)
         self.K = K
         self.W = W
         self.views = views

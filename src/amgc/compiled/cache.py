@@ -10,9 +10,11 @@ numba's cache directory of the package) and, when they differ, deletes every cac
 of the package (``*.nbi``, ``*.nbc``) before any kernel module is imported, so the kernels
 compile again and are cached under the new stamp.
 
-:func:`import_kernels` is how a kernel module is imported: the first time in a process, with
-a message on stderr (``amgc: compiling kernels (once): mgc ...``) when its kernels are not in
-the cache, and the seconds it took.
+:func:`ready` compiles one kernel (declared with :func:`amgc.compiled.core.kernel`) when it
+is first needed, or loads it from the cache, with a message on stderr when it compiles
+(``amgc: compiling kernels (once): mgc.mgc_step_kernel ...``) and the seconds it took; a
+command compiles only the kernels it calls. :func:`import_kernels` imports a kernel module
+(which compiles nothing by itself).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -108,36 +111,41 @@ def ensure_fresh() -> bool:
     return _state["checked"]
 
 
-def _cached(name: str) -> bool:
-    """Whether module ``name``'s kernels are in the disk cache (an index file exists)."""
-    directory = cache_dir()
-    return directory is not None and any(directory.glob(f"{name}.*.nbi"))
-
-
 def import_kernels(name: str):
-    """Import ``amgc.compiled.<name>`` (compiling its kernels, or loading them from the
-    cache), announcing a compilation on stderr."""
+    """Import ``amgc.compiled.<name>`` (one of :data:`KERNEL_MODULES`) after the freshness
+    check; its kernels compile on first use (:func:`ready`)."""
     if name not in KERNEL_MODULES:
         raise ValueError(f"name: expected one of {KERNEL_MODULES}, got {name!r}")
-    full = f"amgc.compiled.{name}"
-    module = sys.modules.get(full)
-    if module is not None:
-        return module
     ensure_fresh()
-    # the modules this one imports first, each with its own message
-    for dep in KERNEL_MODULES[:KERNEL_MODULES.index(name)]:
-        if dep in _DEPENDS.get(name, ()):
-            import_kernels(dep)
-    cold = not _cached(name)
-    if cold:
-        print(f"amgc: compiling kernels (once): {name} ...", file=sys.stderr, flush=True)
-    t0 = time.perf_counter()
-    module = importlib.import_module(full)
-    if cold:
-        print(f"amgc: compiled {name} in {time.perf_counter() - t0:.1f} s (cached for next time)",
-              file=sys.stderr, flush=True)
-    return module
+    return importlib.import_module(f"amgc.compiled.{name}")
 
 
-#: Which kernel modules a kernel module imports (their kernels compile first).
-_DEPENDS = {"mgc": ("dynamics",), "benchmarks": ("dynamics",), "loop": ("dynamics",)}
+def ready(dispatcher):
+    """``dispatcher`` with its declared signature compiled (from the disk cache when there;
+    else compiled, announced on stderr) and further compilation disabled; returned as is
+    when it is plain Python (``NUMBA_DISABLE_JIT``) or has no declared signature."""
+    signature = getattr(dispatcher, "amgc_signature", None)
+    if signature is None or not hasattr(dispatcher, "disable_compile"):
+        return dispatcher
+    if getattr(dispatcher, "amgc_ready", False):
+        return dispatcher
+    with _LOCK:
+        if getattr(dispatcher, "amgc_ready", False):
+            return dispatcher
+        module = dispatcher.py_func.__module__.rsplit(".", 1)[-1]
+        name = f"{module}.{dispatcher.py_func.__qualname__}"
+        directory = cache_dir()
+        cold = directory is None or not any(directory.glob(f"{name}-*.nbi"))
+        if cold:
+            print(f"amgc: compiling kernels (once): {name} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        dispatcher.compile(signature)
+        dispatcher.disable_compile()
+        dispatcher.amgc_ready = True
+        if cold:
+            print(f"amgc: compiled {name} in {time.perf_counter() - t0:.1f} s (cached for next time)",
+                  file=sys.stderr, flush=True)
+    return dispatcher
+
+
+_LOCK = threading.Lock()

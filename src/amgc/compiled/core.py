@@ -12,7 +12,7 @@ compiled only while a kernel that calls them compiles, and inlined into it at th
 from __future__ import annotations
 
 from numba import config as _numba_config
-from numba import types
+from numba import njit, types
 
 from amgc.compiled import jit_disabled_by_environment
 
@@ -61,6 +61,21 @@ KERNEL_NP = dict(KERNEL, error_model="numpy")
 #: argument; inlining at numba-IR level, ``inline="always"``, triples the compile time.)
 HELPER = dict(fastmath=False, forceinline=True)
 HELPER_NP = dict(HELPER, error_model="numpy")
+
+
+
+def kernel(signature, **options):
+    """Decorator of a kernel: a numba dispatcher (``options``, default :data:`KERNEL`) with the
+    declared ``signature``, compiled (or loaded from the disk cache) on first use by
+    :func:`amgc.compiled.cache.ready`, which then disables further specialisation (the
+    dispatcher is the type check). Importing a kernel module so compiles nothing: a command
+    pays only for the kernels it calls."""
+    def wrap(py_func):
+        dispatcher = njit(**(options or KERNEL))(py_func)
+        dispatcher.amgc_signature = signature
+        return dispatcher
+    return wrap
+
 
 # Before any kernel module (they all import this one) loads kernels from the disk cache: drop
 # them if they were compiled from other sources of this package (amgc.compiled.cache).

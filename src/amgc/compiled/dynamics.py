@@ -48,6 +48,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     vec,
     vin,
 )
+from amgc.compiled.core import kernel
 from amgc.compiled.layout import A0 as _A0
 from amgc.compiled.layout import IM as _IM
 from amgc.compiled.layout import MI as _MI
@@ -376,7 +377,7 @@ def kinematics_views(work, o, n):
 # Every kernel takes the constants ``C`` first and returns a status code (module docstring);
 # nothing is written unless the inputs pass the shape and finiteness checks.
 
-@njit(_i8(_m, _vin, _v, _t, _t, _t, _m), **KERNEL)
+@kernel(_i8(_m, _vin, _v, _t, _t, _t, _m))
 def fk_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip):
     """Kinematics: ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q``; ``q_rec[:] = q``."""
     n = q.shape[0]
@@ -389,7 +390,7 @@ def fk_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip):
     return OK
 
 
-@njit(_i8(_m, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v), **KERNEL)
+@kernel(_i8(_m, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v))
 def rnea_kernel(C, gravity, q, dq, ddq, q_rec, dq_rec, ddq_rec,
                 T_local, X, T_world, T_world_tip, V, A, F, tau):
     """Inverse dynamics: kinematics, body ``V``, ``A``, ``F`` and joint ``tau`` (base
@@ -410,7 +411,7 @@ def rnea_kernel(C, gravity, q, dq, ddq, q_rec, dq_rec, ddq_rec,
     return OK
 
 
-@njit(_i8(_m, _vin, _v, _t, _t, _t, _m, _t, _m), **KERNEL)
+@kernel(_i8(_m, _vin, _v, _t, _t, _t, _m, _t, _m))
 def crba_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip, Ic, H):
     """Mass matrix ``H = M(q)`` (armature on the diagonal), composite inertias ``Ic``."""
     n = q.shape[0]
@@ -426,7 +427,7 @@ def crba_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip, Ic, H):
     return OK
 
 
-@njit(_i8(_m, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v, _t, _m, _m, _v), **KERNEL)
+@kernel(_i8(_m, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v, _t, _m, _m, _v))
 def forward_dynamics_kernel(C, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
                             T_local, X, T_world, T_world_tip, V, A, F, tau, Ic, H, L, ddq_out):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))``: ``h`` = RNEA at ``ddq = 0`` with gravity
@@ -451,7 +452,7 @@ def forward_dynamics_kernel(C, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
     return OK
 
 
-@njit(_i8(_m, _v, _v, _v, _vin, _vin, _f8, _i8), **KERNEL)
+@kernel(_i8(_m, _v, _v, _v, _vin, _vin, _f8, _i8))
 def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
     """Advance ``(q, dq)`` in place by ``substeps`` classic RK4 steps of ``dt / substeps`` with
     ``tau`` held and the generalized damping force ``-damping * dq`` (per joint).

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit, types
 
 from amgc.compiled.core import POWER, TICK, b1, f8, i8, ivec, mat, min_, ten, vec
+from amgc.compiled.core import kernel
 from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea
 from amgc.compiled.layout import A0 as _A0
 
@@ -167,13 +168,13 @@ def _finish_tick(k, steps, S, diag_idx, rec_diag, q, dq, tau_k, Cp, visc, dt, su
     return DONE
 
 
-@njit(POWER, **_jit)
+@kernel(POWER, **_jit)
 def no_power_flow(S, F):
     """The power-flow argument of controllers without one (never called: ``wrench`` is off)."""
     return 0
 
 
-@njit(_TIP, **_jit)
+@kernel(_TIP, **_jit)
 def tip_and_gravity(Cc, rec_q, k0, k1, rec_T, rec_G):
     """The controller model's tip poses and ``G(q)`` of the recorded ``q`` of ticks ``k0 ..
     k1 - 1`` (``rnea_kernel(Cc, True, q, 0, 0)``: what ``simulate`` computes after its Python loop).
@@ -186,7 +187,7 @@ def tip_and_gravity(Cc, rec_q, k0, k1, rec_T, rec_G):
 
 
 # ----------------------------------------------------------------------------- the loop
-@njit(_LOOP, **_jit)
+@kernel(_LOOP, **_jit)
 def run_ticks(step, power, P, S, tau_idx, diag_idx, wrench, k0, k1, stage, steps,
           Cp, q, dq, visc, dt, substeps, clock, s_q, s_dq, s_ddq, measure, delay, meas_q, meas_dq,
           has_limit, limit, bound, rec_q, rec_dq, rec_tau, rec_diag, tau_k):

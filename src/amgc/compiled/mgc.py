@@ -72,6 +72,7 @@ import numpy as np
 from numba import njit, types
 
 from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK
+from amgc.compiled.core import kernel
 from amgc.compiled.dynamics import finite as _finite
 from amgc.compiled.layout import A0 as _A0
 from amgc.compiled.layout import IM as _IM
@@ -832,7 +833,7 @@ def _commit_estimate(S, n, i):
 
 
 # ----------------------------------------------------------------------------- kernels
-@njit(TICK, **_jit)
+@kernel(TICK)
 def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick (``ModularGeometricController.step_reference``): actual pass, desired
     pass with gravity as base acceleration, body modules (``V^r``, ``A^r``), joint modules
@@ -840,7 +841,7 @@ def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
 
 
-@njit(TICK, **_jit)
+@kernel(TICK)
 def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One AMGC tick (``AdaptiveModularGeometricController.step_reference``): the MGC tick with
     the module inertias ``M = M_hat`` (eq. ``Fr_ad``), the adaptation diagnostics on the
@@ -866,7 +867,7 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return OK
 
 
-@njit(_i8(_v, _min), **_jit)
+@kernel(_i8(_v, _min))
 def power_flow_kernel(S, F):
     """Virtual power flows (``observe_plant_wrench``, eq. ``eq:vpf``):
     ``p_i = <F^r_i - F_i, V^r_i - V_i>`` and ``sum_i <F^r_i - F_i, w_i - xi_i dtheta^r_i>``

@@ -170,8 +170,13 @@ class ModularGeometricController(Controller):
         self._diag = {k: self._view(k) for k in names}
 
     def _resolve_kernels(self, fast) -> None:
-        self._kernel = None if fast is None else getattr(fast, self._KERNEL)
-        self._power_kernel = None if fast is None else fast.power_flow_kernel
+        if fast is None:
+            self._kernel = self._power_kernel = None
+            return
+        from amgc.compiled.cache import ready
+
+        self._kernel = ready(getattr(fast, self._KERNEL))  # compiled on first use (once)
+        self._power_kernel = ready(fast.power_flow_kernel)
 
     def __getstate__(self) -> dict:
         """Pickle the model, gains and packed buffers; views and compiled kernels are rebuilt."""

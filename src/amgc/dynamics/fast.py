@@ -29,22 +29,17 @@ import numpy as np
 
 from amgc._validation import as_array, positive_scalar
 from amgc.compiled import jit_disabled_by_environment
-from amgc.compiled.cache import import_kernels
+from amgc.compiled import cache
 from amgc.compiled.layout import ROBOT_COLUMNS, pack_constants, work_size
 from amgc.errors import InputError
 
-import_kernels("dynamics")  # compiles (announced on stderr) or loads the robot-pass kernels
+_kernels = cache.import_kernels("dynamics")  # compiles nothing: each kernel on first use
 from amgc.compiled.dynamics import (  # noqa: E402
     BAD_SHAPE,
     JIT_ENABLED,
     NON_FINITE,
     NOT_POSITIVE_DEFINITE,
     OK,
-    crba_kernel,
-    fk_kernel,
-    forward_dynamics_kernel,
-    rk4_step_kernel,
-    rnea_kernel,
 )
 
 __all__ = [
@@ -64,6 +59,21 @@ _CRBA = _KIN + ("composite", "mass_matrix")
 _FD = _RNEA + ("composite", "mass_matrix", "cholesky", "ddq_out")
 
 
+class _Kernel:
+    """A kernel of :mod:`amgc.compiled.dynamics` as a lazy attribute: compiled (or loaded from
+    the disk cache) by :func:`amgc.compiled.cache.ready` on first access, then stored on the
+    instance (a plain attribute from then on)."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj, objtype=None):
+        k = cache.ready(getattr(_kernels, self.name))
+        if obj is not None:
+            obj.__dict__[self.name] = k
+        return k
+
+
 class FastDynamics:
     """Compiled dynamics of one :class:`~amgc.model.robot.Robot` (derived, not model, state).
 
@@ -80,6 +90,12 @@ class FastDynamics:
     :func:`~amgc._validation.as_array` in the reference path's order, which raises the same
     :class:`~amgc.errors.InputError` / ``InputTypeError``, then retried.
     """
+
+    fk_kernel = _Kernel()
+    rnea_kernel = _Kernel()
+    crba_kernel = _Kernel()
+    forward_dynamics_kernel = _Kernel()
+    rk4_step_kernel = _Kernel()
 
     def __init__(self, robot) -> None:
         self.dof = n = robot.dof
@@ -127,13 +143,13 @@ class FastDynamics:
     def kinematics(self, q, data):
         """Fill ``data.q``, ``T_local``, ``X``, ``T_world``, ``T_world_tip``; returns ``data``."""
         try:
-            status = fk_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world, data.T_world_tip)
+            status = self.fk_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world, data.T_world_tip)
         except TypeError:
             status = -1
         if status != OK:
             (q,) = self._inputs(("q", q))
             self._check_data(data, _KIN)
-            status = fk_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world, data.T_world_tip)
+            status = self.fk_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world, data.T_world_tip)
             if status != OK:
                 raise self._failed(status, "kinematics")
         return data
@@ -142,7 +158,7 @@ class FastDynamics:
         """RNEA into ``data`` (``q``, ``dq``, ``ddq``, kinematics, ``V``, ``A``, ``F``, ``tau``);
         returns ``data.tau``. ``gravity=False`` uses a zero base acceleration."""
         try:
-            status = rnea_kernel(self.C, gravity, q, dq, ddq, data.q, data.dq, data.ddq,
+            status = self.rnea_kernel(self.C, gravity, q, dq, ddq, data.q, data.dq, data.ddq,
                                  data.T_local, data.X, data.T_world, data.T_world_tip,
                                  data.V, data.A, data.F, data.tau)
         except TypeError:
@@ -150,7 +166,7 @@ class FastDynamics:
         if status != OK:
             q, dq, ddq = self._inputs(("q", q), ("dq", dq), ("ddq", ddq))
             self._check_data(data, _RNEA)
-            status = rnea_kernel(self.C, bool(gravity), q, dq, ddq, data.q, data.dq, data.ddq,
+            status = self.rnea_kernel(self.C, bool(gravity), q, dq, ddq, data.q, data.dq, data.ddq,
                                  data.T_local, data.X, data.T_world, data.T_world_tip,
                                  data.V, data.A, data.F, data.tau)
             if status != OK:
@@ -160,14 +176,14 @@ class FastDynamics:
     def mass_matrix(self, q, data) -> np.ndarray:
         """CRBA into ``data`` (``q``, kinematics, ``composite``); returns ``data.mass_matrix``."""
         try:
-            status = crba_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world,
+            status = self.crba_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world,
                                  data.T_world_tip, data.composite, data.mass_matrix)
         except TypeError:
             status = -1
         if status != OK:
             (q,) = self._inputs(("q", q))
             self._check_data(data, _CRBA)
-            status = crba_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world,
+            status = self.crba_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world,
                                  data.T_world_tip, data.composite, data.mass_matrix)
             if status != OK:
                 raise self._failed(status, "mass_matrix")
@@ -182,7 +198,7 @@ class FastDynamics:
         physically consistent inertias exclude), the system is solved by
         ``np.linalg.solve`` like the reference path, and ``data.cholesky`` is not valid."""
         try:
-            status = forward_dynamics_kernel(
+            status = self.forward_dynamics_kernel(
                 self.C, q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
                 data.T_world, data.T_world_tip, data.V, data.A, data.F, data.tau,
                 data.composite, data.mass_matrix, data.cholesky, data.ddq_out)
@@ -193,7 +209,7 @@ class FastDynamics:
         tau, q, dq = self._inputs(("tau", tau), ("q", q), ("dq", dq))
         if status != NOT_POSITIVE_DEFINITE:
             self._check_data(data, _FD)
-            status = forward_dynamics_kernel(
+            status = self.forward_dynamics_kernel(
                 self.C, q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
                 data.T_world, data.T_world_tip, data.V, data.A, data.F, data.tau,
                 data.composite, data.mass_matrix, data.cholesky, data.ddq_out)
@@ -214,7 +230,7 @@ class FastDynamics:
         if (type(dt) is float and dt > 0.0 and type(substeps) is int and substeps >= 1
                 and type(damping) is np.ndarray and type(tau) is np.ndarray):
             try:
-                status = rk4_step_kernel(self.C, self.work, q, dq, tau, damping, dt, substeps)
+                status = self.rk4_step_kernel(self.C, self.work, q, dq, tau, damping, dt, substeps)
             except TypeError:
                 status = -1
             if status == OK:
@@ -237,6 +253,6 @@ class FastDynamics:
         dt = positive_scalar("dt", dt)
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise InputError(f"substeps: expected a positive integer, got {substeps!r}")
-        status = rk4_step_kernel(self.C, self.work, q, dq, tau, damping, float(dt), int(substeps))
+        status = self.rk4_step_kernel(self.C, self.work, q, dq, tau, damping, float(dt), int(substeps))
         if status != OK:
             raise self._failed(status, "rk4_step")

@@ -57,9 +57,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from amgc.compiled import jit_disabled_by_environment
-from amgc.compiled.cache import import_kernels
+from amgc.compiled.cache import import_kernels, ready
 
-import_kernels("loop")  # compiles (announced on stderr) or loads the loop
+import_kernels("loop")  # compiles nothing: run_ticks / tip_and_gravity on first use
 from amgc.compiled.core import JIT_ENABLED  # noqa: E402
 from amgc.compiled.loop import (  # noqa: E402
     AFTER_CONTROLLER,
@@ -287,7 +287,9 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
         return no("the controller has no compiled tick (it runs its reference (numpy) step)")
     if not compiled_tick_applies(controller):
         return no(f"{type(controller).__name__} changes the law below its compiled tick")
-    step, power, P, S = tick.step, tick.power, tick.P, tick.S
+    step, power, P, S = ready(tick.step), tick.power, tick.P, tick.S
+    for k in (run_ticks, tip_and_gravity, no_power_flow):
+        ready(k)
     if not (P.dtype == np.float64 and P.ndim == 2 and P.flags.c_contiguous and P.flags.writeable
             and S.dtype == np.float64 and S.ndim == 1 and S.flags.c_contiguous and S.flags.writeable):
         return no("the controller's buffers are not C-contiguous float64 arrays")
@@ -315,7 +317,7 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     Cp, Cc = cplant.C, fd_model.C
     measure = measurement is not None
     run = CompiledRun(
-        tick=tick, step=step, power=power if power is not None else no_power_flow, P=P, S=S,
+        tick=tick, step=step, power=ready(power) if power is not None else no_power_flow, P=P, S=S,
         controller=controller, plant=plant, cplant=cplant, robot=robot,
         tau_idx=tau_idx, diag_idx=diag_idx, diag_slices=slices, wrench=bool(wants_wrench),
         N=N, steps=int(steps), times=times, dt=float(dt), substeps=cplant.substeps,
