@@ -13,9 +13,11 @@ def as_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     Raises :class:`InputError` naming ``name``, the expected shape and what came, or
     :class:`InputTypeError` when the value is not numeric.
     """
+    if np.iscomplexobj(value):
+        raise InputTypeError(f"{name}: expected a real numeric array of shape {shape}, got complex values")
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InputTypeError(
             f"{name}: expected a numeric array of shape {shape}, got {type(value).__name__}"
         ) from exc
@@ -68,3 +70,33 @@ def nonnegative_scalar(name: str, value) -> float:
     if not np.isfinite(x) or x < 0.0:
         raise InputError(f"{name}: expected a non-negative finite number, got {x}")
     return x
+
+
+#: Largest ``|q|``, ``|dq|`` [rad, m, rad/s, m/s] the dynamics accept: beyond it a product of a
+#: few such numbers (``dq^2``, lever arms times rates) overflows and the result would be NaN.
+#: Far outside anything physical; a simulation reaching it has diverged long before.
+MAX_JOINT_STATE = 1e50
+#: Largest ``|ddq|``, ``|tau|`` accepted (they enter the recursions linearly).
+MAX_JOINT_EFFORT = 1e150
+
+
+def joint_vector(name: str, value, n: int, bound: float = MAX_JOINT_STATE) -> np.ndarray:
+    """``value`` as a finite real (n,) float64 array with ``|entries| <= bound``, else
+    :class:`InputError` / :class:`InputTypeError` naming ``name``."""
+    arr = as_array(name, value, (n,))
+    m = np.abs(arr)
+    if m.size and float(m.max()) > bound:
+        i = int(np.argmax(m))
+        raise InputError(f"{name}: expected magnitudes <= {bound:.0e} (beyond it the dynamics overflow),"
+                         f" got {arr[i]:.6g} at index ({i},)")
+    return arr
+
+
+def screen_joint_inputs(n: int, items) -> None:
+    """Check ``(name, value, bound)`` triples in order: a cheap screen for float64 (n,) arrays
+    within bounds, else :func:`joint_vector` (which raises naming the first bad one)."""
+    for name, value, bound in items:
+        if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
+            if n == 0 or np.abs(value).max() <= bound:  # NaN fails the comparison
+                continue
+        joint_vector(name, value, n, bound)

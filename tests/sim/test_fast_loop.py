@@ -179,22 +179,18 @@ def test_divergence_of_the_plant(robot, ref, Kv, what):
     assert what in str(err)
 
 
-def test_non_finite_acceleration_in_the_power_flows_raises_as_the_python_loop(robot, ref):
-    """The Python loop lets the power-flow evaluation's InputError through; so does the
-    compiled one (it hands that tick to the same Python code)."""
-    errors = []
-    for compiled in (False, True):
-        with pytest.raises(InputError) as info:
-            simulate(make_controller("mgc", robot, Kv=1e7), ref, duration=1.0, velocity_bound=np.inf,
-                     progress=False, compiled=compiled)
-        errors.append(str(info.value))
-    assert errors[0] == errors[1]
+def test_non_finite_acceleration_in_the_power_flows_ends_the_run_as_diverged(robot, ref):
+    """A blown-up state makes the power-flow evaluation fail: both loops end the run as
+    diverged at the same tick with the same message (a result, not an escaping InputError)."""
+    res, err = assert_same_runs(lambda: make_controller("mgc", robot, Kv=1e7), ref, duration=1.0,
+                                velocity_bound=np.inf)
+    assert "power flows failed" in str(err) and res.status == "diverged"
 
 
 def test_non_finite_torque(robot, ref):
     _, err = assert_same_runs(lambda: make_controller("vdc", robot), ref, duration=0.1,
                               measurement=Measurement(noise_dq=1e306, seed=1))
-    assert "returned tau[0] = nan" in str(err)
+    assert "failed: dq: expected magnitudes <= 1e+50" in str(err)  # the culprit, named (#14)
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")

@@ -8,6 +8,8 @@ joint trajectory sample; it returns joint torques and keeps the tick's diagnosti
 
 from __future__ import annotations
 
+import functools
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -52,6 +54,43 @@ class Controller(ABC):
     def gains(self) -> dict:
         """The controller's gains, JSON-serialisable (for reports)."""
         return {}
+
+    def __init_subclass__(cls, **kwargs):
+        """Every ``step_reference`` a subclass defines goes through :meth:`_checked_step`, so
+        both paths name a bad input the same way."""
+        super().__init_subclass__(**kwargs)
+        ref = cls.__dict__.get("step_reference")
+        if ref is not None and not getattr(ref, "_checked", False):
+            @functools.wraps(ref)
+            def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
+                return self._checked_step(functools.partial(ref, self), t, q, dq, q_d, dq_d, ddq_d)
+
+            step_reference._checked = True
+            cls.step_reference = step_reference
+
+    def _screen_inputs(self, q, dq, q_d, dq_d, ddq_d) -> None:
+        """Raise the :class:`~amgc.errors.InputError` / :class:`~amgc.errors.InputTypeError`
+        naming the first bad input of a tick (in the order ``q, dq, q_d, dq_d, ddq_d``: wrong
+        shape or type, complex, non-finite, or past :data:`amgc._validation.MAX_JOINT_STATE`,
+        ``MAX_JOINT_EFFORT`` for ``ddq_d``); nothing if they are all good. Called only when a
+        tick failed or returned non-finite torques, so the happy path pays nothing."""
+        from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE, screen_joint_inputs
+
+        b = MAX_JOINT_STATE
+        screen_joint_inputs(self.robot.dof, (("q", q, b), ("dq", dq, b), ("q_d", q_d, b), ("dq_d", dq_d, b),
+                                             ("ddq_d", ddq_d, MAX_JOINT_EFFORT)))
+
+    def _checked_step(self, step, t, q, dq, q_d, dq_d, ddq_d):
+        """``step(t, q, dq, q_d, dq_d, ddq_d)``, with any failure or non-finite torque traced
+        back to the input that caused it (:meth:`_screen_inputs`) before it is re-raised."""
+        try:
+            tau = step(t, q, dq, q_d, dq_d, ddq_d)
+        except Exception:
+            self._screen_inputs(q, dq, q_d, dq_d, ddq_d)
+            raise
+        if not math.isfinite(tau.sum()):
+            self._screen_inputs(q, dq, q_d, dq_d, ddq_d)
+        return tau
 
 
 class ScalarGain:
@@ -100,6 +139,5 @@ class CompiledStep:
         self._attach_fast()
 
     def step(self, t, q, dq, q_d, dq_d, ddq_d):
-        if self._fast is not None:
-            return self._fast.step(t, q, dq, q_d, dq_d, ddq_d)
-        return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
+        fast = self._fast
+        return self._checked_step(self.step_reference if fast is None else fast.step, t, q, dq, q_d, dq_d, ddq_d)

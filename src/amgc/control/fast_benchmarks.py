@@ -1468,6 +1468,8 @@ class FastStep:
         return self.reference(t, q, dq, q_d, dq_d, ddq_d)
 
     def _converted(self, *inputs) -> int:
+        if any(np.iscomplexobj(x) for x in inputs):  # the reference refuses them by name (#14)
+            return -1
         try:
             arrays = [np.ascontiguousarray(x, dtype=np.float64) for x in inputs]
             return self.kernel(self.K, self.W, *arrays)

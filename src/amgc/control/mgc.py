@@ -198,6 +198,9 @@ class ModularGeometricController(Controller):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
         the compiled tick (:mod:`amgc.control.fast_mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
+        return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
+
+    def _step(self, t, q, dq, q_d, dq_d, ddq_d):
         kernel = self._kernel
         if kernel is None:
             return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)

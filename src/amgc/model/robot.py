@@ -25,14 +25,22 @@ from typing import Sequence
 
 import numpy as np
 
-from amgc._validation import as_array, check_pose, positive_scalar
+from amgc._validation import (
+    MAX_JOINT_EFFORT,
+    MAX_JOINT_STATE,
+    as_array,
+    check_pose,
+    joint_vector,
+    positive_scalar,
+    screen_joint_inputs,
+)
 from amgc.dynamics.recursions import (
     acceleration_recursion,
     joint_torque,
     twist_recursion,
     wrench_recursion,
 )
-from amgc.errors import InputError, UnknownNameError
+from amgc.errors import InputError, InputTypeError, UnknownNameError
 from amgc.lie import se3
 from amgc.model.modules import BodyModule, JointModule, screw_kind
 
@@ -237,11 +245,23 @@ class Robot:
         return RobotData(self.dof)
 
     def _check_q(self, name: str, value) -> np.ndarray:
-        return as_array(name, value, (self.dof,))
+        bound = MAX_JOINT_EFFORT if name in ("ddq", "tau") else MAX_JOINT_STATE
+        return joint_vector(name, value, self.dof, bound)
+
+    def _screen(self, data, **named) -> None:
+        """Refuse bad joint vectors (non-finite, complex, wrong shape, overflowing magnitude,
+        ``MAX_JOINT_STATE`` for ``q``/``dq``, ``MAX_JOINT_EFFORT`` for ``ddq``/``tau``) and a
+        ``data`` that is not a :class:`RobotData`, before either path runs."""
+        if data is not None and not isinstance(data, RobotData):
+            raise InputTypeError(f"data: expected a RobotData (robot.create_data()) or None, got"
+                                 f" {type(data).__name__}")
+        screen_joint_inputs(self.dof, ((k, v, MAX_JOINT_EFFORT if k in ("ddq", "tau") else MAX_JOINT_STATE)
+                                       for k, v in named.items()))
 
     def kinematics(self, q: np.ndarray, data: RobotData) -> RobotData:
         """Fill ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q`` (eq. ``Ti``).
         Compiled kernel; the reference is :meth:`kinematics_reference`."""
+        self._screen(data, q=q)
         fast = self._fast()
         if fast is None:
             return self.kinematics_reference(q, data)
@@ -302,6 +322,12 @@ class Robot:
         when ``data`` is given, else a new array. Compiled kernel (module docstring); the
         reference is :meth:`inverse_dynamics_reference`.
         """
+        self._screen(data, q=q, dq=dq, ddq=ddq)
+        return self._inverse_dynamics(q, dq, ddq, data, gravity)
+
+    def _inverse_dynamics(self, q, dq, ddq, data, gravity: bool = True) -> np.ndarray:
+        """:meth:`inverse_dynamics` without the magnitude screen (for recorded states of a
+        diverged run, which may be huge but must be reported, not refused)."""
         fast = self._fast()
         if fast is None:
             return self.inverse_dynamics_reference(q, dq, ddq, data, gravity=gravity)
@@ -341,6 +367,7 @@ class Robot:
 
         The result is ``data.mass_matrix`` when ``data`` is given, else a new array. Compiled
         kernel; the reference is :meth:`mass_matrix_reference`."""
+        self._screen(data, q=q)
         fast = self._fast()
         if fast is None:
             return self.mass_matrix_reference(q, data)
@@ -376,6 +403,12 @@ class Robot:
         ``data`` keeps the bias pass (``tau`` = ``C dq + G``, ``V``, ``A``, ``F``) and
         ``mass_matrix``. Compiled kernel (RNEA + CRBA + Cholesky); the reference is
         :meth:`forward_dynamics_reference`."""
+        self._screen(data, tau=tau, q=q, dq=dq)  # tau first, as the reference
+        return self._forward_dynamics(q, dq, tau, data)
+
+    def _forward_dynamics(self, q, dq, tau, data=None) -> np.ndarray:
+        """:meth:`forward_dynamics` without the magnitude screen (the plants' RK4 stages, whose
+        own checks turn a blown-up state into a :class:`~amgc.errors.DivergenceError`)."""
         fast = self._fast()
         if fast is None:
             return self.forward_dynamics_reference(q, dq, tau, data)

@@ -40,9 +40,25 @@ def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
     G = np.empty((N, n))
     zero = np.zeros(n)
     for k in range(N):
-        G[k] = robot.inverse_dynamics(q[k], zero, zero, data)  # fills the kinematics too
-        T[k] = data.T_world_tip
+        try:  # unscreened: the last states of a diverged run are reported as they are
+            G[k] = robot._inverse_dynamics(q[k], zero, zero, data)  # fills the kinematics too
+            T[k] = data.T_world_tip
+        except InputError:  # a blown-up (non-finite) recorded state: nothing to report
+            G[k], T[k] = np.nan, np.nan
     return T, G
+
+
+def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
+    """Feed the controller the wrenches the plant's joints transmit at ``(q, dq, tau)``
+    (its power-flow diagnostics); ``""``, or what failed when the state has blown up (the
+    run then ends as diverged, with its result)."""
+    try:
+        ddq = plant.acceleration(q, dq, tau)
+        plant.robot._inverse_dynamics(q, dq, ddq, plant_data)
+    except (InputError, DivergenceError) as exc:
+        return f"the plant's joint wrenches for the power flows failed: {exc}"
+    controller.observe_plant_wrench(plant_data.F)
+    return ""
 
 
 def _orientation_errors_deg(T: np.ndarray, T_d: np.ndarray, zeta_d: np.ndarray | None) -> np.ndarray:
@@ -201,9 +217,10 @@ def simulate(
                 tau = np.clip(tau, -limit, limit)
             rec_q[k], rec_dq[k], rec_tau[k] = q, dq, tau
             if wants_wrench:  # the wrenches the plant's joints transmit at this tick
-                ddq = plant.acceleration(q, dq, tau)
-                plant.robot.inverse_dynamics(q, dq, ddq, plant_data)
-                controller.observe_plant_wrench(plant_data.F)
+                why = plant_wrench_failure(controller, plant, plant_data, q, dq, tau)
+                if why:
+                    status, message, k_end = "diverged", f"simulation diverged at t = {t:.4f} s: {why}", k
+                    break
             for name, value in controller.diagnostics().items():
                 recording = diag_rec.get(name)
                 if recording is None:

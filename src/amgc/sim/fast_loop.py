@@ -515,15 +515,22 @@ class CompiledRun:
                 continue
             if status == TAU_NONFINITE:
                 j = int(aux)
+                try:  # the input that caused it, named as controller.step names it (#14)
+                    self.controller._screen_inputs(*self._controller_inputs(kk))
+                except InputError as exc:
+                    return "diverged", (f"simulation diverged at t = {t:.4f} s: controller "
+                                        f"{self.controller.name!r} failed: {exc}"), kk
                 return "diverged", (f"simulation diverged at t = {t:.4f} s: controller "
                                     f"{self.controller.name!r} returned tau[{j}] = {self.tau_k[j]}"
                                     f" (joint {self.robot.joints[j].name!r})"), kk
             if status == WRENCH_FALLBACK:
-                plant, tau = self.plant, self.tau_k.copy()
-                q, dq = plant.q, plant.dq
-                ddq = plant.acceleration(q, dq, tau)
-                plant.robot.inverse_dynamics(q, dq, ddq, self.plant_data)
-                self.controller.observe_plant_wrench(self.plant_data.F)
+                from amgc.sim.closed_loop import plant_wrench_failure
+
+                plant = self.plant
+                why = plant_wrench_failure(self.controller, plant, self.plant_data, plant.q, plant.dq,
+                                           self.tau_k.copy())
+                if why:  # a blown-up state: the run ends as diverged, as in the Python loop (#14)
+                    return "diverged", f"simulation diverged at t = {t:.4f} s: {why}", kk
                 k, stage = kk, _AFTER_WRENCH
                 continue
             dt, kind = self.dt, self.plant.kind
@@ -546,15 +553,19 @@ class CompiledRun:
                 self.has_limit, self.limit, self.bound, self.rec_q, self.rec_dq, self.rec_tau, self.rec_diag,
                 self.tau_k)
 
-    def _controller_fallback(self, k: int, status: int):
-        """Tick ``k``'s controller step the way ``controller.step`` finishes it after its
-        kernel returned ``status`` (what the Python loop would have run)."""
-        c = self.controller
+    def _controller_inputs(self, k: int) -> tuple:
+        """Tick ``k``'s controller inputs ``(q, dq, q_d, dq_d, ddq_d)`` (measured state)."""
         if self.measure:
             q_c, dq_c = self.meas_q[k], self.meas_dq[k]
         else:
             q_c, dq_c = self.plant.q, self.plant.dq
-        args = (q_c, dq_c, self.s_q[k], self.s_dq[k], self.s_ddq[k])
+        return (q_c, dq_c, self.s_q[k], self.s_dq[k], self.s_ddq[k])
+
+    def _controller_fallback(self, k: int, status: int):
+        """Tick ``k``'s controller step the way ``controller.step`` finishes it after its
+        kernel returned ``status`` (what the Python loop would have run)."""
+        c = self.controller
+        args = self._controller_inputs(k)
         if self.family == "mgc":
             c._kernel_failed(status, *args)
             return c.tau

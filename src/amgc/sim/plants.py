@@ -241,7 +241,7 @@ class NativePlant(_RK4Plant):
         self._coms = np.array([np.append(b.com, 1.0) for b in robot.bodies])  # (n, 4)
 
     def _ddq(self, q, dq, tau_total):
-        return self.robot.forward_dynamics(q, dq, tau_total, self._data)
+        return self.robot._forward_dynamics(q, dq, tau_total, self._data)  # RK4 stage: _f checks
 
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         """The compiled RK4 (:meth:`FastDynamics.rk4_step`) when the passive forces are
