@@ -40,6 +40,15 @@ class WorkspaceError(InputError):
     """A reference leaves the reachable workspace or passes too close to a singularity."""
 
 
+class ResultFileError(InputError):
+    """A stored result (``SimulationResult.load``) or study run file is missing, damaged or
+    inconsistent; the message names the file and the member."""
+
+
+class UnsupportedFeatureError(URDFError):
+    """A model feature amgc does not simulate (e.g. URDF mimic joints); the message names it."""
+
+
 class DivergenceError(AmgcError, RuntimeError):
     """A simulation left the admissible state set (non-finite or past a bound).
 

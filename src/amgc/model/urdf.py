@@ -10,17 +10,30 @@ Moving joints off that path (e.g. Panda's fingers) make the model a tree. By def
 locked at their neutral position (``pinocchio.buildReducedModel``, their inertia merged into
 the chain) and listed in a warning; pass ``lock_branches=False`` to get
 :class:`NotASerialChainError` instead.
+
+Mimic joints (``<mimic joint="j1" .../>``: ``q_j2 = multiplier q_j1 + offset``) are a
+constraint amgc's independent-joint chain cannot express: a mimic joint on the chain, or one
+mimicking a chain joint, is refused with :class:`~amgc.errors.UnsupportedFeatureError` naming
+both joints. Off the chain both are locked at neutral with the other branches (Panda's
+fingers), which keeps the constraint.
 """
 
 from __future__ import annotations
 
 import warnings
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from amgc.errors import NotASerialChainError, UnknownNameError, UnsupportedJointError, URDFError
+from amgc.errors import (
+    NotASerialChainError,
+    UnknownNameError,
+    UnsupportedFeatureError,
+    UnsupportedJointError,
+    URDFError,
+)
 from amgc.lie.pseudo_inertia import spatial_inertia
 from amgc.model.modules import BodyModule, JointModule
 from amgc.model.robot import Robot
@@ -36,6 +49,29 @@ def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
         chain.append(joint_id)
         joint_id = model.parents[joint_id]
     return chain[::-1]
+
+
+def mimic_joints(path: Path) -> dict[str, str]:
+    """``{mimic joint: the joint it follows}`` declared in the URDF at ``path``."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise URDFError(f"path: {str(path)!r} is not readable XML: {exc}") from exc
+    out = {}
+    for joint in root.iter("joint"):
+        m = joint.find("mimic")
+        if m is not None:
+            out[joint.get("name", "?")] = m.get("joint", "?")
+    return out
+
+
+def _refuse_mimic_on_chain(path: Path, mimics: dict[str, str], chain_names: list[str]) -> None:
+    on = set(chain_names)
+    for j, leader in mimics.items():
+        if j in on or leader in on:
+            raise UnsupportedFeatureError(
+                f"path: joint {j!r} of {path.name} mimics joint {leader!r} (a coupling constraint);"
+                " amgc models independent joints only: remove the <mimic> tag or make the joint fixed")
 
 
 def robot_from_urdf(
@@ -67,6 +103,7 @@ def robot_from_urdf(
     if not model.existFrame(tip):
         links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
         raise UnknownNameError(f"tip: expected a link or frame of {path.name}, got {tip!r}; links are {links}")
+    mimics = mimic_joints(path)
     tip_frame = model.frames[model.getFrameId(tip)]
     chain = _chain_to(model, tip_frame.parentJoint)
     off_chain = [j for j in range(1, model.njoints) if j not in chain and model.joints[j].nv > 0]
@@ -83,6 +120,7 @@ def robot_from_urdf(
         chain = _chain_to(model, tip_frame.parentJoint)
     if not chain:
         raise NotASerialChainError(f"tip: {tip!r} is fixed to the URDF root; the chain has no joints")
+    _refuse_mimic_on_chain(path, mimics, [model.names[j] for j in chain])
     for k, j in enumerate(chain):
         if model.parents[j] != (chain[k - 1] if k else 0):
             raise NotASerialChainError(f"path: joint {model.names[j]!r} does not continue the chain")

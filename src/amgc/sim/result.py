@@ -13,7 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from amgc.errors import ResultFileError
 from amgc.sim.metrics import METRIC_KEYS, tracking_metrics
+
+__all__ = ["STATUSES", "ResultFileError", "SimulationResult"]
 
 
 @dataclass
@@ -111,12 +114,39 @@ class SimulationResult:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "SimulationResult":
-        """Read a result written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            kw = {k: z[k] for k in cls._ARRAYS}
-            diag = {k[len("diag__"):]: z[k] for k in z.files if k.startswith("diag__")}
-            meta = json.loads(str(z["meta_json"]))
+    def load(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by :meth:`save`, checking what it reads: every member
+        present, float arrays of the shapes ``t`` implies, ``t`` increasing, ``meta`` a JSON
+        object whose ``status`` is one of :data:`STATUSES`. Anything else raises
+        :class:`ResultFileError` naming the file and the member."""
+        path = Path(path)
+        try:
+            z = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise ResultFileError(f"{path}: no such result file") from None
+        except (OSError, ValueError, EOFError) as exc:
+            raise ResultFileError(f"{path}: not a result file written by SimulationResult.save ({exc})") from None
+        try:
+            with z:
+                if not hasattr(z, "files"):
+                    raise ResultFileError(f"{path}: expected an .npz archive, got a single array")
+                missing = [k for k in (*cls._ARRAYS, "meta_json") if k not in z.files]
+                if missing:
+                    raise ResultFileError(f"{path}: member {missing[0]!r} missing (expected"
+                                          f" {', '.join(cls._ARRAYS)}, meta_json)")
+                kw = {k: _member(path, z, k) for k in cls._ARRAYS}
+                diag = {k[len("diag__"):]: _member(path, z, k) for k in z.files if k.startswith("diag__")}
+                meta_raw = z["meta_json"]
+        except ResultFileError:
+            raise
+        except (OSError, ValueError, EOFError, KeyError) as exc:  # a damaged archive member
+            raise ResultFileError(f"{path}: cannot read the archive ({exc})") from None
+        try:
+            meta = json.loads(str(meta_raw))
+        except (json.JSONDecodeError, TypeError) as exc:
+            raise ResultFileError(f"{path}: member 'meta_json': expected a JSON object, got invalid JSON"
+                                  f" ({exc})") from None
+        _check_layout(path, kw, diag, meta)
         return cls(**kw, diagnostics=diag, meta=meta)
 
     # ------------------------------------------------------------------ figures
@@ -131,6 +161,52 @@ class SimulationResult:
         from amgc.sim import plotting
 
         return plotting.plot_result(self, kind=kind)
+
+
+#: The run statuses a result may carry.
+STATUSES = ("ok", "diverged")
+
+
+def _member(path: Path, z, key: str) -> np.ndarray:
+    a = z[key]
+    if a.dtype.kind not in "fiu":
+        raise ResultFileError(f"{path}: member {key!r}: expected a float array, got dtype {a.dtype}")
+    return a.astype(float, copy=False)
+
+
+def _check_layout(path: Path, kw: dict, diag: dict, meta) -> None:
+    """Shapes consistent with ``t`` and the joint count; ``meta`` an object with a known status."""
+    t = kw["t"]
+    if t.ndim != 1:
+        raise ResultFileError(f"{path}: member 't': expected shape (N,), got {t.shape}")
+    N = t.size
+    if N > 1 and not np.all(np.diff(t) > 0):
+        raise ResultFileError(f"{path}: member 't': expected increasing sample times")
+    q = kw["q"]
+    if q.ndim != 2 or q.shape[0] != N:
+        raise ResultFileError(f"{path}: member 'q': expected shape ({N}, n) like t, got {q.shape}")
+    n = q.shape[1]
+    shapes = {"dq": (N, n), "q_desired": (N, n), "dq_desired": (N, n), "tau": (N, n), "gravity_torque": (N, n),
+              "T_tip": (N, 4, 4), "T_tip_desired": (N, 4, 4), "position_error": (N, 3),
+              "orientation_error_deg": (N,)}
+    for key, shape in shapes.items():
+        if kw[key].shape != shape:
+            raise ResultFileError(f"{path}: member {key!r}: expected shape {shape}, got {kw[key].shape}")
+    for key, a in diag.items():
+        if a.ndim < 1 or a.shape[0] != N:
+            raise ResultFileError(f"{path}: member 'diag__{key}': expected {N} rows like t, got shape {a.shape}")
+    if not isinstance(meta, dict):
+        raise ResultFileError(f"{path}: member 'meta_json': expected a JSON object, got {type(meta).__name__}")
+    status = meta.get("status", "ok")
+    if status not in STATUSES:
+        raise ResultFileError(f"{path}: member 'meta_json': status expected one of {list(STATUSES)},"
+                              f" got {status!r}")
+    summaries = meta.get("summaries", {})
+    if not isinstance(summaries, dict) or any(
+            not (isinstance(v, (list, tuple)) and len(v) == 2 and v[1] in ("min", "max", "mean"))
+            for v in summaries.values()):
+        raise ResultFileError(f"{path}: member 'meta_json': summaries expected name -> [diagnostic,"
+                              f" min|max|mean], got {summaries!r}"[:300])
 
 
 def _json_default(o):
