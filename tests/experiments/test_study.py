@@ -200,7 +200,9 @@ def test_divergent_and_failing_runs_are_rows(tmp_path):
         "run": {"scenario": "nominal", "duration": 0.2},
         "controllers": [
             {"name": "mgc", "gains": {"Kv": {"grid": [1.0, 500.0], "scale": 2000.0}}},
-            {"name": "mgc", "label": "broken", "gains": {"Gamma": [1.0, 2.0]}},  # wrong shape: an error row
+            # a draw the gain layer refuses (negative Gamma) is an error row (a constant one is a spec error)
+            {"name": "mgc", "label": "broken", "gains": {"Gamma": {"distribution": "normal", "mean": -1.0,
+                                                                   "std": 0.01, "scale": 30.0}}},
         ],
     }
     outcome = run_study(parse_spec(doc), tmp_path, workers=0, progress=False)

@@ -276,13 +276,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """Monte Carlo robustness study or gain sweep from a TOML file, locally or on a Dask cluster."""
-    from amgc.experiments.study import describe_plan, load_spec, plan, run_study
+    from amgc.experiments.study import build_robot, check_controllers_and_reference, describe_plan, load_spec, run_study
 
     spec = load_spec(args.spec)
     if args.out is not None and not args.dry_run:
         check_out_dir(args.out)
-    if args.dry_run:
-        print(describe_plan(spec, plan(spec)))
+    if args.dry_run:  # the same checks as a run, then the counts (cheap for any size)
+        check_controllers_and_reference(spec, build_robot(spec.robot))
+        print(describe_plan(spec))
         return 0
     outcome = run_study(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
     print(f"amgc study: {outcome.summary['runs']} runs ({outcome.ran} ran, {outcome.reused} reused) in"

@@ -58,6 +58,10 @@ __all__ = [
     "execute_run",
     "run_study",
     "build_plant_robot",
+    "check_controllers_and_reference",
+    "count_runs",
+    "describe_plan",
+    "stored_run_problem",
 ]
 
 #: Bumped when the meaning of a run's parameters changes (part of every run id).
@@ -69,9 +73,25 @@ STATUSES = ("ok", "diverged", "error")
 #: Metrics summarised per controller.
 SUMMARY_METRICS = ("e_ss_p", "e_rms_p")
 
+#: Largest number of runs a study may plan (``AMGC_STUDY_MAX_RUNS`` overrides): refused before
+#: anything is allocated, so that a typo like ``samples = 1000000000`` costs nothing.
+MAX_RUNS = 1_000_000
+
+#: Default per-run wall-time limit [s] (``run.timeout``): a run still going after it becomes
+#: an ``error`` row (checked at the simulation's progress reports, every 500 ticks).
+DEFAULT_TIMEOUT_S = 3600.0
+
+#: A study name: letters, digits, ``.``, ``_``, ``-`` (it names the output directory, which
+#: must stay inside ``results/``).
+_NAME = __import__("re").compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+
 
 class StudySpecError(InputError):
     """A study file is invalid; the message names the file and the offending key."""
+
+
+class RunTimeoutError(RuntimeError):
+    """A study run exceeded its ``run.timeout`` (becomes an ``error`` row)."""
 
 
 # =============================================================================== value specs
@@ -230,7 +250,7 @@ PERTURBATIONS: dict[str, dict[str, str]] = {
     "saturation": {"torque_limit": "value"},
 }
 _RUN_KEYS = ("scenario", "reference", "reference_options", "duration", "plant", "dt", "substeps",
-             "velocity_bound", "plant_wrench_diagnostics")
+             "velocity_bound", "plant_wrench_diagnostics", "timeout")
 
 
 @dataclass(frozen=True)
@@ -295,6 +315,9 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
     name = study["name"]
     if not isinstance(name, str) or not name.strip():
         raise err("study.name", f"expected a non-empty string, got {name!r}")
+    if not _NAME.fullmatch(name.strip()) or ".." in name:
+        raise err("study.name", "expected letters, digits, '.', '_' or '-' (it names the output directory"
+                                f" results/study-NAME and must stay inside it), got {name!r}")
     seed = study.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise err("study.seed", f"expected a non-negative integer, got {seed!r}")
@@ -363,9 +386,22 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
     pwd = run_doc.get("plant_wrench_diagnostics", False)
     if not isinstance(pwd, bool):
         raise err("run.plant_wrench_diagnostics", f"expected true or false, got {pwd!r}")
+    if duration < dt:
+        raise err("run.duration", f"expected at least one control period (dt = {dt:g} s), got {duration!r}")
+    from amgc.sim.closed_loop import max_run_bytes, run_bytes
+
+    need, limit = run_bytes(duration / dt + 1, 8), max_run_bytes()
+    if need > limit:
+        raise err("run.duration", f"{duration:g} s at dt = {dt:g} s needs about {need / 2**30:.3g} GiB of records"
+                                  f" per run; the bound is {limit / 2**30:.3g} GiB")
+    timeout = run_doc.get("timeout", DEFAULT_TIMEOUT_S)
+    if not _is_number(timeout) or timeout <= 0:
+        raise err("run.timeout", f"expected a positive number of seconds, got {timeout!r}")
     run = {"scenario": scenario, "reference": reference, "reference_options": ref_opts, "duration": float(duration),
            "plant": plant, "dt": float(dt), "substeps": substeps, "velocity_bound": float(vbound),
            "plant_wrench_diagnostics": pwd}
+    if "timeout" in run_doc:  # only when given: run ids of older studies stay the same
+        run["timeout"] = float(timeout)
 
     # controllers
     raw_c = doc["controllers"]
@@ -450,8 +486,99 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
         if pname == "com" and fields["offset"].kind == "const" and np.shape(fields["offset"].const) not in ((), (3,)):
             raise err(f"{path}.offset", "expected a number or 3 numbers [m]")
         perturbations[pname] = fields
-    return StudySpec(name.strip(), description, seed, samples, robot, run, tuple(controllers), perturbations,
+    spec = StudySpec(name.strip(), description, seed, samples, robot, run, tuple(controllers), perturbations,
                      source, text)
+    total, limit = count_runs(spec), max_runs()
+    if total > limit:
+        raise err("study.samples", f"the study has {total:.4g} runs (controllers x grid points x samples);"
+                                   f" the bound is {limit} (AMGC_STUDY_MAX_RUNS)")
+    _check_values(spec, err)
+    return spec
+
+
+def max_runs() -> int:
+    """The bound on a study's run count (:data:`MAX_RUNS`, or ``AMGC_STUDY_MAX_RUNS``)."""
+    env = os.environ.get("AMGC_STUDY_MAX_RUNS")
+    return int(float(env)) if env else MAX_RUNS
+
+
+def count_runs(spec: StudySpec) -> int:
+    """Runs of the study (controllers x grid points x samples), without planning them."""
+    return sum(math.prod(len(v.values) for _, v in spec.grid_axes(c.label)) * spec.samples
+               for c in spec.controllers)
+
+
+#: Perturbation parameters and the sign they need (constants, grid values and the support of
+#: uniform / loguniform / choice distributions are checked when the file is read).
+_SIGNS = {("density", "scale"): "positive", ("inertia", "scale"): "positive",
+          ("saturation", "torque_limit"): "positive", ("payload", "mass"): "nonnegative",
+          ("payload", "mass_fraction"): "nonnegative", ("payload", "radius"): "nonnegative",
+          ("friction", "viscous"): "nonnegative", ("friction", "coulomb"): "nonnegative",
+          ("measurement", "noise_q"): "nonnegative", ("measurement", "noise_dq"): "nonnegative",
+          ("measurement", "delay_ticks"): "nonnegative", ("congruence", "sigma"): "nonnegative"}
+
+
+def _candidates(v: Value) -> list:
+    """The values ``v`` can take that are known before drawing: its constant, its grid values,
+    the ends of a uniform / loguniform support, a choice's values (all scaled)."""
+    if v.kind == "const":
+        return [v.scaled(v.const)]
+    if v.kind == "grid":
+        return [v.scaled(x) for x in v.values]
+    p = v.params
+    if v.distribution in ("uniform", "loguniform"):
+        return [v.scaled(p["low"]), v.scaled(p["high"])]
+    if v.distribution == "choice":
+        return [v.scaled(x) for x in p["values"]]
+    return []
+
+
+def _check_values(spec: StudySpec, err) -> None:
+    """Signs of the perturbation values that are known before drawing."""
+    for pname, fields in spec.perturbations.items():
+        for k, v in fields.items():
+            sign = _SIGNS.get((pname, k))
+            if sign is None or not isinstance(v, Value):
+                continue
+            for x in _candidates(v):
+                a = np.asarray(x, dtype=float)
+                if np.any(a <= 0) if sign == "positive" else np.any(a < 0):
+                    what = "positive" if sign == "positive" else "non-negative"
+                    raise err(f"perturbations.{pname}.{k}", f"expected {what} values, got {x!r}")
+
+
+def check_controllers_and_reference(spec: StudySpec, robot) -> None:
+    """What needs the robot, before anything runs: every controller's gains (unknown keys,
+    and the constant and grid values against the controller's declared constraints,
+    :mod:`amgc.control.gains`) and the reference with its ``reference_options``; a problem
+    is a :class:`StudySpecError` naming the key."""
+    from amgc.control.gains import Gain
+    from amgc.control.registry import controller_class
+
+    for i, c in enumerate(spec.controllers):
+        where = f"{spec.source}: controllers[{i}].gains"
+        declared = getattr(controller_class(c.name), "GAINS", None)
+        if declared is None:
+            continue
+        try:
+            declared.check_keys(c.gains)
+        except InputError as exc:
+            raise StudySpecError(f"{where}: {exc}") from None
+        for g, v in c.gains.items():
+            gain: Gain = declared[g]
+            for x in (_candidates(v) if isinstance(v, Value) else [v]):
+                try:
+                    gain.validate(_jsonable(x), robot)
+                except InputError as exc:  # InputTypeError is a TypeError: both named here
+                    raise StudySpecError(f"{where}.{exc}") from None
+                except TypeError as exc:
+                    raise StudySpecError(f"{where}.{exc}") from None
+    try:
+        _reference(robot, spec.robot, spec.run)
+    except TypeError as exc:  # an unknown keyword of the reference
+        raise StudySpecError(f"{spec.source}: run.reference_options: {exc}") from None
+    except InputError as exc:
+        raise StudySpecError(f"{spec.source}: run.reference_options: {exc}") from None
 
 
 def _table(doc: dict, key: str, err, default=None, prefix: str = "") -> dict:
@@ -690,6 +817,7 @@ def plan(spec: StudySpec, robot=None) -> list[dict]:
     table columns.
     """
     robot = robot if robot is not None else build_robot(spec.robot)
+    check_controllers_and_reference(spec, robot)
     robot_key = spec.robot if "name" in spec.robot else {"urdf_sha256": spec.robot["sha256"], "tip": spec.robot["tip"]}
     runs: list[dict] = []
     for c in spec.controllers:
@@ -712,22 +840,6 @@ def plan(spec: StudySpec, robot=None) -> list[dict]:
                            **{f"grid.{k}": float(v) for k, v in grid.items()}, **pcols, **gcols,
                            "gains": json.dumps(gains, sort_keys=True)}
                 runs.append({"index": len(runs), "run_id": run_id, "columns": columns, "params": params})
-    # A gain TypeError (unknown keyword) is a spec error: check one controller per label now.
-    from amgc.control.registry import make_controller
-
-    seen = set()
-    for r in runs:
-        lab = r["params"]["label"]
-        if lab in seen:
-            continue
-        seen.add(lab)
-        try:
-            make_controller(r["params"]["controller"], robot, **r["params"]["gains"])
-        except TypeError as exc:
-            i = [c.label for c in spec.controllers].index(lab)
-            raise StudySpecError(f"{spec.source}: controllers[{i}].gains: {exc}") from None
-        except InputError:
-            pass  # a bad gain value: that run becomes an error row
     return runs
 
 
@@ -779,29 +891,27 @@ def _metric_columns(result, joint_names: list[str]) -> dict[str, float]:
 
     cols = {k: math.nan for k in (*METRIC_KEYS, "tau_feedback_rms")}
     cols.update({f"tau_peak.{j}": math.nan for j in joint_names})
-    if result is None or len(result.t) < 2:
+    if result is None or len(result.t) < 1:
         return cols
     for k, v in result.metrics().items():
         if isinstance(v, (list, tuple, np.ndarray)):
             for j, x in zip(joint_names, v):
-                cols[f"{k}.{j}"] = float(x)
+                cols[f"{k}.{j}"] = math.nan if x is None else float(x)
         else:
-            cols[k] = float(v)
+            cols[k] = math.nan if v is None else float(v)
     return cols
 
 
 def _make_controller(name: str, robot, gains: dict, plant_wrench_diagnostics: bool):
     """The controller, without the plant-wrench (power-flow) diagnostics unless asked for:
     they are not metrics and cost one plant dynamics pass per tick."""
-    from amgc.control.registry import make_controller
+    from amgc.control.registry import controller_class, make_controller
 
     if not plant_wrench_diagnostics and "plant_wrench_diagnostics" not in gains:
-        try:
+        declared = getattr(controller_class(name), "GAINS", None)
+        if declared is not None and "plant_wrench_diagnostics" in declared.names:
             return make_controller(name, robot, plant_wrench_diagnostics=False, **gains)
-        except TypeError as exc:  # a controller without the option
-            if "plant_wrench_diagnostics" not in str(exc):
-                raise
-        controller = make_controller(name, robot, **gains)
+        controller = make_controller(name, robot, **gains)  # a controller without the option
         controller.wants_plant_wrench = False  # what simulate() reads
         return controller
     return make_controller(name, robot, **gains)
@@ -840,11 +950,18 @@ def execute_run(params: dict) -> dict:
             noise_q=tuple(m["noise_q"]) if isinstance(m["noise_q"], list) else m["noise_q"],
             noise_dq=tuple(m["noise_dq"]) if isinstance(m["noise_dq"], list) else m["noise_dq"],
             delay_ticks=m["delay_ticks"], seed=m["seed"])
+        limit = float(run.get("timeout", DEFAULT_TIMEOUT_S))
+
+        def watchdog(done: int, total: int) -> None:  # called by simulate every 500 ticks
+            if time.perf_counter() - t0 > limit:
+                raise RunTimeoutError(f"run.timeout: the run took longer than {limit:g} s (tick {done} of"
+                                      f" {total}); raise run.timeout if it is just slow")
+
         try:
             result = simulate(controller, reference, duration=run["duration"], plant=plant, dt=run["dt"],
                               q0=q0, dq0=dq0, torque_limit=pl.get("torque_limit"),
                               velocity_bound=run["velocity_bound"], progress=False, measurement=measurement,
-                              label=params["label"])
+                              label=params["label"], progress_callback=watchdog)
             out["status"] = "ok"
         except DivergenceError as exc:
             result = exc.result
@@ -888,18 +1005,70 @@ def _store(runs_dir: Path, run_id: str, params: dict, result: dict) -> None:
     os.replace(tmp, path)
 
 
-def _load_stored(runs_dir: Path, run_id: str) -> dict | None:
+#: Result columns every stored run has: name -> what it must be.
+_STORED_NUMBERS = ("t_end", "wall_time_s")
+#: A metric of a finished run larger than this cannot come from a run that kept its velocity
+#: bound; a stored file holding one was damaged.
+_MAX_STORED_METRIC = 1e100
+
+
+def stored_run_problem(doc, run_id: str, params: dict | None = None) -> str:
+    """What is wrong with a stored run document (``""``: nothing): the schema of
+    ``runs/<run_id>.json`` written by :func:`_store`."""
+    from amgc.sim.metrics import METRIC_KEYS
+
+    if not isinstance(doc, dict):
+        return f"expected a JSON object, got {type(doc).__name__}"
+    if doc.get("format") != FORMAT_VERSION:
+        return f"format: expected {FORMAT_VERSION}, got {doc.get('format')!r}"
+    if doc.get("run_id") != run_id:
+        return f"run_id: expected {run_id!r}, got {doc.get('run_id')!r}"
+    if params is not None and _jsonable(doc.get("params")) != json.loads(json.dumps(params)):
+        return "params: not the parameters this run id stands for"
+    res = doc.get("result")
+    if not isinstance(res, dict):
+        return f"result: expected an object, got {type(res).__name__}"
+    status = res.get("status")
+    if status not in STATUSES:
+        return f"result.status: expected one of {list(STATUSES)}, got {status!r}"
+    if not isinstance(res.get("message", ""), str):
+        return "result.message: expected a string"
+    for k in (*METRIC_KEYS, *_STORED_NUMBERS):
+        if k not in res:
+            return f"result.{k}: missing"
+    for k, v in res.items():
+        if k in ("run_id", "status", "message"):
+            continue
+        if v is not None and (not isinstance(v, (int, float)) or isinstance(v, bool)):
+            return f"result.{k}: expected a number, got {v!r}"[:200]
+        if k in METRIC_KEYS or k.startswith(("tau_", "e_")):
+            x = math.nan if v is None else float(v)
+            if status == "ok" and not math.isfinite(x):
+                return f"result.{k}: expected a finite number for a finished run, got {v!r}"
+            if math.isfinite(x) and not 0.0 <= x <= _MAX_STORED_METRIC:
+                return f"result.{k}: expected a value in [0, {_MAX_STORED_METRIC:g}], got {v!r}"
+    return ""
+
+
+def _load_stored(runs_dir: Path, run_id: str, params: dict | None = None) -> dict | None:
+    """The stored result of ``run_id``, or ``None`` to run it: absent, an ``error`` row
+    (retried), or a file that fails :func:`stored_run_problem` (a warning names it)."""
     path = runs_dir / f"{run_id}.json"
+    if not path.exists():
+        return None
     try:
         doc = json.loads(path.read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError) as exc:
+        warnings.warn(f"{path}: unreadable stored run ({exc}); running it again", UserWarning, stacklevel=3)
         return None
-    if doc.get("run_id") != run_id or doc.get("format") != FORMAT_VERSION:
+    if isinstance(doc, dict) and isinstance(doc.get("result"), dict) and doc["result"].get("status") == "error":
+        return None  # errors are retried (quietly: they were reported when they happened)
+    problem = stored_run_problem(doc, run_id, params)
+    if problem:
+        warnings.warn(f"{path}: damaged stored run ({problem}); running it again", UserWarning, stacklevel=3)
         return None
-    res = doc.get("result")
-    if not isinstance(res, dict) or res.get("status") not in ("ok", "diverged"):
-        return None  # errors are retried
-    return res
+    res = doc["result"]
+    return {k: (math.nan if v is None else v) for k, v in res.items()}
 
 
 def _execute(todo: list[dict], workers: int | None, scheduler: str | None, on_result, progress: bool) -> None:
@@ -984,7 +1153,7 @@ def run_study(spec: StudySpec | str | Path, out: str | Path | None = None, *, wo
     for r in runs:
         if r["run_id"] in results or r["run_id"] in queued:
             continue
-        stored = _load_stored(runs_dir, r["run_id"])
+        stored = _load_stored(runs_dir, r["run_id"], r["params"])
         if stored is not None:
             results[r["run_id"]] = stored
             reused += 1
@@ -1274,13 +1443,20 @@ def _sensitivity_figure(plt, table, spec: StudySpec, out: Path) -> Path | None:
     return path
 
 
-def describe_plan(spec: StudySpec, runs: list[dict]) -> str:
-    """A short text description of a plan (``amgc study --dry-run``)."""
-    lines = [f"study {spec.name!r}: {len(runs)} runs of {spec.run['duration']:g} s ({spec.run['scenario']},"
+def describe_plan(spec: StudySpec, runs: list[dict] | None = None) -> str:
+    """A short text description of a plan (``amgc study --dry-run``): from the counts alone
+    when ``runs`` is not given (cheap for any size)."""
+    def count(label: str) -> int:
+        if runs is not None:
+            return sum(1 for r in runs if r["params"]["label"] == label)
+        return math.prod(len(v.values) for _, v in spec.grid_axes(label)) * spec.samples
+
+    total = len(runs) if runs is not None else count_runs(spec)
+    lines = [f"study {spec.name!r}: {total} runs of {spec.run['duration']:g} s ({spec.run['scenario']},"
              f" {spec.run['reference']}, {spec.run['plant']} plant), seed {spec.seed}, {spec.samples} samples"]
     for c in spec.controllers:
         axes = spec.grid_axes(c.label)
-        n = sum(1 for r in runs if r["params"]["label"] == c.label)
+        n = count(c.label)
         grid = " x ".join(f"{a} ({len(v.values)})" for a, v in axes) or "no grid"
         lines.append(f"  {c.label} ({c.name}): {n} runs; grid: {grid}")
     if spec.perturbations:
