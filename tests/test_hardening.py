@@ -115,14 +115,14 @@ def test_velocity_bound_is_validated(bound, match, robot, ref):
 
 
 @pytest.mark.parametrize("kw, error, match", [
-    (dict(plant=None), InputTypeError, r"^plant: expected"),
-    (dict(plant=3), InputTypeError, r"^plant: expected"),
-    (dict(torque_limit=[1.0, 2.0]), InputError, r"^torque_limit: expected shape \(4,\), got shape \(2,\)"),
-    (dict(torque_limit=0.0), InputError, r"^torque_limit: expected positive values"),
-    (dict(torque_limit=np.nan), InputError, r"^torque_limit: expected finite"),
-    (dict(duration=1e6), InputError, r"^duration: 1e\+06 s at dt = 0.001 s is 1e\+09 samples, .* GiB"),
-    (dict(duration=np.inf), InputError, r"^duration: expected a positive finite"),
-    (dict(duration=True), InputTypeError, r"^duration: "),
+    ({"plant": None}, InputTypeError, r"^plant: expected"),
+    ({"plant": 3}, InputTypeError, r"^plant: expected"),
+    ({"torque_limit": [1.0, 2.0]}, InputError, r"^torque_limit: expected shape \(4,\), got shape \(2,\)"),
+    ({"torque_limit": 0.0}, InputError, r"^torque_limit: expected positive values"),
+    ({"torque_limit": np.nan}, InputError, r"^torque_limit: expected finite"),
+    ({"duration": 1e6}, InputError, r"^duration: 1e\+06 s at dt = 0.001 s is 1e\+09 samples, .* GiB"),
+    ({"duration": np.inf}, InputError, r"^duration: expected a positive finite"),
+    ({"duration": True}, InputTypeError, r"^duration: "),
 ])
 def test_simulate_refuses_bad_arguments_before_running(kw, error, match, robot, ref):
     kw = {"duration": 0.01} | kw

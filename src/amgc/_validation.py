@@ -48,7 +48,7 @@ def check_pose(name: str, T, tol: float = 1e-6) -> np.ndarray:
 
 def positive_scalar(name: str, value) -> float:
     """Return ``value`` as a positive finite float, or raise :class:`InputError`."""
-    if isinstance(value, (bool, np.bool_)) or isinstance(value, (complex, np.complexfloating)):
+    if isinstance(value, (bool, np.bool_, complex, np.complexfloating)):
         raise InputTypeError(f"{name}: expected a positive number, got {value!r}")
     try:
         x = float(value)
@@ -61,7 +61,7 @@ def positive_scalar(name: str, value) -> float:
 
 def nonnegative_scalar(name: str, value) -> float:
     """Return ``value`` as a non-negative finite float, or raise :class:`InputError`."""
-    if isinstance(value, (bool, np.bool_)) or isinstance(value, (complex, np.complexfloating)):
+    if isinstance(value, (bool, np.bool_, complex, np.complexfloating)):
         raise InputTypeError(f"{name}: expected a non-negative number, got {value!r}")
     try:
         x = float(value)
@@ -96,7 +96,7 @@ def screen_joint_inputs(n: int, items) -> None:
     """Check ``(name, value, bound)`` triples in order: a cheap screen for float64 (n,) arrays
     within bounds, else :func:`joint_vector` (which raises naming the first bad one)."""
     for name, value, bound in items:
-        if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
-            if n == 0 or np.abs(value).max() <= bound:  # NaN fails the comparison
-                continue
+        if (type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64
+                and (n == 0 or np.abs(value).max() <= bound)):  # NaN fails the comparison
+            continue
         joint_vector(name, value, n, bound)

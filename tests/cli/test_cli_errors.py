@@ -51,7 +51,7 @@ BAD = [
 def test_user_errors_are_one_line_exit_2(argv, match, capsys):
     import re
 
-    code, out, err = _run(capsys, *argv)
+    code, _out, err = _run(capsys, *argv)
     assert code == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
@@ -73,7 +73,7 @@ def test_tune_out_is_checked_before_tuning(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_first_tick_divergence_prints_json_and_writes_out(tmp_path, capsys):
-    code, out, err = _run(capsys, "simulate", "--duration", "2", "--json", "--gains", '{"Kv": 1e12}',
+    code, out, _err = _run(capsys, "simulate", "--duration", "2", "--json", "--gains", '{"Kv": 1e12}',
                           "--out", str(tmp_path / "o"))
     assert code == 3
     doc = json.loads(out.strip().splitlines()[-1])

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import time
 import warnings
 
@@ -15,7 +16,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import amgc
-from amgc.experiments import study as S
 from amgc.experiments.study import StudySpecError, parse_spec, run_study
 
 
@@ -111,7 +111,7 @@ DAMAGE = [
 
 @pytest.mark.parametrize("label, damage, match", DAMAGE, ids=[d[0] for d in DAMAGE])
 def test_damaged_stored_runs_are_rerun_with_a_warning(label, damage, match, stored):
-    spec, out, first = stored
+    spec, out, _first = stored
     files = sorted((out / "runs").glob("*.json"))
     victim = files[0]
     original = victim.read_text()
@@ -128,7 +128,7 @@ def test_damaged_stored_runs_are_rerun_with_a_warning(label, damage, match, stor
 
 def test_unreadable_stored_run_is_rerun(stored):
     spec, out, _ = stored
-    victim = sorted((out / "runs").glob("*.json"))[0]
+    victim = min((out / "runs").glob("*.json"))
     original = victim.read_text()
     try:
         victim.write_text("{not json")
@@ -156,7 +156,7 @@ def _tv(v) -> str:
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
-        return "nan" if v != v else ("inf" if v == float("inf") else "-inf" if v == -float("inf") else repr(v))
+        return "nan" if math.isnan(v) else ("inf" if v == float("inf") else "-inf" if v == -float("inf") else repr(v))
     if isinstance(v, str):
         return json.dumps(v)
     if isinstance(v, list):

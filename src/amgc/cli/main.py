@@ -276,7 +276,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """Monte Carlo robustness study or gain sweep from a TOML file, locally or on a Dask cluster."""
-    from amgc.experiments.study import build_robot, check_controllers_and_reference, describe_plan, load_spec, run_study
+    from amgc.experiments.study import (
+        build_robot,
+        check_controllers_and_reference,
+        describe_plan,
+        load_spec,
+        run_study,
+    )
 
     spec = load_spec(args.spec)
     if args.out is not None and not args.dry_run:
