@@ -44,12 +44,13 @@ def test_gamma_100x_smaller_exp_map_stays_spd_where_euler_fails(robot):
     explicit-Euler step already takes L_hat out of P(4) (relative steps of -1.6 along the
     tool's thin axis), and the run then diverges; the exponential map keeps every L_hat SPD
     at every tick. (It cannot make such a fast law stable: that run stops when an update would
-    overflow, which the loop reports as divergence.)"""
+    overflow, which the loop reports as divergence.) The paper's law, unprojected."""
     ref = make_reference("circle", robot)
     q0, dq0 = get_scenario("nominal").initial_state(ref)
     runs = {}
     for update in ("exp", "euler"):
-        ctrl = make_controller("amgc", robot, gamma=1e2, update=update, plant_wrench_diagnostics=False)
+        ctrl = make_controller("amgc", robot, gamma=1e2, update=update, law="paper",
+                               plant_wrench_diagnostics=False)
         try:
             res = simulate(ctrl, ref, duration=0.1, plant_robot=robot.with_density_scale(1.1), q0=q0, dq0=dq0,
                            progress=False)

@@ -282,7 +282,7 @@ def test_amgc_euler_leaving_p4_matches_reference():
     robot = amgc.robots.heavy_duty_4r()
     ref_traj = make_reference("circle", robot)
     q, dq = get_scenario("nominal").initial_state(ref_traj)
-    kw = dict(update="euler", gamma=1e2, true_robot=robot.with_density_scale(1.1))
+    kw = dict(update="euler", gamma=1e2, law="paper", true_robot=robot.with_density_scale(1.1))
     fast, ref = AMGC(robot, **kw), AMGC(robot, **kw)
     seen_negative = False
     for k in range(3):
@@ -313,7 +313,7 @@ def test_large_exp_steps_go_to_the_reference_and_overflow_raises_the_same_error(
     assert calls, "expected the reference fallback for this step"
     _assert_agree(_snapshot(fast), _snapshot(ref))
     # overflow
-    fast, ref = AMGC(robot, gamma=1e-3), AMGC(robot, gamma=1e-3)
+    fast, ref = AMGC(robot, gamma=1e-3, law="paper"), AMGC(robot, gamma=1e-3, law="paper")
     with pytest.raises(InertiaError) as ref_err:
         ref.step_reference(0.0, *state)
     with pytest.raises(InertiaError) as fast_err:

@@ -201,8 +201,9 @@ def test_non_finite_torque(robot, ref):
 def test_amgc_adaptation_fallbacks_and_failures(robot, ref, gamma):
     """Adaptation steps the compiled exponential map does not take go to the reference
     ``_adapt`` (a Python fallback tick, then the compiled loop resumes); one that would
-    overflow raises InertiaError there: the same "controller 'amgc' failed" divergence."""
-    _, err = assert_same_runs(lambda: make_controller("amgc", robot, gamma=gamma), ref, duration=0.5, q0=Q0,
+    overflow raises InertiaError there: the same "controller 'amgc' failed" divergence.
+    (The paper's law: the bounded one does not fail, tests/control/test_bounded_adaptation.py.)"""
+    _, err = assert_same_runs(lambda: make_controller("amgc", robot, gamma=gamma, law="paper"), ref, duration=0.5, q0=Q0,
                               dq0=DQ0, plant_factory=lambda: NativePlant(robot))
     assert "controller 'amgc' failed" in str(err)
 

@@ -86,10 +86,21 @@ def build_run(args: argparse.Namespace):
     reference = make_reference(ref_name, robot, **ref_kwargs)
     gains = json.loads(args.gains) if args.gains else {}
     controller = make_controller(args.controller, robot, **gains)
+    scenario = _with_plant_density(scenario, getattr(args, "plant_density", None))
     plant_robot = robot.with_density_scale(scenario.density_scale) if scenario.density_scale != 1.0 else robot
     q0, dq0 = scenario.initial_state(reference)
     duration = args.duration if args.duration is not None else scenario.duration
     return robot, controller, reference, plant_robot, q0, dq0, duration, scenario
+
+
+# -- --plant-density (#12) -----------------------------------------------------------------------
+def _with_plant_density(scenario, density):
+    """``scenario`` with its plant density scale replaced by ``--plant-density`` (when given)."""
+    if density is None:
+        return scenario
+    from amgc.experiments.scenarios import with_plant_density
+
+    return with_plant_density(scenario, density)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -214,6 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle (default: circle for heavy4r, pose-circle for URDF robots)")
     p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r)")
     p.add_argument("--duration", type=float, help="seconds (default: the scenario's, 60 s)")
+    p.add_argument("--plant-density", type=float, metavar="SCALE",
+                   help="scale every link's density in the plant only (the controller keeps the nominal "
+                        "model); replaces the scenario's (e.g. --scenario nominal --plant-density 0.9)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
     p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per control tick")
     p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle")

@@ -39,7 +39,9 @@ from amgc._validation import positive_scalar, nonnegative_scalar
 from amgc.control.base import ScalarGain
 from amgc.control.mgc import ModularGeometricController
 from amgc.errors import InputError
+from amgc.lie import inertia_bounds as ib
 from amgc.lie import pseudo_inertia as p4
+from amgc.lie.inertia_bounds import DEFAULT_BOUND
 from amgc.lie.se3 import hat
 from amgc.lie.se3 import ad as ad_matrix
 from amgc.model.robot import Robot
@@ -47,6 +49,18 @@ from amgc.model.robot import Robot
 #: The paper's adaptation gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA_ADAPT = 1e4
 PAPER_SIGMA = 0.1
+
+#: Per-body diagnostics of the adaptation: ``|L_hat|_F``, ``lambda_min(L_hat)``, the margin
+#: ``log c - max_j |log z_j|`` of ``L_hat`` to the bound ``B_c(L0)`` (``z_j`` the eigenvalues of
+#: ``L0^-1 L_hat``; < 0: outside), and, per tick, the distance the projection moved the new
+#: estimate (``d_R``; 0 when it did not act) and whether it acted (0/1).
+_ADAPT_DIAGNOSTICS = ("Lhat_norm", "Lhat_min_eig", "bound_margin", "projection_distance", "projection_active")
+#: Scalar summaries of adaptive runs (``SimulationResult.metrics``): the smallest eigenvalue and
+#: bound margin of any estimate, the largest projection step and the fraction of body-ticks
+#: at which the projection acted.
+ADAPTIVE_SUMMARIES = {"min_eig_Lhat": ("Lhat_min_eig", "min"), "min_bound_margin": ("bound_margin", "min"),
+                      "max_projection": ("projection_distance", "max"),
+                      "projection_fraction": ("projection_active", "mean")}
 
 
 def adaptation_direction(s: np.ndarray, V: np.ndarray, V_r: np.ndarray, A_r: np.ndarray) -> np.ndarray:
@@ -86,6 +100,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         L0: np.ndarray | None = None,
         L_hat0: np.ndarray | None = None,
         update: str = "exp",
+        law: str = "bounded",
+        bound: float = DEFAULT_BOUND,
         dt: float = 1e-3,
         true_robot: Robot | None = None,
         Kv_per_inertia: float | None = None,
@@ -101,6 +117,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self.sigma = sigma
         self.dt = dt
         self.update = update
+        self.law = law
+        self.bound = bound
         L0 = self._pseudo_stack("L0", robot.pseudo_inertias if L0 is None else L0)
         self.L_hat0 = self._pseudo_stack("L_hat0", L0 if L_hat0 is None else L_hat0)
         if self._layout is None:
@@ -115,12 +133,12 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self.L_true = None
         if true_robot is not None:
             self._set_true(true_robot.pseudo_inertias)
-        self._diag.update({
-            "Lhat_norm": self._diag_array("Lhat_norm", n),
-            "Lhat_min_eig": self._diag_array("Lhat_min_eig", n),
-        })
+        if self.law == "bounded" and not all(ib.in_bounds(L, L0i, self.bound) for L, L0i in zip(self.L_hat0, L0)):
+            raise InputError(f"L_hat0: expected initial estimates inside the bound {{L0/c <= L <= c L0}}, "
+                             f"c = {self.bound:g} (law='bounded')")
+        self._diag.update({k: self._diag_array(k, n) for k in _ADAPT_DIAGNOSTICS})
         self._add_true_diagnostics()
-        self.summaries = {"min_eig_Lhat": ("Lhat_min_eig", "min")}
+        self.summaries = dict(ADAPTIVE_SUMMARIES)
 
     # ------------------------------------------------------------------ scalar parameters
     # Properties so that the compiled path's copy in the constants buffer follows them (the
@@ -133,6 +151,32 @@ class AdaptiveModularGeometricController(ModularGeometricController):
     gamma = ScalarGain(positive_scalar, "Adaptation gain ``gamma`` (> 0; one for the whole manipulator).")
     sigma = ScalarGain(nonnegative_scalar, "Leakage ``sigma`` [1/s] (>= 0).")
     dt = ScalarGain(positive_scalar, "Period of the discrete adaptation step [s] (the control period).")
+
+    # -- the bounded law (docs/ADAPTATION.md) ------------------------------------------------
+    @property
+    def law(self) -> str:
+        """``"bounded"`` (default: eq. ``M_adapt`` followed by the log-det Bregman projection onto
+        ``B_c(L0) = {L0/c <= L <= c L0}``, :func:`amgc.lie.inertia_bounds.project`) or
+        ``"paper"`` (eq. ``M_adapt`` as printed)."""
+        return self._law
+
+    @law.setter
+    def law(self, value) -> None:
+        if value not in ("bounded", "paper"):
+            raise InputError(f"law: expected 'bounded' or 'paper', got {value!r}")
+        self.__dict__["_law"] = value
+        if self.__dict__.get("_layout") is not None:
+            self._P[self.robot.dof, self._layout["P_row_n"]["project"]] = 1.0 if value == "bounded" else 0.0
+
+    @property
+    def bound(self) -> float:
+        """Bound factor ``c > 1`` of ``B_c(L0)`` (used by law="bounded"; the ``bound_margin``
+        diagnostic is measured against it for both laws)."""
+        return self._bound
+
+    @bound.setter
+    def bound(self, value) -> None:
+        self._set_scalar("bound", ib.bound_factor("bound", value))
 
     @property
     def update(self) -> str:
@@ -159,7 +203,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         has_true = self._P[self.robot.dof, self._layout["P_row_n"]["has_true"]] != 0.0
         self.L_true = self._constant("L_true") if has_true else None
         if "_update" in self.__dict__:  # unpickling: the diagnostics of __init__
-            for k in ("Lhat_norm", "Lhat_min_eig"):
+            for k in _ADAPT_DIAGNOSTICS:
                 self._diag[k] = self._view(k)
             self._add_true_diagnostics()
 
@@ -232,19 +276,40 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             Lcal = adaptation_direction(s, act.V[i], st.V_r[i], st.A_r[i])
             L = self.L_hat[i]
             D = (L @ Lcal @ L) / self.gamma - self.sigma * (L - self.L0[i])
+            if self.law == "bounded":
+                D = self._capped_step(L, D)
             if self.update == "exp":
                 L_new = p4.spd_exp_step(L, D, self.dt)
             else:
                 L_new = L + self.dt * D
                 L_new = 0.5 * (L_new + L_new.T)
+            if self.law == "bounded":
+                project = ib.project if self.update == "exp" else ib.project_euclidean
+                L_new, moved = project(L_new, self.L0[i], self.bound)
+                self._diag["projection_distance"][i] = moved
+                self._diag["projection_active"][i] = 1.0 if moved > 0.0 else 0.0
             self.L_hat[i] = L_new
             self.M_hat[i] = p4.spatial_from_pseudo(L_new) if self.update == "exp" else _spatial_unchecked(L_new)
+
+    def _capped_step(self, L: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """law="bounded": ``D`` scaled so that one step's affine-invariant length
+        ``|dt L^-1/2 D L^-1/2|_2`` is at most ``2 log c``, the spectral diameter of ``B_c(L0)``
+        (a longer step would leave the set however it pointed; docs/ADAPTATION.md)."""
+        w, U = np.linalg.eigh(L)
+        Si = (U / np.sqrt(w)) @ U.T
+        Y = self.dt * (Si @ D @ Si)
+        length = float(np.max(np.abs(np.linalg.eigvalsh(0.5 * (Y + Y.T)))))
+        cap = 2.0 * np.log(self.bound)
+        return D if length <= cap else D * (cap / length)
 
     def _adapt_diagnostics(self) -> None:
         d = self._diag
         eig = np.linalg.eigvalsh(self.L_hat)
         d["Lhat_norm"][:] = np.linalg.norm(self.L_hat, axis=(1, 2))
         d["Lhat_min_eig"][:] = eig[:, 0]
+        d["bound_margin"][:] = [ib.bound_margin(L, L0, self.bound) for L, L0 in zip(self.L_hat, self.L0)]
+        d["projection_distance"][:] = 0.0
+        d["projection_active"][:] = 0.0
         if self.L_true is not None:
             for i, (L, Lh) in enumerate(zip(self.L_true, self.L_hat)):
                 if eig[i, 0] > 0:
@@ -257,7 +322,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
 
     def gains(self) -> dict:
         g = super().gains()
-        g.update({"gamma": self.gamma, "sigma": self.sigma, "update": self.update})
+        g.update({"gamma": self.gamma, "sigma": self.sigma, "update": self.update, "law": self.law,
+                  "bound": self.bound})
         return g
 
 

@@ -90,6 +90,7 @@ from amgc.dynamics.fast import (
     pack_constants,
 )
 from amgc.dynamics.fast import SMALL_ANGLE as _EXP_SMALL_ANGLE
+from amgc.lie.inertia_bounds import INSIDE_RTOL as _INSIDE_RTOL
 from amgc.lie.pseudo_inertia import _SERIES_CUTOFF
 from amgc.lie.se3 import _Q_A, _Q_B, _Q_C, Q_SERIES_ANGLE
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
@@ -122,6 +123,8 @@ _SIGMA = _NCOL + 1  # P[n, _SIGMA] = sigma [1/s]
 _DT = _NCOL + 2     # P[n, _DT] = dt [s]
 _EULER = _NCOL + 3  # P[n, _EULER] = 1.0 for update="euler", 0.0 for "exp"
 _HAS_TRUE = _NCOL + 4  # P[n, _HAS_TRUE] = 1.0 when the true pseudo-inertias are attached
+_BOUND = _NCOL + 5  # P[n, _BOUND] = bound factor c of B_c(L0) (amgc.lie.inertia_bounds)
+_PROJECT = _NCOL + 6  # P[n, _PROJECT] = 1.0 for law="bounded" (project onto B_c(L0)), 0.0 "paper"
 
 # ----------------------------------------------------------------------------- layout of S
 _PASS = (("q", 1), ("dq", 1), ("ddq", 1), ("T_local", 16), ("X", 36), ("T_world", 16), ("V", 6), ("A", 6))
@@ -137,7 +140,8 @@ BODY_BLOCKS = (
         ("eta_norm", 1), ("twist_error_norm", 1), ("lyapunov_body", 1), ("lyapunov_joint", 1),
         ("dthetar_residual", 1), ("power_flow", 1), ("Lhat_norm", 1), ("Lhat_min_eig", 1),
         ("bregman", 1), ("riemannian_distance", 1), ("lambda_max_ratio", 1),
-        ("L_new", 16),
+        ("L_new", 16), ("projection_distance", 1), ("bound_margin", 1),
+        ("projection_active", 1),
     )
 )
 #: Blocks after the per-body ones: (name, numbers).
@@ -173,6 +177,7 @@ _D_ETA, _D_TWE, _D_LYB, _D_LYJ, _D_RES, _D_PF = (
 _D_LN, _D_LMIN, _D_BREG, _D_DR, _D_LMAX = (
     _B[k] for k in ("Lhat_norm", "Lhat_min_eig", "bregman", "riemannian_distance", "lambda_max_ratio"))
 _LN = _B["L_new"]
+_D_PROJ, _D_MARGIN, _D_PACT = _B["projection_distance"], _B["bound_margin"], _B["projection_active"]
 _T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA = (_T[k] for k, _ in TAIL_BLOCKS)
 
 
@@ -199,7 +204,8 @@ def layout(n: int) -> dict[str, dict]:
     S.update({name: (base + _T[name], (4, 4) if w == 16 else (w,)) for name, w in TAIL_BLOCKS})
     P = {"Gamma": (_GAM, (6,)), "Kv": (_KV, (6, 6)), "Kz": (_KZ, (6, 6)), "k_a": (_KA, ()),
          "L0": (_L0, (4, 4)), "L_true": (_LT, (4, 4))}
-    row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE}
+    row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE,
+             "bound": _BOUND, "project": _PROJECT}
     return {"S": S, "P": P, "P_row_n": row_n}
 
 
@@ -1134,6 +1140,8 @@ def _adapt_body(P, S, n, i):
     ny *= dt
     if not ny <= TAYLOR_MAX_NORM:  # also catches NaN
         return False
+    if P[n, _PROJECT] != 0.0 and ny > 2.0 * math.log(P[n, _BOUND]):  # law="bounded": the step cap
+        return False
     # X = Y/2 = (dt/2) G^{-1} D G^{-T}; expm(X) = I + X (I + X/2 (I + ... (I + X/m))) with the
     # degree m of the first neglected term |X|^(m+1)/(m+1)! below 1e-17
     h = 0.5 * dt
@@ -1185,6 +1193,90 @@ def _commit_estimate(S, n, i):
             S[mo + 6 * (3 + r) + 3 + c] = m if r == c else 0.0
 
 
+# ----------------------------------------------------------------------------- bounded law (#12)
+# The bound B_c(L0) = {L0/c <= L <= c L0} of amgc.lie.inertia_bounds: the margin of the current
+# estimates (diagnostics) and the projection of the new ones (law="bounded"), in whitened
+# coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T.
+@njit(**_helper)
+def _whitened(P, S, n, i, o):
+    """``(G0, Z)`` for the symmetric 4x4 at ``S[o:o+16]`` and body ``i``'s ``L0``."""
+    _ok, G0 = _cholesky(_sym_load_p(P, i, _L0 + 0 * i))  # L0 is SPD (validated)
+    return G0, _congruence(_lower_inverse(G0), _sym_load(S, o))
+
+
+@njit(**_helper)
+def _bound_margin_body(P, S, n, i):
+    """``log c - max_j |log z_j|`` of the current ``L_hat_i`` (``inertia_bounds.bound_margin``)."""
+    _G0, Z = _whitened(P, S, n, i, n * _LH + 16 * i)
+    z0, _z1, _z2, z3 = _sym4_eigvals(Z)
+    if not z0 > 0.0:
+        return -math.inf
+    return math.log(P[n, _BOUND]) - max(abs(math.log(z0)), abs(math.log(z3)))
+
+
+@njit(**_helper)
+def _project_body(P, S, n, i):
+    """``L_new_i <- P(L_new_i)``: clip the eigenvalues of ``Z`` to ``[1/c, c]``
+    (``inertia_bounds.project`` for ``"exp"``, ``project_euclidean`` for ``"euler"``); the
+    distance moved into the ``projection_distance`` block. ``False``: non-finite numbers."""
+    ln = n * _LN + 16 * i
+    c = P[n, _BOUND]
+    G0, Z = _whitened(P, S, n, i, ln)
+    z0, _z1, _z2, z3 = _sym4_eigvals(Z)
+    if not math.isfinite(z0 + z3):
+        return False
+    lo, hi = 1.0 / c, c
+    if z0 >= (1.0 - _INSIDE_RTOL) * lo and z3 <= (1.0 + _INSIDE_RTOL) * hi:
+        return True
+    z00, z01, z02, z03, z11, z12, z13, z22, z23, z33 = Z
+    A = np.empty((4, 4))
+    A[0, 0], A[0, 1], A[0, 2], A[0, 3] = z00, z01, z02, z03
+    A[1, 0], A[1, 1], A[1, 2], A[1, 3] = z01, z11, z12, z13
+    A[2, 0], A[2, 1], A[2, 2], A[2, 3] = z02, z12, z22, z23
+    A[3, 0], A[3, 1], A[3, 2], A[3, 3] = z03, z13, z23, z33
+    w, U = np.linalg.eigh(A)
+    euler = P[n, _EULER] != 0.0
+    if not (euler or w[0] > 0.0):
+        return False  # an exp step is SPD: let the reference decide
+    dist = 0.0
+    for k in range(4):
+        wc = min(max(w[k], lo), hi)
+        dist += (w[k] - wc) ** 2 if euler else math.log(w[k] / wc) ** 2
+        for r in range(4):
+            U[r, k] *= math.sqrt(wc)
+    # C = G0 U sqrt(clip(w)), P(L) = C C^T
+    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = G0
+    r0 = (g00 * U[0, 0], g00 * U[0, 1], g00 * U[0, 2], g00 * U[0, 3])
+    r1 = (g10 * U[0, 0] + g11 * U[1, 0], g10 * U[0, 1] + g11 * U[1, 1], g10 * U[0, 2] + g11 * U[1, 2],
+          g10 * U[0, 3] + g11 * U[1, 3])
+    r2 = (g20 * U[0, 0] + g21 * U[1, 0] + g22 * U[2, 0], g20 * U[0, 1] + g21 * U[1, 1] + g22 * U[2, 1],
+          g20 * U[0, 2] + g21 * U[1, 2] + g22 * U[2, 2], g20 * U[0, 3] + g21 * U[1, 3] + g22 * U[2, 3])
+    r3 = (g30 * U[0, 0] + g31 * U[1, 0] + g32 * U[2, 0] + g33 * U[3, 0],
+          g30 * U[0, 1] + g31 * U[1, 1] + g32 * U[2, 1] + g33 * U[3, 1],
+          g30 * U[0, 2] + g31 * U[1, 2] + g32 * U[2, 2] + g33 * U[3, 2],
+          g30 * U[0, 3] + g31 * U[1, 3] + g32 * U[2, 3] + g33 * U[3, 3])
+    _sym_store(S, ln, _upper_of_product(r0, r1, r2, r3, r0, r1, r2, r3))
+    S[n * _D_PROJ + i] = math.sqrt(dist)  # d_R moved ("exp"), |.|_0 moved ("euler")
+    S[n * _D_PACT + i] = 1.0
+    return True
+
+
+@njit(**_helper)
+def _bounded_estimates(P, S, n):
+    """The bound's part of one AMGC tick: every body's margin of ``L_hat`` and, for
+    law="bounded", the projection of ``L_new``. ``False``: the reference must finish."""
+    for i in range(n):
+        S[n * _D_MARGIN + i] = _bound_margin_body(P, S, n, i)
+        S[n * _D_PROJ + i] = 0.0
+        S[n * _D_PACT + i] = 0.0
+    if P[n, _PROJECT] == 0.0:
+        return True
+    for i in range(n):
+        if not _project_body(P, S, n, i):
+            return False
+    return True
+
+
 # ----------------------------------------------------------------------------- kernels
 @njit(_i8(_m, _v, _vin, _vin, _vin, _vin, _vin), **_jit)
 def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
@@ -1215,6 +1307,8 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     for i in range(n):
         if not _adapt_body(P, S, n, i):
             return ADAPT_FALLBACK
+    if not _bounded_estimates(P, S, n):
+        return ADAPT_FALLBACK
     for i in range(n):
         _commit_estimate(S, n, i)
     return OK
@@ -1247,7 +1341,7 @@ def power_flow_kernel(S, F):
 # ----------------------------------------------------------------------------- stale caches
 def _constants_now() -> tuple:
     return (float(_NCOL), float(_T0), float(_XI), float(_IM), float(_TIP), float(_A0), float(_Z6),
-            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF) + _Q_A + _Q_B + _Q_C
+            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF, _INSIDE_RTOL) + _Q_A + _Q_B + _Q_C
 
 
 _N_CONSTANTS = len(_constants_now())
@@ -1257,7 +1351,7 @@ _N_CONSTANTS = len(_constants_now())
 def _compiled_constants():
     """The imported constants as the cached kernels saw them when they were compiled."""
     return (float(_NCOL), float(_T0), float(_XI), float(_IM), float(_TIP), float(_A0), float(_Z6),
-            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF) + _Q_A + _Q_B + _Q_C
+            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF, _INSIDE_RTOL) + _Q_A + _Q_B + _Q_C
 
 
 def _recompile(kernel) -> None:
