@@ -276,7 +276,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             Lcal = adaptation_direction(s, act.V[i], st.V_r[i], st.A_r[i])
             L = self.L_hat[i]
             D = (L @ Lcal @ L) / self.gamma - self.sigma * (L - self.L0[i])
-            if self.law == "bounded":
+            if self.law == "bounded" and self.update == "exp":
                 D = self._capped_step(L, D)
             if self.update == "exp":
                 L_new = p4.spd_exp_step(L, D, self.dt)
@@ -292,7 +292,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             self.M_hat[i] = p4.spatial_from_pseudo(L_new) if self.update == "exp" else _spatial_unchecked(L_new)
 
     def _capped_step(self, L: np.ndarray, D: np.ndarray) -> np.ndarray:
-        """law="bounded": ``D`` scaled so that one step's affine-invariant length
+        """law="bounded", update="exp": ``D`` scaled so that one step's affine-invariant length
         ``|dt L^-1/2 D L^-1/2|_2`` is at most ``2 log c``, the spectral diameter of ``B_c(L0)``
         (a longer step would leave the set however it pointed; docs/ADAPTATION.md)."""
         w, U = np.linalg.eigh(L)
