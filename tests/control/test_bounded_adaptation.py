@@ -149,3 +149,19 @@ def test_bad_law_and_bound(robot):
     c = AMGC(robot)
     c.law = "paper"
     assert c.gains()["law"] == "paper"
+
+
+@pytest.mark.parametrize("name", ["slotine-li", "lee-natural"])
+def test_adaptive_baselines_with_the_same_bound(robot, ref, name):
+    """Slotine-Li (Euclidean projection) and Lee-Kwon-Park (Bregman projection) with bound=2:
+    every estimate inside B_2(L0) at every tick from S1 (+10 %), at an adaptation speed that
+    takes Slotine-Li's unbounded estimates out of P(4)."""
+    gamma = {"slotine-li": 3e-5, "lee-natural": 1e2}[name]
+    res = _s1(robot, ref, name, 1.1, 1.0, gamma=gamma, bound=2.0)
+    assert res.status == "ok"
+    _assert_inside_every_tick(res)
+    assert res.diagnostics["projection_active"].max() == 1.0
+    assert res.metrics()["min_bound_margin"] >= -MARGIN_TOL
+    if name == "slotine-li":
+        free = _s1(robot, ref, name, 1.1, 1.0, gamma=gamma)
+        assert free.diagnostics["Lhat_min_eig"].min() < 0.0

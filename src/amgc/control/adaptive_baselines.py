@@ -22,6 +22,11 @@ Control law (joint space, regressor per link):
   (so ``Y_i = Y(V_i, V^r_i, A^r_i + [V_i, V^r_i])`` in the Euler-Poincare regressor), and
   ``s_i = V^r_i - V_i = J_i (dq_r - dq)``.
 
+Optional ``bound=c``: after every update the estimate is projected onto the same set
+``B_c(L0) = {L0/c <= L <= c L0}`` as AMGC's bounded law (docs/ADAPTATION.md): the log-det
+Bregman projection for Lee-Kwon-Park, a Euclidean one for Slotine-Li (these bounded variants
+run the reference path).
+
 Two paths: ``step`` runs :func:`amgc.control.fast_benchmarks.adaptive_kernel` (the law, the
 diagnostics and the update as compiled stages, one call per tick); ``step_reference`` is the
 pure-numpy reference, used when ``AMGC_DISABLE_JIT=1``, by subclasses with another
@@ -41,6 +46,7 @@ from amgc._validation import as_array, nonnegative_scalar, positive_scalar
 from amgc.control.amgc import adaptation_direction
 from amgc.control.base import CompiledStep, Controller, ScalarGain
 from amgc.dynamics.recursions import twist_recursion
+from amgc.lie import inertia_bounds as ib
 from amgc.lie import pseudo_inertia as p4
 from amgc.lie.se3 import bracket
 from amgc.model.robot import Robot
@@ -53,7 +59,7 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
     DEFAULT_GAMMA = 1e4
 
     def __init__(self, robot: Robot, *, Lambda=5.0, Kv=2000.0, gamma=None, sigma=0.0, dt=1e-3,
-                 plant_wrench_diagnostics: bool = False):
+                 bound: float | None = None, plant_wrench_diagnostics: bool = False):
         super().__init__(robot)
         n = robot.dof
         self.Lambda = as_array("Lambda", np.broadcast_to(np.asarray(Lambda, dtype=float), (n,)), (n,)).copy()
@@ -71,6 +77,13 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
         self.L_true = None
         self._diag = {"Lhat_min_eig": np.zeros(n), "Lhat_norm": np.zeros(n), "joint_error_norm": np.zeros(1)}
         self.summaries = {"min_eig_Lhat": ("Lhat_min_eig", "min")}
+        # -- optional bound B_c(L0) (#12, docs/ADAPTATION.md): the same set as AMGC's bounded law
+        self.bound = None if bound is None else ib.bound_factor("bound", bound)
+        if self.bound is not None:
+            self._diag.update({k: np.zeros(n) for k in ("bound_margin", "projection_distance", "projection_active")})
+            from amgc.control.amgc import ADAPTIVE_SUMMARIES
+
+            self.summaries = dict(ADAPTIVE_SUMMARIES)
         self._attach_fast()
 
     # ------------------------------------------------------------------ compiled path
@@ -79,7 +92,7 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
         two below)."""
         natural = {SlotineLiController._update: False, NaturalAdaptiveController._update: True}.get(
             type(self)._update)
-        if natural is None:
+        if natural is None or self.bound is not None:  # the bounded variants: reference path
             return None
         from amgc.control import fast_benchmarks
 
@@ -132,13 +145,27 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
         self._diagnose(q_d - q)
         for i in range(n):
             self._update(i, regressors[i], self.V_r[i] - data.V[i])
+            if self.bound is not None:
+                self._project(i)
         return self.tau
+
+    #: The projection onto B_c(L0) matching the law's geometry (set by the subclasses).
+    _projection = None
+
+    def _project(self, i: int) -> None:
+        """``L_hat_i <- P(L_hat_i)`` onto ``B_c(L0_i)`` (``bound`` given), with the diagnostics."""
+        L, moved = type(self)._projection(self.L_hat[i], self.L0[i], self.bound)
+        self.L_hat[i] = L
+        self._diag["projection_distance"][i] = moved
+        self._diag["projection_active"][i] = 1.0 if moved > 0.0 else 0.0
 
     def _diagnose(self, e: np.ndarray) -> None:
         eig = np.linalg.eigvalsh(self.L_hat)
         self._diag["Lhat_min_eig"][:] = eig[:, 0]
         self._diag["Lhat_norm"][:] = np.linalg.norm(self.L_hat, axis=(1, 2))
         self._diag["joint_error_norm"][0] = float(np.linalg.norm(e))
+        if self.bound is not None:
+            self._diag["bound_margin"][:] = [ib.bound_margin(L, L0, self.bound) for L, L0 in zip(self.L_hat, self.L0)]
         if self.L_true is not None:
             for i in range(self.robot.dof):
                 self._diag["bregman"][i] = (p4.bregman_logdet(self.L_true[i], self.L_hat[i], self.gamma)
@@ -148,7 +175,8 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
         raise NotImplementedError
 
     def gains(self) -> dict:
-        return {"Lambda": self.Lambda.tolist(), "Kv": float(self.Kv[0, 0]), "gamma": self.gamma, "sigma": self.sigma}
+        return {"Lambda": self.Lambda.tolist(), "Kv": float(self.Kv[0, 0]), "gamma": self.gamma, "sigma": self.sigma,
+                "bound": self.bound}
 
 
 class SlotineLiController(_JointSpaceAdaptive):
@@ -162,6 +190,8 @@ class SlotineLiController(_JointSpaceAdaptive):
     DEFAULT_GAMMA = 1e-4
 
     name = "slotine-li"
+    #: ``bound`` given: the Euclidean projection onto B_c(L0) (constant metric tr(L0^-1 X L0^-1 Y)).
+    _projection = staticmethod(ib.project_euclidean)
 
     def _update(self, i, Y, s):
         phi = p4.params_from_pseudo(self.L_hat[i])
@@ -175,6 +205,8 @@ class NaturalAdaptiveController(_JointSpaceAdaptive):
     the exponential map (stays SPD)."""
 
     name = "lee-natural"
+    #: ``bound`` given: the log-det Bregman projection onto B_c(L0), as AMGC's bounded law.
+    _projection = staticmethod(ib.project)
 
     def _update(self, i, Y, s):
         # Lcal with tr(L Lcal) = s^T Y phi(L); Y = Y_EP(V, V_r, A_r + [V, V_r]).
