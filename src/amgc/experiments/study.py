@@ -228,9 +228,11 @@ PERTURBATIONS: dict[str, dict[str, str]] = {
     "friction": {"viscous": "value", "coulomb": "value", "per_joint": "bool", "joints": "names"},
     "measurement": {"noise_q": "value", "noise_dq": "value", "delay_ticks": "int"},
     "saturation": {"torque_limit": "value"},
+    # #12: the initial joint angles' offsets from the scenario's start [deg] (not a plant change)
+    "initial": {"offset_deg": "value", "per_joint": "bool", "joints": "names"},
 }
 _RUN_KEYS = ("scenario", "reference", "reference_options", "duration", "plant", "dt", "substeps",
-             "velocity_bound", "plant_wrench_diagnostics")
+             "velocity_bound", "plant_wrench_diagnostics", "plant_density")
 
 
 @dataclass(frozen=True)
@@ -366,6 +368,11 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
     run = {"scenario": scenario, "reference": reference, "reference_options": ref_opts, "duration": float(duration),
            "plant": plant, "dt": float(dt), "substeps": substeps, "velocity_bound": float(vbound),
            "plant_wrench_diagnostics": pwd}
+    if "plant_density" in run_doc:  # #12: replaces the scenario's plant density scale
+        rho = run_doc["plant_density"]
+        if not _is_number(rho) or not (math.isfinite(rho) and rho > 0):
+            raise err("run.plant_density", f"expected a density scale > 0, got {rho!r}")
+        run["plant_density"] = float(rho)
 
     # controllers
     raw_c = doc["controllers"]
@@ -440,7 +447,7 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
                     raise err(where, f"expected 3 numbers [m], got {v!r}")
                 fields[k] = tuple(float(x) for x in v)
         main = {"density": "scale", "inertia": "scale", "com": "offset", "congruence": "sigma",
-                "saturation": "torque_limit"}.get(pname)
+                "saturation": "torque_limit", "initial": "offset_deg"}.get(pname)
         if main and main not in fields:
             raise err(f"{path}.{main}", "missing required key")
         if pname == "payload" and ("mass" in fields) == ("mass_fraction" in fields):
@@ -656,6 +663,15 @@ def _realise(spec: StudySpec, robot, resolve: _Resolver) -> tuple[dict, dict | N
         plant["torque_limit"] = lim
         for j, x in enumerate(np.broadcast_to(np.asarray(lim, dtype=float), (n,))):
             cols[f"torque_limit.{joints[j]}"] = float(x)
+    if "initial" in P:  # #12: q(0) = the scenario's q(0) + offsets [deg]
+        f = P["initial"]
+        idx = _names_subset("perturbations.initial.joints", f.get("joints"), joints, "joint")
+        off = np.zeros(n)
+        off[idx] = _item_values(spec, resolve, "initial.offset_deg", f["offset_deg"], [joints[i] for i in idx],
+                                "joint", f.get("per_joint", True))
+        plant["q0_offset_deg"] = off.tolist()
+        for j in range(n):
+            cols[f"initial.offset_deg.{joints[j]}"] = float(off[j])
     return _jsonable(plant), _jsonable(measurement), cols
 
 
@@ -825,6 +841,10 @@ def execute_run(params: dict) -> dict:
         robot = _cached_robot(params["robot"])
         joint_names = robot.joint_names
         scenario = get_scenario(run["scenario"])
+        if "plant_density" in run:  # #12
+            from amgc.experiments.scenarios import with_plant_density
+
+            scenario = with_plant_density(scenario, run["plant_density"])
         reference = _reference(robot, params["robot"], run)
         controller = _make_controller(params["controller"], robot, params["gains"], run["plant_wrench_diagnostics"])
         plant_robot = build_plant_robot(robot, scenario.density_scale, pl)
@@ -835,6 +855,8 @@ def execute_run(params: dict) -> dict:
                            friction_viscous=pl.get("friction_viscous", 0.0),
                            friction_coulomb=pl.get("friction_coulomb", 0.0))
         q0, dq0 = scenario.initial_state(reference)
+        if "q0_offset_deg" in pl:  # #12: perturbations.initial
+            q0 = q0 + np.deg2rad(np.asarray(pl["q0_offset_deg"], dtype=float))
         m = params.get("measurement")
         measurement = None if m is None else Measurement(
             noise_q=tuple(m["noise_q"]) if isinstance(m["noise_q"], list) else m["noise_q"],
