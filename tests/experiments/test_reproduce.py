@@ -49,3 +49,20 @@ def test_tables_figures_report(quick_run):
     html = (out / "report.html").read_text()
     assert "QUICK RUN" in html and html.count("data:image/") >= len(FIGURES)
     assert "tab:controller_metrics" in html
+
+
+def test_bounded_adaptation_rows_laws_and_figures(quick_run):
+    """#12: the S2 AMGC rows mirror the paper with its law; the S1 +-10 % rows run AMGC's
+    bounded default next to MGC; the report names each row's law; the figures exist."""
+    out, doc = quick_run
+    laws = {(r["reference"], r["case"]): r["gains_used"].get("law") for r in doc["runs"] if r["controller"] == "amgc"}
+    for (ref, case), law in laws.items():
+        assert law == ("paper" if case.startswith("adaptive") else "bounded"), (ref, case)
+    assert {"nominal-minus10", "nominal-plus10"} <= {case for _, case in laws}
+    for r in doc["runs"]:
+        if r["controller"] == "amgc" and r["case"].startswith("nominal"):
+            assert r["metrics"]["min_bound_margin"] >= -1e-8
+    table = (out / "table.md").read_text()
+    assert "AMGC (paper law)" in table and "AMGC (bounded, c = 2)" in table
+    for name in ("s1_density_minus10", "s1_density_plus10", "amgc_bounds"):
+        assert (out / f"{name}.png").stat().st_size > 10_000, name

@@ -21,6 +21,15 @@ Discrete update (default ``"exp"``): the affine-invariant exponential map
 ``L <- L^{1/2} expm(dt L^{-1/2} D L^{-1/2}) L^{1/2}``, SPD for any step; ``"euler"``
 (``L <- L + dt D``) is offered to show what it costs.
 
+Law (gain ``law``): ``"bounded"`` (default) follows every step with the log-det Bregman
+projection onto ``B_c(L0) = {L0/c <= L <= c L0}`` (``c`` = gain ``bound``, default 2;
+:func:`amgc.lie.inertia_bounds.project`, the Euclidean clipping for ``"euler"``) and caps one
+exponential-map step's affine-invariant length at ``2 log c``; estimates then stay physically
+consistent and bounded by construction, and the paper's Lyapunov argument keeps holding (the
+projection adds a non-positive Bregman term when the true body is in the set;
+docs/ADAPTATION.md). ``"paper"`` is eq. ``M_adapt`` as printed (its estimates can escape to
+infinity in finite time, e.g. from S1's start).
+
 As for MGC, :meth:`~AdaptiveModularGeometricController.step` runs the compiled tick
 (:func:`amgc.control.fast_mgc.amgc_step_kernel`: the MGC tick with ``M_hat``, the adaptation
 diagnostics, then eq. ``M_adapt`` for every body) and
@@ -77,7 +86,8 @@ def adaptation_direction(s: np.ndarray, V: np.ndarray, V_r: np.ndarray, A_r: np.
 
 class AdaptiveModularGeometricController(ModularGeometricController):
     """AMGC: MGC gains plus ``gamma`` (one for the whole manipulator), leakage ``sigma`` [1/s],
-    nominal ``L0`` (default: the controller model's pseudo-inertias) and ``L_hat(0) = L0``.
+    nominal ``L0`` (default: the controller model's pseudo-inertias) and ``L_hat(0) = L0``;
+    ``law`` (``"bounded"`` default, or ``"paper"``) and ``bound`` (``c > 1``, default 2).
 
     ``update``: ``"exp"`` (default, stays on P(4)) or ``"euler"``. The estimates are state:
     ``L_hat`` (n, 4, 4) is readable after every tick and ``reset()`` returns to ``L_hat(0)``.

@@ -19,6 +19,79 @@ LABELS = {"mgc": "MGC", "amgc": "AMGC", "vdc": "VDC", "gic": "GIC", "ctc": "CTC"
           "slotine-li": "Slotine–Li", "lee-natural": "Lee–Kwon–Park"}
 
 
+# ============================== #12: bounded adaptation (rows, law labels, figures) ================
+CASE_TITLES.update({"nominal-minus10": "S1 start, −10 % density", "nominal-plus10": "S1 start, +10 % density"})
+
+
+def row_label(name: str, run: dict) -> str:
+    """The controller's label, with the adaptation law for AMGC rows ("paper law" / "bounded,
+    c = 2") and the bound of bounded baselines."""
+    label = LABELS.get(name, name)
+    g = run.get("gains_used") or {}
+    if g.get("law") == "paper":
+        return f"{label} (paper law)"
+    if g.get("law") == "bounded" or g.get("bound") is not None:
+        return f"{label} (bounded, c = {g['bound']:g})"
+    return label
+
+
+def _bounds_figure(runs, title):
+    """Per body: the margin log c − max_j |log z_j| of L̂ to the bound B_c(L0) (< 0: outside) and
+    the distance d_R the projection moved each step (0: it did not act)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(runs), figsize=(6 * len(runs), 6), squeeze=False, sharex="col")
+    for j, (case, r) in enumerate(runs):
+        d = r.diagnostics
+        for i in range(d["bound_margin"].shape[1]):
+            axes[0, j].plot(r.t, d["bound_margin"][:, i], lw=0.9, label=f"body {i + 1}")
+            axes[1, j].plot(r.t, d["projection_distance"][:, i], lw=0.9, label=f"body {i + 1}")
+        frac = 100.0 * float(np.mean(d["projection_active"]))
+        axes[0, j].axhline(0.0, color="k", lw=0.8)
+        axes[0, j].set_title(f"{CASE_TITLES.get(case, case)}, {r.meta.get('label')}", fontsize=10)
+        axes[0, j].set_ylabel("margin to the bound (log c − max|log z_j|)", fontsize=8)
+        axes[1, j].set_ylabel(f"projection step d_R (acts at {frac:.2f} % of body-ticks)", fontsize=8)
+        axes[1, j].set_xlabel("t [s]")
+        for ax in axes[:, j]:
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7, ncol=4)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def write_bounded_figures(doc: dict, out: Path, reference: str, save, tag: str) -> None:
+    """``s1_density``: AMGC (bounded) and MGC from S1 at ±10 % density (errors);
+    ``amgc_bounds``: AMGC's margin to the bound and projection steps in those runs."""
+    from amgc.sim.plotting import plot_comparison
+
+    horizon = {r["key"]: r["metrics_horizon"] for r in doc["runs"]}
+    bounded = []
+    panels = []
+    for case in ("nominal-minus10", "nominal-plus10"):
+        runs = []
+        for c in ("amgc", "mgc"):
+            r = _load(doc, reference, case, c)
+            if r is not None:
+                row = next(x for x in doc["runs"] if x["key"] == f"{reference}/{case}/{c}")
+                r.meta["label"] = row_label(c, row)
+                runs.append(_trim(r, horizon[f"{reference}/{case}/{c}"]))
+                if c == "amgc" and "bound_margin" in r.diagnostics:
+                    bounded.append((case, runs[-1]))
+        if runs:
+            panels.append((case, runs))
+    for case, runs in panels:
+        name = "s1_density_minus10" if case.endswith("minus10") else "s1_density_plus10"
+        save(plot_comparison(runs, "errors", f"Tracking errors, {CASE_TITLES[case]}, {reference}{tag}"), name)
+    if bounded:
+        save(_bounds_figure(bounded, f"AMGC's bounded law: margin to B_c(L0) and projection steps, {reference}{tag}"),
+             "amgc_bounds")
+
+
+BOUNDED_FIGURES = ("s1_density_minus10", "s1_density_plus10", "amgc_bounds")
+# ============================== end #12 ===========================================================
+
+
 def _paper_lookup() -> dict[tuple[str, str], dict]:
     from amgc.experiments.reproduce import paper_table
 
@@ -71,7 +144,7 @@ def write_tables(doc: dict, out: Path) -> None:
                     ours = f"{m[k]:.4f}"
                     cells.append(f"{ours} / {p[k]:.4f}" if p else ours)
                 star = "" if r["status"] == "ok" else " *"
-                lines.append(f"| {CASE_TITLES[case]} | {LABELS.get(name, name)}{star} | " + " | ".join(cells)
+                lines.append(f"| {CASE_TITLES[case]} | {row_label(name, r)}{star} | " + " | ".join(cells)
                              + f" | {m.get('tau_feedback_rms', float('nan')):.3f} | {r['status']} |")
                 w.writerow([ref, case, name, "amgc", *[m[k] for k in METRIC_KEYS], m.get("tau_feedback_rms"),
                             " ".join(f"{x:.3f}" for x in m.get("tau_peak", [])), r["status"], f"{r['wall_time_s']:.2f}"])
@@ -149,6 +222,7 @@ def write_figures(doc: dict, out: Path, reference: str = "circle") -> list[Path]
     if amgc_runs:
         save(_lhat_figure(amgc_runs, f"‖L̂_i‖ of AMGC, {reference}{tag}"), "L_hat")
         save(_adaptive_lyapunov_figure(amgc_runs, f"AMGC Lyapunov terms, {reference}{tag}"), "amgc_lyapunov")
+    write_bounded_figures(doc, out, reference, save, tag)  # #12
     return files
 
 
@@ -366,7 +440,7 @@ def _html_table(doc: dict, reference: str) -> str:
             v = r["metrics"][k]
             cells.append(f"<td>{v:.4f}" + (f"<br><small>paper {p[k]:.4f}</small>" if p else "") + "</td>")
         status = "" if r["status"] == "ok" else f" <b>({html.escape(r['status'])})</b>"
-        rows.append(f"<tr><td>{CASE_TITLES[case]}</td><td>{LABELS.get(name, name)}{status}</td>{''.join(cells)}</tr>")
+        rows.append(f"<tr><td>{CASE_TITLES[case]}</td><td>{row_label(name, r)}{status}</td>{''.join(cells)}</tr>")
     hl = "".join(
         f"<tr><td>{h['comparison']}</td><td>{h['metric']}</td><td>"
         + ("n/a" if h["ours_percent"] is None else f"{h['ours_percent']:.1f} %")
@@ -380,7 +454,8 @@ def write_html(doc: dict, out: Path) -> Path:
     """One self-contained page: settings, table, headline numbers, figures and discussion."""
     refs = sorted({r["reference"] for r in doc["runs"]}, key=lambda r: (r != "circle", r))
     pngs = [out / f"{n}.png" for n in ("Path_track", "circle", "controller_snaps", "tracking_error", "torques",
-                                       "er_10m", "er_10p", "L_hat", "mgc_diagnostics", "amgc_lyapunov")]
+                                       "er_10m", "er_10p", "L_hat", "mgc_diagnostics", "amgc_lyapunov",
+                                       *BOUNDED_FIGURES)]
     pngs.insert(3, out / "animation.gif")
     gains_rows = "".join(
         f"<tr><td>{html.escape(r['key'])}</td><td>{compact_gains(r['gains_used'])}</td>"
@@ -399,7 +474,8 @@ pre{{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:11px}}img{{max-wid
 total wall time {doc['wall_time_s']:.1f} s. Versions: <code>{html.escape(str(doc['versions']))}</code></p>
 <h2>Scenarios</h2><ul>
 <li>S1 nominal: θ(0) = [−10, 70, −90, −70]°, θ̇(0) = 0, exact model; MGC Γ = diag(30,30,30,20,0.1,10), K<sub>v</sub> = 2000·I, k<sub>a</sub> = 0.</li>
-<li>S2: θ(0) = θ<sup>d</sup>(0), plant densities ×0.9 and ×1.1, controller keeps the nominal model; AMGC γ = 10⁴, σ = 0.1, L̂(0) = L⁰ (runs of 120 s, metrics on the first 60 s).</li></ul>
+<li>S2: θ(0) = θ<sup>d</sup>(0), plant densities ×0.9 and ×1.1, controller keeps the nominal model; AMGC γ = 10⁴, σ = 0.1, L̂(0) = L⁰ (runs of 120 s, metrics on the first 60 s), with the paper's adaptation law (eq. M_adapt as printed).</li>
+<li>S1 start, ±10 % density (not in the paper): S1's θ(0) with S2's plants; AMGC with its default bounded law (eq. M_adapt followed by the log-det Bregman projection onto {{L⁰/c ⪯ L̂ ⪯ c L⁰}}, c = 2; docs/ADAPTATION.md) next to MGC. The paper's law diverges from S1's start.</li></ul>
 <h2>Table <code>tab:controller_metrics</code>: ours, with the paper's value below</h2>
 {''.join(_html_table(doc, r) for r in refs)}
 <p>The same numbers are in <code>table.md</code>, <code>table.csv</code> and <code>metrics.json</code>.</p>

@@ -2,9 +2,11 @@
 
 Runs, for each reference (``circle``, ``paper-literal``):
 - S1 ``nominal``: MGC, VDC, GIC (paper rows) and computed torque (extra row), exact model;
-- S2 ``adaptive-minus10`` / ``adaptive-plus10``: AMGC and MGC (paper rows), Slotine-Li and
-  the Lee-Kwon-Park natural law (extra rows); AMGC's runs last 120 s for the ``||L_hat_i||``
-  histories and its metrics are taken on the first 60 s like every other row.
+- S2 ``adaptive-minus10`` / ``adaptive-plus10``: AMGC with the paper's law and MGC (paper rows),
+  Slotine-Li and the Lee-Kwon-Park natural law (extra rows); AMGC's runs last 120 s for the
+  ``||L_hat_i||`` histories and its metrics are taken on the first 60 s like every other row;
+- ``nominal-minus10`` / ``nominal-plus10`` (extra rows): S1's start with S2's plants, AMGC with
+  its default bounded law (docs/ADAPTATION.md) next to MGC.
 
 Writes ``metrics.json``, ``table.md``, ``table.csv``, one PNG per paper figure and
 ``report.html`` into the output directory. ``--quick`` shortens every horizon tenfold (and
@@ -40,6 +42,20 @@ PAPER_ROWS = {("nominal", "mgc"), ("nominal", "vdc"), ("nominal", "gic"),
               ("adaptive-plus10", "amgc"), ("adaptive-plus10", "mgc")}
 REFERENCES = ("circle", "paper-literal")
 QUICK_FACTOR = 10.0
+
+# ============================== #12: bounded adaptation rows ======================================
+#: S1's start with S2's plants (not in the paper): AMGC with its default, bounded law, next to MGC.
+S1_DENSITY_CASES = {"nominal-minus10": ["amgc", "mgc"], "nominal-plus10": ["amgc", "mgc"]}
+CASE_CONTROLLERS.update(S1_DENSITY_CASES)
+#: The S2 cases whose AMGC rows mirror the paper: they run the paper's law (``law="paper"``).
+PAPER_LAW_CASES = ("adaptive-minus10", "adaptive-plus10")
+
+
+def adaptation_gains(case: str, name: str) -> dict:
+    """AMGC's law per row: the paper's in the S2 rows that mirror the paper, else the default
+    (``"bounded"``); the report names the law of every adaptive row."""
+    return {"law": "paper"} if name == "amgc" and case in PAPER_LAW_CASES else {}
+# ============================== end #12 ===========================================================
 
 
 @dataclass(frozen=True)
@@ -84,8 +100,9 @@ def plan(plant: str = "native", quick: bool = False) -> list[RunSpec]:
         for case, controllers in CASE_CONTROLLERS.items():
             base = get_scenario(case).duration * scale
             for name in controllers:
-                horizon = 2 * base if name == "amgc" and case != "nominal" else base
+                horizon = 2 * base if name == "amgc" and case in PAPER_LAW_CASES else base
                 gains = dict(tuned.get(name, {}).get("gains", {})) if name in ("vdc", "gic", "ctc") else {}
+                gains.update(adaptation_gains(case, name))  # #12
                 specs.append(RunSpec(case, name, ref, horizon, base, plant, gains))
     return specs
 

@@ -4,6 +4,9 @@
 - ``adaptive-minus10`` / ``adaptive-plus10`` (S2): ``theta(0) = theta^d(0)``, every link's
   density scaled by 0.9 / 1.1 in the plant while the controller keeps the nominal model, 60 s
   (the ``||L_hat_i||`` histories use 120 s).
+- ``nominal-minus10`` / ``nominal-plus10``: S1's start with S2's plants (not in the paper; the
+  case AMGC's bounded law is for, docs/ADAPTATION.md). Any scenario's plant density can also be
+  replaced with :func:`with_plant_density` (``--plant-density``).
 """
 
 from __future__ import annotations
@@ -45,6 +48,11 @@ SCENARIOS: dict[str, Scenario] = {
     "adaptive-plus10": Scenario("adaptive-plus10", None, 1.1, 60.0,
                                 "S2: start on the reference, plant densities x1.1"),
     "tracking": Scenario("tracking", None, 1.0, 60.0, "start on the reference, exact model (any robot)"),
+    # #12: S1's start with S2's plants (not in the paper; AMGC's bounded law)
+    "nominal-minus10": Scenario("nominal-minus10", (-10.0, 70.0, -90.0, -70.0), 0.9, 60.0,
+                                "S1's large initial error, plant densities x0.9"),
+    "nominal-plus10": Scenario("nominal-plus10", (-10.0, 70.0, -90.0, -70.0), 1.1, 60.0,
+                               "S1's large initial error, plant densities x1.1"),
 }
 
 
