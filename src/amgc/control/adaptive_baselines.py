@@ -42,9 +42,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from amgc._validation import as_array, nonnegative_scalar, positive_scalar
 from amgc.control.amgc import adaptation_direction
 from amgc.control.base import CompiledStep, Controller, ScalarGain
+from amgc.control.gains import Gain, GainSet, scalar_validator
 from amgc.dynamics.recursions import twist_recursion
 from amgc.lie import inertia_bounds as ib
 from amgc.lie import pseudo_inertia as p4
@@ -58,16 +58,32 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
     #: Default adaptation gain; the Euclidean law needs a very different scale (see subclasses).
     DEFAULT_GAMMA = 1e4
 
-    def __init__(self, robot: Robot, *, Lambda=5.0, Kv=2000.0, gamma=None, sigma=0.0, dt=1e-3,
+    #: The declared gains (:mod:`amgc.control.gains`); ``gamma``'s default is the subclass's
+    #: ``DEFAULT_GAMMA``.
+    GAINS = GainSet(
+        "slotine-li",
+        Gain("Lambda", "joint", "positive", default=5.0, doc="joint error bandwidth [1/s]"),
+        Gain("Kv", "matrix6", "spd", default=2000.0, doc="twist-error damping [N m s | N s]"),
+        Gain("gamma", "scalar", "positive", default=None, doc="adaptation gain (> 0)"),
+        Gain("sigma", "scalar", "nonnegative", default=0.0, doc="leakage toward L0 [1/s]"),
+        Gain("dt", "scalar", "positive", default=1e-3, doc="period of the discrete update [s]"),
+        Gain("plant_wrench_diagnostics", "flag", default=False),
+        # #12: optional projection onto B_c(L0) (docs/ADAPTATION.md); None: the published law
+        Gain("bound", "object", default=None,
+             parse=lambda name, v, robot: None if v is None else ib.bound_factor(name, v),
+             doc="bound factor c > 1 of the projection onto {L0/c <= L <= c L0} (default: none)"),
+    )
+
+    def __init__(self, robot: Robot, *, Lambda=None, Kv=None, gamma=None, sigma=None, dt=None,
                  bound: float | None = None, plant_wrench_diagnostics: bool = False):
+        g = self.GAINS.resolve(robot, Lambda=Lambda, Kv=Kv, gamma=gamma, sigma=sigma, dt=dt, bound=bound,
+                               plant_wrench_diagnostics=plant_wrench_diagnostics)
         super().__init__(robot)
         n = robot.dof
-        self.Lambda = as_array("Lambda", np.broadcast_to(np.asarray(Lambda, dtype=float), (n,)), (n,)).copy()
-        Kv = np.asarray(Kv, dtype=float)
-        self.Kv = as_array("Kv", Kv * np.eye(6) if Kv.ndim == 0 else Kv, (6, 6))
-        self.gamma = positive_scalar("gamma", self.DEFAULT_GAMMA if gamma is None else gamma)
-        self.sigma = nonnegative_scalar("sigma", sigma)
-        self.dt = positive_scalar("dt", dt)
+        self.Lambda, self.Kv = g["Lambda"], g["Kv"]
+        self.gamma = self.DEFAULT_GAMMA if g["gamma"] is None else g["gamma"]
+        self.sigma = g["sigma"]
+        self.dt = g["dt"]
         self.L0 = robot.pseudo_inertias
         self.L_hat = self.L0.copy()
         self._data = robot.create_data()
@@ -78,7 +94,7 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
         self._diag = {"Lhat_min_eig": np.zeros(n), "Lhat_norm": np.zeros(n), "joint_error_norm": np.zeros(1)}
         self.summaries = {"min_eig_Lhat": ("Lhat_min_eig", "min")}
         # -- optional bound B_c(L0) (#12, docs/ADAPTATION.md): the same set as AMGC's bounded law
-        self.bound = None if bound is None else ib.bound_factor("bound", bound)
+        self.bound = g["bound"]
         if self.bound is not None:
             self._diag.update({k: np.zeros(n) for k in ("bound_margin", "projection_distance", "projection_active")})
             from amgc.control.amgc import ADAPTIVE_SUMMARIES
@@ -104,9 +120,9 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
         if self.__dict__.get("_fast") is not None:
             self._fast.sync(self)
 
-    gamma = ScalarGain(positive_scalar, "Adaptation gain (> 0).")
-    sigma = ScalarGain(nonnegative_scalar, "Leakage toward ``L0`` [1/s] (>= 0).")
-    dt = ScalarGain(positive_scalar, "Period of the discrete update [s] (> 0); the simulation sets the control period.")
+    gamma = ScalarGain(scalar_validator("positive"), "Adaptation gain (> 0).")
+    sigma = ScalarGain(scalar_validator("nonnegative"), "Leakage toward ``L0`` [1/s] (>= 0).")
+    dt = ScalarGain(scalar_validator("positive"), "Period of the discrete update [s] (> 0); the simulation sets the control period.")
 
     # ------------------------------------------------------------------ control law
     def attach_plant_model(self, plant_robot: Robot) -> None:
@@ -205,6 +221,7 @@ class NaturalAdaptiveController(_JointSpaceAdaptive):
     the exponential map (stays SPD)."""
 
     name = "lee-natural"
+    GAINS = _JointSpaceAdaptive.GAINS.extend("lee-natural")
     #: ``bound`` given: the log-det Bregman projection onto B_c(L0), as AMGC's bounded law.
     _projection = staticmethod(ib.project)
 
