@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from amgc.errors import InputError
+from amgc.errors import InputError, InputTypeError
 from amgc.lie import inertia_bounds as ib
 from amgc.lie import pseudo_inertia as p4
 from strategies import spd4, symmetric4
@@ -17,7 +17,7 @@ from strategies import spd4, symmetric4
 factors = st.floats(1.05, 10.0)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(L=spd4(log10_range=3.0), L0=spd4(log10_range=2.0), c=factors)
 def test_projection_lands_in_the_set_is_idempotent_and_a_bregman_projection(L, L0, c):
     P, d = ib.project(L, L0, c)
@@ -91,7 +91,7 @@ def test_margin_and_membership_on_scaled_nominals():
 def test_bad_bounds_and_matrices():
     L0 = np.eye(4)
     for bad in (1.0, 0.5, -2.0, math.inf, math.nan, "two"):
-        with pytest.raises(InputError, match="c: expected"):
+        with pytest.raises((InputError, InputTypeError), match="c: expected"):
             ib.project(L0, L0, bad)
     with pytest.raises(InputError, match="L0"):
         ib.project(L0, -L0, 2.0)

@@ -60,16 +60,10 @@ def with_plant_density(scenario: Scenario, density) -> Scenario:
     """``scenario`` with every link's plant density scaled by ``density`` (a finite number > 0)
     instead of the scenario's own scale (CLI ``--plant-density``, study ``run.plant_density``)."""
     import dataclasses
-    import math
 
-    from amgc.errors import InputError
+    from amgc.control.gains import scalar_validator
 
-    try:
-        rho = float(density)
-    except (TypeError, ValueError):
-        raise InputError(f"plant_density: expected a density scale > 0 (a number), got {density!r}") from None
-    if not (math.isfinite(rho) and rho > 0.0):
-        raise InputError(f"plant_density: expected a finite density scale > 0, got {density!r}")
+    rho = scalar_validator("positive")("plant_density", density)
     return dataclasses.replace(scenario, density_scale=rho,
                                description=f"{scenario.description}; plant densities x{rho:g}")
 

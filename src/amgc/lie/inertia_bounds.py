@@ -58,12 +58,11 @@ INSIDE_RTOL = 1e-9
 
 def bound_factor(name: str, value) -> float:
     """``value`` as a bound factor ``c`` (a finite number > 1), else :class:`InputError` naming ``name``."""
-    try:
-        c = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a bound factor c > 1 (a number), got {value!r}") from None
-    if not (math.isfinite(c) and c > 1.0):
-        raise InputError(f"{name}: expected a finite bound factor c > 1, got {value!r}")
+    from amgc.control.gains import scalar_validator  # the one scalar check (finite, not bool)
+
+    c = scalar_validator("positive")(name, value)
+    if not c > 1.0:
+        raise InputError(f"{name}: expected a bound factor c > 1, got {value!r}")
     return c
 
 
