@@ -65,3 +65,21 @@ def test_cli_plant_density_scales_the_plant_only():
     assert runs["0.9"]["tau_rms"] < runs["1.1"]["tau_rms"]  # the same controller, lighter plant
     out = _amgc("simulate", "--scenario", "nominal", "--plant-density", "-1", "--duration", "0.1")
     assert out.returncode != 0 and "plant_density" in out.stderr
+
+
+@pytest.mark.slow
+def test_shipped_random_starts_study_small(tmp_path):
+    """The shipped study file, cut to 4 samples of 10 s and AMGC's default: no divergence, no
+    estimate outside B_2(L0) (the full 100 x 60 s table is in docs/STUDY_RESULTS.md)."""
+    import tomllib
+    from pathlib import Path
+
+    doc = tomllib.loads((Path(__file__).parents[2] / "studies" / "amgc_random_starts.toml").read_text())
+    doc["study"]["samples"] = 4
+    doc["run"]["duration"] = 10.0
+    doc["controllers"] = [c for c in doc["controllers"] if c.get("label") == "amgc"]
+    df = run_study(parse_spec(doc), tmp_path / "out", workers=0, progress=False).table
+    assert (df["status"] == "ok").all()
+    assert (df["min_bound_margin"] >= -2e-9).all()
+    offsets = df[[c for c in df.columns if c.startswith("initial.offset_deg.")]].to_numpy()
+    assert np.all(np.abs(offsets) <= 30.0)
