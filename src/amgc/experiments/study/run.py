@@ -92,6 +92,10 @@ def execute_run(params: dict) -> dict:
         robot = _cached_robot(params["robot"])
         joint_names = robot.joint_names
         scenario = get_scenario(run["scenario"])
+        if "plant_density" in run:  # #12
+            from amgc.experiments.scenarios import with_plant_density
+
+            scenario = with_plant_density(scenario, run["plant_density"])
         reference = _reference(robot, params["robot"], run)
         controller = _make_controller(params["controller"], robot, params["gains"], run["plant_wrench_diagnostics"])
         plant_robot = build_plant_robot(robot, scenario.density_scale, pl)
@@ -102,6 +106,8 @@ def execute_run(params: dict) -> dict:
                            friction_viscous=pl.get("friction_viscous", 0.0),
                            friction_coulomb=pl.get("friction_coulomb", 0.0))
         q0, dq0 = scenario.initial_state(reference)
+        if "q0_offset_deg" in pl:  # #12: perturbations.initial
+            q0 = q0 + np.deg2rad(np.asarray(pl["q0_offset_deg"], dtype=float))
         m = params.get("measurement")
         measurement = None if m is None else Measurement(
             noise_q=tuple(m["noise_q"]) if isinstance(m["noise_q"], list) else m["noise_q"],
