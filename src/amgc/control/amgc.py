@@ -21,6 +21,15 @@ Discrete update (default ``"exp"``): the affine-invariant exponential map
 ``L <- L^{1/2} expm(dt L^{-1/2} D L^{-1/2}) L^{1/2}``, SPD for any step; ``"euler"``
 (``L <- L + dt D``) is offered to show what it costs.
 
+Law (gain ``law``): ``"bounded"`` (default) follows every step with the log-det Bregman
+projection onto ``B_c(L0) = {L0/c <= L <= c L0}`` (``c`` = gain ``bound``, default 2;
+:func:`amgc.lie.inertia_bounds.project`, the Euclidean clipping for ``"euler"``) and caps one
+exponential-map step's affine-invariant length at ``2 log c``; estimates then stay physically
+consistent and bounded by construction, and the paper's Lyapunov argument keeps holding (the
+projection adds a non-positive Bregman term when the true body is in the set;
+docs/ADAPTATION.md). ``"paper"`` is eq. ``M_adapt`` as printed (its estimates can escape to
+infinity in finite time, e.g. from S1's start).
+
 As for MGC, :meth:`~AdaptiveModularGeometricController.step` runs the compiled tick
 (:func:`amgc.control.fast_mgc.amgc_step_kernel`: the MGC tick with ``M_hat``, the adaptation
 diagnostics, then eq. ``M_adapt`` for every body) and
@@ -39,7 +48,9 @@ from amgc.control.base import ScalarGain
 from amgc.control.gains import Gain, as_real, scalar_validator, show
 from amgc.control.mgc import ModularGeometricController
 from amgc.errors import InputError, InputTypeError
+from amgc.lie import inertia_bounds as ib
 from amgc.lie import pseudo_inertia as p4
+from amgc.lie.inertia_bounds import DEFAULT_BOUND
 from amgc.lie.se3 import ad as ad_matrix
 from amgc.lie.se3 import hat
 from amgc.model.robot import Robot
@@ -47,6 +58,18 @@ from amgc.model.robot import Robot
 #: The paper's adaptation gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA_ADAPT = 1e4
 PAPER_SIGMA = 0.1
+
+#: Per-body diagnostics of the adaptation: ``|L_hat|_F``, ``lambda_min(L_hat)``, the margin
+#: ``log c - max_j |log z_j|`` of ``L_hat`` to the bound ``B_c(L0)`` (``z_j`` the eigenvalues of
+#: ``L0^-1 L_hat``; < 0: outside), and, per tick, the distance the projection moved the new
+#: estimate (``d_R``; 0 when it did not act) and whether it acted (0/1).
+_ADAPT_DIAGNOSTICS = ("Lhat_norm", "Lhat_min_eig", "bound_margin", "projection_distance", "projection_active")
+#: Scalar summaries of adaptive runs (``SimulationResult.metrics``): the smallest eigenvalue and
+#: bound margin of any estimate, the largest projection step and the fraction of body-ticks
+#: at which the projection acted.
+ADAPTIVE_SUMMARIES = {"min_eig_Lhat": ("Lhat_min_eig", "min"), "min_bound_margin": ("bound_margin", "min"),
+                      "max_projection": ("projection_distance", "max"),
+                      "projection_fraction": ("projection_active", "mean")}
 
 
 def adaptation_direction(s: np.ndarray, V: np.ndarray, V_r: np.ndarray, A_r: np.ndarray) -> np.ndarray:
@@ -71,7 +94,8 @@ def _robot_argument(name: str, value, robot) -> Robot:
 
 class AdaptiveModularGeometricController(ModularGeometricController):
     """AMGC: MGC gains plus ``gamma`` (one for the whole manipulator), leakage ``sigma`` [1/s],
-    nominal ``L0`` (default: the controller model's pseudo-inertias) and ``L_hat(0) = L0``.
+    nominal ``L0`` (default: the controller model's pseudo-inertias) and ``L_hat(0) = L0``;
+    ``law`` (``"bounded"`` default, or ``"paper"``) and ``bound`` (``c > 1``, default 2).
 
     ``update``: ``"exp"`` (default, stays on P(4)) or ``"euler"``. The estimates are state:
     ``L_hat`` (n, 4, 4) is readable after every tick and ``reset()`` returns to ``L_hat(0)``.
@@ -93,6 +117,11 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         Gain("update", "choice", choices=("exp", "euler"), default="exp"),
         Gain("dt", "scalar", "positive", default=1e-3, doc="period of the discrete update [s]"),
         Gain("true_robot", "object", default=None, parse=_robot_argument, doc="an amgc Robot"),
+        # #12: the bounded law (docs/ADAPTATION.md)
+        Gain("law", "choice", choices=("bounded", "paper"), default="bounded",
+             doc="'bounded' (projection onto {L0/c <= L <= c L0}) or 'paper' (eq. M_adapt as printed)"),
+        Gain("bound", "object", default=DEFAULT_BOUND, parse=lambda name, v, robot: ib.bound_factor(name, v),
+             doc="bound factor c > 1 of the law='bounded' set"),
     )
 
     def __init__(
@@ -108,6 +137,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         L0: np.ndarray | None = None,
         L_hat0: np.ndarray | None = None,
         update: str | None = None,
+        law: str | None = None,
+        bound: float | None = None,
         dt: float | None = None,
         true_robot: Robot | None = None,
         Kv_per_inertia: float | None = None,
@@ -117,7 +148,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             raise InputError("Kv_per_inertia: give Kv or Kv_per_inertia, not both")
         g = self.GAINS.resolve(robot, Gamma=Gamma, Kv=Kv, k_a=k_a, Kz=Kz, Kv_per_inertia=Kv_per_inertia,
                                plant_wrench_diagnostics=plant_wrench_diagnostics, gamma=gamma, sigma=sigma,
-                               L0=L0, L_hat0=L_hat0, update=update, dt=dt, true_robot=true_robot)
+                               L0=L0, L_hat0=L_hat0, update=update, dt=dt, true_robot=true_robot,
+                               law=law, bound=bound)
         self._init_gains(robot, g)
         gamma, sigma, dt, update, L0, L_hat0, true_robot = (
             g[k] for k in ("gamma", "sigma", "dt", "update", "L0", "L_hat0", "true_robot"))
@@ -126,6 +158,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self.sigma = sigma
         self.dt = dt
         self.update = update
+        self.law = g["law"]
+        self.bound = g["bound"]
         L0 = robot.pseudo_inertias if L0 is None else L0
         self.L_hat0 = L0.copy() if L_hat0 is None else L_hat0
         if self._layout is None:
@@ -140,12 +174,12 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self.L_true = None
         if true_robot is not None:
             self._set_true(true_robot.pseudo_inertias)
-        self._diag.update({
-            "Lhat_norm": self._diag_array("Lhat_norm", n),
-            "Lhat_min_eig": self._diag_array("Lhat_min_eig", n),
-        })
+        if self.law == "bounded" and not all(ib.in_bounds(L, L0i, self.bound) for L, L0i in zip(self.L_hat0, L0)):
+            raise InputError(f"L_hat0: expected initial estimates inside the bound {{L0/c <= L <= c L0}}, "
+                             f"c = {self.bound:g} (law='bounded')")
+        self._diag.update({k: self._diag_array(k, n) for k in _ADAPT_DIAGNOSTICS})
         self._add_true_diagnostics()
-        self.summaries = {"min_eig_Lhat": ("Lhat_min_eig", "min")}
+        self.summaries = dict(ADAPTIVE_SUMMARIES)
 
     # ------------------------------------------------------------------ scalar parameters
     # Properties so that the compiled path's copy in the constants buffer follows them (the
@@ -158,6 +192,32 @@ class AdaptiveModularGeometricController(ModularGeometricController):
     gamma = ScalarGain(scalar_validator("positive"), "Adaptation gain ``gamma`` (> 0; one for the whole manipulator).")
     sigma = ScalarGain(scalar_validator("nonnegative"), "Leakage ``sigma`` [1/s] (>= 0).")
     dt = ScalarGain(scalar_validator("positive"), "Period of the discrete adaptation step [s] (the control period).")
+
+    # -- the bounded law (docs/ADAPTATION.md) ------------------------------------------------
+    @property
+    def law(self) -> str:
+        """``"bounded"`` (default: eq. ``M_adapt`` followed by the log-det Bregman projection onto
+        ``B_c(L0) = {L0/c <= L <= c L0}``, :func:`amgc.lie.inertia_bounds.project`) or
+        ``"paper"`` (eq. ``M_adapt`` as printed)."""
+        return self._law
+
+    @law.setter
+    def law(self, value) -> None:
+        if value not in ("bounded", "paper"):
+            raise InputError(f"law: expected 'bounded' or 'paper', got {value!r}")
+        self.__dict__["_law"] = value
+        if self.__dict__.get("_layout") is not None:
+            self._P[self.robot.dof, self._layout["P_row_n"]["project"]] = 1.0 if value == "bounded" else 0.0
+
+    @property
+    def bound(self) -> float:
+        """Bound factor ``c > 1`` of ``B_c(L0)`` (used by law="bounded"; the ``bound_margin``
+        diagnostic is measured against it for both laws)."""
+        return self._bound
+
+    @bound.setter
+    def bound(self, value) -> None:
+        self._set_scalar("bound", ib.bound_factor("bound", value))
 
     @property
     def update(self) -> str:
@@ -184,7 +244,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         has_true = self._P[self.robot.dof, self._layout["P_row_n"]["has_true"]] != 0.0
         self.L_true = self._constant("L_true") if has_true else None
         if "_update" in self.__dict__:  # unpickling: the diagnostics of __init__
-            for k in ("Lhat_norm", "Lhat_min_eig"):
+            for k in _ADAPT_DIAGNOSTICS:
                 self._diag[k] = self._view(k)
             self._add_true_diagnostics()
 
@@ -259,19 +319,40 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             Lcal = adaptation_direction(s, act.V[i], st.V_r[i], st.A_r[i])
             L = self.L_hat[i]
             D = (L @ Lcal @ L) / self.gamma - self.sigma * (L - self.L0[i])
+            if self.law == "bounded" and self.update == "exp":
+                D = self._capped_step(L, D)
             if self.update == "exp":
                 L_new = p4.spd_exp_step(L, D, self.dt)
             else:
                 L_new = L + self.dt * D
                 L_new = 0.5 * (L_new + L_new.T)
+            if self.law == "bounded":
+                project = ib.project if self.update == "exp" else ib.project_euclidean
+                L_new, moved = project(L_new, self.L0[i], self.bound)
+                self._diag["projection_distance"][i] = moved
+                self._diag["projection_active"][i] = 1.0 if moved > 0.0 else 0.0
             self.L_hat[i] = L_new
             self.M_hat[i] = p4.spatial_from_pseudo(L_new) if self.update == "exp" else _spatial_unchecked(L_new)
+
+    def _capped_step(self, L: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """law="bounded", update="exp": ``D`` scaled so that one step's affine-invariant length
+        ``|dt L^-1/2 D L^-1/2|_2`` is at most ``2 log c``, the spectral diameter of ``B_c(L0)``
+        (a longer step would leave the set however it pointed; docs/ADAPTATION.md)."""
+        w, U = np.linalg.eigh(L)
+        Si = (U / np.sqrt(w)) @ U.T
+        Y = self.dt * (Si @ D @ Si)
+        length = float(np.max(np.abs(np.linalg.eigvalsh(0.5 * (Y + Y.T)))))
+        cap = 2.0 * np.log(self.bound)
+        return D if length <= cap else D * (cap / length)
 
     def _adapt_diagnostics(self) -> None:
         d = self._diag
         eig = np.linalg.eigvalsh(self.L_hat)
         d["Lhat_norm"][:] = np.linalg.norm(self.L_hat, axis=(1, 2))
         d["Lhat_min_eig"][:] = eig[:, 0]
+        d["bound_margin"][:] = [ib.bound_margin(L, L0, self.bound) for L, L0 in zip(self.L_hat, self.L0)]
+        d["projection_distance"][:] = 0.0
+        d["projection_active"][:] = 0.0
         if self.L_true is not None:
             for i, (L, Lh) in enumerate(zip(self.L_true, self.L_hat)):
                 if eig[i, 0] > 0:
@@ -284,7 +365,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
 
     def gains(self) -> dict:
         g = super().gains()
-        g.update({"gamma": self.gamma, "sigma": self.sigma, "update": self.update})
+        g.update({"gamma": self.gamma, "sigma": self.sigma, "update": self.update, "law": self.law,
+                  "bound": self.bound})
         return g
 
 

@@ -251,6 +251,15 @@ def _realise(spec: StudySpec, robot, resolve: _Resolver) -> tuple[dict, dict | N
         plant["torque_limit"] = lim
         for j, x in enumerate(np.broadcast_to(np.asarray(lim, dtype=float), (n,))):
             cols[f"torque_limit.{joints[j]}"] = float(x)
+    if "initial" in P:  # #12: q(0) = the scenario's q(0) + offsets [deg]
+        f = P["initial"]
+        idx = _names_subset("perturbations.initial.joints", f.get("joints"), joints, "joint")
+        off = np.zeros(n)
+        off[idx] = _item_values(spec, resolve, "initial.offset_deg", f["offset_deg"], [joints[i] for i in idx],
+                                "joint", f.get("per_joint", True))
+        plant["q0_offset_deg"] = off.tolist()
+        for j in range(n):
+            cols[f"initial.offset_deg.{joints[j]}"] = float(off[j])
     return _jsonable(plant), _jsonable(measurement), cols
 
 

@@ -205,11 +205,14 @@ PERTURBATIONS: dict[str, dict[str, str]] = {
     "friction": {"viscous": "value", "coulomb": "value", "per_joint": "bool", "joints": "names"},
     "measurement": {"noise_q": "value", "noise_dq": "value", "delay_ticks": "int"},
     "saturation": {"torque_limit": "value"},
+    # #12: the initial joint angles' offsets from the scenario's start [deg] (not a plant change)
+    "initial": {"offset_deg": "value", "per_joint": "bool", "joints": "names"},
 }
 
 
 _RUN_KEYS = ("scenario", "reference", "reference_options", "duration", "plant", "dt", "substeps",
-             "velocity_bound", "plant_wrench_diagnostics", "timeout")
+             "velocity_bound", "plant_wrench_diagnostics", "timeout",
+             "plant_density")
 
 
 @dataclass(frozen=True)
@@ -361,6 +364,11 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
            "plant_wrench_diagnostics": pwd}
     if "timeout" in run_doc:  # only when given: run ids of older studies stay the same
         run["timeout"] = float(timeout)
+    if "plant_density" in run_doc:  # #12: replaces the scenario's plant density scale
+        rho = run_doc["plant_density"]
+        if not _is_number(rho) or not (math.isfinite(rho) and rho > 0):
+            raise err("run.plant_density", f"expected a density scale > 0, got {rho!r}")
+        run["plant_density"] = float(rho)
 
     # controllers
     raw_c = doc["controllers"]
@@ -435,7 +443,7 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
                     raise err(where, f"expected 3 numbers [m], got {v!r}")
                 fields[k] = tuple(float(x) for x in v)
         main = {"density": "scale", "inertia": "scale", "com": "offset", "congruence": "sigma",
-                "saturation": "torque_limit"}.get(pname)
+                "saturation": "torque_limit", "initial": "offset_deg"}.get(pname)
         if main and main not in fields:
             raise err(f"{path}.{main}", "missing required key")
         if pname == "payload" and ("mass" in fields) == ("mass_fraction" in fields):
