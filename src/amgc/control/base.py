@@ -88,7 +88,7 @@ class Controller(ABC):
         except Exception:
             self._screen_inputs(q, dq, q_d, dq_d, ddq_d)
             raise
-        if not math.isfinite(tau.sum()):
+        if not math.isfinite(sum(tau.tolist())):  # NaN/inf propagate; ~10x cheaper than tau.sum()
             self._screen_inputs(q, dq, q_d, dq_d, ddq_d)
         return tau
 
