@@ -114,3 +114,20 @@ def test_random_gains_never_give_a_traceback(gains, controller, capsys):
         assert len(err.strip().splitlines()) == 1, err
     else:
         json.loads(out.strip().splitlines()[-1])  # the metrics, strict JSON
+
+
+@pytest.mark.parametrize("content", ["garbage", "<foo/>", "<robot name='x'><link name='a'/>"])
+def test_a_bad_urdf_is_one_line(content, tmp_path, capsys):
+    f = tmp_path / "bad.urdf"
+    f.write_text(content)
+    code, _, err = _run(capsys, "info", "--urdf", str(f), "--tip", "a")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "could not parse" in err, err
+
+
+def test_study_out_naming_a_file_is_refused(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[study]\nname = "s"\n[run]\nduration = 0.01\n[[controllers]]\nname = "mgc"\n')
+    taken = tmp_path / "taken"
+    taken.write_text("x")
+    code, _, err = _run(capsys, "study", str(spec), "--out", str(taken), "--workers", "0")
+    assert code == 2 and "--out: expected a directory" in err

@@ -56,7 +56,9 @@ def mimic_joints(path: Path) -> dict[str, str]:
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
-        raise URDFError(f"path: {str(path)!r} is not readable XML: {exc}") from exc
+        raise URDFError(f"path: could not parse {str(path)!r}: not readable XML ({exc})") from exc
+    if root.tag != "robot":
+        raise URDFError(f"path: could not parse {str(path)!r}: expected a <robot> root element, got <{root.tag}>")
     out = {}
     for joint in root.iter("joint"):
         m = joint.find("mimic")
@@ -96,6 +98,7 @@ def robot_from_urdf(
     path = Path(path)
     if not path.is_file():
         raise URDFError(f"path: expected an existing URDF file, got {str(path)!r} (no such file)")
+    mimics = mimic_joints(path)  # also: readable XML with a <robot> root, before Pinocchio's C++ parser
     try:
         model = pin.buildModelFromUrdf(str(path))
     except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
@@ -103,7 +106,6 @@ def robot_from_urdf(
     if not model.existFrame(tip):
         links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
         raise UnknownNameError(f"tip: expected a link or frame of {path.name}, got {tip!r}; links are {links}")
-    mimics = mimic_joints(path)
     tip_frame = model.frames[model.getFrameId(tip)]
     chain = _chain_to(model, tip_frame.parentJoint)
     off_chain = [j for j in range(1, model.njoints) if j not in chain and model.joints[j].nv > 0]
