@@ -429,4 +429,5 @@ def test_shipped_studies_parse(robot):
     for f in files:
         spec = load_spec(f)
         counts[spec.name] = len(plan(spec, robot))
-    assert counts == {"density-mc": 1000, "payload-sweep": 22, "mgc-gain-sweep": 25}
+    assert counts == {"density-mc": 1000, "payload-sweep": 22, "mgc-gain-sweep": 25,
+                      "amgc-random-starts": 300}
