@@ -52,9 +52,13 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
     #: Default adaptation gain; the Euclidean law needs a very different scale (see subclasses).
     DEFAULT_GAMMA = 1e4
 
-    def __init__(self, robot: Robot, *, Lambda=5.0, Kv=2000.0, gamma=None, sigma=0.0, dt=1e-3,
+    def __init__(self, robot: Robot, *, Lambda=None, Kv=None, gamma=None, sigma=0.0, dt=1e-3,
                  plant_wrench_diagnostics: bool = False):
         super().__init__(robot)
+        from amgc.control.defaults import fill_defaults
+
+        law = "lee-natural" if isinstance(self, NaturalAdaptiveController) else "slotine-li"  # #11: scaled defaults
+        Lambda, Kv, gamma = fill_defaults(law, robot, {"Lambda": Lambda, "Kv": Kv, "gamma": gamma}, dt).values()
         n = robot.dof
         self.Lambda = as_array("Lambda", np.broadcast_to(np.asarray(Lambda, dtype=float), (n,)), (n,)).copy()
         Kv = np.asarray(Kv, dtype=float)

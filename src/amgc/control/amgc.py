@@ -78,11 +78,11 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         robot: Robot,
         Gamma=None,
         Kv=None,
-        k_a=0.0,
+        k_a=None,
         Kz=None,
         *,
-        gamma: float = PAPER_GAMMA_ADAPT,
-        sigma: float = PAPER_SIGMA,
+        gamma: float | None = None,
+        sigma: float | None = None,
         L0: np.ndarray | None = None,
         L_hat0: np.ndarray | None = None,
         update: str = "exp",
@@ -91,10 +91,11 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         Kv_per_inertia: float | None = None,
         plant_wrench_diagnostics: bool = True,
     ):
-        from amgc.control.mgc import PAPER_GAMMA, PAPER_KV
+        from amgc.control.defaults import fill_defaults
 
-        super().__init__(robot, PAPER_GAMMA if Gamma is None else Gamma, PAPER_KV if Kv is None else Kv,
-                         k_a, Kz, Kv_per_inertia=Kv_per_inertia,
+        Gamma, Kv, k_a, gamma, sigma = fill_defaults(  # #11: robot-scaled defaults
+            "amgc", robot, {"Gamma": Gamma, "Kv": Kv, "k_a": k_a, "gamma": gamma, "sigma": sigma}, dt).values()
+        super().__init__(robot, Gamma, Kv, k_a, Kz, Kv_per_inertia=Kv_per_inertia,
                          plant_wrench_diagnostics=plant_wrench_diagnostics)
         n = robot.dof
         self.gamma = gamma

@@ -25,14 +25,18 @@ from amgc.model.robot import Robot
 class ComputedTorque(CompiledStep, Controller):
     """Computed-torque control with per-joint gains ``kp`` [1/s^2] and ``kd`` [1/s].
 
-    Defaults: ``kp = omega_n^2``, ``kd = 2 omega_n`` (critically damped) with
-    ``omega_n = 3 rad/s``.
+    Defaults (:mod:`amgc.control.defaults`): ``kp = omega_n^2``, ``kd = 2 omega_n`` (critically
+    damped) with ``omega_n = 3 rad/s`` on the benchmark 4R, the robot's position bandwidth
+    otherwise.
     """
 
     name = "ctc"
 
-    def __init__(self, robot: Robot, kp: float | np.ndarray = 9.0, kd: float | np.ndarray = 6.0):
+    def __init__(self, robot: Robot, kp: float | np.ndarray | None = None, kd: float | np.ndarray | None = None):
         super().__init__(robot)
+        from amgc.control.defaults import fill_defaults
+
+        kp, kd = fill_defaults("ctc", robot, {"kp": kp, "kd": kd}).values()  # #11: robot-scaled defaults
         n = robot.dof
         self.kp = as_array("kp", np.broadcast_to(np.asarray(kp, dtype=float), (n,)), (n,)).copy()
         self.kd = as_array("kd", np.broadcast_to(np.asarray(kd, dtype=float), (n,)), (n,)).copy()

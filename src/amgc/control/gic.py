@@ -161,8 +161,11 @@ class GeometricImpedanceController(CompiledStep, Controller):
 
     name = "gic"
 
-    def __init__(self, robot: Robot, K_p=DEFAULT_KP, K_R=DEFAULT_KR, K_d=DEFAULT_KD):
+    def __init__(self, robot: Robot, K_p=None, K_R=None, K_d=None):
         super().__init__(robot)
+        from amgc.control.defaults import fill_defaults
+
+        K_p, K_R, K_d = fill_defaults("gic", robot, {"K_p": K_p, "K_R": K_R, "K_d": K_d}).values()  # #11
         self.K_p = matrix_gain("K_p", K_p, 3)
         self.K_R = matrix_gain("K_R", K_R, 3)
         self.K_d = matrix_gain("K_d", K_d, 6)

@@ -28,6 +28,7 @@ import numpy as np
 
 from amgc._validation import as_array, nonnegative_scalar, positive_scalar
 from amgc.control.base import Controller
+from amgc.control.defaults import fill_defaults
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
 from amgc.model.robot import Robot, _jit_disabled_by_environment
 
@@ -64,8 +65,9 @@ def _read_only(a: np.ndarray) -> np.ndarray:
 class ModularGeometricController(Controller):
     """MGC: ``Gamma`` (6,) or (n, 6), ``Kv`` scalar, (6, 6) or (n, 6, 6), ``k_a`` scalar or (n,).
 
-    Defaults are the paper's: ``Gamma = diag(30, 30, 30, 20, 0.1, 10)``, ``Kv = 2000 I``,
-    ``k_a = 0``. ``Kz`` (configuration-energy weight, diagnostics only) defaults to ``Kv``.
+    Gains not given come from :mod:`amgc.control.defaults`: the paper's on the benchmark 4R
+    (``Gamma = diag(30, 30, 30, 20, 0.1, 10)``, ``Kv = 2000 I``, ``k_a = 0``), robot-scaled
+    otherwise (docs/GAINS.md). ``Kz`` (configuration-energy weight, diagnostics only) defaults to ``Kv``.
     Set ``plant_wrench_diagnostics=False`` to skip the virtual power flows (saves one plant
     dynamics evaluation per tick).
     """
@@ -75,15 +77,16 @@ class ModularGeometricController(Controller):
     def __init__(
         self,
         robot: Robot,
-        Gamma=PAPER_GAMMA,
-        Kv=PAPER_KV,
-        k_a=0.0,
+        Gamma=None,
+        Kv=None,
+        k_a=None,
         Kz=None,
         *,
         Kv_per_inertia: float | None = None,
         plant_wrench_diagnostics: bool = True,
     ):
         super().__init__(robot)
+        Gamma, Kv, k_a = fill_defaults("mgc", robot, {"Gamma": Gamma, "Kv": Kv, "k_a": k_a}).values()  # #11
         n = robot.dof
         self.Gamma = _per_body("Gamma", Gamma, n, (6,))
         if Kv_per_inertia is not None:  # K_v,i = kappa M_i: a uniform velocity bandwidth [1/s]

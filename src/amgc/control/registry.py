@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from amgc.control.base import Controller
 from amgc.errors import UnknownNameError
@@ -55,10 +55,24 @@ CONTROLLERS: dict[str, Callable[..., Controller]] = {"mgc": _mgc, "amgc": _amgc,
                                                   "slotine-li": _slotine_li, "lee-natural": _lee_natural}
 
 
-def make_controller(name: str, robot: Robot, **gains) -> Controller:
-    """A controller called ``name`` for the model ``robot`` with optional ``gains``."""
+#: Controllers whose constructor takes the control period ``dt`` (their adaptation step).
+_TAKES_DT = ("amgc", "slotine-li", "lee-natural")
+
+
+def make_controller(name: str, robot: Robot, *, dt: float | None = None, **gains) -> Controller:
+    """A controller called ``name`` for the model ``robot`` with optional ``gains``.
+
+    ``dt`` is the control period [s] the controller will run at: gains not given get the
+    robot-scaled defaults for that period (:mod:`amgc.control.defaults`; the constructors
+    assume 1 ms), and the adaptive controllers get it as their step."""
     try:
         factory = CONTROLLERS[name]
     except KeyError:
         raise UnknownNameError(f"controller: expected one of {list(CONTROLLERS)}, got {name!r}") from None
+    if dt is not None:
+        from amgc.control.defaults import default_gains
+
+        if name in _TAKES_DT:
+            gains.setdefault("dt", dt)
+        gains = {**default_gains(name, robot, dt), **gains}
     return factory(robot, **gains)

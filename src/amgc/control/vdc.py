@@ -218,13 +218,16 @@ class VirtualDecompositionController(CompiledStep, Controller):
     def __init__(
         self,
         robot: Robot,
-        lam: float | np.ndarray = DEFAULT_LAMBDA,
-        Kv: float | np.ndarray = DEFAULT_KV,
-        k_a: float | np.ndarray = 0.0,
+        lam: float | np.ndarray | None = None,
+        Kv: float | np.ndarray | None = None,
+        k_a: float | np.ndarray | None = None,
         *,
         coriolis: str = "zhu",
     ):
         super().__init__(robot)
+        from amgc.control.defaults import fill_defaults
+
+        lam, Kv, k_a = fill_defaults("vdc", robot, {"lam": lam, "Kv": Kv, "k_a": k_a}).values()  # #11
         n = robot.dof
         self.lam = per_joint_gain("lam", lam, n, positive=True)
         self.Kv = _per_body_gain("Kv", Kv, n)

@@ -972,11 +972,9 @@ def make_reference(name: str, robot: Robot, **kwargs: Any) -> Reference:
 
 
 def default_home(robot: Robot) -> np.ndarray:
-    """A home configuration (n,) for ``joint-sine`` / ``pose-circle`` when none is given: the
-    midpoint of each joint's finite position limits, zero where a joint is unlimited."""
-    home = np.zeros(robot.dof)
-    for i, joint in enumerate(robot.joints):
-        lo, hi = joint.position_limits
-        if np.isfinite(lo) and np.isfinite(hi):
-            home[i] = 0.5 * (lo + hi)
-    return home
+    """A home configuration (n,) for ``joint-sine`` / ``pose-circle`` / ``position-circle`` when
+    none is given: the well-conditioned configuration inside the joint limits of
+    :func:`amgc.model.home.default_home` (zeros for the benchmark 4R, as always)."""
+    from amgc.model.home import default_home as _home
+
+    return _home(robot)

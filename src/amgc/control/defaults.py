@@ -1,0 +1,197 @@
+"""Robot-scaled default gains for every controller (docs/GAINS.md has the derivation).
+
+A controller calls :func:`fill_defaults` for the gains its caller did not give. The benchmark
+heavy-duty 4R (:func:`amgc.model.home.is_benchmark_4r`) gets the paper's gains, exactly as
+before (the reproduction does not change by a digit); every other robot gets gains scaled by
+its own inertia, reach and control period:
+
+- bandwidths [1/s]: ``kappa = min(N_ARM sqrt(g/l), C_DT/dt)`` for the velocity loop and
+  ``lam = kappa/2`` for the position loop (``l`` = :func:`amgc.model.home.reach`,
+  ``g = |gravity|`` or 9.81 without gravity; ``N_ARM = 6``, ``C_DT = 0.05``);
+- body-level velocity gains ``K_v,i = kappa M_i`` and joint-level ``k_a,i = kappa I_m,i``, so
+  that the joint-space damping is ``kappa M(q)`` at every ``q`` (for MGC, AMGC, VDC): one
+  velocity bandwidth for a 50 g wrist and a 500 kg shoulder alike;
+- joint-space laws (CTC, Slotine-Li, Lee-Kwon-Park): ``k_p = lam^2``, ``k_d = 2 lam`` (CTC),
+  ``Lambda = lam`` and a scalar ``K_v = k 1_6`` with ``k`` chosen so that the fastest mode of
+  ``M(q_home)^-1 sum_i J_i^T K_v J_i`` is ``kappa``;
+- task-space GIC: ``K_d = 2 kappa Lambda_x``, ``K_p = lam kappa Lambda_x,vv``,
+  ``K_R = lam kappa Lambda_x,ww / 2`` with ``Lambda_x = (J M^-1 J^T)^+`` the tip's operational
+  inertia at home (regularised to be positive definite);
+- adaptation gains: ``gamma`` has units of energy, so it is the paper's value scaled by the
+  arm's potential-energy scale ``E = m g l`` relative to the 4R's; the Euclidean Slotine-Li
+  gain also by ``(m_4R/m)^2`` (its parameters are in kg, kg m, kg m^2). ``sigma`` (a rate) is
+  the paper's.
+
+``dt`` is the control period [s]: a controller that has none uses :data:`DEFAULT_DT` (1 ms,
+the closed loop's default); :func:`amgc.control.registry.make_controller` passes the run's.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from amgc.model.home import default_home, is_benchmark_4r, reach
+from amgc.model.robot import Robot
+
+#: Control period assumed when a controller is given none [s].
+DEFAULT_DT = 1e-3
+#: Velocity bandwidth as a multiple of the arm's pendulum frequency ``sqrt(g/l)``.
+N_ARM = 6.0
+#: Largest velocity bandwidth times the control period (discrete pole ``1 - kappa dt >= 0.95``).
+C_DT = 0.05
+#: Position bandwidth over velocity bandwidth.
+POSITION_RATIO = 0.5
+
+# The benchmark 4R's scales (the anchors of the adaptation-gain rule), computed once.
+_REF_MASS = 9350.0
+
+
+def bandwidths(robot: Robot, dt: float = DEFAULT_DT) -> tuple[float, float]:
+    """``(kappa, lam)``: velocity- and position-loop bandwidths [1/s] for ``robot`` at ``dt``."""
+    g = float(np.linalg.norm(robot.gravity)) or 9.81
+    kappa = min(N_ARM * np.sqrt(g / reach(robot)), C_DT / float(dt))
+    return kappa, POSITION_RATIO * kappa
+
+
+def _energy(robot: Robot) -> float:
+    """Potential-energy scale ``m g l`` [J]."""
+    g = float(np.linalg.norm(robot.gravity)) or 9.81
+    return robot.total_mass * g * reach(robot)
+
+
+@lru_cache(maxsize=1)
+def _ref_energy() -> float:
+    from amgc.model.robots import heavy_duty_4r
+
+    return _energy(heavy_duty_4r())
+
+
+def _body_jacobians(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Body Jacobians ``J_i`` (n, 6, n) of every body frame at ``q``."""
+    from amgc.lie import se3
+
+    data = robot.kinematics(q, robot.create_data())
+    n = robot.dof
+    J = np.zeros((n, 6, n))
+    for i in range(n):
+        T_inv = se3.inverse(data.T_world[i])
+        for j in range(i + 1):
+            J[i, :, j] = se3.Ad(T_inv @ data.T_world[j]) @ robot.screws[j]
+    return J
+
+
+def _home(robot: Robot) -> np.ndarray:
+    cache = robot.__dict__.get("_default_home")
+    if cache is None:
+        cache = default_home(robot)
+        cache.setflags(write=False)
+        object.__setattr__(robot, "_default_home", cache)
+    return cache
+
+
+def _joint_space_kv(robot: Robot, kappa: float) -> float:
+    """Scalar ``k`` with ``lambda_max(M^-1 sum J_i^T (k 1) J_i) = kappa`` at home."""
+    q = _home(robot)
+    J = _body_jacobians(robot, q)
+    D1 = np.einsum("kai,kaj->ij", J, J)
+    M = robot.mass_matrix(q)
+    fastest = float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, D1)))))
+    return kappa / fastest
+
+
+def _operational_inertia(robot: Robot) -> np.ndarray:
+    """Tip operational inertia ``(J M^-1 J^T)^+`` (6, 6) at home, ``(omega, v)`` order, plus
+    1e-3 of its mean eigenvalue so that it is positive definite for arms with < 6 joints."""
+    q = _home(robot)
+    J = robot.body_jacobian(q)
+    M = robot.mass_matrix(q)
+    Lx = np.linalg.pinv(J @ np.linalg.solve(M, J.T), rcond=1e-10)
+    Lx = 0.5 * (Lx + Lx.T)
+    w = np.linalg.eigvalsh(Lx)
+    Lx += (1e-3 * max(float(w.mean()), 1e-12) - min(float(w.min()), 0.0)) * np.eye(6)
+    return Lx
+
+
+def paper_gains(controller: str) -> dict[str, Any]:
+    """The gains the package has always used on the benchmark 4R (the paper's, and the
+    benchmark defaults of docs/BENCHMARK.md §4)."""
+    from amgc.control.adaptive_baselines import NaturalAdaptiveController, SlotineLiController
+    from amgc.control.amgc import PAPER_GAMMA_ADAPT, PAPER_SIGMA
+    from amgc.control.gic import DEFAULT_KD, DEFAULT_KP, DEFAULT_KR
+    from amgc.control.mgc import PAPER_GAMMA, PAPER_KV
+    from amgc.control.vdc import DEFAULT_KV, DEFAULT_LAMBDA
+
+    table = {
+        "mgc": {"Gamma": PAPER_GAMMA, "Kv": PAPER_KV, "k_a": 0.0},
+        "amgc": {"Gamma": PAPER_GAMMA, "Kv": PAPER_KV, "k_a": 0.0, "gamma": PAPER_GAMMA_ADAPT, "sigma": PAPER_SIGMA},
+        "vdc": {"lam": DEFAULT_LAMBDA, "Kv": DEFAULT_KV, "k_a": 0.0},
+        "gic": {"K_p": DEFAULT_KP, "K_R": DEFAULT_KR, "K_d": DEFAULT_KD},
+        "ctc": {"kp": 9.0, "kd": 6.0},
+        "slotine-li": {"Lambda": 5.0, "Kv": 2000.0, "gamma": SlotineLiController.DEFAULT_GAMMA},
+        "lee-natural": {"Lambda": 5.0, "Kv": 2000.0, "gamma": NaturalAdaptiveController.DEFAULT_GAMMA},
+    }
+    return dict(table[controller])
+
+
+def scaled_gains(controller: str, robot: Robot, dt: float = DEFAULT_DT) -> dict[str, Any]:
+    """The robot-scaled gains of ``controller`` (module docstring) for any robot."""
+    kappa, lam = bandwidths(robot, dt)
+    Kv_bodies = kappa * robot.spatial_inertias
+    k_a = kappa * robot.armature
+    energy_ratio = _energy(robot) / _ref_energy()
+    if controller in ("mgc", "amgc"):
+        out: dict[str, Any] = {"Gamma": np.full(6, lam), "Kv": Kv_bodies, "k_a": k_a}
+        if controller == "amgc":
+            from amgc.control.amgc import PAPER_GAMMA_ADAPT, PAPER_SIGMA
+
+            out.update(gamma=PAPER_GAMMA_ADAPT * energy_ratio, sigma=PAPER_SIGMA)
+        return out
+    if controller == "vdc":
+        return {"lam": lam, "Kv": Kv_bodies, "k_a": k_a}
+    if controller == "ctc":
+        return {"kp": lam * lam, "kd": 2.0 * lam}
+    if controller == "gic":
+        Lx = _operational_inertia(robot)
+        return {"K_p": lam * kappa * Lx[3:, 3:], "K_R": 0.5 * lam * kappa * Lx[:3, :3], "K_d": 2.0 * kappa * Lx}
+    if controller in ("slotine-li", "lee-natural"):
+        from amgc.control.adaptive_baselines import NaturalAdaptiveController, SlotineLiController
+
+        if controller == "slotine-li":
+            gamma = SlotineLiController.DEFAULT_GAMMA * energy_ratio * (_REF_MASS / robot.total_mass) ** 2
+        else:
+            gamma = NaturalAdaptiveController.DEFAULT_GAMMA * energy_ratio
+        return {"Lambda": lam, "Kv": _joint_space_kv(robot, kappa), "gamma": gamma}
+    raise KeyError(controller)
+
+
+def default_gains(controller: str, robot: Robot, dt: float | None = None) -> dict[str, Any]:
+    """Default gains of ``controller`` (a registry name) for ``robot`` at control period ``dt``:
+    the paper's on the benchmark 4R, :func:`scaled_gains` otherwise."""
+    if is_benchmark_4r(robot):
+        return paper_gains(controller)
+    return scaled_gains(controller, robot, DEFAULT_DT if dt is None else dt)
+
+
+def fill_defaults(controller: str, robot: Robot, given: dict[str, Any], dt: float | None = None) -> dict[str, Any]:
+    """``given`` with every entry that is ``None`` replaced by its :func:`default_gains` value
+    (computed only if some entry is missing)."""
+    if all(v is not None for v in given.values()):
+        return dict(given)
+    defaults = default_gains(controller, robot, dt)
+    return {k: (defaults[k] if v is None and k in defaults else v) for k, v in given.items()}
+
+
+__all__ = [
+    "C_DT",
+    "DEFAULT_DT",
+    "N_ARM",
+    "POSITION_RATIO",
+    "bandwidths",
+    "default_gains",
+    "fill_defaults",
+    "paper_gains",
+    "scaled_gains",
+]

@@ -1,0 +1,131 @@
+"""Default home configuration of any serial arm, and the robot's characteristic scales.
+
+A home is where a default reference starts and where the robot-scaled default gains
+(:mod:`amgc.control.defaults`) evaluate the arm's inertia. It must be well conditioned (far
+from singularities) and inside the joint limits with a margin. :func:`default_home` finds it
+deterministically by maximising the log-manipulability of the tip task (the full tip twist for
+arms with 6 or more joints, the tip's linear velocity for fewer; linear rows divided by the
+reach so that the measure has no units) inside the joint limits shrunk by a margin, with a
+penalty on static torques above half of the effort limits and a weak pull to the middle of
+the box (it fixes the joints manipulability ignores, such as the base yaw). The search is a fixed-seed sample
+of the box followed by bounded quasi-Newton refinement of the best samples (scipy), so the
+same robot always gets the same home.
+
+The benchmark 4R of docs/BENCHMARK.md keeps its historical home (zeros: it has no limits) so
+every existing result with it is unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from amgc.model.robot import Robot
+
+#: Fraction of each finite joint range kept free at both ends of the home search.
+LIMIT_MARGIN = 0.1
+
+
+def reach(robot: Robot) -> float:
+    """Length scale of the chain [m]: the sum of the link offsets ``|p(T_{i-1,i}(0))|`` and the
+    tip offset (an upper bound of the distance from the first joint to the tip), at least 1 mm.
+    Cached on the (immutable) robot."""
+    cached = robot.__dict__.get("_reach")
+    if cached is not None:
+        return cached
+    lengths = [np.linalg.norm(b.T_parent_body_zero[:3, 3]) for b in robot.bodies[1:]]
+    lengths.append(np.linalg.norm(robot.T_last_tip[:3, 3]))
+    # revolute axes through points off the frame origin lengthen the lever arms too
+    lengths += [np.linalg.norm(np.cross(b.screw[:3], b.screw[3:])) for b in robot.bodies]
+    value = max(float(np.sum(lengths)), 1e-3)
+    object.__setattr__(robot, "_reach", value)
+    return value
+
+
+def is_benchmark_4r(robot: Robot) -> bool:
+    """Whether ``robot`` has the kinematics and gravity of the benchmark heavy-duty 4R (any link
+    densities, any base pose): such a robot keeps the paper's gains and its historical defaults."""
+    if robot.dof != 4:
+        return False
+    from amgc.model.robots import heavy_duty_4r
+
+    ref = heavy_duty_4r()
+    R0 = robot.bodies[0].T_parent_body_zero[:3, :3]
+    same = np.allclose(robot.T_last_tip, ref.T_last_tip) and np.allclose(R0.T @ robot.gravity, ref.gravity)
+    for k, (b, rb) in enumerate(zip(robot.bodies, ref.bodies)):
+        same = same and np.allclose(b.screw, rb.screw)
+        if k:  # the first placement is the base pose
+            same = same and np.allclose(b.T_parent_body_zero, rb.T_parent_body_zero)
+    return bool(same)
+
+
+def task_rows(robot: Robot) -> slice:
+    """Rows of the tip body Jacobian ``(omega, v)`` a default reference controls: all six for
+    arms with 6 or more joints, the linear velocity (rows 3..5) otherwise."""
+    return slice(0, 6) if robot.dof >= 6 else slice(3, 6)
+
+
+def search_box(robot: Robot, margin: float = LIMIT_MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (n,), (n,) of the home search: finite limits shrunk by ``margin`` of their range
+    at both ends; unlimited revolute joints in ``[-pi, pi]``, unlimited prismatic joints in
+    ``[-0.1, 0.1] reach``."""
+    n = robot.dof
+    lo, hi = np.empty(n), np.empty(n)
+    ell = reach(robot)
+    for i, j in enumerate(robot.joints):
+        a, b = j.position_limits
+        if np.isfinite(a) and np.isfinite(b) and b > a:
+            d = margin * (b - a)
+            lo[i], hi[i] = a + d, b - d
+        else:
+            w = np.pi if j.kind == "revolute" else 0.1 * ell
+            lo[i] = a if np.isfinite(a) else (b - 2 * w if np.isfinite(b) else -w)
+            hi[i] = b if np.isfinite(b) else lo[i] + 2 * w
+    return lo, hi
+
+
+def conditioning(robot: Robot, q: np.ndarray, data=None) -> float:
+    """Log-manipulability of the default task at ``q``: ``sum_k log sigma_k`` of the task rows of
+    the tip body Jacobian, linear rows divided by :func:`reach` (dimensionless)."""
+    J = robot.body_jacobian(q, data)
+    J[3:] *= 1.0 / reach(robot)
+    s = np.linalg.svd(J[task_rows(robot)], compute_uv=False)
+    return float(np.sum(np.log(np.maximum(s, 1e-300))))
+
+
+def _objective(robot: Robot, q: np.ndarray, data, effort: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    # a weak pull to the middle of the box picks the joints manipulability ignores (base yaw)
+    value = conditioning(robot, q, data) - 0.1 * float(np.sum(((q - 0.5 * (lo + hi)) / (hi - lo)) ** 2))
+    if np.any(np.isfinite(effort)):
+        G = robot.gravity_torques(q, data)
+        ratio = np.where(np.isfinite(effort), np.abs(G) / effort, 0.0)
+        value -= 100.0 * float(np.sum(np.maximum(ratio - 0.5, 0.0) ** 2))
+    return value
+
+
+def default_home(robot: Robot, *, margin: float = LIMIT_MARGIN, samples: int = 256, seed: int = 0) -> np.ndarray:
+    """A well-conditioned home (n,) [rad or m] inside the joint limits (module docstring).
+
+    Deterministic for a given robot, ``margin``, ``samples`` and ``seed``. The benchmark 4R
+    (:func:`is_benchmark_4r`) keeps its historical home, the middle of its (infinite) limits:
+    zeros."""
+    if is_benchmark_4r(robot):
+        return np.zeros(robot.dof)
+    from scipy.optimize import minimize
+
+    lo, hi = search_box(robot, margin)
+    data = robot.create_data()
+    effort = np.array([j.effort_limit for j in robot.joints], dtype=float)
+    rng = np.random.default_rng(seed)
+    mid = 0.5 * (lo + hi)
+    candidates = np.vstack([mid, lo + (hi - lo) * rng.uniform(size=(samples, robot.dof))])
+    scores = np.array([_objective(robot, q, data, effort, lo, hi) for q in candidates])
+    best_q, best = candidates[int(np.argmax(scores))], float(scores.max())
+    for k in np.argsort(-scores)[:3]:
+        res = minimize(lambda q: -_objective(robot, q, data, effort, lo, hi), candidates[k], method="L-BFGS-B",
+                       bounds=list(zip(lo, hi)), options={"maxiter": 60})
+        if np.all(np.isfinite(res.x)) and -res.fun > best:
+            best_q, best = np.clip(res.x, lo, hi), -float(res.fun)
+    return np.asarray(best_q, dtype=float)
+
+
+__all__ = ["LIMIT_MARGIN", "conditioning", "default_home", "is_benchmark_4r", "reach", "search_box", "task_rows"]
