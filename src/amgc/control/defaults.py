@@ -14,13 +14,17 @@ its own inertia, reach and control period:
 - joint-space laws (CTC, Slotine-Li, Lee-Kwon-Park): ``k_p = lam^2``, ``k_d = 2 lam`` (CTC),
   ``Lambda = lam`` and a scalar ``K_v = k 1_6`` with ``k`` chosen so that the fastest mode of
   ``M(q_home)^-1 sum_i J_i^T K_v J_i`` is ``kappa``;
-- task-space GIC: ``K_d = 2 kappa Lambda_x``, ``K_p = lam kappa Lambda_x,vv``,
-  ``K_R = lam kappa Lambda_x,ww / 2`` with ``Lambda_x = (J M^-1 J^T)^+`` the tip's operational
-  inertia at home (regularised to be positive definite);
+- task-space GIC: ``K_d = 2 kappa A^+``, ``K_p = lam kappa A_vv^+``, ``K_R = lam kappa A_ww^+ / 2``
+  (small-angle stiffness ``lam kappa A_ww^+``) with ``A = J M^-1 J^T`` at home, so ``A^+`` is
+  the tip's operational inertia and ``A_vv^+``, ``A_ww^+`` the inertias of a pure translation /
+  rotation (regularised to be positive definite);
 - adaptation gains: ``gamma`` has units of energy, so it is the paper's value scaled by the
-  arm's potential-energy scale ``E = m g l`` relative to the 4R's; the Euclidean Slotine-Li
-  gain also by ``(m_4R/m)^2`` (its parameters are in kg, kg m, kg m^2). ``sigma`` (a rate) is
-  the paper's.
+  arm's potential-energy scale ``E = m g l`` relative to the 4R's (AMGC, Lee-Kwon-Park); the
+  Euclidean Slotine-Li update couples with the velocity loop as an oscillator of frequency
+  ``w_a = sqrt(lambda_max(Y^T M^-1 Y)/gamma)`` (``Y`` the static joint-torque regressor at
+  home), which the discrete update keeps stable only for ``w_a dt`` well below 1:
+  ``gamma = lambda_max(Y^T M^-1 Y) (dt/C_ADAPT)^2`` with ``C_ADAPT = 0.1`` (1.2e-4 on the 4R,
+  whose paper-scale value is 1e-4). ``sigma`` (a rate) is the paper's.
 
 ``dt`` is the control period [s]: a controller that has none uses :data:`DEFAULT_DT` (1 ms,
 the closed loop's default); :func:`amgc.control.registry.make_controller` passes the run's.
@@ -42,11 +46,11 @@ DEFAULT_DT = 1e-3
 N_ARM = 6.0
 #: Largest velocity bandwidth times the control period (discrete pole ``1 - kappa dt >= 0.95``).
 C_DT = 0.05
+#: Slotine-Li: the adaptation loop's frequency ``sqrt(lambda_max(Y^T M^-1 Y)/gamma)`` times dt.
+C_ADAPT = 0.1
 #: Position bandwidth over velocity bandwidth.
 POSITION_RATIO = 0.5
 
-# The benchmark 4R's scales (the anchors of the adaptation-gain rule), computed once.
-_REF_MASS = 9350.0
 
 
 def bandwidths(robot: Robot, dt: float = DEFAULT_DT) -> tuple[float, float]:
@@ -102,17 +106,39 @@ def _joint_space_kv(robot: Robot, kappa: float) -> float:
     return kappa / fastest
 
 
-def _operational_inertia(robot: Robot) -> np.ndarray:
-    """Tip operational inertia ``(J M^-1 J^T)^+`` (6, 6) at home, ``(omega, v)`` order, plus
-    1e-3 of its mean eigenvalue so that it is positive definite for arms with < 6 joints."""
+def _spd_inverse(A: np.ndarray) -> np.ndarray:
+    """``A^+`` of a symmetric PSD ``A``, plus 1e-3 of its mean eigenvalue (positive definite even
+    where ``A`` is rank deficient: arms with fewer than 6 joints)."""
+    X = np.linalg.pinv(A, rcond=1e-10, hermitian=True)
+    X = 0.5 * (X + X.T)
+    w = np.linalg.eigvalsh(X)
+    return X + (1e-3 * max(float(w.mean()), 1e-12) - min(float(w.min()), 0.0)) * np.eye(len(X))
+
+
+def _operational_inertias(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """At home, with ``A = J M^-1 J^T`` (tip body Jacobian, ``(omega, v)`` order): the tip's
+    operational inertia ``A^+`` (6, 6) and the inverses of the angular and linear blocks,
+    ``A_ww^+``, ``A_vv^+`` (3, 3) (the inertia felt by a pure rotation / translation with the
+    other free: ``J_v^T A_vv^-1 J_v <= M``, so a stiffness on each block stays within ``M``)."""
     q = _home(robot)
     J = robot.body_jacobian(q)
-    M = robot.mass_matrix(q)
-    Lx = np.linalg.pinv(J @ np.linalg.solve(M, J.T), rcond=1e-10)
-    Lx = 0.5 * (Lx + Lx.T)
-    w = np.linalg.eigvalsh(Lx)
-    Lx += (1e-3 * max(float(w.mean()), 1e-12) - min(float(w.min()), 0.0)) * np.eye(6)
-    return Lx
+    A = J @ np.linalg.solve(robot.mass_matrix(q), J.T)
+    A = 0.5 * (A + A.T)
+    return _spd_inverse(A), _spd_inverse(A[:3, :3]), _spd_inverse(A[3:, 3:])
+
+
+def _regressor_scale(robot: Robot) -> float:
+    """``lambda_max(Y^T M^-1 Y)`` at home [(1/s^2) J], ``Y`` (n, 10n) the static (gravity)
+    joint-torque regressor (Pinocchio's), ``M`` the joint-space inertia."""
+    import pinocchio as pin
+
+    from amgc.model.pinocchio_bridge import to_pinocchio
+
+    q = _home(robot)
+    model = to_pinocchio(robot)
+    z = np.zeros(robot.dof)
+    Y = np.array(pin.computeJointTorqueRegressor(model, model.createData(), q, z, z))
+    return max(float(np.linalg.eigvalsh(Y.T @ np.linalg.solve(robot.mass_matrix(q), Y)).max()), 1e-300)
 
 
 def paper_gains(controller: str) -> dict[str, Any]:
@@ -154,13 +180,13 @@ def scaled_gains(controller: str, robot: Robot, dt: float = DEFAULT_DT) -> dict[
     if controller == "ctc":
         return {"kp": lam * lam, "kd": 2.0 * lam}
     if controller == "gic":
-        Lx = _operational_inertia(robot)
-        return {"K_p": lam * kappa * Lx[3:, 3:], "K_R": 0.5 * lam * kappa * Lx[:3, :3], "K_d": 2.0 * kappa * Lx}
+        Lx, Lw, Lv = _operational_inertias(robot)
+        return {"K_p": lam * kappa * Lv, "K_R": 0.5 * lam * kappa * Lw, "K_d": 2.0 * kappa * Lx}
     if controller in ("slotine-li", "lee-natural"):
-        from amgc.control.adaptive_baselines import NaturalAdaptiveController, SlotineLiController
+        from amgc.control.adaptive_baselines import NaturalAdaptiveController
 
         if controller == "slotine-li":
-            gamma = SlotineLiController.DEFAULT_GAMMA * energy_ratio * (_REF_MASS / robot.total_mass) ** 2
+            gamma = _regressor_scale(robot) * (dt / C_ADAPT) ** 2
         else:
             gamma = NaturalAdaptiveController.DEFAULT_GAMMA * energy_ratio
         return {"Lambda": lam, "Kv": _joint_space_kv(robot, kappa), "gamma": gamma}

@@ -60,8 +60,12 @@ __all__ = [
     "PaperLiteralReference",
     "JointSineReference",
     "PoseCircleReference",
+    "PositionCircleReference",
     "REFERENCE_NAMES",
     "make_reference",
+    "default_home",
+    "default_reference",
+    "default_reference_name",
 ]
 
 
@@ -739,6 +743,8 @@ class PoseCircleReference(Reference):
     """
 
     name: ClassVar[str] = "pose-circle"
+    _min_dof: ClassVar[int] = 6
+    _task: ClassVar[str] = "holds a full SE(3) tip pose"
 
     def __init__(
         self,
@@ -771,10 +777,11 @@ class PoseCircleReference(Reference):
         """
         super().__init__(robot, check_limits=check_limits)
         n = robot.dof
-        if n < 6:
+        if n < self._min_dof:
             raise InputError(
-                f"robot: the {self.name!r} reference holds a full SE(3) tip pose and needs at"
-                f" least 6 joints, got {robot.name!r} with {n}"
+                f"robot: the {self.name!r} reference {self._task} and needs at least"
+                f" {self._min_dof} joints, got {robot.name!r} with {n}"
+                + ("; use 'position-circle' (tip position only)" if n >= 3 else "; use 'joint-sine'")
             )
         self.q_home = as_array("q_home", q_home, (n,)).copy()
         self.radius = nonnegative_scalar("radius", radius)
@@ -891,7 +898,7 @@ class PoseCircleReference(Reference):
         if sigma[k] < self.singularity_threshold:
             raise self._fail(
                 f"{target} is too close to a singularity (sigma_min(J) = {sigma[k]:.2e} <"
-                f" {self.singularity_threshold:.1e})"
+                f" {self.singularity_threshold:.1e}); choose another start with --home (q_home)"
             )
         raise self._fail(
             f"{target} cannot be tracked by the differential IK (pose error {err[k]:.2e} >"
@@ -945,6 +952,110 @@ class PoseCircleReference(Reference):
 
 
 # ============================================================================================
+# Position circle (arms with 3 to 5 joints): the tip position follows the circle
+# ============================================================================================
+
+
+@dataclass
+class _PositionTerms:
+    """Terms of the position-task IK right-hand side at (theta, t), batched over N."""
+
+    J: np.ndarray  # (N, 6, n) tip body Jacobian
+    Jp: np.ndarray  # (N, 3, n) world linear-velocity Jacobian R_t J_v
+    Jpinv: np.ndarray  # (N, n, 3) damped pseudo-inverse
+    Minv: np.ndarray  # (N, 3, 3)
+    e: np.ndarray  # (N, 3) p_d - p [m]
+    dp_d: np.ndarray  # (N, 3)
+    ddp_d: np.ndarray  # (N, 3)
+    y: np.ndarray  # (N, 3) dp_d + K_e e
+    z: np.ndarray  # (N, n) k_n (q_home - theta)
+    dq: np.ndarray  # (N, n)
+    R_t: np.ndarray  # (N, 3, 3)
+    p_t: np.ndarray  # (N, 3)
+
+
+class PositionCircleReference(PoseCircleReference):
+    """The tip *position* on the circle of :class:`PoseCircleReference`, for arms that cannot
+    hold a full pose (``name = "position-circle"``, 3 or more joints).
+
+    Joint trajectory: the closed-loop differential IK ODE on the world tip position
+
+        ``dtheta = J_p^+ (dp_d + K_e (p_d - p)) + (I - J_p^+ J_p) k_n (q_home - theta)``,
+
+    ``J_p = R_tip J_v`` (3, n) the world linear-velocity Jacobian, ``J_p^+`` its damped
+    pseudo-inverse; the position error obeys ``de/dt = -K_e e`` (exact tracking from
+    ``q_home``). The orientation is not a task: it is left free, and the redundant joints
+    (if any) are pulled toward ``q_home``, which keeps it near the home orientation.
+    ``ddtheta^d`` is the exact derivative along the solution (``dJ_p = R (w^ J_v + dJ_v)``,
+    ``w = J_w dtheta``). Same parameters and checks as :class:`PoseCircleReference` (the
+    singularity check on ``sigma_min(J_p)`` [m], the tolerance on ``|p_d - p|`` [m]).
+    """
+
+    name: ClassVar[str] = "position-circle"
+    _min_dof: ClassVar[int] = 3
+    _task: ClassVar[str] = "moves the tip position"
+
+    def _circle(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World ``p_d``, ``dp_d``, ``ddp_d`` (N, 3) at times ``t`` (N,)."""
+        om = 2.0 * np.pi / self.period
+        c, s = np.cos(om * t)[:, None], np.sin(om * t)[:, None]
+        r = self.radius
+        p = self.T_home[:3, 3] + r * (c - 1.0) * self.u + r * s * self.w
+        dp = r * om * (-s * self.u + c * self.w)
+        ddp = -r * om * om * (c * self.u + s * self.w)
+        return p, dp, ddp
+
+    def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _PositionTerms:
+        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)  # noqa: E731
+        R_b, p_b, R_t, p_t = self._kin.forward(Q)
+        J = self._kin.body_jacobian(R_b, p_b, R_t, p_t)
+        Jp = R_t @ J[:, 3:]
+        p_d, dp_d, ddp_d = self._circle(t)
+        e = p_d - p_t
+        y = dp_d + self.pose_gain * e
+        Minv = np.linalg.inv(Jp @ Jp.transpose(0, 2, 1) + (self.damping**2) * np.eye(3))
+        Jpinv = Jp.transpose(0, 2, 1) @ Minv
+        z = self.nullspace_gain * (self.q_home - Q)
+        dq = mv(Jpinv, y) + z - mv(Jpinv, mv(Jp, z))
+        return _PositionTerms(J, Jp, Jpinv, Minv, e, dp_d, ddp_d, y, z, dq, R_t, p_t)
+
+    def _ddq(self, Q: np.ndarray, t: np.ndarray, r: _PositionTerms) -> np.ndarray:
+        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)  # noqa: E731
+        dq = r.dq
+        Jd = _jacobian_dot(r.J, dq)
+        w = mv(r.J[:, :3], dq)  # body angular velocity of the tip: dR/dt = R w^
+        W = np.zeros((len(w), 3, 3))
+        W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+        W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+        dJp = r.R_t @ (W @ r.J[:, 3:] + Jd[:, 3:])
+        dy = r.ddp_d + self.pose_gain * (r.dp_d - mv(r.Jp, dq))
+        dJpT = dJp.transpose(0, 2, 1)
+        Md = dJp @ r.Jp.transpose(0, 2, 1) + r.Jp @ dJpT
+        dJpinv = dJpT @ r.Minv - r.Jpinv @ Md @ r.Minv
+        z, dz = r.z, -self.nullspace_gain * dq
+        d_null = dz - mv(dJpinv, mv(r.Jp, z)) - mv(r.Jpinv, mv(dJp, z)) - mv(r.Jpinv, mv(r.Jp, dz))
+        return mv(dJpinv, r.y) + mv(r.Jpinv, dy) + d_null
+
+    def _check_state(self, t: np.ndarray, r: _PositionTerms, T_d: np.ndarray) -> None:
+        sigma = np.linalg.svd(r.Jp, compute_uv=False)[:, -1]
+        err = np.linalg.norm(r.e, axis=1)
+        bad = (sigma < self.singularity_threshold) | ~(err <= self.pose_tolerance)
+        if not np.any(bad):
+            return
+        k = int(np.flatnonzero(bad)[0])
+        target = f"target position {_fmt_vec(T_d[k, :3, 3])} m at t = {t[k]:.3f} s"
+        if sigma[k] < self.singularity_threshold:
+            raise self._fail(
+                f"{target} is too close to a singularity (sigma_min(J_p) = {sigma[k]:.2e} m <"
+                f" {self.singularity_threshold:.1e} m); choose another start with --home (q_home)"
+            )
+        raise self._fail(
+            f"{target} cannot be tracked by the differential IK (position error {err[k]:.2e} m >"
+            f" {self.pose_tolerance:.1e} m; target out of reach?)"
+        )
+
+
+# ============================================================================================
 # Factory
 # ============================================================================================
 
@@ -953,6 +1064,7 @@ _REGISTRY: dict[str, type[Reference]] = {
     "paper-literal": PaperLiteralReference,
     "joint-sine": JointSineReference,
     "pose-circle": PoseCircleReference,
+    "position-circle": PositionCircleReference,
 }
 
 #: Names accepted by :func:`make_reference`.
@@ -969,6 +1081,26 @@ def make_reference(name: str, robot: Robot, **kwargs: Any) -> Reference:
             f"reference: expected one of {list(REFERENCE_NAMES)}, got {name!r}"
         ) from None
     return cls(robot, **kwargs)
+
+
+def default_reference_name(robot: Robot) -> str:
+    """The reference a robot follows when none is named: ``circle`` (the paper's) for the
+    benchmark 4R, ``pose-circle`` for 6 or more joints, ``position-circle`` for 3 to 5,
+    ``joint-sine`` for 1 or 2 (a tip circle is not reachable by fewer than 3 joints)."""
+    from amgc.model.home import is_benchmark_4r
+
+    if is_benchmark_4r(robot):
+        return "circle"
+    return "pose-circle" if robot.dof >= 6 else ("position-circle" if robot.dof >= 3 else "joint-sine")
+
+
+def default_reference(robot: Robot, q_home: Sequence[float] | None = None, **kwargs: Any) -> Reference:
+    """:func:`default_reference_name`'s reference for ``robot``, starting at ``q_home``
+    (default: :func:`default_home`); keyword arguments go to its constructor."""
+    name = default_reference_name(robot)
+    if name != "circle":
+        kwargs["q_home"] = default_home(robot) if q_home is None else q_home
+    return make_reference(name, robot, **kwargs)
 
 
 def default_home(robot: Robot) -> np.ndarray:
