@@ -16,20 +16,26 @@ from amgc.errors import AmgcError
 def _load_robot(args: argparse.Namespace):
     import amgc
 
-    if getattr(args, "urdf", None):
-        if not args.tip:
-            raise SystemExit("amgc: --urdf needs --tip LINK (the end of the serial chain)")
-        return amgc.Robot.from_urdf(args.urdf, tip=args.tip)
+    for flag, loader in (("urdf", amgc.Robot.from_urdf), ("mjcf", amgc.Robot.from_mjcf)):
+        if getattr(args, flag, None):
+            if not args.tip:
+                raise SystemExit(f"amgc: --{flag} needs --tip LINK (the end of the serial chain)")
+            return loader(getattr(args, flag), tip=args.tip)
     if args.robot in ("heavy4r", "heavy_duty_4r"):
         return amgc.robots.heavy_duty_4r(density_scale=getattr(args, "density_scale", 1.0))
-    raise SystemExit(f"amgc: --robot: expected 'heavy4r', got {args.robot!r}")
+    return amgc.robots.load(args.robot)
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    from amgc.model.robots import EXAMPLE_ROBOTS
+
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--robot", default="heavy4r", help="built-in robot: heavy4r (docs/BENCHMARK.md §3 benchmark)")
+    g.add_argument("--robot", default="heavy4r",
+                   help="robot by name: heavy4r (docs/BENCHMARK.md §3 benchmark) or an arm of example-robot-data"
+                        f" (the test extra): {', '.join(EXAMPLE_ROBOTS)}")
     g.add_argument("--urdf", help="URDF file of a serial-chain robot (use with --tip)")
-    p.add_argument("--tip", help="tip link or frame of the URDF chain")
+    g.add_argument("--mjcf", help="MJCF file (MuJoCo XML) of a serial-chain robot (use with --tip BODY)")
+    p.add_argument("--tip", help="tip link, frame or body of the URDF/MJCF chain")
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -73,19 +79,20 @@ def build_run(args: argparse.Namespace):
     """Robot, controller, reference, plant robot and initial state from CLI arguments."""
     from amgc.control.registry import make_controller
     from amgc.experiments.scenarios import get_scenario
-    from amgc.sim.references import default_home, make_reference
+    from amgc.model.home import is_benchmark_4r
+    from amgc.sim.references import default_home, default_reference_name, make_reference
 
     robot = _load_robot(args)
-    is_4r = robot.name.startswith("heavy_duty_4r")
+    is_4r = is_benchmark_4r(robot)
     scenario_name = args.scenario or ("nominal" if is_4r else "tracking")
     scenario = get_scenario(scenario_name)
-    ref_name = args.reference or ("circle" if is_4r else "pose-circle")
+    ref_name = args.reference or default_reference_name(robot)
     ref_kwargs = {}
-    if ref_name in ("pose-circle", "joint-sine"):
+    if ref_name in ("pose-circle", "position-circle", "joint-sine"):
         ref_kwargs["q_home"] = np.deg2rad(np.array(args.home, dtype=float)) if args.home else default_home(robot)
     reference = make_reference(ref_name, robot, **ref_kwargs)
     gains = json.loads(args.gains) if args.gains else {}
-    controller = make_controller(args.controller, robot, **gains)
+    controller = make_controller(args.controller, robot, dt=args.dt, **gains)
     plant_robot = robot.with_density_scale(scenario.density_scale) if scenario.density_scale != 1.0 else robot
     q0, dq0 = scenario.initial_state(reference)
     duration = args.duration if args.duration is not None else scenario.duration
@@ -211,12 +218,14 @@ def build_parser() -> argparse.ArgumentParser:
     add_robot_arguments(p)
     p.add_argument("--controller", default="mgc", help="mgc | amgc | vdc | gic | ctc | ...")
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
-    p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle (default: circle for heavy4r, pose-circle for URDF robots)")
+    p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle | position-circle (default:"
+                   " circle for heavy4r, pose-circle for 6+ joints, position-circle for 3-5, joint-sine for 1-2)")
     p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r)")
     p.add_argument("--duration", type=float, help="seconds (default: the scenario's, 60 s)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
     p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per control tick")
-    p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle")
+    p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle /"
+                   " position-circle (default: a well-conditioned configuration inside the joint limits)")
     p.add_argument("--gains", help="controller gains as a JSON object, e.g. '{\"Kv\": 1500}'")
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")

@@ -419,6 +419,22 @@ class Robot:
 
         return robot_from_urdf(path, tip, **kwargs)
 
+    @classmethod
+    def from_mjcf(cls, path, tip: str, **kwargs) -> "Robot":
+        """Serial chain from an MJCF file (MuJoCo's XML), base .. ``tip`` (a body or site name),
+        by Pinocchio's MJCF reader; see :func:`amgc.model.urdf.robot_from_mjcf`."""
+        from amgc.model.urdf import robot_from_mjcf
+
+        return robot_from_mjcf(path, tip, **kwargs)
+
+    @classmethod
+    def from_pinocchio(cls, model, tip: str, **kwargs) -> "Robot":
+        """Serial chain of a ``pinocchio.Model``, root .. frame ``tip``; see
+        :func:`amgc.model.urdf.robot_from_pinocchio`."""
+        from amgc.model.urdf import robot_from_pinocchio
+
+        return robot_from_pinocchio(model, tip, **kwargs)
+
     def summary(self) -> str:
         """A human-readable table of the chain."""
         lines = [f"{self.name}: {self.dof} joints, total mass {self.total_mass:.3f} kg, gravity {self.gravity.tolist()} m/s^2"]

@@ -98,3 +98,65 @@ def random_chain(
     T_tip = se3.exp(rng.normal(scale=0.3, size=6))
     g = np.array([0.0, 0.0, -9.81]) if gravity is None else np.asarray(gravity, dtype=float)
     return Robot(tuple(bodies), tuple(joints), T_last_tip=T_tip, gravity=g, name=f"random_chain_{dof}_{seed}")
+
+
+# ============================================================================================
+# Arms of example-robot-data, by name (the ``test`` extra installs it)
+# ============================================================================================
+
+#: name -> (URDF path under example-robot-data's ``robots/`` folder, tip link). Panda's and
+#: SO-101's gripper joints are locked (off the chain to the tip).
+EXAMPLE_ROBOTS: dict[str, tuple[str, str]] = {
+    "panda": ("panda_description/urdf/panda.urdf", "panda_link8"),
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0"),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", "tool0"),
+    "kinova": ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", "link_eef"),
+    "z1": ("z1_description/urdf/z1.urdf", "gripperStator"),
+    "so101": ("so_arm_description/urdf/so101.urdf", "gripper_frame_link"),
+}
+
+#: Built-in robots that need no files.
+BUILTIN_ROBOTS = ("heavy4r",)
+
+
+def example_robot_data_dir():
+    """The ``robots/`` folder of the installed example-robot-data (a
+    :class:`pathlib.Path`), or :class:`~amgc.errors.UnknownNameError` naming the test extra."""
+    import site
+    import sys
+    from pathlib import Path
+
+    from amgc.errors import UnknownNameError
+
+    rel = Path("cmeel.prefix/share/example-robot-data/robots")
+    roots = [*site.getsitepackages(), site.getusersitepackages(), *sys.path]
+    for root in roots:
+        if root and (Path(root) / rel).is_dir():
+            return Path(root) / rel
+    raise UnknownNameError(
+        "robot: the named arms come from example-robot-data, which is not installed; install"
+        " amgc's test extra (python -m pip install 'amgc[test]', or pip install example-robot-data)"
+        " or give a URDF/MJCF file (Robot.from_urdf / --urdf, Robot.from_mjcf / --mjcf)")
+
+
+def load(name: str, **kwargs) -> Robot:
+    """A robot by name: ``"heavy4r"`` (the benchmark, :func:`heavy_duty_4r`; ``kwargs`` go to
+    it) or an arm of example-robot-data (:data:`EXAMPLE_ROBOTS`: panda, ur3, ur5, ur10, kinova,
+    xarm7, z1, so101; ``kwargs`` go to :meth:`Robot.from_urdf`, e.g. ``armature``)."""
+    from amgc.errors import UnknownNameError
+
+    key = str(name).lower().replace("-", "_")
+    if key in ("heavy4r", "heavy_duty_4r"):
+        return heavy_duty_4r(**kwargs)
+    if key not in EXAMPLE_ROBOTS:
+        raise UnknownNameError(f"robot: expected one of {[*BUILTIN_ROBOTS, *EXAMPLE_ROBOTS]}, got {name!r}")
+    rel, tip = EXAMPLE_ROBOTS[key]
+    path = example_robot_data_dir() / rel
+    kwargs.setdefault("name", key)
+    import warnings
+
+    with warnings.catch_warnings():  # the locked grippers are part of the catalogue entry
+        warnings.simplefilter("ignore", UserWarning)
+        return Robot.from_urdf(path, tip, **kwargs)

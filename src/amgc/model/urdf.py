@@ -1,4 +1,5 @@
-"""Serial-chain models from URDF, parsed by Pinocchio (we do not parse URDF ourselves).
+"""Serial-chain models from URDF, MJCF or a ``pinocchio.Model`` (we do not parse files ourselves:
+Pinocchio's URDF and MJCF readers do).
 
 Pinocchio already merges the links behind fixed joints into their parent body and records
 them as frames. From its model we take the path of joints from the root to the tip frame:
@@ -20,7 +21,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from amgc.errors import NotASerialChainError, UnknownNameError, UnsupportedJointError, URDFError
+from amgc.errors import (
+    InputError,
+    InputTypeError,
+    NotASerialChainError,
+    UnknownNameError,
+    UnsupportedJointError,
+    URDFError,
+)
 from amgc.lie.pseudo_inertia import spatial_inertia
 from amgc.model.modules import BodyModule, JointModule
 from amgc.model.robot import Robot
@@ -38,12 +46,33 @@ def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
     return chain[::-1]
 
 
+def _parse(path: str | Path, kind: str, package_dirs=None) -> tuple[Path, pin.Model]:
+    """Pinocchio's model of a URDF (``kind = "URDF"``) or MJCF (``"MJCF"``) file."""
+    path = Path(path)
+    if not path.is_file():
+        raise URDFError(f"path: expected an existing {kind} file, got {str(path)!r} (no such file)")
+    if package_dirs is not None:  # they locate meshes only, which the dynamics do not read
+        dirs = [package_dirs] if isinstance(package_dirs, (str, Path)) else list(package_dirs)
+        missing = [str(d) for d in dirs if not Path(d).is_dir()]
+        if missing:
+            raise URDFError(f"package_dirs: expected existing folders, got {missing} (no such folder)")
+    try:
+        model = pin.buildModelFromMJCF(str(path)) if kind == "MJCF" else pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+        hint = ""
+        if kind == "URDF" and path.suffix.lower() == ".xml":
+            hint = " (an MJCF file? use Robot.from_mjcf / --mjcf)"
+        raise URDFError(f"path: Pinocchio could not parse {str(path)!r} as {kind}: {exc}{hint}") from exc
+    return path, model
+
+
 def robot_from_urdf(
     path: str | Path,
     tip: str,
     *,
+    package_dirs=None,
     lock_branches: bool = True,
-    armature: float | np.ndarray = 0.0,
+    armature: float | np.ndarray | None = None,
     gravity: np.ndarray | None = None,
     name: str | None = None,
 ) -> Robot:
@@ -53,36 +82,76 @@ def robot_from_urdf(
     ----------
     path : URDF file.
     tip : name of a link or frame; the tip frame of the model.
+    package_dirs : folder(s) where ``package://`` URIs resolve (meshes only: the dynamics do
+        not need them; accepted so that a user's call for Pinocchio works unchanged).
     lock_branches : lock moving joints off the root..tip path at neutral (default) or raise.
-    armature : motor inertia per joint (scalar or (n,)) [kg m^2 or kg].
+    armature : motor inertia per joint (scalar or (n,)) [kg m^2 or kg]; default 0.
     gravity : (3,) world gravity; default Pinocchio's ``(0, 0, -9.81)``.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise URDFError(f"path: expected an existing URDF file, got {str(path)!r} (no such file)")
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
-        raise URDFError(f"path: Pinocchio could not parse {str(path)!r}: {exc}") from exc
+    path, model = _parse(path, "URDF", package_dirs)
+    return robot_from_pinocchio(model, tip, lock_branches=lock_branches, armature=armature, gravity=gravity,
+                                name=name or f"{model.name or path.stem}:{tip}", source=path.name)
+
+
+def robot_from_mjcf(
+    path: str | Path,
+    tip: str,
+    *,
+    lock_branches: bool = True,
+    armature: float | np.ndarray | None = None,
+    gravity: np.ndarray | None = None,
+    name: str | None = None,
+) -> Robot:
+    """Build the serial chain from an MJCF file (MuJoCo's XML, e.g. MuJoCo Menagerie) to the
+    body or site ``tip``, parsed by Pinocchio's MJCF reader. The joints' ``armature`` is kept
+    unless ``armature`` is given; geoms, actuators and contacts are not part of the model (use
+    the file as the MuJoCo plant for those: ``plant_model=``). Otherwise as
+    :func:`robot_from_urdf`."""
+    path, model = _parse(path, "MJCF")
+    return robot_from_pinocchio(model, tip, lock_branches=lock_branches, armature=armature, gravity=gravity,
+                                name=name or f"{model.name or path.stem}:{tip}", source=path.name)
+
+
+def robot_from_pinocchio(
+    model: pin.Model,
+    tip: str,
+    *,
+    lock_branches: bool = True,
+    armature: float | np.ndarray | None = None,
+    gravity: np.ndarray | None = None,
+    name: str | None = None,
+    source: str | None = None,
+) -> Robot:
+    """Build the serial chain of a ``pinocchio.Model`` from its root to the frame ``tip``.
+
+    Body ``i``'s frame is Pinocchio's joint frame ``i``, ``T_{i-1,i}(0)`` the joint placement,
+    the screw the joint's motion subspace, the inertia the joint's body inertia; the model's
+    ``armature`` is kept unless ``armature`` is given; the effort and position limits are the
+    model's. The model is not modified. ``source`` names the model in messages.
+    """
+    if not isinstance(model, pin.Model):
+        raise InputTypeError(f"model: expected a pinocchio.Model, got {type(model).__name__}")
+    source = source or (model.name or "the Pinocchio model")
     if not model.existFrame(tip):
         links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        raise UnknownNameError(f"tip: expected a link or frame of {path.name}, got {tip!r}; links are {links}")
-    tip_frame = model.frames[model.getFrameId(tip)]
+        raise UnknownNameError(f"tip: expected a link or frame of {source}, got {tip!r}; links are {links}")
+    tip_frame = model.frames[_frame_id(model, tip)]
     chain = _chain_to(model, tip_frame.parentJoint)
     off_chain = [j for j in range(1, model.njoints) if j not in chain and model.joints[j].nv > 0]
     if off_chain:
         names = [model.names[j] for j in off_chain]
         if not lock_branches:
             raise NotASerialChainError(
-                f"path: the joints {names} of {path.name} are not on the root..{tip!r} chain;"
+                f"path: the joints {names} of {source} are not on the root..{tip!r} chain;"
                 " pass lock_branches=True to lock them at neutral"
             )
-        warnings.warn(f"{path.name}: locking joints {names} (not on the chain to {tip!r}) at neutral", stacklevel=2)
+        warnings.warn(f"{source}: locking joints {names} (not on the chain to {tip!r}) at neutral",
+                      stacklevel=_caller_stacklevel())
         model = pin.buildReducedModel(model, off_chain, pin.neutral(model))
-        tip_frame = model.frames[model.getFrameId(tip)]
+        tip_frame = model.frames[_frame_id(model, tip)]
         chain = _chain_to(model, tip_frame.parentJoint)
     if not chain:
-        raise NotASerialChainError(f"tip: {tip!r} is fixed to the URDF root; the chain has no joints")
+        raise NotASerialChainError(f"tip: {tip!r} is fixed to the root of {source}; the chain has no joints")
     for k, j in enumerate(chain):
         if model.parents[j] != (chain[k - 1] if k else 0):
             raise NotASerialChainError(f"path: joint {model.names[j]!r} does not continue the chain")
@@ -95,7 +164,10 @@ def robot_from_urdf(
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     n = len(chain)
-    arm = np.broadcast_to(np.asarray(armature, dtype=float), (n,))
+    if armature is None:
+        arm = np.array([float(model.armature[model.joints[j].idx_v]) for j in chain])
+    else:
+        arm = np.broadcast_to(np.asarray(armature, dtype=float), (n,))
     bodies, joints = [], []
     for k, j in enumerate(chain):
         S = np.asarray(data.joints[j].S).reshape(6)
@@ -103,22 +175,44 @@ def robot_from_urdf(
         screw = screw / np.linalg.norm(screw)
         kind = "revolute" if model.joints[j].shortname() in _REVOLUTE else "prismatic"
         I = model.inertias[j]
-        M = spatial_inertia(float(I.mass), np.array(I.lever), np.array(I.inertia))
         link_names = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == j]
+        body_name = link_names[0] if link_names else model.names[j]
+        try:
+            M = spatial_inertia(float(I.mass), np.array(I.lever), np.array(I.inertia))
+        except InputError as exc:
+            raise type(exc)(f"link {body_name!r} of {source} (moved by joint {model.names[j]!r}): {exc}") from exc
         T0 = np.array(model.jointPlacements[j].homogeneous)
-        bodies.append(BodyModule(link_names[0] if link_names else model.names[j], T0, screw, M))
+        bodies.append(BodyModule(body_name, T0, screw, M))
         idx_q = model.joints[j].idx_q
         lims = (float(model.lowerPositionLimit[idx_q]), float(model.upperPositionLimit[idx_q]))
-        if model.joints[j].nq != 1:
+        if model.joints[j].nq != 1 or not lims[0] < lims[1]:
             lims = (-np.inf, np.inf)
         effort = float(model.effortLimit[model.joints[j].idx_v])
         joints.append(JointModule(model.names[j], kind, armature=float(arm[k]), position_limits=lims,
-                                  effort_limit=effort if effort > 0 else np.inf))
+                                  effort_limit=effort if 0 < effort < 1e30 else np.inf))
     g = np.array(model.gravity.linear) if gravity is None else np.asarray(gravity, dtype=float)
     return Robot(
         bodies=tuple(bodies),
         joints=tuple(joints),
         T_last_tip=np.array(tip_frame.placement.homogeneous),
         gravity=g,
-        name=name or f"{model.name or path.stem}:{tip}",
+        name=name or f"{model.name or 'pinocchio'}:{tip}",
     )
+
+
+def _frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``; a body (link) frame when several frames share the name (a
+    URDF link and its fixed joint, say)."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]
+
+
+def _caller_stacklevel() -> int:
+    """``stacklevel`` for a warning so that it points at the first frame outside amgc."""
+    import sys
+
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("amgc"):
+        frame, level = frame.f_back, level + 1
+    return level

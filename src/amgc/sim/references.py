@@ -852,7 +852,7 @@ class PoseCircleReference(Reference):
     def _ddq(self, Q: np.ndarray, t: np.ndarray, r: _RhsTerms) -> np.ndarray:
         """Exact time derivative (N, n) of the right-hand side along the solution."""
         J, Jp, Minv, dq = r.J, r.Jp, r.Minv, r.dq
-        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)  # noqa: E731
+        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
         Jd = _jacobian_dot(J, dq)
         V_th = mv(J, dq)
         # Ad_{e^{-1}} V_th = (R_e^T w, R_e^T (v - p_e x w))
@@ -1006,7 +1006,7 @@ class PositionCircleReference(PoseCircleReference):
         return p, dp, ddp
 
     def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _PositionTerms:
-        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)  # noqa: E731
+        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
         R_b, p_b, R_t, p_t = self._kin.forward(Q)
         J = self._kin.body_jacobian(R_b, p_b, R_t, p_t)
         Jp = R_t @ J[:, 3:]
@@ -1020,7 +1020,7 @@ class PositionCircleReference(PoseCircleReference):
         return _PositionTerms(J, Jp, Jpinv, Minv, e, dp_d, ddp_d, y, z, dq, R_t, p_t)
 
     def _ddq(self, Q: np.ndarray, t: np.ndarray, r: _PositionTerms) -> np.ndarray:
-        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)  # noqa: E731
+        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
         dq = r.dq
         Jd = _jacobian_dot(r.J, dq)
         w = mv(r.J[:, :3], dq)  # body angular velocity of the tip: dR/dt = R w^
