@@ -852,7 +852,7 @@ class PoseCircleReference(Reference):
     def _ddq(self, Q: np.ndarray, t: np.ndarray, r: _RhsTerms) -> np.ndarray:
         """Exact time derivative (N, n) of the right-hand side along the solution."""
         J, Jp, Minv, dq = r.J, r.Jp, r.Minv, r.dq
-        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
+        mv = lambda A, x: np.einsum("nij,nj->ni", A, x)  # noqa: E731
         Jd = _jacobian_dot(J, dq)
         V_th = mv(J, dq)
         # Ad_{e^{-1}} V_th = (R_e^T w, R_e^T (v - p_e x w))
