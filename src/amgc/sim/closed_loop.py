@@ -69,6 +69,7 @@ def simulate(
     q0: np.ndarray | None = None,
     dq0: np.ndarray | None = None,
     torque_limit: np.ndarray | float | None = None,
+    effort_limits: bool = True,
     damping: np.ndarray | float = 0.0,
     velocity_bound: float = 1e3,
     progress: bool | None = None,
@@ -89,6 +90,10 @@ def simulate(
     dt : control period [s] (1 kHz default); ``substeps`` RK4 steps per tick
     q0, dq0 : initial state (n,) (default: the desired state at t = 0)
     torque_limit : symmetric saturation ``|tau_i| <= limit_i`` [N m] (scalar or (n,))
+    effort_limits : when ``torque_limit`` is not given, saturate at the plant robot's joint
+        effort limits (``JointModule.effort_limit``, from the URDF/MJCF) where they are finite
+        (default); ``False`` applies the controller's torques unsaturated. The fraction of ticks
+        with a saturated joint is the metric ``saturated_fraction``
     damping : joint viscous damping of the plant [N m s/rad]
     velocity_bound : a joint speed above this [rad/s or m/s] counts as divergence
     progress : show a progress bar (default: only for runs that last over a second)
@@ -125,6 +130,9 @@ def simulate(
             raise InputError(f"torque_limit: expected positive limits, got {limit.tolist()}")
     else:
         limit = None
+        if effort_limits:  # the actuators' limits of URDF/MJCF robots (#11)
+            effort = np.array([j.effort_limit for j in plant.robot.joints], dtype=float)
+            limit = effort if np.isfinite(effort).any() else None
     zeta_d = getattr(samples, "zeta", None)
 
     N = steps + 1
@@ -237,7 +245,7 @@ def simulate(
             "plant": plant.kind, "plant_robot": plant.robot.name, "controller_robot": robot.name,
             "reference": reference.name, "dt": dt, "substeps": getattr(plant, "substeps", substeps),
             "duration": duration, "status": status, "message": message, "wall_time_s": wall,
-            "torque_limit": None if limit is None else limit.tolist(),
+            "torque_limit": None if limit is None else [float(x) if np.isfinite(x) else None for x in limit],
             "measurement": None if measurement is None else measurement.as_dict(),
             "summaries": getattr(controller, "summaries", {}),
             **(meta or {}),

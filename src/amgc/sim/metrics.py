@@ -25,7 +25,7 @@ METRIC_KEYS = ("e_rms_p", "e_max_p", "e_ss_p", "e_iae_p", "e_rms_o", "e_max_o", 
 METRIC_UNITS = {
     "e_rms_p": "m", "e_max_p": "m", "e_ss_p": "m", "e_iae_p": "m s",
     "e_rms_o": "deg", "e_max_o": "deg", "tau_rms": "kN m",
-    "tau_peak": "kN m", "tau_feedback_rms": "kN m",
+    "tau_peak": "kN m", "tau_feedback_rms": "kN m", "saturated_fraction": "",
 }
 
 

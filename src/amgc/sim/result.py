@@ -65,6 +65,11 @@ class SimulationResult:
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
         declares (e.g. ``min_eig_Lhat``)."""
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
+        limit = self.meta.get("torque_limit")
+        if limit is not None:  # fraction of ticks with at least one joint at its limit (#11)
+            lim = np.array([np.inf if x is None else x for x in np.broadcast_to(np.asarray(limit, dtype=object),
+                                                                                 (self.tau.shape[1],))], dtype=float)
+            m["saturated_fraction"] = float(np.mean(np.any(np.abs(self.tau) >= lim * (1 - 1e-12), axis=1)))
         for name, (diag, reducer) in self.meta.get("summaries", {}).items():
             if diag in self.diagnostics and self.diagnostics[diag].size:
                 m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
