@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from amgc.errors import InputError
 from amgc.lie.pseudo_inertia import params_from_spatial
 from amgc.model.robot import Robot
 
@@ -56,6 +57,64 @@ def to_pinocchio(robot: Robot) -> pin.Model:
     return model
 
 
-def motion_to_ours(m: np.ndarray) -> np.ndarray:
-    """Pinocchio ``(linear, angular)`` 6-vector (or 6xk matrix rows) to ours ``(angular, linear)``."""
-    return np.concatenate([m[3:6], m[0:3]], axis=0)
+# ------------------------------------------------------------------ converters
+# amgc orders spatial vectors angular-first: twists (omega, v), wrenches (tau, f); Pinocchio
+# linear-first: Motion (v, omega), Force (f, tau). The swap is its own inverse; it acts on the
+# first axis of a (6,) vector or a (6, k) matrix (e.g. a Jacobian's rows), and on both sides
+# of a (6, 6) operator (spatial inertia, adjoint) with :func:`spatial_matrix_to_ours`.
+
+#: The permutation ``P`` (6, 6) between the two orders (``P = P^T = P^-1``).
+SWAP = np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))]])
+
+
+def _swap(x) -> np.ndarray:
+    if isinstance(x, (pin.Motion, pin.Force)):
+        x = x.vector
+    a = np.asarray(x, dtype=float)
+    if a.shape[:1] != (6,):
+        raise InputError(f"x: expected a spatial vector (6,) or a (6, k) matrix, got shape {a.shape}")
+    return np.concatenate([a[3:6], a[0:3]], axis=0)
+
+
+def motion_to_ours(m) -> np.ndarray:
+    """Pinocchio ``(linear, angular)`` motion (a ``pin.Motion``, a (6,) vector or a (6, k)
+    matrix such as a Jacobian) to amgc's twist order ``(omega, v)``."""
+    return _swap(m)
+
+
+def motion_to_pinocchio(V) -> np.ndarray:
+    """amgc twist ``(omega, v)`` (6,) or (6, k) to Pinocchio's ``(linear, angular)`` order
+    (wrap with ``pin.Motion(...)`` for a (6,) vector)."""
+    return _swap(V)
+
+
+def force_to_ours(f) -> np.ndarray:
+    """Pinocchio ``(linear, angular)`` force (a ``pin.Force`` or (6,)/(6, k) array) to amgc's
+    wrench order ``(tau, f)``."""
+    return _swap(f)
+
+
+def force_to_pinocchio(F) -> np.ndarray:
+    """amgc wrench ``(tau, f)`` (6,) or (6, k) to Pinocchio's ``(f, tau)`` order."""
+    return _swap(F)
+
+
+def spatial_matrix_to_ours(X) -> np.ndarray:
+    """A (6, 6) operator in Pinocchio's order (``pin.Inertia.matrix()``, ``SE3.action``) in
+    amgc's: ``P X P``. Its own inverse (:func:`spatial_matrix_to_pinocchio`)."""
+    if isinstance(X, pin.Inertia):
+        X = X.matrix()
+    X = np.asarray(X, dtype=float)
+    if X.shape != (6, 6):
+        raise InputError(f"X: expected a (6, 6) spatial matrix, got shape {X.shape}")
+    return SWAP @ X @ SWAP
+
+
+def spatial_matrix_to_pinocchio(X) -> np.ndarray:
+    """An amgc (6, 6) operator (``BodyModule.spatial_inertia``, ``se3.Ad``) in Pinocchio's
+    order: ``P X P``."""
+    return spatial_matrix_to_ours(X)
+
+
+__all__ = ["to_pinocchio", "axis_point", "SWAP", "motion_to_ours", "motion_to_pinocchio", "force_to_ours",
+           "force_to_pinocchio", "spatial_matrix_to_ours", "spatial_matrix_to_pinocchio"]

@@ -243,6 +243,7 @@ def simulate(
         meta={
             "controller": controller.name, "label": label or controller.name, "gains": controller.gains(),
             "plant": plant.kind, "plant_robot": plant.robot.name, "controller_robot": robot.name,
+            "joint_names": robot.joint_names,
             "reference": reference.name, "dt": dt, "substeps": getattr(plant, "substeps", substeps),
             "duration": duration, "status": status, "message": message, "wall_time_s": wall,
             "torque_limit": None if limit is None else [float(x) if np.isfinite(x) else None for x in limit],

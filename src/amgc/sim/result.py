@@ -75,6 +75,42 @@ class SimulationResult:
                 m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
         return m
 
+    def to_pandas(self):
+        """The run as a ``pandas.DataFrame``, one row per sample (N rows, index ``t`` [s]).
+
+        Columns (``J`` = joint name, from ``meta["joint_names"]``, else ``joint1`` ..):
+        ``q[J]``, ``dq[J]``, ``q_desired[J]``, ``dq_desired[J]`` [rad, rad/s or m, m/s],
+        ``tau[J]`` [N m or N], ``gravity_torque[J]`` [N m], ``tip_x``, ``tip_y``, ``tip_z`` and
+        ``tip_desired_x`` .. [m], ``position_error_x`` .. [m], ``position_error_norm`` [m],
+        ``orientation_error_deg`` [deg], and every diagnostic: ``name`` for a scalar,
+        ``name[i]`` per entry otherwise (flattened). ``df.attrs`` holds ``meta``.
+        """
+        import pandas as pd
+
+        n = self.q.shape[1]
+        names = list(self.meta.get("joint_names") or [f"joint{i + 1}" for i in range(n)])
+        cols: dict[str, np.ndarray] = {}
+        for key in ("q", "dq", "q_desired", "dq_desired", "tau", "gravity_torque"):
+            arr = getattr(self, key)
+            for i, name in enumerate(names):
+                cols[f"{key}[{name}]"] = arr[:, i]
+        for prefix, P in (("tip", self.tip_position), ("tip_desired", self.tip_position_desired),
+                          ("position_error", self.position_error)):
+            for i, axis in enumerate("xyz"):
+                cols[f"{prefix}_{axis}"] = P[:, i]
+        cols["position_error_norm"] = np.linalg.norm(self.position_error, axis=1)
+        cols["orientation_error_deg"] = self.orientation_error_deg
+        for key, value in self.diagnostics.items():
+            flat = np.asarray(value).reshape(len(self.t), -1)
+            if flat.shape[1] == 1:
+                cols[key] = flat[:, 0]
+            else:
+                for i in range(flat.shape[1]):
+                    cols[f"{key}[{i}]"] = flat[:, i]
+        df = pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+        df.attrs.update(self.meta)
+        return df
+
     @property
     def tip_position(self) -> np.ndarray:
         return self.T_tip[:, :3, 3]
