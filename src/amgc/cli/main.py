@@ -105,8 +105,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from amgc.sim.closed_loop import simulate
 
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
+    plant = args.plant
+    if getattr(args, "plant_model", None):  # the user's MuJoCo scene as the plant (#11)
+        from amgc.sim.plants import make_plant
+
+        if args.plant != "mujoco":
+            raise SystemExit("amgc: --plant-model needs --plant mujoco")
+        plant = make_plant("mujoco", plant_robot, dt=args.dt, substeps=args.substeps, plant_model=args.plant_model)
+        plant_robot = None
     try:
-        result = simulate(controller, reference, duration=duration, plant=args.plant, plant_robot=plant_robot,
+        result = simulate(controller, reference, duration=duration, plant=plant, plant_robot=plant_robot,
+                          effort_limits=not getattr(args, "no_effort_limits", False),
                           dt=args.dt, substeps=args.substeps, q0=q0, dq0=dq0,
                           progress=False if args.json else None,
                           meta={"scenario": scenario.name, "density_scale": scenario.density_scale})
@@ -227,6 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle /"
                    " position-circle (default: a well-conditioned configuration inside the joint limits)")
     p.add_argument("--gains", help="controller gains as a JSON object, e.g. '{\"Kv\": 1500}'")
+    p.add_argument("--plant-model", help="your own MJCF scene as the MuJoCo plant (joints matched by name)")
+    p.add_argument("--no-effort-limits", action="store_true",
+                   help="do not saturate the torques at the URDF/MJCF effort limits")
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")
     p.set_defaults(func=cmd_simulate)

@@ -116,5 +116,14 @@ def spatial_matrix_to_pinocchio(X) -> np.ndarray:
     return spatial_matrix_to_ours(X)
 
 
-__all__ = ["to_pinocchio", "axis_point", "SWAP", "motion_to_ours", "motion_to_pinocchio", "force_to_ours",
-           "force_to_pinocchio", "spatial_matrix_to_ours", "spatial_matrix_to_pinocchio"]
+__all__ = [
+    "SWAP",
+    "axis_point",
+    "force_to_ours",
+    "force_to_pinocchio",
+    "motion_to_ours",
+    "motion_to_pinocchio",
+    "spatial_matrix_to_ours",
+    "spatial_matrix_to_pinocchio",
+    "to_pinocchio",
+]

@@ -108,8 +108,45 @@ def robot_from_mjcf(
     the file as the MuJoCo plant for those: ``plant_model=``). Otherwise as
     :func:`robot_from_urdf`."""
     path, model = _parse(path, "MJCF")
-    return robot_from_pinocchio(model, tip, lock_branches=lock_branches, armature=armature, gravity=gravity,
-                                name=name or f"{model.name or path.stem}:{tip}", source=path.name)
+    robot = robot_from_pinocchio(model, tip, lock_branches=lock_branches, armature=armature, gravity=gravity,
+                                 name=name or f"{model.name or path.stem}:{tip}", source=path.name)
+    limits = _mjcf_actuator_limits(path, robot.joint_names)
+    if limits is None:
+        return robot
+    from dataclasses import replace
+
+    joints = tuple(replace(j, effort_limit=float(min(j.effort_limit, lim))) for j, lim in zip(robot.joints, limits))
+    return replace(robot, joints=joints)
+
+
+def _mjcf_actuator_limits(path: Path, joint_names: list[str]) -> np.ndarray | None:
+    """Per joint, the tightest torque limit of the MJCF's joint actuators [N m or N]: ``gear``
+    times the largest ``|ctrlrange|`` of a control-limited motor, its ``forcerange`` when
+    force-limited (inf where none). Pinocchio's reader keeps only ``actuatorfrcrange``; MuJoCo
+    reads the rest. ``None`` when MuJoCo is not installed or cannot compile the file."""
+    try:
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_path(str(path))
+    except (ImportError, ValueError):  # no MuJoCo, or a file only Pinocchio's reader accepts
+        return None
+    out = np.full(len(joint_names), np.inf)
+    for a in range(m.nu):
+        if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+            continue
+        jname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.actuator_trnid[a, 0]))
+        if jname not in joint_names:
+            continue
+        gear = abs(float(m.actuator_gear[a, 0]))
+        lim = np.inf
+        if m.actuator_ctrllimited[a] and gear > 0 and float(m.actuator_gainprm[a, 0]) == 1.0 \
+                and not np.any(m.actuator_biasprm[a, :3]):  # a plain motor: force = gear * ctrl
+            lim = gear * float(np.abs(m.actuator_ctrlrange[a]).max())
+        if m.actuator_forcelimited[a]:
+            lim = min(lim, gear * float(np.abs(m.actuator_forcerange[a]).max()))
+        i = joint_names.index(jname)
+        out[i] = min(out[i], lim)
+    return out
 
 
 def robot_from_pinocchio(

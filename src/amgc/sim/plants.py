@@ -315,7 +315,18 @@ class MujocoPlant(Plant):
     other plants when ``friction_coulomb > 0``, none otherwise.
 
     ``opt.timestep`` is ``dt / substeps`` (set at construction from ``dt`` and updated when
-    :meth:`step` gets another ``dt``). Auto-reset on bad accelerations is disabled: a
+    :meth:`step` gets another ``dt``).
+
+    ``model``: the user's own MJCF scene instead of the generated one: a ``mujoco.MjModel`` or
+    the path of an MJCF file (geoms, contacts, other bodies and its integrator kept; a copy is
+    used). The robot's joints are matched to the scene's by name (hinge for revolute, slide for
+    prismatic); the plant's state is theirs, every other degree of freedom of the scene evolves
+    under MuJoCo alone from its ``qpos0``. The scene's actuators are disabled: amgc's torques
+    enter as ``qfrc_applied`` at the matched joints (effort limits come from the robot model).
+    At construction the scene's joint-space inertia and gravity torques at the robot's ``q = 0``
+    (other joints at ``qpos0``) are compared with the robot model's: a ``UserWarning`` gives
+    the relative difference when it exceeds ``inertia_tolerance`` (``inertia_mismatch``
+    keeps the two numbers). Auto-reset on bad accelerations is disabled: a
     diverging simulation raises :class:`~amgc.errors.DivergenceError` instead of silently
     restarting (MuJoCo's own warning still goes through its handler, by default stdout and
     ``./MUJOCO_LOG.TXT``; ``mujoco.set_mju_user_warning`` redirects it). ``model``
@@ -331,16 +342,24 @@ class MujocoPlant(Plant):
 
     kind = "mujoco"
 
-    def __init__(self, robot: Robot, *, dt: float = 1e-3, **kwargs) -> None:
+    def __init__(self, robot: Robot, *, dt: float = 1e-3, model=None, inertia_tolerance: float = 1e-6,
+                 **kwargs) -> None:
         import mujoco
 
         super().__init__(robot, **kwargs)
         self._mj = mujoco
         h = positive_scalar("dt", dt) / self.substeps
-        self.mjcf = robot_to_mjcf(
-            robot, timestep=h, damping=self.damping + self.friction_viscous, integrator="RK4"
-        )
-        self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        self._qadr = self._vadr = None  # the robot's joints in a user scene (None: generated MJCF)
+        if model is None:
+            self.mjcf = robot_to_mjcf(
+                robot, timestep=h, damping=self.damping + self.friction_viscous, integrator="RK4"
+            )
+            self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        else:
+            if np.any(self.damping > 0) or np.any(self.friction_viscous > 0):
+                raise InputError("damping: a user scene brings its own joint damping; expected 0 with model=")
+            self.mjcf = None
+            self.model = self._user_model(model)
         self.model.opt.timestep = h
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
@@ -349,18 +368,95 @@ class MujocoPlant(Plant):
         W = mujoco.mjtWarning
         self._bad_warnings = (int(W.mjWARN_BADQPOS), int(W.mjWARN_BADQVEL), int(W.mjWARN_BADQACC))
         self._warning_counts = (0, 0, 0)
-        if self.model.nq != robot.dof or self.model.nv != robot.dof:
+        self.inertia_mismatch: dict[str, float] | None = None
+        if model is not None:
+            self._check_inertia(inertia_tolerance)
+        elif self.model.nq != robot.dof or self.model.nv != robot.dof:
             raise InputError(
                 f"robot: MJCF has nq={self.model.nq}, nv={self.model.nv}, expected {robot.dof}"
             )
+
+    # ------------------------------------------------------------------ user scene (#11)
+    def _user_model(self, model):
+        """A copy of the user's ``MjModel`` (or the compiled MJCF file), actuators disabled,
+        with the robot's joints located by name."""
+        import copy
+        from pathlib import Path
+
+        mj = self._mj
+        if isinstance(model, (str, Path)):
+            path = Path(model)
+            if not path.is_file():
+                raise InputError(f"model: expected an MJCF file or a mujoco.MjModel, got {str(path)!r} (no such file)")
+            try:
+                model = mj.MjModel.from_xml_path(str(path))
+            except Exception as exc:
+                raise InputError(f"model: MuJoCo could not load {str(path)!r}: {exc}") from exc
+        elif isinstance(model, mj.MjModel):
+            model = copy.deepcopy(model)
+        else:
+            raise InputTypeError(f"model: expected an MJCF path or a mujoco.MjModel, got {type(model).__name__}")
+        want = {"revolute": int(mj.mjtJoint.mjJNT_HINGE), "prismatic": int(mj.mjtJoint.mjJNT_SLIDE)}
+        qadr, vadr, missing = [], [], []
+        for joint in self.robot.joints:
+            jid = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, joint.name)
+            if jid < 0:
+                missing.append(joint.name)
+                continue
+            if int(model.jnt_type[jid]) != want[joint.kind]:
+                raise InputError(f"model: joint {joint.name!r} of the scene is not a {joint.kind} joint"
+                                 f" (MuJoCo type {int(model.jnt_type[jid])})")
+            qadr.append(int(model.jnt_qposadr[jid]))
+            vadr.append(int(model.jnt_dofadr[jid]))
+        if missing:
+            names = [mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+            raise UnknownNameError(f"model: the scene has no joints named {missing}; its joints are {names}")
+        self._qadr, self._vadr = np.array(qadr), np.array(vadr)
+        model.opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_ACTUATION)
+        return model
+
+    def _check_inertia(self, tolerance: float) -> None:
+        """Compare the scene's ``M(q)`` and ``G(q)`` at ``q = 0`` with the robot model's."""
+        import warnings
+
+        mj, m = self._mj, self.model
+        d = mj.MjData(m)
+        n = self.dof
+        M_full = np.zeros((m.nv, m.nv))
+        mj.mj_forward(m, d)
+        mj.mj_fullM(m, d, M_full)
+        v = self._vadr
+        M_scene = M_full[np.ix_(v, v)]
+        G_scene = d.qfrc_bias[v].copy()
+        M_ours = self.robot.mass_matrix(np.zeros(n))
+        G_ours = self.robot.gravity_torques(np.zeros(n))
+        dM = float(np.abs(M_scene - M_ours).max() / max(np.abs(M_ours).max(), 1e-300))
+        dG = float(np.abs(G_scene - G_ours).max() / max(np.abs(G_ours).max(), 1e-12))
+        self.inertia_mismatch = {"mass_matrix": dM, "gravity_torque": dG}
+        if max(dM, dG) > tolerance:
+            from amgc.model.urdf import _caller_stacklevel
+
+            warnings.warn(
+                f"mujoco plant: the scene's inertias differ from the robot model {self.robot.name!r}: mass"
+                f" matrix by {dM:.2e}, gravity torques by {dG:.2e} (relative, at q = 0); the controller's"
+                " model is not the plant", stacklevel=_caller_stacklevel())
 
     def _on_reset(self) -> None:
         mj = self._mj
         mj.mj_resetData(self.model, self.data)
         self._warning_counts = (0, 0, 0)
-        self.data.qpos[:] = self._q
-        self.data.qvel[:] = self._dq
+        self._put_state(self.data)
         mj.mj_forward(self.model, self.data)
+
+    def _put_state(self, d, q=None, dq=None) -> None:
+        q = self._q if q is None else q
+        dq = self._dq if dq is None else dq
+        if self._qadr is None:
+            d.qpos[:] = q
+            d.qvel[:] = dq
+        else:
+            d.qpos[self._qadr] = q
+            d.qvel[self._vadr] = dq
 
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         mj, m, d = self._mj, self.model, self.data
@@ -368,17 +464,17 @@ class MujocoPlant(Plant):
         if m.opt.timestep != h:
             m.opt.timestep = h
         # MuJoCo's state is the plant state (in case a caller touched data).
-        d.qpos[:] = self._q
-        d.qvel[:] = self._dq
+        self._put_state(d)
         coulomb = np.any(self.friction_coulomb > 0.0)
+        v = slice(None) if self._vadr is None else self._vadr
         for _ in range(self.substeps):
             if coulomb:
-                d.qfrc_applied[:] = tau - self.friction_coulomb * np.tanh(d.qvel / COULOMB_VELOCITY)
+                d.qfrc_applied[v] = tau - self.friction_coulomb * np.tanh(d.qvel[v] / COULOMB_VELOCITY)
             else:
-                d.qfrc_applied[:] = tau
+                d.qfrc_applied[v] = tau
             mj.mj_step(m, d)
-        self._q[:] = d.qpos
-        self._dq[:] = d.qvel
+        self._q[:] = d.qpos if self._qadr is None else d.qpos[self._qadr]
+        self._dq[:] = d.qvel if self._vadr is None else d.qvel[self._vadr]
         counts = tuple(int(d.warning[w].number) for w in self._bad_warnings)
         if counts != self._warning_counts:
             self._warning_counts = counts
@@ -394,16 +490,19 @@ class MujocoPlant(Plant):
         dq = as_array("dq", dq, (n,))
         tau = self._check_tau(tau)
         s = self._scratch
-        s.qpos[:] = q
-        s.qvel[:] = dq
-        s.qfrc_applied[:] = tau - self.friction_coulomb * np.tanh(dq / COULOMB_VELOCITY)
+        if self._vadr is not None:  # the scene's other degrees of freedom as they are now
+            s.qpos[:], s.qvel[:] = self.data.qpos, self.data.qvel
+        self._put_state(s, q, dq)
+        v = slice(None) if self._vadr is None else self._vadr
+        s.qfrc_applied[v] = tau - self.friction_coulomb * np.tanh(dq / COULOMB_VELOCITY)
         self._mj.mj_forward(self.model, s)
-        return s.qacc.copy()
+        return s.qacc[v].copy()
 
     def energy(self) -> float:
         s = self._scratch
-        s.qpos[:] = self._q
-        s.qvel[:] = self._dq
+        if self._vadr is not None:
+            s.qpos[:], s.qvel[:] = self.data.qpos, self.data.qvel
+        self._put_state(s)
         self._mj.mj_forward(self.model, s)
         return float(s.energy[0] + s.energy[1])
 
@@ -422,8 +521,11 @@ def make_plant(
     damping: np.ndarray | float = 0.0,
     friction_viscous: np.ndarray | float = 0.0,
     friction_coulomb: np.ndarray | float = 0.0,
+    plant_model=None,
 ) -> Plant:
     """A plant of ``kind`` (``'native'``, ``'pinocchio'`` or ``'mujoco'``) for ``robot``.
+    ``plant_model`` (MuJoCo only): the user's MJCF scene, a path or a ``mujoco.MjModel``
+    (:class:`MujocoPlant`).
 
     ``dt`` [s] is the control period the MuJoCo plant's ``opt.timestep = dt / substeps`` is
     initialised with (the RK4 plants take ``dt`` per :meth:`Plant.step` only). Other
@@ -437,6 +539,8 @@ def make_plant(
         friction_viscous=friction_viscous, friction_coulomb=friction_coulomb,
     )
     if cls is MujocoPlant:
-        return MujocoPlant(robot, dt=dt, **kwargs)
+        return MujocoPlant(robot, dt=dt, model=plant_model, **kwargs)
+    if plant_model is not None:
+        raise InputError(f"plant_model: a user scene needs the 'mujoco' plant, got plant {kind!r}")
     positive_scalar("dt", dt)
     return cls(robot, **kwargs)
