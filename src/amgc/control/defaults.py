@@ -106,12 +106,15 @@ def _joint_space_kv(robot: Robot, kappa: float) -> float:
     return kappa / fastest
 
 
-def _spd_inverse(A: np.ndarray) -> np.ndarray:
-    """``A^+`` of a symmetric PSD ``A``, plus 1e-3 of its mean eigenvalue (positive definite even
-    where ``A`` is rank deficient: arms with fewer than 6 joints)."""
+def _spd_inverse(A: np.ndarray, floor: bool = False) -> np.ndarray:
+    """``A^+`` of a symmetric PSD ``A``; where ``A`` is rank deficient (arms with fewer than 6
+    joints; or always with ``floor``) plus 1e-3 of its mean eigenvalue, so that it is positive
+    definite (the term also acts on the directions the task cannot see)."""
     X = np.linalg.pinv(A, rcond=1e-10, hermitian=True)
     X = 0.5 * (X + X.T)
     w = np.linalg.eigvalsh(X)
+    if not floor and w.min() > 1e-12 * max(float(w.max()), 1e-300):
+        return X
     return X + (1e-3 * max(float(w.mean()), 1e-12) - min(float(w.min()), 0.0)) * np.eye(len(X))
 
 
@@ -124,7 +127,8 @@ def _operational_inertias(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndar
     J = robot.body_jacobian(q)
     A = J @ np.linalg.solve(robot.mass_matrix(q), J.T)
     A = 0.5 * (A + A.T)
-    return _spd_inverse(A), _spd_inverse(A[:3, :3]), _spd_inverse(A[3:, 3:])
+    deficient = robot.dof < 6  # the task has directions the arm cannot move in
+    return _spd_inverse(A), _spd_inverse(A[:3, :3], deficient), _spd_inverse(A[3:, 3:], deficient)
 
 
 def _regressor_scale(robot: Robot) -> float:
@@ -221,3 +225,4 @@ __all__ = [
     "paper_gains",
     "scaled_gains",
 ]
+
