@@ -17,29 +17,35 @@ from __future__ import annotations
 
 import numpy as np
 
-from amgc._validation import as_array
 from amgc.control.base import CompiledStep, Controller
+from amgc.control.defaults import robot_scaled
+from amgc.control.gains import Gain, GainSet
 from amgc.model.robot import Robot
 
 
 class ComputedTorque(CompiledStep, Controller):
     """Computed-torque control with per-joint gains ``kp`` [1/s^2] and ``kd`` [1/s].
 
-    Defaults (:mod:`amgc.control.defaults`): ``kp = omega_n^2``, ``kd = 2 omega_n`` (critically
-    damped) with ``omega_n = 3 rad/s`` on the benchmark 4R, the robot's position bandwidth
-    otherwise.
+    Defaults: ``kp = omega_n^2``, ``kd = 2 omega_n`` (critically damped) with
+    ``omega_n = 3 rad/s``.
     """
 
     name = "ctc"
 
-    def __init__(self, robot: Robot, kp: float | np.ndarray | None = None, kd: float | np.ndarray | None = None):
-        super().__init__(robot)
-        from amgc.control.defaults import fill_defaults
+    #: The declared gains (:mod:`amgc.control.gains`); ``kp, kd > 0`` make the error dynamics
+    #: ``e'' + kd e' + kp e = 0`` stable.
+    GAINS = GainSet(
+        "ctc",
+        Gain("kp", "joint", "positive", default=9.0, doc="position gain [1/s^2]"),
+        Gain("kd", "joint", "positive", default=6.0, doc="velocity gain [1/s]"),
+    )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
-        kp, kd = fill_defaults("ctc", robot, {"kp": kp, "kd": kd}).values()  # #11: robot-scaled defaults
+    def __init__(self, robot: Robot, kp: float | np.ndarray | None = None, kd: float | np.ndarray | None = None):
+        g = self.GAINS.resolve(robot, kp=kp, kd=kd)
+        super().__init__(robot)
         n = robot.dof
-        self.kp = as_array("kp", np.broadcast_to(np.asarray(kp, dtype=float), (n,)), (n,)).copy()
-        self.kd = as_array("kd", np.broadcast_to(np.asarray(kd, dtype=float), (n,)), (n,)).copy()
+        self.kp, self.kd = g["kp"], g["kd"]
         self._data = robot.create_data()
         self._ddq_cmd = np.zeros(n)
         self._diag = {"joint_error": np.zeros(n)}

@@ -141,7 +141,7 @@ def _regressor_scale(robot: Robot) -> float:
     q = _home(robot)
     model = to_pinocchio(robot)
     z = np.zeros(robot.dof)
-    Y = np.array(pin.computeJointTorqueRegressor(model, model.createData(), q, z, z))
+    Y = np.array(pin.computeJointTorqueRegressor(model, model.createData(), q, z, z)).reshape(robot.dof, -1)
     return max(float(np.linalg.eigvalsh(Y.T @ np.linalg.solve(robot.mass_matrix(q), Y)).max()), 1e-300)
 
 
@@ -199,10 +199,17 @@ def scaled_gains(controller: str, robot: Robot, dt: float = DEFAULT_DT) -> dict[
 
 def default_gains(controller: str, robot: Robot, dt: float | None = None) -> dict[str, Any]:
     """Default gains of ``controller`` (a registry name) for ``robot`` at control period ``dt``:
-    the paper's on the benchmark 4R, :func:`scaled_gains` otherwise."""
-    if is_benchmark_4r(robot):
-        return paper_gains(controller)
-    return scaled_gains(controller, robot, DEFAULT_DT if dt is None else dt)
+    the paper's on the benchmark 4R, :func:`scaled_gains` otherwise. Cached on the (immutable)
+    robot per controller and period; a new dict (of shared arrays) each call."""
+    dt = DEFAULT_DT if dt is None else float(dt)
+    cache = robot.__dict__.get("_default_gains")
+    if cache is None:
+        cache = {}
+        object.__setattr__(robot, "_default_gains", cache)
+    key = (controller, dt)
+    if key not in cache:
+        cache[key] = paper_gains(controller) if is_benchmark_4r(robot) else scaled_gains(controller, robot, dt)
+    return dict(cache[key])
 
 
 def fill_defaults(controller: str, robot: Robot, given: dict[str, Any], dt: float | None = None) -> dict[str, Any]:
@@ -212,6 +219,35 @@ def fill_defaults(controller: str, robot: Robot, given: dict[str, Any], dt: floa
         return dict(given)
     defaults = default_gains(controller, robot, dt)
     return {k: (defaults[k] if v is None and k in defaults else v) for k, v in given.items()}
+
+
+#: The gains each controller gets a default for (the keys of :func:`default_gains`).
+_KEYS = {
+    "mgc": ("Gamma", "Kv", "k_a"), "amgc": ("Gamma", "Kv", "k_a", "gamma", "sigma"),
+    "vdc": ("lam", "Kv", "k_a"), "gic": ("K_p", "K_R", "K_d"), "ctc": ("kp", "kd"),
+    "slotine-li": ("Lambda", "Kv", "gamma"), "lee-natural": ("Lambda", "Kv", "gamma"),
+}
+
+
+def robot_scaled(gains, controller: str | None = None):
+    """The :class:`~amgc.control.gains.GainSet` ``gains`` with the default of every gain that
+    :func:`default_gains` knows replaced by the robot-scaled one (``controller`` defaults to
+    the set's name). MGC's ``Kv`` keeps following ``Kv_per_inertia`` when that is given."""
+    name = controller or gains.controller
+
+    def scaled(key):
+        def default(robot, resolved):
+            if key == "Kv" and resolved.get("Kv_per_inertia") is not None:
+                return resolved["Kv_per_inertia"] * robot.spatial_inertias
+            return default_gains(name, robot, resolved.get("dt"))[key]
+
+        return default
+
+    known = _KEYS[name]
+    for key in gains.names:
+        if key in known:
+            gains = gains.with_default(key, scaled(key))
+    return gains
 
 
 __all__ = [
