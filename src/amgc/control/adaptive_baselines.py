@@ -44,6 +44,7 @@ import numpy as np
 
 from amgc.control.amgc import adaptation_direction
 from amgc.control.base import CompiledStep, Controller, ScalarGain
+from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet, scalar_validator
 from amgc.dynamics.recursions import twist_recursion
 from amgc.lie import inertia_bounds as ib
@@ -73,6 +74,7 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
              parse=lambda name, v, robot: None if v is None else ib.bound_factor(name, v),
              doc="bound factor c > 1 of the projection onto {L0/c <= L <= c L0} (default: none)"),
     )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(self, robot: Robot, *, Lambda=None, Kv=None, gamma=None, sigma=None, dt=None,
                  bound: float | None = None, plant_wrench_diagnostics: bool = False):
@@ -221,7 +223,7 @@ class NaturalAdaptiveController(_JointSpaceAdaptive):
     the exponential map (stays SPD)."""
 
     name = "lee-natural"
-    GAINS = _JointSpaceAdaptive.GAINS.extend("lee-natural")
+    GAINS = robot_scaled(_JointSpaceAdaptive.GAINS.extend("lee-natural"))  # #11
     #: ``bound`` given: the log-det Bregman projection onto B_c(L0), as AMGC's bounded law.
     _projection = staticmethod(ib.project)
 
