@@ -112,6 +112,7 @@ import pinocchio as pin
 
 from amgc._validation import as_array
 from amgc.control.base import CompiledStep, Controller
+from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet
 from amgc.lie import se3
 from amgc.lie.so3 import log_so3, vee3
@@ -168,6 +169,7 @@ class GeometricImpedanceController(CompiledStep, Controller):
         Gain("K_R", "matrix3", "spd", default=DEFAULT_KR, doc="rotational stiffness [N m]"),
         Gain("K_d", "matrix6", "spd", default=DEFAULT_KD, doc="twist-error damping [N m s | N s]"),
     )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(self, robot: Robot, K_p=None, K_R=None, K_d=None):
         g = self.GAINS.resolve(robot, K_p=K_p, K_R=K_R, K_d=K_d)

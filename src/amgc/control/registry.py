@@ -40,10 +40,14 @@ def _factory(name: str):
 CONTROLLERS = {name: _factory(name) for name in _CLASSES}
 
 
-def make_controller(name: str, robot: Robot, **gains) -> Controller:
+def make_controller(name: str, robot: Robot, *, dt: float | None = None, **gains) -> Controller:
     """A controller called ``name`` for the model ``robot`` with optional ``gains`` (checked
     by the controller's declared :class:`~amgc.control.gains.GainSet`: an unknown key is an
-    :class:`~amgc.errors.InputError` naming it and the accepted ones)."""
+    :class:`~amgc.errors.InputError` naming it and the accepted ones).
+
+    ``dt`` is the control period [s] the controller will run at: gains not given get the
+    robot-scaled defaults for that period (:mod:`amgc.control.defaults`; the constructors
+    assume 1 ms), and the adaptive controllers get it as their step."""
     from amgc.errors import InputTypeError
 
     cls = controller_class(name)
@@ -52,4 +56,13 @@ def make_controller(name: str, robot: Robot, **gains) -> Controller:
     spec = getattr(cls, "GAINS", None)
     if spec is not None:
         spec.check_keys(gains)
+    if dt is not None:  # #11: defaults for this control period
+        from amgc.control.defaults import default_gains
+
+        if spec is not None and "dt" in spec.names:
+            gains.setdefault("dt", dt)
+        scaled = default_gains(name, robot, dt)
+        if gains.get("Kv_per_inertia") is not None:
+            scaled.pop("Kv", None)
+        gains = {**scaled, **gains}
     return cls(robot, **gains)
