@@ -115,7 +115,8 @@ def test_compiled_projection_matches_the_reference(robot, ref, update):
     """From S1 with a fast adaptation (gamma = 1e2): ticks at which the projection acts, the
     compiled kernel against the numpy reference, to 1e-10."""
     q, dq = get_scenario("nominal").initial_state(ref)
-    kw = dict(gamma=1e2, update=update, true_robot=robot.with_density_scale(1.1), plant_wrench_diagnostics=False)
+    kw = {"gamma": 1e2, "update": update, "true_robot": robot.with_density_scale(1.1),
+          "plant_wrench_diagnostics": False}
     fast, refc = AMGC(robot, **kw), AMGC(robot, **kw)
     if fast._kernel is None:
         pytest.skip("the JIT is disabled")

@@ -52,7 +52,7 @@ def test_bad_options_name_the_key(bad, key, tmp_path):
 def _amgc(*args: str) -> subprocess.CompletedProcess:
     exe = shutil.which("amgc")
     cmd = [exe, *args] if exe else [sys.executable, "-m", "amgc.cli.main", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
 
 
 def test_cli_plant_density_scales_the_plant_only():

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from strategies import spd4, symmetric4
 
 from amgc.errors import InputError, InputTypeError
 from amgc.lie import inertia_bounds as ib
 from amgc.lie import pseudo_inertia as p4
-from strategies import spd4, symmetric4
 
 factors = st.floats(1.05, 10.0)
 

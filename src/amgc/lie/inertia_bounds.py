@@ -42,11 +42,11 @@ __all__ = [
     "DEFAULT_BOUND",
     "INSIDE_RTOL",
     "bound_factor",
-    "whitened_eigenvalues",
-    "in_bounds",
     "bound_margin",
+    "in_bounds",
     "project",
     "project_euclidean",
+    "whitened_eigenvalues",
 ]
 
 #: Default bound factor ``c`` of the bounded AMGC law (docs/ADAPTATION.md: why 2).
