@@ -421,7 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", default="mgc", help="mgc | amgc | vdc | gic | ctc | ...")
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle (default: circle for heavy4r, pose-circle for URDF robots)")
-    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r)")
+    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking | nominal-minus10 | nominal-plus10 (default: nominal for heavy4r)")
     p.add_argument("--duration", type=positive_float, help="seconds (default: the scenario's, 60 s)")
     p.add_argument("--plant-density", type=float, metavar="SCALE",
                    help="scale every link's density in the plant only (the controller keeps the nominal "
