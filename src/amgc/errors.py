@@ -36,8 +36,21 @@ class UnknownNameError(InputError):
     """A link, joint, frame, controller or reference name does not exist."""
 
 
+class UnknownGainError(UnknownNameError, TypeError):
+    """A gain the controller does not have (a ``TypeError`` too, like an unknown keyword)."""
+
+
 class WorkspaceError(InputError):
     """A reference leaves the reachable workspace or passes too close to a singularity."""
+
+
+class ResultFileError(InputError):
+    """A stored result (``SimulationResult.load``) or study run file is missing, damaged or
+    inconsistent; the message names the file and the member."""
+
+
+class UnsupportedFeatureError(URDFError):
+    """A model feature amgc does not simulate (e.g. URDF mimic joints); the message names it."""
 
 
 class DivergenceError(AmgcError, RuntimeError):

@@ -103,20 +103,26 @@ def _json_safe(x):
 def _load_robot(args: argparse.Namespace):
     import amgc
 
-    if getattr(args, "urdf", None):
-        if not args.tip:
-            raise InputError("--urdf needs --tip LINK (the end of the serial chain)")
-        return amgc.Robot.from_urdf(args.urdf, tip=args.tip)
+    for flag, loader in (("urdf", amgc.Robot.from_urdf), ("mjcf", amgc.Robot.from_mjcf)):
+        if getattr(args, flag, None):
+            if not args.tip:
+                raise InputError(f"--{flag} needs --tip LINK (the end of the serial chain)")
+            return loader(getattr(args, flag), tip=args.tip)
     if args.robot in ("heavy4r", "heavy_duty_4r"):
         return amgc.robots.heavy_duty_4r(density_scale=getattr(args, "density_scale", 1.0))
-    raise InputError(f"--robot: expected 'heavy4r', got {args.robot!r}")
+    return amgc.robots.load(args.robot)
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    from amgc.model.robots import EXAMPLE_ROBOTS
+
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--robot", default="heavy4r", help="built-in robot: heavy4r (docs/BENCHMARK.md §3 benchmark)")
+    g.add_argument("--robot", default="heavy4r",
+                   help="robot by name: heavy4r (docs/BENCHMARK.md §3 benchmark) or an arm of example-robot-data"
+                        f" (the test extra): {', '.join(EXAMPLE_ROBOTS)}")
     g.add_argument("--urdf", help="URDF file of a serial-chain robot (use with --tip)")
-    p.add_argument("--tip", help="tip link or frame of the URDF chain")
+    g.add_argument("--mjcf", help="MJCF file (MuJoCo XML) of a serial-chain robot (use with --tip BODY)")
+    p.add_argument("--tip", help="tip link, frame or body of the URDF/MJCF chain")
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -160,19 +166,20 @@ def build_run(args: argparse.Namespace):
     """Robot, controller, reference, plant robot and initial state from CLI arguments."""
     from amgc.control.registry import make_controller
     from amgc.experiments.scenarios import get_scenario
-    from amgc.sim.references import default_home, make_reference
+    from amgc.model.home import is_benchmark_4r
+    from amgc.sim.references import default_home, default_reference_name, make_reference
 
     robot = _load_robot(args)
-    is_4r = robot.name.startswith("heavy_duty_4r")
+    is_4r = is_benchmark_4r(robot)
     scenario_name = args.scenario or ("nominal" if is_4r else "tracking")
     scenario = get_scenario(scenario_name)
-    ref_name = args.reference or ("circle" if is_4r else "pose-circle")
+    ref_name = args.reference or default_reference_name(robot)
     ref_kwargs = {}
-    if ref_name in ("pose-circle", "joint-sine"):
+    if ref_name in ("pose-circle", "position-circle", "joint-sine"):
         ref_kwargs["q_home"] = np.deg2rad(np.array(args.home, dtype=float)) if args.home else default_home(robot)
     reference = make_reference(ref_name, robot, **ref_kwargs)
     gains = parse_gains(args.gains)
-    controller = make_controller(args.controller, robot, **gains)
+    controller = make_controller(args.controller, robot, dt=args.dt, **gains)
     scenario = _with_plant_density(scenario, getattr(args, "plant_density", None))
     plant_robot = robot.with_density_scale(scenario.density_scale) if scenario.density_scale != 1.0 else robot
     q0, dq0 = scenario.initial_state(reference)
@@ -197,8 +204,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     out = check_out_dir(args.out)  # before the run: a bad --out must not cost the result
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
+    plant = args.plant
+    if getattr(args, "plant_model", None):  # the user's MuJoCo scene as the plant (#11)
+        from amgc.sim.plants import make_plant
+
+        if args.plant != "mujoco":
+            raise InputError("--plant-model needs --plant mujoco")
+        plant = make_plant("mujoco", plant_robot, dt=args.dt, substeps=args.substeps, plant_model=args.plant_model)
+        plant_robot = None
     try:
-        result = simulate(controller, reference, duration=duration, plant=args.plant, plant_robot=plant_robot,
+        result = simulate(controller, reference, duration=duration, plant=plant, plant_robot=plant_robot,
+                          effort_limits=not getattr(args, "no_effort_limits", False),
                           dt=args.dt, substeps=args.substeps, q0=q0, dq0=dq0,
                           progress=False if args.json else None,
                           meta={"scenario": scenario.name, "density_scale": scenario.density_scale})
@@ -287,13 +303,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """Monte Carlo robustness study or gain sweep from a TOML file, locally or on a Dask cluster."""
-    from amgc.experiments.study import describe_plan, load_spec, plan, run_study
+    from amgc.experiments.study import build_robot, check_controllers_and_reference, describe_plan, load_spec, run_study
 
     spec = load_spec(args.spec)
     if args.out is not None and not args.dry_run:
         check_out_dir(args.out)
-    if args.dry_run:
-        print(describe_plan(spec, plan(spec)))
+    if args.dry_run:  # the same checks as a run, then the counts (cheap for any size)
+        check_controllers_and_reference(spec, build_robot(spec.robot))
+        print(describe_plan(spec))
         return 0
     outcome = run_study(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
     print(f"amgc study: {outcome.summary['runs']} runs ({outcome.ran} ran, {outcome.reused} reused) in"
@@ -420,16 +437,22 @@ def build_parser() -> argparse.ArgumentParser:
     add_robot_arguments(p)
     p.add_argument("--controller", default="mgc", help="mgc | amgc | vdc | gic | ctc | ...")
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
-    p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle (default: circle for heavy4r, pose-circle for URDF robots)")
-    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking | nominal-minus10 | nominal-plus10 (default: nominal for heavy4r)")
+    p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle | position-circle (default:"
+                   " circle for heavy4r, pose-circle for 6+ joints, position-circle for 3-5, joint-sine for 1-2)")
+    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking | nominal-minus10 |"
+                   " nominal-plus10 (default: nominal for heavy4r)")
     p.add_argument("--duration", type=positive_float, help="seconds (default: the scenario's, 60 s)")
     p.add_argument("--plant-density", type=float, metavar="SCALE",
                    help="scale every link's density in the plant only (the controller keeps the nominal "
                         "model); replaces the scenario's (e.g. --scenario nominal --plant-density 0.9)")
     p.add_argument("--dt", type=positive_float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
     p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps of the plant per control tick")
-    p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle")
+    p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle /"
+                   " position-circle (default: a well-conditioned configuration inside the joint limits)")
     p.add_argument("--gains", help="controller gains as a JSON object, e.g. '{\"Kv\": 1500}'")
+    p.add_argument("--plant-model", help="your own MJCF scene as the MuJoCo plant (joints matched by name)")
+    p.add_argument("--no-effort-limits", action="store_true",
+                   help="do not saturate the torques at the URDF/MJCF effort limits")
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")
     p.set_defaults(func=cmd_simulate)

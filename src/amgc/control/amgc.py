@@ -45,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from amgc.control.base import ScalarGain
+from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, as_real, scalar_validator, show
 from amgc.control.mgc import ModularGeometricController
 from amgc.errors import InputError, InputTypeError
@@ -123,6 +124,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         Gain("bound", "object", default=DEFAULT_BOUND, parse=lambda name, v, robot: ib.bound_factor(name, v),
              doc="bound factor c > 1 of the law='bounded' set"),
     )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(
         self,

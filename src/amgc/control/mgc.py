@@ -28,6 +28,7 @@ import numpy as np
 
 from amgc._validation import as_array
 from amgc.control.base import Controller
+from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
 from amgc.errors import InputError
@@ -80,6 +81,7 @@ class ModularGeometricController(Controller):
         Gain("k_a", "joint", "nonnegative", default=0.0, doc="joint velocity gain >= 0 [N m s]"),
         Gain("plant_wrench_diagnostics", "flag", default=True),
     )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(
         self,
@@ -198,6 +200,9 @@ class ModularGeometricController(Controller):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
         the compiled tick (:mod:`amgc.control.fast_mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
+        return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
+
+    def _step(self, t, q, dq, q_d, dq_d, ddq_d):
         kernel = self._kernel
         if kernel is None:
             return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)

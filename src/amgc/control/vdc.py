@@ -107,6 +107,7 @@ import numpy as np
 
 from amgc._validation import as_array
 from amgc.control.base import CompiledStep, Controller
+from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet
 from amgc.dynamics.recursions import acceleration_recursion
 from amgc.lie import se3
@@ -171,6 +172,7 @@ class VirtualDecompositionController(CompiledStep, Controller):
         Gain("k_a", "joint", "nonnegative", default=0.0, doc="joint velocity gain [N m s]"),
         Gain("coriolis", "choice", choices=_CORIOLIS, default="zhu"),
     )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(
         self,
