@@ -61,3 +61,17 @@ def test_bad_signals_are_rejected():
     ep[2, 0] = np.nan
     with pytest.raises(InputError, match="position_error: expected finite"):
         tracking_metrics(t, ep, np.zeros(5), np.zeros((5, 1)))
+
+
+def test_feedback_effort_against_feedforward():
+    t = np.linspace(0, 1, 101)
+    ff = np.column_stack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)]) * 1e4
+    fb = np.zeros((101, 2))
+    fb[:, 0] = 3000.0
+    fb[50, 1] = -7000.0  # one spike on joint 2
+    m = tracking_metrics(t, np.zeros((101, 3)), np.zeros(101), ff + fb, feedforward_torque=ff)
+    assert m["tau_fb_rms"] == pytest.approx(np.sqrt((101 * 9e6 + 49e6) / 202) / 1e3)
+    assert m["tau_fb_peak"] == pytest.approx([3.0, 7.0])
+    assert "tau_feedback_rms" not in m  # that one needs G(q)
+    with pytest.raises(InputError, match="feedforward_torque: expected shape"):
+        tracking_metrics(t, np.zeros((101, 3)), np.zeros(101), ff, feedforward_torque=ff[:, :1])

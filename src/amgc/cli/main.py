@@ -153,20 +153,23 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    """Tune benchmark gains at matched effort and write them where the reproduction reads them."""
-    from amgc.experiments.tune import tune, write_tuned
+    """Tune every controller alike at matched feedback effort (docs/BENCHMARK.md §7); write the
+    gains where the reproduction reads them and the Pareto fronts beside them."""
+    from amgc.experiments.tune import Budget, run_tuning, write_tuned
 
-    records = []
-    for name in args.controller:
-        rec = tune(name, horizon=args.horizon, samples=args.samples, refine=args.refine, seed=args.seed,
-                   plant=args.plant)
-        records.append(rec)
-        m, t = rec["metrics"], rec["mgc_effort"]
-        print(f"{name}: e_rms_p {m['e_rms_p']:.4f} m (MGC {t['e_rms_p']:.4f}), tau_rms {m['tau_rms']:.2f} kN m"
-              f" (MGC {t['tau_rms']:.2f}), peaks {[round(x, 1) for x in m['tau_peak']]} (MGC"
-              f" {[round(x, 1) for x in t['tau_peak']]}), feasible={rec['feasible']}, gains {rec['search_gains']}")
-    path = write_tuned(records, Path(args.out))
-    print(f"amgc tune: wrote {path}")
+    budget = Budget(samples=args.samples, refine=args.refine, restarts=args.restarts, seed=args.seed,
+                    horizon=args.horizon, plant=args.plant)
+    doc = run_tuning(args.controller, budget, args.evals, workers=args.workers)
+    for name, rec in doc["records"].items():
+        m, t = rec["metrics"], next(iter(rec["paper_gain_effort"].values()))
+        spread = rec["restarts"]["e_rms_p"]
+        print(f"{name}: e_rms_p {m['e_rms_p']:.4f} m (paper-gain reference {t['e_rms_p']:.4f}), tau_fb_rms"
+              f" {m.get('tau_fb_rms', float('nan')):.3f} kN m (bound {t['tau_fb_rms']:.3f}), feasible={rec['feasible']},"
+              f" restarts e_rms_p min/median/max {spread['min']}/{spread['median']}/{spread['max']},"
+              f" gains {rec['search_gains']}")
+    path = write_tuned(doc, Path(args.out), Path(args.pareto) if args.pareto else None)
+    print(f"amgc tune: {doc['wall_time_s']:.0f} s wall ({doc['reused']} evaluations reused); wrote {path}"
+          + (f" and {args.pareto}" if args.pareto else ""))
     return 0
 
 
@@ -230,15 +233,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     from amgc.experiments.reproduce import tuned_gains_path
+    from amgc.experiments.tune import SPACES
 
-    p = sub.add_parser("tune", help="tune benchmark gains (VDC, GIC, CTC) on S1 at matched effort")
-    p.add_argument("--controller", nargs="+", default=["vdc", "gic", "ctc"], choices=["vdc", "gic", "ctc"])
-    p.add_argument("--horizon", type=float, default=20.0, help="S1 horizon of each evaluation [s] (default 20)")
-    p.add_argument("--samples", type=int, default=32, help="Sobol samples of the bounded log-gain box")
-    p.add_argument("--refine", type=int, default=40, help="Nelder-Mead evaluations after the sample")
+    p = sub.add_parser("tune", help="tune every controller alike at matched feedback effort (docs/BENCHMARK.md §7)")
+    p.add_argument("--controller", nargs="+", default=list(SPACES), choices=list(SPACES),
+                   help="controllers to search (default: all; MGC and the benchmarks on S1, the adaptation gains"
+                        " of AMGC, Slotine-Li and Lee-Kwon-Park on S2)")
+    p.add_argument("--horizon", type=float, default=60.0, help="horizon of each evaluation [s] (default 60)")
+    p.add_argument("--samples", type=int, default=20, help="Sobol samples of the log-gain box per restart")
+    p.add_argument("--refine", type=int, default=12, help="Nelder-Mead evaluations per restart after the sample")
+    p.add_argument("--restarts", type=int, default=3, help="independent restarts (seeds seed, seed + 1, ...)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
+    p.add_argument("--workers", type=int, help="processes of the local Dask cluster (default: all cores; 0: in this"
+                                               " process)")
+    p.add_argument("--evals", default="results/tune", help="directory of the evaluation logs; a rerun reuses them"
+                                                           " (resume)")
     p.add_argument("--out", default=str(tuned_gains_path()), help="gains file (default: the package's, read by reproduce)")
+    p.add_argument("--pareto", default=str(tuned_gains_path().with_name("pareto.json")),
+                   help="Pareto-front file (default: the package's, drawn by reproduce); '' to skip")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("bench", help="time dynamics, controller steps and simulations against Pinocchio")

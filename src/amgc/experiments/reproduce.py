@@ -133,13 +133,10 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
 
 def _slice(result, horizon: float):
     """The result restricted to ``t <= horizon`` (a view-like copy)."""
-    from amgc.sim.result import SimulationResult
-
     k = int(np.searchsorted(result.t, horizon + 1e-9))
     if k >= len(result.t):
         return result
-    kw = {name: getattr(result, name)[:k] for name in SimulationResult._ARRAYS}
-    return SimulationResult(**kw, diagnostics={n: v[:k] for n, v in result.diagnostics.items()}, meta=dict(result.meta))
+    return result.select(slice(0, k))
 
 
 def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = False, workers: int | None = None,

@@ -18,6 +18,7 @@ forces it).
 from __future__ import annotations
 
 import time
+import weakref
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,28 @@ def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
         G[k] = robot.inverse_dynamics(q[k], zero, zero, data)  # fills the kinematics too
         T[k] = data.T_world_tip
     return T, G
+
+
+#: tau_ff per reference sample grid (the reference caches its last samples, so repeated runs
+#: of a study or a search on one reference reuse it): samples -> {id(robot): (robot, tau_ff)}.
+_FEEDFORWARD_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def feedforward_torques(robot, samples) -> np.ndarray:
+    """``tau_ff`` (N, n) [N m]: the inverse dynamics of ``robot`` (the controller's nominal
+    model) along the desired trajectory ``samples.q, dq, ddq`` (docs/BENCHMARK.md §5, "Effort").
+    Read-only; cached per sample grid and model."""
+    per_grid = _FEEDFORWARD_CACHE.setdefault(samples, {})
+    hit = per_grid.get(id(robot))
+    if hit is not None and hit[0] is robot:
+        return hit[1]
+    data = robot.create_data()
+    ff = np.empty(samples.q.shape)
+    for k in range(ff.shape[0]):
+        ff[k] = robot.inverse_dynamics(samples.q[k], samples.dq[k], samples.ddq[k], data)
+    ff.setflags(write=False)
+    per_grid[id(robot)] = (robot, ff)
+    return ff
 
 
 def _orientation_errors_deg(T: np.ndarray, T_d: np.ndarray, zeta_d: np.ndarray | None) -> np.ndarray:
@@ -231,7 +254,8 @@ def simulate(
         t=times[sl], q=rec_q[sl], dq=rec_dq[sl], q_desired=samples.q[sl], dq_desired=samples.dq[sl],
         tau=rec_tau[sl], T_tip=T_tip, T_tip_desired=T_des,
         position_error=position_error, orientation_error_deg=orientation_error,
-        gravity_torque=gravity_torque, diagnostics={k: v[sl] for k, v in diag_rec.items()},
+        gravity_torque=gravity_torque, feedforward_torque=feedforward_torques(robot, samples)[sl],
+        diagnostics={k: v[sl] for k, v in diag_rec.items()},
         meta={
             "controller": controller.name, "label": label or controller.name, "gains": controller.gains(),
             "plant": plant.kind, "plant_robot": plant.robot.name, "controller_robot": robot.name,

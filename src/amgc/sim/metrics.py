@@ -8,8 +8,12 @@ rate on ``[0, T]`` (both ends included):
 - ``e_rms_o``, ``e_max_o`` of ``|e^o|`` [deg]
 - ``tau_rms = sqrt(mean over samples and joints of tau^2)`` [kN m]
 
-Extras (for matched-effort comparisons, issue "fair benchmark gains"): per-joint peak
-``|tau|`` [kN m] and the RMS of the feedback part ``tau - G(q)`` [kN m].
+Extras for matched-effort comparisons (docs/BENCHMARK.md §5, "Effort"): per-joint peak
+``|tau|`` [kN m]; the RMS of ``tau - G(q)`` [kN m] (``tau_feedback_rms``); and the feedback
+effort proper, ``tau_fb = tau - tau_ff`` with ``tau_ff = M(q_d) ddq_d + C(q_d, dq_d) dq_d +
+G(q_d)`` the nominal model's inverse dynamics along the desired trajectory, as RMS
+(``tau_fb_rms``) and per-joint peak (``tau_fb_peak``) [kN m]. ``tau_ff`` is the same signal for
+every controller tracking the same reference, so ``tau_fb`` is where controllers differ.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ METRIC_KEYS = ("e_rms_p", "e_max_p", "e_ss_p", "e_iae_p", "e_rms_o", "e_max_o", 
 METRIC_UNITS = {
     "e_rms_p": "m", "e_max_p": "m", "e_ss_p": "m", "e_iae_p": "m s",
     "e_rms_o": "deg", "e_max_o": "deg", "tau_rms": "kN m",
-    "tau_peak": "kN m", "tau_feedback_rms": "kN m",
+    "tau_peak": "kN m", "tau_feedback_rms": "kN m", "tau_fb_rms": "kN m", "tau_fb_peak": "kN m",
 }
 
 
@@ -35,6 +39,7 @@ def tracking_metrics(
     orientation_error_deg: np.ndarray,
     tau: np.ndarray,
     gravity_torque: np.ndarray | None = None,
+    feedforward_torque: np.ndarray | None = None,
 ) -> dict[str, float | list[float]]:
     """docs/BENCHMARK.md §5 metrics from sampled signals.
 
@@ -45,6 +50,8 @@ def tracking_metrics(
     orientation_error_deg : (N,) ``zeta_d - zeta`` (or a geodesic angle) [deg]
     tau : (N, n) applied joint torques [N m]
     gravity_torque : (N, n) ``G(q)`` along the run [N m] (optional; gives ``tau_feedback_rms``)
+    feedforward_torque : (N, n) ``tau_ff`` [N m], the nominal inverse dynamics along the desired
+        trajectory (optional; gives ``tau_fb_rms`` and ``tau_fb_peak``)
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
@@ -71,4 +78,8 @@ def tracking_metrics(
     if gravity_torque is not None:
         G = as_array("gravity_torque", gravity_torque, tau.shape)
         out["tau_feedback_rms"] = float(np.sqrt(np.mean((tau - G) ** 2)) / 1e3)
+    if feedforward_torque is not None:
+        fb = tau - as_array("feedforward_torque", feedforward_torque, tau.shape)
+        out["tau_fb_rms"] = float(np.sqrt(np.mean(fb**2)) / 1e3)
+        out["tau_fb_peak"] = (np.abs(fb).max(axis=0) / 1e3).tolist()
     return out

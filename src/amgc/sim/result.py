@@ -31,6 +31,9 @@ class SimulationResult:
     orientation_error_deg : (N,) ``zeta_d - zeta`` for pitch references, else the geodesic
         rotation error angle [deg]
     gravity_torque : (N, n) ``G(q)`` of the controller's model along the run [N m]
+    feedforward_torque : (N, n) ``tau_ff``, the controller's model's inverse dynamics along the
+        desired trajectory [N m] (``None`` for results saved before it was recorded); gives the
+        feedback-effort metrics ``tau_fb_rms``, ``tau_fb_peak`` (docs/BENCHMARK.md §5)
     diagnostics : name -> (N, ...) controller diagnostics per tick
     meta : controller, gains, plant, reference, scenario, dt, status, message, wall time
     """
@@ -48,11 +51,24 @@ class SimulationResult:
     gravity_torque: np.ndarray
     diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    feedforward_torque: np.ndarray | None = None
 
     _ARRAYS = (
         "t", "q", "dq", "q_desired", "dq_desired", "tau", "T_tip", "T_tip_desired",
         "position_error", "orientation_error_deg", "gravity_torque",
     )
+    #: Arrays a result may lack (older files): kept, sliced and saved when present.
+    _OPTIONAL_ARRAYS = ("feedforward_torque",)
+
+    def _present_arrays(self) -> tuple[str, ...]:
+        return self._ARRAYS + tuple(k for k in self._OPTIONAL_ARRAYS if getattr(self, k) is not None)
+
+    def select(self, idx, **meta) -> SimulationResult:
+        """The samples ``idx`` (a slice or index array) of every array and diagnostic, with
+        ``meta`` merged into a copy of the metadata."""
+        kw = {name: getattr(self, name)[idx] for name in self._present_arrays()}
+        return SimulationResult(**kw, diagnostics={k: v[idx] for k, v in self.diagnostics.items()},
+                                meta=dict(self.meta, **meta))
 
     # ------------------------------------------------------------------ numbers
     @property
@@ -64,7 +80,8 @@ class SimulationResult:
         """docs/BENCHMARK.md §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
         declares (e.g. ``min_eig_Lhat``)."""
-        m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
+        m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque,
+                             self.feedforward_torque)
         for name, (diag, reducer) in self.meta.get("summaries", {}).items():
             if diag in self.diagnostics and self.diagnostics[diag].size:
                 m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
@@ -91,9 +108,7 @@ class SimulationResult:
         if every <= 1:
             return self
         idx = np.unique(np.r_[np.arange(0, len(self.t), int(every)), len(self.t) - 1])
-        kw = {name: getattr(self, name)[idx] for name in self._ARRAYS}
-        meta = dict(self.meta, decimated_every=int(every))
-        return SimulationResult(**kw, diagnostics={k: v[idx] for k, v in self.diagnostics.items()}, meta=meta)
+        return self.select(idx, decimated_every=int(every))
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -102,7 +117,7 @@ class SimulationResult:
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        arrays = {k: getattr(self, k) for k in self._present_arrays()}
         arrays.update({f"diag__{k}": v for k, v in self.diagnostics.items()})
         arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
         np.savez_compressed(path, **arrays)
@@ -113,6 +128,7 @@ class SimulationResult:
         """Read a result written by :meth:`save`."""
         with np.load(Path(path), allow_pickle=False) as z:
             kw = {k: z[k] for k in cls._ARRAYS}
+            kw.update({k: z[k] for k in cls._OPTIONAL_ARRAYS if k in z.files})
             diag = {k[len("diag__"):]: z[k] for k in z.files if k.startswith("diag__")}
             meta = json.loads(str(z["meta_json"]))
         return cls(**kw, diagnostics=diag, meta=meta)
