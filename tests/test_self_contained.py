@@ -25,5 +25,5 @@ def test_no_spec_citations():
 
 def test_benchmark_doc_exists_and_covers_its_sections():
     text = (ROOT / "docs" / "BENCHMARK.md").read_text(encoding="utf-8")
-    for section in ("§1", "§2", "§3", "§4", "§5", "§6"):
+    for section in ("§1", "§2", "§3", "§4", "§5", "§6", "§7"):
         assert f"## {section}" in text

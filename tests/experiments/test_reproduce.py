@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from amgc.experiments.reproduce import CASE_CONTROLLERS, PAPER_ROWS, REFERENCES, reproduce
+from amgc.experiments.reproduce import CASE_CONTROLLERS, PAPER_ROWS, REFERENCES, plan, reproduce
 from amgc.sim.metrics import METRIC_KEYS
 
 FIGURES = ("Path_track", "circle", "controller_snaps", "tracking_error", "torques", "er_10m", "er_10p", "L_hat",
@@ -32,7 +32,8 @@ def test_all_rows_present_and_finite(quick_run):
         assert all(math.isfinite(r["metrics"][k]) for k in METRIC_KEYS), r["key"]
         assert r["wall_time_s"] > 0 and r["gains_used"] is not None
     on_disk = json.loads((out / "metrics.json").read_text())
-    assert on_disk["versions"]["pinocchio"] and len(on_disk["runs"]) == len(expected)
+    assert on_disk["versions"]["pinocchio"] and len(on_disk["runs"]) == len(plan(quick=True))
+    assert len(plan(quick=True)) >= len(expected)  # plus the tuned variants of paper-gain controllers
 
 
 def test_tables_figures_report(quick_run):
@@ -49,3 +50,4 @@ def test_tables_figures_report(quick_run):
     html = (out / "report.html").read_text()
     assert "QUICK RUN" in html and html.count("data:image/") >= len(FIGURES)
     assert "tab:controller_metrics" in html
+

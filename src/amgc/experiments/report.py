@@ -26,7 +26,15 @@ def _paper_lookup() -> dict[tuple[str, str], dict]:
 
 
 def _runs_by(doc: dict, reference: str) -> dict[tuple[str, str], dict]:
-    return {(r["case"], r["controller"]): r for r in doc["runs"] if r["reference"] == reference}
+    """Runs of ``reference`` by (case, row); a row is the controller, ``@tuned`` appended for the
+    tuned variant of a paper-gain controller."""
+    return {(r["case"], r.get("row", r["controller"])): r for r in doc["runs"] if r["reference"] == reference}
+
+
+def _label(row: str) -> str:
+    from amgc.experiments.fair import row_label
+
+    return row_label(row)
 
 
 def headline_percentages(doc: dict, reference: str) -> list[dict[str, Any]]:
@@ -56,13 +64,13 @@ def write_tables(doc: dict, out: Path) -> None:
              "(paper rows only; extra rows are ours). `*` marks a run that diverged.", ""]
     with open(out / "table.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["reference", "case", "controller", "source", *METRIC_KEYS, "tau_feedback_rms", "tau_peak",
+        w.writerow(["reference", "case", "controller", "source", *METRIC_KEYS, "tau_feedback_rms", "tau_fb_rms", "tau_peak",
                     "status", "wall_time_s"])
         for ref in refs:
             runs = _runs_by(doc, ref)
             lines += [f"## Reference `{ref}`", "",
-                      "| case | controller | " + " | ".join(METRIC_KEYS) + " | τ_fb,rms | status |",
-                      "|---|---|" + "---|" * len(METRIC_KEYS) + "---|---|"]
+                      "| case | controller | " + " | ".join(METRIC_KEYS) + " | rms τ−G | τ_fb,rms | status |",
+                      "|---|---|" + "---|" * len(METRIC_KEYS) + "---|---|---|"]
             for (case, name), r in runs.items():
                 m = r["metrics"]
                 p = paper.get((case, name))
@@ -71,18 +79,22 @@ def write_tables(doc: dict, out: Path) -> None:
                     ours = f"{m[k]:.4f}"
                     cells.append(f"{ours} / {p[k]:.4f}" if p else ours)
                 star = "" if r["status"] == "ok" else " *"
-                lines.append(f"| {CASE_TITLES[case]} | {LABELS.get(name, name)}{star} | " + " | ".join(cells)
-                             + f" | {m.get('tau_feedback_rms', float('nan')):.3f} | {r['status']} |")
-                w.writerow([ref, case, name, "amgc", *[m[k] for k in METRIC_KEYS], m.get("tau_feedback_rms"),
+                lines.append(f"| {CASE_TITLES[case]} | {_label(name)}{star} | " + " | ".join(cells)
+                             + f" | {m.get('tau_feedback_rms', float('nan')):.3f} | {m.get('tau_fb_rms', float('nan')):.3f}"
+                             f" | {r['status']} |")
+                w.writerow([ref, case, name, "amgc", *[m[k] for k in METRIC_KEYS], m.get("tau_feedback_rms"), m.get("tau_fb_rms"),
                             " ".join(f"{x:.3f}" for x in m.get("tau_peak", [])), r["status"], f"{r['wall_time_s']:.2f}"])
                 if p:
-                    w.writerow([ref, case, name, "paper", *[p[k] for k in METRIC_KEYS], "", "", "", ""])
+                    w.writerow([ref, case, name, "paper", *[p[k] for k in METRIC_KEYS], "", "", "", "", ""])
             lines += ["", f"Headline percentages (MGC's reduction of each metric), reference `{ref}`:", "",
                       "| comparison | metric | ours | paper |", "|---|---|---|---|"]
             for h in headline_percentages(doc, ref):
                 ours = "n/a" if h["ours_percent"] is None else f"{h['ours_percent']:.2f} %"
                 lines.append(f"| {h['comparison']} | {h['metric']} | {ours} | {h['paper_percent']:.2f} % |")
             lines.append("")
+    from amgc.experiments.fair import headline_markdown
+
+    lines += ["## The headline stated twice (docs/BENCHMARK.md §7)", "", headline_markdown(doc)]
     (out / "table.md").write_text("\n".join(lines) + "\n")
 
 
@@ -91,9 +103,9 @@ def _load(doc: dict, reference: str, case: str, name: str):
     from amgc.sim.result import SimulationResult
 
     for r in doc["runs"]:
-        if (r["reference"], r["case"], r["controller"]) == (reference, case, name) and "result_file" in r:
+        if (r["reference"], r["case"], r.get("row", r["controller"])) == (reference, case, name) and "result_file" in r:
             res = SimulationResult.load(r["result_file"])
-            res.meta["label"] = LABELS.get(name, name)
+            res.meta["label"] = _label(name)
             return res
     return None
 
@@ -123,7 +135,8 @@ def write_figures(doc: dict, out: Path, reference: str = "circle") -> list[Path]
         plt.close(fig)
         files.append(path)
 
-    s1 = [r for r in (_load(doc, reference, "nominal", c) for c in ("mgc", "vdc", "gic", "ctc")) if r is not None]
+    s1 = [r for r in (_load(doc, reference, "nominal", c) for c in ("mgc", "mgc@tuned", "vdc", "gic", "ctc"))
+          if r is not None]
     if s1:
         save(plot_comparison(s1, "tracking", f"Tip position and pitch ζ against desired, S1, {reference}{tag}"), "Path_track")
         save(plot_comparison(s1, "errors", f"Tracking errors, S1, {reference}{tag}"), "tracking_error")
@@ -149,6 +162,9 @@ def write_figures(doc: dict, out: Path, reference: str = "circle") -> list[Path]
     if amgc_runs:
         save(_lhat_figure(amgc_runs, f"‖L̂_i‖ of AMGC, {reference}{tag}"), "L_hat")
         save(_adaptive_lyapunov_figure(amgc_runs, f"AMGC Lyapunov terms, {reference}{tag}"), "amgc_lyapunov")
+    from amgc.experiments import fair
+
+    files += fair.write(doc, out)  # pareto.png, pareto.md, headline.md
     return files
 
 
@@ -320,14 +336,18 @@ def _discussion(doc: dict) -> str:
         tau = ", ".join(f"{LABELS[c]} {m['tau_rms']:.1f}" for c, m in s1.items())
     return f"""
 <p>The robot is our benchmark model of docs/BENCHMARK.md §3, not the authors' machine (its parameters are not
-published), so absolute numbers differ. In particular its gravity load is lower than the paper's
-τ<sub>rms</sub> ≈ 262 kN·m suggests (ours: {tau} kN·m), which is why controllers are compared with each
-other at matched effort and not torque to the paper's torque.</p>
+published), so absolute numbers differ. <b>Where the stand-in differs from the paper:</b> its gravity load is
+lower than the paper's τ<sub>rms</sub> ≈ 263 kN·m suggests (ours: {tau} kN·m, about 61), which is why controllers
+are compared with each other at matched effort and not torque to the paper's torque; and since that total is
+mostly gravity, the effort is matched on the feedback part τ<sub>fb</sub> = τ − τ<sub>ff</sub>
+(docs/BENCHMARK.md §5), where controllers differ.</p>
 <ul>{''.join(items)}</ul>
-<p>Ranking we measure on S1 (reference <code>circle</code>), the benchmarks at matched effort
-(gains from <code>amgc tune</code>: τ<sub>rms</sub> within ±2 % of MGC's and no joint's peak |τ| above MGC's
-+ 10 %):</p><ul>{ranking}</ul>
-<p>Where this differs from the paper's ranking (MGC first on every metric), the likely reasons are
+<p>Ranking we measure on S1 (reference <code>circle</code>), paper-gain MGC against the benchmarks tuned at
+its feedback effort (gains from <code>amgc tune</code>: τ<sub>fb,rms</sub> at most MGC's and no joint's peak
+|τ| above MGC's + 10 %, docs/BENCHMARK.md §7):</p><ul>{ranking}</ul>
+<p>The two headline tables below restate this with MGC tuned by the same search ("all tuned"), with a
+sentence per comparison on how the ranking moves with the effort level (Pareto fronts) and across the search's
+restarts. Where our ranking differs from the paper's (MGC first on every metric), the likely reasons are
 that the paper's benchmark gains were tuned by hand, while ours are searched for the lowest
 e<sub>rms</sub><sup>p</sup> under an explicit effort constraint, and that our robot and its gravity load are not
 the authors'. We report the ranking as measured and do not adjust it.</p>
@@ -366,7 +386,7 @@ def _html_table(doc: dict, reference: str) -> str:
             v = r["metrics"][k]
             cells.append(f"<td>{v:.4f}" + (f"<br><small>paper {p[k]:.4f}</small>" if p else "") + "</td>")
         status = "" if r["status"] == "ok" else f" <b>({html.escape(r['status'])})</b>"
-        rows.append(f"<tr><td>{CASE_TITLES[case]}</td><td>{LABELS.get(name, name)}{status}</td>{''.join(cells)}</tr>")
+        rows.append(f"<tr><td>{CASE_TITLES[case]}</td><td>{_label(name)}{status}</td>{''.join(cells)}</tr>")
     hl = "".join(
         f"<tr><td>{h['comparison']}</td><td>{h['metric']}</td><td>"
         + ("n/a" if h["ours_percent"] is None else f"{h['ours_percent']:.1f} %")
@@ -376,15 +396,22 @@ def _html_table(doc: dict, reference: str) -> str:
             "<table><tr><th>comparison</th><th>metric</th><th>ours</th><th>paper's claim</th></tr>" + hl + "</table>")
 
 
+def _fair_html(doc: dict) -> str:
+    from amgc.experiments.fair import headline_html
+
+    return headline_html(doc)
+
+
 def write_html(doc: dict, out: Path) -> Path:
     """One self-contained page: settings, table, headline numbers, figures and discussion."""
     refs = sorted({r["reference"] for r in doc["runs"]}, key=lambda r: (r != "circle", r))
-    pngs = [out / f"{n}.png" for n in ("Path_track", "circle", "controller_snaps", "tracking_error", "torques",
-                                       "er_10m", "er_10p", "L_hat", "mgc_diagnostics", "amgc_lyapunov")]
+    pngs = [out / f"{n}.png" for n in ("pareto", "Path_track", "circle", "controller_snaps", "tracking_error",
+                                       "torques", "er_10m", "er_10p", "L_hat", "mgc_diagnostics", "amgc_lyapunov")]
     pngs.insert(3, out / "animation.gif")
     gains_rows = "".join(
         f"<tr><td>{html.escape(r['key'])}</td><td>{compact_gains(r['gains_used'])}</td>"
         f"<td>{r['metrics']['tau_rms']:.2f}</td><td>{r['metrics'].get('tau_feedback_rms', float('nan')):.2f}</td>"
+        f"<td>{r['metrics'].get('tau_fb_rms', float('nan')):.3f}</td>"
         f"<td>{', '.join(f'{x:.1f}' for x in r['metrics'].get('tau_peak', []))}</td><td>{r['wall_time_s']:.1f}</td></tr>"
         for r in doc["runs"] if r["reference"] == "circle")
     banner = f'<p class="banner">{html.escape(doc["note"])}</p>' if doc["quick"] else ""
@@ -404,8 +431,9 @@ total wall time {doc['wall_time_s']:.1f} s. Versions: <code>{html.escape(str(doc
 {''.join(_html_table(doc, r) for r in refs)}
 <p>The same numbers are in <code>table.md</code>, <code>table.csv</code> and <code>metrics.json</code>.</p>
 <h2>Discussion</h2>{_discussion(doc)}
+<h2>The headline stated twice: paper gains and all tuned (docs/BENCHMARK.md §7)</h2>{_fair_html(doc)}
 <h2>Gains and effort (reference circle)</h2>
-<table><tr><th>run</th><th>gains</th><th>τ<sub>rms</sub> [kN·m]</th><th>τ<sub>fb,rms</sub> [kN·m]</th><th>peak |τ| per joint [kN·m]</th><th>wall [s]</th></tr>{gains_rows}</table>
+<table><tr><th>run</th><th>gains</th><th>τ<sub>rms</sub> [kN·m]</th><th>rms of τ − G(q) [kN·m]</th><th>τ<sub>fb,rms</sub> = rms of τ − τ<sub>ff</sub> [kN·m]</th><th>peak |τ| per joint [kN·m]</th><th>wall [s]</th></tr>{gains_rows}</table>
 <h2>Figures</h2>{''.join(_img(p) for p in pngs if p.is_file())}
 </body></html>"""
     path = out / "report.html"

@@ -53,10 +53,16 @@ class RunSpec:
     metrics_horizon: float   # metrics are computed on [0, metrics_horizon]
     plant: str
     gains: dict = field(default_factory=dict)
+    variant: str = ""        # "" (the paper's or the package's gains) or "tuned" (amgc tune's)
+
+    @property
+    def row(self) -> str:
+        """The row name: the controller, ``@tuned`` appended for a tuned variant."""
+        return self.controller + (f"@{self.variant}" if self.variant else "")
 
     @property
     def key(self) -> str:
-        return f"{self.reference}/{self.case}/{self.controller}"
+        return f"{self.reference}/{self.case}/{self.row}"
 
 
 def paper_table() -> dict:
@@ -87,20 +93,38 @@ def plan(plant: str = "native", quick: bool = False) -> list[RunSpec]:
                 horizon = 2 * base if name == "amgc" and case != "nominal" else base
                 gains = dict(tuned.get(name, {}).get("gains", {})) if name in ("vdc", "gic", "ctc") else {}
                 specs.append(RunSpec(case, name, ref, horizon, base, plant, gains))
+            specs += _tuned_rows(case, ref, base, plant, tuned)
     return specs
+
+
+# ---- fair benchmark (docs/BENCHMARK.md §7): tuned rows beside the paper-gain rows ----------
+#: Controllers whose gains the paper (or the package) sets, run a second time with the gains
+#: of ``amgc tune`` (VDC, GIC and CTC are only ever run tuned).
+TUNED_ROWS = {"nominal": ("mgc",), "adaptive-minus10": ("amgc", "slotine-li", "lee-natural"),
+              "adaptive-plus10": ("amgc", "slotine-li", "lee-natural")}
+
+
+def _tuned_rows(case: str, ref: str, base: float, plant: str, tuned: dict) -> list[RunSpec]:
+    """The ``@tuned`` rows of ``case`` (those with committed tuned gains)."""
+    rows = []
+    for name in TUNED_ROWS.get(case, ()):
+        if name in tuned:
+            horizon = 2 * base if name == "amgc" else base
+            rows.append(RunSpec(case, name, ref, horizon, base, plant, dict(tuned[name]["gains"]), "tuned"))
+    return rows
+# ---- end fair benchmark rows ------------------------------------------------------------------
 
 
 def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> dict[str, Any]:
     """Simulate one :class:`RunSpec`; return its metrics and where its result was saved."""
-    import amgc
     from amgc.control.registry import make_controller
     from amgc.errors import DivergenceError
+    from amgc.experiments.tune import benchmark_reference, benchmark_robot
     from amgc.sim.closed_loop import simulate
-    from amgc.sim.references import make_reference
 
-    robot = amgc.robots.heavy_duty_4r()
+    robot = benchmark_robot()  # one model and reference per process: tau_ff is computed once
     scenario = get_scenario(spec.case)
-    reference = make_reference(spec.reference, robot)
+    reference = benchmark_reference(spec.reference)
     plant_robot = robot.with_density_scale(scenario.density_scale)
     controller = make_controller(spec.controller, robot, **spec.gains)
     q0, dq0 = scenario.initial_state(reference)
@@ -119,7 +143,10 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
     wall = time.perf_counter() - t0
     window = _slice(result, spec.metrics_horizon)
     metrics = window.metrics()
-    out: dict[str, Any] = {**asdict(spec), "key": spec.key, "metrics": metrics, "status": result.status,
+    if "Lhat_min_eig" in window.diagnostics:  # physical consistency of the estimates (L_hat > 0)
+        metrics["consistency_violation_fraction"] = float(np.mean(np.any(window.diagnostics["Lhat_min_eig"] <= 0,
+                                                                          axis=1)))
+    out: dict[str, Any] = {**asdict(spec), "key": spec.key, "row": spec.row, "metrics": metrics, "status": result.status,
                            "message": result.meta.get("message", ""), "gains_used": controller.gains(),
                            "wall_time_s": wall}
     if out_dir is not None:

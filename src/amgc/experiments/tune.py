@@ -156,6 +156,17 @@ def _robot():
     return _ROBOT[0]
 
 
+def benchmark_robot():
+    """The heavy-duty 4R (docs/BENCHMARK.md §3), one immutable instance per process."""
+    return _robot()
+
+
+def benchmark_reference(name: str):
+    """Reference ``name`` of the 4R, one object per process (its samples and ``tau_ff`` are
+    cached across runs)."""
+    return _reference(_robot(), name)
+
+
 def evaluate_case(name: str, kwargs: dict, case: str, reference: str = "circle", horizon: float = 60.0,
                   plant: str = "native") -> dict:
     """Metrics of controller ``name`` with ``kwargs`` in scenario ``case`` over ``horizon`` s."""
