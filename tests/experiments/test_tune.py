@@ -65,10 +65,12 @@ def test_rerun_resumes_from_the_logs(tiny):
 
 
 def test_feasibility_is_the_effort_bound():
-    target = {"tau_fb_rms": 2.0, "tau_peak": [10.0, 10.0]}
-    ok = {"status": "ok", "tau_fb_rms": 1.9, "tau_peak": [10.9, 1.0]}
+    target = {"tau_fb_rms": 2.0, "tau_fb_peak": [10.0, 10.0]}
+    ok = {"status": "ok", "tau_fb_rms": 1.9, "tau_fb_peak": [10.9, 1.0]}
     assert T.feasible(ok, target) and not T.feasible(ok, target, level=0.5)
-    assert not T.feasible({**ok, "tau_peak": [11.1, 1.0]}, target, level=2.0)  # peaks are an actuator bound
+    assert not T.feasible({**ok, "tau_fb_peak": [11.1, 1.0]}, target)  # every joint's peak is bounded
+    assert T.feasible({**ok, "tau_fb_peak": [21.9, 1.0]}, target, level=2.0)  # the bound scales with the level
+    assert not T.feasible({**ok, "tau_fb_peak": [22.1, 1.0]}, target, level=2.0)
     assert not T.feasible({"status": "diverged"}, target)
 
 

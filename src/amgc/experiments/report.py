@@ -344,7 +344,7 @@ mostly gravity, the effort is matched on the feedback part τ<sub>fb</sub> = τ 
 <ul>{''.join(items)}</ul>
 <p>Ranking we measure on S1 (reference <code>circle</code>), paper-gain MGC against the benchmarks tuned at
 its feedback effort (gains from <code>amgc tune</code>: τ<sub>fb,rms</sub> at most MGC's and no joint's peak
-|τ| above MGC's + 10 %, docs/BENCHMARK.md §7):</p><ul>{ranking}</ul>
+feedback torque above MGC's + 10 %, docs/BENCHMARK.md §7):</p><ul>{ranking}</ul>
 <p>The two headline tables below restate this with MGC tuned by the same search ("all tuned"), with a
 sentence per comparison on how the ranking moves with the effort level (Pareto fronts) and across the search's
 restarts. Where our ranking differs from the paper's (MGC first on every metric), the likely reasons are

@@ -5,10 +5,10 @@ module answers it with one procedure for every controller (docs/BENCHMARK.md §7
 
 - **Effort** is the feedback effort ``tau_fb = tau - tau_ff`` (``tau_ff`` the nominal model's
   inverse dynamics along the desired trajectory, docs/BENCHMARK.md §5): its RMS
-  ``tau_fb_rms`` and, as an actuator bound, every joint's peak ``|tau|``. A run is *feasible at
-  level* ``c`` when ``tau_fb_rms <= c * tau_fb_rms(ref)`` and ``max|tau_j| <= (1 + 10 %) *
-  max|tau_j|(ref)`` for every joint, ``ref`` being the paper-gain controller of the stage
-  (MGC on S1, AMGC on S2) on the same reference and horizon.
+  ``tau_fb_rms`` and every joint's peak ``max_t |tau_fb,j|`` (``tau_fb_peak``). A run is
+  *feasible at level* ``c`` when ``tau_fb_rms <= c * tau_fb_rms(ref)`` and
+  ``tau_fb_peak_j <= c * (1 + 10 %) * tau_fb_peak_j(ref)`` for every joint, ``ref`` being the
+  paper-gain controller of the stage (MGC on S1, AMGC on S2) on the same reference and horizon.
 - **Stages.** ``S1`` (nominal scenario, large initial error, exact model): MGC (``Gamma`` on the
   rotational and on the translational axes, ``Kv``), VDC, GIC, computed torque. ``S2`` (start on
   the reference, plant densities x0.9 and x1.1, both runs per evaluation): the adaptation gains
@@ -49,7 +49,7 @@ from amgc.errors import InputError, UnknownNameError
 
 #: Effort levels of the Pareto fronts, as multiples of the paper-gain feedback effort.
 EFFORT_LEVELS = (0.5, 0.71, 1.0, 1.41, 2.0)
-#: Per-joint peak |tau| allowed above the paper-gain controller's (an actuator bound).
+#: Per-joint peak feedback torque allowed above the paper-gain controller's (times the level).
 PEAK_MARGIN = 0.10
 #: Scenario cases of each stage.
 STAGE_CASES = {"S1": ("nominal",), "S2": ("adaptive-minus10", "adaptive-plus10")}
@@ -219,15 +219,16 @@ def feasible(m: dict, target: dict, level: float = 1.0) -> bool:
     """Whether metrics ``m`` are feasible at effort ``level`` against the paper-gain ``target``."""
     if m.get("status") != "ok":
         return False
+    bound = level * (1 + PEAK_MARGIN) * np.array(target["tau_fb_peak"])
     return bool(m["tau_fb_rms"] <= level * target["tau_fb_rms"] * (1 + 1e-9)
-                and np.all(np.array(m["tau_peak"]) <= np.array(target["tau_peak"]) * (1 + PEAK_MARGIN)))
+                and np.all(np.array(m["tau_fb_peak"]) <= bound * (1 + 1e-9)))
 
 
 def _penalised(m: dict, target: dict, level: float = 1.0) -> float:
     if m.get("status") != "ok":
         return 1e6
     over = max(m["tau_fb_rms"] / (level * target["tau_fb_rms"]) - 1.0, 0.0)
-    peaks = np.array(m["tau_peak"]) / (np.array(target["tau_peak"]) * (1 + PEAK_MARGIN)) - 1.0
+    peaks = np.array(m["tau_fb_peak"]) / (level * (1 + PEAK_MARGIN) * np.array(target["tau_fb_peak"])) - 1.0
     return m["e_rms_p"] + 10.0 * (over + float(np.clip(peaks, 0.0, None).sum()))
 
 
@@ -374,10 +375,11 @@ def assemble(name: str, jobs: list[dict], budget: Budget, command: str, levels=E
         "controller": name, "stage": stage, "gains": gains, "search_gains": search_gains,
         "feasible": feasible(winner["metrics"], targets[r0]),
         "metrics": _short(winner["metrics"]), "metrics_by_reference": on_refs,
-        "paper_gain_effort": {r: {k: targets[r].get(k) for k in ("tau_rms", "tau_peak", "tau_fb_rms",
+        "paper_gain_effort": {r: {k: targets[r].get(k) for k in ("tau_rms", "tau_peak", "tau_fb_rms", "tau_fb_peak",
                                                                  "tau_feedback_rms", "e_rms_p")} for r in refs},
         "constraints": {"tau_fb_rms_at_most": "1.0 x paper-gain " + STAGE_REFERENCE_CONTROLLER[stage].upper(),
-                        "peak_margin": PEAK_MARGIN},
+                        "tau_fb_peak_at_most": f"1.0 x (1 + {PEAK_MARGIN:g}) x paper-gain "
+                                               + STAGE_REFERENCE_CONTROLLER[stage].upper() + ", per joint"},
         "restarts": {"e_rms_p": _spread([None if b is None else b["metrics"]["e_rms_p"] for b in per_restart]),
                      "winners": [None if b is None else b["gains"] for b in per_restart]},
         "search": {**asdict(budget), "log10_bounds": dict(zip(space.names, map(list, space.log10_bounds))),
@@ -470,7 +472,7 @@ def write_tuned(doc: dict, path: Path, pareto_path: Path | None = None) -> Path:
     gains = {"controllers": dict(old.get("controllers", {}))}
     gains["note"] = ("Gains from `amgc tune` (docs/BENCHMARK.md §7): lowest e_rms_p with the feedback effort "
                      "tau_fb_rms at most the paper-gain controller's (MGC on S1, AMGC on S2) and every joint's peak "
-                     "|tau| at most its + 10 %; the same search, budget and seeds for every controller.")
+                     "feedback torque at most its + 10 %; the same search, budget and seeds for every controller.")
     for name, r in doc["records"].items():
         gains["controllers"][name] = r
     path.write_text(json.dumps(gains, indent=2))
@@ -485,8 +487,8 @@ def write_tuned(doc: dict, path: Path, pareto_path: Path | None = None) -> Path:
             targets = {r: _short(m) for r, m in s1[0].items()}
         pareto_path.write_text(json.dumps({
             "note": ("Pareto fronts of `amgc tune` (docs/BENCHMARK.md §7): for each effort level c, the lowest "
-                     "error of each metric over the evaluations with tau_fb_rms <= c x MGC-paper's and per-joint "
-                     "peak |tau| <= MGC-paper's + 10 %."),
+                     "error of each metric over the evaluations with tau_fb_rms <= c x MGC-paper's and every joint's "
+                     "peak feedback torque <= c x (MGC-paper's + 10 %)."),
             "command": doc["command"], "wall_time_s": doc["wall_time_s"], "levels": list(EFFORT_LEVELS),
             "paper_gain_targets": targets, "fronts": fronts}, indent=2))
     return path
