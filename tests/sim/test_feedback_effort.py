@@ -30,6 +30,7 @@ def test_feedforward_is_inverse_dynamics_along_the_reference(robot):
     for k in range(0, 21, 5):
         np.testing.assert_allclose(ff[k], pin.rnea(model, data, s.q[k], s.dq[k], s.ddq[k]), rtol=1e-10, atol=1e-6)
     assert feedforward_torques(robot, s) is ff  # cached per grid and model
+    assert feedforward_torques(robot, s, ref) is feedforward_torques(robot, ref.sample(np.linspace(0.0, 2.0, 21)), ref)
     assert not ff.flags.writeable
 
 

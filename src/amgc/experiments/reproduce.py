@@ -100,18 +100,17 @@ def plan(plant: str = "native", quick: bool = False) -> list[RunSpec]:
 # ---- fair benchmark (docs/BENCHMARK.md §7): tuned rows beside the paper-gain rows ----------
 #: Controllers whose gains the paper (or the package) sets, run a second time with the gains
 #: of ``amgc tune`` (VDC, GIC and CTC are only ever run tuned).
+#: The adaptive rows are tuned on S2 with the circle, and run on it only (60 s each).
 TUNED_ROWS = {"nominal": ("mgc",), "adaptive-minus10": ("amgc", "slotine-li", "lee-natural"),
               "adaptive-plus10": ("amgc", "slotine-li", "lee-natural")}
 
 
 def _tuned_rows(case: str, ref: str, base: float, plant: str, tuned: dict) -> list[RunSpec]:
-    """The ``@tuned`` rows of ``case`` (those with committed tuned gains)."""
-    rows = []
-    for name in TUNED_ROWS.get(case, ()):
-        if name in tuned:
-            horizon = 2 * base if name == "amgc" else base
-            rows.append(RunSpec(case, name, ref, horizon, base, plant, dict(tuned[name]["gains"]), "tuned"))
-    return rows
+    """The ``@tuned`` rows of ``case`` on ``ref`` (those with committed tuned gains)."""
+    if case != "nominal" and ref != "circle":
+        return []
+    return [RunSpec(case, name, ref, base, base, plant, dict(tuned[name]["gains"]), "tuned")
+            for name in TUNED_ROWS.get(case, ()) if name in tuned]
 # ---- end fair benchmark rows ------------------------------------------------------------------
 
 

@@ -46,17 +46,20 @@ def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return T, G
 
 
-#: tau_ff per reference sample grid (the reference caches its last samples, so repeated runs
-#: of a study or a search on one reference reuse it): samples -> {id(robot): (robot, tau_ff)}.
+#: tau_ff per reference (or sample grid) and model: owner -> {(id(robot), N, t_0, t_N): (robot, tau_ff)}.
+#: A reference object reused across runs (a study, a search, the reproduction's workers) gets
+#: each grid's tau_ff computed once.
 _FEEDFORWARD_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def feedforward_torques(robot, samples) -> np.ndarray:
+def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
     """``tau_ff`` (N, n) [N m]: the inverse dynamics of ``robot`` (the controller's nominal
     model) along the desired trajectory ``samples.q, dq, ddq`` (docs/BENCHMARK.md §5, "Effort").
-    Read-only; cached per sample grid and model."""
-    per_grid = _FEEDFORWARD_CACHE.setdefault(samples, {})
-    hit = per_grid.get(id(robot))
+    Read-only; cached per ``owner`` (the reference that produced ``samples``; default the
+    samples themselves), grid and model."""
+    per_owner = _FEEDFORWARD_CACHE.setdefault(samples if owner is None else owner, {})
+    key = (id(robot), len(samples), float(samples.t[0]), float(samples.t[-1]))
+    hit = per_owner.get(key)
     if hit is not None and hit[0] is robot:
         return hit[1]
     data = robot.create_data()
@@ -64,7 +67,7 @@ def feedforward_torques(robot, samples) -> np.ndarray:
     for k in range(ff.shape[0]):
         ff[k] = robot.inverse_dynamics(samples.q[k], samples.dq[k], samples.ddq[k], data)
     ff.setflags(write=False)
-    per_grid[id(robot)] = (robot, ff)
+    per_owner[key] = (robot, ff)
     return ff
 
 
@@ -254,7 +257,7 @@ def simulate(
         t=times[sl], q=rec_q[sl], dq=rec_dq[sl], q_desired=samples.q[sl], dq_desired=samples.dq[sl],
         tau=rec_tau[sl], T_tip=T_tip, T_tip_desired=T_des,
         position_error=position_error, orientation_error_deg=orientation_error,
-        gravity_torque=gravity_torque, feedforward_torque=feedforward_torques(robot, samples)[sl],
+        gravity_torque=gravity_torque, feedforward_torque=feedforward_torques(robot, samples, reference)[sl],
         diagnostics={k: v[sl] for k, v in diag_rec.items()},
         meta={
             "controller": controller.name, "label": label or controller.name, "gains": controller.gains(),
