@@ -81,3 +81,12 @@ def test_bad_requests_are_named():
         T.Budget(samples=0)
     with pytest.raises(InputError, match="horizon: expected a positive"):
         T.Budget(horizon=-1.0)
+
+
+def test_a_smaller_budget_counts_only_its_own_evaluations(tiny):
+    out, _, _ = tiny
+    small = T.Budget(samples=2, refine=0, restarts=1, horizon=0.3)
+    doc = T.run_tuning(["ctc"], small, out, workers=0)
+    rec = doc["records"]["ctc"]
+    assert rec["search"]["evaluations"] == 2 * 2  # two Sobol points on both references, all reused
+    assert doc["reused"] >= 4  # (plus the winner's look-up on the second reference)

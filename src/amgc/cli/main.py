@@ -240,9 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controllers to search (default: all; MGC and the benchmarks on S1, the adaptation gains"
                         " of AMGC, Slotine-Li and Lee-Kwon-Park on S2)")
     p.add_argument("--horizon", type=float, default=60.0, help="horizon of each evaluation [s] (default 60)")
-    p.add_argument("--samples", type=int, default=20, help="Sobol samples of the log-gain box per restart")
-    p.add_argument("--refine", type=int, default=12, help="Nelder-Mead evaluations per restart after the sample")
-    p.add_argument("--restarts", type=int, default=3, help="independent restarts (seeds seed, seed + 1, ...)")
+    p.add_argument("--samples", type=int, default=16, help="Sobol samples of the log-gain box per restart")
+    p.add_argument("--refine", type=int, default=8, help="Nelder-Mead evaluations per restart after the sample")
+    p.add_argument("--restarts", type=int, default=2, help="independent restarts (seeds seed, seed + 1, ...)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--workers", type=int, help="processes of the local Dask cluster (default: all cores; 0: in this"

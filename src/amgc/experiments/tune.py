@@ -247,6 +247,7 @@ class _EvalLog:
                     continue
                 self.done[rec["key"]] = rec
         self.reused = 0
+        self.used: dict[str, dict] = {}  # this search's evaluations (a log may hold more, from a larger budget)
 
     @staticmethod
     def key(name: str, z: np.ndarray, stage: str, reference: str, horizon: float, plant: str) -> str:
@@ -256,9 +257,10 @@ class _EvalLog:
     def get_or_run(self, key: str, run: Callable[[], dict], extra: dict) -> dict:
         if key in self.done:
             self.reused += 1
+            self.used[key] = self.done[key]
             return self.done[key]
         rec = {"key": key, **extra, "metrics": run()}
-        self.done[key] = rec
+        self.done[key] = self.used[key] = rec
         if self.path is not None:
             with open(self.path, "a") as fh:
                 fh.write(json.dumps(rec) + "\n")
@@ -317,7 +319,7 @@ def search_job(name: str, restart: int, budget: Budget, log_path: str | None = N
         best = min(pool, key=lambda r: r["metrics"]["e_rms_p"])
         for ref in refs[1:]:
             run(best["z"], ref, "winner")
-    return {"controller": name, "restart": restart, "evaluations": list(log.done.values()),
+    return {"controller": name, "restart": restart, "evaluations": list(log.used.values()),
             "targets": targets, "reused": log.reused, "wall_time_s": time.perf_counter() - t0}
 
 
