@@ -166,6 +166,23 @@ def adaptive_table(doc: dict, reference: str) -> list[dict]:
     return rows
 
 
+def adaptive_sentences(rows: list[dict]) -> list[str]:
+    """Per S2 case: which tuned adaptive law tracks best, and which ever leave P(4)."""
+    out = []
+    for case in dict.fromkeys(r["case"] for r in rows):
+        tuned = [r for r in rows if r["case"] == case and r["row"].endswith("@tuned") and r["status"] == "ok"]
+        if not tuned:
+            continue
+        best = min(tuned, key=lambda r: r["metrics"]["e_rms_p"])
+        bad = [r["label"] for r in rows if r["case"] == case
+               and (r["metrics"].get("consistency_violation_fraction") or 0.0) > 0]
+        out.append(f"{case}: at matched adaptation (γ, σ by the same search, feedback effort at most AMGC-paper's) "
+                   f"{best['label']} tracks best (e_rms_p {best['metrics']['e_rms_p']:.2e} m); "
+                   + (f"estimates leave the physically consistent set P(4) in: {', '.join(bad)}." if bad else
+                      "no estimate leaves the physically consistent set P(4)."))
+    return out
+
+
 # ------------------------------------------------------------------------------ markdown
 def _fmt(v, spec=".4f") -> str:
     return "n/a" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
@@ -201,6 +218,8 @@ def headline_markdown(doc: dict, pareto: dict | None = None, tuned: dict | None 
                 lines.append(f"| {r['case']} | {r['label']} | {m['e_rms_p']:.5f} | {m['e_rms_o']:.4f} | "
                              f"{_fmt(m.get('tau_fb_rms'), '.3f')} | {_fmt(m.get('min_eig_Lhat'), '.3g')} | "
                              f"{_fmt(m.get('consistency_violation_fraction'), '.0%')} | {gs} |")
+            lines.append("")
+            lines += [f"- {t}" for t in adaptive_sentences(rows)]
             lines.append("")
     return "\n".join(lines)
 
