@@ -51,3 +51,16 @@ def test_tables_figures_report(quick_run):
     assert "QUICK RUN" in html and html.count("data:image/") >= len(FIGURES)
     assert "tab:controller_metrics" in html
 
+
+def test_both_headlines_and_the_pareto_figure(quick_run):
+    out, doc = quick_run
+    rows = {r.get("row") for r in doc["runs"] if r["case"] == "nominal"}
+    assert {"mgc", "mgc@tuned", "vdc", "gic", "ctc"} <= rows
+    headline = (out / "headline.md").read_text()
+    for text in ("MGC (tuned)", "MGC (paper gains)", "Headline, paper gains", "Headline, all tuned",
+                 "Adaptive comparison at matched adaptation", "Robustness:"):
+        assert text in headline, text
+    assert "MGC (tuned)" in (out / "table.md").read_text()
+    assert (out / "pareto.png").stat().st_size > 10_000
+    assert "Headline, all tuned" in (out / "report.html").read_text()
+    assert "amgc tune" in (out / "pareto.md").read_text()

@@ -162,8 +162,19 @@ def adaptive_table(doc: dict, reference: str) -> list[dict]:
             r = runs.get((case, row))
             if r is not None:
                 rows.append({"case": case, "row": row, "label": row_label(row), "metrics": r["metrics"],
-                             "status": r["status"], "gains": r.get("gains_used")})
+                             "status": r["status"], "gains": r.get("gains_used"), "within_bound": _within(r)})
     return rows
+
+
+def _within(run: dict) -> bool | None:
+    """Whether an S2 run is within AMGC-paper's effort bound of ``amgc tune`` (RMS and peaks)."""
+    from amgc.experiments.reproduce import tuned_gains
+    from amgc.experiments.tune import EFFORT_TOLERANCE, feasible
+
+    target = tuned_gains().get("controllers", {}).get("amgc", {}).get("paper_gain_effort", {}).get("circle")
+    if not target or "tau_fb_peak" not in run["metrics"]:
+        return None
+    return feasible({**run["metrics"], "status": run["status"]}, target, 1.0, EFFORT_TOLERANCE["S2"])
 
 
 def adaptive_sentences(rows: list[dict]) -> list[str]:
@@ -176,8 +187,11 @@ def adaptive_sentences(rows: list[dict]) -> list[str]:
         best = min(tuned, key=lambda r: r["metrics"]["e_rms_p"])
         bad = [r["label"] for r in rows if r["case"] == case
                and (r["metrics"].get("consistency_violation_fraction") or 0.0) > 0]
-        out.append(f"{case}: at matched adaptation (γ, σ by the same search, feedback effort at most AMGC-paper's) "
+        over = [r["label"] for r in tuned if r["within_bound"] is False]
+        out.append(f"{case}: at matched adaptation (γ, σ by the same search, feedback effort within AMGC-paper's) "
                    f"{best['label']} tracks best (e_rms_p {best['metrics']['e_rms_p']:.2e} m); "
+                   + (f"no γ, σ of {', '.join(over)} meets the bound (the row is the search's least-violating "
+                      "point); " if over else "")
                    + (f"estimates leave the physically consistent set P(4) in: {', '.join(bad)}." if bad else
                       "no estimate leaves the physically consistent set P(4)."))
     return out
@@ -210,13 +224,15 @@ def headline_markdown(doc: dict, pareto: dict | None = None, tuned: dict | None 
         rows = adaptive_table(doc, ref)
         if rows:
             lines += [f"### Adaptive comparison at matched adaptation (S2, reference `{ref}`)", "",
-                      ("| case | row | e_rms_p [m] | e_rms_o [deg] | τ_fb,rms [kN·m] | min λ(L̂) | time with L̂ ⊁ 0 |"
-                       " γ, σ |"), "|---|---|---|---|---|---|---|---|"]
+                      ("| case | row | e_rms_p [m] | e_rms_o [deg] | τ_fb,rms [kN·m] | within AMGC's effort bound |"
+                       " min λ(L̂) | time with L̂ ⊁ 0 | γ, σ |"), "|---|---|---|---|---|---|---|---|---|"]
             for r in rows:
                 m, g = r["metrics"], r["gains"] or {}
                 gs = ", ".join(f"{g[k]:.3g}" for k in ("gamma", "sigma") if isinstance(g.get(k), (int, float)))
                 lines.append(f"| {r['case']} | {r['label']} | {m['e_rms_p']:.5f} | {m['e_rms_o']:.4f} | "
-                             f"{_fmt(m.get('tau_fb_rms'), '.3f')} | {_fmt(m.get('min_eig_Lhat'), '.3g')} | "
+                             f"{_fmt(m.get('tau_fb_rms'), '.3f')} | "
+                             f"{ {True: 'yes', False: 'no', None: 'n/a'}[r['within_bound']]} | "
+                             f"{_fmt(m.get('min_eig_Lhat'), '.3g')} | "
                              f"{_fmt(m.get('consistency_violation_fraction'), '.0%')} | {gs} |")
             lines.append("")
             lines += [f"- {t}" for t in adaptive_sentences(rows)]

@@ -7,8 +7,10 @@ module answers it with one procedure for every controller (docs/BENCHMARK.md §7
   inverse dynamics along the desired trajectory, docs/BENCHMARK.md §5): its RMS
   ``tau_fb_rms`` and every joint's peak ``max_t |tau_fb,j|`` (``tau_fb_peak``). A run is
   *feasible at level* ``c`` when ``tau_fb_rms <= c * tau_fb_rms(ref)`` and
-  ``tau_fb_peak_j <= c * (1 + 10 %) * tau_fb_peak_j(ref)`` for every joint, ``ref`` being the
-  paper-gain controller of the stage (MGC on S1, AMGC on S2) on the same reference and horizon.
+  ``tau_fb_peak_j <= c * (1 + 10 %) * max(tau_fb_peak_j(ref), 1 % of ref's largest joint peak)``
+  for every joint, ``ref`` being the
+  paper-gain controller of the stage (MGC on S1, AMGC on S2) on the same reference and horizon;
+  on S2 the RMS bound has a 2 % tolerance (:data:`EFFORT_TOLERANCE`).
 - **Stages.** ``S1`` (nominal scenario, large initial error, exact model): MGC (``Gamma`` on the
   rotational and on the translational axes, ``Kv``), VDC, GIC, computed torque. ``S2`` (start on
   the reference, plant densities x0.9 and x1.1, both runs per evaluation): the adaptation gains
@@ -51,6 +53,15 @@ from amgc.errors import InputError, UnknownNameError
 EFFORT_LEVELS = (0.5, 0.71, 1.0, 1.41, 2.0)
 #: Per-joint peak feedback torque allowed above the paper-gain controller's (times the level).
 PEAK_MARGIN = 0.10
+#: Floor of every joint's peak bound, as a fraction of the paper-gain controller's largest joint
+#: peak: a joint that carries almost no feedback torque under the paper gains (the tool joint on
+#: S2: ~9 N m against ~100 kN m at the shoulder) would otherwise forbid any other distribution of
+#: the feedback over the joints.
+PEAK_FLOOR = 0.01
+#: Tolerance of the RMS bound per stage. On S2 every controller's feedback effort is set by the
+#: model error (the +-10 % density error costs ~6.2 kN m whatever the law), and the controllers
+#: differ by < 1 %: an exact "at most" would decide feasibility on 0.1 % differences.
+EFFORT_TOLERANCE = {"S1": 0.0, "S2": 0.02}
 #: Scenario cases of each stage.
 STAGE_CASES = {"S1": ("nominal",), "S2": ("adaptive-minus10", "adaptive-plus10")}
 #: References each stage is evaluated on (the Sobol points; Nelder-Mead runs on the first).
@@ -215,20 +226,28 @@ def evaluate(name: str, kwargs: dict, stage: str, reference: str = "circle", hor
     return out
 
 
-def feasible(m: dict, target: dict, level: float = 1.0) -> bool:
-    """Whether metrics ``m`` are feasible at effort ``level`` against the paper-gain ``target``."""
+def peak_bound(target: dict, level: float = 1.0) -> np.ndarray:
+    """Per-joint bound (n,) [kN m] on ``tau_fb_peak`` at effort ``level``:
+    ``level (1 + PEAK_MARGIN) max(peak_j, PEAK_FLOOR max_k peak_k)`` of the paper-gain ``target``."""
+    ref = np.array(target["tau_fb_peak"], dtype=float)
+    return level * (1 + PEAK_MARGIN) * np.maximum(ref, PEAK_FLOOR * ref.max())
+
+
+def feasible(m: dict, target: dict, level: float = 1.0, tol: float = 0.0) -> bool:
+    """Whether metrics ``m`` are feasible at effort ``level`` against the paper-gain ``target``
+    (RMS bound widened by ``tol``, :data:`EFFORT_TOLERANCE`)."""
     if m.get("status") != "ok":
         return False
-    bound = level * (1 + PEAK_MARGIN) * np.array(target["tau_fb_peak"])
-    return bool(m["tau_fb_rms"] <= level * target["tau_fb_rms"] * (1 + 1e-9)
+    bound = peak_bound(target, level)
+    return bool(m["tau_fb_rms"] <= level * (1 + tol) * target["tau_fb_rms"] * (1 + 1e-9)
                 and np.all(np.array(m["tau_fb_peak"]) <= bound * (1 + 1e-9)))
 
 
-def _penalised(m: dict, target: dict, level: float = 1.0) -> float:
+def _penalised(m: dict, target: dict, level: float = 1.0, tol: float = 0.0) -> float:
     if m.get("status") != "ok":
         return 1e6
-    over = max(m["tau_fb_rms"] / (level * target["tau_fb_rms"]) - 1.0, 0.0)
-    peaks = np.array(m["tau_fb_peak"]) / (level * (1 + PEAK_MARGIN) * np.array(target["tau_fb_peak"])) - 1.0
+    over = max(m["tau_fb_rms"] / (level * (1 + tol) * target["tau_fb_rms"]) - 1.0, 0.0)
+    peaks = np.array(m["tau_fb_peak"]) / peak_bound(target, level) - 1.0
     return m["e_rms_p"] + 10.0 * (over + float(np.clip(peaks, 0.0, None).sum()))
 
 
@@ -281,6 +300,7 @@ def search_job(name: str, restart: int, budget: Budget, log_path: str | None = N
     space = SPACES[name]
     stage = space.stage
     refs = STAGE_REFERENCES[stage]
+    tol = EFFORT_TOLERANCE[stage]
     log = _EvalLog(Path(log_path) if log_path else None)
     t0 = time.perf_counter()
     targets = {r: paper_target(stage, r, budget.horizon, budget.plant) for r in refs}
@@ -300,21 +320,21 @@ def search_job(name: str, restart: int, budget: Budget, log_path: str | None = N
     pts = qmc.scale(sobol.random(budget.samples), lo, hi)
     sample = [[run(z, ref, "sobol") for ref in refs] for z in pts]
     first = [s[0] for s in sample]
-    feas = [k for k, s in enumerate(first) if feasible(s["metrics"], targets[refs[0]])]
-    scores = [_penalised(s["metrics"], targets[refs[0]]) for s in first]
+    feas = [k for k, s in enumerate(first) if feasible(s["metrics"], targets[refs[0]], 1.0, tol)]
+    scores = [_penalised(s["metrics"], targets[refs[0]], 1.0, tol) for s in first]
     start = pts[min(feas, key=lambda k: first[k]["metrics"]["e_rms_p"])] if feas else pts[int(np.argmin(scores))]
     refined = []
 
     def objective(z):
         rec = run(z, refs[0], "refine")
         refined.append(rec)
-        return _penalised(rec["metrics"], targets[refs[0]])
+        return _penalised(rec["metrics"], targets[refs[0]], 1.0, tol)
 
     if budget.refine > 0:
         minimize(objective, start, method="Nelder-Mead",
                  options={"maxfev": budget.refine, "xatol": 1e-3, "fatol": 1e-6})
     # the refined winner on the other references too (so the tuned gains are scored there)
-    pool = [r for r in refined + first if feasible(r["metrics"], targets[refs[0]])]
+    pool = [r for r in refined + first if feasible(r["metrics"], targets[refs[0]], 1.0, tol)]
     if pool:
         best = min(pool, key=lambda r: r["metrics"]["e_rms_p"])
         for ref in refs[1:]:
@@ -324,8 +344,8 @@ def search_job(name: str, restart: int, budget: Budget, log_path: str | None = N
 
 
 # ------------------------------------------------------------------------------ assembly
-def _best(evals: list[dict], target: dict, level: float, key: str = "e_rms_p") -> dict | None:
-    pool = [e for e in evals if feasible(e["metrics"], target, level)]
+def _best(evals: list[dict], target: dict, level: float, key: str = "e_rms_p", tol: float = 0.0) -> dict | None:
+    pool = [e for e in evals if feasible(e["metrics"], target, level, tol)]
     return min(pool, key=lambda e: e["metrics"][key]) if pool else None
 
 
@@ -350,6 +370,7 @@ def assemble(name: str, jobs: list[dict], budget: Budget, command: str, levels=E
     space = SPACES[name]
     stage = space.stage
     refs = STAGE_REFERENCES[stage]
+    tol = EFFORT_TOLERANCE[stage]
     targets = jobs[0]["targets"]
     by_ref = {r: [e for j in jobs for e in j["evaluations"] if e["reference"] == r] for r in refs}
     paper = None
@@ -358,10 +379,11 @@ def assemble(name: str, jobs: list[dict], budget: Budget, command: str, levels=E
                  for r in refs}
     r0 = refs[0]
     cands = by_ref[r0] + ([paper[r0]] if paper else [])
-    winner = _best(cands, targets[r0], 1.0) or min(
-        [e for e in cands if e["metrics"].get("status") == "ok"] or cands, key=lambda e: _penalised(e["metrics"],
-                                                                                                   targets[r0]))
-    per_restart = [_best([e for e in by_ref[r0] if e["restart"] == j["restart"]], targets[r0], 1.0) for j in jobs]
+    winner = _best(cands, targets[r0], 1.0, tol=tol) or min(
+        [e for e in cands if e["metrics"].get("status") == "ok"] or cands,
+        key=lambda e: _penalised(e["metrics"], targets[r0], 1.0, tol))
+    per_restart = [_best([e for e in by_ref[r0] if e["restart"] == j["restart"]], targets[r0], 1.0, tol=tol)
+                   for j in jobs]
     if winner["phase"] == "paper":
         gains, search_gains = {}, "paper gains (controller defaults)"
     else:
@@ -375,18 +397,20 @@ def assemble(name: str, jobs: list[dict], budget: Budget, command: str, levels=E
             on_refs[r] = _short(hit[0]["metrics"]) if hit else None
     record = {
         "controller": name, "stage": stage, "gains": gains, "search_gains": search_gains,
-        "feasible": feasible(winner["metrics"], targets[r0]),
+        "feasible": feasible(winner["metrics"], targets[r0], 1.0, tol),
         "metrics": _short(winner["metrics"]), "metrics_by_reference": on_refs,
         "paper_gain_effort": {r: {k: targets[r].get(k) for k in ("tau_rms", "tau_peak", "tau_fb_rms", "tau_fb_peak",
                                                                  "tau_feedback_rms", "e_rms_p")} for r in refs},
-        "constraints": {"tau_fb_rms_at_most": "1.0 x paper-gain " + STAGE_REFERENCE_CONTROLLER[stage].upper(),
+        "constraints": {"tau_fb_rms_at_most": f"{1 + tol:g} x paper-gain " + STAGE_REFERENCE_CONTROLLER[stage].upper(),
                         "tau_fb_peak_at_most": f"1.0 x (1 + {PEAK_MARGIN:g}) x paper-gain "
-                                               + STAGE_REFERENCE_CONTROLLER[stage].upper() + ", per joint"},
+                                               + STAGE_REFERENCE_CONTROLLER[stage].upper()
+                                               + f", per joint, floor {PEAK_FLOOR:g} x its largest joint peak",
+                        "tau_fb_peak_bound": {r: peak_bound(targets[r]).tolist() for r in refs}},
         "restarts": {"e_rms_p": _spread([None if b is None else b["metrics"]["e_rms_p"] for b in per_restart]),
                      "winners": [None if b is None else b["gains"] for b in per_restart]},
         "search": {**asdict(budget), "log10_bounds": dict(zip(space.names, map(list, space.log10_bounds))),
                    "evaluations": sum(len(j["evaluations"]) for j in jobs),
-                   "feasible_evaluations": sum(feasible(e["metrics"], targets[e["reference"]])
+                   "feasible_evaluations": sum(feasible(e["metrics"], targets[e["reference"]], 1.0, tol)
                                                for j in jobs for e in j["evaluations"]),
                    "job_wall_time_s": [j["wall_time_s"] for j in jobs]},
         "command": command,

@@ -1,0 +1,79 @@
+"""The fair comparison: committed tuned gains beat the paper's at the same feedback effort;
+the headline sentences follow the data; the committed Pareto fronts are complete."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from amgc.experiments import fair
+from amgc.experiments.reproduce import tuned_gains
+from amgc.experiments.tune import EFFORT_LEVELS, SPACES, evaluate, peak_bound
+
+
+def test_committed_gains_hold_every_controller_with_its_command():
+    ctrl = tuned_gains()["controllers"]
+    assert set(SPACES) <= set(ctrl)
+    for name, rec in ctrl.items():
+        assert rec["command"].startswith("amgc tune"), name
+        assert rec["stage"] == SPACES[name].stage
+
+
+def test_tuned_mgc_no_worse_than_paper_mgc_at_the_same_feedback_effort():
+    """Both 60 s S1 runs, reference circle, with the committed gains."""
+    rec = tuned_gains()["controllers"]["mgc"]
+    paper = evaluate("mgc", {}, "S1", "circle", 60.0)
+    tuned = evaluate("mgc", rec["gains"], "S1", "circle", 60.0)
+    assert tuned["status"] == paper["status"] == "ok"
+    assert tuned["tau_fb_rms"] <= paper["tau_fb_rms"] * (1 + 1e-6)
+    assert all(a <= b * (1 + 1e-6) for a, b in zip(tuned["tau_fb_peak"], peak_bound(paper)))
+    assert tuned["e_rms_p"] <= paper["e_rms_p"]
+
+
+def test_committed_pareto_fronts_span_half_to_twice_mgc_effort():
+    p = fair.pareto_data()
+    assert p["command"].startswith("amgc tune") and p["wall_time_s"] > 0
+    assert len(p["levels"]) >= 5 and min(p["levels"]) <= 0.5 and max(p["levels"]) >= 2.0
+    assert set(p["fronts"]) == {n for n, s in SPACES.items() if s.stage == "S1"}
+    for name, fronts in p["fronts"].items():
+        assert set(fronts) == {"circle", "paper-literal"}, name
+        for rows in fronts.values():
+            assert [r["level"] for r in rows] == list(EFFORT_LEVELS)
+    assert "circle" in fair.pareto_markdown(p)
+
+
+def _doc(e_mgc, e_vdc):
+    def run(row, e):
+        return {"reference": "circle", "case": "nominal", "controller": row.partition("@")[0], "row": row,
+                "status": "ok", "metrics": {"e_rms_p": e, "e_rms_o": 0.1, "e_iae_p": 1.0, "tau_fb_rms": 2.0,
+                                            "tau_peak": [1.0], "tau_rms": 60.0}}
+    return {"runs": [run("mgc", e_mgc), run("mgc@tuned", e_mgc), run("vdc", e_vdc)], "quick": False}
+
+
+@pytest.mark.parametrize(("e_mgc", "e_vdc", "verdict"), [(0.1, 0.2, "holds"), (0.2, 0.1, "does not hold")])
+def test_sentence_follows_the_numbers(e_mgc, e_vdc, verdict):
+    pareto = {"fronts": {}}
+    heads = fair.headline(_doc(e_mgc, e_vdc), "circle", pareto, tuned={})
+    assert [h["title"] for h in heads] == ["paper gains", "all tuned"]
+    for h in heads:
+        (c,) = h["comparisons"]
+        assert f"the paper's ranking {verdict}" in c["sentence"]
+        assert c["ours_percent"]["e_rms_p"] == pytest.approx(100 * (e_vdc - e_mgc) / e_vdc)
+
+
+def test_robustness_counts_pareto_levels():
+    front = lambda es: [{"level": c, "e_rms_p": e} for c, e in zip(EFFORT_LEVELS, es)]  # noqa: E731
+    pareto = {"fronts": {"mgc": {"circle": front([0.3, 0.2, 0.1, 0.09, 0.08])},
+                         "vdc": {"circle": front([0.25, 0.21, 0.15, 0.1, 0.07])}}}
+    text = fair._robustness_levels(pareto, "circle", "mgc@tuned", "vdc", 0.1)
+    assert "MGC leads at 3 of 5 effort levels" in text
+    text = fair._robustness_levels(copy.deepcopy(pareto), "circle", "mgc", "vdc", 0.15)
+    assert "reaches paper-gain MGC's e_rms_p already at 1×" in text
+
+
+def test_row_labels_and_html():
+    assert fair.row_label("mgc") == "MGC (paper gains)" and fair.row_label("mgc@tuned") == "MGC (tuned)"
+    assert fair.row_label("vdc") == "VDC (tuned)" and fair.row_label("slotine-li") == "Slotine–Li (defaults)"
+    out = fair._md_to_html("### T\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n- x < y")
+    assert "<h3>T</h3>" in out and "<th>a</th>" in out and "<td>2</td>" in out and "x &lt; y" in out
