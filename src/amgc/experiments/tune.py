@@ -108,6 +108,10 @@ def _adaptation(x):
     return {"gamma": float(gamma), "sigma": float(sigma)}
 
 
+def _amgc_adaptation(x):
+    return {**_adaptation(x), **PAPER_GAINS["amgc"]}
+
+
 _ADAPT = ("gamma [-]", "sigma [1/s]")
 SPACES: dict[str, GainSpace] = {
     "mgc": GainSpace(("Gamma_rot [1/s]", "Gamma_lin [1/s]", "Kv [-]"), ((0.0, 2.5), (-0.5, 2.5), (2.5, 4.5)),
@@ -116,12 +120,15 @@ SPACES: dict[str, GainSpace] = {
     "gic": GainSpace(("Kp [N/m]", "KR [N m]", "Kd_ang [N m s]", "Kd_lin [N s]"),
                      ((3.0, 6.0), (3.0, 6.0), (3.0, 6.0), (3.0, 6.0)), _gic, "S1"),
     "ctc": GainSpace(("omega_n [rad/s]", "zeta [-]"), ((-0.5, 1.3), (-0.3, 0.5)), _ctc, "S1"),
-    "amgc": GainSpace(_ADAPT, ((2.0, 6.0), (-3.0, 0.5)), _adaptation, "S2"),
+    "amgc": GainSpace(_ADAPT, ((2.0, 6.0), (-3.0, 0.5)), _amgc_adaptation, "S2"),
     "slotine-li": GainSpace(_ADAPT, ((-6.0, -2.0), (-3.0, 0.5)), _adaptation, "S2"),
     "lee-natural": GainSpace(_ADAPT, ((2.0, 6.0), (-3.0, 0.5)), _adaptation, "S2"),
 }
 #: Controllers whose paper gains are a candidate of their own search (the controller defaults).
 PAPER_GAIN_CONTROLLERS = ("mgc", "amgc")
+#: Keyword arguments that make a controller the paper's beyond its defaults: AMGC runs the
+#: paper's adaptation law on S2 (its default is the bounded law, docs/ADAPTATION.md).
+PAPER_GAINS = {"amgc": {"law": "paper"}}
 
 
 @dataclass(frozen=True)
@@ -288,7 +295,8 @@ class _EvalLog:
 
 def paper_target(stage: str, reference: str, horizon: float, plant: str = "native") -> dict:
     """Metrics of the stage's paper-gain controller (MGC on S1, AMGC on S2) on ``reference``."""
-    return evaluate(STAGE_REFERENCE_CONTROLLER[stage], {}, stage, reference, horizon, plant)
+    name = STAGE_REFERENCE_CONTROLLER[stage]
+    return evaluate(name, dict(PAPER_GAINS.get(name, {})), stage, reference, horizon, plant)
 
 
 def search_job(name: str, restart: int, budget: Budget, log_path: str | None = None) -> dict:
@@ -385,7 +393,7 @@ def assemble(name: str, jobs: list[dict], budget: Budget, command: str, levels=E
     per_restart = [_best([e for e in by_ref[r0] if e["restart"] == j["restart"]], targets[r0], 1.0, tol=tol)
                    for j in jobs]
     if winner["phase"] == "paper":
-        gains, search_gains = {}, "paper gains (controller defaults)"
+        gains, search_gains = dict(PAPER_GAINS.get(name, {})), "paper gains (controller defaults)"
     else:
         gains, search_gains = space.to_kwargs(10.0 ** np.array(winner["z"])), winner["gains"]
     on_refs = {}
