@@ -18,6 +18,7 @@ forces it).
 from __future__ import annotations
 
 import time
+import weakref
 from typing import Any
 
 import numpy as np
@@ -46,6 +47,31 @@ def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
         except InputError:  # a blown-up (non-finite) recorded state: nothing to report
             G[k], T[k] = np.nan, np.nan
     return T, G
+
+
+#: tau_ff per reference (or sample grid) and model: owner -> {(id(robot), N, t_0, t_N): (robot, tau_ff)}.
+#: A reference object reused across runs (a study, a search, the reproduction's workers) gets
+#: each grid's tau_ff computed once.
+_FEEDFORWARD_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
+    """``tau_ff`` (N, n) [N m]: the inverse dynamics of ``robot`` (the controller's nominal
+    model) along the desired trajectory ``samples.q, dq, ddq`` (docs/BENCHMARK.md §5, "Effort").
+    Read-only; cached per ``owner`` (the reference that produced ``samples``; default the
+    samples themselves), grid and model."""
+    per_owner = _FEEDFORWARD_CACHE.setdefault(samples if owner is None else owner, {})
+    key = (id(robot), len(samples), float(samples.t[0]), float(samples.t[-1]))
+    hit = per_owner.get(key)
+    if hit is not None and hit[0] is robot:
+        return hit[1]
+    data = robot.create_data()
+    ff = np.empty(samples.q.shape)
+    for k in range(ff.shape[0]):
+        ff[k] = robot.inverse_dynamics(samples.q[k], samples.dq[k], samples.ddq[k], data)
+    ff.setflags(write=False)
+    per_owner[key] = (robot, ff)
+    return ff
 
 
 def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
@@ -261,7 +287,8 @@ def simulate(
         t=times[sl], q=rec_q[sl], dq=rec_dq[sl], q_desired=samples.q[sl], dq_desired=samples.dq[sl],
         tau=rec_tau[sl], T_tip=T_tip, T_tip_desired=T_des,
         position_error=position_error, orientation_error_deg=orientation_error,
-        gravity_torque=gravity_torque, diagnostics={k: v[sl] for k, v in diag_rec.items()},
+        gravity_torque=gravity_torque, feedforward_torque=feedforward_torques(robot, samples, reference)[sl],
+        diagnostics={k: v[sl] for k, v in diag_rec.items()},
         meta={
             "controller": controller.name, "label": label or controller.name, "gains": controller.gains(),
             "plant": plant.kind, "plant_robot": plant.robot.name, "controller_robot": robot.name,
