@@ -47,7 +47,7 @@ def _accounted(res):
     h = res.meta["hil"]
     assert h["ticks"] == h["ticks_run"] + h["ticks_stopped"] + h["ticks_missed"]
     status = res.diagnostics["hil_tick_status"]
-    assert len(status) == len(res.t) == res.meta["robot"]["counts"]["ticks"]
+    assert len(status) == len(res.t) == h["ticks"] <= res.meta["robot"]["counts"]["ticks"]
     return h
 
 
@@ -159,8 +159,9 @@ def test_ctrl_c_trips_and_stops_cleanly():
     finally:
         done.set()
         thread.join(5.0)
-    _accounted(res)
+    h = _accounted(res)
     assert res.meta["safety"]["trips"][0]["code"] == sf.INTERRUPTED
+    assert h["ended_early"] and h["ticks"] < 3001  # it did not wait for the end of the run
     _stopped(res)
 
 

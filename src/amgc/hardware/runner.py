@@ -200,7 +200,7 @@ def run_hil(
     stale_ns = cfg.stale_ticks * dt_ns
     last_seq, last_fresh, consecutive, stream_end = -1, 0, 0, 0
     aborted = ""
-    tripped = False
+    tripped = ended_early = False
 
     def trip(t, seq, code, detail=""):
         nonlocal tripped
@@ -294,6 +294,9 @@ def run_hil(
                         recording[k] = value
                 if k == N - 1:
                     break
+                if interrupt.flag and state.braked:  # Ctrl-C: end once the arm holds its brakes
+                    ended_early = True
+                    break
     finally:
         wall = time.perf_counter() - wall0
         realtime.restore(rt)
@@ -303,8 +306,13 @@ def run_hil(
             report = {"error": f"{type(exc).__name__}: {exc}"}
     counts["injected_nan_torque"] = draws.counts.get("nan-torque", 0)
     counts["injected_stall_controller"] = draws.counts.get("stall-controller", 0)
+    if ended_early:  # the ticks after the stop were never scheduled
+        N = last_seq + 1
+        rec_status, rec_send, rec_recv, rec_write, rec_late = (
+            a[:N] for a in (rec_status, rec_send, rec_recv, rec_write, rec_late))
     timing = timing_summary(rec_status, rec_send, rec_recv, rec_write, rec_late,
                             counts["states_skipped_in_read"], dt)
+    timing["ended_early"] = ended_early
     timing.update(counts)
     if "flags" in report and len(report["flags"]) > 1:  # the robot's view: commands it did not get in time
         from amgc.hardware.sim_robot import LOG_BRAKED, LOG_COMMAND_ON_TIME
@@ -319,8 +327,8 @@ def run_hil(
 
     # ---- the result: the robot's own log when it gives one
     if "q" in report:
-        K = len(report["q"])
-        q_rec, dq_rec, tau_rec = report["q"], report["dq"], report["tau"]
+        K = min(len(report["q"]), N)
+        q_rec, dq_rec, tau_rec = report["q"][:K], report["dq"][:K], report["tau"][:K]
     else:
         K = last_seq + 1 if last_seq >= 0 else 0
         q_rec, dq_rec, tau_rec = (_hold(a[:K]) for a in (rec_qm, rec_dqm, rec_tau))
@@ -337,7 +345,7 @@ def run_hil(
                  "hil_latency_us": latency_us[sl], "measured_q": rec_qm[sl], "measured_dq": rec_dqm[sl],
                  "tau_commanded": rec_tau[sl]})
     if "flags" in report:
-        diag["robot_flags"] = report["flags"].astype(float)
+        diag["robot_flags"] = report["flags"][:K].astype(float)
     trips = layer.trips
     status_s = "ok" if not trips and not aborted else "tripped" if trips else "aborted"
     message = (f"safety trip at t = {trips[0].t:.4f} s: {trips[0].cause}"

@@ -81,8 +81,9 @@ def _robot_main(conn, cfg: dict) -> None:  # pragma: no cover - runs in the chil
         draws = FaultDraws([f for f in cfg["faults"] if f.kind in ROBOT_FAULTS], seed=cfg["seed"])
         rt = public(setup_realtime(cfg["rt_priority"], cfg["cpu"], lock_memory=cfg["lock_memory"]))
         conn.send(("ready", ep.port, rt))
-        if not conn.poll(cfg["start_timeout"]):
-            return
+        while not conn.poll(1.0):  # the runner samples its reference, warms up ...
+            if os.getppid() != parent:
+                return
         msg = conn.recv()
         if msg[0] != "start":
             return
