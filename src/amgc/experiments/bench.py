@@ -169,6 +169,8 @@ def bench(quick: bool = False, reproduce: bool = False, repeats: int = 7, hil_se
     if hil_seconds:
         doc["hil"] = bench_hil(hil_seconds, robots=robots)
         for key, v in doc["hil"].items():
+            if key == "machine_floor":
+                continue
             for name in ("period_p50_us", "period_p99_us", "period_max_us", "latency_p50_us", "latency_p99_us",
                          "latency_max_us", "misses_per_1e5_ticks"):
                 doc["summary"][f"hil_{key}_{name}"] = v.get(name)
@@ -194,7 +196,13 @@ def format_table(doc: dict) -> str:
         lines.append("hardware in the loop at 1 kHz (robot process over UDP; µs; misses per 1e5 ticks):")
         lines.append(f"  {'run':<14} {'ticks':>7} {'period p50':>10} {'p99':>8} {'max':>8} {'latency p50':>11}"
                      f" {'p99':>7} {'max':>8} {'misses/1e5':>10} {'trips':>5}")
+        floor = doc["hil"].get("machine_floor")
+        if floor:
+            lines.append(f"  machine floor: 1 ms SCHED_FIFO sleeps oversleep p99 {floor['oversleep_p99_us']:.1f} µs,"
+                         f" max {floor['oversleep_max_us']:.0f} µs, {floor['over_900us_per_1e5']:.1f} per 1e5 by > 900 µs")
         for key, v in doc["hil"].items():
+            if key == "machine_floor":
+                continue
             lines.append(f"  {key:<14} {v['ticks']:>7} {v['period_p50_us']:>10.1f} {v['period_p99_us']:>8.1f}"
                          f" {v['period_max_us']:>8.1f} {v['latency_p50_us']:>11.1f} {v['latency_p99_us']:>7.1f}"
                          f" {v['latency_max_us']:>8.1f} {v['misses_per_1e5_ticks']:>10.1f} {v['safety_trips']:>5}")
@@ -213,7 +221,8 @@ def to_json(doc: dict) -> str:
 # ---------------------------------------------------------------------------- hardware in the loop (issue 17)
 def hil_case(robot, controller: str):
     """Controller, reference, initial state and plant robot of a ``bench_hil`` run: the 4R on
-    S2 (``adaptive-minus10``, circle), other robots tracking ``pose-circle`` from the default home."""
+    S2 (``adaptive-minus10``, circle), other robots tracking ``joint-sine`` about the default
+    home (closed form: long runs need no inverse kinematics)."""
     from amgc.control.registry import make_controller
     from amgc.experiments.scenarios import get_scenario
     from amgc.sim.references import default_home, make_reference
@@ -223,7 +232,7 @@ def hil_case(robot, controller: str):
         scenario = get_scenario("adaptive-minus10")
         plant_robot = robot.with_density_scale(scenario.density_scale)
     else:
-        ref = make_reference("pose-circle", robot, q_home=default_home(robot))
+        ref = make_reference("joint-sine", robot, q_home=default_home(robot))
         scenario = get_scenario("tracking")
         plant_robot = robot
     q0, dq0 = scenario.initial_state(ref)
@@ -246,7 +255,9 @@ def bench_hil(seconds: float = 10.0, robots=None, controllers=("mgc", "amgc"), p
         panda = _panda()
         if panda is not None:
             robots.append(panda)
-    out = {}
+    from amgc.hardware.realtime import sleep_jitter
+
+    out = {"machine_floor": sleep_jitter(min(seconds, 20.0))}
     for robot in robots:
         tag = "4r" if robot.name.startswith("heavy_duty_4r") else re.split(r"[^a-z0-9]", robot.name.lower())[0] or "robot"
         for name in controllers:
@@ -255,7 +266,9 @@ def bench_hil(seconds: float = 10.0, robots=None, controllers=("mgc", "amgc"), p
             with SimulatedRobot(plant_robot, duration=seconds, plant=plant, q0=q0, dq0=dq0) as sim:
                 res = run_hil(ctrl, ref, sim, duration=seconds, q0=q0, dq0=dq0, plant_robot=plant_robot)
             rec = {k: v for k, v in res.meta["hil"].items()}
+            trips = res.meta["safety"]["trips"]
             rec.update(status=res.status, message=res.meta["message"], e_rms_p=res.metrics()["e_rms_p"],
+                       first_trip=f"{trips[0]['cause']} at {trips[0]['t']:.2f} s" if trips else "",
                        realtime_not_set=res.meta["realtime"]["runner"]["not_set"])
             if compare:
                 ctrl2, ref2, *_ = hil_case(robot, name)

@@ -109,3 +109,28 @@ def restore(report: dict) -> None:
 def public(report: dict) -> dict:
     """The report without the saved values (for results)."""
     return {"set": dict(report.get("set", {})), "not_set": dict(report.get("not_set", {}))}
+
+
+def sleep_jitter(seconds: float = 10.0, period: float = 1e-3, priority: int | None = 50) -> dict:
+    """The machine's floor for a periodic loop: ``time.sleep(period)`` repeated for ``seconds``
+    under :func:`setup_realtime` (``priority``); how much each sleep overran [µs] and how often
+    by more than 0.9 periods (the runner's deadline). Nothing but the scheduler and the timer is
+    measured, so a deadline miss of this loop is one no code of ours could avoid."""
+    import time
+
+    import numpy as np
+
+    n = max(1, int(round(seconds / period)))
+    over = np.empty(n)
+    report = setup_realtime(priority, None, lock_memory=False)
+    try:
+        for i in range(n):
+            t0 = time.monotonic_ns()
+            time.sleep(period)
+            over[i] = (time.monotonic_ns() - t0) * 1e-3 - period * 1e6
+    finally:
+        restore(report)
+    late = int((over > 0.9 * period * 1e6).sum())
+    return {"sleeps": n, "oversleep_p50_us": float(np.percentile(over, 50)),
+            "oversleep_p99_us": float(np.percentile(over, 99)), "oversleep_max_us": float(over.max()),
+            "over_900us": late, "over_900us_per_1e5": late / n * 1e5, "realtime": public(report)}

@@ -109,10 +109,11 @@ def _stream(conn, ep, plant, draws: FaultDraws, cfg: dict, parent: int) -> dict:
     cutoff_ns = round(cfg["cutoff"] * dt_ns)
     state = pk.PacketCodec(pk.KIND_STATE, n)
     cmd = pk.PacketCodec(pk.KIND_COMMAND, n)
-    log_q, log_dq, log_tau = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
-    log_flags = np.zeros(N, dtype=np.int16)
+    # np.full touches every page now: no page faults in the loop
+    log_q, log_dq, log_tau = np.full((N, n), 0.0), np.full((N, n), 0.0), np.full((N, n), 0.0)
+    log_flags = np.full(N, 0, dtype=np.int16)
     log_cmd_latency = np.full(N, -1, dtype=np.int64)  # state sent -> command accepted [ns]
-    log_send = np.zeros(N, dtype=np.int64)
+    log_send = np.full(N, 0, dtype=np.int64)
     tau = np.zeros(n)
     frozen_q = frozen_dq = None
     delayed: list[tuple[int, bytes]] = []
@@ -251,7 +252,7 @@ class SimulatedRobot:
     def __init__(self, robot, *, duration: float, plant: str = "native", dt: float = 1e-3,
                  substeps: int = 1, damping=0.0, q0=None, dq0=None, faults=(), seed: int = 0,
                  cutoff: float = 0.9, watchdog_ticks: int = 20, rt_priority: int | None = 50,
-                 cpu: int | None = None, lock_memory: bool = False, start_timeout: float = 120.0) -> None:
+                 cpu: int | None = None, lock_memory: bool = True, start_timeout: float = 120.0) -> None:
         if plant not in SIM_PLANTS:
             raise InputError(f"plant: expected one of {list(SIM_PLANTS)}, got {plant!r}")
         if not (0.0 < cutoff <= 1.0):
