@@ -26,8 +26,8 @@ from amgc.hardware import SafetyConfig, SimulatedRobot, run_hil
 from amgc.hardware import safety as sf
 from amgc.hardware.sim_robot import LOG_BRAKED, LOG_COMMAND_ON_TIME
 from amgc.sim.closed_loop import simulate
-from amgc.sim.result import SimulationResult
 from amgc.sim.references import make_reference
+from amgc.sim.result import SimulationResult
 
 ROBOT = amgc.robots.heavy_duty_4r()
 PLANT = ROBOT.with_density_scale(0.9)
@@ -35,9 +35,9 @@ REF = make_reference("circle", ROBOT)
 Q0, DQ0 = get_scenario("adaptive-minus10").initial_state(REF)
 
 
-def _run(faults=(), *, duration=1.0, safety=None, controller=None, **kw):
+def _run(faults=(), *, duration=1.0, safety=None, controller=None, plant="native", **kw):
     ctrl = controller or make_controller("mgc", ROBOT)
-    with SimulatedRobot(PLANT, duration=duration, q0=Q0, dq0=DQ0, faults=faults) as sim:
+    with SimulatedRobot(PLANT, duration=duration, q0=Q0, dq0=DQ0, faults=faults, plant=plant) as sim:
         res = run_hil(ctrl, REF, sim, duration=duration, q0=Q0, dq0=DQ0, faults=faults, safety=safety,
                       warmup_ticks=20, **kw)
     return res
@@ -80,7 +80,7 @@ def test_each_injected_fault_trips_and_stops_the_plant(fault, causes):
     _stopped(res)
     # the controller was not stepped after the trip: its diagnostics end at the trip
     ran = res.diagnostics["hil_tick_status"] == 1
-    assert not ran[int(round(trips[0]["t"] / 1e-3)) + 1:].any()
+    assert not ran[round(trips[0]["t"] / 1e-3) + 1:].any()
 
 
 def test_joint_beyond_its_limit_trips_and_stops():
@@ -103,11 +103,13 @@ def test_the_runner_survives_sparse_faults_and_reports_them():
     assert res.metrics()["e_rms_p"] < 0.05
 
 
-def test_fault_free_run_is_bit_identical_to_simulate_until_a_command_is_late():
+@pytest.mark.parametrize("plant", ["native", "mujoco"])
+def test_fault_free_run_is_bit_identical_to_simulate_until_a_command_is_late(plant):
     ctrl = make_controller("amgc", ROBOT)
-    res = _run(duration=1.0, controller=ctrl, plant_robot=PLANT)
+    res = _run(duration=1.0, controller=ctrl, plant_robot=PLANT, plant=plant)
     h = _accounted(res)
-    sim = simulate(make_controller("amgc", ROBOT), REF, duration=1.0, plant_robot=PLANT, q0=Q0, dq0=DQ0)
+    sim = simulate(make_controller("amgc", ROBOT), REF, duration=1.0, plant=plant, plant_robot=PLANT,
+                   q0=Q0, dq0=DQ0)
     flags = res.diagnostics["robot_flags"].astype(int)[:-1]
     on_time = flags & LOG_COMMAND_ON_TIME > 0
     first_late = len(on_time) if on_time.all() else int(np.argmin(on_time))
@@ -168,7 +170,7 @@ def test_ctrl_c_trips_and_stops_cleanly():
 def _cli(*args):
     cmd = [sys.executable, "-m", "amgc.cli.main", "hil", "--robot", "heavy4r", "--controller", "amgc",
            "--scenario", "adaptive-minus10", "--json", *args]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    out = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
     assert out.returncode in (0, 3), out.stderr
     doc = json.loads(out.stdout)
     assert (out.returncode == 0) == (doc["safety_trips"] == 0)

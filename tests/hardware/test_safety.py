@@ -35,7 +35,7 @@ def test_default_limits_cover_the_reference_and_every_joint(robot):
 
 
 def test_torques_are_clipped_and_rate_limited(robot):
-    layer, q0 = _layer(robot, torque_limit=100.0, torque_rate_limit=1e4)
+    layer, _q0 = _layer(robot, torque_limit=100.0, torque_rate_limit=1e4)
     start = layer.tau_prev.copy()  # gravity torques at q0, clipped to the limit
     assert np.all(np.abs(start) <= 100.0)
     code, _ = layer.limit_torque(np.array([1e6, -1e6, 0.0, 50.0]))

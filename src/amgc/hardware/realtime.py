@@ -120,7 +120,7 @@ def sleep_jitter(seconds: float = 10.0, period: float = 1e-3, priority: int | No
 
     import numpy as np
 
-    n = max(1, int(round(seconds / period)))
+    n = max(1, round(seconds / period))
     over = np.empty(n)
     report = setup_realtime(priority, None, lock_memory=False)
     try:

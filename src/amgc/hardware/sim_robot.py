@@ -91,10 +91,10 @@ def _robot_main(conn, cfg: dict) -> None:  # pragma: no cover - runs in the chil
         report["realtime"] = rt
         conn.send(("report", report))
         conn.poll(10.0)
-    except BaseException as exc:  # report, then exit
+    except BaseException as exc:  # noqa: BLE001 - the robot process reports any failure, then exits
         try:
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
-        except Exception:
+        except Exception:  # noqa: BLE001, S110 - the runner is gone: nothing to tell
             pass
     finally:
         if ep is not None:
