@@ -44,6 +44,9 @@ from amgc.lie.se3 import hat
 from amgc.lie.se3 import ad as ad_matrix
 from amgc.model.robot import Robot
 
+#: How AMGC adapts in contact (docs/CONTACT.md).
+CONTACT_ADAPTATION = ("project", "gate", "ignore")
+
 #: The paper's adaptation gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA_ADAPT = 1e4
 PAPER_SIGMA = 0.1
@@ -69,6 +72,15 @@ class AdaptiveModularGeometricController(ModularGeometricController):
     ``L_hat`` (n, 4, 4) is readable after every tick and ``reset()`` returns to ``L_hat(0)``.
     Give ``true_robot`` (or let the simulation attach the plant's model) to get the distance
     diagnostics against the true pseudo-inertias.
+
+    In contact (an environment port connected by :meth:`set_interaction` and a measured normal
+    force above ``contact_threshold`` [N]), ``contact_adaptation`` says how the adaptation
+    keeps the contact wrench from passing for an inertia error (docs/CONTACT.md):
+    ``"project"`` (default) removes from each body's ``s_i = V^r_i - V_i`` its
+    ``M_hat_i``-orthogonal component along ``d_i = J_i u``, the body twist of the joint motion
+    ``u`` that the surface blocks (the tip translating along the normal), so the estimates learn
+    from the motion along the surface only; ``"gate"`` holds ``L_hat`` while in contact;
+    ``"ignore"`` adapts as in free space (for comparison).
     """
 
     name = "amgc"
@@ -90,6 +102,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         true_robot: Robot | None = None,
         Kv_per_inertia: float | None = None,
         plant_wrench_diagnostics: bool = True,
+        contact_adaptation: str = "project",
+        contact_threshold: float = 0.0,
     ):
         from amgc.control.mgc import PAPER_GAMMA, PAPER_KV
 
@@ -97,6 +111,10 @@ class AdaptiveModularGeometricController(ModularGeometricController):
                          k_a, Kz, Kv_per_inertia=Kv_per_inertia,
                          plant_wrench_diagnostics=plant_wrench_diagnostics)
         n = robot.dof
+        if contact_adaptation not in CONTACT_ADAPTATION:
+            raise InputError(f"contact_adaptation: expected one of {list(CONTACT_ADAPTATION)}, got {contact_adaptation!r}")
+        self.contact_adaptation = contact_adaptation
+        self.contact_threshold = nonnegative_scalar("contact_threshold", contact_threshold)
         self.gamma = gamma
         self.sigma = sigma
         self.dt = dt
@@ -224,11 +242,39 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self._adapt_diagnostics()
         self._adapt()
 
+    def _contact_directions(self) -> np.ndarray | None | bool:
+        """In contact: ``False`` to hold the estimates (``"gate"``), else the blocked body
+        twists ``d_i`` (n, 6) (``"project"``); ``None`` when free (or ``"ignore"``)."""
+        task = self.interaction
+        if task is None or self.contact_adaptation == "ignore":
+            return None
+        act, robot = self._actual, self.robot
+        T_tip = act.T_world_tip
+        if not task.in_contact(T_tip, self.contact_threshold):
+            return None
+        if self.contact_adaptation == "gate":
+            return False
+        from amgc.control.force import body_jacobians
+
+        J = body_jacobians(robot, act.T_world)
+        u = task.constrained_joint_direction(robot._X_tip @ J[-1], T_tip)
+        return J @ u
+
     def _adapt(self) -> None:
-        """One step of eq. ``M_adapt`` for every body module."""
+        """One step of eq. ``M_adapt`` for every body module (in contact: see the class
+        docstring's ``contact_adaptation``)."""
         st, act = self.state, self._actual
+        blocked = self._contact_directions()
+        if blocked is False:
+            return
         for i in range(self.robot.dof):
             s = st.V_r[i] - act.V[i]
+            if blocked is not None:  # s without its component along the blocked twist
+                d = blocked[i]
+                Md = self.M_hat[i] @ d
+                den = float(d @ Md)
+                if den > 0.0:
+                    s = s - d * (float(Md @ s) / den)
             Lcal = adaptation_direction(s, act.V[i], st.V_r[i], st.A_r[i])
             L = self.L_hat[i]
             D = (L @ Lcal @ L) / self.gamma - self.sigma * (L - self.L0[i])

@@ -28,6 +28,7 @@ import numpy as np
 
 from amgc._validation import as_array, nonnegative_scalar, positive_scalar
 from amgc.control.base import Controller
+from amgc.control.force import TipPort
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
 from amgc.model.robot import Robot, _jit_disabled_by_environment
 
@@ -61,13 +62,19 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
-class ModularGeometricController(Controller):
+class ModularGeometricController(TipPort, Controller):
     """MGC: ``Gamma`` (6,) or (n, 6), ``Kv`` scalar, (6, 6) or (n, 6, 6), ``k_a`` scalar or (n,).
 
     Defaults are the paper's: ``Gamma = diag(30, 30, 30, 20, 0.1, 10)``, ``Kv = 2000 I``,
     ``k_a = 0``. ``Kz`` (configuration-energy weight, diagnostics only) defaults to ``Kv``.
     Set ``plant_wrench_diagnostics=False`` to skip the virtual power flows (saves one plant
     dynamics evaluation per tick).
+
+    Environment port (docs/CONTACT.md): :meth:`set_interaction` with a
+    :class:`~amgc.control.force.TipForceTask` connects the tip module's child port to the
+    environment (its required wrench ``F^r_{n+1}`` enters eq. ``Fri`` of the tip body; in hybrid
+    mode the tip module's normal position feedback is deselected). With a task set, every tick
+    runs :meth:`step_reference`; without one (the default) nothing changes.
     """
 
     name = "mgc"
@@ -186,7 +193,7 @@ class ModularGeometricController(Controller):
         the compiled tick (:mod:`amgc.control.fast_mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
         kernel = self._kernel
-        if kernel is None:
+        if kernel is None or self.interaction is not None:
             return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
         try:
             status = kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
@@ -229,6 +236,13 @@ class ModularGeometricController(Controller):
         # 3. body modules: required twist and acceleration.
         for i, body in enumerate(self.bodies):
             body.required_motion(act.T_world[i], act.V[i], des.T_world[i], des.V[i], des.A[i], st.rows[i])
+        task = self.interaction
+        if task is not None:  # the environment port: motion selection at the tip module
+            T_tip = act.T_world_tip
+            P = task.motion_projector(T_tip, robot._X_tip)
+            if P is not None:
+                self.bodies[n - 1].select_motion(st.rows[n - 1], P)
+            F_env = task.required_wrench(t, T_tip)  # F^r_{n+1}: the tip module's child port
         # 4. joint modules: required joint velocity from adjacent required twists.
         V_r0, A_r0 = np.zeros(6), robot.base_acceleration
         for i, joint in enumerate(self.joints):
@@ -237,6 +251,9 @@ class ModularGeometricController(Controller):
         # 5. required wrenches, tip to base: each body hears only its child's F^r.
         for i in range(n - 1, -1, -1):
             child = i + 1 < n
+            if not child and task is not None:  # the environment is the tip body's child
+                self.bodies[i].required_wrench(act.V[i], st.rows[i], robot._X_tip, F_env, self._inertia(i))
+                continue
             self.bodies[i].required_wrench(
                 act.V[i], st.rows[i], act.X[i + 1] if child else None,
                 st.F_r[i + 1] if child else None, self._inertia(i))
@@ -244,6 +261,8 @@ class ModularGeometricController(Controller):
         for i, joint in enumerate(self.joints):
             self.tau[i] = joint.torque(st.rows[i], dq[i])
         self._update_diagnostics(dq)
+        if task is not None:
+            self._record_interaction()
         return self.tau
 
     def _update_diagnostics(self, dq: np.ndarray) -> None:
@@ -279,11 +298,14 @@ class ModularGeometricController(Controller):
         self._diag["power_residual"][0] = float(np.einsum("ij,ij->", dF, st.residual))
 
     def gains(self) -> dict:
-        return {
+        g = {
             "Gamma": self.Gamma.tolist() if not np.all(self.Gamma == self.Gamma[0]) else self.Gamma[0].tolist(),
             "Kv": float(self.Kv[0, 0, 0]) if np.allclose(self.Kv, self.Kv[0, 0, 0] * np.eye(6)) else self.Kv.tolist(),
             "k_a": self.k_a.tolist(),
         }
+        if self.interaction is not None:
+            g["force"] = self.interaction.gains()
+        return g
 
 
 MGC = ModularGeometricController

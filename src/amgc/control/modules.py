@@ -65,6 +65,13 @@ class RigidBodyController:
         out.A_r[:] = X_e_inv @ A_d + se3.bracket(V_err, V_d_here) - self.Gamma * eta_dot
         out.eta_dot[:] = eta_dot
 
+    def select_motion(self, row: "ModuleRow", P: np.ndarray) -> None:
+        """Hybrid motion/force selection (docs/CONTACT.md): replace ``eta`` by ``P eta`` in
+        ``V^r = Ad V^d - Gamma eta`` and ``eta_dot`` by ``P eta_dot`` in ``A^r`` (``P`` (6, 6) a
+        projector in this body's frame; ``row.eta`` keeps the full error for diagnostics)."""
+        row.V_r[:] += self.Gamma * (row.eta - P @ row.eta)
+        row.A_r[:] += self.Gamma * (row.eta_dot - P @ row.eta_dot)
+
     def required_wrench(
         self,
         V: np.ndarray,

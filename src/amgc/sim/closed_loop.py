@@ -77,6 +77,7 @@ def simulate(
     label: str | None = None,
     meta: dict[str, Any] | None = None,
     compiled: bool | None = None,
+    ft_sensor=None,
 ) -> SimulationResult:
     """Run ``controller`` on ``plant`` tracking ``reference`` for ``duration`` seconds.
 
@@ -103,6 +104,12 @@ def simulate(
         as the Python loop; a native plant without Coulomb friction and one of the package's
         controllers on its compiled path): ``None`` (default) when it applies, ``False``
         never, ``True`` or :class:`InputError` saying why it does not apply
+    ft_sensor : a :class:`~amgc.sim.contact.ForceTorqueSensor` for a plant with a contact
+        surface (default: a perfect one). Contact runs (``plant.contact`` set, docs/CONTACT.md)
+        take the Python loop; each tick reads the environment's wrench on the tip, hands the
+        sensor's reading to ``controller.observe_tip_wrench`` before ``step`` and records
+        ``contact_wrench`` (6), ``measured_wrench`` (6), ``contact_normal_force``,
+        ``penetration`` and ``tip_twist`` (6) in the diagnostics
     """
     duration = positive_scalar("duration", duration)
     dt = positive_scalar("dt", dt)
@@ -130,7 +137,26 @@ def simulate(
     N = steps + 1
     rec_q, rec_dq, rec_tau = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     diag_rec: dict[str, np.ndarray] = {}
-    wants_wrench = getattr(controller, "wants_plant_wrench", False)
+    contact = getattr(plant, "contact", None)  # issue 16: the environment at the tip port
+    if contact is not None:
+        from amgc.sim.contact import ForceTorqueSensor
+
+        if compiled:
+            raise InputError("compiled=True: the compiled loop does not cover contact runs (plant.contact is set)")
+        compiled = False
+        sensor = ft_sensor if ft_sensor is not None else ForceTorqueSensor()
+        if not isinstance(sensor, ForceTorqueSensor):
+            raise InputTypeError(f"ft_sensor: expected an amgc ForceTorqueSensor, got {type(sensor).__name__}")
+        sensor.reset()
+        crec = {"contact_wrench": np.full((N, 6), np.nan), "measured_wrench": np.full((N, 6), np.nan),
+                "contact_normal_force": np.full(N, np.nan), "penetration": np.full(N, np.nan),
+                "tip_twist": np.full((N, 6), np.nan)}
+        diag_rec.update(crec)
+        observe_tip = getattr(controller, "observe_tip_wrench", None)
+    elif ft_sensor is not None:
+        raise InputError("ft_sensor: given for a plant without a contact surface")
+    # the plant's transmitted wrenches (eq:vpf) would miss the environment's: not in contact runs
+    wants_wrench = getattr(controller, "wants_plant_wrench", False) and contact is None
     plant_data = plant.robot.create_data() if wants_wrench else None
     if measurement is not None:
         if not isinstance(measurement, Measurement):
@@ -179,6 +205,13 @@ def simulate(
                 q_c, dq_c = meas_q[k], meas_dq[k]
                 q_c += q if j == k else rec_q[j]
                 dq_c += dq if j == k else rec_dq[j]
+            if contact is not None:  # the F/T sensor at the tip, read before the controller
+                W, f_n, delta, _, V_tip = plant.tip_contact()
+                W_m = sensor.measure(W, dt)
+                if observe_tip is not None:
+                    observe_tip(W_m)
+                crec["contact_wrench"][k], crec["measured_wrench"][k] = W, W_m
+                crec["contact_normal_force"][k], crec["penetration"][k], crec["tip_twist"][k] = f_n, delta, V_tip
             try:
                 tau = controller.step(t, q_c, dq_c, s_q[k], s_dq[k], s_ddq[k])
             except (InputError, DivergenceError, FloatingPointError, np.linalg.LinAlgError) as exc:
@@ -240,6 +273,7 @@ def simulate(
             "torque_limit": None if limit is None else limit.tolist(),
             "measurement": None if measurement is None else measurement.as_dict(),
             "summaries": getattr(controller, "summaries", {}),
+            **({"contact": contact.as_dict(), "ft_sensor": sensor.as_dict()} if contact is not None else {}),
             **(meta or {}),
         },
     )

@@ -106,6 +106,7 @@ def robot_to_mjcf(
     timestep: float = 1e-3,
     damping: np.ndarray | float = 0.0,
     integrator: str = "RK4",
+    contact=None,
 ) -> str:
     """MJCF text (str) of ``robot``: one nested body per link, one hinge/slide joint each.
 
@@ -116,6 +117,10 @@ def robot_to_mjcf(
     damping : joint damping [N m s/rad or N s/m], scalar or (n,); MuJoCo's passive force
         ``-damping * qvel``.
     integrator : one of ``'Euler'``, ``'RK4'``, ``'implicit'``, ``'implicitfast'``.
+    contact : a :class:`~amgc.sim.contact.ContactSurface`, or ``None`` (default: free space,
+        contacts disabled, the document unchanged). Given, contacts are enabled with the
+        elliptic friction cone, the plate geom goes into the world body, the tip sphere onto
+        the last body and one ``<pair>`` between them (:func:`amgc.sim.contact.mjcf_contact_elements`).
     """
     n = robot.dof
     h = positive_scalar("timestep", timestep)
@@ -123,6 +128,10 @@ def robot_to_mjcf(
     if integrator not in INTEGRATORS:
         raise UnknownNameError(f"integrator: expected one of {list(INTEGRATORS)}, got {integrator!r}")
     g = robot.gravity
+    if contact is not None:  # issue 16: the environment at the tip port
+        from amgc.sim.contact import mjcf_contact_elements
+
+        plate, tip_geom, pair = mjcf_contact_elements(contact)
     lines = [
         f"<mujoco model={quoteattr(robot.name)}>",
         '  <compiler angle="radian" inertiafromgeom="false" balanceinertia="false"'
@@ -132,6 +141,10 @@ def robot_to_mjcf(
         "  </option>",
         "  <worldbody>",
     ]
+    if contact is not None:
+        lines[2] = lines[2][:-1] + ' cone="elliptic">'
+        lines[3] = '    <flag energy="enable"/>'
+        lines.append(f"    {plate}")
     indent = "    "
     for i, (body, joint) in enumerate(zip(robot.bodies, robot.joints)):
         T0 = body.T_parent_body_zero
@@ -165,9 +178,11 @@ def robot_to_mjcf(
                 f'{inner}<site name="tip" pos="{_vec(T[:3, 3])}"'
                 f' quat="{_vec(quat_wxyz(T[:3, :3]))}"/>'
             )
+            if contact is not None:
+                lines.append(inner + tip_geom.replace("POS", _vec(T[:3, 3])))
         indent = inner
     for _ in range(n):
         indent = indent[:-2]
         lines.append(f"{indent}</body>")
-    lines += ["  </worldbody>", "</mujoco>", ""]
+    lines += ["  </worldbody>"] + ([pair] if contact is not None else []) + ["</mujoco>", ""]
     return "\n".join(lines)

@@ -60,6 +60,10 @@ class Plant(ABC):
     friction_viscous : viscous friction ``fv`` (same units), scalar or (n,), force ``-fv dq``.
     friction_coulomb : Coulomb friction ``fc`` [N m or N], scalar or (n,), force
         ``-fc tanh(dq / COULOMB_VELOCITY)``.
+    contact : a :class:`~amgc.sim.contact.ContactSurface` the tip sphere touches, or ``None``
+        (free space, the default: the plant is exactly as without the argument). The RK4
+        plants add the penalty surface's wrench as ``J_b(q)^T F_ext(q, dq)`` at every RK4
+        stage; MuJoCo gets the plate, the tip sphere and a contact pair in its MJCF.
     """
 
     kind: str = ""
@@ -72,6 +76,7 @@ class Plant(ABC):
         damping: np.ndarray | float = 0.0,
         friction_viscous: np.ndarray | float = 0.0,
         friction_coulomb: np.ndarray | float = 0.0,
+        contact=None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise InputTypeError(f"robot: expected an amgc Robot, got {type(robot).__name__}")
@@ -88,6 +93,7 @@ class Plant(ABC):
         self._q = np.zeros(n)
         self._dq = np.zeros(n)
         self._time = 0.0
+        self.contact = _check_contact(contact)
 
     # ------------------------------------------------------------------ state
     @property
@@ -165,6 +171,34 @@ class Plant(ABC):
     def energy(self) -> float:
         """Kinetic plus potential energy of the current state [J] (module docstring)."""
 
+    # ------------------------------------------------------------------ contact (issue 16)
+    def tip_contact(self) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
+        """The environment at the current state: its wrench on the tip ``(torque, force)``
+        (6,) [N m, N] in the tip frame, the normal force [N], the penetration [m], the tip
+        pose (4, 4) and the tip body twist (6,). :class:`InputError` without a contact."""
+        if self.contact is None:
+            raise InputError("contact: this plant has no contact surface (give contact= to make_plant)")
+        data = self.robot.create_data() if getattr(self, "_cdata", None) is None else self._cdata
+        self._cdata = data
+        J = self.robot.body_jacobian(self._q, data)
+        V = J @ self._dq
+        T = data.T_world_tip.copy()
+        W, f_n, delta = self._environment_wrench(T, V)
+        return W, f_n, delta, T, V
+
+    def _environment_wrench(self, T_tip: np.ndarray, V_tip: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """``(W, f_n, delta)`` at the current state; the penalty surface by default."""
+        return self.contact.penalty_wrench(T_tip, V_tip)
+
+    def _contact_torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``J_b(q)^T F_ext(q, dq)`` (n,): the penalty surface's generalized force."""
+        data = self.__dict__.get("_sdata")
+        if data is None:
+            data = self._sdata = self.robot.create_data()
+        J = self.robot.body_jacobian(q, data)
+        W, _, _ = self.contact.penalty_wrench(data.T_world_tip, J @ dq)
+        return J.T @ W
+
 
 class _RK4Plant(Plant):
     """Classic fourth-order Runge-Kutta on ``x = (q, dq)``, ``dx/dt = (dq, ddq(q, dq, tau))``."""
@@ -189,6 +223,8 @@ class _RK4Plant(Plant):
                 time=self._time, where="state",
             )
         np.add(tau, self.passive_torque(dq), out=self._tau_total)
+        if self.contact is not None:
+            self._tau_total += self._contact_torque(q, dq)
         return self._ddq(q, dq, self._tau_total)
 
     def acceleration(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -249,7 +285,7 @@ class NativePlant(_RK4Plant):
         fast = self.__dict__.get("_fast_rk4", False)
         if fast is False:  # decided once per plant
             fd = self.robot._fast()
-            fast = None if fd is None or np.any(self.friction_coulomb > 0.0) else fd
+            fast = None if fd is None or np.any(self.friction_coulomb > 0.0) or self.contact is not None else fd
             self._fast_rk4 = fast
             self._viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=float)
         if fast is None:
@@ -338,7 +374,8 @@ class MujocoPlant(Plant):
         self._mj = mujoco
         h = positive_scalar("dt", dt) / self.substeps
         self.mjcf = robot_to_mjcf(
-            robot, timestep=h, damping=self.damping + self.friction_viscous, integrator="RK4"
+            robot, timestep=h, damping=self.damping + self.friction_viscous, integrator="RK4",
+            contact=self.contact,
         )
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.model.opt.timestep = h
@@ -400,12 +437,49 @@ class MujocoPlant(Plant):
         self._mj.mj_forward(self.model, s)
         return s.qacc.copy()
 
+    def _environment_wrench(self, T_tip, V_tip):
+        """The tip's contact wrench from MuJoCo's constraint forces at the current state under
+        the generalized force of the last step (MuJoCo's soft contact force depends on the
+        applied force; ``mj_forward`` on the scratch data; ``mj_contactForce`` per contact, in the contact
+        frame whose normal points from the tip sphere (geom1) to the plate: the force on the
+        tip is minus the frame's transpose times it)."""
+        mj, s = self._mj, self._scratch
+        s.qpos[:] = self._q
+        s.qvel[:] = self._dq
+        s.qfrc_applied[:] = self.data.qfrc_applied  # the generalized force held over the last step
+        mj.mj_forward(self.model, s)
+        R, p = T_tip[:3, :3], T_tip[:3, 3]
+        f = np.zeros(3)
+        m = np.zeros(3)
+        out = np.zeros(6)
+        for i in range(s.ncon):
+            c = s.contact[i]
+            mj.mj_contactForce(self.model, s, i, out)
+            frame = c.frame.reshape(3, 3)
+            fi = -(frame.T @ out[:3])
+            ti = -(frame.T @ out[3:])
+            f += fi
+            m += ti + np.cross(c.pos - p, fi)
+        W = np.concatenate([R.T @ m, R.T @ f])
+        return W, float(self.contact.normal @ f), self.contact.penetration(p)
+
     def energy(self) -> float:
         s = self._scratch
         s.qpos[:] = self._q
         s.qvel[:] = self._dq
         self._mj.mj_forward(self.model, s)
         return float(s.energy[0] + s.energy[1])
+
+
+def _check_contact(contact):
+    """``None`` or a :class:`~amgc.sim.contact.ContactSurface`, else :class:`InputTypeError`."""
+    if contact is None:
+        return None
+    from amgc.sim.contact import ContactSurface
+
+    if not isinstance(contact, ContactSurface):
+        raise InputTypeError(f"contact: expected an amgc ContactSurface or None, got {type(contact).__name__}")
+    return contact
 
 
 _PLANTS: dict[str, type[Plant]] = {
@@ -422,6 +496,7 @@ def make_plant(
     damping: np.ndarray | float = 0.0,
     friction_viscous: np.ndarray | float = 0.0,
     friction_coulomb: np.ndarray | float = 0.0,
+    contact=None,
 ) -> Plant:
     """A plant of ``kind`` (``'native'``, ``'pinocchio'`` or ``'mujoco'``) for ``robot``.
 
@@ -436,6 +511,8 @@ def make_plant(
         substeps=substeps, damping=damping,
         friction_viscous=friction_viscous, friction_coulomb=friction_coulomb,
     )
+    if contact is not None:  # issue 16: only then, so free-space plants are built as before
+        kwargs["contact"] = contact
     if cls is MujocoPlant:
         return MujocoPlant(robot, dt=dt, **kwargs)
     positive_scalar("dt", dt)

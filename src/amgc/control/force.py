@@ -1,0 +1,253 @@
+"""The environment port at the tip: the required wrench on the environment, hybrid
+motion/force selection in the task frame, and a force loop for any controller.
+
+The environment is module ``n + 1`` of the chain (paper Fig. ``fig:interconnected``): the tip
+body's required-wrench balance (eq. ``Fri``) receives, through its child port
+``Ad^T_{T_{n,tip}^{-1}}``, the **required wrench on the environment** ``F^r_{n+1}``
+(``(torque, force)`` in the tip frame, the wrench the robot must exert on the environment)
+instead of a child body's ``F^r_{n+1}``; nothing else changes hands between modules. Since
+``sum_i xi_i^T Ad^T ... F^r_{n+1} = J_b^T F^r_{n+1}``, the port adds exactly the tip
+Jacobian transpose of the required environment wrench to the joint torques.
+
+:class:`TipForceTask` computes ``F^r_{n+1}`` from the measured tip wrench (a
+:class:`~amgc.sim.contact.ForceTorqueSensor` reading of the environment's wrench on the tip)
+and the desired normal force ``f_d(t)`` (the robot pushing along ``-n``):
+
+- ``mode="hybrid"``: ``f_cmd = f_d + k_f (f_d - f_m) + k_i int (f_d - f_m) dt`` along the normal
+  (``f_m = n . R f_meas``, the measured normal force), no tangential wrench (friction is
+  resisted by the motion loop); and the motion selection ``S_m = 1 - S_f`` with
+  ``S_f = diag(0_3, n_t n_t^T)`` (``n_t = R_tip^T n``) applied to the tip module's configuration
+  error in the tip frame: ``eta_sel = Ad_{T_nt} S_m Ad_{T_nt^{-1}} eta`` replaces ``eta`` in its
+  ``V^r`` and ``A^r`` (eqs. ``Vri`` and after): no position feedback along the normal at the
+  tip (``dS/dt`` neglected: the tool's orientation is held).
+- ``mode="impedance"``: no force measurement used: ``f_cmd = f_d`` (feed-forward); the
+  contact force is set by the motion loop's stiffness and damping against the surface.
+
+The integral is anti-windup clamped to ``|k_i I| <= windup`` [N] and advanced by the
+time between calls (no state besides it).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from amgc._validation import as_array, nonnegative_scalar
+from amgc.control.base import Controller
+from amgc.errors import InputError
+from amgc.lie import se3
+
+
+def smoothstep(x: np.ndarray | float) -> np.ndarray:
+    """Quintic ``10 x^3 - 15 x^4 + 6 x^5`` clipped to [0, 1] and its first two derivatives
+    (C2 ramps): returns ``(s, ds/dx, d2s/dx2)``."""
+    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    s = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+    ds = 30.0 * x * x * (1.0 - x) ** 2
+    dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
+    return s, ds, dds
+
+
+class ForceProfile:
+    """Desired normal force ``f_d(t)`` [N]: 0 until ``t_start``, a quintic ramp to ``force``
+    over ``ramp`` [s], then constant."""
+
+    def __init__(self, force: float, t_start: float, ramp: float):
+        self.force = nonnegative_scalar("force", force)
+        self.t_start = nonnegative_scalar("t_start", t_start)
+        self.ramp = nonnegative_scalar("ramp", ramp)
+
+    @property
+    def t_end(self) -> float:
+        """End of the ramp [s]."""
+        return self.t_start + self.ramp
+
+    def __call__(self, t: float | np.ndarray) -> np.ndarray | float:
+        t = np.asarray(t, dtype=float)
+        if self.ramp == 0.0:
+            out = np.where(t >= self.t_start, self.force, 0.0)
+        else:
+            out = self.force * smoothstep((t - self.t_start) / self.ramp)[0]
+        return float(out) if out.ndim == 0 else out
+
+    def as_dict(self) -> dict:
+        return {"force": self.force, "t_start": self.t_start, "ramp": self.ramp}
+
+
+class TipForceTask:
+    """The environment port's law (module docstring).
+
+    Parameters
+    ----------
+    normal : (3,) outward surface normal in the world frame (the task frame's third axis)
+    force : ``f_d(t)`` [N], a callable (e.g. :class:`ForceProfile`) or a constant
+    mode : ``"hybrid"`` (force loop on the measured wrench + motion selection at the tip)
+        or ``"impedance"`` (desired force fed forward, no measurement)
+    k_f : proportional force gain [-] (hybrid)
+    k_i : integral force gain [1/s] (hybrid)
+    windup : bound of the integral's contribution [N] (default: the largest desired force)
+    select_motion : hybrid only: drop the tip module's normal position feedback (default True)
+    """
+
+    MODES = ("hybrid", "impedance")
+
+    def __init__(self, normal, force: Callable[[float], float] | float, *, mode: str = "hybrid",
+                 k_f: float = 0.2, k_i: float = 5.0, windup: float | None = None,
+                 select_motion: bool = True):
+        n = as_array("normal", normal, (3,)).astype(float)
+        if np.linalg.norm(n) < 1e-12:
+            raise InputError(f"normal: expected a non-zero (3,) vector, got {n.tolist()}")
+        self.normal = n / np.linalg.norm(n)
+        if not callable(force):
+            value = nonnegative_scalar("force", force)
+            force = lambda t, _v=value: _v  # noqa: E731
+        self.force = force
+        if mode not in self.MODES:
+            raise InputError(f"mode: expected one of {list(self.MODES)}, got {mode!r}")
+        self.mode = mode
+        self.k_f = nonnegative_scalar("k_f", k_f)
+        self.k_i = nonnegative_scalar("k_i", k_i)
+        fmax = getattr(force, "force", None)
+        self.windup = nonnegative_scalar("windup", windup if windup is not None else (fmax or np.inf))
+        self.select_motion = bool(select_motion) and mode == "hybrid"
+        self.measured = np.zeros(6)
+        self.reset()
+
+    def reset(self) -> None:
+        self._integral = 0.0
+        self._t_prev: float | None = None
+        self.measured = np.zeros(6)
+        self.last = {"desired_normal_force": 0.0, "commanded_normal_force": 0.0, "measured_normal_force": 0.0}
+
+    def observe(self, W_meas: np.ndarray) -> None:
+        """The sensor's measured environment wrench on the tip ``(torque, force)`` (6,), tip frame."""
+        self.measured = as_array("tip_wrench", W_meas, (6,)).copy()
+
+    def measured_normal_force(self, T_tip: np.ndarray) -> float:
+        return float(self.normal @ (T_tip[:3, :3] @ self.measured[3:]))
+
+    def required_wrench(self, t: float, T_tip: np.ndarray) -> np.ndarray:
+        """``F^r_{n+1}`` (6,) ``(torque, force)`` in the tip frame at time ``t`` [s] for the
+        actual tip pose ``T_tip`` (4, 4): the robot pushes with ``f_cmd`` along ``-n``."""
+        f_d = float(self.force(t))
+        if self.mode == "hybrid":
+            f_m = self.measured_normal_force(T_tip)
+            err = f_d - f_m
+            if self._t_prev is not None and t > self._t_prev:
+                self._integral += err * (t - self._t_prev)
+                if self.k_i > 0.0:
+                    bound = self.windup / self.k_i
+                    self._integral = float(np.clip(self._integral, -bound, bound))
+            self._t_prev = t
+            f_cmd = f_d + self.k_f * err + self.k_i * self._integral
+        else:
+            f_m = self.measured_normal_force(T_tip)
+            f_cmd = f_d
+        self.last = {"desired_normal_force": f_d, "commanded_normal_force": f_cmd, "measured_normal_force": f_m}
+        F = np.zeros(6)
+        F[3:] = T_tip[:3, :3].T @ (-f_cmd * self.normal)
+        return F
+
+    def motion_projector(self, T_tip: np.ndarray, X_tip: np.ndarray) -> np.ndarray | None:
+        """The projector (6, 6) in the last body's frame that removes the normal translation
+        of the tip frame: ``Ad_{T_nt} S_m Ad_{T_nt^{-1}}`` with ``X_tip = Ad_{T_nt^{-1}}``;
+        ``None`` when the motion is not selected (impedance mode)."""
+        if not self.select_motion:
+            return None
+        n_t = T_tip[:3, :3].T @ self.normal
+        S = np.eye(6)
+        S[3:, 3:] -= np.outer(n_t, n_t)
+        return np.linalg.solve(X_tip, S @ X_tip)
+
+    def constrained_joint_direction(self, J_tip: np.ndarray, T_tip: np.ndarray) -> np.ndarray:
+        """The joint motion (n,) of least norm that translates the tip along the normal
+        without rotating it: ``u = J_b^+ (0, n_t)`` (for AMGC's adaptation, docs/CONTACT.md)."""
+        n_t = T_tip[:3, :3].T @ self.normal
+        return np.linalg.pinv(J_tip) @ np.r_[0.0, 0.0, 0.0, n_t]
+
+    def in_contact(self, T_tip: np.ndarray, threshold: float) -> bool:
+        return abs(self.measured_normal_force(T_tip)) > threshold
+
+    def gains(self) -> dict:
+        return {"mode": self.mode, "k_f": self.k_f, "k_i": self.k_i, "windup": self.windup,
+                "select_motion": self.select_motion}
+
+
+class TipPort:
+    """Mixin: a controller with an environment port at its tip (``interaction`` a
+    :class:`TipForceTask` or ``None``). ``set_interaction(task)`` connects it,
+    ``observe_tip_wrench(W)`` hands it the sensor reading each tick (the closed loop does)."""
+
+    interaction: TipForceTask | None = None
+
+    def set_interaction(self, task: TipForceTask | None) -> None:
+        if task is not None and not isinstance(task, TipForceTask):
+            raise InputError(f"interaction: expected a TipForceTask or None, got {type(task).__name__}")
+        self.interaction = task
+        d = self._diag
+        if task is not None:
+            for k in ("desired_normal_force", "commanded_normal_force", "measured_normal_force"):
+                d[k] = np.zeros(1)
+
+    def reset(self) -> None:
+        super().reset()
+        if self.interaction is not None:
+            self.interaction.reset()
+
+    def observe_tip_wrench(self, W_meas: np.ndarray) -> None:
+        if self.interaction is not None:
+            self.interaction.observe(W_meas)
+
+    def _record_interaction(self) -> None:
+        for k, v in self.interaction.last.items():
+            self._diag[k][0] = v
+
+
+class ForceLoopController(TipPort, Controller):
+    """Any controller plus the environment port as an outer force loop:
+    ``tau = inner(q, dq, ...) + J_b(q)^T F^r_{n+1}`` (the same port term MGC adds through its
+    tip module). ``name`` is ``inner.name + "+force"``; benchmarks: GIC in impedance mode
+    (its SE(3) stiffness sets the contact force), computed torque with the hybrid force loop."""
+
+    def __init__(self, inner: Controller, task: TipForceTask):
+        super().__init__(inner.robot)
+        self.inner = inner
+        self.name = f"{inner.name}+force"
+        self._data = inner.robot.create_data()
+        self._diag = dict(inner.diagnostics())
+        self.set_interaction(task)
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.interaction.reset()
+
+    def step(self, t, q, dq, q_d, dq_d, ddq_d):
+        tau = self.inner.step(t, q, dq, q_d, dq_d, ddq_d)
+        robot = self.robot
+        J = robot.body_jacobian(q, self._data)  # fills the kinematics
+        F = self.interaction.required_wrench(t, self._data.T_world_tip)
+        self.tau[:] = tau + J.T @ F
+        self._diag.update(self.inner.diagnostics())
+        self._record_interaction()
+        return self.tau
+
+    def gains(self) -> dict:
+        return {**self.inner.gains(), "force": self.interaction.gains()}
+
+
+def tip_pose_of(robot, T_world_last: np.ndarray) -> np.ndarray:
+    """The tip frame's pose (4, 4) from the last body's world pose."""
+    return T_world_last @ robot.T_last_tip
+
+
+def body_jacobians(robot, T_world: np.ndarray) -> np.ndarray:
+    """Body Jacobians (n, 6, n) of every body frame from the world poses ``T_world`` (n, 4, 4):
+    column ``j <= i`` of ``J_i`` is ``Ad_{T_i^{-1} T_j} xi_j``, zero for ``j > i``."""
+    n = robot.dof
+    J = np.zeros((n, 6, n))
+    for i in range(n):
+        Ti_inv = se3.inverse(T_world[i])
+        for j in range(i + 1):
+            J[i, :, j] = se3.Ad(Ti_inv @ T_world[j]) @ robot.screws[j]
+    return J
