@@ -233,6 +233,31 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self._adapt()
         return tau
 
+    def _step_with_port(self, t, q, dq, q_d, dq_d, ddq_d):
+        """The MGC tick with the environment port on ``M_hat`` (compiled MGC tick + the
+        port's part), then the adaptation diagnostics and eq. ``M_adapt`` in numpy with the
+        lean exponential step (:func:`_lean_exp_step`; the reference validates every matrix)."""
+        from amgc.control import fast_mgc
+
+        try:
+            status = fast_mgc.mgc_step_kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
+        except TypeError:
+            status = -1
+        if status != fast_mgc.OK:
+            return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
+        self._apply_port(t, np.asarray(dq, dtype=float))
+        self._update_diagnostics(dq)
+        self._record_interaction()
+        n = self.robot.dof
+        if all(fast_mgc._adapt_diagnostics_body(self._P, self._S, n, i) for i in range(n)):
+            if self.L_true is not None:  # as the kernel does
+                self._diag["lyapunov_adaptive_total"][0] = (self._diag["lyapunov_total"][0]
+                                                            + self._diag["bregman"].sum())
+        else:
+            self._adapt_diagnostics()
+        self._adapt(lean=True)
+        return self.tau
+
     def _kernel_status(self, status: int) -> None:
         from amgc.control.fast_mgc import ADAPT_FALLBACK
 
@@ -260,9 +285,11 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         u = task.constrained_joint_direction(robot._X_tip @ J[-1], T_tip)
         return J @ u
 
-    def _adapt(self) -> None:
+    def _adapt(self, lean: bool = False) -> None:
         """One step of eq. ``M_adapt`` for every body module (in contact: see the class
-        docstring's ``contact_adaptation``)."""
+        docstring's ``contact_adaptation``). ``lean``: the exponential step without the
+        validation of every matrix (:func:`_lean_exp_step`), falling back to the validated one
+        when the estimate is not numerically SPD."""
         st, act = self.state, self._actual
         blocked = self._contact_directions()
         if blocked is False:
@@ -279,12 +306,15 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             L = self.L_hat[i]
             D = (L @ Lcal @ L) / self.gamma - self.sigma * (L - self.L0[i])
             if self.update == "exp":
-                L_new = p4.spd_exp_step(L, D, self.dt)
+                L_new = _lean_exp_step(L, D, self.dt) if lean else None
+                if L_new is None:
+                    L_new = p4.spd_exp_step(L, D, self.dt)
             else:
                 L_new = L + self.dt * D
                 L_new = 0.5 * (L_new + L_new.T)
             self.L_hat[i] = L_new
-            self.M_hat[i] = p4.spatial_from_pseudo(L_new) if self.update == "exp" else _spatial_unchecked(L_new)
+            self.M_hat[i] = (p4.spatial_from_pseudo(L_new) if self.update == "exp" and not lean
+                             else _spatial_unchecked(L_new))
 
     def _adapt_diagnostics(self) -> None:
         d = self._diag
@@ -305,6 +335,24 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         g = super().gains()
         g.update({"gamma": self.gamma, "sigma": self.sigma, "update": self.update})
         return g
+
+
+def _lean_exp_step(L: np.ndarray, D: np.ndarray, dt: float) -> np.ndarray | None:
+    """:func:`amgc.lie.pseudo_inertia.spd_exp_step` without validation, the same formula
+    ``C C^T``, ``C = L^{1/2} V exp(mu/2)`` with ``(mu, V)`` the eigen-decomposition of
+    ``dt L^{-1/2} D L^{-1/2}``; ``None`` when ``L`` is not numerically SPD or the step is large
+    (the validated step then decides)."""
+    s, U = np.linalg.eigh(L)
+    if not s[0] > 1e-14 * s[-1]:
+        return None
+    r = np.sqrt(s)
+    Si = (U / r) @ U.T
+    X = dt * (Si @ D @ Si)
+    mu, V = np.linalg.eigh(0.5 * (X + X.T))
+    if not np.abs(mu).max() < 1.0:
+        return None
+    C = (((U * r) @ U.T) @ V) * np.exp(0.5 * mu)
+    return C @ C.T
 
 
 def _spatial_unchecked(L: np.ndarray) -> np.ndarray:

@@ -14,8 +14,10 @@ Jacobian transpose of the required environment wrench to the joint torques.
 and the desired normal force ``f_d(t)`` (the robot pushing along ``-n``):
 
 - ``mode="hybrid"``: ``f_cmd = f_d + k_f (f_d - f_m) + k_i int (f_d - f_m) dt`` along the normal
-  (``f_m = n . R f_meas``, the measured normal force), no tangential wrench (friction is
-  resisted by the motion loop); and the motion selection ``S_m = 1 - S_f`` with
+  (``f_m = n . R f_meas``, the measured normal force); in the motion directions the measured
+  wrench enters the tip's balance: ``F^r_{n+1} = -S_m W_meas - f_cmd (0, n_t)`` (``S_m W`` the
+  moment and the tangential force: the friction the robot must overcome, so the motion loop
+  sees free space; ``compensate=False`` leaves it to the motion loop); and the motion selection ``S_m = 1 - S_f`` with
   ``S_f = diag(0_3, n_t n_t^T)`` (``n_t = R_tip^T n``) applied to the tip module's configuration
   error in the tip frame: ``eta_sel = Ad_{T_nt} S_m Ad_{T_nt^{-1}} eta`` replaces ``eta`` in its
   ``V^r`` and ``A^r`` (eqs. ``Vri`` and after): no position feedback along the normal at the
@@ -88,13 +90,15 @@ class TipForceTask:
     k_i : integral force gain [1/s] (hybrid)
     windup : bound of the integral's contribution [N] (default: the largest desired force)
     select_motion : hybrid only: drop the tip module's normal position feedback (default True)
+    compensate : hybrid only: return the measured wrench's motion-direction part (the
+        tangential force and the moment, i.e. friction) in ``F^r_{n+1}`` (default True)
     """
 
     MODES = ("hybrid", "impedance")
 
     def __init__(self, normal, force: Callable[[float], float] | float, *, mode: str = "hybrid",
                  k_f: float = 0.2, k_i: float = 5.0, windup: float | None = None,
-                 select_motion: bool = True):
+                 select_motion: bool = True, compensate: bool = True):
         n = as_array("normal", normal, (3,)).astype(float)
         if np.linalg.norm(n) < 1e-12:
             raise InputError(f"normal: expected a non-zero (3,) vector, got {n.tolist()}")
@@ -111,6 +115,7 @@ class TipForceTask:
         fmax = getattr(force, "force", None)
         self.windup = nonnegative_scalar("windup", windup if windup is not None else (fmax or np.inf))
         self.select_motion = bool(select_motion) and mode == "hybrid"
+        self.compensate = bool(compensate) and mode == "hybrid"
         self.measured = np.zeros(6)
         self.reset()
 
@@ -145,8 +150,12 @@ class TipForceTask:
             f_m = self.measured_normal_force(T_tip)
             f_cmd = f_d
         self.last = {"desired_normal_force": f_d, "commanded_normal_force": f_cmd, "measured_normal_force": f_m}
+        n_t = T_tip[:3, :3].T @ self.normal
         F = np.zeros(6)
-        F[3:] = T_tip[:3, :3].T @ (-f_cmd * self.normal)
+        if self.compensate and self.mode == "hybrid":  # S_m part: the measured wrench, returned
+            F[:3] = -self.measured[:3]
+            F[3:] = -(self.measured[3:] - n_t * (n_t @ self.measured[3:]))
+        F[3:] -= f_cmd * n_t
         return F
 
     def motion_projector(self, T_tip: np.ndarray, X_tip: np.ndarray) -> np.ndarray | None:
@@ -171,7 +180,7 @@ class TipForceTask:
 
     def gains(self) -> dict:
         return {"mode": self.mode, "k_f": self.k_f, "k_i": self.k_i, "windup": self.windup,
-                "select_motion": self.select_motion}
+                "select_motion": self.select_motion, "compensate": self.compensate}
 
 
 class TipPort:

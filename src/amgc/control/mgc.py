@@ -193,8 +193,10 @@ class ModularGeometricController(TipPort, Controller):
         the compiled tick (:mod:`amgc.control.fast_mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
         kernel = self._kernel
-        if kernel is None or self.interaction is not None:
+        if kernel is None:
             return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
+        if self.interaction is not None:
+            return self._step_with_port(t, q, dq, q_d, dq_d, ddq_d)
         try:
             status = kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
         except TypeError:  # not C-contiguous float64 arrays: validate and convert
@@ -202,6 +204,49 @@ class ModularGeometricController(TipPort, Controller):
         if status != 0:
             self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
         return self.tau
+
+    # ------------------------------------------------------------------ environment port
+    def _step_with_port(self, t, q, dq, q_d, dq_d, ddq_d):
+        """:meth:`step_reference` with the environment port, faster: the compiled MGC tick
+        (free space, with this controller's module inertias), then the port's part, which is
+        linear in the tip module's rows (:meth:`_apply_port`); agrees with the reference to
+        round-off (tested). Any input the kernel refuses goes to :meth:`step_reference`."""
+        from amgc.control import fast_mgc
+
+        try:
+            status = fast_mgc.mgc_step_kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
+        except TypeError:
+            status = -1
+        if status != fast_mgc.OK:
+            return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
+        self._apply_port(t, np.asarray(dq, dtype=float))
+        self._update_diagnostics(dq)
+        self._record_interaction()
+        return self.tau
+
+    def _apply_port(self, t: float, dq: np.ndarray) -> None:
+        """Turn a free-space tick into the tick with the environment port: the tip module's
+        motion selection and its required wrench with the environment as its child
+        (eq. ``Fri``), the change of the tip wrench carried to every parent body through the
+        ports ``Ad^T_{T_{i,i+1}^{-1}}`` (``F^r`` is linear in the child's), the last joint's
+        required velocity (eq. ``dthetar``) and every joint torque (eqs. ``tau_i``, ``Jri``)."""
+        robot, act, st, n = self.robot, self._actual, self.state, self.robot.dof
+        task, i = self.interaction, n - 1
+        T_tip = act.T_world_tip
+        P = task.motion_projector(T_tip, robot._X_tip)
+        if P is not None:
+            self.bodies[i].select_motion(st.rows[i], P)
+        F_env = task.required_wrench(t, T_tip)
+        F_old = st.F_r[i].copy()
+        self.bodies[i].required_wrench(act.V[i], st.rows[i], robot._X_tip, F_env, self._inertia(i))
+        dF = st.F_r[i] - F_old
+        for j in range(n - 2, -1, -1):
+            dF = act.X[j + 1].T @ dF
+            st.F_r[j] += dF
+        Vp, Ap = (np.zeros(6), robot.base_acceleration) if n == 1 else (st.V_r[i - 1], st.A_r[i - 1])
+        self.joints[i].required_joint_velocity(st.V_r[i], st.A_r[i], act.X[i], Vp, Ap, dq[i], st.rows[i])
+        for j, joint in enumerate(self.joints):
+            self.tau[j] = joint.torque(st.rows[j], dq[j])
 
     def _check_inputs(self, q, dq, q_d, dq_d, ddq_d) -> list[np.ndarray]:
         """The five joint-state inputs as finite (n,) float64 arrays, else :class:`InputError`

@@ -182,7 +182,7 @@ def plate_press(robot: Robot | None = None, *, period: float = 60.0) -> ContactS
                              damping=4e5, friction_velocity=1e-3, half_size=(1.5, 1.5))
     ref = PlatePressReference(robot, path)
     return ContactSetup("plate-press", robot, surface, ref, path, ForceProfile(5000.0, 2.0, 2.0),
-                        gains={"gic": {}, "ctc": {}}, force_gains={"k_f": 0.2, "k_i": 5.0})
+                        gains={"gic": {}, "ctc": {}}, force_gains={"k_f": 0.2, "k_i": 20.0})
 
 
 #: Home configurations of the table-press for the arms the tests use [rad].
@@ -224,12 +224,12 @@ def table_press(robot: Robot, q_home=None, *, period: float = 20.0) -> ContactSe
     surface = ContactSurface(point=start, normal=n, friction=0.5, tip_radius=r, stiffness=2e4,
                              damping=4e2, friction_velocity=1e-3, half_size=(0.5, 0.5))
     ref = TablePressReference(robot, q_home, path)
-    light = {"Gamma": 10.0, "Kv_per_inertia": 20.0}
+    light = {"Gamma": (30.0,) * 6, "Kv_per_inertia": 100.0}
     return ContactSetup("table-press", robot, surface, ref, path, ForceProfile(10.0, 2.0, 2.0),
                         gains={"mgc": light, "amgc": {**light, "gamma": 1.0, "sigma": 0.1},
                                "gic": {"K_p": 500.0, "K_R": 50.0, "K_d": (10.0, 10.0, 10.0, 50.0, 50.0, 50.0)},
                                "ctc": {"kp": 100.0, "kd": 20.0}},
-                        force_gains={"k_f": 0.2, "k_i": 5.0})
+                        force_gains={"k_f": 0.2, "k_i": 20.0})
 
 
 CONTACT_SCENARIOS = {"plate-press": plate_press, "table-press": table_press}
@@ -260,8 +260,8 @@ def make_contact_controller(setup: ContactSetup, controller: str, *, gains: dict
         raise UnknownNameError(f"controller: expected one of {list(CONTACT_CONTROLLERS)} for a contact run, got {controller!r}")
     mode = mode or CONTACT_CONTROLLERS[controller]
     fg = {**setup.force_gains, **(force_gains or {})}
-    task = TipForceTask(setup.surface.normal, setup.force, mode=mode,
-                        select_motion=controller in ("mgc", "amgc"), **fg)
+    fg.setdefault("select_motion", controller in ("mgc", "amgc"))
+    task = TipForceTask(setup.surface.normal, setup.force, mode=mode, **fg)
     g = {**setup.gains.get(controller, {}), **(gains or {})}
     if controller in ("mgc", "amgc"):
         g.setdefault("plant_wrench_diagnostics", False)

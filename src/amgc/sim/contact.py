@@ -67,8 +67,9 @@ class ContactSurface:
     stiffness: float = 1e7
     damping: float = 2e5
     friction_velocity: float = 1e-3
-    solref: tuple[float, float] = (0.004, 1.0)
-    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2.0)
+    solref: tuple[float, float] = (0.02, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    solreffriction: tuple[float, float] = (0.2, 1.0)
     half_size: tuple[float, float] = (2.0, 2.0)
     _frame: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -88,6 +89,7 @@ class ContactSurface:
             raise InputError(f"solref: expected (timeconst > 0, dampratio > 0), got {solref.tolist()}")
         set_(self, "solref", tuple(float(x) for x in solref))
         set_(self, "solimp", tuple(float(x) for x in solimp))
+        set_(self, "solreffriction", tuple(float(x) for x in as_array("solreffriction", self.solreffriction, (2,))))
         set_(self, "half_size", tuple(float(positive_scalar("half_size", x)) for x in self.half_size))
         # surface frame: columns (u, w, n), u and w span the plane
         e = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -173,7 +175,8 @@ def mjcf_contact_elements(surface: ContactSurface) -> tuple[str, str, str]:
     contact = (
         "  <contact>\n"
         f'    <pair geom1="tip_sphere" geom2="plate" condim="3" friction="{_num(mu)} {_num(mu)} 0 0 0"'
-        f' solref="{_vec(surface.solref)}" solimp="{_vec(surface.solimp)}"/>\n'
+        f' solref="{_vec(surface.solref)}" solreffriction="{_vec(surface.solreffriction)}"'
+        f' solimp="{_vec(surface.solimp)}"/>\n'
         "  </contact>"
     )
     return world, tip, contact

@@ -72,3 +72,54 @@ def tracking_metrics(
         G = as_array("gravity_torque", gravity_torque, tau.shape)
         out["tau_feedback_rms"] = float(np.sqrt(np.mean((tau - G) ** 2)) / 1e3)
     return out
+
+
+# ------------------------------------------------------------------ contact (docs/CONTACT.md)
+CONTACT_METRIC_KEYS = ("f_rms_err", "f_max", "contact_loss_fraction", "e_rms_p_tangential", "penetration_max")
+METRIC_UNITS.update({"f_rms_err": "N", "f_max": "N", "contact_loss_fraction": "-",
+                     "e_rms_p_tangential": "m", "penetration_max": "m"})
+
+
+def contact_metrics(
+    t: np.ndarray,
+    normal_force: np.ndarray,
+    desired_force: np.ndarray,
+    position_error: np.ndarray,
+    penetration: np.ndarray,
+    normal: np.ndarray,
+    t_approach: float,
+    t_ramp_end: float,
+    loss_level: float = 0.05,
+) -> dict[str, float]:
+    """Contact metrics of a run (docs/CONTACT.md), on the control grid:
+
+    - ``f_rms_err`` [N]: RMS of ``f_n - f_d`` for ``t >= t_ramp_end`` (after the ramp);
+    - ``f_max`` [N]: the largest normal force of the run (the impact peak);
+    - ``contact_loss_fraction``: the fraction of the samples after the approach with a desired
+      force above ``loss_level`` times its final value at which the normal force is zero;
+    - ``e_rms_p_tangential`` [m]: RMS of the position error's component in the surface
+      (``e - n (n . e)``) for ``t >= t_ramp_end``;
+    - ``penetration_max`` [m]: the largest penetration of the tip sphere.
+
+    ``t`` (N,) [s]; ``normal_force``, ``desired_force``, ``penetration`` (N,); ``position_error``
+    (N, 3) [m]; ``normal`` (3,) the surface's unit normal.
+    """
+    t = np.asarray(t, dtype=float)
+    N = t.size
+    f = as_array("normal_force", normal_force, (N,))
+    fd = as_array("desired_force", desired_force, (N,))
+    ep = as_array("position_error", position_error, (N, 3))
+    pen = as_array("penetration", penetration, (N,))
+    n = as_array("normal", normal, (3,))
+    after = t >= t_ramp_end
+    if not np.any(after):
+        raise InputError(f"t: the run ends at {t[-1]:g} s, before the force ramp ends at {t_ramp_end:g} s")
+    e_t = ep - np.outer(ep @ n, n)
+    pressing = (t >= t_approach) & (fd > loss_level * max(float(fd.max()), 0.0))
+    return {
+        "f_rms_err": float(np.sqrt(np.mean((f[after] - fd[after]) ** 2))),
+        "f_max": float(f.max()),
+        "contact_loss_fraction": float(np.mean(f[pressing] <= 0.0)) if np.any(pressing) else 0.0,
+        "e_rms_p_tangential": float(np.sqrt(np.mean(np.sum(e_t[after] ** 2, axis=1)))),
+        "penetration_max": float(max(pen.max(), 0.0)),
+    }

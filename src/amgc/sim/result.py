@@ -65,10 +65,28 @@ class SimulationResult:
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
         declares (e.g. ``min_eig_Lhat``)."""
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
+        if "contact_task" in self.meta and "contact_normal_force" in self.diagnostics:
+            m.update(self.contact_metrics())
         for name, (diag, reducer) in self.meta.get("summaries", {}).items():
             if diag in self.diagnostics and self.diagnostics[diag].size:
                 m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
         return m
+
+    def desired_normal_force(self) -> np.ndarray:
+        """``f_d(t)`` (N,) [N] of a contact run (from ``meta["contact_task"]``)."""
+        from amgc.control.force import ForceProfile
+
+        task = self.meta["contact_task"]
+        return np.asarray(ForceProfile(task["force"], task["t_approach"], task["t_ramp_end"] - task["t_approach"])(self.t))
+
+    def contact_metrics(self) -> dict[str, float]:
+        """The contact metrics of :func:`amgc.sim.metrics.contact_metrics` (contact runs only)."""
+        from amgc.sim.metrics import contact_metrics
+
+        task, d = self.meta["contact_task"], self.diagnostics
+        return contact_metrics(self.t, d["contact_normal_force"], self.desired_normal_force(),
+                               self.position_error, d["penetration"], np.asarray(task["normal"]),
+                               task["t_approach"], task["t_ramp_end"])
 
     @property
     def tip_position(self) -> np.ndarray:
