@@ -97,6 +97,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from amgc.errors import DivergenceError
     from amgc.sim.closed_loop import simulate
 
+    if args.scenario in _CONTACT_SCENARIOS:  # issue 16: contact scenarios (docs/CONTACT.md)
+        return _finish_simulate(args, *_contact_run(args))
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
     try:
         result = simulate(controller, reference, duration=duration, plant=args.plant, plant_robot=plant_robot,
@@ -106,6 +108,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     except DivergenceError as exc:
         result = exc.result
         print(f"amgc simulate: {exc}", file=sys.stderr)
+    return _finish_simulate(args, result, robot, controller, reference, scenario.name, duration)
+
+
+def _finish_simulate(args, result, robot, controller, reference, scenario_name, duration) -> int:
+    """Metrics to stdout (JSON or a table), result and figures to ``--out``."""
     metrics = result.metrics()
     metrics["status"] = result.status
     if args.out:
@@ -114,7 +121,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         result.save(out / "result.npz")
-        for kind in ("tracking", "errors", "torques", "diagnostics"):
+        kinds = ("tracking", "errors", "torques", "diagnostics")
+        for kind in kinds + (("contact",) if "contact_task" in result.meta else ()):
             fig = result.plot(kind)
             fig.savefig(out / f"{kind}.png", dpi=110)
             import matplotlib.pyplot as plt
@@ -129,13 +137,44 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         from amgc.sim.metrics import METRIC_UNITS
 
-        print(f"{controller.name} on {args.plant} plant, reference {reference.name}, scenario {scenario.name},"
+        print(f"{controller.name} on {args.plant} plant, reference {reference.name}, scenario {scenario_name},"
               f" {duration:g} s at {1 / args.dt:g} Hz ({result.meta['wall_time_s']:.1f} s wall)")
         for k, v in metrics.items():
             unit = METRIC_UNITS.get(k, "")
             val = ", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else (f"{v:.6g}" if isinstance(v, float) else v)
             print(f"  {k:<18} {val} {unit}")
     return 0 if result.status == "ok" else 3
+
+
+# ------------------------------------------------------------------ contact scenarios (issue 16)
+_CONTACT_SCENARIOS = ("plate-press", "table-press")
+
+
+def _contact_run(args: argparse.Namespace):
+    """``amgc simulate --scenario plate-press|table-press``: the contact run of
+    :func:`amgc.experiments.contact_tasks.run_contact` (MuJoCo or native plant)."""
+    from amgc.errors import DivergenceError
+    from amgc.experiments.contact_tasks import make_setup, run_contact
+
+    robot = _load_robot(args)
+    if args.scenario == "plate-press" and not robot.name.startswith("heavy_duty_4r"):
+        raise SystemExit("amgc: --scenario plate-press is defined for the heavy 4R (--robot heavy4r)")
+    q_home = np.deg2rad(np.array(args.home, dtype=float)) if args.home else None
+    setup = make_setup(args.scenario, robot, **({"q_home": q_home} if args.scenario == "table-press" else {}))
+    gains = json.loads(args.gains) if args.gains else {}
+    force_gains = json.loads(args.force_gains) if args.force_gains else None
+    try:
+        result = run_contact(args.scenario, args.controller, plant=args.plant, setup=setup,
+                             density_scale=args.contact_density, duration=args.duration, dt=args.dt,
+                             substeps=args.substeps, gains=gains, mode=args.contact_mode,
+                             force_gains=force_gains, progress=False if args.json else None)
+    except DivergenceError as exc:
+        result = exc.result
+        print(f"amgc simulate: {exc}", file=sys.stderr)
+    from types import SimpleNamespace
+
+    return result, robot, SimpleNamespace(name=result.meta["controller"]), setup.reference, args.scenario, \
+        result.meta["duration"]
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -212,7 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", default="mgc", help="mgc | amgc | vdc | gic | ctc | ...")
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle (default: circle for heavy4r, pose-circle for URDF robots)")
-    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r)")
+    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r);"
+                   " contact: plate-press (heavy4r) | table-press (any arm), see docs/CONTACT.md")
     p.add_argument("--duration", type=float, help="seconds (default: the scenario's, 60 s)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
     p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per control tick")
@@ -220,6 +260,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", help="controller gains as a JSON object, e.g. '{\"Kv\": 1500}'")
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")
+    # contact scenarios (issue 16)
+    p.add_argument("--contact-mode", choices=["hybrid", "impedance"], help="force mode of a contact scenario (default: hybrid for mgc/amgc/ctc, impedance for gic)")
+    p.add_argument("--contact-density", type=float, default=1.0, help="plant density scale of a contact scenario (the controller keeps the nominal model)")
+    p.add_argument("--force-gains", help="force-loop gains of a contact scenario as JSON, e.g. '{\"k_i\": 20}'")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's study: table, figures, report")

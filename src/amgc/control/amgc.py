@@ -45,7 +45,7 @@ from amgc.lie.se3 import ad as ad_matrix
 from amgc.model.robot import Robot
 
 #: How AMGC adapts in contact (docs/CONTACT.md).
-CONTACT_ADAPTATION = ("project", "gate", "ignore")
+CONTACT_ADAPTATION = ("gate", "ignore")
 
 #: The paper's adaptation gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA_ADAPT = 1e4
@@ -75,12 +75,10 @@ class AdaptiveModularGeometricController(ModularGeometricController):
 
     In contact (an environment port connected by :meth:`set_interaction` and a measured normal
     force above ``contact_threshold`` [N]), ``contact_adaptation`` says how the adaptation
-    keeps the contact wrench from passing for an inertia error (docs/CONTACT.md):
-    ``"project"`` (default) removes from each body's ``s_i = V^r_i - V_i`` its
-    ``M_hat_i``-orthogonal component along ``d_i = J_i u``, the body twist of the joint motion
-    ``u`` that the surface blocks (the tip translating along the normal), so the estimates learn
-    from the motion along the surface only; ``"gate"`` holds ``L_hat`` while in contact;
-    ``"ignore"`` adapts as in free space (for comparison).
+    keeps the contact wrench from passing for an inertia error (docs/CONTACT.md): ``"gate"``
+    (default) holds ``L_hat`` while in contact (the estimates learn in free motion only);
+    ``"ignore"`` adapts as in free space (for comparison: the constrained motion error then
+    drifts the estimates, see the tests).
     """
 
     name = "amgc"
@@ -102,7 +100,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         true_robot: Robot | None = None,
         Kv_per_inertia: float | None = None,
         plant_wrench_diagnostics: bool = True,
-        contact_adaptation: str = "project",
+        contact_adaptation: str = "gate",
         contact_threshold: float = 0.0,
     ):
         from amgc.control.mgc import PAPER_GAMMA, PAPER_KV
@@ -267,23 +265,13 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self._adapt_diagnostics()
         self._adapt()
 
-    def _contact_directions(self) -> np.ndarray | None | bool:
-        """In contact: ``False`` to hold the estimates (``"gate"``), else the blocked body
-        twists ``d_i`` (n, 6) (``"project"``); ``None`` when free (or ``"ignore"``)."""
+    def _contact_gate(self) -> bool:
+        """True when the adaptation holds (``"gate"``, an environment port connected and the
+        measured normal force above ``contact_threshold``)."""
         task = self.interaction
         if task is None or self.contact_adaptation == "ignore":
-            return None
-        act, robot = self._actual, self.robot
-        T_tip = act.T_world_tip
-        if not task.in_contact(T_tip, self.contact_threshold):
-            return None
-        if self.contact_adaptation == "gate":
             return False
-        from amgc.control.force import body_jacobians
-
-        J = body_jacobians(robot, act.T_world)
-        u = task.constrained_joint_direction(robot._X_tip @ J[-1], T_tip)
-        return J @ u
+        return task.in_contact(self._actual.T_world_tip, self.contact_threshold)
 
     def _adapt(self, lean: bool = False) -> None:
         """One step of eq. ``M_adapt`` for every body module (in contact: see the class
@@ -291,17 +279,10 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         validation of every matrix (:func:`_lean_exp_step`), falling back to the validated one
         when the estimate is not numerically SPD."""
         st, act = self.state, self._actual
-        blocked = self._contact_directions()
-        if blocked is False:
+        if self._contact_gate():
             return
         for i in range(self.robot.dof):
             s = st.V_r[i] - act.V[i]
-            if blocked is not None:  # s without its component along the blocked twist
-                d = blocked[i]
-                Md = self.M_hat[i] @ d
-                den = float(d @ Md)
-                if den > 0.0:
-                    s = s - d * (float(Md @ s) / den)
             Lcal = adaptation_direction(s, act.V[i], st.V_r[i], st.A_r[i])
             L = self.L_hat[i]
             D = (L @ Lcal @ L) / self.gamma - self.sigma * (L - self.L0[i])

@@ -38,7 +38,6 @@ import numpy as np
 from amgc._validation import as_array, nonnegative_scalar
 from amgc.control.base import Controller
 from amgc.errors import InputError
-from amgc.lie import se3
 
 
 def smoothstep(x: np.ndarray | float) -> np.ndarray:
@@ -103,8 +102,9 @@ class TipForceTask:
         if np.linalg.norm(n) < 1e-12:
             raise InputError(f"normal: expected a non-zero (3,) vector, got {n.tolist()}")
         self.normal = n / np.linalg.norm(n)
+        fmax = getattr(force, "force", None)
         if not callable(force):
-            value = nonnegative_scalar("force", force)
+            fmax = value = nonnegative_scalar("force", force)
             force = lambda t, _v=value: _v  # noqa: E731
         self.force = force
         if mode not in self.MODES:
@@ -112,8 +112,10 @@ class TipForceTask:
         self.mode = mode
         self.k_f = nonnegative_scalar("k_f", k_f)
         self.k_i = nonnegative_scalar("k_i", k_i)
-        fmax = getattr(force, "force", None)
-        self.windup = nonnegative_scalar("windup", windup if windup is not None else (fmax or np.inf))
+        if windup is None:  # the largest desired force, when known
+            self.windup = np.inf if fmax is None else float(fmax)
+        else:
+            self.windup = nonnegative_scalar("windup", windup)
         self.select_motion = bool(select_motion) and mode == "hybrid"
         self.compensate = bool(compensate) and mode == "hybrid"
         self.measured = np.zeros(6)
@@ -168,12 +170,6 @@ class TipForceTask:
         S = np.eye(6)
         S[3:, 3:] -= np.outer(n_t, n_t)
         return np.linalg.solve(X_tip, S @ X_tip)
-
-    def constrained_joint_direction(self, J_tip: np.ndarray, T_tip: np.ndarray) -> np.ndarray:
-        """The joint motion (n,) of least norm that translates the tip along the normal
-        without rotating it: ``u = J_b^+ (0, n_t)`` (for AMGC's adaptation, docs/CONTACT.md)."""
-        n_t = T_tip[:3, :3].T @ self.normal
-        return np.linalg.pinv(J_tip) @ np.r_[0.0, 0.0, 0.0, n_t]
 
     def in_contact(self, T_tip: np.ndarray, threshold: float) -> bool:
         return abs(self.measured_normal_force(T_tip)) > threshold
@@ -243,20 +239,3 @@ class ForceLoopController(TipPort, Controller):
 
     def gains(self) -> dict:
         return {**self.inner.gains(), "force": self.interaction.gains()}
-
-
-def tip_pose_of(robot, T_world_last: np.ndarray) -> np.ndarray:
-    """The tip frame's pose (4, 4) from the last body's world pose."""
-    return T_world_last @ robot.T_last_tip
-
-
-def body_jacobians(robot, T_world: np.ndarray) -> np.ndarray:
-    """Body Jacobians (n, 6, n) of every body frame from the world poses ``T_world`` (n, 4, 4):
-    column ``j <= i`` of ``J_i`` is ``Ad_{T_i^{-1} T_j} xi_j``, zero for ``j > i``."""
-    n = robot.dof
-    J = np.zeros((n, 6, n))
-    for i in range(n):
-        Ti_inv = se3.inverse(T_world[i])
-        for j in range(i + 1):
-            J[i, :, j] = se3.Ad(Ti_inv @ T_world[j]) @ robot.screws[j]
-    return J

@@ -179,7 +179,7 @@ def plate_press(robot: Robot | None = None, *, period: float = 60.0) -> ContactS
     path = ContactPath(start=start, normal=n, u=u, w=w, radius=R, tip_radius=r, standoff=0.05,
                        t_approach=2.0, t_ramp=2.0, period=period)
     surface = ContactSurface(point=start, normal=n, friction=0.3, tip_radius=r, stiffness=2e7,
-                             damping=4e5, friction_velocity=1e-3, half_size=(1.5, 1.5))
+                             damping=4e5, friction_velocity=1e-3, half_size=(1.5, 1.5), solreffriction=(1.0, 1.0))
     ref = PlatePressReference(robot, path)
     return ContactSetup("plate-press", robot, surface, ref, path, ForceProfile(5000.0, 2.0, 2.0),
                         gains={"gic": {}, "ctc": {}}, force_gains={"k_f": 0.2, "k_i": 20.0})

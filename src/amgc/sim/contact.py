@@ -219,3 +219,75 @@ class ForceTorqueSensor:
     def as_dict(self) -> dict:
         return {"noise_force": self.noise_force, "noise_torque": self.noise_torque,
                 "time_constant": self.time_constant, "seed": self.seed}
+
+
+# ------------------------------------------------------------------ energy and figures
+def port_power(result) -> np.ndarray:
+    """Power the robot delivers to the environment through the tip port, ``-<F_ext, V_tip>``
+    (N,) [W], from a contact run's recorded wrench and tip twist."""
+    d = result.diagnostics
+    return -np.einsum("ij,ij->i", d["contact_wrench"], d["tip_twist"])
+
+
+def energy_balance(result, plant_robot) -> dict[str, float]:
+    """The tip port's energy balance of a contact run [J]:
+
+    - ``actuator_work``: ``sum_k tau_k . (q_{k+1} - q_k)``, exact for the zero-order hold;
+    - ``robot_energy_change``: ``E(T) - E(0)`` of ``plant_robot`` (kinetic + potential);
+    - ``environment_work``: ``int -<F_ext, V_tip> dt`` (trapezoidal rule on the control grid);
+    - ``residual``: ``actuator_work - robot_energy_change - environment_work`` (the integration
+      error: zero up to the trapezoid's and RK4's errors).
+    """
+    from amgc.sim.plants import NativePlant
+
+    t, q, dq, tau = result.t, result.q, result.dq, result.tau
+    work = float(np.sum(np.einsum("ij,ij->i", tau[:-1], np.diff(q, axis=0))))
+    plant = NativePlant(plant_robot)
+    energies = []
+    for k in (0, len(t) - 1):
+        plant.reset(q[k], dq[k])
+        energies.append(plant.energy())
+    env = float(np.trapezoid(port_power(result), t))
+    dE = energies[1] - energies[0]
+    return {"actuator_work": work, "robot_energy_change": dE, "environment_work": env,
+            "residual": work - dE - env}
+
+
+def plot_contact(result):
+    """Three panels of a contact run: the normal force against the desired one, the tip's path
+    in the surface (actual and desired, in the surface frame), and the power through the tip
+    port with the environment's cumulative work."""
+    import matplotlib.pyplot as plt
+
+    task, d, t = result.meta["contact_task"], result.diagnostics, result.t
+    n = np.asarray(task["normal"])
+    e = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = e - (e @ n) * n
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+    fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+    ax[0].plot(t, d["contact_normal_force"], label="normal force")
+    ax[0].plot(t, result.desired_normal_force(), "--", label="desired")
+    ax[0].set_xlabel("t [s]")
+    ax[0].set_ylabel("f_n [N]")
+    ax[0].legend()
+    trace = t >= task["t_trace"]
+    p, pd = result.tip_position[trace], result.tip_position_desired[trace]
+    ax[1].plot(p @ u, p @ w, label="tip")
+    ax[1].plot(pd @ u, pd @ w, "--", label="desired")
+    ax[1].set_aspect("equal", adjustable="datalim")
+    ax[1].set_xlabel("u [m]")
+    ax[1].set_ylabel("w [m]")
+    ax[1].set_title("path on the surface")
+    ax[1].legend()
+    P = port_power(result)
+    ax[2].plot(t, P, label="-<F_ext, V_tip> [W]")
+    ax2 = ax[2].twinx()
+    ax2.plot(t, np.concatenate([[0.0], np.cumsum(0.5 * (P[1:] + P[:-1]) * np.diff(t))]), "k:", label="work [J]")
+    ax2.set_ylabel("work on the environment [J]")
+    ax[2].set_xlabel("t [s]")
+    ax[2].set_ylabel("tip-port power [W]")
+    ax[2].legend(loc="upper left")
+    fig.suptitle(f"{result.meta.get('label', '')} on {result.meta.get('plant', '')}: {task['scenario']}")
+    fig.tight_layout()
+    return fig

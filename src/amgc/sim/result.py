@@ -142,8 +142,13 @@ class SimulationResult:
         ``kind``: ``"tracking"`` (x, y, z and pitch against desired, Fig. ``Path_track``),
         ``"errors"`` (position components and orientation error, Fig. ``tracking_error``),
         ``"torques"`` (one panel per joint, Fig. ``torques``), or ``"diagnostics"``
-        (controller diagnostics, one panel per signal).
+        (controller diagnostics, one panel per signal), or ``"contact"`` (contact runs: normal
+        force against desired, the path on the surface, the power through the tip port).
         """
+        if kind == "contact":  # contact runs (docs/CONTACT.md)
+            from amgc.sim.contact import plot_contact
+
+            return plot_contact(self)
         from amgc.sim import plotting
 
         return plotting.plot_result(self, kind=kind)
