@@ -6,8 +6,6 @@ scenario runs of docs/CONTACT.md are marked slow, with a short default variant.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -307,7 +305,7 @@ def test_contact_metrics_on_synthetic_signals():
 def test_plate_press_short_variant_on_mujoco():
     from amgc.experiments.contact_tasks import run_contact
 
-    r = run_contact("plate-press", "mgc", plant="mujoco", duration=5.0)
+    r = run_contact("plate-press", "mgc", plant="mujoco", duration=4.5)
     m = r.metrics()
     assert r.status == "ok" and m["contact_loss_fraction"] == 0.0
     assert m["f_rms_err"] <= 0.05 * 5000.0 and m["e_rms_p_tangential"] <= 0.005
@@ -325,3 +323,54 @@ def test_scenario_paths_start_off_the_surface_and_touch_it_after_the_approach():
     np.testing.assert_allclose(P[-1], P[1], atol=1e-9)  # one loop of the circle
     circle_centre = s.path.start - s.path.radius * s.path.u
     assert np.linalg.norm(P[4] - s.surface.tip_radius * s.surface.normal - circle_centre) == pytest.approx(0.5)
+
+
+# ------------------------------------------------------------------ full scenarios (slow)
+@pytest.fixture(scope="module")
+def plate_runs():
+    from amgc.experiments.contact_tasks import make_setup, run_contact
+
+    setup = make_setup("plate-press")
+    cache = {}
+
+    def get(controller, density=1.0):
+        key = (controller, density)
+        if key not in cache:
+            cache[key] = run_contact("plate-press", controller, plant="mujoco", density_scale=density,
+                                     setup=setup).metrics()
+        return cache[key]
+    return get
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["mgc", "amgc"])
+def test_plate_press_on_mujoco_nominal(plate_runs, controller):
+    m = plate_runs(controller)
+    assert m["contact_loss_fraction"] == 0.0
+    assert m["f_rms_err"] <= 0.05 * 5000.0
+    assert m["e_rms_p_tangential"] <= 0.005
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("density", [0.9, 1.1])
+def test_plate_press_density_error_amgc_no_worse_than_mgc(plate_runs, density):
+    amgc_m, mgc_m = plate_runs("amgc", density), plate_runs("mgc", density)
+    assert amgc_m["contact_loss_fraction"] == 0.0 and mgc_m["contact_loss_fraction"] == 0.0
+    assert amgc_m["f_rms_err"] <= mgc_m["f_rms_err"] * (1.0 + 1e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["panda", "ur5"])
+def test_table_press_on_mujoco_with_the_scenario_gains(arm, panda_urdf, ur5_urdf):
+    import warnings
+
+    from amgc.experiments.contact_tasks import run_contact
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Panda's locked fingers
+        robot = (amgc.Robot.from_urdf(panda_urdf, tip="panda_hand") if arm == "panda"
+                 else amgc.Robot.from_urdf(ur5_urdf, tip="tool0"))
+    r = run_contact("table-press", "mgc", robot=robot, plant="mujoco")
+    m = r.metrics()
+    assert r.status == "ok" and m["contact_loss_fraction"] == 0.0
+    assert m["f_rms_err"] <= 0.1 * 10.0

@@ -31,7 +31,7 @@ time between calls (no state besides it).
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -105,7 +105,7 @@ class TipForceTask:
         fmax = getattr(force, "force", None)
         if not callable(force):
             fmax = value = nonnegative_scalar("force", force)
-            force = lambda t, _v=value: _v  # noqa: E731
+            force = lambda t, _v=value: _v
         self.force = force
         if mode not in self.MODES:
             raise InputError(f"mode: expected one of {list(self.MODES)}, got {mode!r}")

@@ -294,3 +294,54 @@ def run_contact(name: str, controller: str = "mgc", *, robot: Robot | None = Non
     meta = {"scenario": setup.name, "density_scale": density_scale, "contact_task": setup.task_meta()}
     return simulate(ctrl, setup.reference, duration=T, plant=p, dt=dt, progress=progress,
                     ft_sensor=sensor, meta=meta)
+
+
+# ------------------------------------------------------------------ the study of docs/CONTACT.md
+REPORT_KEYS = ("f_rms_err", "f_max", "contact_loss_fraction", "e_rms_p_tangential", "penetration_max")
+
+
+def contact_study(name: str = "plate-press", controllers=("mgc", "amgc", "gic", "ctc"),
+                  densities=(1.0, 0.9, 1.1), *, plant: str = "mujoco", robot: Robot | None = None,
+                  duration: float | None = None) -> list[dict]:
+    """One row per (controller, plant density): status and the contact metrics (docs/CONTACT.md)."""
+    rows = []
+    setup = make_setup(name, robot)
+    for c in controllers:
+        for rho in densities:
+            try:
+                r = run_contact(name, c, plant=plant, density_scale=rho, duration=duration, setup=setup)
+            except Exception as exc:  # a diverged run is a row too
+                from amgc.errors import DivergenceError
+
+                if not isinstance(exc, DivergenceError) or exc.result is None:
+                    raise
+                r = exc.result
+            m = r.metrics() if r.status == "ok" else {}
+            rows.append({"scenario": name, "controller": r.meta["label"], "density": rho, "plant": plant,
+                         "status": r.status, **{k: m.get(k) for k in REPORT_KEYS},
+                         "wall_s": r.meta["wall_time_s"]})
+    return rows
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The rows of :func:`contact_study` as a Markdown table."""
+    head = "| controller | density | status | f_rms_err [N] | f_max [N] | contact loss | e_rms_p_tangential [mm] | penetration_max [mm] |"
+    lines = [head, "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        def g(k, scale=1.0, fmt="{:.3g}"):
+            return "-" if r[k] is None else fmt.format(r[k] * scale)
+        lines.append(f"| {r['controller']} | {r['density']:g} | {r['status']} | {g('f_rms_err')} | {g('f_max', fmt='{:.0f}')}"
+                     f" | {g('contact_loss_fraction')} | {g('e_rms_p_tangential', 1e3)} | {g('penetration_max', 1e3)} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # python -m amgc.experiments.contact_tasks plate-press mgc,amgc 1.0,0.9,1.1
+    import json
+    import sys
+
+    args = sys.argv[1:]
+    scenario = args[0] if args else "plate-press"
+    ctrls = args[1].split(",") if len(args) > 1 else ["mgc", "amgc", "gic", "ctc"]
+    dens = [float(x) for x in args[2].split(",")] if len(args) > 2 else [1.0, 0.9, 1.1]
+    for row in contact_study(scenario, ctrls, dens):
+        print(json.dumps(row), flush=True)
