@@ -13,7 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from amgc.sim.metrics import tracking_metrics
+from amgc.errors import ResultFileError
+from amgc.sim.metrics import METRIC_KEYS, tracking_metrics
+
+__all__ = ["STATUSES", "ResultFileError", "SimulationResult"]
 
 
 @dataclass
@@ -64,9 +67,16 @@ class SimulationResult:
         """docs/BENCHMARK.md §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
         declares (e.g. ``min_eig_Lhat``)."""
+        if len(self.t) == 0:  # stopped before its first sample was recorded
+            return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None}
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
         if "contact_task" in self.meta and "contact_normal_force" in self.diagnostics:
             m.update(self.contact_metrics())
+        limit = self.meta.get("torque_limit")
+        if limit is not None:  # fraction of ticks with at least one joint at its limit (#11)
+            lim = np.array([np.inf if x is None else x for x in np.broadcast_to(np.asarray(limit, dtype=object),
+                                                                                 (self.tau.shape[1],))], dtype=float)
+            m["saturated_fraction"] = float(np.mean(np.any(np.abs(self.tau) >= lim * (1 - 1e-12), axis=1)))
         for name, (diag, reducer) in self.meta.get("summaries", {}).items():
             if diag in self.diagnostics and self.diagnostics[diag].size:
                 m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
@@ -87,6 +97,41 @@ class SimulationResult:
         return contact_metrics(self.t, d["contact_normal_force"], self.desired_normal_force(),
                                self.position_error, d["penetration"], np.asarray(task["normal"]),
                                task["t_approach"], task["t_ramp_end"])
+    def to_pandas(self):
+        """The run as a ``pandas.DataFrame``, one row per sample (N rows, index ``t`` [s]).
+
+        Columns (``J`` = joint name, from ``meta["joint_names"]``, else ``joint1`` ..):
+        ``q[J]``, ``dq[J]``, ``q_desired[J]``, ``dq_desired[J]`` [rad, rad/s or m, m/s],
+        ``tau[J]`` [N m or N], ``gravity_torque[J]`` [N m], ``tip_x``, ``tip_y``, ``tip_z`` and
+        ``tip_desired_x`` .. [m], ``position_error_x`` .. [m], ``position_error_norm`` [m],
+        ``orientation_error_deg`` [deg], and every diagnostic: ``name`` for a scalar,
+        ``name[i]`` per entry otherwise (flattened). ``df.attrs`` holds ``meta``.
+        """
+        import pandas as pd
+
+        n = self.q.shape[1]
+        names = list(self.meta.get("joint_names") or [f"joint{i + 1}" for i in range(n)])
+        cols: dict[str, np.ndarray] = {}
+        for key in ("q", "dq", "q_desired", "dq_desired", "tau", "gravity_torque"):
+            arr = getattr(self, key)
+            for i, name in enumerate(names):
+                cols[f"{key}[{name}]"] = arr[:, i]
+        for prefix, P in (("tip", self.tip_position), ("tip_desired", self.tip_position_desired),
+                          ("position_error", self.position_error)):
+            for i, axis in enumerate("xyz"):
+                cols[f"{prefix}_{axis}"] = P[:, i]
+        cols["position_error_norm"] = np.linalg.norm(self.position_error, axis=1)
+        cols["orientation_error_deg"] = self.orientation_error_deg
+        for key, value in self.diagnostics.items():
+            flat = np.asarray(value).reshape(len(self.t), -1)
+            if flat.shape[1] == 1:
+                cols[key] = flat[:, 0]
+            else:
+                for i in range(flat.shape[1]):
+                    cols[f"{key}[{i}]"] = flat[:, i]
+        df = pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+        df.attrs.update(self.meta)
+        return df
 
     @property
     def tip_position(self) -> np.ndarray:
@@ -127,12 +172,39 @@ class SimulationResult:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "SimulationResult":
-        """Read a result written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            kw = {k: z[k] for k in cls._ARRAYS}
-            diag = {k[len("diag__"):]: z[k] for k in z.files if k.startswith("diag__")}
-            meta = json.loads(str(z["meta_json"]))
+    def load(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by :meth:`save`, checking what it reads: every member
+        present, float arrays of the shapes ``t`` implies, ``t`` increasing, ``meta`` a JSON
+        object whose ``status`` is one of :data:`STATUSES`. Anything else raises
+        :class:`ResultFileError` naming the file and the member."""
+        path = Path(path)
+        try:
+            z = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise ResultFileError(f"{path}: no such result file") from None
+        except (OSError, ValueError, EOFError) as exc:
+            raise ResultFileError(f"{path}: not a result file written by SimulationResult.save ({exc})") from None
+        try:
+            with z:
+                if not hasattr(z, "files"):
+                    raise ResultFileError(f"{path}: expected an .npz archive, got a single array")
+                missing = [k for k in (*cls._ARRAYS, "meta_json") if k not in z.files]
+                if missing:
+                    raise ResultFileError(f"{path}: member {missing[0]!r} missing (expected"
+                                          f" {', '.join(cls._ARRAYS)}, meta_json)")
+                kw = {k: _member(path, z, k) for k in cls._ARRAYS}
+                diag = {k[len("diag__"):]: _member(path, z, k) for k in z.files if k.startswith("diag__")}
+                meta_raw = z["meta_json"]
+        except ResultFileError:
+            raise
+        except (OSError, ValueError, EOFError, KeyError) as exc:  # a damaged archive member
+            raise ResultFileError(f"{path}: cannot read the archive ({exc})") from None
+        try:
+            meta = json.loads(str(meta_raw))
+        except (json.JSONDecodeError, TypeError) as exc:
+            raise ResultFileError(f"{path}: member 'meta_json': expected a JSON object, got invalid JSON"
+                                  f" ({exc})") from None
+        _check_layout(path, kw, diag, meta)
         return cls(**kw, diagnostics=diag, meta=meta)
 
     # ------------------------------------------------------------------ figures
@@ -152,6 +224,52 @@ class SimulationResult:
         from amgc.sim import plotting
 
         return plotting.plot_result(self, kind=kind)
+
+
+#: The run statuses a result may carry.
+STATUSES = ("ok", "diverged")
+
+
+def _member(path: Path, z, key: str) -> np.ndarray:
+    a = z[key]
+    if a.dtype.kind not in "fiu":
+        raise ResultFileError(f"{path}: member {key!r}: expected a float array, got dtype {a.dtype}")
+    return a.astype(float, copy=False)
+
+
+def _check_layout(path: Path, kw: dict, diag: dict, meta) -> None:
+    """Shapes consistent with ``t`` and the joint count; ``meta`` an object with a known status."""
+    t = kw["t"]
+    if t.ndim != 1:
+        raise ResultFileError(f"{path}: member 't': expected shape (N,), got {t.shape}")
+    N = t.size
+    if N > 1 and not np.all(np.diff(t) > 0):
+        raise ResultFileError(f"{path}: member 't': expected increasing sample times")
+    q = kw["q"]
+    if q.ndim != 2 or q.shape[0] != N:
+        raise ResultFileError(f"{path}: member 'q': expected shape ({N}, n) like t, got {q.shape}")
+    n = q.shape[1]
+    shapes = {"dq": (N, n), "q_desired": (N, n), "dq_desired": (N, n), "tau": (N, n), "gravity_torque": (N, n),
+              "T_tip": (N, 4, 4), "T_tip_desired": (N, 4, 4), "position_error": (N, 3),
+              "orientation_error_deg": (N,)}
+    for key, shape in shapes.items():
+        if kw[key].shape != shape:
+            raise ResultFileError(f"{path}: member {key!r}: expected shape {shape}, got {kw[key].shape}")
+    for key, a in diag.items():
+        if a.ndim < 1 or a.shape[0] != N:
+            raise ResultFileError(f"{path}: member 'diag__{key}': expected {N} rows like t, got shape {a.shape}")
+    if not isinstance(meta, dict):
+        raise ResultFileError(f"{path}: member 'meta_json': expected a JSON object, got {type(meta).__name__}")
+    status = meta.get("status", "ok")
+    if status not in STATUSES:
+        raise ResultFileError(f"{path}: member 'meta_json': status expected one of {list(STATUSES)},"
+                              f" got {status!r}")
+    summaries = meta.get("summaries", {})
+    if not isinstance(summaries, dict) or any(
+            not (isinstance(v, (list, tuple)) and len(v) == 2 and v[1] in ("min", "max", "mean"))
+            for v in summaries.values()):
+        raise ResultFileError(f"{path}: member 'meta_json': summaries expected name -> [diagnostic,"
+                              f" min|max|mean], got {summaries!r}"[:300])
 
 
 def _json_default(o):
