@@ -321,21 +321,13 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self._adapt()
         return tau
 
-    def _step_with_port(self, t, q, dq, q_d, dq_d, ddq_d):
-        """The MGC tick with the environment port on ``M_hat`` (compiled MGC tick + the
-        port's part), then the adaptation diagnostics and eq. ``M_adapt`` in numpy with the
-        lean exponential step (:func:`_lean_exp_step`; the reference validates every matrix)."""
+    def _after_port_tick(self) -> None:
+        """After the MGC tick with the environment port on ``M_hat`` (compiled MGC tick + the
+        port's part): the adaptation diagnostics (compiled helpers) and eq. ``M_adapt`` in numpy
+        with the lean exponential step (:func:`_lean_exp_step`; the reference validates every
+        matrix)."""
         from amgc.control import fast_mgc
 
-        try:
-            status = fast_mgc.mgc_step_kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
-        except TypeError:
-            status = -1
-        if status != fast_mgc.OK:
-            return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
-        self._apply_port(t, np.asarray(dq, dtype=float))
-        self._update_diagnostics(dq)
-        self._record_interaction()
         n = self.robot.dof
         if all(fast_mgc._adapt_diagnostics_body(self._P, self._S, n, i) for i in range(n)):
             d = self._diag
@@ -348,7 +340,6 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         else:
             self._adapt_diagnostics()
         self._adapt(lean=True)
-        return self.tau
 
     def _kernel_status(self, status: int) -> None:
         from amgc.control.fast_mgc import ADAPT_FALLBACK

@@ -240,7 +240,11 @@ class ModularGeometricController(TipPort, Controller):
         self._apply_port(t, np.asarray(dq, dtype=float))
         self._update_diagnostics(dq)
         self._record_interaction()
+        self._after_port_tick()
         return self.tau
+
+    def _after_port_tick(self) -> None:
+        """Hook after a port tick (AMGC adapts here)."""
 
     def _apply_port(self, t: float, dq: np.ndarray) -> None:
         """Turn a free-space tick into the tick with the environment port: the tip module's
