@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from amgc.experiments.reproduce import CASE_CONTROLLERS, PAPER_ROWS, REFERENCES, reproduce
+from amgc.experiments.reproduce import CASE_CONTROLLERS, PAPER_ROWS, REFERENCES, plan, reproduce
 from amgc.sim.metrics import METRIC_KEYS
 
 FIGURES = ("Path_track", "circle", "controller_snaps", "tracking_error", "torques", "er_10m", "er_10p", "L_hat",
@@ -32,7 +32,8 @@ def test_all_rows_present_and_finite(quick_run):
         assert all(math.isfinite(r["metrics"][k]) for k in METRIC_KEYS), r["key"]
         assert r["wall_time_s"] > 0 and r["gains_used"] is not None
     on_disk = json.loads((out / "metrics.json").read_text())
-    assert on_disk["versions"]["pinocchio"] and len(on_disk["runs"]) == len(expected)
+    assert on_disk["versions"]["pinocchio"] and len(on_disk["runs"]) == len(plan(quick=True))
+    assert len(plan(quick=True)) >= len(expected)  # plus the tuned variants of paper-gain controllers
 
 
 def test_tables_figures_report(quick_run):
@@ -49,3 +50,34 @@ def test_tables_figures_report(quick_run):
     html = (out / "report.html").read_text()
     assert "QUICK RUN" in html and html.count("data:image/") >= len(FIGURES)
     assert "tab:controller_metrics" in html
+
+
+def test_both_headlines_and_the_pareto_figure(quick_run):
+    out, doc = quick_run
+    rows = {r.get("row") for r in doc["runs"] if r["case"] == "nominal"}
+    assert {"mgc", "mgc@tuned", "vdc", "gic", "ctc"} <= rows
+    headline = (out / "headline.md").read_text()
+    for text in ("MGC (tuned)", "MGC (paper gains)", "Headline, paper gains", "Headline, all tuned",
+                 "Adaptive comparison at matched adaptation", "Robustness:"):
+        assert text in headline, text
+    assert "MGC (tuned)" in (out / "table.md").read_text()
+    assert (out / "pareto.png").stat().st_size > 10_000
+    assert "Headline, all tuned" in (out / "report.html").read_text()
+    assert "amgc tune" in (out / "pareto.md").read_text()
+
+
+def test_bounded_adaptation_rows_laws_and_figures(quick_run):
+    """#12: the S2 AMGC rows mirror the paper with its law; the S1 +-10 % rows run AMGC's
+    bounded default next to MGC; the report names each row's law; the figures exist."""
+    out, doc = quick_run
+    laws = {(r["reference"], r["case"]): r["gains_used"].get("law") for r in doc["runs"] if r["controller"] == "amgc"}
+    for (ref, case), law in laws.items():
+        assert law == ("paper" if case.startswith("adaptive") else "bounded"), (ref, case)
+    assert {"nominal-minus10", "nominal-plus10"} <= {case for _, case in laws}
+    for r in doc["runs"]:
+        if r["controller"] == "amgc" and r["case"].startswith("nominal"):
+            assert r["metrics"]["min_bound_margin"] >= -1e-8
+    table = (out / "table.md").read_text()
+    assert "AMGC (paper law)" in table and "AMGC (bounded, c = 2)" in table
+    for name in ("s1_density_minus10", "s1_density_plus10", "amgc_bounds"):
+        assert (out / f"{name}.png").stat().st_size > 10_000, name

@@ -103,20 +103,26 @@ def _json_safe(x):
 def _load_robot(args: argparse.Namespace):
     import amgc
 
-    if getattr(args, "urdf", None):
-        if not args.tip:
-            raise InputError("--urdf needs --tip LINK (the end of the serial chain)")
-        return amgc.Robot.from_urdf(args.urdf, tip=args.tip)
+    for flag, loader in (("urdf", amgc.Robot.from_urdf), ("mjcf", amgc.Robot.from_mjcf)):
+        if getattr(args, flag, None):
+            if not args.tip:
+                raise InputError(f"--{flag} needs --tip LINK (the end of the serial chain)")
+            return loader(getattr(args, flag), tip=args.tip)
     if args.robot in ("heavy4r", "heavy_duty_4r"):
         return amgc.robots.heavy_duty_4r(density_scale=getattr(args, "density_scale", 1.0))
-    raise InputError(f"--robot: expected 'heavy4r', got {args.robot!r}")
+    return amgc.robots.load(args.robot)
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    from amgc.model.robots import EXAMPLE_ROBOTS
+
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--robot", default="heavy4r", help="built-in robot: heavy4r (docs/BENCHMARK.md §3 benchmark)")
+    g.add_argument("--robot", default="heavy4r",
+                   help="robot by name: heavy4r (docs/BENCHMARK.md §3 benchmark) or an arm of example-robot-data"
+                        f" (the test extra): {', '.join(EXAMPLE_ROBOTS)}")
     g.add_argument("--urdf", help="URDF file of a serial-chain robot (use with --tip)")
-    p.add_argument("--tip", help="tip link or frame of the URDF chain")
+    g.add_argument("--mjcf", help="MJCF file (MuJoCo XML) of a serial-chain robot (use with --tip BODY)")
+    p.add_argument("--tip", help="tip link, frame or body of the URDF/MJCF chain")
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -160,23 +166,35 @@ def build_run(args: argparse.Namespace):
     """Robot, controller, reference, plant robot and initial state from CLI arguments."""
     from amgc.control.registry import make_controller
     from amgc.experiments.scenarios import get_scenario
-    from amgc.sim.references import default_home, make_reference
+    from amgc.model.home import is_benchmark_4r
+    from amgc.sim.references import default_home, default_reference_name, make_reference
 
     robot = _load_robot(args)
-    is_4r = robot.name.startswith("heavy_duty_4r")
+    is_4r = is_benchmark_4r(robot)
     scenario_name = args.scenario or ("nominal" if is_4r else "tracking")
     scenario = get_scenario(scenario_name)
-    ref_name = args.reference or ("circle" if is_4r else "pose-circle")
+    ref_name = args.reference or default_reference_name(robot)
     ref_kwargs = {}
-    if ref_name in ("pose-circle", "joint-sine"):
+    if ref_name in ("pose-circle", "position-circle", "joint-sine"):
         ref_kwargs["q_home"] = np.deg2rad(np.array(args.home, dtype=float)) if args.home else default_home(robot)
     reference = make_reference(ref_name, robot, **ref_kwargs)
     gains = parse_gains(args.gains)
-    controller = make_controller(args.controller, robot, **gains)
+    controller = make_controller(args.controller, robot, dt=args.dt, **gains)
+    scenario = _with_plant_density(scenario, getattr(args, "plant_density", None))
     plant_robot = robot.with_density_scale(scenario.density_scale) if scenario.density_scale != 1.0 else robot
     q0, dq0 = scenario.initial_state(reference)
     duration = args.duration if args.duration is not None else scenario.duration
     return robot, controller, reference, plant_robot, q0, dq0, duration, scenario
+
+
+# -- --plant-density (#12) -----------------------------------------------------------------------
+def _with_plant_density(scenario, density):
+    """``scenario`` with its plant density scale replaced by ``--plant-density`` (when given)."""
+    if density is None:
+        return scenario
+    from amgc.experiments.scenarios import with_plant_density
+
+    return with_plant_density(scenario, density)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -185,15 +203,31 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from amgc.sim.closed_loop import simulate
 
     out = check_out_dir(args.out)  # before the run: a bad --out must not cost the result
+    if args.scenario in _CONTACT_SCENARIOS:  # issue 16: contact scenarios (docs/CONTACT.md)
+        return _finish_simulate(args, out, *_contact_run(args))
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
+    plant = args.plant
+    if getattr(args, "plant_model", None):  # the user's MuJoCo scene as the plant (#11)
+        from amgc.sim.plants import make_plant
+
+        if args.plant != "mujoco":
+            raise InputError("--plant-model needs --plant mujoco")
+        plant = make_plant("mujoco", plant_robot, dt=args.dt, substeps=args.substeps, plant_model=args.plant_model)
+        plant_robot = None
     try:
-        result = simulate(controller, reference, duration=duration, plant=args.plant, plant_robot=plant_robot,
+        result = simulate(controller, reference, duration=duration, plant=plant, plant_robot=plant_robot,
+                          effort_limits=not getattr(args, "no_effort_limits", False),
                           dt=args.dt, substeps=args.substeps, q0=q0, dq0=dq0,
                           progress=False if args.json else None,
                           meta={"scenario": scenario.name, "density_scale": scenario.density_scale})
     except DivergenceError as exc:
         result = exc.result
         print(f"amgc simulate: {exc}", file=sys.stderr)
+    return _finish_simulate(args, out, result, robot, controller, reference, scenario.name, duration)
+
+
+def _finish_simulate(args, out, result, robot, controller, reference, scenario_name, duration) -> int:
+    """Metrics to stdout (JSON or a table), result and figures to ``--out``."""
     metrics = result.metrics()
     metrics["status"] = result.status
     if result.status != "ok":  # when and why, and over how many samples the metrics are
@@ -205,7 +239,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if len(result.t):
             import matplotlib.pyplot as plt
 
-            for kind in ("tracking", "errors", "torques", "diagnostics"):
+            kinds = ("tracking", "errors", "torques", "diagnostics")
+            for kind in kinds + (("contact",) if "contact_task" in result.meta else ()):
                 fig = result.plot(kind)
                 fig.savefig(out / f"{kind}.png", dpi=110)
                 plt.close(fig)
@@ -218,7 +253,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         from amgc.sim.metrics import METRIC_UNITS
 
-        print(f"{controller.name} on {args.plant} plant, reference {reference.name}, scenario {scenario.name},"
+        print(f"{controller.name} on {args.plant} plant, reference {reference.name}, scenario {scenario_name},"
               f" {duration:g} s at {1 / args.dt:g} Hz ({result.meta['wall_time_s']:.1f} s wall)")
         for k, v in metrics.items():
             unit = METRIC_UNITS.get(k, "")
@@ -226,6 +261,37 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                    else (f"{v:.6g}" if isinstance(v, float) else v))
             print(f"  {k:<18} {val} {unit}")
     return 0 if result.status == "ok" else 3
+
+
+# ------------------------------------------------------------------ contact scenarios (issue 16)
+_CONTACT_SCENARIOS = ("plate-press", "table-press")
+
+
+def _contact_run(args: argparse.Namespace):
+    """``amgc simulate --scenario plate-press|table-press``: the contact run of
+    :func:`amgc.experiments.contact_tasks.run_contact` (MuJoCo or native plant)."""
+    from amgc.errors import DivergenceError
+    from amgc.experiments.contact_tasks import make_setup, run_contact
+
+    robot = _load_robot(args)
+    if args.scenario == "plate-press" and not robot.name.startswith("heavy_duty_4r"):
+        raise SystemExit("amgc: --scenario plate-press is defined for the heavy 4R (--robot heavy4r)")
+    q_home = np.deg2rad(np.array(args.home, dtype=float)) if args.home else None
+    setup = make_setup(args.scenario, robot, **({"q_home": q_home} if args.scenario == "table-press" else {}))
+    gains = json.loads(args.gains) if args.gains else {}
+    force_gains = json.loads(args.force_gains) if args.force_gains else None
+    try:
+        result = run_contact(args.scenario, args.controller, plant=args.plant, setup=setup,
+                             density_scale=args.plant_density or 1.0, duration=args.duration, dt=args.dt,
+                             substeps=args.substeps, gains=gains, mode=args.contact_mode,
+                             force_gains=force_gains, progress=False if args.json else None)
+    except DivergenceError as exc:
+        result = exc.result
+        print(f"amgc simulate: {exc}", file=sys.stderr)
+    from types import SimpleNamespace
+
+    return result, robot, SimpleNamespace(name=result.meta["controller"]), setup.reference, args.scenario, \
+        result.meta["duration"]
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -244,21 +310,24 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    """Tune benchmark gains at matched effort and write them where the reproduction reads them."""
-    from amgc.experiments.tune import tune, write_tuned
+    """Tune every controller alike at matched feedback effort (docs/BENCHMARK.md §7); write the
+    gains where the reproduction reads them and the Pareto fronts beside them."""
+    from amgc.experiments.tune import Budget, run_tuning, write_tuned
 
     check_out_file(args.out)
-    records = []
-    for name in args.controller:
-        rec = tune(name, horizon=args.horizon, samples=args.samples, refine=args.refine, seed=args.seed,
-                   plant=args.plant)
-        records.append(rec)
-        m, t = rec["metrics"], rec["mgc_effort"]
-        print(f"{name}: e_rms_p {m['e_rms_p']:.4f} m (MGC {t['e_rms_p']:.4f}), tau_rms {m['tau_rms']:.2f} kN m"
-              f" (MGC {t['tau_rms']:.2f}), peaks {[round(x, 1) for x in m['tau_peak']]} (MGC"
-              f" {[round(x, 1) for x in t['tau_peak']]}), feasible={rec['feasible']}, gains {rec['search_gains']}")
-    path = write_tuned(records, Path(args.out))
-    print(f"amgc tune: wrote {path}")
+    budget = Budget(samples=args.samples, refine=args.refine, restarts=args.restarts, seed=args.seed,
+                    horizon=args.horizon, plant=args.plant)
+    doc = run_tuning(args.controller, budget, args.evals, workers=args.workers)
+    for name, rec in doc["records"].items():
+        m, t = rec["metrics"], next(iter(rec["paper_gain_effort"].values()))
+        spread = rec["restarts"]["e_rms_p"]
+        print(f"{name}: e_rms_p {m['e_rms_p']:.4f} m (paper-gain reference {t['e_rms_p']:.4f}), tau_fb_rms"
+              f" {m.get('tau_fb_rms', float('nan')):.3f} kN m (bound {t['tau_fb_rms']:.3f}), feasible={rec['feasible']},"
+              f" restarts e_rms_p min/median/max {spread['min']}/{spread['median']}/{spread['max']},"
+              f" gains {rec['search_gains']}")
+    path = write_tuned(doc, Path(args.out), Path(args.pareto) if args.pareto else None)
+    print(f"amgc tune: {doc['wall_time_s']:.0f} s wall ({doc['reused']} evaluations reused); wrote {path}"
+          + (f" and {args.pareto}" if args.pareto else ""))
     return 0
 
 
@@ -276,13 +345,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """Monte Carlo robustness study or gain sweep from a TOML file, locally or on a Dask cluster."""
-    from amgc.experiments.study import describe_plan, load_spec, plan, run_study
+    from amgc.experiments.study import (
+        build_robot,
+        check_controllers_and_reference,
+        describe_plan,
+        load_spec,
+        run_study,
+    )
 
     spec = load_spec(args.spec)
     if args.out is not None and not args.dry_run:
         check_out_dir(args.out)
-    if args.dry_run:
-        print(describe_plan(spec, plan(spec)))
+    if args.dry_run:  # the same checks as a run, then the counts (cheap for any size)
+        check_controllers_and_reference(spec, build_robot(spec.robot))
+        print(describe_plan(spec))
         return 0
     outcome = run_study(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
     print(f"amgc study: {outcome.summary['runs']} runs ({outcome.ran} ran, {outcome.reused} reused) in"
@@ -409,15 +485,28 @@ def build_parser() -> argparse.ArgumentParser:
     add_robot_arguments(p)
     p.add_argument("--controller", default="mgc", help="mgc | amgc | vdc | gic | ctc | ...")
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
-    p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle (default: circle for heavy4r, pose-circle for URDF robots)")
-    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r)")
+    p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle | position-circle (default:"
+                   " circle for heavy4r, pose-circle for 6+ joints, position-circle for 3-5, joint-sine for 1-2)")
+    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking | nominal-minus10 |"
+                   " nominal-plus10 (default: nominal for heavy4r); contact: plate-press (heavy4r) |"
+                   " table-press (any arm), see docs/CONTACT.md")
     p.add_argument("--duration", type=positive_float, help="seconds (default: the scenario's, 60 s)")
+    p.add_argument("--plant-density", type=float, metavar="SCALE",
+                   help="scale every link's density in the plant only (the controller keeps the nominal "
+                        "model); replaces the scenario's (e.g. --scenario nominal --plant-density 0.9)")
     p.add_argument("--dt", type=positive_float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
     p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps of the plant per control tick")
-    p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle")
+    p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle /"
+                   " position-circle (default: a well-conditioned configuration inside the joint limits)")
     p.add_argument("--gains", help="controller gains as a JSON object, e.g. '{\"Kv\": 1500}'")
+    p.add_argument("--plant-model", help="your own MJCF scene as the MuJoCo plant (joints matched by name)")
+    p.add_argument("--no-effort-limits", action="store_true",
+                   help="do not saturate the torques at the URDF/MJCF effort limits")
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")
+    # contact scenarios (issue 16)
+    p.add_argument("--contact-mode", choices=["hybrid", "impedance"], help="force mode of a contact scenario (default: hybrid for mgc/amgc/ctc, impedance for gic)")
+    p.add_argument("--force-gains", help="force-loop gains of a contact scenario as JSON, e.g. '{\"k_i\": 20}'")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's study: table, figures, report")
@@ -428,15 +517,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     from amgc.experiments.reproduce import tuned_gains_path
+    from amgc.experiments.tune import SPACES
 
-    p = sub.add_parser("tune", help="tune benchmark gains (VDC, GIC, CTC) on S1 at matched effort")
-    p.add_argument("--controller", nargs="+", default=["vdc", "gic", "ctc"], choices=["vdc", "gic", "ctc"])
-    p.add_argument("--horizon", type=positive_float, default=20.0, help="S1 horizon of each evaluation [s] (default 20)")
-    p.add_argument("--samples", type=positive_int, default=32, help="Sobol samples of the bounded log-gain box")
-    p.add_argument("--refine", type=nonnegative_int, default=40, help="Nelder-Mead evaluations after the sample")
+    p = sub.add_parser("tune", help="tune every controller alike at matched feedback effort (docs/BENCHMARK.md §7)")
+    p.add_argument("--controller", nargs="+", default=list(SPACES), choices=list(SPACES),
+                   help="controllers to search (default: all; MGC and the benchmarks on S1, the adaptation gains"
+                        " of AMGC, Slotine-Li and Lee-Kwon-Park on S2)")
+    p.add_argument("--horizon", type=positive_float, default=60.0, help="horizon of each evaluation [s] (default 60)")
+    p.add_argument("--samples", type=positive_int, default=16, help="Sobol samples of the log-gain box per restart")
+    p.add_argument("--refine", type=nonnegative_int, default=8, help="Nelder-Mead evaluations per restart after the sample")
+    p.add_argument("--restarts", type=positive_int, default=2, help="independent restarts (seeds seed, seed + 1, ...)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
+    p.add_argument("--workers", type=int, help="processes of the local Dask cluster (default: all cores; 0: in this"
+                                               " process)")
+    p.add_argument("--evals", default="results/tune", help="directory of the evaluation logs; a rerun reuses them"
+                                                           " (resume)")
     p.add_argument("--out", default=str(tuned_gains_path()), help="gains file (default: the package's, read by reproduce)")
+    p.add_argument("--pareto", default=str(tuned_gains_path().with_name("pareto.json")),
+                   help="Pareto-front file (default: the package's, drawn by reproduce); '' to skip")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("bench", help="time dynamics, controller steps and simulations against Pinocchio")

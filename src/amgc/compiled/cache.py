@@ -35,10 +35,10 @@ _state = {"checked": None}
 
 def _constants() -> tuple:
     """The constants the kernels import from :mod:`amgc.lie` (baked in when they compile)."""
-    from amgc.lie import pseudo_inertia, se3, so3
+    from amgc.lie import inertia_bounds, pseudo_inertia, se3, so3
 
     return (so3.SMALL_ANGLE, so3.NEAR_PI, se3.Q_SERIES_ANGLE, se3.Q_SERIES_COEFFS,
-            pseudo_inertia.EXP_LIMIT, pseudo_inertia.SERIES_CUTOFF)
+            pseudo_inertia.EXP_LIMIT, pseudo_inertia.SERIES_CUTOFF, inertia_bounds.INSIDE_RTOL)
 
 
 def fingerprint(package: Path | None = None, constants: tuple | None = None) -> str:

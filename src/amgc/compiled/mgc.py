@@ -20,6 +20,8 @@ fast path                          reference
 :func:`_adapt_diagnostics_body`    ``AMGC._adapt_diagnostics`` (``d_h``, ``d_R``, ``lambda_max``)
 :func:`_adapt_body`                ``AMGC._adapt`` (``M_adapt``: ``adaptation_direction``,
                                    ``spd_exp_step`` or the Euler step, ``M_hat = f^{-1}(L_hat)``)
+:func:`_bounded_estimates`         ``AMGC._adapt`` with law="bounded": margin to and projection
+                                   onto ``B_c(L0)`` (``inertia_bounds.bound_margin``, ``project``)
 :func:`mgc_step_kernel`            ``ModularGeometricController.step_reference``
 :func:`amgc_step_kernel`           ``AdaptiveModularGeometricController.step_reference``
 :func:`power_flow_kernel`          ``ModularGeometricController.observe_plant_wrench`` (``eq:vpf``)
@@ -85,15 +87,17 @@ from amgc.compiled.inertia import (
     adaptation_direction,
     adaptation_rate,
     bregman,
+    congruence_sym,
     relative_eigvals,
     spatial_store,
     spd_exp_step,
 )
 from amgc.compiled.layout import pack_constants
-from amgc.compiled.linalg import cholesky, eigh4, lower_inverse_T
+from amgc.compiled.linalg import cholesky, eigh4, lower_inverse_T, mm4
 from amgc.compiled.spatial import ad_inv_apply, inertia_apply2, screw_exp
 from amgc.compiled.spatial import bracket as _bracket
 from amgc.compiled.spatial import cross as _cross
+from amgc.lie.inertia_bounds import INSIDE_RTOL as _INSIDE_RTOL
 from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
 
@@ -127,6 +131,8 @@ _SIGMA = _NCOL + 1  # P[n, _SIGMA] = sigma [1/s]
 _DT = _NCOL + 2     # P[n, _DT] = dt [s]
 _EULER = _NCOL + 3  # P[n, _EULER] = 1.0 for update="euler", 0.0 for "exp"
 _HAS_TRUE = _NCOL + 4  # P[n, _HAS_TRUE] = 1.0 when the true pseudo-inertias are attached
+_BOUND = _NCOL + 5  # P[n, _BOUND] = bound factor c of B_c(L0) (amgc.lie.inertia_bounds)
+_PROJECT = _NCOL + 6  # P[n, _PROJECT] = 1.0 for law="bounded" (project onto B_c(L0)), 0.0 "paper"
 
 # ----------------------------------------------------------------------------- layout of S
 _PASS = (("q", 1), ("dq", 1), ("ddq", 1), ("T_local", 16), ("X", 36), ("T_world", 16), ("V", 6), ("A", 6))
@@ -142,7 +148,8 @@ BODY_BLOCKS = (
         ("eta_norm", 1), ("twist_error_norm", 1), ("lyapunov_body", 1), ("lyapunov_joint", 1),
         ("dthetar_residual", 1), ("power_flow", 1), ("Lhat_norm", 1), ("Lhat_min_eig", 1),
         ("bregman", 1), ("riemannian_distance", 1), ("lambda_max_ratio", 1),
-        ("L_new", 16),
+        ("L_new", 16), ("projection_distance", 1), ("bound_margin", 1),
+        ("projection_active", 1),
     )
 )
 #: Blocks after the per-body ones: (name, numbers).
@@ -176,6 +183,7 @@ _D_ETA, _D_TWE, _D_LYB, _D_LYJ, _D_RES, _D_PF = (
 _D_LN, _D_LMIN, _D_BREG, _D_DR, _D_LMAX = (
     _B[k] for k in ("Lhat_norm", "Lhat_min_eig", "bregman", "riemannian_distance", "lambda_max_ratio"))
 _LN = _B["L_new"]
+_D_PROJ, _D_MARGIN, _D_PACT = _B["projection_distance"], _B["bound_margin"], _B["projection_active"]
 _T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA, _T_W4 = (_T[k] for k, _ in TAIL_BLOCKS)
 
 
@@ -202,7 +210,8 @@ def layout(n: int) -> dict[str, dict]:
     S.update({name: (base + _T[name], (4, 4) if w == 16 else (w,)) for name, w in TAIL_BLOCKS})
     P = {"Gamma": (_GAM, (6,)), "Kv": (_KV, (6, 6)), "Kz": (_KZ, (6, 6)), "k_a": (_KA, ()),
          "L0": (_L0, (4, 4)), "L_true": (_LT, (4, 4))}
-    row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE}
+    row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE,
+             "bound": _BOUND, "project": _PROJECT}
     return {"S": S, "P": P, "P_row_n": row_n}
 
 
@@ -818,7 +827,9 @@ def _adapt_body(P, S, n, i):
     if not cholesky(L, G):
         return False
     lower_inverse_T(G, Git)
-    return spd_exp_step(G, Git, D, dt, TAYLOR_MAX_NORM, False, S4, mu, L_new) == EXP_OK
+    # law="bounded" (#12): no step longer than 2 log c (d_R), the reference takes it
+    cap = min(TAYLOR_MAX_NORM, 2.0 * math.log(P[n, _BOUND])) if P[n, _PROJECT] != 0.0 else TAYLOR_MAX_NORM
+    return spd_exp_step(G, Git, D, dt, cap, False, S4, mu, L_new) == EXP_OK
 
 
 @njit(**_helper)
@@ -830,6 +841,94 @@ def _commit_estimate(S, n, i):
     for k in range(16):
         S[lh + k] = S[ln + k]
     spatial_store(S[lh:lh + 16].reshape((4, 4)), S, n * _M + 36 * i)
+
+
+# ----------------------------------------------------------------------------- bounded law (#12)
+# The bound B_c(L0) = {L0/c <= L <= c L0} of amgc.lie.inertia_bounds: the margin of the current
+# estimates (diagnostics) and the projection of the new ones (law="bounded"), in whitened
+# coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T.
+@njit(**_helper)
+def _whitened(P, S, n, i, o, Z):
+    """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` at ``S[o:o+16]`` and
+    body ``i``'s ``L0 = G0 G0^T``; ``G0`` and ``G0^{-T}`` left in the ``work4`` block's ``G``,
+    ``Git`` (``D`` used as scratch)."""
+    S4, G, Git, D, A, mu = _work4(S, n)
+    cholesky(P[i, _L0:_L0 + 16].reshape((4, 4)), G)  # L0 is SPD (validated)
+    lower_inverse_T(G, Git)
+    congruence_sym(Git, S[o:o + 16].reshape((4, 4)), Z, D)
+    for r in range(4):
+        for c in range(r + 1, 4):
+            v = 0.5 * (Z[r, c] + Z[c, r])
+            Z[r, c] = v
+            Z[c, r] = v
+
+
+@njit(**_helper)
+def _bound_margin_body(P, S, n, i):
+    """``log c - max_j |log z_j|`` of the current ``L_hat_i`` (``inertia_bounds.bound_margin``)."""
+    S4, G, Git, D, A, mu = _work4(S, n)
+    _whitened(P, S, n, i, n * _LH + 16 * i, A)
+    eigh4(A, mu, S4[0], False)
+    z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+    z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
+    if not z0 > 0.0:
+        return -math.inf
+    return math.log(P[n, _BOUND]) - max(abs(math.log(z0)), abs(math.log(z3)))
+
+
+@njit(**_helper)
+def _project_body(P, S, n, i):
+    """``L_new_i <- P(L_new_i)``: clip the eigenvalues of ``Z`` to ``[1/c, c]``
+    (``inertia_bounds.project`` for ``"exp"``, ``project_euclidean`` for ``"euler"``); the
+    distance moved into the ``projection_distance`` block. ``False``: non-finite numbers."""
+    ln = n * _LN + 16 * i
+    c = P[n, _BOUND]
+    S4, G, Git, D, A, mu = _work4(S, n)
+    _whitened(P, S, n, i, ln, A)
+    U = S4[0]
+    eigh4(A, mu, U, True)
+    z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+    z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
+    if not math.isfinite(z0 + z3):
+        return False
+    lo, hi = 1.0 / c, c
+    if z0 >= (1.0 - _INSIDE_RTOL) * lo and z3 <= (1.0 + _INSIDE_RTOL) * hi:
+        return True
+    euler = P[n, _EULER] != 0.0
+    if not (euler or z0 > 0.0):
+        return False  # an exp step is SPD: let the reference decide
+    dist = 0.0
+    for k in range(4):
+        wc = min(max(mu[k], lo), hi)
+        dist += (mu[k] - wc) ** 2 if euler else math.log(mu[k] / wc) ** 2
+        for r in range(4):
+            U[r, k] *= math.sqrt(wc)
+    # C = G0 U sqrt(clip(w)), P(L) = C C^T
+    C = S4[1]
+    mm4(G, U, C)
+    L_new = S[ln:ln + 16].reshape((4, 4))
+    for r in range(4):
+        for q in range(4):
+            L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
+    S[n * _D_PROJ + i] = math.sqrt(dist)  # d_R moved ("exp"), |.|_0 moved ("euler")
+    S[n * _D_PACT + i] = 1.0
+    return True
+
+
+@njit(**_helper)
+def _bounded_estimates(P, S, n):
+    """The bound's part of one AMGC tick: every body's margin of ``L_hat`` and, for
+    law="bounded", the projection of ``L_new``. ``False``: the reference must finish."""
+    for i in range(n):
+        S[n * _D_MARGIN + i] = _bound_margin_body(P, S, n, i)
+        S[n * _D_PROJ + i] = 0.0
+        S[n * _D_PACT + i] = 0.0
+    if P[n, _PROJECT] == 0.0:
+        return True
+    for i in range(n):
+        if not _project_body(P, S, n, i):
+            return False
+    return True
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -862,6 +961,8 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     for i in range(n):
         if not _adapt_body(P, S, n, i):
             return ADAPT_FALLBACK
+    if not _bounded_estimates(P, S, n):
+        return ADAPT_FALLBACK
     for i in range(n):
         _commit_estimate(S, n, i)
     return OK
@@ -889,3 +990,9 @@ def power_flow_kernel(S, F):
         S[n * _D_PF + i] = p
     S[n * _BODY_WIDTH + _T_PRES] = res
     return OK
+
+
+#: Body ``i``'s adaptation diagnostics and bound margin, called from Python by AMGC's port tick
+#: (:meth:`amgc.control.amgc.AdaptiveModularGeometricController._after_port_tick`).
+adapt_diagnostics_body = _adapt_diagnostics_body
+bound_margin_body = _bound_margin_body

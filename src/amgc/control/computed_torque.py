@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from amgc.control.base import CompiledStep, Controller
+from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet
 from amgc.model.robot import Robot
 
@@ -38,6 +39,7 @@ class ComputedTorque(CompiledStep, Controller):
         Gain("kp", "joint", "positive", default=9.0, doc="position gain [1/s^2]"),
         Gain("kd", "joint", "positive", default=6.0, doc="velocity gain [1/s]"),
     )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(self, robot: Robot, kp: float | np.ndarray | None = None, kd: float | np.ndarray | None = None):
         g = self.GAINS.resolve(robot, kp=kp, kd=kd)
