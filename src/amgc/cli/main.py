@@ -203,6 +203,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from amgc.sim.closed_loop import simulate
 
     out = check_out_dir(args.out)  # before the run: a bad --out must not cost the result
+    if args.scenario in _CONTACT_SCENARIOS:  # issue 16: contact scenarios (docs/CONTACT.md)
+        return _finish_simulate(args, out, *_contact_run(args))
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
     plant = args.plant
     if getattr(args, "plant_model", None):  # the user's MuJoCo scene as the plant (#11)
@@ -221,6 +223,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     except DivergenceError as exc:
         result = exc.result
         print(f"amgc simulate: {exc}", file=sys.stderr)
+    return _finish_simulate(args, out, result, robot, controller, reference, scenario.name, duration)
+
+
+def _finish_simulate(args, out, result, robot, controller, reference, scenario_name, duration) -> int:
+    """Metrics to stdout (JSON or a table), result and figures to ``--out``."""
     metrics = result.metrics()
     metrics["status"] = result.status
     if result.status != "ok":  # when and why, and over how many samples the metrics are
@@ -232,7 +239,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if len(result.t):
             import matplotlib.pyplot as plt
 
-            for kind in ("tracking", "errors", "torques", "diagnostics"):
+            kinds = ("tracking", "errors", "torques", "diagnostics")
+            for kind in kinds + (("contact",) if "contact_task" in result.meta else ()):
                 fig = result.plot(kind)
                 fig.savefig(out / f"{kind}.png", dpi=110)
                 plt.close(fig)
@@ -245,7 +253,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         from amgc.sim.metrics import METRIC_UNITS
 
-        print(f"{controller.name} on {args.plant} plant, reference {reference.name}, scenario {scenario.name},"
+        print(f"{controller.name} on {args.plant} plant, reference {reference.name}, scenario {scenario_name},"
               f" {duration:g} s at {1 / args.dt:g} Hz ({result.meta['wall_time_s']:.1f} s wall)")
         for k, v in metrics.items():
             unit = METRIC_UNITS.get(k, "")
@@ -253,6 +261,37 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                    else (f"{v:.6g}" if isinstance(v, float) else v))
             print(f"  {k:<18} {val} {unit}")
     return 0 if result.status == "ok" else 3
+
+
+# ------------------------------------------------------------------ contact scenarios (issue 16)
+_CONTACT_SCENARIOS = ("plate-press", "table-press")
+
+
+def _contact_run(args: argparse.Namespace):
+    """``amgc simulate --scenario plate-press|table-press``: the contact run of
+    :func:`amgc.experiments.contact_tasks.run_contact` (MuJoCo or native plant)."""
+    from amgc.errors import DivergenceError
+    from amgc.experiments.contact_tasks import make_setup, run_contact
+
+    robot = _load_robot(args)
+    if args.scenario == "plate-press" and not robot.name.startswith("heavy_duty_4r"):
+        raise SystemExit("amgc: --scenario plate-press is defined for the heavy 4R (--robot heavy4r)")
+    q_home = np.deg2rad(np.array(args.home, dtype=float)) if args.home else None
+    setup = make_setup(args.scenario, robot, **({"q_home": q_home} if args.scenario == "table-press" else {}))
+    gains = json.loads(args.gains) if args.gains else {}
+    force_gains = json.loads(args.force_gains) if args.force_gains else None
+    try:
+        result = run_contact(args.scenario, args.controller, plant=args.plant, setup=setup,
+                             density_scale=args.plant_density or 1.0, duration=args.duration, dt=args.dt,
+                             substeps=args.substeps, gains=gains, mode=args.contact_mode,
+                             force_gains=force_gains, progress=False if args.json else None)
+    except DivergenceError as exc:
+        result = exc.result
+        print(f"amgc simulate: {exc}", file=sys.stderr)
+    from types import SimpleNamespace
+
+    return result, robot, SimpleNamespace(name=result.meta["controller"]), setup.reference, args.scenario, \
+        result.meta["duration"]
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -306,7 +345,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """Monte Carlo robustness study or gain sweep from a TOML file, locally or on a Dask cluster."""
-    from amgc.experiments.study import build_robot, check_controllers_and_reference, describe_plan, load_spec, run_study
+    from amgc.experiments.study import (
+        build_robot,
+        check_controllers_and_reference,
+        describe_plan,
+        load_spec,
+        run_study,
+    )
 
     spec = load_spec(args.spec)
     if args.out is not None and not args.dry_run:
@@ -442,7 +487,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle | position-circle (default:"
                    " circle for heavy4r, pose-circle for 6+ joints, position-circle for 3-5, joint-sine for 1-2)")
-    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking (default: nominal for heavy4r)")
+    p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking | nominal-minus10 |"
+                   " nominal-plus10 (default: nominal for heavy4r); contact: plate-press (heavy4r) |"
+                   " table-press (any arm), see docs/CONTACT.md")
     p.add_argument("--duration", type=positive_float, help="seconds (default: the scenario's, 60 s)")
     p.add_argument("--plant-density", type=float, metavar="SCALE",
                    help="scale every link's density in the plant only (the controller keeps the nominal "
@@ -457,6 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="do not saturate the torques at the URDF/MJCF effort limits")
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")
+    # contact scenarios (issue 16)
+    p.add_argument("--contact-mode", choices=["hybrid", "impedance"], help="force mode of a contact scenario (default: hybrid for mgc/amgc/ctc, impedance for gic)")
+    p.add_argument("--force-gains", help="force-loop gains of a contact scenario as JSON, e.g. '{\"k_i\": 20}'")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's study: table, figures, report")

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from amgc._validation import nonnegative_scalar
 from amgc.control.base import ScalarGain
 from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, as_real, scalar_validator, show
@@ -55,6 +56,9 @@ from amgc.lie.inertia_bounds import DEFAULT_BOUND
 from amgc.lie.se3 import ad as ad_matrix
 from amgc.lie.se3 import hat
 from amgc.model.robot import Robot
+
+#: How AMGC adapts in contact (docs/CONTACT.md).
+CONTACT_ADAPTATION = ("gate", "ignore")
 
 #: The paper's adaptation gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA_ADAPT = 1e4
@@ -102,6 +106,13 @@ class AdaptiveModularGeometricController(ModularGeometricController):
     ``L_hat`` (n, 4, 4) is readable after every tick and ``reset()`` returns to ``L_hat(0)``.
     Give ``true_robot`` (or let the simulation attach the plant's model) to get the distance
     diagnostics against the true pseudo-inertias.
+
+    In contact (an environment port connected by :meth:`set_interaction` and a measured normal
+    force above ``contact_threshold`` [N]), ``contact_adaptation`` says how the adaptation
+    keeps the contact wrench from passing for an inertia error (docs/CONTACT.md): ``"gate"``
+    (default) holds ``L_hat`` while in contact (the estimates learn in free motion only);
+    ``"ignore"`` adapts as in free space (for comparison: the constrained motion error then
+    drifts the estimates, see the tests).
     """
 
     name = "amgc"
@@ -145,6 +156,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         true_robot: Robot | None = None,
         Kv_per_inertia: float | None = None,
         plant_wrench_diagnostics: bool = True,
+        contact_adaptation: str = "gate",
+        contact_threshold: float = 0.0,
     ):
         if Kv is not None and Kv_per_inertia is not None:
             raise InputError("Kv_per_inertia: give Kv or Kv_per_inertia, not both")
@@ -156,6 +169,10 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         gamma, sigma, dt, update, L0, L_hat0, true_robot = (
             g[k] for k in ("gamma", "sigma", "dt", "update", "L0", "L_hat0", "true_robot"))
         n = robot.dof
+        if contact_adaptation not in CONTACT_ADAPTATION:
+            raise InputError(f"contact_adaptation: expected one of {list(CONTACT_ADAPTATION)}, got {contact_adaptation!r}")
+        self.contact_adaptation = contact_adaptation
+        self.contact_threshold = nonnegative_scalar("contact_threshold", contact_threshold)
         self.gamma = gamma
         self.sigma = sigma
         self.dt = dt
@@ -304,6 +321,26 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self._adapt()
         return tau
 
+    def _after_port_tick(self) -> None:
+        """After the MGC tick with the environment port on ``M_hat`` (compiled MGC tick + the
+        port's part): the adaptation diagnostics (compiled helpers) and eq. ``M_adapt`` in numpy
+        with the lean exponential step (:func:`_lean_exp_step`; the reference validates every
+        matrix)."""
+        from amgc.control import fast_mgc
+
+        n = self.robot.dof
+        if all(fast_mgc._adapt_diagnostics_body(self._P, self._S, n, i) for i in range(n)):
+            d = self._diag
+            if self.L_true is not None:  # as the kernel does
+                d["lyapunov_adaptive_total"][0] = d["lyapunov_total"][0] + d["bregman"].sum()
+            for i in range(n):
+                d["bound_margin"][i] = fast_mgc._bound_margin_body(self._P, self._S, n, i)
+            d["projection_distance"][:] = 0.0
+            d["projection_active"][:] = 0.0
+        else:
+            self._adapt_diagnostics()
+        self._adapt(lean=True)
+
     def _kernel_status(self, status: int) -> None:
         from amgc.control.fast_mgc import ADAPT_FALLBACK
 
@@ -313,9 +350,22 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self._adapt_diagnostics()
         self._adapt()
 
-    def _adapt(self) -> None:
-        """One step of eq. ``M_adapt`` for every body module."""
+    def _contact_gate(self) -> bool:
+        """True when the adaptation holds (``"gate"``, an environment port connected and the
+        measured normal force above ``contact_threshold``)."""
+        task = self.interaction
+        if task is None or self.contact_adaptation == "ignore":
+            return False
+        return task.in_contact(self._actual.T_world_tip, self.contact_threshold)
+
+    def _adapt(self, lean: bool = False) -> None:
+        """One step of eq. ``M_adapt`` for every body module (in contact: see the class
+        docstring's ``contact_adaptation``). ``lean``: the exponential step without the
+        validation of every matrix (:func:`_lean_exp_step`), falling back to the validated one
+        when the estimate is not numerically SPD."""
         st, act = self.state, self._actual
+        if self._contact_gate():
+            return
         for i in range(self.robot.dof):
             s = st.V_r[i] - act.V[i]
             Lcal = adaptation_direction(s, act.V[i], st.V_r[i], st.A_r[i])
@@ -324,7 +374,9 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             if self.law == "bounded" and self.update == "exp":
                 D = self._capped_step(L, D)
             if self.update == "exp":
-                L_new = p4.spd_exp_step(L, D, self.dt)
+                L_new = _lean_exp_step(L, D, self.dt) if lean else None
+                if L_new is None:
+                    L_new = p4.spd_exp_step(L, D, self.dt)
             else:
                 L_new = L + self.dt * D
                 L_new = 0.5 * (L_new + L_new.T)
@@ -334,7 +386,8 @@ class AdaptiveModularGeometricController(ModularGeometricController):
                 self._diag["projection_distance"][i] = moved
                 self._diag["projection_active"][i] = 1.0 if moved > 0.0 else 0.0
             self.L_hat[i] = L_new
-            self.M_hat[i] = p4.spatial_from_pseudo(L_new) if self.update == "exp" else _spatial_unchecked(L_new)
+            self.M_hat[i] = (p4.spatial_from_pseudo(L_new) if self.update == "exp" and not lean
+                             else _spatial_unchecked(L_new))
 
     def _capped_step(self, L: np.ndarray, D: np.ndarray) -> np.ndarray:
         """law="bounded", update="exp": ``D`` scaled so that one step's affine-invariant length
@@ -370,6 +423,24 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         g.update({"gamma": self.gamma, "sigma": self.sigma, "update": self.update, "law": self.law,
                   "bound": self.bound})
         return g
+
+
+def _lean_exp_step(L: np.ndarray, D: np.ndarray, dt: float) -> np.ndarray | None:
+    """:func:`amgc.lie.pseudo_inertia.spd_exp_step` without validation, the same formula
+    ``C C^T``, ``C = L^{1/2} V exp(mu/2)`` with ``(mu, V)`` the eigen-decomposition of
+    ``dt L^{-1/2} D L^{-1/2}``; ``None`` when ``L`` is not numerically SPD or the step is large
+    (the validated step then decides)."""
+    s, U = np.linalg.eigh(L)
+    if not s[0] > 1e-14 * s[-1]:
+        return None
+    r = np.sqrt(s)
+    Si = (U / r) @ U.T
+    X = dt * (Si @ D @ Si)
+    mu, V = np.linalg.eigh(0.5 * (X + X.T))
+    if not np.abs(mu).max() < 1.0:
+        return None
+    C = (((U * r) @ U.T) @ V) * np.exp(0.5 * mu)
+    return C @ C.T
 
 
 def _spatial_unchecked(L: np.ndarray) -> np.ndarray:

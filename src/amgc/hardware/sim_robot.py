@@ -81,8 +81,9 @@ def _robot_main(conn, cfg: dict) -> None:  # pragma: no cover - runs in the chil
         draws = FaultDraws([f for f in cfg["faults"] if f.kind in ROBOT_FAULTS], seed=cfg["seed"])
         rt = public(setup_realtime(cfg["rt_priority"], cfg["cpu"], lock_memory=cfg["lock_memory"]))
         conn.send(("ready", ep.port, rt))
-        if not conn.poll(cfg["start_timeout"]):
-            return
+        while not conn.poll(1.0):  # the runner samples its reference, warms up ...
+            if os.getppid() != parent:
+                return
         msg = conn.recv()
         if msg[0] != "start":
             return
@@ -90,10 +91,10 @@ def _robot_main(conn, cfg: dict) -> None:  # pragma: no cover - runs in the chil
         report["realtime"] = rt
         conn.send(("report", report))
         conn.poll(10.0)
-    except BaseException as exc:  # report, then exit
+    except BaseException as exc:  # noqa: BLE001 - the robot process reports any failure, then exits
         try:
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
-        except Exception:
+        except Exception:  # noqa: BLE001, S110 - the runner is gone: nothing to tell
             pass
     finally:
         if ep is not None:
@@ -108,10 +109,11 @@ def _stream(conn, ep, plant, draws: FaultDraws, cfg: dict, parent: int) -> dict:
     cutoff_ns = round(cfg["cutoff"] * dt_ns)
     state = pk.PacketCodec(pk.KIND_STATE, n)
     cmd = pk.PacketCodec(pk.KIND_COMMAND, n)
-    log_q, log_dq, log_tau = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
-    log_flags = np.zeros(N, dtype=np.int16)
+    # np.full touches every page now: no page faults in the loop
+    log_q, log_dq, log_tau = np.full((N, n), 0.0), np.full((N, n), 0.0), np.full((N, n), 0.0)
+    log_flags = np.full(N, 0, dtype=np.int16)
     log_cmd_latency = np.full(N, -1, dtype=np.int64)  # state sent -> command accepted [ns]
-    log_send = np.zeros(N, dtype=np.int64)
+    log_send = np.full(N, 0, dtype=np.int64)
     tau = np.zeros(n)
     frozen_q = frozen_dq = None
     delayed: list[tuple[int, bytes]] = []
@@ -250,7 +252,7 @@ class SimulatedRobot:
     def __init__(self, robot, *, duration: float, plant: str = "native", dt: float = 1e-3,
                  substeps: int = 1, damping=0.0, q0=None, dq0=None, faults=(), seed: int = 0,
                  cutoff: float = 0.9, watchdog_ticks: int = 20, rt_priority: int | None = 50,
-                 cpu: int | None = None, lock_memory: bool = False, start_timeout: float = 120.0) -> None:
+                 cpu: int | None = None, lock_memory: bool = True, start_timeout: float = 120.0) -> None:
         if plant not in SIM_PLANTS:
             raise InputError(f"plant: expected one of {list(SIM_PLANTS)}, got {plant!r}")
         if not (0.0 < cutoff <= 1.0):

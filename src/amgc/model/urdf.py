@@ -59,7 +59,11 @@ def mimic_joints(path: Path) -> dict[str, str]:
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
-        raise URDFError(f"path: {str(path)!r} is not readable XML: {exc}") from exc
+        raise URDFError(f"path: could not parse {str(path)!r}: not readable XML ({exc})") from exc
+    if root.tag != "robot":
+        hint = " (an MJCF file? use Robot.from_mjcf / --mjcf)" if root.tag == "mujoco" else ""
+        raise URDFError(f"path: could not parse {str(path)!r}: expected a <robot> root element, got"
+                        f" <{root.tag}>{hint}")
     out = {}
     for joint in root.iter("joint"):
         m = joint.find("mimic")
@@ -119,8 +123,9 @@ def robot_from_urdf(
     armature : motor inertia per joint (scalar or (n,)) [kg m^2 or kg]; default 0.
     gravity : (3,) world gravity; default Pinocchio's ``(0, 0, -9.81)``.
     """
+    given = Path(path)  # readable XML with a <robot> root, checked before Pinocchio's C++ parser
+    mimics = mimic_joints(given) if given.is_file() else {}
     path, model = _parse(path, "URDF", package_dirs)
-    mimics = mimic_joints(path)
     robot = robot_from_pinocchio(model, tip, lock_branches=lock_branches, armature=armature, gravity=gravity,
                                  name=name or f"{model.name or path.stem}:{tip}", source=path.name)
     _refuse_mimic_on_chain(path, mimics, list(robot.joint_names))

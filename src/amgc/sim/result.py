@@ -88,6 +88,8 @@ class SimulationResult:
                                                      "tau_fb_peak": None}
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque,
                              self.feedforward_torque)
+        if "contact_task" in self.meta and "contact_normal_force" in self.diagnostics:
+            m.update(self.contact_metrics())
         limit = self.meta.get("torque_limit")
         if limit is not None:  # fraction of ticks with at least one joint at its limit (#11)
             lim = np.array([np.inf if x is None else x for x in np.broadcast_to(np.asarray(limit, dtype=object),
@@ -98,6 +100,21 @@ class SimulationResult:
                 m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
         return m
 
+    def desired_normal_force(self) -> np.ndarray:
+        """``f_d(t)`` (N,) [N] of a contact run (from ``meta["contact_task"]``)."""
+        from amgc.control.force import ForceProfile
+
+        task = self.meta["contact_task"]
+        return np.asarray(ForceProfile(task["force"], task["t_approach"], task["t_ramp_end"] - task["t_approach"])(self.t))
+
+    def contact_metrics(self) -> dict[str, float]:
+        """The contact metrics of :func:`amgc.sim.metrics.contact_metrics` (contact runs only)."""
+        from amgc.sim.metrics import contact_metrics
+
+        task, d = self.meta["contact_task"], self.diagnostics
+        return contact_metrics(self.t, d["contact_normal_force"], self.desired_normal_force(),
+                               self.position_error, d["penetration"], np.asarray(task["normal"]),
+                               task["t_approach"], task["t_ramp_end"])
     def to_pandas(self):
         """The run as a ``pandas.DataFrame``, one row per sample (N rows, index ``t`` [s]).
 
@@ -214,8 +231,13 @@ class SimulationResult:
         ``kind``: ``"tracking"`` (x, y, z and pitch against desired, Fig. ``Path_track``),
         ``"errors"`` (position components and orientation error, Fig. ``tracking_error``),
         ``"torques"`` (one panel per joint, Fig. ``torques``), or ``"diagnostics"``
-        (controller diagnostics, one panel per signal).
+        (controller diagnostics, one panel per signal), or ``"contact"`` (contact runs: normal
+        force against desired, the path on the surface, the power through the tip port).
         """
+        if kind == "contact":  # contact runs (docs/CONTACT.md)
+            from amgc.sim.contact import plot_contact
+
+            return plot_contact(self)
         from amgc.sim import plotting
 
         return plotting.plot_result(self, kind=kind)
