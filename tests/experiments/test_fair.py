@@ -63,7 +63,9 @@ def test_sentence_follows_the_numbers(e_mgc, e_vdc, verdict):
 
 
 def test_robustness_counts_pareto_levels():
-    front = lambda es: [{"level": c, "e_rms_p": e} for c, e in zip(EFFORT_LEVELS, es)]  # noqa: E731
+    def front(es):
+        return [{"level": c, "e_rms_p": e} for c, e in zip(EFFORT_LEVELS, es)]
+
     pareto = {"fronts": {"mgc": {"circle": front([0.3, 0.2, 0.1, 0.09, 0.08])},
                          "vdc": {"circle": front([0.25, 0.21, 0.15, 0.1, 0.07])}}}
     text = fair._robustness_levels(pareto, "circle", "mgc@tuned", "vdc", 0.1)
