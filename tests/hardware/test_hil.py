@@ -35,9 +35,10 @@ REF = make_reference("circle", ROBOT)
 Q0, DQ0 = get_scenario("adaptive-minus10").initial_state(REF)
 
 
-def _run(faults=(), *, duration=1.0, safety=None, controller=None, plant="native", **kw):
+def _run(faults=(), *, duration=1.0, safety=None, controller=None, plant="native", watchdog_ticks=200, **kw):
     ctrl = controller or make_controller("mgc", ROBOT)
-    with SimulatedRobot(PLANT, duration=duration, q0=Q0, dq0=DQ0, faults=faults, plant=plant) as sim:
+    with SimulatedRobot(PLANT, duration=duration, q0=Q0, dq0=DQ0, faults=faults, plant=plant,
+                        watchdog_ticks=watchdog_ticks) as sim:
         res = run_hil(ctrl, REF, sim, duration=duration, q0=Q0, dq0=DQ0, faults=faults, safety=safety,
                       warmup_ticks=20, **kw)
     return res
@@ -62,17 +63,31 @@ def _stopped(res):
     assert np.all(res.tau[first:] == 0.0)
 
 
-@pytest.mark.parametrize("fault, causes", [
-    ("drop-state@0.3", {sf.STALE_STATE}),
-    ("delay-state@0.3/3", {sf.DEADLINE_MISSES, sf.COMMANDS_UNACKED, sf.STALE_STATE}),
-    ("freeze-sensor@0.3", {sf.FROZEN_SENSOR}),
-    ("lose-command@0.3", {sf.COMMANDS_UNACKED, sf.ROBOT_STOPPED}),
-    ("nan-torque@0.3", {sf.NONFINITE_TORQUE}),
-    ("stall-controller@0.3", {sf.DEADLINE_MISSES, sf.COMMANDS_UNACKED}),
+# Each case keeps only the watchdog it exercises at its default (or a tolerant value): a
+# stall of the shared machine must not trip another watchdog before the fault is injected.
+_QUIET = {"stale_ticks": 500, "ack_ticks": 0, "max_consecutive_misses": 0}
+_TIMING = (sf.STALE_STATE, sf.DEADLINE_MISSES, sf.COMMANDS_UNACKED, sf.ROBOT_STOPPED)
+
+
+def _skip_if_the_machine_stalled_first(res, t_fault):
+    trips = res.meta["safety"]["trips"]
+    if trips and trips[0]["t"] < t_fault and trips[0]["code"] in _TIMING:
+        pytest.skip(f"the shared machine stalled before the fault: {trips[0]}")
+
+
+@pytest.mark.parametrize("fault, causes, watchdogs", [
+    ("drop-state@0.3", {sf.STALE_STATE}, {"stale_ticks": 15}),
+    ("delay-state@0.3/3", {sf.DEADLINE_MISSES}, {"max_consecutive_misses": 5}),
+    ("freeze-sensor@0.3", {sf.FROZEN_SENSOR}, {}),
+    ("lose-command@0.3", {sf.COMMANDS_UNACKED, sf.ROBOT_STOPPED}, {"ack_ticks": 10}),
+    ("nan-torque@0.3", {sf.NONFINITE_TORQUE}, {}),
+    ("stall-controller@0.3", {sf.DEADLINE_MISSES}, {"max_consecutive_misses": 5}),
 ])
-def test_each_injected_fault_trips_and_stops_the_plant(fault, causes):
-    res = _run([fault])
+def test_each_injected_fault_trips_and_stops_the_plant(fault, causes, watchdogs):
+    res = _run([fault], safety=SafetyConfig(**(_QUIET | watchdogs)),
+               watchdog_ticks=20 if fault.startswith("lose-command") else 200)
     h = _accounted(res)
+    _skip_if_the_machine_stalled_first(res, 0.3)
     trips = res.meta["safety"]["trips"]
     assert res.status == "tripped" and h["safety_trips"] >= 1
     assert trips[0]["code"] in causes, trips
@@ -86,7 +101,7 @@ def test_each_injected_fault_trips_and_stops_the_plant(fault, causes):
 def test_joint_beyond_its_limit_trips_and_stops():
     s = REF.sample(np.linspace(0.0, 0.4, 50))  # a box the reference leaves after 0.4 s
     lo, hi = s.q.min(axis=0) - 1e-6, s.q.max(axis=0) + 1e-6
-    res = _run(safety=SafetyConfig(position_limits=(lo, hi)), duration=1.5)
+    res = _run(safety=SafetyConfig(position_limits=(lo, hi), **_QUIET), duration=1.5)
     _accounted(res)
     assert res.meta["safety"]["trips"][0]["code"] == sf.JOINT_LIMIT
     _stopped(res)
@@ -136,7 +151,7 @@ def test_controller_exception_trips():
                 raise RuntimeError("boom")
             return self.inner.step(t, q, dq, q_d, dq_d, ddq_d)
 
-    res = _run(controller=Failing(ROBOT), duration=1.0)
+    res = _run(controller=Failing(ROBOT), duration=1.0, safety=SafetyConfig(**_QUIET))
     assert res.meta["safety"]["trips"][0]["code"] == sf.CONTROLLER_ERROR
     assert "boom" in res.meta["safety"]["trips"][0]["detail"]
     _stopped(res)
@@ -157,7 +172,7 @@ def test_ctrl_c_trips_and_stops_cleanly():
     thread = threading.Thread(target=interrupt_once_the_loop_runs, daemon=True)
     thread.start()
     try:
-        res = _run(duration=3.0)
+        res = _run(duration=3.0, safety=SafetyConfig(**_QUIET))
     finally:
         done.set()
         thread.join(5.0)

@@ -192,7 +192,8 @@ def run_hil(
     rec_send, rec_recv, rec_write = (np.zeros(N, dtype=np.int64) for _ in range(3))
     rec_late = np.zeros(N, dtype=bool)
     rec_qm, rec_dqm, rec_tau = (np.full((N, n), np.nan) for _ in range(3))
-    diag_rec: dict[str, np.ndarray] = {}
+    # the diagnostics' records, allocated (and, under mlockall, paged in) before the first tick
+    diag_rec = {name: np.full((N,) + np.shape(value), np.nan) for name, value in controller.diagnostics().items()}
     counts = {"states_out_of_order": 0, "states_skipped_in_read": 0, "stale_reads": 0,
               "injected_nan_torque": 0, "injected_stall_controller": 0}
     dt_ns = round(dt * 1e9)
