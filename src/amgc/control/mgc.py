@@ -28,6 +28,8 @@ import numpy as np
 
 from amgc._validation import as_array
 from amgc.control.base import Controller
+from amgc.control.force import TipPort
+from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
 from amgc.errors import InputError
@@ -53,13 +55,19 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
-class ModularGeometricController(Controller):
+class ModularGeometricController(TipPort, Controller):
     """MGC: ``Gamma`` (6,) or (n, 6), ``Kv`` scalar, (6, 6) or (n, 6, 6), ``k_a`` scalar or (n,).
 
     Defaults are the paper's: ``Gamma = diag(30, 30, 30, 20, 0.1, 10)``, ``Kv = 2000 I``,
     ``k_a = 0``. ``Kz`` (configuration-energy weight, diagnostics only) defaults to ``Kv``.
     Set ``plant_wrench_diagnostics=False`` to skip the virtual power flows (saves one plant
     dynamics evaluation per tick).
+
+    Environment port (docs/CONTACT.md): :meth:`set_interaction` with a
+    :class:`~amgc.control.force.TipForceTask` connects the tip module's child port to the
+    environment (its required wrench ``F^r_{n+1}`` enters eq. ``Fri`` of the tip body; in hybrid
+    mode the tip module's normal position feedback is deselected). With a task set, every tick
+    runs :meth:`step_reference`; without one (the default) nothing changes.
     """
 
     name = "mgc"
@@ -80,6 +88,7 @@ class ModularGeometricController(Controller):
         Gain("k_a", "joint", "nonnegative", default=0.0, doc="joint velocity gain >= 0 [N m s]"),
         Gain("plant_wrench_diagnostics", "flag", default=True),
     )
+    GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(
         self,
@@ -198,9 +207,14 @@ class ModularGeometricController(Controller):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
         the compiled tick (:mod:`amgc.control.fast_mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
+        return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
+
+    def _step(self, t, q, dq, q_d, dq_d, ddq_d):
         kernel = self._kernel
         if kernel is None:
             return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
+        if self.interaction is not None:
+            return self._step_with_port(t, q, dq, q_d, dq_d, ddq_d)
         try:
             status = kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
         except TypeError:  # not C-contiguous float64 arrays: validate and convert
@@ -208,6 +222,53 @@ class ModularGeometricController(Controller):
         if status != 0:
             self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
         return self.tau
+
+    # ------------------------------------------------------------------ environment port
+    def _step_with_port(self, t, q, dq, q_d, dq_d, ddq_d):
+        """:meth:`step_reference` with the environment port, faster: the compiled MGC tick
+        (free space, with this controller's module inertias), then the port's part, which is
+        linear in the tip module's rows (:meth:`_apply_port`); agrees with the reference to
+        round-off (tested). Any input the kernel refuses goes to :meth:`step_reference`."""
+        from amgc.control import fast_mgc
+
+        try:
+            status = fast_mgc.mgc_step_kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
+        except TypeError:
+            status = -1
+        if status != fast_mgc.OK:
+            return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
+        self._apply_port(t, np.asarray(dq, dtype=float))
+        self._update_diagnostics(dq)
+        self._record_interaction()
+        self._after_port_tick()
+        return self.tau
+
+    def _after_port_tick(self) -> None:
+        """Hook after a port tick (AMGC adapts here)."""
+
+    def _apply_port(self, t: float, dq: np.ndarray) -> None:
+        """Turn a free-space tick into the tick with the environment port: the tip module's
+        motion selection and its required wrench with the environment as its child
+        (eq. ``Fri``), the change of the tip wrench carried to every parent body through the
+        ports ``Ad^T_{T_{i,i+1}^{-1}}`` (``F^r`` is linear in the child's), the last joint's
+        required velocity (eq. ``dthetar``) and every joint torque (eqs. ``tau_i``, ``Jri``)."""
+        robot, act, st, n = self.robot, self._actual, self.state, self.robot.dof
+        task, i = self.interaction, n - 1
+        T_tip = act.T_world_tip
+        P = task.motion_projector(T_tip, robot._X_tip)
+        if P is not None:
+            self.bodies[i].select_motion(st.rows[i], P)
+        F_env = task.required_wrench(t, T_tip)
+        F_old = st.F_r[i].copy()
+        self.bodies[i].required_wrench(act.V[i], st.rows[i], robot._X_tip, F_env, self._inertia(i))
+        dF = st.F_r[i] - F_old
+        for j in range(n - 2, -1, -1):
+            dF = act.X[j + 1].T @ dF
+            st.F_r[j] += dF
+        Vp, Ap = (np.zeros(6), robot.base_acceleration) if n == 1 else (st.V_r[i - 1], st.A_r[i - 1])
+        self.joints[i].required_joint_velocity(st.V_r[i], st.A_r[i], act.X[i], Vp, Ap, dq[i], st.rows[i])
+        for j, joint in enumerate(self.joints):
+            self.tau[j] = joint.torque(st.rows[j], dq[j])
 
     def _check_inputs(self, q, dq, q_d, dq_d, ddq_d) -> list[np.ndarray]:
         """The five joint-state inputs as finite (n,) float64 arrays, else :class:`InputError`
@@ -242,6 +303,13 @@ class ModularGeometricController(Controller):
         # 3. body modules: required twist and acceleration.
         for i, body in enumerate(self.bodies):
             body.required_motion(act.T_world[i], act.V[i], des.T_world[i], des.V[i], des.A[i], st.rows[i])
+        task = self.interaction
+        if task is not None:  # the environment port: motion selection at the tip module
+            T_tip = act.T_world_tip
+            P = task.motion_projector(T_tip, robot._X_tip)
+            if P is not None:
+                self.bodies[n - 1].select_motion(st.rows[n - 1], P)
+            F_env = task.required_wrench(t, T_tip)  # F^r_{n+1}: the tip module's child port
         # 4. joint modules: required joint velocity from adjacent required twists.
         V_r0, A_r0 = np.zeros(6), robot.base_acceleration
         for i, joint in enumerate(self.joints):
@@ -250,6 +318,9 @@ class ModularGeometricController(Controller):
         # 5. required wrenches, tip to base: each body hears only its child's F^r.
         for i in range(n - 1, -1, -1):
             child = i + 1 < n
+            if not child and task is not None:  # the environment is the tip body's child
+                self.bodies[i].required_wrench(act.V[i], st.rows[i], robot._X_tip, F_env, self._inertia(i))
+                continue
             self.bodies[i].required_wrench(
                 act.V[i], st.rows[i], act.X[i + 1] if child else None,
                 st.F_r[i + 1] if child else None, self._inertia(i))
@@ -257,6 +328,8 @@ class ModularGeometricController(Controller):
         for i, joint in enumerate(self.joints):
             self.tau[i] = joint.torque(st.rows[i], dq[i])
         self._update_diagnostics(dq)
+        if task is not None:
+            self._record_interaction()
         return self.tau
 
     def _update_diagnostics(self, dq: np.ndarray) -> None:
@@ -292,11 +365,14 @@ class ModularGeometricController(Controller):
         self._diag["power_residual"][0] = float(np.einsum("ij,ij->", dF, st.residual))
 
     def gains(self) -> dict:
-        return {
+        g = {
             "Gamma": self.Gamma.tolist() if not np.all(self.Gamma == self.Gamma[0]) else self.Gamma[0].tolist(),
             "Kv": float(self.Kv[0, 0, 0]) if np.allclose(self.Kv, self.Kv[0, 0, 0] * np.eye(6)) else self.Kv.tolist(),
             "k_a": self.k_a.tolist(),
         }
+        if self.interaction is not None:
+            g["force"] = self.interaction.gains()
+        return g
 
 
 MGC = ModularGeometricController

@@ -18,6 +18,7 @@ forces it).
 from __future__ import annotations
 
 import time
+import weakref
 from typing import Any
 
 import numpy as np
@@ -40,9 +41,50 @@ def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
     G = np.empty((N, n))
     zero = np.zeros(n)
     for k in range(N):
-        G[k] = robot.inverse_dynamics(q[k], zero, zero, data)  # fills the kinematics too
-        T[k] = data.T_world_tip
+        try:  # unscreened: the last states of a diverged run are reported as they are
+            G[k] = robot._inverse_dynamics(q[k], zero, zero, data)  # fills the kinematics too
+            T[k] = data.T_world_tip
+        except InputError:  # a blown-up (non-finite) recorded state: nothing to report
+            G[k], T[k] = np.nan, np.nan
     return T, G
+
+
+#: tau_ff per reference (or sample grid) and model: owner -> {(id(robot), N, t_0, t_N): (robot, tau_ff)}.
+#: A reference object reused across runs (a study, a search, the reproduction's workers) gets
+#: each grid's tau_ff computed once.
+_FEEDFORWARD_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
+    """``tau_ff`` (N, n) [N m]: the inverse dynamics of ``robot`` (the controller's nominal
+    model) along the desired trajectory ``samples.q, dq, ddq`` (docs/BENCHMARK.md §5, "Effort").
+    Read-only; cached per ``owner`` (the reference that produced ``samples``; default the
+    samples themselves), grid and model."""
+    per_owner = _FEEDFORWARD_CACHE.setdefault(samples if owner is None else owner, {})
+    key = (id(robot), len(samples), float(samples.t[0]), float(samples.t[-1]))
+    hit = per_owner.get(key)
+    if hit is not None and hit[0] is robot:
+        return hit[1]
+    data = robot.create_data()
+    ff = np.empty(samples.q.shape)
+    for k in range(ff.shape[0]):
+        ff[k] = robot.inverse_dynamics(samples.q[k], samples.dq[k], samples.ddq[k], data)
+    ff.setflags(write=False)
+    per_owner[key] = (robot, ff)
+    return ff
+
+
+def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
+    """Feed the controller the wrenches the plant's joints transmit at ``(q, dq, tau)``
+    (its power-flow diagnostics); ``""``, or what failed when the state has blown up (the
+    run then ends as diverged, with its result)."""
+    try:
+        ddq = plant.acceleration(q, dq, tau)
+        plant.robot._inverse_dynamics(q, dq, ddq, plant_data)
+    except (InputError, DivergenceError) as exc:
+        return f"the plant's joint wrenches for the power flows failed: {exc}"
+    controller.observe_plant_wrench(plant_data.F)
+    return ""
 
 
 def _orientation_errors_deg(T: np.ndarray, T_d: np.ndarray, zeta_d: np.ndarray | None) -> np.ndarray:
@@ -69,6 +111,7 @@ def simulate(
     q0: np.ndarray | None = None,
     dq0: np.ndarray | None = None,
     torque_limit: np.ndarray | float | None = None,
+    effort_limits: bool = True,
     damping: np.ndarray | float = 0.0,
     velocity_bound: float = 1e3,
     progress: bool | None = None,
@@ -77,6 +120,7 @@ def simulate(
     label: str | None = None,
     meta: dict[str, Any] | None = None,
     compiled: bool | None = None,
+    ft_sensor=None,
 ) -> SimulationResult:
     """Run ``controller`` on ``plant`` tracking ``reference`` for ``duration`` seconds.
 
@@ -89,6 +133,10 @@ def simulate(
     dt : control period [s] (1 kHz default); ``substeps`` RK4 steps per tick
     q0, dq0 : initial state (n,) (default: the desired state at t = 0)
     torque_limit : symmetric saturation ``|tau_i| <= limit_i`` [N m] (scalar or (n,))
+    effort_limits : when ``torque_limit`` is not given, saturate at the plant robot's joint
+        effort limits (``JointModule.effort_limit``, from the URDF/MJCF) where they are finite
+        (default); ``False`` applies the controller's torques unsaturated. The fraction of ticks
+        with a saturated joint is the metric ``saturated_fraction``
     damping : joint viscous damping of the plant [N m s/rad]
     velocity_bound : a joint speed above this [rad/s or m/s] counts as divergence (> 0; ``inf``
         disables the bound; NaN is refused)
@@ -104,6 +152,12 @@ def simulate(
         as the Python loop; a native plant without Coulomb friction and one of the package's
         controllers on its compiled path): ``None`` (default) when it applies, ``False``
         never, ``True`` or :class:`InputError` saying why it does not apply
+    ft_sensor : a :class:`~amgc.sim.contact.ForceTorqueSensor` for a plant with a contact
+        surface (default: a perfect one). Contact runs (``plant.contact`` set, docs/CONTACT.md)
+        take the Python loop; each tick reads the environment's wrench on the tip, hands the
+        sensor's reading to ``controller.observe_tip_wrench`` before ``step`` and records
+        ``contact_wrench`` (6), ``measured_wrench`` (6), ``contact_normal_force``,
+        ``penetration`` and ``tip_twist`` (6) in the diagnostics
     """
     if not isinstance(controller, Controller):
         raise InputTypeError(f"controller: expected an amgc Controller, got {type(controller).__name__}")
@@ -130,12 +184,34 @@ def simulate(
     q0 = samples.q[0] if q0 is None else as_array("q0", q0, (n,))
     dq0 = samples.dq[0] if dq0 is None else as_array("dq0", dq0, (n,))
     limit = None if torque_limit is None else _torque_limit(torque_limit, n)
+    if limit is None and effort_limits:  # the actuators' limits of URDF/MJCF robots (#11)
+        effort = np.array([j.effort_limit for j in plant.robot.joints], dtype=float)
+        limit = effort if np.isfinite(effort).any() else None
     zeta_d = getattr(samples, "zeta", None)
 
     N = steps + 1
     rec_q, rec_dq, rec_tau = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     diag_rec: dict[str, np.ndarray] = {}
-    wants_wrench = getattr(controller, "wants_plant_wrench", False)
+    contact = getattr(plant, "contact", None)  # issue 16: the environment at the tip port
+    if contact is not None:
+        from amgc.sim.contact import ForceTorqueSensor
+
+        if compiled:
+            raise InputError("compiled=True: the compiled loop does not cover contact runs (plant.contact is set)")
+        compiled = False
+        sensor = ft_sensor if ft_sensor is not None else ForceTorqueSensor()
+        if not isinstance(sensor, ForceTorqueSensor):
+            raise InputTypeError(f"ft_sensor: expected an amgc ForceTorqueSensor, got {type(sensor).__name__}")
+        sensor.reset()
+        crec = {"contact_wrench": np.full((N, 6), np.nan), "measured_wrench": np.full((N, 6), np.nan),
+                "contact_normal_force": np.full(N, np.nan), "penetration": np.full(N, np.nan),
+                "tip_twist": np.full((N, 6), np.nan)}
+        diag_rec.update(crec)
+        observe_tip = getattr(controller, "observe_tip_wrench", None)
+    elif ft_sensor is not None:
+        raise InputError("ft_sensor: given for a plant without a contact surface")
+    # the plant's transmitted wrenches (eq:vpf) would miss the environment's: not in contact runs
+    wants_wrench = getattr(controller, "wants_plant_wrench", False) and contact is None
     plant_data = plant.robot.create_data() if wants_wrench else None
     if measurement is not None:
         if not isinstance(measurement, Measurement):
@@ -184,6 +260,13 @@ def simulate(
                 q_c, dq_c = meas_q[k], meas_dq[k]
                 q_c += q if j == k else rec_q[j]
                 dq_c += dq if j == k else rec_dq[j]
+            if contact is not None:  # the F/T sensor at the tip, read before the controller
+                W, f_n, delta, _, V_tip = plant.tip_contact()
+                W_m = sensor.measure(W, dt)
+                if observe_tip is not None:
+                    observe_tip(W_m)
+                crec["contact_wrench"][k], crec["measured_wrench"][k] = W, W_m
+                crec["contact_normal_force"][k], crec["penetration"][k], crec["tip_twist"][k] = f_n, delta, V_tip
             try:
                 tau = controller.step(t, q_c, dq_c, s_q[k], s_dq[k], s_ddq[k])
             except (InputError, DivergenceError, FloatingPointError, np.linalg.LinAlgError) as exc:
@@ -201,9 +284,10 @@ def simulate(
                 tau = np.clip(tau, -limit, limit)
             rec_q[k], rec_dq[k], rec_tau[k] = q, dq, tau
             if wants_wrench:  # the wrenches the plant's joints transmit at this tick
-                ddq = plant.acceleration(q, dq, tau)
-                plant.robot.inverse_dynamics(q, dq, ddq, plant_data)
-                controller.observe_plant_wrench(plant_data.F)
+                why = plant_wrench_failure(controller, plant, plant_data, q, dq, tau)
+                if why:
+                    status, message, k_end = "diverged", f"simulation diverged at t = {t:.4f} s: {why}", k
+                    break
             for name, value in controller.diagnostics().items():
                 recording = diag_rec.get(name)
                 if recording is None:
@@ -236,15 +320,18 @@ def simulate(
         t=times[sl], q=rec_q[sl], dq=rec_dq[sl], q_desired=samples.q[sl], dq_desired=samples.dq[sl],
         tau=rec_tau[sl], T_tip=T_tip, T_tip_desired=T_des,
         position_error=position_error, orientation_error_deg=orientation_error,
-        gravity_torque=gravity_torque, diagnostics={k: v[sl] for k, v in diag_rec.items()},
+        gravity_torque=gravity_torque, feedforward_torque=feedforward_torques(robot, samples, reference)[sl],
+        diagnostics={k: v[sl] for k, v in diag_rec.items()},
         meta={
             "controller": controller.name, "label": label or controller.name, "gains": controller.gains(),
             "plant": plant.kind, "plant_robot": plant.robot.name, "controller_robot": robot.name,
+            "joint_names": robot.joint_names,
             "reference": reference.name, "dt": dt, "substeps": getattr(plant, "substeps", substeps),
             "duration": duration, "status": status, "message": message, "wall_time_s": wall,
-            "torque_limit": None if limit is None else limit.tolist(),
+            "torque_limit": None if limit is None else [float(x) if np.isfinite(x) else None for x in limit],
             "measurement": None if measurement is None else measurement.as_dict(),
             "summaries": getattr(controller, "summaries", {}),
+            **({"contact": contact.as_dict(), "ft_sensor": sensor.as_dict()} if contact is not None else {}),
             **(meta or {}),
         },
     )

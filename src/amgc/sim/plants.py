@@ -60,6 +60,10 @@ class Plant(ABC):
     friction_viscous : viscous friction ``fv`` (same units), scalar or (n,), force ``-fv dq``.
     friction_coulomb : Coulomb friction ``fc`` [N m or N], scalar or (n,), force
         ``-fc tanh(dq / COULOMB_VELOCITY)``.
+    contact : a :class:`~amgc.sim.contact.ContactSurface` the tip sphere touches, or ``None``
+        (free space, the default: the plant is exactly as without the argument). The RK4
+        plants add the penalty surface's wrench as ``J_b(q)^T F_ext(q, dq)`` at every RK4
+        stage; MuJoCo gets the plate, the tip sphere and a contact pair in its MJCF.
     """
 
     kind: str = ""
@@ -72,6 +76,7 @@ class Plant(ABC):
         damping: np.ndarray | float = 0.0,
         friction_viscous: np.ndarray | float = 0.0,
         friction_coulomb: np.ndarray | float = 0.0,
+        contact=None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise InputTypeError(f"robot: expected an amgc Robot, got {type(robot).__name__}")
@@ -88,6 +93,7 @@ class Plant(ABC):
         self._q = np.zeros(n)
         self._dq = np.zeros(n)
         self._time = 0.0
+        self.contact = _check_contact(contact)
 
     # ------------------------------------------------------------------ state
     @property
@@ -165,6 +171,34 @@ class Plant(ABC):
     def energy(self) -> float:
         """Kinetic plus potential energy of the current state [J] (module docstring)."""
 
+    # ------------------------------------------------------------------ contact (issue 16)
+    def tip_contact(self) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
+        """The environment at the current state: its wrench on the tip ``(torque, force)``
+        (6,) [N m, N] in the tip frame, the normal force [N], the penetration [m], the tip
+        pose (4, 4) and the tip body twist (6,). :class:`InputError` without a contact."""
+        if self.contact is None:
+            raise InputError("contact: this plant has no contact surface (give contact= to make_plant)")
+        data = self.robot.create_data() if getattr(self, "_cdata", None) is None else self._cdata
+        self._cdata = data
+        J = self.robot.body_jacobian(self._q, data)
+        V = J @ self._dq
+        T = data.T_world_tip.copy()
+        W, f_n, delta = self._environment_wrench(T, V)
+        return W, f_n, delta, T, V
+
+    def _environment_wrench(self, T_tip: np.ndarray, V_tip: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """``(W, f_n, delta)`` at the current state; the penalty surface by default."""
+        return self.contact.penalty_wrench(T_tip, V_tip)
+
+    def _contact_torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``J_b(q)^T F_ext(q, dq)`` (n,): the penalty surface's generalized force."""
+        data = self.__dict__.get("_sdata")
+        if data is None:
+            data = self._sdata = self.robot.create_data()
+        J = self.robot.body_jacobian(q, data)
+        W, _, _ = self.contact.penalty_wrench(data.T_world_tip, J @ dq)
+        return J.T @ W
+
 
 class _RK4Plant(Plant):
     """Classic fourth-order Runge-Kutta on ``x = (q, dq)``, ``dx/dt = (dq, ddq(q, dq, tau))``."""
@@ -189,6 +223,8 @@ class _RK4Plant(Plant):
                 time=self._time, where="state",
             )
         np.add(tau, self.passive_torque(dq), out=self._tau_total)
+        if self.contact is not None:
+            self._tau_total += self._contact_torque(q, dq)
         return self._ddq(q, dq, self._tau_total)
 
     def acceleration(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -241,7 +277,7 @@ class NativePlant(_RK4Plant):
         self._coms = np.array([np.append(b.com, 1.0) for b in robot.bodies])  # (n, 4)
 
     def _ddq(self, q, dq, tau_total):
-        return self.robot.forward_dynamics(q, dq, tau_total, self._data)
+        return self.robot._forward_dynamics(q, dq, tau_total, self._data)  # RK4 stage: _f checks
 
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         """The compiled RK4 (:meth:`FastDynamics.rk4_step`) when the passive forces are
@@ -249,7 +285,7 @@ class NativePlant(_RK4Plant):
         fast = self.__dict__.get("_fast_rk4", False)
         if fast is False:  # decided once per plant
             fd = self.robot._fast()
-            fast = None if fd is None or np.any(self.friction_coulomb > 0.0) else fd
+            fast = None if fd is None or np.any(self.friction_coulomb > 0.0) or self.contact is not None else fd
             self._fast_rk4 = fast
             self._viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=float)
         if fast is None:
@@ -315,7 +351,18 @@ class MujocoPlant(Plant):
     other plants when ``friction_coulomb > 0``, none otherwise.
 
     ``opt.timestep`` is ``dt / substeps`` (set at construction from ``dt`` and updated when
-    :meth:`step` gets another ``dt``). Auto-reset on bad accelerations is disabled: a
+    :meth:`step` gets another ``dt``).
+
+    ``model``: the user's own MJCF scene instead of the generated one: a ``mujoco.MjModel`` or
+    the path of an MJCF file (geoms, contacts, other bodies and its integrator kept; a copy is
+    used). The robot's joints are matched to the scene's by name (hinge for revolute, slide for
+    prismatic); the plant's state is theirs, every other degree of freedom of the scene evolves
+    under MuJoCo alone from its ``qpos0``. The scene's actuators are disabled: amgc's torques
+    enter as ``qfrc_applied`` at the matched joints (effort limits come from the robot model).
+    At construction the scene's joint-space inertia and gravity torques at the robot's ``q = 0``
+    (other joints at ``qpos0``) are compared with the robot model's: a ``UserWarning`` gives
+    the relative difference when it exceeds ``inertia_tolerance`` (``inertia_mismatch``
+    keeps the two numbers). Auto-reset on bad accelerations is disabled: a
     diverging simulation raises :class:`~amgc.errors.DivergenceError` instead of silently
     restarting (MuJoCo's own warning still goes through its handler, by default stdout and
     ``./MUJOCO_LOG.TXT``; ``mujoco.set_mju_user_warning`` redirects it). ``model``
@@ -331,16 +378,27 @@ class MujocoPlant(Plant):
 
     kind = "mujoco"
 
-    def __init__(self, robot: Robot, *, dt: float = 1e-3, **kwargs) -> None:
+    def __init__(self, robot: Robot, *, dt: float = 1e-3, model=None, inertia_tolerance: float = 1e-6,
+                 **kwargs) -> None:
         import mujoco
 
         super().__init__(robot, **kwargs)
         self._mj = mujoco
         h = positive_scalar("dt", dt) / self.substeps
-        self.mjcf = robot_to_mjcf(
-            robot, timestep=h, damping=self.damping + self.friction_viscous, integrator="RK4"
-        )
-        self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        self._qadr = self._vadr = None  # the robot's joints in a user scene (None: generated MJCF)
+        if model is None:
+            self.mjcf = robot_to_mjcf(
+                robot, timestep=h, damping=self.damping + self.friction_viscous, integrator="RK4",
+                contact=self.contact,
+            )
+            self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        else:
+            if self.contact is not None:
+                raise InputError("contact: a user scene (model=) brings its own geoms; expected contact=None")
+            if np.any(self.damping > 0) or np.any(self.friction_viscous > 0):
+                raise InputError("damping: a user scene brings its own joint damping; expected 0 with model=")
+            self.mjcf = None
+            self.model = self._user_model(model)
         self.model.opt.timestep = h
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
@@ -349,18 +407,95 @@ class MujocoPlant(Plant):
         W = mujoco.mjtWarning
         self._bad_warnings = (int(W.mjWARN_BADQPOS), int(W.mjWARN_BADQVEL), int(W.mjWARN_BADQACC))
         self._warning_counts = (0, 0, 0)
-        if self.model.nq != robot.dof or self.model.nv != robot.dof:
+        self.inertia_mismatch: dict[str, float] | None = None
+        if model is not None:
+            self._check_inertia(inertia_tolerance)
+        elif self.model.nq != robot.dof or self.model.nv != robot.dof:
             raise InputError(
                 f"robot: MJCF has nq={self.model.nq}, nv={self.model.nv}, expected {robot.dof}"
             )
+
+    # ------------------------------------------------------------------ user scene (#11)
+    def _user_model(self, model):
+        """A copy of the user's ``MjModel`` (or the compiled MJCF file), actuators disabled,
+        with the robot's joints located by name."""
+        import copy
+        from pathlib import Path
+
+        mj = self._mj
+        if isinstance(model, (str, Path)):
+            path = Path(model)
+            if not path.is_file():
+                raise InputError(f"model: expected an MJCF file or a mujoco.MjModel, got {str(path)!r} (no such file)")
+            try:
+                model = mj.MjModel.from_xml_path(str(path))
+            except Exception as exc:
+                raise InputError(f"model: MuJoCo could not load {str(path)!r}: {exc}") from exc
+        elif isinstance(model, mj.MjModel):
+            model = copy.deepcopy(model)
+        else:
+            raise InputTypeError(f"model: expected an MJCF path or a mujoco.MjModel, got {type(model).__name__}")
+        want = {"revolute": int(mj.mjtJoint.mjJNT_HINGE), "prismatic": int(mj.mjtJoint.mjJNT_SLIDE)}
+        qadr, vadr, missing = [], [], []
+        for joint in self.robot.joints:
+            jid = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, joint.name)
+            if jid < 0:
+                missing.append(joint.name)
+                continue
+            if int(model.jnt_type[jid]) != want[joint.kind]:
+                raise InputError(f"model: joint {joint.name!r} of the scene is not a {joint.kind} joint"
+                                 f" (MuJoCo type {int(model.jnt_type[jid])})")
+            qadr.append(int(model.jnt_qposadr[jid]))
+            vadr.append(int(model.jnt_dofadr[jid]))
+        if missing:
+            names = [mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+            raise UnknownNameError(f"model: the scene has no joints named {missing}; its joints are {names}")
+        self._qadr, self._vadr = np.array(qadr), np.array(vadr)
+        model.opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_ACTUATION)
+        return model
+
+    def _check_inertia(self, tolerance: float) -> None:
+        """Compare the scene's ``M(q)`` and ``G(q)`` at ``q = 0`` with the robot model's."""
+        import warnings
+
+        mj, m = self._mj, self.model
+        d = mj.MjData(m)
+        n = self.dof
+        M_full = np.zeros((m.nv, m.nv))
+        mj.mj_forward(m, d)
+        mj.mj_fullM(m, d, M_full)
+        v = self._vadr
+        M_scene = M_full[np.ix_(v, v)]
+        G_scene = d.qfrc_bias[v].copy()
+        M_ours = self.robot.mass_matrix(np.zeros(n))
+        G_ours = self.robot.gravity_torques(np.zeros(n))
+        dM = float(np.abs(M_scene - M_ours).max() / max(np.abs(M_ours).max(), 1e-300))
+        dG = float(np.abs(G_scene - G_ours).max() / max(np.abs(G_ours).max(), 1e-12))
+        self.inertia_mismatch = {"mass_matrix": dM, "gravity_torque": dG}
+        if max(dM, dG) > tolerance:
+            from amgc.model.urdf import _caller_stacklevel
+
+            warnings.warn(
+                f"mujoco plant: the scene's inertias differ from the robot model {self.robot.name!r}: mass"
+                f" matrix by {dM:.2e}, gravity torques by {dG:.2e} (relative, at q = 0); the controller's"
+                " model is not the plant", stacklevel=_caller_stacklevel())
 
     def _on_reset(self) -> None:
         mj = self._mj
         mj.mj_resetData(self.model, self.data)
         self._warning_counts = (0, 0, 0)
-        self.data.qpos[:] = self._q
-        self.data.qvel[:] = self._dq
+        self._put_state(self.data)
         mj.mj_forward(self.model, self.data)
+
+    def _put_state(self, d, q=None, dq=None) -> None:
+        q = self._q if q is None else q
+        dq = self._dq if dq is None else dq
+        if self._qadr is None:
+            d.qpos[:] = q
+            d.qvel[:] = dq
+        else:
+            d.qpos[self._qadr] = q
+            d.qvel[self._vadr] = dq
 
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         mj, m, d = self._mj, self.model, self.data
@@ -368,17 +503,17 @@ class MujocoPlant(Plant):
         if m.opt.timestep != h:
             m.opt.timestep = h
         # MuJoCo's state is the plant state (in case a caller touched data).
-        d.qpos[:] = self._q
-        d.qvel[:] = self._dq
+        self._put_state(d)
         coulomb = np.any(self.friction_coulomb > 0.0)
+        v = slice(None) if self._vadr is None else self._vadr
         for _ in range(self.substeps):
             if coulomb:
-                d.qfrc_applied[:] = tau - self.friction_coulomb * np.tanh(d.qvel / COULOMB_VELOCITY)
+                d.qfrc_applied[v] = tau - self.friction_coulomb * np.tanh(d.qvel[v] / COULOMB_VELOCITY)
             else:
-                d.qfrc_applied[:] = tau
+                d.qfrc_applied[v] = tau
             mj.mj_step(m, d)
-        self._q[:] = d.qpos
-        self._dq[:] = d.qvel
+        self._q[:] = d.qpos if self._qadr is None else d.qpos[self._qadr]
+        self._dq[:] = d.qvel if self._vadr is None else d.qvel[self._vadr]
         counts = tuple(int(d.warning[w].number) for w in self._bad_warnings)
         if counts != self._warning_counts:
             self._warning_counts = counts
@@ -394,18 +529,58 @@ class MujocoPlant(Plant):
         dq = as_array("dq", dq, (n,))
         tau = self._check_tau(tau)
         s = self._scratch
-        s.qpos[:] = q
-        s.qvel[:] = dq
-        s.qfrc_applied[:] = tau - self.friction_coulomb * np.tanh(dq / COULOMB_VELOCITY)
+        if self._vadr is not None:  # the scene's other degrees of freedom as they are now
+            s.qpos[:], s.qvel[:] = self.data.qpos, self.data.qvel
+        self._put_state(s, q, dq)
+        v = slice(None) if self._vadr is None else self._vadr
+        s.qfrc_applied[v] = tau - self.friction_coulomb * np.tanh(dq / COULOMB_VELOCITY)
         self._mj.mj_forward(self.model, s)
-        return s.qacc.copy()
+        return s.qacc[v].copy()
+
+    def _environment_wrench(self, T_tip, V_tip):
+        """The tip's contact wrench from MuJoCo's constraint forces at the current state under
+        the generalized force of the last step (MuJoCo's soft contact force depends on the
+        applied force; ``mj_forward`` on the scratch data; ``mj_contactForce`` per contact, in the contact
+        frame whose normal points from the tip sphere (geom1) to the plate: the force on the
+        tip is minus the frame's transpose times it)."""
+        mj, s = self._mj, self._scratch
+        s.qpos[:] = self._q
+        s.qvel[:] = self._dq
+        s.qfrc_applied[:] = self.data.qfrc_applied  # the generalized force held over the last step
+        mj.mj_forward(self.model, s)
+        R, p = T_tip[:3, :3], T_tip[:3, 3]
+        f = np.zeros(3)
+        m = np.zeros(3)
+        out = np.zeros(6)
+        for i in range(s.ncon):
+            c = s.contact[i]
+            mj.mj_contactForce(self.model, s, i, out)
+            frame = c.frame.reshape(3, 3)
+            fi = -(frame.T @ out[:3])
+            ti = -(frame.T @ out[3:])
+            f += fi
+            m += ti + np.cross(c.pos - p, fi)
+        W = np.concatenate([R.T @ m, R.T @ f])
+        return W, float(self.contact.normal @ f), self.contact.penetration(p)
 
     def energy(self) -> float:
         s = self._scratch
-        s.qpos[:] = self._q
-        s.qvel[:] = self._dq
+        if self._vadr is not None:
+            s.qpos[:], s.qvel[:] = self.data.qpos, self.data.qvel
+        self._put_state(s)
         self._mj.mj_forward(self.model, s)
         return float(s.energy[0] + s.energy[1])
+
+
+def _check_contact(contact):
+    """``None`` or a :class:`~amgc.sim.contact.ContactSurface`, else :class:`InputTypeError`."""
+    if contact is None:
+        return None
+    from amgc.sim.contact import ContactSurface
+
+    if not isinstance(contact, ContactSurface):
+        raise InputTypeError(f"contact: expected an amgc ContactSurface or None, got {type(contact).__name__}")
+    return contact
 
 
 _PLANTS: dict[str, type[Plant]] = {
@@ -422,8 +597,12 @@ def make_plant(
     damping: np.ndarray | float = 0.0,
     friction_viscous: np.ndarray | float = 0.0,
     friction_coulomb: np.ndarray | float = 0.0,
+    contact=None,
+    plant_model=None,
 ) -> Plant:
     """A plant of ``kind`` (``'native'``, ``'pinocchio'`` or ``'mujoco'``) for ``robot``.
+    ``plant_model`` (MuJoCo only): the user's MJCF scene, a path or a ``mujoco.MjModel``
+    (:class:`MujocoPlant`).
 
     ``dt`` [s] is the control period the MuJoCo plant's ``opt.timestep = dt / substeps`` is
     initialised with (the RK4 plants take ``dt`` per :meth:`Plant.step` only). Other
@@ -436,7 +615,11 @@ def make_plant(
         substeps=substeps, damping=damping,
         friction_viscous=friction_viscous, friction_coulomb=friction_coulomb,
     )
+    if contact is not None:  # issue 16: only then, so free-space plants are built as before
+        kwargs["contact"] = contact
     if cls is MujocoPlant:
-        return MujocoPlant(robot, dt=dt, **kwargs)
+        return MujocoPlant(robot, dt=dt, model=plant_model, **kwargs)
+    if plant_model is not None:
+        raise InputError(f"plant_model: a user scene needs the 'mujoco' plant, got plant {kind!r}")
     positive_scalar("dt", dt)
     return cls(robot, **kwargs)
