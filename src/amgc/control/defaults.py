@@ -88,12 +88,7 @@ def _body_jacobians(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 
 def _home(robot: Robot) -> np.ndarray:
-    cache = robot.__dict__.get("_default_home")
-    if cache is None:
-        cache = default_home(robot)
-        cache.setflags(write=False)
-        object.__setattr__(robot, "_default_home", cache)
-    return cache
+    return default_home(robot)  # cached on the robot
 
 
 def _joint_space_kv(robot: Robot, kappa: float) -> float:

@@ -103,13 +103,19 @@ def _objective(robot: Robot, q: np.ndarray, data, effort: np.ndarray, lo: np.nda
 
 
 def default_home(robot: Robot, *, margin: float = LIMIT_MARGIN, samples: int = 256, seed: int = 0) -> np.ndarray:
-    """A well-conditioned home (n,) [rad or m] inside the joint limits (module docstring).
-
-    Deterministic for a given robot, ``margin``, ``samples`` and ``seed``. The benchmark 4R
+    """A well-conditioned home (n,) [rad or m] inside the joint limits (module docstring), from
+    which the robot's default reference (:func:`amgc.sim.references.default_reference_name`,
+    one period) stays clear of singularities and joint limits: candidates are tried best
+    first until one passes. Deterministic for a given robot, ``margin``, ``samples`` and
+    ``seed``; cached on the (immutable) robot for the default arguments. The benchmark 4R
     (:func:`is_benchmark_4r`) keeps its historical home, the middle of its (infinite) limits:
     zeros."""
     if is_benchmark_4r(robot):
         return np.zeros(robot.dof)
+    defaults = (margin, samples, seed) == (LIMIT_MARGIN, 256, 0)
+    cached = robot.__dict__.get("_home") if defaults else None
+    if cached is not None:
+        return cached.copy()
     from scipy.optimize import minimize
 
     lo, hi = search_box(robot, margin)
@@ -119,13 +125,35 @@ def default_home(robot: Robot, *, margin: float = LIMIT_MARGIN, samples: int = 2
     mid = 0.5 * (lo + hi)
     candidates = np.vstack([mid, lo + (hi - lo) * rng.uniform(size=(samples, robot.dof))])
     scores = np.array([_objective(robot, q, data, effort, lo, hi) for q in candidates])
-    best_q, best = candidates[int(np.argmax(scores))], float(scores.max())
-    for k in np.argsort(-scores)[:3]:
+    order = np.argsort(-scores)
+    refined = []
+    for k in order[:3]:
         res = minimize(lambda q: -_objective(robot, q, data, effort, lo, hi), candidates[k], method="L-BFGS-B",
                        bounds=list(zip(lo, hi)), options={"maxiter": 60})
-        if np.all(np.isfinite(res.x)) and -res.fun > best:
-            best_q, best = np.clip(res.x, lo, hi), -float(res.fun)
-    return np.asarray(best_q, dtype=float)
+        q = np.clip(res.x, lo, hi) if np.all(np.isfinite(res.x)) else candidates[k]
+        refined.append((-float(res.fun) if np.all(np.isfinite(res.x)) else scores[k], q))
+    refined.sort(key=lambda item: -item[0])
+    tried = [q for _, q in refined] + [candidates[k] for k in order[3:12]]
+    home = next((q for q in tried if _reference_ok(robot, q)), tried[0])
+    home = np.asarray(home, dtype=float)
+    if defaults:
+        object.__setattr__(robot, "_home", home.copy())
+    return home
+
+
+def _reference_ok(robot: Robot, q_home: np.ndarray) -> bool:
+    """Whether the robot's default reference from ``q_home`` is executable over one period."""
+    from amgc.errors import WorkspaceError
+    from amgc.sim.references import default_reference_name, make_reference
+
+    try:
+        name = default_reference_name(robot)
+        coarse = {"ode_step": 0.02} if name.endswith("circle") else {}  # a screening grid
+        ref = make_reference(name, robot, q_home=q_home, **coarse)
+        ref.validate(np.linspace(0.0, float(getattr(ref, "period", 10.0)), 101))
+    except WorkspaceError:
+        return False
+    return True
 
 
 __all__ = ["LIMIT_MARGIN", "conditioning", "default_home", "is_benchmark_4r", "reach", "search_box", "task_rows"]
