@@ -211,6 +211,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         result = exc.result
         print(f"amgc simulate: {exc}", file=sys.stderr)
     metrics = result.metrics()
+    metrics["torque_unit"] = result.meta.get("torque_unit", "kN m")  # of the tau_* entries (#11)
     metrics["status"] = result.status
     if result.status != "ok":  # when and why, and over how many samples the metrics are
         metrics.update(diverged_at_s=result.meta.get("diverged_at_s"), cause=result.meta.get("cause"),
@@ -232,12 +233,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(metrics, allow_nan=False))
     else:
-        from amgc.sim.metrics import METRIC_UNITS
+        from amgc.sim.metrics import metric_unit
 
         print(f"{controller.name} on {args.plant} plant, reference {reference.name}, scenario {scenario.name},"
               f" {duration:g} s at {1 / args.dt:g} Hz ({result.meta['wall_time_s']:.1f} s wall)")
         for k, v in metrics.items():
-            unit = METRIC_UNITS.get(k, "")
+            unit = metric_unit(k, metrics.get("torque_unit", "kN m"))
             val = (", ".join("-" if x is None else f"{x:.4g}" for x in v) if isinstance(v, list)
                    else (f"{v:.6g}" if isinstance(v, float) else v))
             print(f"  {k:<18} {val} {unit}")

@@ -248,7 +248,7 @@ def simulate(
         meta={
             "controller": controller.name, "label": label or controller.name, "gains": controller.gains(),
             "plant": plant.kind, "plant_robot": plant.robot.name, "controller_robot": robot.name,
-            "joint_names": robot.joint_names,
+            "joint_names": robot.joint_names, "torque_unit": _torque_unit(robot),
             "reference": reference.name, "dt": dt, "substeps": getattr(plant, "substeps", substeps),
             "duration": duration, "status": status, "message": message, "wall_time_s": wall,
             "torque_limit": None if limit is None else [float(x) if np.isfinite(x) else None for x in limit],
@@ -320,6 +320,13 @@ def _torque_limit(torque_limit, n: int) -> np.ndarray:
 class _Dof:
     def __init__(self, n: int):
         self.dof = n
+
+
+def _torque_unit(robot) -> str:
+    """kN m for the 9.35 t benchmark arm (the paper's unit), N m for every other robot."""
+    from amgc.model.home import is_benchmark_4r
+
+    return "kN m" if is_benchmark_4r(robot) else "N m"
 
 
 def _compiled_run(controller, plant, **kw):

@@ -21,7 +21,12 @@ from amgc.errors import InputError
 
 METRIC_KEYS = ("e_rms_p", "e_max_p", "e_ss_p", "e_iae_p", "e_rms_o", "e_max_o", "tau_rms")
 
-#: Units of each metric key (as printed in tables).
+#: Torque units of the ``tau_*`` metrics and their size in N m: kN m for the 9.35 t benchmark
+#: arm (the paper's), N m for every other robot (``SimulationResult.meta["torque_unit"]``).
+TORQUE_SCALE = {"kN m": 1e3, "N m": 1.0}
+
+#: Units of each metric key (as printed in tables; ``tau_*`` for the benchmark 4R, see
+#: :func:`metric_unit`).
 METRIC_UNITS = {
     "e_rms_p": "m", "e_max_p": "m", "e_ss_p": "m", "e_iae_p": "m s",
     "e_rms_o": "deg", "e_max_o": "deg", "tau_rms": "kN m",
@@ -35,6 +40,7 @@ def tracking_metrics(
     orientation_error_deg: np.ndarray,
     tau: np.ndarray,
     gravity_torque: np.ndarray | None = None,
+    torque_unit: str = "kN m",
 ) -> dict[str, float | list[float]]:
     """docs/BENCHMARK.md §5 metrics from sampled signals.
 
@@ -46,7 +52,12 @@ def tracking_metrics(
     orientation_error_deg : (N,) ``zeta_d - zeta`` (or a geodesic angle) [deg]
     tau : (N, n) applied joint torques [N m]
     gravity_torque : (N, n) ``G(q)`` along the run [N m] (optional; gives ``tau_feedback_rms``)
+    torque_unit : ``"kN m"`` (the benchmark 4R's, default) or ``"N m"``: the unit of the
+        ``tau_*`` entries
     """
+    if torque_unit not in TORQUE_SCALE:
+        raise InputError(f"torque_unit: expected one of {list(TORQUE_SCALE)}, got {torque_unit!r}")
+    ts = TORQUE_SCALE[torque_unit]
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 1 or np.any(np.diff(t) <= 0):
         raise InputError(f"t: expected an increasing (N,) time grid with N >= 1, got shape {t.shape}")
@@ -66,10 +77,16 @@ def tracking_metrics(
         "e_iae_p": float(np.trapezoid(norm_p, t)),
         "e_rms_o": float(np.sqrt(np.mean(abs_o**2))),
         "e_max_o": float(abs_o.max()),
-        "tau_rms": float(np.sqrt(np.mean(tau**2)) / 1e3),
-        "tau_peak": (np.abs(tau).max(axis=0) / 1e3).tolist(),
+        "tau_rms": float(np.sqrt(np.mean(tau**2)) / ts),
+        "tau_peak": (np.abs(tau).max(axis=0) / ts).tolist(),
     }
     if gravity_torque is not None:
         G = as_array("gravity_torque", gravity_torque, tau.shape)
-        out["tau_feedback_rms"] = float(np.sqrt(np.mean((tau - G) ** 2)) / 1e3)
+        out["tau_feedback_rms"] = float(np.sqrt(np.mean((tau - G) ** 2)) / ts)
     return out
+
+
+def metric_unit(key: str, torque_unit: str = "kN m") -> str:
+    """The unit of metric ``key`` when torques are in ``torque_unit``."""
+    unit = METRIC_UNITS.get(key, "")
+    return torque_unit if unit == "kN m" else unit

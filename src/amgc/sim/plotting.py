@@ -19,6 +19,52 @@ import numpy as np
 
 KINDS = ("tracking", "errors", "torques", "diagnostics")
 
+#: Panel labels with units of the controllers' diagnostics (mixed twists: angular part in
+#: rad, rad/s; linear part in m, m/s).
+DIAGNOSTIC_LABELS = {
+    "eta_norm": "‖η_i‖ [rad, m]",
+    "twist_error_norm": "‖V^r_i − V_i‖ [rad/s, m/s]",
+    "required_velocity_error": "‖θ̇^r − θ̇‖ [rad/s]",
+    "lyapunov_body": "V_i (body) [J]",
+    "lyapunov_joint": "V_a,i (joint) [J]",
+    "lyapunov_total": "V total [J]",
+    "lyapunov_adaptive_total": "v_T total [J]",
+    "dthetar_residual": "ξθ̇^r residual [rad/s, m/s]",
+    "power_flow": "p_i [W]",
+    "power_residual": "power residual [W]",
+    "Lhat_norm": "‖L̂_i‖ [kg m²]",
+    "Lhat_min_eig": "λ_min(L̂_i) [kg m²]",
+    "joint_error": "θ_d − θ [rad, m]",
+    "joint_error_norm": "‖θ_d − θ‖ [rad, m]",
+    "position_error": "‖p_d − p‖ [m]",
+    "rotation_error": "rotation error [rad]",
+    "measured_q": "measured θ [rad, m]",
+    "measured_dq": "measured θ̇ [rad/s, m/s]",
+    "bregman": "d_h(L_i, L̂_i) [1]",
+    "riemannian_distance": "d_R(L_i, L̂_i) [1]",
+    "lambda_max_ratio": "λ_max ratio [1]",
+}
+
+
+def diagnostic_label(name: str) -> str:
+    """The panel label (with units) of diagnostic ``name``; distances and ratios on P(4) are
+    dimensionless."""
+    if name in DIAGNOSTIC_LABELS:
+        return DIAGNOSTIC_LABELS[name]
+    return f"{name} [1]" if any(k in name for k in ("d_h", "d_R", "bregman", "lambda", "ratio")) else f"{name} [SI]"
+
+
+def _torque_unit(result) -> tuple[str, float]:
+    """``(unit, N m per unit)`` of a run's torques: kN m for the benchmark 4R, N m otherwise
+    (runs saved before the unit was recorded: kN m)."""
+    unit = result.meta.get("torque_unit", "kN m")
+    return unit, (1e3 if unit == "kN m" else 1.0)
+
+
+def _has_pitch(result) -> bool:
+    """Whether the run's reference defines the 4R's pitch angle ``zeta``."""
+    return result.meta.get("reference") in ("circle", "paper-literal")
+
 
 def _label(result) -> str:
     return result.meta.get("label") or result.meta.get("controller", "run")
@@ -38,11 +84,16 @@ def plot_comparison(results: Sequence, kind: str = "tracking", title: str | None
             for r in results:
                 axes[i].plot(r.t, r.tip_position[:, i], lw=1.0, label=_label(r))
             axes[i].set_ylabel(names[i])
-        zeta, zeta_d = r0.pitch_deg()
-        axes[3].plot(r0.t, zeta_d, "k--", lw=1.2, label="desired")
-        for r in results:
-            axes[3].plot(r.t, r.pitch_deg()[0], lw=1.0, label=_label(r))
-        axes[3].set_ylabel("ζ [deg]")
+        if _has_pitch(r0):
+            zeta, zeta_d = r0.pitch_deg()
+            axes[3].plot(r0.t, zeta_d, "k--", lw=1.2, label="desired")
+            for r in results:
+                axes[3].plot(r.t, r.pitch_deg()[0], lw=1.0, label=_label(r))
+            axes[3].set_ylabel("ζ [deg]")
+        else:  # no pitch angle: the geodesic orientation error
+            for r in results:
+                axes[3].plot(r.t, r.orientation_error_deg, lw=1.0, label=_label(r))
+            axes[3].set_ylabel("orientation error\n(geodesic) [deg]")
         axes[0].legend(loc="best", fontsize=8)
     elif kind == "errors":
         fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
@@ -53,17 +104,19 @@ def plot_comparison(results: Sequence, kind: str = "tracking", title: str | None
             axes[3].plot(r.t, r.orientation_error_deg, lw=1.0, label=_label(r))
         for i in range(3):
             axes[i].set_ylabel(names[i])
-        axes[3].set_ylabel("$e^o$ [deg]")
+        axes[3].set_ylabel("$e^o$ [deg]" if _has_pitch(r0) else "$e^o$ (geodesic) [deg]")
         axes[0].legend(loc="best", fontsize=8)
     elif kind == "torques":
         n = r0.tau.shape[1]
         fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n + 1), sharex=True)
         axes = np.atleast_1d(axes)
+        unit = _torque_unit(r0)[0]
+        names = r0.meta.get("joint_names") or [f"joint{j + 1}" for j in range(n)]
         for r in results:
             for j in range(n):
-                axes[j].plot(r.t, r.tau[:, j] / 1e3, lw=1.0, label=_label(r))
+                axes[j].plot(r.t, r.tau[:, j] / _torque_unit(r)[1], lw=1.0, label=_label(r))
         for j in range(n):
-            axes[j].set_ylabel(f"τ{j + 1} [kN m]")
+            axes[j].set_ylabel(f"τ {names[j]}\n[{unit}]", fontsize=8)
         axes[0].legend(loc="best", fontsize=8)
     else:
         names = [k for k, v in r0.diagnostics.items() if v.ndim <= 2 and v.size]
@@ -84,7 +137,7 @@ def plot_comparison(results: Sequence, kind: str = "tracking", title: str | None
                 else:
                     for c in range(v.shape[1]):
                         ax.plot(r.t[: len(v)], v[:, c], lw=0.9, label=f"{_label(r)} [{c + 1}]")
-            ax.set_ylabel(name, fontsize=8)
+            ax.set_ylabel(diagnostic_label(name), fontsize=8)
         axes[0].legend(loc="best", fontsize=7, ncol=2)
     axes[-1].set_xlabel("t [s]")
     for ax in axes:

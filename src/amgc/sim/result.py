@@ -63,10 +63,13 @@ class SimulationResult:
     def metrics(self) -> dict[str, Any]:
         """docs/BENCHMARK.md §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
-        declares (e.g. ``min_eig_Lhat``)."""
+        declares (e.g. ``min_eig_Lhat``). Torque entries are in ``meta["torque_unit"]``: kN m for
+        the benchmark 4R, N m for every other robot."""
         if len(self.t) == 0:  # stopped before its first sample was recorded
             return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None}
-        m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
+        unit = self.meta.get("torque_unit", "kN m")  # results saved before #11: the 4R's kN m
+        m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque,
+                             torque_unit=unit)
         limit = self.meta.get("torque_limit")
         if limit is not None:  # fraction of ticks with at least one joint at its limit (#11)
             lim = np.array([np.inf if x is None else x for x in np.broadcast_to(np.asarray(limit, dtype=object),
