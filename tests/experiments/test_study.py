@@ -200,7 +200,9 @@ def test_divergent_and_failing_runs_are_rows(tmp_path):
         "run": {"scenario": "nominal", "duration": 0.2},
         "controllers": [
             {"name": "mgc", "gains": {"Kv": {"grid": [1.0, 500.0], "scale": 2000.0}}},
-            {"name": "mgc", "label": "broken", "gains": {"Gamma": [1.0, 2.0]}},  # wrong shape: an error row
+            # a draw the gain layer refuses (negative Gamma) is an error row (a constant one is a spec error)
+            {"name": "mgc", "label": "broken", "gains": {"Gamma": {"distribution": "normal", "mean": -1.0,
+                                                                   "std": 0.01, "scale": 30.0}}},
         ],
     }
     outcome = run_study(parse_spec(doc), tmp_path, workers=0, progress=False)
@@ -427,4 +429,5 @@ def test_shipped_studies_parse(robot):
     for f in files:
         spec = load_spec(f)
         counts[spec.name] = len(plan(spec, robot))
-    assert counts == {"density-mc": 1000, "payload-sweep": 22, "mgc-gain-sweep": 25}
+    assert counts == {"density-mc": 1000, "payload-sweep": 22, "mgc-gain-sweep": 25,
+                      "amgc-random-starts": 300}

@@ -11,11 +11,18 @@ Moving joints off that path (e.g. Panda's fingers) make the model a tree. By def
 locked at their neutral position (``pinocchio.buildReducedModel``, their inertia merged into
 the chain) and listed in a warning; pass ``lock_branches=False`` to get
 :class:`NotASerialChainError` instead.
+
+Mimic joints (``<mimic joint="j1" .../>``: ``q_j2 = multiplier q_j1 + offset``) are a
+constraint amgc's independent-joint chain cannot express: a mimic joint on the chain, or one
+mimicking a chain joint, is refused with :class:`~amgc.errors.UnsupportedFeatureError` naming
+both joints. Off the chain both are locked at neutral with the other branches (Panda's
+fingers), which keeps the constraint.
 """
 
 from __future__ import annotations
 
 import warnings
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +33,7 @@ from amgc.errors import (
     InputTypeError,
     NotASerialChainError,
     UnknownNameError,
+    UnsupportedFeatureError,
     UnsupportedJointError,
     URDFError,
 )
@@ -44,6 +52,33 @@ def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
         chain.append(joint_id)
         joint_id = model.parents[joint_id]
     return chain[::-1]
+
+
+def mimic_joints(path: Path) -> dict[str, str]:
+    """``{mimic joint: the joint it follows}`` declared in the URDF at ``path``."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise URDFError(f"path: could not parse {str(path)!r}: not readable XML ({exc})") from exc
+    if root.tag != "robot":
+        hint = " (an MJCF file? use Robot.from_mjcf / --mjcf)" if root.tag == "mujoco" else ""
+        raise URDFError(f"path: could not parse {str(path)!r}: expected a <robot> root element, got"
+                        f" <{root.tag}>{hint}")
+    out = {}
+    for joint in root.iter("joint"):
+        m = joint.find("mimic")
+        if m is not None:
+            out[joint.get("name", "?")] = m.get("joint", "?")
+    return out
+
+
+def _refuse_mimic_on_chain(path: Path, mimics: dict[str, str], chain_names: list[str]) -> None:
+    on = set(chain_names)
+    for j, leader in mimics.items():
+        if j in on or leader in on:
+            raise UnsupportedFeatureError(
+                f"path: joint {j!r} of {path.name} mimics joint {leader!r} (a coupling constraint);"
+                " amgc models independent joints only: remove the <mimic> tag or make the joint fixed")
 
 
 def _parse(path: str | Path, kind: str, package_dirs=None) -> tuple[Path, pin.Model]:
@@ -88,9 +123,13 @@ def robot_from_urdf(
     armature : motor inertia per joint (scalar or (n,)) [kg m^2 or kg]; default 0.
     gravity : (3,) world gravity; default Pinocchio's ``(0, 0, -9.81)``.
     """
+    given = Path(path)  # readable XML with a <robot> root, checked before Pinocchio's C++ parser
+    mimics = mimic_joints(given) if given.is_file() else {}
     path, model = _parse(path, "URDF", package_dirs)
-    return robot_from_pinocchio(model, tip, lock_branches=lock_branches, armature=armature, gravity=gravity,
-                                name=name or f"{model.name or path.stem}:{tip}", source=path.name)
+    robot = robot_from_pinocchio(model, tip, lock_branches=lock_branches, armature=armature, gravity=gravity,
+                                 name=name or f"{model.name or path.stem}:{tip}", source=path.name)
+    _refuse_mimic_on_chain(path, mimics, list(robot.joint_names))
+    return robot
 
 
 def robot_from_mjcf(

@@ -13,7 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from amgc.errors import ResultFileError
 from amgc.sim.metrics import METRIC_KEYS, tracking_metrics
+
+__all__ = ["STATUSES", "ResultFileError", "SimulationResult"]
 
 
 @dataclass
@@ -31,6 +34,9 @@ class SimulationResult:
     orientation_error_deg : (N,) ``zeta_d - zeta`` for pitch references, else the geodesic
         rotation error angle [deg]
     gravity_torque : (N, n) ``G(q)`` of the controller's model along the run [N m]
+    feedforward_torque : (N, n) ``tau_ff``, the controller's model's inverse dynamics along the
+        desired trajectory [N m] (``None`` for results saved before it was recorded); gives the
+        feedback-effort metrics ``tau_fb_rms``, ``tau_fb_peak`` (docs/BENCHMARK.md §5)
     diagnostics : name -> (N, ...) controller diagnostics per tick
     meta : controller, gains, plant, reference, scenario, dt, status, message, wall time
     """
@@ -48,11 +54,24 @@ class SimulationResult:
     gravity_torque: np.ndarray
     diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    feedforward_torque: np.ndarray | None = None
 
     _ARRAYS = (
         "t", "q", "dq", "q_desired", "dq_desired", "tau", "T_tip", "T_tip_desired",
         "position_error", "orientation_error_deg", "gravity_torque",
     )
+    #: Arrays a result may lack (older files): kept, sliced and saved when present.
+    _OPTIONAL_ARRAYS = ("feedforward_torque",)
+
+    def _present_arrays(self) -> tuple[str, ...]:
+        return self._ARRAYS + tuple(k for k in self._OPTIONAL_ARRAYS if getattr(self, k) is not None)
+
+    def select(self, idx, **meta) -> SimulationResult:
+        """The samples ``idx`` (a slice or index array) of every array and diagnostic, with
+        ``meta`` merged into a copy of the metadata."""
+        kw = {name: getattr(self, name)[idx] for name in self._present_arrays()}
+        return SimulationResult(**kw, diagnostics={k: v[idx] for k, v in self.diagnostics.items()},
+                                meta=dict(self.meta, **meta))
 
     # ------------------------------------------------------------------ numbers
     @property
@@ -66,10 +85,13 @@ class SimulationResult:
         declares (e.g. ``min_eig_Lhat``). Torque entries are in ``meta["torque_unit"]``: kN m for
         the benchmark 4R, N m for every other robot."""
         if len(self.t) == 0:  # stopped before its first sample was recorded
-            return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None}
+            return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None, "tau_fb_rms": None,
+                                                     "tau_fb_peak": None}
         unit = self.meta.get("torque_unit", "kN m")  # results saved before #11: the 4R's kN m
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque,
-                             torque_unit=unit)
+                             self.feedforward_torque, torque_unit=unit)
+        if "contact_task" in self.meta and "contact_normal_force" in self.diagnostics:
+            m.update(self.contact_metrics())
         limit = self.meta.get("torque_limit")
         if limit is not None:  # fraction of ticks with at least one joint at its limit (#11)
             lim = np.array([np.inf if x is None else x for x in np.broadcast_to(np.asarray(limit, dtype=object),
@@ -80,6 +102,21 @@ class SimulationResult:
                 m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
         return m
 
+    def desired_normal_force(self) -> np.ndarray:
+        """``f_d(t)`` (N,) [N] of a contact run (from ``meta["contact_task"]``)."""
+        from amgc.control.force import ForceProfile
+
+        task = self.meta["contact_task"]
+        return np.asarray(ForceProfile(task["force"], task["t_approach"], task["t_ramp_end"] - task["t_approach"])(self.t))
+
+    def contact_metrics(self) -> dict[str, float]:
+        """The contact metrics of :func:`amgc.sim.metrics.contact_metrics` (contact runs only)."""
+        from amgc.sim.metrics import contact_metrics
+
+        task, d = self.meta["contact_task"], self.diagnostics
+        return contact_metrics(self.t, d["contact_normal_force"], self.desired_normal_force(),
+                               self.position_error, d["penetration"], np.asarray(task["normal"]),
+                               task["t_approach"], task["t_ramp_end"])
     def to_pandas(self):
         """The run as a ``pandas.DataFrame``, one row per sample (N rows, index ``t`` [s]).
 
@@ -137,9 +174,7 @@ class SimulationResult:
         if every <= 1:
             return self
         idx = np.unique(np.r_[np.arange(0, len(self.t), int(every)), len(self.t) - 1])
-        kw = {name: getattr(self, name)[idx] for name in self._ARRAYS}
-        meta = dict(self.meta, decimated_every=int(every))
-        return SimulationResult(**kw, diagnostics={k: v[idx] for k, v in self.diagnostics.items()}, meta=meta)
+        return self.select(idx, decimated_every=int(every))
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -148,19 +183,47 @@ class SimulationResult:
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        arrays = {k: getattr(self, k) for k in self._present_arrays()}
         arrays.update({f"diag__{k}": v for k, v in self.diagnostics.items()})
         arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
         np.savez_compressed(path, **arrays)
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "SimulationResult":
-        """Read a result written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            kw = {k: z[k] for k in cls._ARRAYS}
-            diag = {k[len("diag__"):]: z[k] for k in z.files if k.startswith("diag__")}
-            meta = json.loads(str(z["meta_json"]))
+    def load(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by :meth:`save`, checking what it reads: every member
+        present, float arrays of the shapes ``t`` implies, ``t`` increasing, ``meta`` a JSON
+        object whose ``status`` is one of :data:`STATUSES`. Anything else raises
+        :class:`ResultFileError` naming the file and the member."""
+        path = Path(path)
+        try:
+            z = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise ResultFileError(f"{path}: no such result file") from None
+        except (OSError, ValueError, EOFError) as exc:
+            raise ResultFileError(f"{path}: not a result file written by SimulationResult.save ({exc})") from None
+        try:
+            with z:
+                if not hasattr(z, "files"):
+                    raise ResultFileError(f"{path}: expected an .npz archive, got a single array")
+                missing = [k for k in (*cls._ARRAYS, "meta_json") if k not in z.files]
+                if missing:
+                    raise ResultFileError(f"{path}: member {missing[0]!r} missing (expected"
+                                          f" {', '.join(cls._ARRAYS)}, meta_json)")
+                kw = {k: _member(path, z, k) for k in cls._ARRAYS}
+                kw.update({k: _member(path, z, k) for k in cls._OPTIONAL_ARRAYS if k in z.files})
+                diag = {k[len("diag__"):]: _member(path, z, k) for k in z.files if k.startswith("diag__")}
+                meta_raw = z["meta_json"]
+        except ResultFileError:
+            raise
+        except (OSError, ValueError, EOFError, KeyError) as exc:  # a damaged archive member
+            raise ResultFileError(f"{path}: cannot read the archive ({exc})") from None
+        try:
+            meta = json.loads(str(meta_raw))
+        except (json.JSONDecodeError, TypeError) as exc:
+            raise ResultFileError(f"{path}: member 'meta_json': expected a JSON object, got invalid JSON"
+                                  f" ({exc})") from None
+        _check_layout(path, kw, diag, meta)
         return cls(**kw, diagnostics=diag, meta=meta)
 
     # ------------------------------------------------------------------ figures
@@ -170,11 +233,64 @@ class SimulationResult:
         ``kind``: ``"tracking"`` (x, y, z and pitch against desired, Fig. ``Path_track``),
         ``"errors"`` (position components and orientation error, Fig. ``tracking_error``),
         ``"torques"`` (one panel per joint, Fig. ``torques``), or ``"diagnostics"``
-        (controller diagnostics, one panel per signal).
+        (controller diagnostics, one panel per signal), or ``"contact"`` (contact runs: normal
+        force against desired, the path on the surface, the power through the tip port).
         """
+        if kind == "contact":  # contact runs (docs/CONTACT.md)
+            from amgc.sim.contact import plot_contact
+
+            return plot_contact(self)
         from amgc.sim import plotting
 
         return plotting.plot_result(self, kind=kind)
+
+
+#: The run statuses a result may carry.
+STATUSES = ("ok", "diverged")
+
+
+def _member(path: Path, z, key: str) -> np.ndarray:
+    a = z[key]
+    if a.dtype.kind not in "fiu":
+        raise ResultFileError(f"{path}: member {key!r}: expected a float array, got dtype {a.dtype}")
+    return a.astype(float, copy=False)
+
+
+def _check_layout(path: Path, kw: dict, diag: dict, meta) -> None:
+    """Shapes consistent with ``t`` and the joint count; ``meta`` an object with a known status."""
+    t = kw["t"]
+    if t.ndim != 1:
+        raise ResultFileError(f"{path}: member 't': expected shape (N,), got {t.shape}")
+    N = t.size
+    if N > 1 and not np.all(np.diff(t) > 0):
+        raise ResultFileError(f"{path}: member 't': expected increasing sample times")
+    q = kw["q"]
+    if q.ndim != 2 or q.shape[0] != N:
+        raise ResultFileError(f"{path}: member 'q': expected shape ({N}, n) like t, got {q.shape}")
+    n = q.shape[1]
+    shapes = {"dq": (N, n), "q_desired": (N, n), "dq_desired": (N, n), "tau": (N, n), "gravity_torque": (N, n),
+              "T_tip": (N, 4, 4), "T_tip_desired": (N, 4, 4), "position_error": (N, 3),
+              "orientation_error_deg": (N,)}
+    if "feedforward_torque" in kw:
+        shapes["feedforward_torque"] = (N, n)
+    for key, shape in shapes.items():
+        if kw[key].shape != shape:
+            raise ResultFileError(f"{path}: member {key!r}: expected shape {shape}, got {kw[key].shape}")
+    for key, a in diag.items():
+        if a.ndim < 1 or a.shape[0] != N:
+            raise ResultFileError(f"{path}: member 'diag__{key}': expected {N} rows like t, got shape {a.shape}")
+    if not isinstance(meta, dict):
+        raise ResultFileError(f"{path}: member 'meta_json': expected a JSON object, got {type(meta).__name__}")
+    status = meta.get("status", "ok")
+    if status not in STATUSES:
+        raise ResultFileError(f"{path}: member 'meta_json': status expected one of {list(STATUSES)},"
+                              f" got {status!r}")
+    summaries = meta.get("summaries", {})
+    if not isinstance(summaries, dict) or any(
+            not (isinstance(v, (list, tuple)) and len(v) == 2 and v[1] in ("min", "max", "mean"))
+            for v in summaries.values()):
+        raise ResultFileError(f"{path}: member 'meta_json': summaries expected name -> [diagnostic,"
+                              f" min|max|mean], got {summaries!r}"[:300])
 
 
 def _json_default(o):
