@@ -82,12 +82,14 @@ class SimulationResult:
     def metrics(self) -> dict[str, Any]:
         """docs/BENCHMARK.md §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
-        declares (e.g. ``min_eig_Lhat``)."""
+        declares (e.g. ``min_eig_Lhat``). Torque entries are in ``meta["torque_unit"]``: kN m for
+        the benchmark 4R, N m for every other robot."""
         if len(self.t) == 0:  # stopped before its first sample was recorded
             return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None, "tau_fb_rms": None,
                                                      "tau_fb_peak": None}
+        unit = self.meta.get("torque_unit", "kN m")  # results saved before #11: the 4R's kN m
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque,
-                             self.feedforward_torque)
+                             self.feedforward_torque, torque_unit=unit)
         if "contact_task" in self.meta and "contact_normal_force" in self.diagnostics:
             m.update(self.contact_metrics())
         limit = self.meta.get("torque_limit")
