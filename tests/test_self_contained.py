@@ -27,3 +27,12 @@ def test_benchmark_doc_exists_and_covers_its_sections():
     text = (ROOT / "docs" / "BENCHMARK.md").read_text(encoding="utf-8")
     for section in ("§1", "§2", "§3", "§4", "§5", "§6", "§7"):
         assert f"## {section}" in text
+
+
+def test_no_merge_conflict_markers():
+    offenders = []
+    for path in list(_product_files()) + list((ROOT / "tests").rglob("*.py")):
+        for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if line.startswith(("<<<<<<< ", ">>>>>>> ")) or line == "=======":
+                offenders.append(f"{path.relative_to(ROOT)}:{lineno}")
+    assert not offenders, "unresolved merge conflict markers: " + ", ".join(offenders)
