@@ -45,6 +45,7 @@ def tracking_metrics(
     orientation_error_deg: np.ndarray,
     tau: np.ndarray,
     gravity_torque: np.ndarray | None = None,
+    *,
     torque_unit: str = "kN m",
     feedforward_torque: np.ndarray | None = None,
 ) -> dict[str, float | list[float]]:
