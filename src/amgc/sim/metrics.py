@@ -45,8 +45,9 @@ def tracking_metrics(
     orientation_error_deg: np.ndarray,
     tau: np.ndarray,
     gravity_torque: np.ndarray | None = None,
-    torque_unit: str = "kN m",
     feedforward_torque: np.ndarray | None = None,
+    *,
+    torque_unit: str = "kN m",
 ) -> dict[str, float | list[float]]:
     """docs/BENCHMARK.md §5 metrics from sampled signals.
 
