@@ -8,7 +8,12 @@ import pytest
 import amgc
 from amgc.errors import InputError
 from amgc.model.home import conditioning, default_home, search_box
-from amgc.sim.references import PositionCircleReference, default_reference, default_reference_name, make_reference
+from amgc.sim.references import (
+    PositionCircleReference,
+    default_reference,
+    default_reference_name,
+    make_reference,
+)
 
 
 def test_default_home_is_deterministic_inside_the_limits_and_well_conditioned():

@@ -112,7 +112,7 @@ def test_missing_example_robot_data_names_the_test_extra(monkeypatch):
     import site
     import sys
 
-    monkeypatch.setattr(site, "getsitepackages", lambda: [])
+    monkeypatch.setattr(site, "getsitepackages", list)
     monkeypatch.setattr(site, "getusersitepackages", lambda: "")
     monkeypatch.setattr(sys, "path", [])
     with pytest.raises(UnknownNameError, match=r"test extra.*amgc\[test\]"):

@@ -10,6 +10,7 @@ import warnings
 import mujoco
 import numpy as np
 import pytest
+from test_defaults import spread_chain
 
 import amgc
 from amgc.control.registry import make_controller
@@ -18,7 +19,6 @@ from amgc.sim.closed_loop import simulate
 from amgc.sim.mjcf import robot_to_mjcf
 from amgc.sim.plants import MujocoPlant
 from amgc.sim.references import default_reference
-from test_defaults import spread_chain
 
 CONTROLLERS = ("mgc", "amgc", "vdc", "gic", "ctc")
 
