@@ -57,3 +57,20 @@ def test_bad_arguments_give_clear_errors():
     assert "controller: expected one of" in out.stderr
     out = _amgc("simulate", "--reference", "spiral", "--duration", "0.1")
     assert out.returncode == 2 and "expected one of" in out.stderr
+
+
+# ------------------------------------------------------------------ contact scenarios (issue 16)
+def test_simulate_contact_scenario_rejects_an_unknown_controller():
+    r = _amgc("simulate", "--scenario", "plate-press", "--controller", "vdc", "--plant", "mujoco", "--json")
+    assert r.returncode != 0 and "controller" in r.stderr
+
+
+@pytest.mark.slow
+def test_simulate_plate_press_prints_the_contact_metrics(tmp_path):
+    r = _amgc("simulate", "--scenario", "plate-press", "--plant", "mujoco", "--duration", "4.5", "--json",
+              "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    for key in ("f_rms_err", "f_max", "contact_loss_fraction", "e_rms_p_tangential", "penetration_max"):
+        assert key in m
+    assert m["f_rms_err"] < 250.0 and (tmp_path / "contact.png").is_file()
