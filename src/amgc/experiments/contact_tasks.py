@@ -327,11 +327,13 @@ def markdown_table(rows: list[dict]) -> str:
     """The rows of :func:`contact_study` as a Markdown table."""
     head = "| controller | density | status | f_rms_err [N] | f_max [N] | contact loss | e_rms_p_tangential [mm] | penetration_max [mm] |"
     lines = [head, "|---|---|---|---|---|---|---|---|"]
+    def g(r, k, scale=1.0, fmt="{:.3g}"):
+        return "-" if r[k] is None else fmt.format(r[k] * scale)
+
     for r in rows:
-        def g(k, scale=1.0, fmt="{:.3g}"):
-            return "-" if r[k] is None else fmt.format(r[k] * scale)
-        lines.append(f"| {r['controller']} | {r['density']:g} | {r['status']} | {g('f_rms_err')} | {g('f_max', fmt='{:.0f}')}"
-                     f" | {g('contact_loss_fraction')} | {g('e_rms_p_tangential', 1e3)} | {g('penetration_max', 1e3)} |")
+        lines.append(f"| {r['controller']} | {r['density']:g} | {r['status']} | {g(r, 'f_rms_err')}"
+                     f" | {g(r, 'f_max', fmt='{:.0f}')} | {g(r, 'contact_loss_fraction')}"
+                     f" | {g(r, 'e_rms_p_tangential', 1e3)} | {g(r, 'penetration_max', 1e3)} |")
     return "\n".join(lines)
 
 
