@@ -51,7 +51,7 @@ BAD = [
 def test_user_errors_are_one_line_exit_2(argv, match, capsys):
     import re
 
-    code, out, err = _run(capsys, *argv)
+    code, _out, err = _run(capsys, *argv)
     assert code == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
@@ -73,7 +73,7 @@ def test_tune_out_is_checked_before_tuning(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_first_tick_divergence_prints_json_and_writes_out(tmp_path, capsys):
-    code, out, err = _run(capsys, "simulate", "--duration", "2", "--json", "--gains", '{"Kv": 1e12}',
+    code, out, _err = _run(capsys, "simulate", "--duration", "2", "--json", "--gains", '{"Kv": 1e12}',
                           "--out", str(tmp_path / "o"))
     assert code == 3
     doc = json.loads(out.strip().splitlines()[-1])
@@ -114,3 +114,20 @@ def test_random_gains_never_give_a_traceback(gains, controller, capsys):
         assert len(err.strip().splitlines()) == 1, err
     else:
         json.loads(out.strip().splitlines()[-1])  # the metrics, strict JSON
+
+
+@pytest.mark.parametrize("content", ["garbage", "<foo/>", "<robot name='x'><link name='a'/>"])
+def test_a_bad_urdf_is_one_line(content, tmp_path, capsys):
+    f = tmp_path / "bad.urdf"
+    f.write_text(content)
+    code, _, err = _run(capsys, "info", "--urdf", str(f), "--tip", "a")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "could not parse" in err, err
+
+
+def test_study_out_naming_a_file_is_refused(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[study]\nname = "s"\n[run]\nduration = 0.01\n[[controllers]]\nname = "mgc"\n')
+    taken = tmp_path / "taken"
+    taken.write_text("x")
+    code, _, err = _run(capsys, "study", str(spec), "--out", str(taken), "--workers", "0")
+    assert code == 2 and "--out: expected a directory" in err

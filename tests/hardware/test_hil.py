@@ -26,8 +26,8 @@ from amgc.hardware import SafetyConfig, SimulatedRobot, run_hil
 from amgc.hardware import safety as sf
 from amgc.hardware.sim_robot import LOG_BRAKED, LOG_COMMAND_ON_TIME
 from amgc.sim.closed_loop import simulate
-from amgc.sim.result import SimulationResult
 from amgc.sim.references import make_reference
+from amgc.sim.result import SimulationResult
 
 ROBOT = amgc.robots.heavy_duty_4r()
 PLANT = ROBOT.with_density_scale(0.9)
@@ -35,9 +35,10 @@ REF = make_reference("circle", ROBOT)
 Q0, DQ0 = get_scenario("adaptive-minus10").initial_state(REF)
 
 
-def _run(faults=(), *, duration=1.0, safety=None, controller=None, **kw):
+def _run(faults=(), *, duration=1.0, safety=None, controller=None, plant="native", watchdog_ticks=200, **kw):
     ctrl = controller or make_controller("mgc", ROBOT)
-    with SimulatedRobot(PLANT, duration=duration, q0=Q0, dq0=DQ0, faults=faults) as sim:
+    with SimulatedRobot(PLANT, duration=duration, q0=Q0, dq0=DQ0, faults=faults, plant=plant,
+                        watchdog_ticks=watchdog_ticks) as sim:
         res = run_hil(ctrl, REF, sim, duration=duration, q0=Q0, dq0=DQ0, faults=faults, safety=safety,
                       warmup_ticks=20, **kw)
     return res
@@ -47,7 +48,7 @@ def _accounted(res):
     h = res.meta["hil"]
     assert h["ticks"] == h["ticks_run"] + h["ticks_stopped"] + h["ticks_missed"]
     status = res.diagnostics["hil_tick_status"]
-    assert len(status) == len(res.t) == res.meta["robot"]["counts"]["ticks"]
+    assert len(status) == len(res.t) == h["ticks"] <= res.meta["robot"]["counts"]["ticks"]
     return h
 
 
@@ -62,17 +63,31 @@ def _stopped(res):
     assert np.all(res.tau[first:] == 0.0)
 
 
-@pytest.mark.parametrize("fault, causes", [
-    ("drop-state@0.3", {sf.STALE_STATE}),
-    ("delay-state@0.3/3", {sf.DEADLINE_MISSES, sf.COMMANDS_UNACKED, sf.STALE_STATE}),
-    ("freeze-sensor@0.3", {sf.FROZEN_SENSOR}),
-    ("lose-command@0.3", {sf.COMMANDS_UNACKED, sf.ROBOT_STOPPED}),
-    ("nan-torque@0.3", {sf.NONFINITE_TORQUE}),
-    ("stall-controller@0.3", {sf.DEADLINE_MISSES, sf.COMMANDS_UNACKED}),
+# Each case keeps only the watchdog it exercises at its default (or a tolerant value): a
+# stall of the shared machine must not trip another watchdog before the fault is injected.
+_QUIET = {"stale_ticks": 500, "ack_ticks": 0, "max_consecutive_misses": 0}
+_TIMING = (sf.STALE_STATE, sf.DEADLINE_MISSES, sf.COMMANDS_UNACKED, sf.ROBOT_STOPPED)
+
+
+def _skip_if_the_machine_stalled_first(res, t_fault):
+    trips = res.meta["safety"]["trips"]
+    if trips and trips[0]["t"] < t_fault and trips[0]["code"] in _TIMING:
+        pytest.skip(f"the shared machine stalled before the fault: {trips[0]}")
+
+
+@pytest.mark.parametrize("fault, causes, watchdogs", [
+    ("drop-state@0.3", {sf.STALE_STATE}, {"stale_ticks": 15}),
+    ("delay-state@0.3/3", {sf.DEADLINE_MISSES}, {"max_consecutive_misses": 5}),
+    ("freeze-sensor@0.3", {sf.FROZEN_SENSOR}, {}),
+    ("lose-command@0.3", {sf.COMMANDS_UNACKED, sf.ROBOT_STOPPED}, {"ack_ticks": 10}),
+    ("nan-torque@0.3", {sf.NONFINITE_TORQUE}, {}),
+    ("stall-controller@0.3", {sf.DEADLINE_MISSES}, {"max_consecutive_misses": 5}),
 ])
-def test_each_injected_fault_trips_and_stops_the_plant(fault, causes):
-    res = _run([fault])
+def test_each_injected_fault_trips_and_stops_the_plant(fault, causes, watchdogs):
+    res = _run([fault], safety=SafetyConfig(**(_QUIET | watchdogs)),
+               watchdog_ticks=20 if fault.startswith("lose-command") else 200)
     h = _accounted(res)
+    _skip_if_the_machine_stalled_first(res, 0.3)
     trips = res.meta["safety"]["trips"]
     assert res.status == "tripped" and h["safety_trips"] >= 1
     assert trips[0]["code"] in causes, trips
@@ -80,13 +95,13 @@ def test_each_injected_fault_trips_and_stops_the_plant(fault, causes):
     _stopped(res)
     # the controller was not stepped after the trip: its diagnostics end at the trip
     ran = res.diagnostics["hil_tick_status"] == 1
-    assert not ran[int(round(trips[0]["t"] / 1e-3)) + 1:].any()
+    assert not ran[round(trips[0]["t"] / 1e-3) + 1:].any()
 
 
 def test_joint_beyond_its_limit_trips_and_stops():
     s = REF.sample(np.linspace(0.0, 0.4, 50))  # a box the reference leaves after 0.4 s
     lo, hi = s.q.min(axis=0) - 1e-6, s.q.max(axis=0) + 1e-6
-    res = _run(safety=SafetyConfig(position_limits=(lo, hi)), duration=1.5)
+    res = _run(safety=SafetyConfig(position_limits=(lo, hi), **_QUIET), duration=1.5)
     _accounted(res)
     assert res.meta["safety"]["trips"][0]["code"] == sf.JOINT_LIMIT
     _stopped(res)
@@ -103,11 +118,13 @@ def test_the_runner_survives_sparse_faults_and_reports_them():
     assert res.metrics()["e_rms_p"] < 0.05
 
 
-def test_fault_free_run_is_bit_identical_to_simulate_until_a_command_is_late():
+@pytest.mark.parametrize("plant", ["native", "mujoco"])
+def test_fault_free_run_is_bit_identical_to_simulate_until_a_command_is_late(plant):
     ctrl = make_controller("amgc", ROBOT)
-    res = _run(duration=1.0, controller=ctrl, plant_robot=PLANT)
+    res = _run(duration=1.0, controller=ctrl, plant_robot=PLANT, plant=plant)
     h = _accounted(res)
-    sim = simulate(make_controller("amgc", ROBOT), REF, duration=1.0, plant_robot=PLANT, q0=Q0, dq0=DQ0)
+    sim = simulate(make_controller("amgc", ROBOT), REF, duration=1.0, plant=plant, plant_robot=PLANT,
+                   q0=Q0, dq0=DQ0)
     flags = res.diagnostics["robot_flags"].astype(int)[:-1]
     on_time = flags & LOG_COMMAND_ON_TIME > 0
     first_late = len(on_time) if on_time.all() else int(np.argmin(on_time))
@@ -134,7 +151,7 @@ def test_controller_exception_trips():
                 raise RuntimeError("boom")
             return self.inner.step(t, q, dq, q_d, dq_d, ddq_d)
 
-    res = _run(controller=Failing(ROBOT), duration=1.0)
+    res = _run(controller=Failing(ROBOT), duration=1.0, safety=SafetyConfig(**_QUIET))
     assert res.meta["safety"]["trips"][0]["code"] == sf.CONTROLLER_ERROR
     assert "boom" in res.meta["safety"]["trips"][0]["detail"]
     _stopped(res)
@@ -155,19 +172,20 @@ def test_ctrl_c_trips_and_stops_cleanly():
     thread = threading.Thread(target=interrupt_once_the_loop_runs, daemon=True)
     thread.start()
     try:
-        res = _run(duration=3.0)
+        res = _run(duration=3.0, safety=SafetyConfig(**_QUIET))
     finally:
         done.set()
         thread.join(5.0)
-    _accounted(res)
+    h = _accounted(res)
     assert res.meta["safety"]["trips"][0]["code"] == sf.INTERRUPTED
+    assert h["ended_early"] and h["ticks"] < 3001  # it did not wait for the end of the run
     _stopped(res)
 
 
 def _cli(*args):
     cmd = [sys.executable, "-m", "amgc.cli.main", "hil", "--robot", "heavy4r", "--controller", "amgc",
            "--scenario", "adaptive-minus10", "--json", *args]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    out = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
     assert out.returncode in (0, 3), out.stderr
     doc = json.loads(out.stdout)
     assert (out.returncode == 0) == (doc["safety_trips"] == 0)

@@ -31,7 +31,7 @@ docs/ADAPTATION.md). ``"paper"`` is eq. ``M_adapt`` as printed (its estimates ca
 infinity in finite time, e.g. from S1's start).
 
 As for MGC, :meth:`~AdaptiveModularGeometricController.step` runs the compiled tick
-(:func:`amgc.control.fast_mgc.amgc_step_kernel`: the MGC tick with ``M_hat``, the adaptation
+(:func:`amgc.compiled.mgc.amgc_step_kernel`: the MGC tick with ``M_hat``, the adaptation
 diagnostics, then eq. ``M_adapt`` for every body) and
 :meth:`~AdaptiveModularGeometricController.step_reference` the numpy reference; ``L_hat``,
 ``M_hat``, ``L0`` and ``L_true`` are views of the packed buffers. A step the compiled
@@ -313,6 +313,9 @@ class AdaptiveModularGeometricController(ModularGeometricController):
     def _inertia(self, i: int) -> np.ndarray:
         return self.M_hat[i]
 
+    #: ``amgc_step_kernel`` computes this class's ``step_reference`` (control.base.CompiledTick).
+    compiled_tick = ModularGeometricController.compiled_tick
+
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in numpy: the MGC reference tick with ``M_hat`` (eq. ``Fr_ad``), the
         adaptation diagnostics, then :meth:`_adapt` (the reference implementation)."""
@@ -326,15 +329,15 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         port's part): the adaptation diagnostics (compiled helpers) and eq. ``M_adapt`` in numpy
         with the lean exponential step (:func:`_lean_exp_step`; the reference validates every
         matrix)."""
-        from amgc.control import fast_mgc
+        from amgc.compiled import mgc as fast_mgc
 
         n = self.robot.dof
-        if all(fast_mgc._adapt_diagnostics_body(self._P, self._S, n, i) for i in range(n)):
+        if all(fast_mgc.adapt_diagnostics_body(self._P, self._S, n, i) for i in range(n)):
             d = self._diag
             if self.L_true is not None:  # as the kernel does
                 d["lyapunov_adaptive_total"][0] = d["lyapunov_total"][0] + d["bregman"].sum()
             for i in range(n):
-                d["bound_margin"][i] = fast_mgc._bound_margin_body(self._P, self._S, n, i)
+                d["bound_margin"][i] = fast_mgc.bound_margin_body(self._P, self._S, n, i)
             d["projection_distance"][:] = 0.0
             d["projection_active"][:] = 0.0
         else:
@@ -342,7 +345,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         self._adapt(lean=True)
 
     def _kernel_status(self, status: int) -> None:
-        from amgc.control.fast_mgc import ADAPT_FALLBACK
+        from amgc.compiled.core import ADAPT_FALLBACK
 
         if status != ADAPT_FALLBACK:
             super()._kernel_status(status)

@@ -34,7 +34,10 @@ from amgc.control.force import ForceLoopController, ForceProfile, TipForceTask, 
 from amgc.errors import InputError, UnknownNameError
 from amgc.model.robot import Robot
 from amgc.sim.contact import ContactSurface, ForceTorqueSensor
-from amgc.sim.references import PoseCircleReference, _Benchmark4RTaskReference, _make_poses, _rot_x
+from amgc.lie.batch import make_poses as _make_poses
+from amgc.sim.references import Benchmark4RTaskReference as _Benchmark4RTaskReference
+from amgc.sim.references import PoseCircleReference
+from amgc.sim.references import rot_x as _rot_x
 
 
 @dataclass(frozen=True)

@@ -69,10 +69,16 @@ class RunSpec:
     metrics_horizon: float   # metrics are computed on [0, metrics_horizon]
     plant: str
     gains: dict = field(default_factory=dict)
+    variant: str = ""        # "" (the paper's or the package's gains) or "tuned" (amgc tune's)
+
+    @property
+    def row(self) -> str:
+        """The row name: the controller, ``@tuned`` appended for a tuned variant."""
+        return self.controller + (f"@{self.variant}" if self.variant else "")
 
     @property
     def key(self) -> str:
-        return f"{self.reference}/{self.case}/{self.controller}"
+        return f"{self.reference}/{self.case}/{self.row}"
 
 
 def paper_table() -> dict:
@@ -104,20 +110,37 @@ def plan(plant: str = "native", quick: bool = False) -> list[RunSpec]:
                 gains = dict(tuned.get(name, {}).get("gains", {})) if name in ("vdc", "gic", "ctc") else {}
                 gains.update(adaptation_gains(case, name))  # #12
                 specs.append(RunSpec(case, name, ref, horizon, base, plant, gains))
+            specs += _tuned_rows(case, ref, base, plant, tuned)
     return specs
+
+
+# ---- fair benchmark (docs/BENCHMARK.md §7): tuned rows beside the paper-gain rows ----------
+#: Controllers whose gains the paper (or the package) sets, run a second time with the gains
+#: of ``amgc tune`` (VDC, GIC and CTC are only ever run tuned).
+#: The adaptive rows are tuned on S2 with the circle, and run on it only (60 s each).
+TUNED_ROWS = {"nominal": ("mgc",), "adaptive-minus10": ("amgc", "slotine-li", "lee-natural"),
+              "adaptive-plus10": ("amgc", "slotine-li", "lee-natural")}
+
+
+def _tuned_rows(case: str, ref: str, base: float, plant: str, tuned: dict) -> list[RunSpec]:
+    """The ``@tuned`` rows of ``case`` on ``ref`` (those with committed tuned gains)."""
+    if case != "nominal" and ref != "circle":
+        return []
+    return [RunSpec(case, name, ref, base, base, plant, {**tuned[name]["gains"], **adaptation_gains(case, name)},
+                    "tuned") for name in TUNED_ROWS.get(case, ()) if name in tuned]
+# ---- end fair benchmark rows ------------------------------------------------------------------
 
 
 def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> dict[str, Any]:
     """Simulate one :class:`RunSpec`; return its metrics and where its result was saved."""
-    import amgc
     from amgc.control.registry import make_controller
     from amgc.errors import DivergenceError
+    from amgc.experiments.tune import benchmark_reference, benchmark_robot
     from amgc.sim.closed_loop import simulate
-    from amgc.sim.references import make_reference
 
-    robot = amgc.robots.heavy_duty_4r()
+    robot = benchmark_robot()  # one model and reference per process: tau_ff is computed once
     scenario = get_scenario(spec.case)
-    reference = make_reference(spec.reference, robot)
+    reference = benchmark_reference(spec.reference)
     plant_robot = robot.with_density_scale(scenario.density_scale)
     controller = make_controller(spec.controller, robot, **spec.gains)
     q0, dq0 = scenario.initial_state(reference)
@@ -136,7 +159,10 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
     wall = time.perf_counter() - t0
     window = _slice(result, spec.metrics_horizon)
     metrics = window.metrics()
-    out: dict[str, Any] = {**asdict(spec), "key": spec.key, "metrics": metrics, "status": result.status,
+    if "Lhat_min_eig" in window.diagnostics:  # physical consistency of the estimates (L_hat > 0)
+        metrics["consistency_violation_fraction"] = float(np.mean(np.any(window.diagnostics["Lhat_min_eig"] <= 0,
+                                                                          axis=1)))
+    out: dict[str, Any] = {**asdict(spec), "key": spec.key, "row": spec.row, "metrics": metrics, "status": result.status,
                            "message": result.meta.get("message", ""), "gains_used": controller.gains(),
                            "wall_time_s": wall}
     if out_dir is not None:
@@ -150,13 +176,10 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
 
 def _slice(result, horizon: float):
     """The result restricted to ``t <= horizon`` (a view-like copy)."""
-    from amgc.sim.result import SimulationResult
-
     k = int(np.searchsorted(result.t, horizon + 1e-9))
     if k >= len(result.t):
         return result
-    kw = {name: getattr(result, name)[:k] for name in SimulationResult._ARRAYS}
-    return SimulationResult(**kw, diagnostics={n: v[:k] for n, v in result.diagnostics.items()}, meta=dict(result.meta))
+    return result.select(slice(0, k))
 
 
 def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = False, workers: int | None = None,

@@ -147,7 +147,7 @@ def run_hil(
     the robot's counts; diagnostics add ``hil_tick_status``, ``hil_period_us``,
     ``hil_latency_us``, ``measured_q``, ``measured_dq`` and ``tau_commanded``.
     """
-    from amgc.sim.closed_loop import _orientation_errors_deg, _tip_poses_and_gravity
+    from amgc.sim.closed_loop import orientation_errors_deg, tip_poses_and_gravity
 
     if not isinstance(controller, Controller):
         raise InputTypeError(f"controller: expected an amgc Controller, got {type(controller).__name__}")
@@ -192,7 +192,8 @@ def run_hil(
     rec_send, rec_recv, rec_write = (np.zeros(N, dtype=np.int64) for _ in range(3))
     rec_late = np.zeros(N, dtype=bool)
     rec_qm, rec_dqm, rec_tau = (np.full((N, n), np.nan) for _ in range(3))
-    diag_rec: dict[str, np.ndarray] = {}
+    # the diagnostics' records, allocated (and, under mlockall, paged in) before the first tick
+    diag_rec = {name: np.full((N,) + np.shape(value), np.nan) for name, value in controller.diagnostics().items()}
     counts = {"states_out_of_order": 0, "states_skipped_in_read": 0, "stale_reads": 0,
               "injected_nan_torque": 0, "injected_stall_controller": 0}
     dt_ns = round(dt * 1e9)
@@ -200,7 +201,7 @@ def run_hil(
     stale_ns = cfg.stale_ticks * dt_ns
     last_seq, last_fresh, consecutive, stream_end = -1, 0, 0, 0
     aborted = ""
-    tripped = False
+    tripped = ended_early = False
 
     def trip(t, seq, code, detail=""):
         nonlocal tripped
@@ -294,6 +295,9 @@ def run_hil(
                         recording[k] = value
                 if k == N - 1:
                     break
+                if interrupt.flag and state.braked:  # Ctrl-C: end once the arm holds its brakes
+                    ended_early = True
+                    break
     finally:
         wall = time.perf_counter() - wall0
         realtime.restore(rt)
@@ -303,8 +307,13 @@ def run_hil(
             report = {"error": f"{type(exc).__name__}: {exc}"}
     counts["injected_nan_torque"] = draws.counts.get("nan-torque", 0)
     counts["injected_stall_controller"] = draws.counts.get("stall-controller", 0)
+    if ended_early:  # the ticks after the stop were never scheduled
+        N = last_seq + 1
+        rec_status, rec_send, rec_recv, rec_write, rec_late = (
+            a[:N] for a in (rec_status, rec_send, rec_recv, rec_write, rec_late))
     timing = timing_summary(rec_status, rec_send, rec_recv, rec_write, rec_late,
                             counts["states_skipped_in_read"], dt)
+    timing["ended_early"] = ended_early
     timing.update(counts)
     if "flags" in report and len(report["flags"]) > 1:  # the robot's view: commands it did not get in time
         from amgc.hardware.sim_robot import LOG_BRAKED, LOG_COMMAND_ON_TIME
@@ -319,13 +328,13 @@ def run_hil(
 
     # ---- the result: the robot's own log when it gives one
     if "q" in report:
-        K = len(report["q"])
-        q_rec, dq_rec, tau_rec = report["q"], report["dq"], report["tau"]
+        K = min(len(report["q"]), N)
+        q_rec, dq_rec, tau_rec = report["q"][:K], report["dq"][:K], report["tau"][:K]
     else:
         K = last_seq + 1 if last_seq >= 0 else 0
         q_rec, dq_rec, tau_rec = (_hold(a[:K]) for a in (rec_qm, rec_dqm, rec_tau))
     sl = slice(0, K)
-    T_tip, gravity_torque = _tip_poses_and_gravity(robot, q_rec)
+    T_tip, gravity_torque = tip_poses_and_gravity(robot, q_rec)
     T_des = samples.T_tip[sl]
     zeta_d = getattr(samples, "zeta", None)
     period_us = np.full(N, np.nan)
@@ -337,7 +346,7 @@ def run_hil(
                  "hil_latency_us": latency_us[sl], "measured_q": rec_qm[sl], "measured_dq": rec_dqm[sl],
                  "tau_commanded": rec_tau[sl]})
     if "flags" in report:
-        diag["robot_flags"] = report["flags"].astype(float)
+        diag["robot_flags"] = report["flags"][:K].astype(float)
     trips = layer.trips
     status_s = "ok" if not trips and not aborted else "tripped" if trips else "aborted"
     message = (f"safety trip at t = {trips[0].t:.4f} s: {trips[0].cause}"
@@ -346,7 +355,7 @@ def run_hil(
     return SimulationResult(
         t=times[sl], q=q_rec, dq=dq_rec, q_desired=s_q[sl], dq_desired=s_dq[sl], tau=tau_rec,
         T_tip=T_tip, T_tip_desired=T_des, position_error=T_des[:, :3, 3] - T_tip[:, :3, 3],
-        orientation_error_deg=_orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl]),
+        orientation_error_deg=orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl]),
         gravity_torque=gravity_torque, diagnostics=diag,
         meta={
             "controller": controller.name, "label": label or f"{controller.name} (hil)", "gains": controller.gains(),

@@ -34,6 +34,9 @@ class SimulationResult:
     orientation_error_deg : (N,) ``zeta_d - zeta`` for pitch references, else the geodesic
         rotation error angle [deg]
     gravity_torque : (N, n) ``G(q)`` of the controller's model along the run [N m]
+    feedforward_torque : (N, n) ``tau_ff``, the controller's model's inverse dynamics along the
+        desired trajectory [N m] (``None`` for results saved before it was recorded); gives the
+        feedback-effort metrics ``tau_fb_rms``, ``tau_fb_peak`` (docs/BENCHMARK.md §5)
     diagnostics : name -> (N, ...) controller diagnostics per tick
     meta : controller, gains, plant, reference, scenario, dt, status, message, wall time
     """
@@ -51,11 +54,24 @@ class SimulationResult:
     gravity_torque: np.ndarray
     diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    feedforward_torque: np.ndarray | None = None
 
     _ARRAYS = (
         "t", "q", "dq", "q_desired", "dq_desired", "tau", "T_tip", "T_tip_desired",
         "position_error", "orientation_error_deg", "gravity_torque",
     )
+    #: Arrays a result may lack (older files): kept, sliced and saved when present.
+    _OPTIONAL_ARRAYS = ("feedforward_torque",)
+
+    def _present_arrays(self) -> tuple[str, ...]:
+        return self._ARRAYS + tuple(k for k in self._OPTIONAL_ARRAYS if getattr(self, k) is not None)
+
+    def select(self, idx, **meta) -> SimulationResult:
+        """The samples ``idx`` (a slice or index array) of every array and diagnostic, with
+        ``meta`` merged into a copy of the metadata."""
+        kw = {name: getattr(self, name)[idx] for name in self._present_arrays()}
+        return SimulationResult(**kw, diagnostics={k: v[idx] for k, v in self.diagnostics.items()},
+                                meta=dict(self.meta, **meta))
 
     # ------------------------------------------------------------------ numbers
     @property
@@ -66,10 +82,14 @@ class SimulationResult:
     def metrics(self) -> dict[str, Any]:
         """docs/BENCHMARK.md §5 metrics (``e_rms_p`` ... ``tau_rms``, units in :data:`METRIC_UNITS`), plus
         per-joint peak torque, feedback-torque RMS and any scalar summaries the controller
-        declares (e.g. ``min_eig_Lhat``)."""
+        declares (e.g. ``min_eig_Lhat``). Torque entries are in ``meta["torque_unit"]``: kN m for
+        the benchmark 4R, N m for every other robot."""
         if len(self.t) == 0:  # stopped before its first sample was recorded
-            return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None}
-        m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque)
+            return {k: None for k in METRIC_KEYS} | {"tau_peak": None, "tau_feedback_rms": None, "tau_fb_rms": None,
+                                                     "tau_fb_peak": None}
+        unit = self.meta.get("torque_unit", "kN m")  # results saved before #11: the 4R's kN m
+        m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque,
+                             self.feedforward_torque, torque_unit=unit)
         if "contact_task" in self.meta and "contact_normal_force" in self.diagnostics:
             m.update(self.contact_metrics())
         limit = self.meta.get("torque_limit")
@@ -154,9 +174,7 @@ class SimulationResult:
         if every <= 1:
             return self
         idx = np.unique(np.r_[np.arange(0, len(self.t), int(every)), len(self.t) - 1])
-        kw = {name: getattr(self, name)[idx] for name in self._ARRAYS}
-        meta = dict(self.meta, decimated_every=int(every))
-        return SimulationResult(**kw, diagnostics={k: v[idx] for k, v in self.diagnostics.items()}, meta=meta)
+        return self.select(idx, decimated_every=int(every))
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -165,7 +183,7 @@ class SimulationResult:
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        arrays = {k: getattr(self, k) for k in self._present_arrays()}
         arrays.update({f"diag__{k}": v for k, v in self.diagnostics.items()})
         arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
         np.savez_compressed(path, **arrays)
@@ -193,6 +211,7 @@ class SimulationResult:
                     raise ResultFileError(f"{path}: member {missing[0]!r} missing (expected"
                                           f" {', '.join(cls._ARRAYS)}, meta_json)")
                 kw = {k: _member(path, z, k) for k in cls._ARRAYS}
+                kw.update({k: _member(path, z, k) for k in cls._OPTIONAL_ARRAYS if k in z.files})
                 diag = {k[len("diag__"):]: _member(path, z, k) for k in z.files if k.startswith("diag__")}
                 meta_raw = z["meta_json"]
         except ResultFileError:
@@ -252,6 +271,8 @@ def _check_layout(path: Path, kw: dict, diag: dict, meta) -> None:
     shapes = {"dq": (N, n), "q_desired": (N, n), "dq_desired": (N, n), "tau": (N, n), "gravity_torque": (N, n),
               "T_tip": (N, 4, 4), "T_tip_desired": (N, 4, 4), "position_error": (N, 3),
               "orientation_error_deg": (N,)}
+    if "feedforward_torque" in kw:
+        shapes["feedforward_torque"] = (N, n)
     for key, shape in shapes.items():
         if kw[key].shape != shape:
             raise ResultFileError(f"{path}: member {key!r}: expected shape {shape}, got {kw[key].shape}")

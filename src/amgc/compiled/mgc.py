@@ -31,7 +31,7 @@ Layout (why: numba's dispatcher costs ~60-70 ns per array argument and a reshape
 kernel ~25 ns, so a step passes seven arrays and indexes flat buffers by offsets):
 
 - ``P`` (n + 1, :data:`NP`) float64, the constants, built once by :func:`pack`: columns
-  ``0 .. 58`` are :func:`amgc.dynamics.fast.pack_constants` (``T0``, screw, nominal ``M``,
+  ``0 .. 58`` are :func:`amgc.compiled.layout.pack_constants` (``T0``, screw, nominal ``M``,
   armature per body; tip pose and ``A0`` in row ``n``), then per body the gains ``Gamma``
   (6), ``Kv`` (36, row-major), ``Kz`` (36), ``k_a``, ``xi^T xi``, AMGC's ``L0`` (16) and the
   true pseudo-inertia ``L`` (16, diagnostics); row ``n`` holds ``gamma``, ``sigma``, ``dt``,
@@ -55,11 +55,9 @@ reference ``_adapt``, which raises the same :class:`~amgc.lie.pseudo_inertia.Ine
 on overflow). Eigenvalues (``lambda_min(L_hat)``, those of ``L_hat^{-1} L`` through
 ``G^{-1} L G^{-T}``) come from a cyclic Jacobi solver for symmetric 4x4 matrices.
 
-Numba's disk cache is invalidated only when *this* file changes, while the kernels bake in
-constants imported from elsewhere (the column layout of
-:func:`amgc.dynamics.fast.pack_constants`, the small-angle thresholds and series of
-:mod:`amgc.lie`): on import, :func:`_compiled_constants` (cached like the kernels) is compared
-with their current values and every kernel is recompiled if they differ.
+The kernels inline the shared helpers of :mod:`amgc.compiled.spatial` and bake in constants
+of :mod:`amgc.lie`; the package's one fingerprint (:mod:`amgc.compiled.cache`) keeps their
+disk cache consistent with all of them.
 
 Kernels return an integer status and never raise: ``OK`` (0), ``NON_FINITE`` (1) or
 ``BAD_SHAPE`` (2) for inputs (nothing written), ``ADAPT_FALLBACK`` (4, AMGC only): the MGC
@@ -75,27 +73,36 @@ import math
 import numpy as np
 from numba import njit, types
 
-from amgc.dynamics.fast import (
-    BAD_SHAPE,
-    JIT_ENABLED,
-    NON_FINITE,
-    OK,
-    _A0,
-    _IM,
-    _NCOL,
-    _T0,
-    _TIP,
-    _XI,
-    _Z6,
-    _finite,
-    _jit,
-    pack_constants,
+from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK
+from amgc.compiled.core import kernel
+from amgc.compiled.dynamics import finite as _finite
+from amgc.compiled.layout import A0 as _A0
+from amgc.compiled.layout import IM as _IM
+from amgc.compiled.layout import NCOL as _NCOL
+from amgc.compiled.layout import TIP as _TIP
+from amgc.compiled.layout import XI as _XI
+from amgc.compiled.layout import Z6 as _Z6
+from amgc.compiled.inertia import (
+    EXP_OK,
+    adaptation_direction,
+    adaptation_rate,
+    bregman,
+    congruence_sym,
+    relative_eigvals,
+    spatial_store,
+    spd_exp_step,
 )
-from amgc.dynamics.fast import SMALL_ANGLE as _EXP_SMALL_ANGLE
+from amgc.compiled.layout import pack_constants
+from amgc.compiled.linalg import cholesky, eigh4, lower_inverse_T, mm4
+from amgc.compiled.spatial import ad_inv_apply, inertia_apply2, screw_exp
+from amgc.compiled.spatial import bracket as _bracket
+from amgc.compiled.spatial import cross as _cross
 from amgc.lie.inertia_bounds import INSIDE_RTOL as _INSIDE_RTOL
-from amgc.lie.pseudo_inertia import _SERIES_CUTOFF
-from amgc.lie.se3 import _Q_A, _Q_B, _Q_C, Q_SERIES_ANGLE
+from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
+
+_Q_A, _Q_B, _Q_C = Q_SERIES_COEFFS
+_jit = KERNEL
 
 __all__ = [
     "JIT_ENABLED", "OK", "NON_FINITE", "BAD_SHAPE", "ADAPT_FALLBACK", "NP", "BODY_BLOCKS",
@@ -103,8 +110,7 @@ __all__ = [
     "power_flow_kernel",
 ]
 
-#: Status of :func:`amgc_step_kernel`: finish the tick's adaptation on the reference path.
-ADAPT_FALLBACK = 4
+# ADAPT_FALLBACK (amgc.compiled.core): finish the tick's adaptation on the reference path.
 
 #: ``|Y|_F`` up to which the exponential map uses the Taylor series of ``expm(Y/2)``.
 TAYLOR_MAX_NORM = 1.0
@@ -148,21 +154,19 @@ BODY_BLOCKS = (
 )
 #: Blocks after the per-body ones: (name, numbers).
 TAIL_BLOCKS = (("a_T_world_tip", 16), ("d_T_world_tip", 16), ("lyapunov_total", 1),
-               ("power_residual", 1), ("lyapunov_adaptive_total", 1))
+               ("power_residual", 1), ("lyapunov_adaptive_total", 1), ("work4", 132))
 
-_B = {}
-_w = 0
-for _name, _width in BODY_BLOCKS:
-    _B[_name] = _w
-    _w += _width
-_BODY_WIDTH = _w
-_T = {}
-_w = 0
-for _name, _width in TAIL_BLOCKS:
-    _T[_name] = _w
-    _w += _width
-_TAIL_WIDTH = _w
-del _w, _name, _width
+def _offsets(blocks) -> tuple[dict[str, int], int]:
+    """``name -> offset`` of consecutive ``(name, width)`` blocks, and their total width."""
+    offsets, w = {}, 0
+    for name, width in blocks:
+        offsets[name] = w
+        w += width
+    return offsets, w
+
+
+_B, _BODY_WIDTH = _offsets(BODY_BLOCKS)
+_T, _TAIL_WIDTH = _offsets(TAIL_BLOCKS)
 
 # block starts (multiplied by n at run time) as plain ints for numba
 _ACT = _B["a_q"]                 # first block of the actual pass
@@ -180,7 +184,7 @@ _D_LN, _D_LMIN, _D_BREG, _D_DR, _D_LMAX = (
     _B[k] for k in ("Lhat_norm", "Lhat_min_eig", "bregman", "riemannian_distance", "lambda_max_ratio"))
 _LN = _B["L_new"]
 _D_PROJ, _D_MARGIN, _D_PACT = _B["projection_distance"], _B["bound_margin"], _B["projection_active"]
-_T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA = (_T[k] for k, _ in TAIL_BLOCKS)
+_T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA, _T_W4 = (_T[k] for k, _ in TAIL_BLOCKS)
 
 
 def state_size(n: int) -> int:
@@ -241,9 +245,9 @@ def pack(robot, Gamma, Kv, Kz, k_a) -> tuple[np.ndarray, np.ndarray]:
 # ----------------------------------------------------------------------------- signatures
 # Kernels: explicit signatures (compiled at import, the dispatcher is the type check) and
 # ``cache=True``. Helpers: compiled only while a kernel compiles and inlined into it at the
-# LLVM level (``forceinline``, as in amgc.dynamics.fast), not cached themselves (a kernel
+# LLVM level (``forceinline``, :data:`amgc.compiled.core.HELPER`), not cached themselves (a kernel
 # loaded from the cache needs none of them; caching them would only cost time and files).
-_helper = dict(fastmath=False, forceinline=True)
+_helper = HELPER
 _f8 = types.float64
 _i8 = types.int64
 _v = types.Array(_f8, 1, "C")
@@ -255,17 +259,9 @@ _min = types.Array(_f8, 2, "C", readonly=True)
 _Q_A_R = tuple(reversed(_Q_A))
 _Q_B_R = tuple(reversed(_Q_B))
 _Q_C_R = tuple(reversed(_Q_C))
-# x - log(1 + x) = sum_{k>=2} (-1)^k x^k / k, coefficients k = 13 .. 2 (pseudo_inertia)
-_BREGMAN_SERIES = tuple(((-1.0) ** k) / k for k in range(13, 1, -1))
 
 
 # ----------------------------------------------------------------------------- small algebra
-@njit(**_helper)
-def _cross(a0, a1, a2, b0, b1, b2):
-    """``a x b`` as three scalars."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-
-
 @njit(**_helper)
 def _horner(coeffs, x):
     """``sum_k c_k x^k`` with ``coeffs`` highest order first."""
@@ -363,24 +359,8 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
 @njit(**_helper)
 def _x_apply(S, tl, w0, w1, w2, v0, v1, v2):
     """``X W = Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))`` for ``T = (R, p)`` at ``S[tl:tl+16]``."""
-    p0, p1, p2 = S[tl + 3], S[tl + 7], S[tl + 11]
-    c0, c1, c2 = _cross(p0, p1, p2, w0, w1, w2)
-    y0, y1, y2 = v0 - c0, v1 - c1, v2 - c2
-    return (S[tl] * w0 + S[tl + 4] * w1 + S[tl + 8] * w2,
-            S[tl + 1] * w0 + S[tl + 5] * w1 + S[tl + 9] * w2,
-            S[tl + 2] * w0 + S[tl + 6] * w1 + S[tl + 10] * w2,
-            S[tl] * y0 + S[tl + 4] * y1 + S[tl + 8] * y2,
-            S[tl + 1] * y0 + S[tl + 5] * y1 + S[tl + 9] * y2,
-            S[tl + 2] * y0 + S[tl + 6] * y1 + S[tl + 10] * y2)
-
-
-@njit(**_helper)
-def _bracket(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
-    """Lie bracket ``[A, B] = (wa x wb, wa x vb - wb x va)`` (se3.bracket)."""
-    c0, c1, c2 = _cross(a0, a1, a2, b0, b1, b2)
-    d0, d1, d2 = _cross(a0, a1, a2, b3, b4, b5)
-    e0, e1, e2 = _cross(b0, b1, b2, a3, a4, a5)
-    return c0, c1, c2, d0 - e0, d1 - e1, d2 - e2
+    return ad_inv_apply(S[tl], S[tl + 1], S[tl + 2], S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 8],
+                        S[tl + 9], S[tl + 10], S[tl + 3], S[tl + 7], S[tl + 11], w0, w1, w2, v0, v1, v2)
 
 
 # ----------------------------------------------------------------------------- robot passes
@@ -391,48 +371,16 @@ def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
     at ``S[g]`` (``g = n * _ACT`` or ``n * _DES``); base acceleration ``(b0, ..., b5)``; the tip
     pose goes to ``S[tip:tip+16]``.
 
-    Same arithmetic as :func:`amgc.dynamics.fast._fk` and the forward half of
-    :func:`amgc.dynamics.fast._rnea`, on this module's layout. (Offsets are passed as run-time
+    The same helpers as :func:`amgc.compiled.dynamics.fk` (:func:`~amgc.compiled.spatial.screw_exp`)
+    and the forward half of :func:`amgc.compiled.dynamics.rnea`, on this module's layout. (Offsets are passed as run-time
     integers: numba would compile one specialisation per literal argument.)
     """
     for i in range(n):
         tl = g + n * _PTL + 16 * i
         xo = g + n * _PX + 36 * i
         tw = g + n * _PTW + 16 * i
-        qi = S[g + n * _PQ + i]
-        # T_local = T0 exp(xi^ q) (closed form with the same series as fast._fk)
-        w0, w1, w2 = P[i, _XI] * qi, P[i, _XI + 1] * qi, P[i, _XI + 2] * qi
-        u0, u1, u2 = P[i, _XI + 3] * qi, P[i, _XI + 4] * qi, P[i, _XI + 5] * qi
-        t2 = w0 * w0 + w1 * w1 + w2 * w2
-        theta = math.sqrt(t2)
-        if theta < _EXP_SMALL_ANGLE:
-            a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
-            b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
-            c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
-        else:
-            s, co = math.sin(theta), math.cos(theta)
-            a = s / theta
-            b = (1.0 - co) / t2
-            c = (theta - s) / (t2 * theta)
-        e00 = 1.0 + b * (w0 * w0 - t2)
-        e11 = 1.0 + b * (w1 * w1 - t2)
-        e22 = 1.0 + b * (w2 * w2 - t2)
-        e01 = -a * w2 + b * w0 * w1
-        e10 = a * w2 + b * w0 * w1
-        e02 = a * w1 + b * w0 * w2
-        e20 = -a * w1 + b * w0 * w2
-        e12 = -a * w0 + b * w1 * w2
-        e21 = a * w0 + b * w1 * w2
-        wu = w0 * u0 + w1 * u1 + w2 * u2
-        pe0 = u0 + b * (w1 * u2 - w2 * u1) + c * (w0 * wu - t2 * u0)
-        pe1 = u1 + b * (w2 * u0 - w0 * u2) + c * (w1 * wu - t2 * u1)
-        pe2 = u2 + b * (w0 * u1 - w1 * u0) + c * (w2 * wu - t2 * u2)
-        for r in range(3):
-            r0, r1, r2 = P[i, _T0 + 4 * r], P[i, _T0 + 4 * r + 1], P[i, _T0 + 4 * r + 2]
-            S[tl + 4 * r] = r0 * e00 + r1 * e10 + r2 * e20
-            S[tl + 4 * r + 1] = r0 * e01 + r1 * e11 + r2 * e21
-            S[tl + 4 * r + 2] = r0 * e02 + r1 * e12 + r2 * e22
-            S[tl + 4 * r + 3] = r0 * pe0 + r1 * pe1 + r2 * pe2 + P[i, _T0 + 4 * r + 3]
+        (S[tl], S[tl + 1], S[tl + 2], S[tl + 3], S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 7],
+         S[tl + 8], S[tl + 9], S[tl + 10], S[tl + 11]) = screw_exp(P, i, S[g + n * _PQ + i])
         S[tl + 12] = 0.0
         S[tl + 13] = 0.0
         S[tl + 14] = 0.0
@@ -541,22 +489,10 @@ def _body_required_motion(P, S, n, i):
     vd = n * (_DES + _PV) + 6 * i
     ad = n * (_DES + _PA) + 6 * i
     va = n * (_ACT + _PV) + 6 * i
-    c0, c1, c2 = _cross(pe0, pe1, pe2, S[vd], S[vd + 1], S[vd + 2])
-    y0, y1, y2 = S[vd + 3] - c0, S[vd + 4] - c1, S[vd + 5] - c2
-    h0 = e00 * S[vd] + e10 * S[vd + 1] + e20 * S[vd + 2]
-    h1 = e01 * S[vd] + e11 * S[vd + 1] + e21 * S[vd + 2]
-    h2 = e02 * S[vd] + e12 * S[vd + 1] + e22 * S[vd + 2]
-    h3 = e00 * y0 + e10 * y1 + e20 * y2
-    h4 = e01 * y0 + e11 * y1 + e21 * y2
-    h5 = e02 * y0 + e12 * y1 + e22 * y2
-    c0, c1, c2 = _cross(pe0, pe1, pe2, S[ad], S[ad + 1], S[ad + 2])
-    y0, y1, y2 = S[ad + 3] - c0, S[ad + 4] - c1, S[ad + 5] - c2
-    g0 = e00 * S[ad] + e10 * S[ad + 1] + e20 * S[ad + 2]
-    g1 = e01 * S[ad] + e11 * S[ad + 1] + e21 * S[ad + 2]
-    g2 = e02 * S[ad] + e12 * S[ad + 1] + e22 * S[ad + 2]
-    g3 = e00 * y0 + e10 * y1 + e20 * y2
-    g4 = e01 * y0 + e11 * y1 + e21 * y2
-    g5 = e02 * y0 + e12 * y1 + e22 * y2
+    h0, h1, h2, h3, h4, h5 = ad_inv_apply(e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
+                                          S[vd], S[vd + 1], S[vd + 2], S[vd + 3], S[vd + 4], S[vd + 5])
+    g0, g1, g2, g3, g4, g5 = ad_inv_apply(e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
+                                          S[ad], S[ad + 1], S[ad + 2], S[ad + 3], S[ad + 4], S[ad + 5])
     # V^e = Ad_{e^{-1}} V_d - V
     u0, u1, u2 = h0 - S[va], h1 - S[va + 1], h2 - S[va + 2]
     u3, u4, u5 = h3 - S[va + 3], h4 - S[va + 4], h5 - S[va + 5]
@@ -646,25 +582,7 @@ def _body_required_wrench(P, S, n, i):
     vr = n * _VR + 6 * i
     ar = n * _AR + 6 * i
     # (t, f) = M V^r and g = M A^r
-    t0 = t1 = t2 = f0 = f1 = f2 = 0.0
-    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-    for k in range(6):
-        x = S[vr + k]
-        y = S[ar + k]
-        m0, m1, m2 = S[mo + k], S[mo + 6 + k], S[mo + 12 + k]
-        m3, m4, m5 = S[mo + 18 + k], S[mo + 24 + k], S[mo + 30 + k]
-        t0 += m0 * x
-        t1 += m1 * x
-        t2 += m2 * x
-        f0 += m3 * x
-        f1 += m4 * x
-        f2 += m5 * x
-        g0 += m0 * y
-        g1 += m1 * y
-        g2 += m2 * y
-        g3 += m3 * y
-        g4 += m4 * y
-        g5 += m5 * y
+    t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5 = inertia_apply2(S, mo, S, vr, S, ar)
     w0, w1, w2 = S[va], S[va + 1], S[va + 2]
     v0, v1, v2 = S[va + 3], S[va + 4], S[va + 5]
     # - ad_V^T (t, f) = -(t x w + f x v, f x w)
@@ -820,234 +738,18 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
     return OK
 
 
-# ----------------------------------------------------------------------------- 4x4 algebra
-# Kept in registers: a symmetric 4x4 as the 10 numbers of its upper triangle, row by row
-# (s00, s01, s02, s03, s11, s12, s13, s22, s23, s33); a lower-triangular one as
-# (g00, g10, g11, g20, g21, g22, g30, g31, g32, g33); rows as 4-tuples.
+# ----------------------------------------------------------------------------- adaptation
+# AMGC's step of eq. ``M_adapt`` on the pseudo-inertia algebra shared with Lee-Kwon-Park
+# (amgc.compiled.inertia); 4x4 matrices are views of ``S`` (``L_hat``, ``L_new``, the scratch
+# block ``work4``) and of ``P`` (``L0``, ``L_true``).
 @njit(**_helper)
-def _sym_load(S, o):
-    """The symmetric 4x4 at ``S[o:o+16]`` (row-major; upper triangle read)."""
-    return (S[o], S[o + 1], S[o + 2], S[o + 3], S[o + 5], S[o + 6], S[o + 7], S[o + 10], S[o + 11],
-            S[o + 15])
-
-
-@njit(**_helper)
-def _sym_load_p(P, i, c):
-    """The symmetric 4x4 at ``P[i, c:c+16]`` (row-major; upper triangle read)."""
-    return (P[i, c], P[i, c + 1], P[i, c + 2], P[i, c + 3], P[i, c + 5], P[i, c + 6], P[i, c + 7],
-            P[i, c + 10], P[i, c + 11], P[i, c + 15])
-
-
-@njit(**_helper)
-def _sym_store(S, o, a):
-    """Write the symmetric ``a`` (both triangles) to ``S[o:o+16]``."""
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    S[o], S[o + 1], S[o + 2], S[o + 3] = a00, a01, a02, a03
-    S[o + 4], S[o + 5], S[o + 6], S[o + 7] = a01, a11, a12, a13
-    S[o + 8], S[o + 9], S[o + 10], S[o + 11] = a02, a12, a22, a23
-    S[o + 12], S[o + 13], S[o + 14], S[o + 15] = a03, a13, a23, a33
-
-
-@njit(**_helper)
-def _sym_rows(a):
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    return (a00, a01, a02, a03), (a01, a11, a12, a13), (a02, a12, a22, a23), (a03, a13, a23, a33)
-
-
-@njit(**_helper)
-def _dot4(x, y):
-    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3]
-
-
-@njit(**_helper)
-def _upper_of_product(r0, r1, r2, r3, c0, c1, c2, c3):
-    """Upper triangle of the product with rows ``r_k`` (left factor) and columns ``c_k``
-    (right factor), for products known to be symmetric."""
-    return (_dot4(r0, c0), _dot4(r0, c1), _dot4(r0, c2), _dot4(r0, c3), _dot4(r1, c1), _dot4(r1, c2),
-            _dot4(r1, c3), _dot4(r2, c2), _dot4(r2, c3), _dot4(r3, c3))
-
-
-@njit(**_helper)
-def _combine(a, x, b, y):
-    """``a x + b y`` for two 4-tuples."""
-    return a * x[0] + b * y[0], a * x[1] + b * y[1], a * x[2] + b * y[2], a * x[3] + b * y[3]
-
-
-@njit(**_helper)
-def _lower_rows_times(g, m0, m1, m2, m3):
-    """Rows of ``G M`` for the lower-triangular ``g`` and the rows ``m_k`` of ``M``."""
-    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = g
-    r0 = (g00 * m0[0], g00 * m0[1], g00 * m0[2], g00 * m0[3])
-    r1 = _combine(g10, m0, g11, m1)
-    t2 = _combine(g20, m0, g21, m1)
-    r2 = (t2[0] + g22 * m2[0], t2[1] + g22 * m2[1], t2[2] + g22 * m2[2], t2[3] + g22 * m2[3])
-    t3 = _combine(g30, m0, g31, m1)
-    u3 = _combine(g32, m2, g33, m3)
-    r3 = (t3[0] + u3[0], t3[1] + u3[1], t3[2] + u3[2], t3[3] + u3[3])
-    return r0, r1, r2, r3
-
-
-@njit(**_helper)
-def _lower_rows(g):
-    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = g
-    return (g00, 0.0, 0.0, 0.0), (g10, g11, 0.0, 0.0), (g20, g21, g22, 0.0), (g30, g31, g32, g33)
-
-
-@njit(**_helper)
-def _congruence(gi, a):
-    """``Gi A Gi^T`` (symmetric) for the lower-triangular ``gi`` and the symmetric ``a``."""
-    a0, a1, a2, a3 = _sym_rows(a)
-    t0, t1, t2, t3 = _lower_rows_times(gi, a0, a1, a2, a3)
-    h0, h1, h2, h3 = _lower_rows(gi)
-    return _upper_of_product(t0, t1, t2, t3, h0, h1, h2, h3)
-
-
-@njit(**_helper)
-def _cholesky(a):
-    """``(ok, G)``: the lower Cholesky factor of the symmetric ``a``; ``ok`` is ``False`` when
-    ``a`` is not numerically positive definite."""
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if not a00 > 0.0:
-        return False, z
-    g00 = math.sqrt(a00)
-    g10, g20, g30 = a01 / g00, a02 / g00, a03 / g00
-    d = a11 - g10 * g10
-    if not d > 0.0:
-        return False, z
-    g11 = math.sqrt(d)
-    g21 = (a12 - g20 * g10) / g11
-    g31 = (a13 - g30 * g10) / g11
-    d = a22 - g20 * g20 - g21 * g21
-    if not d > 0.0:
-        return False, z
-    g22 = math.sqrt(d)
-    g32 = (a23 - g30 * g20 - g31 * g21) / g22
-    d = a33 - g30 * g30 - g31 * g31 - g32 * g32
-    if not d > 0.0:
-        return False, z
-    return True, (g00, g10, g11, g20, g21, g22, g30, g31, g32, math.sqrt(d))
-
-
-@njit(**_helper)
-def _lower_inverse(g):
-    """Inverse of the lower-triangular ``g`` (lower-triangular)."""
-    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = g
-    h00, h11, h22, h33 = 1.0 / g00, 1.0 / g11, 1.0 / g22, 1.0 / g33
-    h10 = -(g10 * h00) * h11
-    h21 = -(g21 * h11) * h22
-    h20 = -(g20 * h00 + g21 * h10) * h22
-    h32 = -(g32 * h22) * h33
-    h31 = -(g31 * h11 + g32 * h21) * h33
-    h30 = -(g30 * h00 + g31 * h10 + g32 * h20) * h33
-    return h00, h10, h11, h20, h21, h22, h30, h31, h32, h33
-
-
-@njit(**_helper)
-def _jacobi_rotation(app, aqq, apq, arp, arq, asp, asq):
-    """One Jacobi rotation annihilating ``a_pq`` of a symmetric 4x4 (``r``, ``s``: the other
-    two indices; Rutishauser's smaller angle); ``rotated`` is ``False`` (nothing changes, and
-    ``a_pq`` is then dropped) when ``|a_pq|`` is negligible against ``sqrt(|a_pp a_qq|)``."""
-    if apq == 0.0 or apq * apq <= 1e-36 * abs(app * aqq):
-        return app, aqq, arp, arq, asp, asq, False
-    h = aqq - app
-    if abs(apq) * 1e8 < abs(h):
-        # |theta| > 5e7: t^2 < 1e-16, so c = 1/sqrt(1 + t^2) rounds to 1
-        t = apq / h
-        c = 1.0
-        s = t
-    else:
-        # t = sgn(theta) / (|theta| + sqrt(theta^2 + 1)), theta = h / g, g = 2 a_pq, written as
-        # t = +-|g| / d, d = |h| + sqrt(h^2 + g^2), so c = d / rho, s = t c = +-|g| / rho
-        g = 2.0 * apq
-        d = abs(h) + math.sqrt(h * h + g * g)
-        inv = 1.0 / math.sqrt(d * d + g * g)
-        t = abs(g) / d
-        s = abs(g) * inv
-        if (h < 0.0) != (g < 0.0):
-            t = -t
-            s = -s
-        c = d * inv
-    return (app - t * apq, aqq + t * apq, c * arp - s * arq, s * arp + c * arq,
-            c * asp - s * asq, s * asp + c * asq, True)
-
-
-@njit(**_helper)
-def _sym4_eigvals(a):
-    """Eigenvalues (ascending) of the symmetric ``a`` by cyclic Jacobi sweeps until every
-    off-diagonal entry is negligible against its diagonal pair (high relative accuracy for
-    definite matrices)."""
-    a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = a
-    for sweep in range(60):
-        # pair (p, q) and the other indices (r, s): arguments a_pp, a_qq, a_pq, a_rp, a_rq, a_sp, a_sq
-        a00, a11, a02, a12, a03, a13, r1 = _jacobi_rotation(a00, a11, a01, a02, a12, a03, a13)
-        a01 = 0.0 if r1 else a01
-        a00, a22, a01, a12, a03, a23, r2 = _jacobi_rotation(a00, a22, a02, a01, a12, a03, a23)
-        a02 = 0.0 if r2 else a02
-        a00, a33, a01, a13, a02, a23, r3 = _jacobi_rotation(a00, a33, a03, a01, a13, a02, a23)
-        a03 = 0.0 if r3 else a03
-        a11, a22, a01, a02, a13, a23, r4 = _jacobi_rotation(a11, a22, a12, a01, a02, a13, a23)
-        a12 = 0.0 if r4 else a12
-        a11, a33, a01, a03, a12, a23, r5 = _jacobi_rotation(a11, a33, a13, a01, a03, a12, a23)
-        a13 = 0.0 if r5 else a13
-        a22, a33, a02, a03, a12, a13, r6 = _jacobi_rotation(a22, a33, a23, a02, a03, a12, a13)
-        a23 = 0.0 if r6 else a23
-        if not (r1 or r2 or r3 or r4 or r5 or r6):
-            break
-    l0, l1, l2, l3 = a00, a11, a22, a33
-    if l0 > l1:
-        l0, l1 = l1, l0
-    if l2 > l3:
-        l2, l3 = l3, l2
-    if l0 > l2:
-        l0, l2 = l2, l0
-    if l1 > l3:
-        l1, l3 = l3, l1
-    if l1 > l2:
-        l1, l2 = l2, l1
-    return l0, l1, l2, l3
-
-
-@njit(**_helper)
-def _bregman_term(lam):
-    """``lambda - 1 - log(lambda)`` with the series near 1 (pseudo_inertia's)."""
-    x = lam - 1.0
-    if abs(x) < _SERIES_CUTOFF:
-        acc = 0.0
-        for ck in _BREGMAN_SERIES:
-            acc = acc * x + ck
-        return acc * x * x
-    return x - math.log1p(x)
-
-
-@njit(**_helper)
-def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
-    """``sym(hat(a)^T hat(b))`` for twists ``a``, ``b`` (4x4 hats):
-    ``[[(wa.wb) 1 - (wb wa^T + wa wb^T)/2, (vb x wa + va x wb)/2], [sym., va.vb]]``."""
-    ww = a0 * b0 + a1 * b1 + a2 * b2
-    c0, c1, c2 = _cross(b3, b4, b5, a0, a1, a2)
-    d0, d1, d2 = _cross(a3, a4, a5, b0, b1, b2)
-    return (ww - b0 * a0, -0.5 * (b0 * a1 + a0 * b1), -0.5 * (b0 * a2 + a0 * b2), 0.5 * (c0 + d0),
-            ww - b1 * a1, -0.5 * (b1 * a2 + a1 * b2), 0.5 * (c1 + d1),
-            ww - b2 * a2, 0.5 * (c2 + d2),
-            a3 * b3 + a4 * b4 + a5 * b5)
-
-
-@njit(**_helper)
-def _adaptation_direction(S, n, i):
-    """``Lcal_hat_i`` (``amgc.adaptation_direction``):
-    ``sym(s_hat^T A_hat^r) - sym((ad_V s)_hat^T V_hat^r)``, ``s = V^r - V``."""
-    va = n * (_ACT + _PV) + 6 * i
-    vr = n * _VR + 6 * i
-    ar = n * _AR + 6 * i
-    s0, s1, s2 = S[vr] - S[va], S[vr + 1] - S[va + 1], S[vr + 2] - S[va + 2]
-    s3, s4, s5 = S[vr + 3] - S[va + 3], S[vr + 4] - S[va + 4], S[vr + 5] - S[va + 5]
-    u0, u1, u2, u3, u4, u5 = _bracket(S[va], S[va + 1], S[va + 2], S[va + 3], S[va + 4], S[va + 5],
-                                      s0, s1, s2, s3, s4, s5)
-    x = _sym_hat_product(s0, s1, s2, s3, s4, s5, S[ar], S[ar + 1], S[ar + 2], S[ar + 3], S[ar + 4], S[ar + 5])
-    y = _sym_hat_product(u0, u1, u2, u3, u4, u5, S[vr], S[vr + 1], S[vr + 2], S[vr + 3], S[vr + 4], S[vr + 5])
-    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3], x[4] - y[4], x[5] - y[5], x[6] - y[6],
-            x[7] - y[7], x[8] - y[8], x[9] - y[9])
+def _work4(S, n):
+    """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
+    ``Git``, ``D``, ``A`` (4, 4) and ``mu`` (4,)."""
+    o = n * _BODY_WIDTH + _T_W4
+    return (S[o:o + 64].reshape((4, 4, 4)), S[o + 64:o + 80].reshape((4, 4)),
+            S[o + 80:o + 96].reshape((4, 4)), S[o + 96:o + 112].reshape((4, 4)),
+            S[o + 112:o + 128].reshape((4, 4)), S[o + 128:o + 132])
 
 
 @njit(**_helper)
@@ -1057,8 +759,9 @@ def _adapt_diagnostics_body(P, S, n, i):
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
-    (those of ``G^{-1} L G^{-T}``, ``L_hat = G G^T``). ``False``: the reference must decide
-    (not finite, or ``lambda_min > 0`` but the Cholesky factorisation fails)."""
+    (:func:`~amgc.compiled.inertia.relative_eigvals` with the Cholesky factor of ``L_hat``).
+    ``False``: the reference must decide (not finite, or ``lambda_min > 0`` but the Cholesky
+    factorisation fails)."""
     lh = n * _LH + 16 * i
     ss = 0.0
     for k in range(16):
@@ -1066,10 +769,15 @@ def _adapt_diagnostics_body(P, S, n, i):
         ss += x * x
     if not math.isfinite(ss):
         return False
-    L = _sym_load(S, lh)
-    l0, l1, l2, l3 = _sym4_eigvals(L)
-    if not math.isfinite(l0 + l3):  # overflow in the rotations: let the reference decide
-        return False
+    S4, G, Git, D, A, mu = _work4(S, n)
+    L = S[lh:lh + 16].reshape((4, 4))
+    for r in range(4):
+        for c in range(4):
+            A[r, c] = 0.5 * (L[r, c] + L[c, r])
+    eigh4(A, mu, G, False)
+    l0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+    if not math.isfinite(l0 + max(max(mu[0], mu[1]), max(mu[2], mu[3]))):
+        return False  # overflow in the rotations: let the reference decide
     S[n * _D_LN + i] = math.sqrt(ss)
     S[n * _D_LMIN + i] = l0
     if P[n, _HAS_TRUE] == 0.0:
@@ -1079,22 +787,16 @@ def _adapt_diagnostics_body(P, S, n, i):
         S[n * _D_DR + i] = math.inf
         S[n * _D_LMAX + i] = math.inf
         return True
-    ok, G = _cholesky(L)
-    if not ok:
+    if not cholesky(L, G):
         return False
-    m0, m1, m2, m3 = _sym4_eigvals(_congruence(_lower_inverse(G), _sym_load_p(P, i, _LT + 0 * i)))
-    same = True
-    for k in range(16):
-        if P[i, _LT + k] != S[lh + k]:
-            same = False
-    if same:
-        S[n * _D_BREG + i] = 0.0
-    else:
-        S[n * _D_BREG + i] = P[n, _GAMMA] * (_bregman_term(m0) + _bregman_term(m1)
-                                             + _bregman_term(m2) + _bregman_term(m3))
+    lower_inverse_T(G, Git)
+    Lt = P[i, _LT:_LT + 16].reshape((4, 4))
+    relative_eigvals(Lt, Git, S4, mu)
+    m0, m1, m2, m3 = mu[0], mu[1], mu[2], mu[3]
+    S[n * _D_BREG + i] = bregman(Lt, L, Git, P[n, _GAMMA], S4, mu)  # 0.0 when L_hat = L
     g0, g1, g2, g3 = math.log(m0), math.log(m1), math.log(m2), math.log(m3)
     S[n * _D_DR + i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3)
-    S[n * _D_LMAX + i] = m3
+    S[n * _D_LMAX + i] = max(max(m0, m1), max(m2, m3))
     return True
 
 
@@ -1103,96 +805,42 @@ def _adapt_body(P, S, n, i):
     """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
 
-    ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``, then ``"exp"``:
-    ``L_new = Exp_{L_hat}(dt D) = G expm(Y) G^T`` with ``Y = dt G^{-1} D G^{-T}`` and
-    ``L_hat = G G^T``, as the Gram matrix ``C C^T``, ``C = G expm(Y/2)`` (Taylor series in
-    Horner form, ``|Y|_F <= 1``), or ``"euler"``: ``L_new = L_hat + dt D``. ``False``: the
-    reference must take this step (Cholesky failure, large or non-finite ``Y``)."""
+    ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``
+    (:func:`~amgc.compiled.inertia.adaptation_rate`), then ``"exp"``:
+    ``L_new = Exp_{L_hat}(dt D)`` by :func:`~amgc.compiled.inertia.spd_exp_step` with the
+    Cholesky factor ``L_hat = G G^T`` and its series while ``|X|_F <= TAYLOR_MAX_NORM``, or
+    ``"euler"``: ``L_new = L_hat + dt sym(D)``. ``False``: the reference must take this step
+    (Cholesky failure, a large or non-finite step)."""
     lh = n * _LH + 16 * i
-    L = _sym_load(S, lh)
-    L0 = _sym_load_p(P, i, _L0 + 0 * i)
-    l0, l1, l2, l3 = _sym_rows(L)
-    c0, c1, c2, c3 = _sym_rows(_adaptation_direction(S, n, i))
-    # rows of W = L Lcal, then D = W L (upper; symmetric up to round-off)
-    w0 = (_dot4(l0, c0), _dot4(l0, c1), _dot4(l0, c2), _dot4(l0, c3))
-    w1 = (_dot4(l1, c0), _dot4(l1, c1), _dot4(l1, c2), _dot4(l1, c3))
-    w2 = (_dot4(l2, c0), _dot4(l2, c1), _dot4(l2, c2), _dot4(l2, c3))
-    w3 = (_dot4(l3, c0), _dot4(l3, c1), _dot4(l3, c2), _dot4(l3, c3))
-    LLL = _upper_of_product(w0, w1, w2, w3, l0, l1, l2, l3)
-    gamma, sigma, dt = P[n, _GAMMA], P[n, _SIGMA], P[n, _DT]
-    d00, d01, d02, d03, d11, d12, d13, d22, d23, d33 = (
-        LLL[0] / gamma - sigma * (L[0] - L0[0]), LLL[1] / gamma - sigma * (L[1] - L0[1]),
-        LLL[2] / gamma - sigma * (L[2] - L0[2]), LLL[3] / gamma - sigma * (L[3] - L0[3]),
-        LLL[4] / gamma - sigma * (L[4] - L0[4]), LLL[5] / gamma - sigma * (L[5] - L0[5]),
-        LLL[6] / gamma - sigma * (L[6] - L0[6]), LLL[7] / gamma - sigma * (L[7] - L0[7]),
-        LLL[8] / gamma - sigma * (L[8] - L0[8]), LLL[9] / gamma - sigma * (L[9] - L0[9]))
     ln = n * _LN + 16 * i
+    L = S[lh:lh + 16].reshape((4, 4))
+    L_new = S[ln:ln + 16].reshape((4, 4))
+    S4, G, Git, D, A, mu = _work4(S, n)
+    adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
+    adaptation_rate(L, A, P[i, _L0:_L0 + 16].reshape((4, 4)), P[n, _GAMMA], P[n, _SIGMA], G, D)
+    dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
-        _sym_store(S, ln, (L[0] + dt * d00, L[1] + dt * d01, L[2] + dt * d02, L[3] + dt * d03,
-                           L[4] + dt * d11, L[5] + dt * d12, L[6] + dt * d13, L[7] + dt * d22,
-                           L[8] + dt * d23, L[9] + dt * d33))
+        for r in range(4):
+            for c in range(4):
+                L_new[r, c] = L[r, c] + dt * (0.5 * (D[r, c] + D[c, r]))
         return True
-    ok, G = _cholesky(L)
-    if not ok:
+    if not cholesky(L, G):
         return False
-    Y = _congruence(_lower_inverse(G), (d00, d01, d02, d03, d11, d12, d13, d22, d23, d33))
-    y00, y01, y02, y03, y11, y12, y13, y22, y23, y33 = Y
-    ny = math.sqrt(y00 * y00 + y11 * y11 + y22 * y22 + y33 * y33
-                   + 2.0 * (y01 * y01 + y02 * y02 + y03 * y03 + y12 * y12 + y13 * y13 + y23 * y23))
-    ny *= dt
-    if not ny <= TAYLOR_MAX_NORM:  # also catches NaN
-        return False
-    if P[n, _PROJECT] != 0.0 and ny > 2.0 * math.log(P[n, _BOUND]):  # law="bounded": the step cap
-        return False
-    # X = Y/2 = (dt/2) G^{-1} D G^{-T}; expm(X) = I + X (I + X/2 (I + ... (I + X/m))) with the
-    # degree m of the first neglected term |X|^(m+1)/(m+1)! below 1e-17
-    h = 0.5 * dt
-    X = (h * y00, h * y01, h * y02, h * y03, h * y11, h * y12, h * y13, h * y22, h * y23, h * y33)
-    x0, x1, x2, x3 = _sym_rows(X)
-    nx = 0.5 * ny
-    m = 1
-    bound = 0.5 * nx * nx
-    while bound > 1e-17 and m < 30:
-        m += 1
-        bound *= nx / (m + 1)
-    B = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0)
-    for k in range(m, 0, -1):
-        b0, b1, b2, b3 = _sym_rows(B)
-        XB = _upper_of_product(x0, x1, x2, x3, b0, b1, b2, b3)  # X B (commuting, symmetric)
-        f = 1.0 / k
-        B = (1.0 + f * XB[0], f * XB[1], f * XB[2], f * XB[3], 1.0 + f * XB[4], f * XB[5], f * XB[6],
-             1.0 + f * XB[7], f * XB[8], 1.0 + f * XB[9])
-    # C = G expm(Y/2), L_new = C C^T
-    b0, b1, b2, b3 = _sym_rows(B)
-    r0, r1, r2, r3 = _lower_rows_times(G, b0, b1, b2, b3)
-    _sym_store(S, ln, _upper_of_product(r0, r1, r2, r3, r0, r1, r2, r3))
-    return True
+    lower_inverse_T(G, Git)
+    # law="bounded" (#12): no step longer than 2 log c (d_R), the reference takes it
+    cap = min(TAYLOR_MAX_NORM, 2.0 * math.log(P[n, _BOUND])) if P[n, _PROJECT] != 0.0 else TAYLOR_MAX_NORM
+    return spd_exp_step(G, Git, D, dt, cap, False, S4, mu, L_new) == EXP_OK
 
 
 @njit(**_helper)
 def _commit_estimate(S, n, i):
-    """``L_hat_i <- L_new`` and ``M_hat_i = f^{-1}(L_hat_i) = [[tr(Sigma) 1 - Sigma, h^],
-    [h^T, m 1]]`` (``pseudo_inertia.spatial_from_pseudo``; paper §4)."""
+    """``L_hat_i <- L_new`` and ``M_hat_i = f^{-1}(L_hat_i)``
+    (:func:`~amgc.compiled.inertia.spatial_store`; paper §4)."""
     lh = n * _LH + 16 * i
     ln = n * _LN + 16 * i
-    mo = n * _M + 36 * i
     for k in range(16):
         S[lh + k] = S[ln + k]
-    tr = S[lh] + S[lh + 5] + S[lh + 10]
-    for r in range(3):
-        for c in range(3):
-            S[mo + 6 * r + c] = (tr if r == c else 0.0) - S[lh + 4 * min(r, c) + max(r, c)]
-    h0, h1, h2, m = S[lh + 3], S[lh + 7], S[lh + 11], S[lh + 15]
-    # upper right hat(h), lower left hat(h)^T, lower right m 1
-    S[mo + 3], S[mo + 4], S[mo + 5] = 0.0, -h2, h1
-    S[mo + 9], S[mo + 10], S[mo + 11] = h2, 0.0, -h0
-    S[mo + 15], S[mo + 16], S[mo + 17] = -h1, h0, 0.0
-    S[mo + 18], S[mo + 19], S[mo + 20] = 0.0, h2, -h1
-    S[mo + 24], S[mo + 25], S[mo + 26] = -h2, 0.0, h0
-    S[mo + 30], S[mo + 31], S[mo + 32] = h1, -h0, 0.0
-    for r in range(3):
-        for c in range(3):
-            S[mo + 6 * (3 + r) + 3 + c] = m if r == c else 0.0
+    spatial_store(S[lh:lh + 16].reshape((4, 4)), S, n * _M + 36 * i)
 
 
 # ----------------------------------------------------------------------------- bounded law (#12)
@@ -1200,17 +848,29 @@ def _commit_estimate(S, n, i):
 # estimates (diagnostics) and the projection of the new ones (law="bounded"), in whitened
 # coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T.
 @njit(**_helper)
-def _whitened(P, S, n, i, o):
-    """``(G0, Z)`` for the symmetric 4x4 at ``S[o:o+16]`` and body ``i``'s ``L0``."""
-    _ok, G0 = _cholesky(_sym_load_p(P, i, _L0 + 0 * i))  # L0 is SPD (validated)
-    return G0, _congruence(_lower_inverse(G0), _sym_load(S, o))
+def _whitened(P, S, n, i, o, Z):
+    """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` at ``S[o:o+16]`` and
+    body ``i``'s ``L0 = G0 G0^T``; ``G0`` and ``G0^{-T}`` left in the ``work4`` block's ``G``,
+    ``Git`` (``D`` used as scratch)."""
+    S4, G, Git, D, A, mu = _work4(S, n)
+    cholesky(P[i, _L0:_L0 + 16].reshape((4, 4)), G)  # L0 is SPD (validated)
+    lower_inverse_T(G, Git)
+    congruence_sym(Git, S[o:o + 16].reshape((4, 4)), Z, D)
+    for r in range(4):
+        for c in range(r + 1, 4):
+            v = 0.5 * (Z[r, c] + Z[c, r])
+            Z[r, c] = v
+            Z[c, r] = v
 
 
 @njit(**_helper)
 def _bound_margin_body(P, S, n, i):
     """``log c - max_j |log z_j|`` of the current ``L_hat_i`` (``inertia_bounds.bound_margin``)."""
-    _G0, Z = _whitened(P, S, n, i, n * _LH + 16 * i)
-    z0, _z1, _z2, z3 = _sym4_eigvals(Z)
+    S4, G, Git, D, A, mu = _work4(S, n)
+    _whitened(P, S, n, i, n * _LH + 16 * i, A)
+    eigh4(A, mu, S4[0], False)
+    z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+    z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
     if not z0 > 0.0:
         return -math.inf
     return math.log(P[n, _BOUND]) - max(abs(math.log(z0)), abs(math.log(z3)))
@@ -1223,41 +883,33 @@ def _project_body(P, S, n, i):
     distance moved into the ``projection_distance`` block. ``False``: non-finite numbers."""
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
-    G0, Z = _whitened(P, S, n, i, ln)
-    z0, _z1, _z2, z3 = _sym4_eigvals(Z)
+    S4, G, Git, D, A, mu = _work4(S, n)
+    _whitened(P, S, n, i, ln, A)
+    U = S4[0]
+    eigh4(A, mu, U, True)
+    z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+    z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
     if not math.isfinite(z0 + z3):
         return False
     lo, hi = 1.0 / c, c
     if z0 >= (1.0 - _INSIDE_RTOL) * lo and z3 <= (1.0 + _INSIDE_RTOL) * hi:
         return True
-    z00, z01, z02, z03, z11, z12, z13, z22, z23, z33 = Z
-    A = np.empty((4, 4))
-    A[0, 0], A[0, 1], A[0, 2], A[0, 3] = z00, z01, z02, z03
-    A[1, 0], A[1, 1], A[1, 2], A[1, 3] = z01, z11, z12, z13
-    A[2, 0], A[2, 1], A[2, 2], A[2, 3] = z02, z12, z22, z23
-    A[3, 0], A[3, 1], A[3, 2], A[3, 3] = z03, z13, z23, z33
-    w, U = np.linalg.eigh(A)
     euler = P[n, _EULER] != 0.0
-    if not (euler or w[0] > 0.0):
+    if not (euler or z0 > 0.0):
         return False  # an exp step is SPD: let the reference decide
     dist = 0.0
     for k in range(4):
-        wc = min(max(w[k], lo), hi)
-        dist += (w[k] - wc) ** 2 if euler else math.log(w[k] / wc) ** 2
+        wc = min(max(mu[k], lo), hi)
+        dist += (mu[k] - wc) ** 2 if euler else math.log(mu[k] / wc) ** 2
         for r in range(4):
             U[r, k] *= math.sqrt(wc)
     # C = G0 U sqrt(clip(w)), P(L) = C C^T
-    g00, g10, g11, g20, g21, g22, g30, g31, g32, g33 = G0
-    r0 = (g00 * U[0, 0], g00 * U[0, 1], g00 * U[0, 2], g00 * U[0, 3])
-    r1 = (g10 * U[0, 0] + g11 * U[1, 0], g10 * U[0, 1] + g11 * U[1, 1], g10 * U[0, 2] + g11 * U[1, 2],
-          g10 * U[0, 3] + g11 * U[1, 3])
-    r2 = (g20 * U[0, 0] + g21 * U[1, 0] + g22 * U[2, 0], g20 * U[0, 1] + g21 * U[1, 1] + g22 * U[2, 1],
-          g20 * U[0, 2] + g21 * U[1, 2] + g22 * U[2, 2], g20 * U[0, 3] + g21 * U[1, 3] + g22 * U[2, 3])
-    r3 = (g30 * U[0, 0] + g31 * U[1, 0] + g32 * U[2, 0] + g33 * U[3, 0],
-          g30 * U[0, 1] + g31 * U[1, 1] + g32 * U[2, 1] + g33 * U[3, 1],
-          g30 * U[0, 2] + g31 * U[1, 2] + g32 * U[2, 2] + g33 * U[3, 2],
-          g30 * U[0, 3] + g31 * U[1, 3] + g32 * U[2, 3] + g33 * U[3, 3])
-    _sym_store(S, ln, _upper_of_product(r0, r1, r2, r3, r0, r1, r2, r3))
+    C = S4[1]
+    mm4(G, U, C)
+    L_new = S[ln:ln + 16].reshape((4, 4))
+    for r in range(4):
+        for q in range(4):
+            L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
     S[n * _D_PROJ + i] = math.sqrt(dist)  # d_R moved ("exp"), |.|_0 moved ("euler")
     S[n * _D_PACT + i] = 1.0
     return True
@@ -1280,7 +932,7 @@ def _bounded_estimates(P, S, n):
 
 
 # ----------------------------------------------------------------------------- kernels
-@njit(_i8(_m, _v, _vin, _vin, _vin, _vin, _vin), **_jit)
+@kernel(TICK)
 def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick (``ModularGeometricController.step_reference``): actual pass, desired
     pass with gravity as base acceleration, body modules (``V^r``, ``A^r``), joint modules
@@ -1288,7 +940,7 @@ def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
 
 
-@njit(_i8(_m, _v, _vin, _vin, _vin, _vin, _vin), **_jit)
+@kernel(TICK)
 def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One AMGC tick (``AdaptiveModularGeometricController.step_reference``): the MGC tick with
     the module inertias ``M = M_hat`` (eq. ``Fr_ad``), the adaptation diagnostics on the
@@ -1316,7 +968,7 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return OK
 
 
-@njit(_i8(_v, _min), **_jit)
+@kernel(_i8(_v, _min))
 def power_flow_kernel(S, F):
     """Virtual power flows (``observe_plant_wrench``, eq. ``eq:vpf``):
     ``p_i = <F^r_i - F_i, V^r_i - V_i>`` and ``sum_i <F^r_i - F_i, w_i - xi_i dtheta^r_i>``
@@ -1340,54 +992,7 @@ def power_flow_kernel(S, F):
     return OK
 
 
-# ----------------------------------------------------------------------------- stale caches
-def _constants_now() -> tuple:
-    return (float(_NCOL), float(_T0), float(_XI), float(_IM), float(_TIP), float(_A0), float(_Z6),
-            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF, _INSIDE_RTOL) + _Q_A + _Q_B + _Q_C
-
-
-_N_CONSTANTS = len(_constants_now())
-
-
-@njit(types.UniTuple(_f8, _N_CONSTANTS)(), **_jit)
-def _compiled_constants():
-    """The imported constants as the cached kernels saw them when they were compiled."""
-    return (float(_NCOL), float(_T0), float(_XI), float(_IM), float(_TIP), float(_A0), float(_Z6),
-            _EXP_SMALL_ANGLE, SMALL_ANGLE, NEAR_PI, Q_SERIES_ANGLE, _SERIES_CUTOFF, _INSIDE_RTOL) + _Q_A + _Q_B + _Q_C
-
-
-def _recompile(kernel) -> None:
-    """Dispatcher.recompile(), but compiling the declared signatures (``args -> return``):
-    numba keys cache entries by the signature as given, and ``recompile()`` passes the
-    argument types only, which the next process (compiling the declared signature) would not
-    find in the cache."""
-    try:
-        sigs = [cres.signature for cres in kernel.overloads.values()]
-        can_compile = kernel._can_compile
-        kernel._make_finalizer()()
-        kernel._reset_overloads()
-        kernel._cache.flush()
-    except AttributeError:  # numba internals changed: the public method (one extra compile later)
-        kernel.recompile()
-        return
-    kernel._can_compile = True
-    try:
-        for sig in sigs:
-            kernel.compile(sig)
-    finally:
-        kernel._can_compile = can_compile
-
-
-def _recompile_if_stale(expected: tuple | None = None) -> bool:
-    """Recompile (and re-cache) every kernel when the constants baked into the cached ones
-    differ from ``expected`` (default: the current values); ``True`` if it did."""
-    expected = _constants_now() if expected is None else expected
-    if tuple(_compiled_constants()) == tuple(expected):
-        return False
-    if hasattr(mgc_step_kernel, "overloads"):  # not under NUMBA_DISABLE_JIT
-        for kernel in (_compiled_constants, mgc_step_kernel, amgc_step_kernel, power_flow_kernel):
-            _recompile(kernel)
-    return True
-
-
-_recompile_if_stale()
+#: Body ``i``'s adaptation diagnostics and bound margin, called from Python by AMGC's port tick
+#: (:meth:`amgc.control.amgc.AdaptiveModularGeometricController._after_port_tick`).
+adapt_diagnostics_body = _adapt_diagnostics_body
+bound_margin_body = _bound_margin_body
