@@ -10,7 +10,7 @@ One tick (see docs/ARCHITECTURE.md):
   6. joint torques ``tau_i = xi_i^T F^r_i + J^r_i`` (eqs. ``tau_i``, ``Jri``).
 
 Two implementations of the tick: :meth:`ModularGeometricController.step` runs the compiled
-kernel of :mod:`amgc.control.fast_mgc` (the same module laws, one numba function each);
+kernel of :mod:`amgc.compiled.mgc` (the same module laws, one numba function each);
 :meth:`~ModularGeometricController.step_reference` is the readable pure-numpy reference
 (``RigidBodyController`` / ``JointController`` of :mod:`amgc.control.modules`) it is tested
 against (agreement ~1e-13). With the compiled path the controller's numbers live in two packed
@@ -27,13 +27,14 @@ import math
 import numpy as np
 
 from amgc._validation import as_array
-from amgc.control.base import Controller
-from amgc.control.force import TipPort
+from amgc.compiled import load
+from amgc.control.base import CompiledTick, Controller
 from amgc.control.defaults import robot_scaled
+from amgc.control.force import TipPort
 from amgc.control.gains import Gain, GainSet
 from amgc.control.modules import JointController, ModuleRow, ModuleState, RigidBodyController
 from amgc.errors import InputError
-from amgc.model.robot import Robot, _jit_disabled_by_environment
+from amgc.model.robot import Robot
 
 #: The paper's gains (§Results, docs/BENCHMARK.md §4).
 PAPER_GAMMA = (30.0, 30.0, 30.0, 20.0, 0.1, 10.0)
@@ -41,13 +42,9 @@ PAPER_KV = 2000.0
 
 
 def _fast_module():
-    """:mod:`amgc.control.fast_mgc` when the compiled path is enabled, else ``None`` (numba is
+    """:mod:`amgc.compiled.mgc` when the compiled path is enabled, else ``None`` (numba is
     then not imported)."""
-    if _jit_disabled_by_environment():
-        return None
-    from amgc.control import fast_mgc
-
-    return fast_mgc if fast_mgc.JIT_ENABLED else None
+    return load("mgc")
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -182,8 +179,13 @@ class ModularGeometricController(TipPort, Controller):
         self._diag = {k: self._view(k) for k in names}
 
     def _resolve_kernels(self, fast) -> None:
-        self._kernel = None if fast is None else getattr(fast, self._KERNEL)
-        self._power_kernel = None if fast is None else fast.power_flow_kernel
+        if fast is None:
+            self._kernel = self._power_kernel = None
+            return
+        from amgc.compiled.cache import ready
+
+        self._kernel = ready(getattr(fast, self._KERNEL))  # compiled on first use (once)
+        self._power_kernel = ready(fast.power_flow_kernel)
 
     def __getstate__(self) -> dict:
         """Pickle the model, gains and packed buffers; views and compiled kernels are rebuilt."""
@@ -205,7 +207,7 @@ class ModularGeometricController(TipPort, Controller):
 
     def step(self, t, q, dq, q_d, dq_d, ddq_d):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
-        the compiled tick (:mod:`amgc.control.fast_mgc`), else :meth:`step_reference`.
+        the compiled tick (:mod:`amgc.compiled.mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
         return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
 
@@ -223,16 +225,32 @@ class ModularGeometricController(TipPort, Controller):
             self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
         return self.tau
 
+    def compiled_tick(self) -> CompiledTick | None:
+        """The compiled tick (:class:`~amgc.control.base.CompiledTick`): the kernel of
+        :mod:`amgc.compiled.mgc` on the packed ``P``/``S``, the power-flow kernel of
+        :meth:`observe_plant_wrench`, and ``finish`` = what :meth:`step` does after a refused
+        tick (validate and retry; AMGC: the reference adaptation). ``None`` on the reference
+        path."""
+        if self._kernel is None or self.interaction is not None:  # the port tick is not compiled
+            return None
+
+        def finish(t, status, q, dq, q_d, dq_d, ddq_d):
+            self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
+            return self.tau
+
+        return CompiledTick(self._kernel, self._P, self._S, self._power_kernel, finish)
+
     # ------------------------------------------------------------------ environment port
     def _step_with_port(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step_reference` with the environment port, faster: the compiled MGC tick
         (free space, with this controller's module inertias), then the port's part, which is
         linear in the tip module's rows (:meth:`_apply_port`); agrees with the reference to
         round-off (tested). Any input the kernel refuses goes to :meth:`step_reference`."""
-        from amgc.control import fast_mgc
+        from amgc.compiled import mgc as fast_mgc
+        from amgc.compiled.cache import ready
 
         try:
-            status = fast_mgc.mgc_step_kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
+            status = ready(fast_mgc.mgc_step_kernel)(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
         except TypeError:
             status = -1
         if status != fast_mgc.OK:
@@ -255,12 +273,12 @@ class ModularGeometricController(TipPort, Controller):
         robot, act, st, n = self.robot, self._actual, self.state, self.robot.dof
         task, i = self.interaction, n - 1
         T_tip = act.T_world_tip
-        P = task.motion_projector(T_tip, robot._X_tip)
+        P = task.motion_projector(T_tip, robot.tip_adjoint_inverse)
         if P is not None:
             self.bodies[i].select_motion(st.rows[i], P)
         F_env = task.required_wrench(t, T_tip)
         F_old = st.F_r[i].copy()
-        self.bodies[i].required_wrench(act.V[i], st.rows[i], robot._X_tip, F_env, self._inertia(i))
+        self.bodies[i].required_wrench(act.V[i], st.rows[i], robot.tip_adjoint_inverse, F_env, self._inertia(i))
         dF = st.F_r[i] - F_old
         for j in range(n - 2, -1, -1):
             dF = act.X[j + 1].T @ dF
@@ -280,7 +298,7 @@ class ModularGeometricController(TipPort, Controller):
     def _kernel_failed(self, status: int, q, dq, q_d, dq_d, ddq_d) -> None:
         """The kernel refused the inputs (dispatch ``TypeError``, wrong length, non-finite) or
         asked for the reference: raise as the reference path does, or retry / finish."""
-        from amgc.control import fast_mgc
+        from amgc.compiled import core as fast_mgc
 
         if status in (-1, fast_mgc.NON_FINITE, fast_mgc.BAD_SHAPE):
             args = self._check_inputs(q, dq, q_d, dq_d, ddq_d)
@@ -298,15 +316,15 @@ class ModularGeometricController(TipPort, Controller):
         n = robot.dof
         zero = np.zeros(n)
         # 1-2. actual and desired passes through the plant-model recursions (Ti, Vi, Ai).
-        robot._forward_pass(q, dq, zero, act, np.zeros(6))
-        robot._forward_pass(q_d, dq_d, ddq_d, des, robot.base_acceleration)
+        robot.forward_pass(q, dq, zero, act, np.zeros(6))
+        robot.forward_pass(q_d, dq_d, ddq_d, des, robot.base_acceleration)
         # 3. body modules: required twist and acceleration.
         for i, body in enumerate(self.bodies):
             body.required_motion(act.T_world[i], act.V[i], des.T_world[i], des.V[i], des.A[i], st.rows[i])
         task = self.interaction
         if task is not None:  # the environment port: motion selection at the tip module
             T_tip = act.T_world_tip
-            P = task.motion_projector(T_tip, robot._X_tip)
+            P = task.motion_projector(T_tip, robot.tip_adjoint_inverse)
             if P is not None:
                 self.bodies[n - 1].select_motion(st.rows[n - 1], P)
             F_env = task.required_wrench(t, T_tip)  # F^r_{n+1}: the tip module's child port
@@ -319,7 +337,7 @@ class ModularGeometricController(TipPort, Controller):
         for i in range(n - 1, -1, -1):
             child = i + 1 < n
             if not child and task is not None:  # the environment is the tip body's child
-                self.bodies[i].required_wrench(act.V[i], st.rows[i], robot._X_tip, F_env, self._inertia(i))
+                self.bodies[i].required_wrench(act.V[i], st.rows[i], robot.tip_adjoint_inverse, F_env, self._inertia(i))
                 continue
             self.bodies[i].required_wrench(
                 act.V[i], st.rows[i], act.X[i + 1] if child else None,
@@ -347,7 +365,7 @@ class ModularGeometricController(TipPort, Controller):
         ``p_i = <F^r_i - F_i, V^r_i - V_i>`` (eq. ``eq:vpf``), and the part of the summed
         flows that does not cancel because eq. ``dthetar`` has a residual:
         ``sum_i <F^r_i - F_i, w_i - xi_i dtheta^r_i>``. Compiled when available
-        (:func:`amgc.control.fast_mgc.power_flow_kernel`), else :meth:`observe_plant_wrench_reference`."""
+        (:func:`amgc.compiled.mgc.power_flow_kernel`), else :meth:`observe_plant_wrench_reference`."""
         kernel = self._power_kernel
         if kernel is not None and "power_flow" in self._diag:
             try:

@@ -128,9 +128,9 @@ def _limit_torque(tau, limit, rate_step, tau_prev, out):
 
 
 def _compile():
-    from amgc.model.robot import _jit_disabled_by_environment
+    from amgc.compiled import jit_disabled_by_environment
 
-    if _jit_disabled_by_environment():
+    if jit_disabled_by_environment():
         return _check_state, _filter_velocity, _limit_torque
     from numba import njit
 

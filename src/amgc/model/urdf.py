@@ -292,3 +292,7 @@ def _caller_stacklevel() -> int:
     while frame is not None and frame.f_globals.get("__name__", "").startswith("amgc"):
         frame, level = frame.f_back, level + 1
     return level
+
+
+#: Public name of :func:`_caller_stacklevel` (used by amgc.sim.plants' warnings).
+caller_stacklevel = _caller_stacklevel

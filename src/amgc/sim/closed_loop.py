@@ -32,7 +32,7 @@ from amgc.sim.plants import Plant, make_plant
 from amgc.sim.result import SimulationResult
 
 
-def _tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tip poses (N, 4, 4) and gravity torques ``G(q)`` (N, n) of the controller's model along
     the recorded joint path (after the run, so the loop itself stays lean)."""
     data = robot.create_data()
@@ -87,7 +87,7 @@ def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
     return ""
 
 
-def _orientation_errors_deg(T: np.ndarray, T_d: np.ndarray, zeta_d: np.ndarray | None) -> np.ndarray:
+def orientation_errors_deg(T: np.ndarray, T_d: np.ndarray, zeta_d: np.ndarray | None) -> np.ndarray:
     """``zeta_d - zeta`` (wrapped, deg) for the 4R's pitch task, ``zeta = atan2(-R20, R22)``;
     else the geodesic angle of ``R_d^T R`` [deg] (atan2 form, accurate at 0 and pi)."""
     if zeta_d is not None:
@@ -309,10 +309,10 @@ def simulate(
     if fast_run is not None:  # computed along the compiled loop
         T_tip, gravity_torque = fast_run.T_tip[sl], fast_run.gravity_torque[sl]
     else:
-        T_tip, gravity_torque = _tip_poses_and_gravity(robot, rec_q[sl])
+        T_tip, gravity_torque = tip_poses_and_gravity(robot, rec_q[sl])
     T_des = samples.T_tip[sl]
     position_error = T_des[:, :3, 3] - T_tip[:, :3, 3]
-    orientation_error = _orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl])
+    orientation_error = orientation_errors_deg(T_tip, T_des, None if zeta_d is None else zeta_d[sl])
     wall = time.perf_counter() - wall0
     if measurement is not None:
         diag_rec["measured_q"], diag_rec["measured_dq"] = meas_q, meas_dq
@@ -325,7 +325,7 @@ def simulate(
         meta={
             "controller": controller.name, "label": label or controller.name, "gains": controller.gains(),
             "plant": plant.kind, "plant_robot": plant.robot.name, "controller_robot": robot.name,
-            "joint_names": robot.joint_names,
+            "joint_names": robot.joint_names, "torque_unit": _torque_unit(robot),
             "reference": reference.name, "dt": dt, "substeps": getattr(plant, "substeps", substeps),
             "duration": duration, "status": status, "message": message, "wall_time_s": wall,
             "torque_limit": None if limit is None else [float(x) if np.isfinite(x) else None for x in limit],
@@ -400,12 +400,19 @@ class _Dof:
         self.dof = n
 
 
+def _torque_unit(robot) -> str:
+    """kN m for the 9.35 t benchmark arm (the paper's unit), N m for every other robot."""
+    from amgc.model.home import is_benchmark_4r
+
+    return "kN m" if is_benchmark_4r(robot) else "N m"
+
+
 def _compiled_run(controller, plant, **kw):
     """:func:`amgc.sim.fast_loop.plan` (``(run, "")`` or ``(None, reason)``); numba is not
     imported when the JIT is disabled by ``AMGC_DISABLE_JIT``."""
-    from amgc.model.robot import _jit_disabled_by_environment
+    from amgc.compiled import jit_disabled_by_environment
 
-    if _jit_disabled_by_environment():
+    if jit_disabled_by_environment():
         return None, "the JIT is disabled (AMGC_DISABLE_JIT)"
     from amgc.sim import fast_loop
 

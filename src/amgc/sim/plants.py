@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 
 from abc import ABC, abstractmethod
+from typing import NamedTuple
 
 import numpy as np
 
@@ -110,6 +111,10 @@ class Plant(ABC):
     def dq(self) -> np.ndarray:
         """Joint velocities (n,) [rad/s or m/s] (a copy)."""
         return self._dq.copy()
+
+    def set_time(self, t: float) -> None:
+        """Set the plant clock [s] (after compiled code advanced the state, :class:`CompiledPlant`)."""
+        self._time = float(t)
 
     @property
     def time(self) -> float:
@@ -242,23 +247,44 @@ class _RK4Plant(Plant):
             a1 = self._f(q, v, tau)
             kq[:] = v
             kv[:] = a1
-            np.multiply(0.5 * h, v, out=qs); qs += q
-            np.multiply(0.5 * h, a1, out=vs); vs += v
+            np.multiply(0.5 * h, v, out=qs)
+            qs += q
+            np.multiply(0.5 * h, a1, out=vs)
+            vs += v
             a2 = self._f(qs, vs, tau)
             kq += 2.0 * vs
             kv += 2.0 * a2
-            np.multiply(0.5 * h, vs, out=qs); qs += q  # vs holds the stage-2 velocity
-            np.multiply(0.5 * h, a2, out=vs); vs += v
+            np.multiply(0.5 * h, vs, out=qs)  # vs holds the stage-2 velocity
+            qs += q
+            np.multiply(0.5 * h, a2, out=vs)
+            vs += v
             a3 = self._f(qs, vs, tau)
             kq += 2.0 * vs
             kv += 2.0 * a3
-            np.multiply(h, vs, out=qs); qs += q
-            np.multiply(h, a3, out=vs); vs += v
+            np.multiply(h, vs, out=qs)
+            qs += q
+            np.multiply(h, a3, out=vs)
+            vs += v
             a4 = self._f(qs, vs, tau)
             kq += vs
             kv += a4
             q += (h / 6.0) * kq
             v += (h / 6.0) * kv
+
+
+class CompiledPlant(NamedTuple):
+    """A plant's compiled step (:meth:`NativePlant.compiled_plant`), the one way compiled code
+    (:mod:`amgc.sim.fast_loop`) drives a plant: the packed constants ``C`` of its robot
+    (:mod:`amgc.compiled.layout`), its live state arrays ``q``, ``dq`` (n,) (writable,
+    integrated in place), the viscous coefficients ``viscous`` (n,) [N m s/rad] of the passive
+    force ``-viscous * dq``, and the RK4 ``substeps`` per control tick. After advancing the
+    state, the caller sets the clock with :meth:`Plant.set_time`."""
+
+    C: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    viscous: np.ndarray
+    substeps: int
 
 
 class NativePlant(_RK4Plant):
@@ -279,12 +305,21 @@ class NativePlant(_RK4Plant):
     def _ddq(self, q, dq, tau_total):
         return self.robot._forward_dynamics(q, dq, tau_total, self._data)  # RK4 stage: _f checks
 
+    def compiled_plant(self) -> CompiledPlant | None:
+        """This plant's :class:`CompiledPlant` (live state arrays), or ``None`` when its step is
+        not compiled (JIT disabled, or Coulomb friction: the numpy RK4)."""
+        fd = self.robot.compiled_dynamics()
+        if fd is None or np.any(self.friction_coulomb > 0.0):
+            return None
+        viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=np.float64)
+        return CompiledPlant(fd.C, self._q, self._dq, viscous, int(self.substeps))
+
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         """The compiled RK4 (:meth:`FastDynamics.rk4_step`) when the passive forces are
         viscous only; the numpy RK4 of :class:`_RK4Plant` otherwise (smooth Coulomb friction)."""
         fast = self.__dict__.get("_fast_rk4", False)
         if fast is False:  # decided once per plant
-            fd = self.robot._fast()
+            fd = self.robot.compiled_dynamics()
             fast = None if fd is None or np.any(self.friction_coulomb > 0.0) or self.contact is not None else fd
             self._fast_rk4 = fast
             self._viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=float)
@@ -473,7 +508,7 @@ class MujocoPlant(Plant):
         dG = float(np.abs(G_scene - G_ours).max() / max(np.abs(G_ours).max(), 1e-12))
         self.inertia_mismatch = {"mass_matrix": dM, "gravity_torque": dG}
         if max(dM, dG) > tolerance:
-            from amgc.model.urdf import _caller_stacklevel
+            from amgc.model.urdf import caller_stacklevel as _caller_stacklevel
 
             warnings.warn(
                 f"mujoco plant: the scene's inertias differ from the robot model {self.robot.name!r}: mass"

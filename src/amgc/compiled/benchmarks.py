@@ -7,12 +7,12 @@ this module that ``step`` calls. One kernel per controller does the whole tick; 
 from small compiled stages, one per equation of the controller's module docstring:
 
 - :func:`ctc_kernel`: ``ddq_cmd = ddq_d + K_d (dq_d - dq) + K_p (q_d - q)``, then the RNEA of
-  :mod:`amgc.dynamics.fast` (:mod:`amgc.control.computed_torque`);
+  :mod:`amgc.compiled.dynamics` (:mod:`amgc.control.computed_torque`);
 - :func:`vdc_kernel`: (VDC1)-(VDC6) of :mod:`amgc.control.vdc` with either skew-symmetric
   Coriolis matrix (:func:`_zhu_coriolis_apply`, :func:`_lie_coriolis_apply`);
 - :func:`gic_kernel`: (G1)-(G6) of :mod:`amgc.control.gic`: tip body Jacobian and its time
   derivative (:func:`_tip_jacobians`), ``M(q)`` by the CRBA and ``G(q)`` by the RNEA of
-  :mod:`amgc.dynamics.fast`, the Christoffel-consistent Coriolis matrix applied to a vector
+  :mod:`amgc.compiled.dynamics`, the Christoffel-consistent Coriolis matrix applied to a vector
   by an O(n) recursion (:func:`_coriolis_apply`, equal to Pinocchio's
   ``computeCoriolisMatrix``), the dynamically consistent inverse by Cholesky and a one-sided
   Jacobi SVD (:func:`_cholesky`, :func:`_lower_inverse_T`, :func:`_pinv`);
@@ -25,11 +25,11 @@ from small compiled stages, one per equation of the controller's module docstrin
 Conventions are the package's: twists ``(omega, v)``, wrenches ``(tau, f)``,
 ``X_i = Ad_{T_{i-1,i}^{-1}}``, spatial inertias about the body-frame origin.
 
-Data layout (the style of :mod:`amgc.dynamics.fast`: explicit scalar loops, nothing
+Data layout (the style of :mod:`amgc.compiled.dynamics`: explicit scalar loops, nothing
 allocated per tick, a dispatcher argument costs ~60 ns):
 
 - one C-contiguous ``(rows, 59)`` float64 constants array ``K`` per controller: rows
-  ``0..n`` are :func:`amgc.dynamics.fast.pack_constants` of the controller's model (so the
+  ``0..n`` are :func:`amgc.compiled.layout.pack_constants` of the controller's model (so the
   compiled kinematics, RNEA and CRBA passes read it directly), then one row per body with that
   body's gains, then one row of global gains (column offsets ``_CTC_*``, ``_VDC_*``,
   ``_GIC_*``, ``_AD_*`` below);
@@ -57,10 +57,9 @@ arrays do.
 
 Kernels carry explicit signatures and are compiled when this module is first imported
 (~15-17 s of CPU once per environment; :func:`coriolis_matrix_kernel`, for tests, on first
-use), then loaded from numba's disk cache (``cache=True``, ~0.2 s). numba's cache is keyed
-on this file only: after editing :mod:`amgc.dynamics.fast`, clear
-``__pycache__/fast_benchmarks.*`` too. ``AMGC_DISABLE_JIT=1`` (read when a controller is
-built or unpickled) keeps the controllers on the reference path and this module unimported.
+use), then loaded from numba's disk cache (``cache=True``, ~0.2 s). The package's one
+fingerprint (:mod:`amgc.compiled.cache`) keeps that cache consistent with the helpers the
+kernels inline. ``AMGC_DISABLE_JIT=1`` (read when a controller is built or unpickled) keeps the controllers on the reference path and this module unimported.
 Thread safety: the kernels hold the GIL, and each controller owns its work buffer.
 """
 
@@ -71,25 +70,50 @@ import math
 import numpy as np
 from numba import njit, types
 
-from amgc.dynamics.fast import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
+from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
     BAD_SHAPE,
     JIT_ENABLED,
+    HELPER_NP,
+    KERNEL_NP,
     NON_FINITE,
     NOT_POSITIVE_DEFINITE,
     OK,
-    _A0,
-    _IM,
-    _MI,
-    _NCOL,
-    _TIP,
-    _XI,
-    _Z6,
-    _crba,
-    _finite,
-    _fk,
-    _rnea,
-    pack_constants,
+    TICK,
 )
+from amgc.compiled.core import kernel
+from amgc.compiled.dynamics import crba as _crba
+from amgc.compiled.dynamics import kinematics_views
+from amgc.compiled.dynamics import finite as _finite
+from amgc.compiled.dynamics import fk as _fk
+from amgc.compiled.dynamics import rnea as _rnea
+from amgc.compiled.layout import A0 as _A0
+from amgc.compiled.layout import IM as _IM
+from amgc.compiled.layout import MI as _MI
+from amgc.compiled.layout import NCOL as _NCOL
+from amgc.compiled.layout import TIP as _TIP
+from amgc.compiled.layout import XI as _XI
+from amgc.compiled.layout import Z6 as _Z6
+from amgc.compiled.layout import pack_constants
+from amgc.compiled.linalg import JACOBI_SWEEPS as _JACOBI_SWEEPS
+from amgc.compiled.linalg import JACOBI_TOL as _JACOBI_TOL
+from amgc.compiled.linalg import cholesky as _cholesky
+from amgc.compiled.inertia import (
+    EXP_OK,
+    adaptation_direction,
+    adaptation_rate,
+    bregman,
+    spatial_apply,
+    spd_exp_step,
+)
+from amgc.compiled.linalg import eigh4 as _eigh4
+from amgc.compiled.linalg import jacobi_rotation
+from amgc.compiled.linalg import lower_inverse_T as _lower_inverse_T
+from amgc.compiled.linalg import spectral4 as _spectral4
+from amgc.compiled.spatial import X as _X
+from amgc.compiled.spatial import ad_inv_apply, add_child_wrench
+from amgc.compiled.spatial import ad_T as _ad_T
+from amgc.compiled.spatial import bracket as _bracket
+from amgc.compiled.spatial import cross as _cross
 from amgc.lie import pseudo_inertia as p4
 
 #: Status: an adaptation step the reference path refuses (estimate not SPD, ``exp`` out of
@@ -107,111 +131,41 @@ _vin = types.Array(_f8, 1, "C", readonly=True)
 _T3 = types.UniTuple(_f8, 3)
 _T6 = types.UniTuple(_f8, 6)
 
-_jit = dict(cache=True, fastmath=False, error_model="numpy")
-_inl = dict(_jit, forceinline=True)
-_KERNEL = _i8(_m, _v, _vin, _vin, _vin, _vin, _vin)  # (K, W, q, dq, q_d, dq_d, ddq_d) -> status
+_jit = KERNEL_NP
+_inl = HELPER_NP  # helpers: compiled with (and inlined into) the kernels that call them
+_KERNEL = TICK  # (K, W, q, dq, q_d, dq_d, ddq_d) -> status
 
-#: Jacobi iterations: a rotation is skipped when the off-diagonal entry (or the column inner
-#: product) is below ``_JACOBI_TOL`` times the geometric mean of the diagonal entries (column
-#: norms), the criterion that keeps Jacobi's high relative accuracy; sweeps are capped.
-_JACOBI_TOL = 2.220446049250313e-16
-_JACOBI_SWEEPS = 60
+# Jacobi iterations (``_pinv``): amgc.compiled.linalg.JACOBI_TOL, JACOBI_SWEEPS.
 #: ``np.linalg.pinv``'s default cutoff: singular values <= 1e-15 * max are dropped.
 _PINV_RCOND = 1e-15
 #: :func:`amgc.lie.pseudo_inertia.spd_exp_step`'s bound on ``|eig(dt L^-1/2 D L^-1/2)|``.
-_EXP_LIMIT = p4._EXP_LIMIT
+_EXP_LIMIT = p4.EXP_LIMIT
 #: :func:`_spd_exp_step` takes ``expm`` from its Taylor series up to this ``|X|_F``.
 _TAYLOR_NORM = 0.5
 #: :func:`amgc.lie.pseudo_inertia._lambda_minus_log_minus_one`'s series cutoff.
-_SERIES_CUTOFF = p4._SERIES_CUTOFF
+_SERIES_CUTOFF = p4.SERIES_CUTOFF
 #: :mod:`amgc.lie.so3`'s Taylor branch of the logarithm (its near-pi branch gives the same
 #: angle, ``atan2(|skew|, cos)``).
 _SMALL_ANGLE = 1e-4
 
 
 # ============================================================================= small helpers
-@njit(_T3(_f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _cross(a0, a1, a2, b0, b1, b2):
-    """``a x b``."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-
-
-@njit(_T6(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2):
-    """``[V, W] = ad_V W = (w x x, w x y - x x v)`` for ``V = (w, v)``, ``W = (x, y)``
-    (:func:`amgc.lie.se3.bracket`)."""
-    a0, a1, a2 = _cross(w0, w1, w2, x0, x1, x2)
-    b0, b1, b2 = _cross(w0, w1, w2, y0, y1, y2)
-    c0, c1, c2 = _cross(x0, x1, x2, v0, v1, v2)
-    return a0, a1, a2, b0 - c0, b1 - c1, b2 - c2
-
-
-@njit(_T6(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2):
-    """``ad_V^T F = (t x w + f x v, f x w)`` for ``V = (w, v)``, ``F = (t, f)``."""
-    a0, a1, a2 = _cross(t0, t1, t2, w0, w1, w2)
-    b0, b1, b2 = _cross(f0, f1, f2, v0, v1, v2)
-    c0, c1, c2 = _cross(f0, f1, f2, w0, w1, w2)
-    return a0 + b0, a1 + b1, a2 + b2, c0, c1, c2
-
-
-@njit(_T6(_t, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _X(T, i, w0, w1, w2, v0, v1, v2):
-    """``X_i W = Ad_{T_i^{-1}} W = (R^T w, R^T (v - p x w))`` for ``(R, p) = T[i]``."""
-    p0, p1, p2 = T[i, 0, 3], T[i, 1, 3], T[i, 2, 3]
-    y0 = v0 - (p1 * w2 - p2 * w1)
-    y1 = v1 - (p2 * w0 - p0 * w2)
-    y2 = v2 - (p0 * w1 - p1 * w0)
-    return (T[i, 0, 0] * w0 + T[i, 1, 0] * w1 + T[i, 2, 0] * w2,
-            T[i, 0, 1] * w0 + T[i, 1, 1] * w1 + T[i, 2, 1] * w2,
-            T[i, 0, 2] * w0 + T[i, 1, 2] * w1 + T[i, 2, 2] * w2,
-            T[i, 0, 0] * y0 + T[i, 1, 0] * y1 + T[i, 2, 0] * y2,
-            T[i, 0, 1] * y0 + T[i, 1, 1] * y1 + T[i, 2, 1] * y2,
-            T[i, 0, 2] * y0 + T[i, 1, 2] * y1 + T[i, 2, 2] * y2)
-
-
-@njit(_T6(_t, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _XT(T, i, t0, t1, t2, f0, f1, f2):
-    """``X_i^T F = (R t + p x (R f), R f)`` for ``(R, p) = T[i]`` (a child wrench in the
-    parent's frame)."""
-    rf0 = T[i, 0, 0] * f0 + T[i, 0, 1] * f1 + T[i, 0, 2] * f2
-    rf1 = T[i, 1, 0] * f0 + T[i, 1, 1] * f1 + T[i, 1, 2] * f2
-    rf2 = T[i, 2, 0] * f0 + T[i, 2, 1] * f1 + T[i, 2, 2] * f2
-    p0, p1, p2 = T[i, 0, 3], T[i, 1, 3], T[i, 2, 3]
-    return (T[i, 0, 0] * t0 + T[i, 0, 1] * t1 + T[i, 0, 2] * t2 + (p1 * rf2 - p2 * rf1),
-            T[i, 1, 0] * t0 + T[i, 1, 1] * t1 + T[i, 1, 2] * t2 + (p2 * rf0 - p0 * rf2),
-            T[i, 2, 0] * t0 + T[i, 2, 1] * t1 + T[i, 2, 2] * t2 + (p0 * rf1 - p1 * rf0),
-            rf0, rf1, rf2)
-
-
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _X_tip(K, n, w0, w1, w2, v0, v1, v2):
     """``X_tip W = Ad_{T_tip^{-1}} W`` for the constant tip offset ``T_tip = K[n, _TIP:]``."""
-    p0, p1, p2 = K[n, _TIP + 3], K[n, _TIP + 7], K[n, _TIP + 11]
-    y0 = v0 - (p1 * w2 - p2 * w1)
-    y1 = v1 - (p2 * w0 - p0 * w2)
-    y2 = v2 - (p0 * w1 - p1 * w0)
-    r00, r01, r02 = K[n, _TIP], K[n, _TIP + 1], K[n, _TIP + 2]
-    r10, r11, r12 = K[n, _TIP + 4], K[n, _TIP + 5], K[n, _TIP + 6]
-    r20, r21, r22 = K[n, _TIP + 8], K[n, _TIP + 9], K[n, _TIP + 10]
-    return (r00 * w0 + r10 * w1 + r20 * w2, r01 * w0 + r11 * w1 + r21 * w2,
-            r02 * w0 + r12 * w1 + r22 * w2, r00 * y0 + r10 * y1 + r20 * y2,
-            r01 * y0 + r11 * y1 + r21 * y2, r02 * y0 + r12 * y1 + r22 * y2)
+    o = _TIP
+    return ad_inv_apply(K[n, o], K[n, o + 1], K[n, o + 2], K[n, o + 4], K[n, o + 5], K[n, o + 6],
+                        K[n, o + 8], K[n, o + 9], K[n, o + 10], K[n, o + 3], K[n, o + 7], K[n, o + 11],
+                        w0, w1, w2, v0, v1, v2)
 
 
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _M(K, i, x0, x1, x2, x3, x4, x5):
     """``M_i x`` with the model's spatial inertia ``M_i = K[i, _MI:_MI + 36]`` (6x6)."""
-    o = _MI
-    return (K[i, o] * x0 + K[i, o + 1] * x1 + K[i, o + 2] * x2 + K[i, o + 3] * x3 + K[i, o + 4] * x4 + K[i, o + 5] * x5,
-            K[i, o + 6] * x0 + K[i, o + 7] * x1 + K[i, o + 8] * x2 + K[i, o + 9] * x3 + K[i, o + 10] * x4 + K[i, o + 11] * x5,
-            K[i, o + 12] * x0 + K[i, o + 13] * x1 + K[i, o + 14] * x2 + K[i, o + 15] * x3 + K[i, o + 16] * x4 + K[i, o + 17] * x5,
-            K[i, o + 18] * x0 + K[i, o + 19] * x1 + K[i, o + 20] * x2 + K[i, o + 21] * x3 + K[i, o + 22] * x4 + K[i, o + 23] * x5,
-            K[i, o + 24] * x0 + K[i, o + 25] * x1 + K[i, o + 26] * x2 + K[i, o + 27] * x3 + K[i, o + 28] * x4 + K[i, o + 29] * x5,
-            K[i, o + 30] * x0 + K[i, o + 31] * x1 + K[i, o + 32] * x2 + K[i, o + 33] * x3 + K[i, o + 34] * x4 + K[i, o + 35] * x5)
+    return _K6(K, i, _MI, x0, x1, x2, x3, x4, x5)
 
 
-@njit(_T6(_m, _i8, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
     """``G x`` for a 6x6 gain stored row-major in ``K[r, c:c + 36]``."""
     return (K[r, c] * x0 + K[r, c + 1] * x1 + K[r, c + 2] * x2 + K[r, c + 3] * x3 + K[r, c + 4] * x4 + K[r, c + 5] * x5,
@@ -222,14 +176,40 @@ def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
             K[r, c + 30] * x0 + K[r, c + 31] * x1 + K[r, c + 32] * x2 + K[r, c + 33] * x3 + K[r, c + 34] * x4 + K[r, c + 35] * x5)
 
 
-@njit(_f8(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _xi_dot(K, i, t0, t1, t2, f0, f1, f2):
     """``xi_i^T F`` (the joint's share of a wrench, eq. ``Ji``)."""
     return (K[i, _XI] * t0 + K[i, _XI + 1] * t1 + K[i, _XI + 2] * t2 + K[i, _XI + 3] * f0
             + K[i, _XI + 4] * f1 + K[i, _XI + 5] * f2)
 
 
-@njit(_b1(_i8, _vin, _vin, _vin, _vin, _vin), **_inl)
+@njit(**_inl)
+def _three_vectors(W, o, n):
+    """Three consecutive (n,) views of the workspace ``W`` from offset ``o``, and the next offset."""
+    return W[o:o + n], W[o + n:o + 2 * n], W[o + 2 * n:o + 3 * n], o + 3 * n
+
+
+@njit(**_inl)
+def _three_sixes(W, o, n):
+    """Three consecutive (n, 6) views of ``W`` from offset ``o`` (twists or wrenches per
+    body), and the next offset."""
+    return (W[o:o + 6 * n].reshape((n, 6)), W[o + 6 * n:o + 12 * n].reshape((n, 6)),
+            W[o + 12 * n:o + 18 * n].reshape((n, 6)), o + 18 * n)
+
+
+@njit(**_inl)
+def _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d):
+    """A benchmark kernel's input check: ``BAD_SHAPE`` unless ``K`` is ``(rows, NCOL)`` and
+    ``W`` has ``size`` floats, ``NON_FINITE`` unless the five joint vectors have ``n`` finite
+    entries, else ``OK``."""
+    if K.shape[0] != rows or K.shape[1] != _NCOL or W.shape[0] != size:
+        return BAD_SHAPE
+    if not _inputs_ok(q.shape[0], q, dq, q_d, dq_d, ddq_d):
+        return NON_FINITE
+    return OK
+
+
+@njit(**_inl)
 def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
     """All five joint vectors have ``n`` entries and are finite."""
     return (q.shape[0] == n and dq.shape[0] == n and q_d.shape[0] == n and dq_d.shape[0] == n
@@ -238,26 +218,31 @@ def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
 
 
 # ============================================================================= recursions
-@njit(types.none(_m, _t, _vin, _m), **_inl)
+@njit(**_inl)
+def _twist_step(K, T, i, V, r):
+    """``V_i = X_i V_{i-1} + xi_i r`` (``V_0 = xi_0 r``) into ``V[i]``; returns ``X_i V_{i-1}``."""
+    if i == 0:
+        x0 = x1 = x2 = x3 = x4 = x5 = 0.0
+    else:
+        x0, x1, x2, x3, x4, x5 = _X(T, i, V[i - 1, 0], V[i - 1, 1], V[i - 1, 2],
+                                    V[i - 1, 3], V[i - 1, 4], V[i - 1, 5])
+    V[i, 0] = x0 + K[i, _XI] * r
+    V[i, 1] = x1 + K[i, _XI + 1] * r
+    V[i, 2] = x2 + K[i, _XI + 2] * r
+    V[i, 3] = x3 + K[i, _XI + 3] * r
+    V[i, 4] = x4 + K[i, _XI + 4] * r
+    V[i, 5] = x5 + K[i, _XI + 5] * r
+    return x0, x1, x2, x3, x4, x5
+
+
+@njit(**_inl)
 def _twists(K, T, dq, V):
     """Body twists (eq. ``Vi``): ``V_i = X_i V_{i-1} + xi_i dq_i``, ``V_0 = 0``."""
-    n = dq.shape[0]
-    for i in range(n):
-        if i == 0:
-            a0 = a1 = a2 = a3 = a4 = a5 = 0.0
-        else:
-            a0, a1, a2, a3, a4, a5 = _X(T, i, V[i - 1, 0], V[i - 1, 1], V[i - 1, 2],
-                                        V[i - 1, 3], V[i - 1, 4], V[i - 1, 5])
-        d = dq[i]
-        V[i, 0] = a0 + K[i, _XI] * d
-        V[i, 1] = a1 + K[i, _XI + 1] * d
-        V[i, 2] = a2 + K[i, _XI + 2] * d
-        V[i, 3] = a3 + K[i, _XI + 3] * d
-        V[i, 4] = a4 + K[i, _XI + 4] * d
-        V[i, 5] = a5 + K[i, _XI + 5] * d
+    for i in range(dq.shape[0]):
+        _twist_step(K, T, i, V, dq[i])
 
 
-@njit(_f8(_m, _i8, _i8, _vin, _vin, _vin, _vin, _vin, _v, _v), **_inl)
+@njit(**_inl)
 def _required_joint_rates(K, g, col, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r):
     """``dq_r = dq_d + Lambda (q_d - q)``, ``ddq_r = ddq_d + Lambda (dq_d - dq)`` with
     ``Lambda_k = K[g + k, col]`` (VDC and the Slotine-Li structure); returns ``|q_d - q|^2``."""
@@ -271,7 +256,7 @@ def _required_joint_rates(K, g, col, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r):
     return e2
 
 
-@njit(types.none(_m, _i8, _t, _vin, _vin, _vin, _m, _m), **_inl)
+@njit(**_inl)
 def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
     """Required twists and their exact derivatives (eqs. ``Vi``, ``Ai`` driven by ``dq_r``,
     ``ddq_r``; (VDC2)-(VDC3)), ``X_i`` moving with the actual ``dq``::
@@ -283,25 +268,17 @@ def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
     n = dq.shape[0]
     for i in range(n):
         if i == 0:
-            x0 = x1 = x2 = x3 = x4 = x5 = 0.0
             y0, y1, y2, y3, y4, y5 = _X(T, 0, K[n, a0], K[n, a0 + 1], K[n, a0 + 2],
                                         K[n, a0 + 3], K[n, a0 + 4], K[n, a0 + 5])
         else:
-            x0, x1, x2, x3, x4, x5 = _X(T, i, V_r[i - 1, 0], V_r[i - 1, 1], V_r[i - 1, 2],
-                                        V_r[i - 1, 3], V_r[i - 1, 4], V_r[i - 1, 5])
             y0, y1, y2, y3, y4, y5 = _X(T, i, A_r[i - 1, 0], A_r[i - 1, 1], A_r[i - 1, 2],
                                         A_r[i - 1, 3], A_r[i - 1, 4], A_r[i - 1, 5])
+        x0, x1, x2, x3, x4, x5 = _twist_step(K, T, i, V_r, dq_r[i])
         d = dq[i]
         b0, b1, b2, b3, b4, b5 = _bracket(K[i, _XI] * d, K[i, _XI + 1] * d, K[i, _XI + 2] * d,
                                           K[i, _XI + 3] * d, K[i, _XI + 4] * d, K[i, _XI + 5] * d,
                                           x0, x1, x2, x3, x4, x5)
-        r, rr = dq_r[i], ddq_r[i]
-        V_r[i, 0] = x0 + K[i, _XI] * r
-        V_r[i, 1] = x1 + K[i, _XI + 1] * r
-        V_r[i, 2] = x2 + K[i, _XI + 2] * r
-        V_r[i, 3] = x3 + K[i, _XI + 3] * r
-        V_r[i, 4] = x4 + K[i, _XI + 4] * r
-        V_r[i, 5] = x5 + K[i, _XI + 5] * r
+        rr = ddq_r[i]
         A_r[i, 0] = y0 - b0 + K[i, _XI] * rr
         A_r[i, 1] = y1 - b1 + K[i, _XI + 1] * rr
         A_r[i, 2] = y2 - b2 + K[i, _XI + 2] * rr
@@ -310,7 +287,7 @@ def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
         A_r[i, 5] = y5 - b5 + K[i, _XI + 5] * rr
 
 
-@njit(types.none(_m, _t, _m, _vin, _vin, _m, _m, _m, _v), **_inl)
+@njit(**_inl)
 def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
     """``out = C(q, dq) u`` for the Christoffel-consistent Coriolis matrix (the one of
     Pinocchio's ``computeCoriolisMatrix``), in body frames::
@@ -329,32 +306,10 @@ def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
     matrix and Christoffel symbols for rigid-body systems", J. Comput. Nonlinear Dynam. 16(9),
     2021); ``dM/dt - 2 C`` is skew."""
     n = dq.shape[0]
-    for i in range(n):
-        if i == 0:
-            x0 = x1 = x2 = x3 = x4 = x5 = 0.0
-            y0 = y1 = y2 = y3 = y4 = y5 = 0.0
-        else:
-            x0, x1, x2, x3, x4, x5 = _X(T, i, P[i - 1, 0], P[i - 1, 1], P[i - 1, 2],
-                                        P[i - 1, 3], P[i - 1, 4], P[i - 1, 5])
-            y0, y1, y2, y3, y4, y5 = _X(T, i, Q[i - 1, 0], Q[i - 1, 1], Q[i - 1, 2],
-                                        Q[i - 1, 3], Q[i - 1, 4], Q[i - 1, 5])
-        d = dq[i]
-        b0, b1, b2, b3, b4, b5 = _bracket(K[i, _XI] * d, K[i, _XI + 1] * d, K[i, _XI + 2] * d,
-                                          K[i, _XI + 3] * d, K[i, _XI + 4] * d, K[i, _XI + 5] * d,
-                                          x0, x1, x2, x3, x4, x5)
-        r = u[i]
-        P[i, 0] = x0 + K[i, _XI] * r
-        P[i, 1] = x1 + K[i, _XI + 1] * r
-        P[i, 2] = x2 + K[i, _XI + 2] * r
-        P[i, 3] = x3 + K[i, _XI + 3] * r
-        P[i, 4] = x4 + K[i, _XI + 4] * r
-        P[i, 5] = x5 + K[i, _XI + 5] * r
-        Q[i, 0] = y0 - b0
-        Q[i, 1] = y1 - b1
-        Q[i, 2] = y2 - b2
-        Q[i, 3] = y3 - b3
-        Q[i, 4] = y4 - b4
-        Q[i, 5] = y5 - b5
+    # P = J u, Q = dJ u: the required-twist recursion driven by (u, 0) from a resting base
+    for k in range(n):
+        out[k] = 0.0
+    _required(K, _Z6, T, dq, u, out, P, Q)
     for i in range(n - 1, -1, -1):
         w0, w1, w2, v0, v1, v2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
         p0, p1, p2, p3, p4_, p5 = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
@@ -371,59 +326,13 @@ def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
         g3 += 0.5 * (a3 - e3 - f3)
         g4 += 0.5 * (a4 - e4 - f4)
         g5 += 0.5 * (a5 - e5 - f5)
-        if i + 1 < n:
-            k0, k1, k2, k3, k4, k5 = _XT(T, i + 1, F[i + 1, 0], F[i + 1, 1], F[i + 1, 2],
-                                         F[i + 1, 3], F[i + 1, 4], F[i + 1, 5])
-            g0 += k0
-            g1 += k1
-            g2 += k2
-            g3 += k3
-            g4 += k4
-            g5 += k5
+        g0, g1, g2, g3, g4, g5 = add_child_wrench(T, F, i, g0, g1, g2, g3, g4, g5)
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
         out[i] = _xi_dot(K, i, g0, g1, g2, g3, g4, g5)
 
 
 # ============================================================================= linear algebra
-@njit(_b1(_m, _m), **_inl)
-def _cholesky(H, L):
-    """``H = L L^T`` (``L`` lower triangular, zeros above); ``False`` when ``H`` is not
-    numerically positive definite (``np.linalg.cholesky`` would raise)."""
-    n = H.shape[0]
-    for j in range(n):
-        s = H[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            s = H[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / d
-            L[j, i] = 0.0
-    return True
-
-
-@njit(types.none(_m, _m), **_inl)
-def _lower_inverse_T(L, Lit):
-    """``Lit = L^{-T}`` (upper triangular) for a lower-triangular ``L`` by forward
-    substitution on the columns of ``L^{-1}`` (``Lit[j, i] = (L^{-1})[i, j]``)."""
-    n = L.shape[0]
-    for j in range(n):
-        for i in range(j):
-            Lit[j, i] = 0.0
-        Lit[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, n):
-            s = 0.0
-            for k in range(j, i):
-                s += L[i, k] * Lit[j, k]
-            Lit[j, i] = -s / L[i, i]
-
-
-@njit(types.none(_m, _m, _m, _m), **_inl)
+@njit(**_inl)
 def _pinv(A, G, Vs, out):
     """``out = A^+`` (n, 6), the Moore-Penrose inverse of ``A`` (6, n) with
     ``np.linalg.pinv``'s cutoff (singular values ``<= 1e-15 * max`` dropped).
@@ -454,13 +363,7 @@ def _pinv(A, G, Vs, out):
                 if gamma == 0.0 or abs(gamma) <= _JACOBI_TOL * math.sqrt(alpha * beta):
                     continue
                 rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                if abs(zeta) > 1e150:
-                    t = 0.5 / zeta
-                else:
-                    t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
+                t, c, s = jacobi_rotation((beta - alpha) / (2.0 * gamma))
                 for r in range(mm):
                     a, b = G[r, p], G[r, q]
                     G[r, p] = c * a - s * b
@@ -499,95 +402,7 @@ def _pinv(A, G, Vs, out):
                     out[r, c] += a * G[c, k]
 
 
-@njit(types.none(_m, _v, _m, _b1), **_inl)
-def _eigh4(A, w, U, vectors):
-    """Eigen-decomposition of the symmetric 4x4 ``A`` (destroyed) by cyclic Jacobi
-    rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,) unsorted, eigenvectors the
-    columns of ``U`` (accumulated only if ``vectors``). Backward stable like LAPACK's
-    ``syevd`` (what ``np.linalg.eigh`` calls) and more accurate for small eigenvalues of
-    graded matrices; the results differ from numpy's by rounding, except for the order and
-    signs of the eigenvectors, which no caller depends on."""
-    if vectors:
-        for r in range(4):
-            for c in range(4):
-                U[r, c] = 1.0 if r == c else 0.0
-    for _ in range(_JACOBI_SWEEPS):
-        rotated = False
-        for p in range(3):
-            for q in range(p + 1, 4):
-                apq = A[p, q]
-                if apq == 0.0:
-                    continue
-                app, aqq = A[p, p], A[q, q]
-                if abs(apq) <= _JACOBI_TOL * math.sqrt(abs(app * aqq)):
-                    A[p, q] = 0.0
-                    A[q, p] = 0.0
-                    continue
-                rotated = True
-                theta = (aqq - app) / (2.0 * apq)
-                if abs(theta) > 1e150:
-                    t = 0.5 / theta
-                else:
-                    t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(4):
-                    if k != p and k != q:
-                        akp, akq = A[k, p], A[k, q]
-                        A[k, p] = c * akp - s * akq
-                        A[p, k] = A[k, p]
-                        A[k, q] = s * akp + c * akq
-                        A[q, k] = A[k, q]
-                A[p, p] = app - t * apq
-                A[q, q] = aqq + t * apq
-                A[p, q] = 0.0
-                A[q, p] = 0.0
-                if not vectors:
-                    continue
-                for k in range(4):
-                    ukp, ukq = U[k, p], U[k, q]
-                    U[k, p] = c * ukp - s * ukq
-                    U[k, q] = s * ukp + c * ukq
-        if not rotated:
-            break
-    for k in range(4):
-        w[k] = A[k, k]
-
-
-@njit(types.none(_m, _m, _m), **_inl)
-def _mm4(A, B, out):
-    """``out = A B`` (4x4)."""
-    for r in range(4):
-        a0, a1, a2, a3 = A[r, 0], A[r, 1], A[r, 2], A[r, 3]
-        for c in range(4):
-            out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
-
-
-@njit(types.none(_m, _m, _m), **_inl)
-def _mm4_tn(A, B, out):
-    """``out = A^T B`` (4x4)."""
-    for r in range(4):
-        a0, a1, a2, a3 = A[0, r], A[1, r], A[2, r], A[3, r]
-        for c in range(4):
-            out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
-
-
-@njit(types.none(_m, _v, _b1, _m), **_inl)
-def _spectral4(U, w, inverse, out):
-    """``out = U diag(r) U^T`` with ``r = sqrt(w)`` (``L^{1/2}``) or, if ``inverse``,
-    ``U diag(1/r) U^T`` (``L^{-1/2}``), as :func:`amgc.lie.pseudo_inertia.spd_exp_step` forms
-    ``(U * r) @ U.T`` and ``(U / r) @ U.T``."""
-    r0, r1, r2, r3 = math.sqrt(w[0]), math.sqrt(w[1]), math.sqrt(w[2]), math.sqrt(w[3])
-    for r in range(4):
-        if inverse:
-            a0, a1, a2, a3 = U[r, 0] / r0, U[r, 1] / r1, U[r, 2] / r2, U[r, 3] / r3
-        else:
-            a0, a1, a2, a3 = U[r, 0] * r0, U[r, 1] * r1, U[r, 2] * r2, U[r, 3] * r3
-        for c in range(4):
-            out[r, c] = a0 * U[c, 0] + a1 * U[c, 1] + a2 * U[c, 2] + a3 * U[c, 3]
-
-
-@njit(_f8(_m), **_inl)
+@njit(**_inl)
 def _rotation_angle(R):
     """``|log_so3(R)|`` (rad) by the branches of :func:`amgc.lie.so3.log_so3`: the Taylor
     branch below ``SMALL_ANGLE``, ``atan2(|skew|, cos)`` elsewhere."""
@@ -614,32 +429,23 @@ def ctc_workspace(n: int) -> list:
             ("V", (n, 6)), ("A", (n, 6)), ("F", (n, 6))]
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
 def ctc_work_size(n):
     """Length of :func:`ctc_kernel`'s ``W`` (the sizes of :func:`ctc_workspace`)."""
     return 3 * n + (68 * n + 16) + 18 * n
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Computed torque: ``e = q_d - q``, ``ddq_cmd = ddq_d + (kd (dq_d - dq) + kp e)``,
     ``tau = RNEA(q, dq, ddq_cmd)`` with gravity (:mod:`amgc.control.computed_torque`)."""
     n = q.shape[0]
-    if K.shape[0] != 2 * n + 1 or K.shape[1] != _NCOL or W.shape[0] != ctc_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
-    o = 0
-    tau = W[o:o + n]; o += n
-    e = W[o:o + n]; o += n
-    cmd = W[o:o + n]; o += n
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
-    V = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    F = W[o:o + 6 * n].reshape((n, 6))
+    status = _inputs_status(K, 2 * n + 1, W, ctc_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
+    tau, e, cmd, o = _three_vectors(W, 0, n)
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
+    V, A, F, o = _three_sixes(W, o, n)
     g = n + 1
     for k in range(n):
         e[k] = q_d[k] - q[k]
@@ -657,7 +463,7 @@ _VDC_LAM, _VDC_KA, _VDC_KV, _VDC_MASS, _VDC_COM, _VDC_IC = 0, 1, 2, 38, 39, 42
 _VDC_LIE = 0
 
 
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
     """[Zhu]'s ``C(omega) x`` (:func:`amgc.control.vdc.zhu_coriolis`), by its blocks::
 
@@ -685,7 +491,7 @@ def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
             -m * e0 + m * g0, -m * e1 + m * g1, -m * e2 + m * g2)
 
 
-@njit(_T6(_m, _i8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _lie_coriolis_apply(K, i, w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5):
     """``C(V) x = (M ad_V - ad_V^T M) x = M [V, x] - ad_V^T (M x)``
     (:func:`amgc.control.vdc.lie_coriolis`)."""
@@ -705,34 +511,28 @@ def vdc_workspace(n: int) -> list:
             ("V", (n, 6))]
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
 def vdc_work_size(n):
     """Length of :func:`vdc_kernel`'s ``W`` (the sizes of :func:`vdc_workspace`)."""
     return 3 * n + 18 * n + 1 + 2 * n + (68 * n + 16) + 6 * n
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """VDC, eqs. (VDC1)-(VDC6) of :mod:`amgc.control.vdc`."""
     n = q.shape[0]
-    if K.shape[0] != 2 * n + 2 or K.shape[1] != _NCOL or W.shape[0] != vdc_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
-    o = 0
-    tau = W[o:o + n]; o += n
-    dq_r = W[o:o + n]; o += n
-    ddq_r = W[o:o + n]; o += n
-    V_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    F_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    jen = W[o:o + 1]; o += 1
-    ten = W[o:o + n]; o += n
-    rve = W[o:o + n]; o += n
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
+    status = _inputs_status(K, 2 * n + 2, W, vdc_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
+    tau, dq_r, ddq_r, o = _three_vectors(W, 0, n)
+    V_r, A_r, F_r, o = _three_sixes(W, o, n)
+    jen = W[o:o + 1]
+    o += 1
+    ten = W[o:o + n]
+    o += n
+    rve = W[o:o + n]
+    o += n
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V = W[o:o + 6 * n].reshape((n, 6))
     g = n + 1
     lie = K[2 * n + 1, _VDC_LIE] != 0.0
@@ -756,15 +556,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         d0, d1, d2, d3, d4, d5 = _K6(K, r, _VDC_KV, x0 - w0, x1 - w1, x2 - w2, x3 - v0, x4 - v1, x5 - v2)
         f0, f1, f2 = (a0 + c0) + d0, (a1 + c1) + d1, (a2 + c2) + d2
         f3, f4, f5 = (a3 + c3) + d3, (a4 + c4) + d4, (a5 + c5) + d5
-        if i + 1 < n:
-            k0, k1, k2, k3, k4, k5 = _XT(T_local, i + 1, F_r[i + 1, 0], F_r[i + 1, 1], F_r[i + 1, 2],
-                                         F_r[i + 1, 3], F_r[i + 1, 4], F_r[i + 1, 5])
-            f0 += k0
-            f1 += k1
-            f2 += k2
-            f3 += k3
-            f4 += k4
-            f5 += k5
+        f0, f1, f2, f3, f4, f5 = add_child_wrench(T_local, F_r, i, f0, f1, f2, f3, f4, f5)
         F_r[i, 0], F_r[i, 1], F_r[i, 2], F_r[i, 3], F_r[i, 4], F_r[i, 5] = f0, f1, f2, f3, f4, f5
         tau[i] = ((_xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, _IM] * ddq_r[i])
                   + K[r, _VDC_KA] * (dq_r[i] - dq[i]))
@@ -783,7 +575,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
 _GIC_KP, _GIC_KR, _GIC_KD = 0, 9, 18
 
 
-@njit(types.none(_m, _t, _vin, _m, _m), **_inl)
+@njit(**_inl)
 def _tip_jacobians(K, T, dq, J, dJ):
     """Tip body Jacobian ``J`` (6, n) and its time derivative ``dJ`` (6, n) (eq. G1).
 
@@ -823,48 +615,70 @@ def gic_workspace(n: int) -> list:
                ("Cu", (n,)), ("w", (n,)), ("vec6", (10, 6)), ("R3", (3, 3))])
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
+def _matvec2(A, x, y, ax, ay, transposed):
+    """``ax = A x``, ``ay = A y`` (``A^T`` when ``transposed``), one pass over ``A``."""
+    rows, cols = (A.shape[1], A.shape[0]) if transposed else (A.shape[0], A.shape[1])
+    for r in range(rows):
+        s1 = 0.0
+        s2 = 0.0
+        for c in range(cols):
+            a = A[c, r] if transposed else A[r, c]
+            s1 += a * x[c]
+            s2 += a * y[c]
+        ax[r] = s1
+        ay[r] = s2
+
+
+@njit(**_inl)
 def gic_work_size(n):
     """Length of :func:`gic_kernel`'s ``W`` (the sizes of :func:`gic_workspace`)."""
     k = min(6, n)
     return n + 3 + 2 * (68 * n + 16) + 54 * n + 36 * n + 3 * n * n + 30 * n + 6 * n + k * k + 7 * n + 60 + 9
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`."""
     n = q.shape[0]
-    if K.shape[0] != n + 2 or K.shape[1] != _NCOL or W.shape[0] != gic_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
+    status = _inputs_status(K, n + 2, W, gic_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
     kk = min(6, n)
     o = 0
-    tau = W[o:o + n]; o += n
-    diag = W[o:o + 3]; o += 3
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
-    T_local_d = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X_d = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world_d = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip_d = W[o:o + 16].reshape((4, 4)); o += 16
-    B6 = W[o:o + 54 * n].reshape((9, n, 6)); o += 54 * n
+    tau = W[o:o + n]
+    o += n
+    diag = W[o:o + 3]
+    o += 3
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
+    T_local_d, X_d, T_world_d, T_tip_d, o = kinematics_views(W, o, n)
+    B6 = W[o:o + 54 * n].reshape((9, n, 6))
+    o += 54 * n
     V, V_des, A_des, V_g, A_g, F_g, P, Q, F_c = B6[0], B6[1], B6[2], B6[3], B6[4], B6[5], B6[6], B6[7], B6[8]
-    Ic = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    Hs = W[o:o + 3 * n * n].reshape((3, n, n)); o += 3 * n * n
+    Ic = W[o:o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    Hs = W[o:o + 3 * n * n].reshape((3, n, n))
+    o += 3 * n * n
     H, L, Lit = Hs[0], Hs[1], Hs[2]
-    J = W[o:o + 6 * n].reshape((6, n)); o += 6 * n
-    dJ = W[o:o + 6 * n].reshape((6, n)); o += 6 * n
-    JL = W[o:o + 6 * n].reshape((6, n)); o += 6 * n
-    Ap = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    Jinv = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    Gs = W[o:o + 6 * n].reshape((max(6, n), kk)); o += 6 * n
-    Vs = W[o:o + kk * kk].reshape((kk, kk)); o += kk * kk
-    vecs = W[o:o + 7 * n].reshape((7, n)); o += 7 * n
+    J = W[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    dJ = W[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    JL = W[o:o + 6 * n].reshape((6, n))
+    o += 6 * n
+    Ap = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    Jinv = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    Gs = W[o:o + 6 * n].reshape((max(6, n), kk))
+    o += 6 * n
+    Vs = W[o:o + kk * kk].reshape((kk, kk))
+    o += kk * kk
+    vecs = W[o:o + 7 * n].reshape((7, n))
+    o += 7 * n
     Gq, zero, u, a1, a2, Cu, w = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5], vecs[6]
-    v6 = W[o:o + 60].reshape((10, 6)); o += 60
+    v6 = W[o:o + 60].reshape((10, 6))
+    o += 60
     R3 = W[o:o + 9].reshape((3, 3))
     G = n + 1
     # ---- actual motion: tip pose, J_b, dJ_b, M(q), G(q), body twists (for C(q, dq))
@@ -959,14 +773,7 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 s += Lit[r, k] * Ap[k, c]
             Jinv[r, c] = s
     # ---- (G6) w = M J^-1 dV*_d + C J^-1 V*_d - M J^-1 dJ_b J^-1 V*_d
-    for r in range(n):
-        s1 = 0.0
-        s2 = 0.0
-        for c in range(6):
-            s1 += Jinv[r, c] * v6[3, c]
-            s2 += Jinv[r, c] * v6[4, c]
-        u[r] = s1
-        a1[r] = s2
+    _matvec2(Jinv, v6[3], v6[4], u, a1, False)
     _coriolis_apply(K, T_local, V, dq, u, P, Q, F_c, Cu)
     for r in range(6):
         s = 0.0
@@ -994,13 +801,9 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     d0, d1, d2, d3, d4, d5 = _K6(K, G, _GIC_KD, v6[5, 0], v6[5, 1], v6[5, 2], v6[5, 3], v6[5, 4], v6[5, 5])
     v6[9, 0], v6[9, 1], v6[9, 2] = v6[6, 0] + d0, v6[6, 1] + d1, v6[6, 2] + d2
     v6[9, 3], v6[9, 4], v6[9, 5] = v6[6, 3] + d3, v6[6, 4] + d4, v6[6, 5] + d5
+    _matvec2(J, v6[8], v6[9], a1, a2, True)
     for k in range(n):
-        s1 = 0.0
-        s2 = 0.0
-        for r in range(6):
-            s1 += J[r, k] * v6[8, r]
-            s2 += J[r, k] * v6[9, r]
-        tau[k] = s1 - s2 + Gq[k]
+        tau[k] = a1[k] - a2[k] + Gq[k]
     # ---- diagnostics
     diag[0] = math.sqrt(dp0 * dp0 + dp1 * dp1 + dp2 * dp2)
     for r in range(3):  # R_d^T R = R_e^T
@@ -1020,12 +823,9 @@ def coriolis_matrix_kernel(K, q, dq, work, out):
     column (for tests and inspection; :func:`gic_kernel` only applies it to a vector).
     ``work``: ``94 n + 16`` floats. No checks: see :func:`coriolis_matrix`."""
     n = q.shape[0]
-    o = 0
-    T_local = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = work[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = work[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = work[o:o + 16].reshape((4, 4)); o += 16
-    B6 = work[o:o + 24 * n].reshape((4, n, 6)); o += 24 * n
+    T_local, X, T_world, T_tip, o = kinematics_views(work, 0, n)
+    B6 = work[o:o + 24 * n].reshape((4, n, 6))
+    o += 24 * n
     vecs = work[o:o + 2 * n].reshape((2, n))
     V, P, Q, F = B6[0], B6[1], B6[2], B6[3]
     u, col = vecs[0], vecs[1]
@@ -1061,155 +861,13 @@ _AD_LAM, _AD_L0, _AD_LTRUE = 0, 1, 17
 _AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE = 0, 36, 37, 38, 39, 40
 
 
-@njit(_T6(_t, _i8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _M_hat(L, i, x0, x1, x2, x3, x4, x5):
-    """``M(L_i) x`` for the spatial inertia of the (symmetrised) pseudo-inertia ``L[i]``
-    (:func:`amgc.lie.pseudo_inertia.spatial_from_pseudo`): ``I_O = tr(Sigma) 1 - Sigma``,
-    ``M x = (I_O x_w + h x x_v, m x_v - h x x_w)``."""
-    s00, s11, s22 = L[i, 0, 0], L[i, 1, 1], L[i, 2, 2]
-    s01 = 0.5 * (L[i, 0, 1] + L[i, 1, 0])
-    s02 = 0.5 * (L[i, 0, 2] + L[i, 2, 0])
-    s12 = 0.5 * (L[i, 1, 2] + L[i, 2, 1])
-    h0 = 0.5 * (L[i, 0, 3] + L[i, 3, 0])
-    h1 = 0.5 * (L[i, 1, 3] + L[i, 3, 1])
-    h2 = 0.5 * (L[i, 2, 3] + L[i, 3, 2])
-    m = L[i, 3, 3]
-    tr = s00 + s11 + s22
-    a0, a1, a2 = _cross(h0, h1, h2, x3, x4, x5)
-    b0, b1, b2 = _cross(h0, h1, h2, x0, x1, x2)
-    return ((tr - s00) * x0 - s01 * x1 - s02 * x2 + a0,
-            -s01 * x0 + (tr - s11) * x1 - s12 * x2 + a1,
-            -s02 * x0 - s12 * x1 + (tr - s22) * x2 + a2,
-            m * x3 - b0, m * x4 - b1, m * x5 - b2)
-
-
-@njit(types.none(_m, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
-def _hat4(out, w0, w1, w2, v0, v1, v2):
-    """``out = [[w^, v], [0, 0]]`` (:func:`amgc.lie.se3.hat`)."""
-    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = 0.0, -w2, w1, v0
-    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = w2, 0.0, -w0, v1
-    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = -w1, w0, 0.0, v2
-    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 0.0
-
-
-@njit(types.none(_v, _v, _v, _v, _t, _m), **_inl)
-def _adaptation_direction(s, V, V_r, A, S4, out):
-    """``out = Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)`` (4, 4), the symmetric matrix with
-    ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)`` (:func:`amgc.control.amgc.adaptation_direction`).
-    ``S4``: (4, 4, 4) scratch."""
-    _hat4(S4[0], s[0], s[1], s[2], s[3], s[4], s[5])
-    _hat4(S4[1], A[0], A[1], A[2], A[3], A[4], A[5])
-    _mm4_tn(S4[0], S4[1], S4[2])
-    u0, u1, u2, u3, u4, u5 = _bracket(V[0], V[1], V[2], V[3], V[4], V[5], s[0], s[1], s[2], s[3], s[4], s[5])
-    _hat4(S4[0], u0, u1, u2, u3, u4, u5)
-    _hat4(S4[1], V_r[0], V_r[1], V_r[2], V_r[3], V_r[4], V_r[5])
-    _mm4_tn(S4[0], S4[1], S4[3])
-    for r in range(4):
-        for c in range(4):
-            out[r, c] = 0.5 * ((S4[2, r, c] - S4[3, r, c]) + (S4[2, c, r] - S4[3, c, r]))
-
-
-@njit(_b1(_m, _m, _m, _f8, _t, _v, _m), **_inl)
+@njit(**_inl)
 def _spd_exp_step(S, Si, D, dt, S4, mu, out):
-    """``out = Exp_L(dt D) = L^{1/2} expm(X) L^{1/2}``, ``X = sym(dt Si sym(D) Si)`` (4, 4)
-    for ``S = L^{1/2}``, ``Si = L^{-1/2}``, written as the Gram matrix ``out = sym(C C^T)``
-    with ``C = S expm(X / 2)``, as :func:`amgc.lie.pseudo_inertia.spd_exp_step` does with
-    ``C = S V exp(mu / 2)`` (``X = V diag(mu) V^T``; the two ``C`` differ by the orthogonal
-    ``V^T`` on the right, so ``C C^T`` is the same).
-
-    ``|X|_F <= _TAYLOR_NORM`` (every step of a run: on the 4R's circle from an offset start,
-    ``|X|_F`` <= 2.3e-3, median 3e-4, at 1 kHz): ``expm(X / 2)``
-    by its Taylor series to full precision (terms below 1e-17), and ``|mu| <= |X|_F`` is far
-    inside the reference's bound. Otherwise exactly the reference's steps: ``mu, V`` by
-    :func:`_eigh4`, ``False`` (``out`` untouched) where the reference raises (``|mu| > 700``),
-    ``C = S V exp(mu / 2)``. ``False`` also for a non-finite result. ``S4``: (4, 4, 4) scratch."""
-    T1, T2, E, P = S4[0], S4[1], S4[2], S4[3]
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (D[r, c] + D[c, r])
-    _mm4(Si, T1, T2)
-    _mm4(T2, Si, T1)
-    for r in range(4):
-        for c in range(4):
-            T2[r, c] = dt * T1[r, c]
-    x2 = 0.0
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (T2[r, c] + T2[c, r])
-            x2 += T1[r, c] * T1[r, c]
-    if x2 <= _TAYLOR_NORM * _TAYLOR_NORM:
-        # E = expm(X/2) = sum_k (X/2)^k / k!, P the current term
-        for r in range(4):
-            for c in range(4):
-                P[r, c] = 0.5 * T1[r, c]
-                E[r, c] = (1.0 if r == c else 0.0) + P[r, c]
-        for k in range(2, 40):
-            _mm4(P, T1, T2)
-            big = 0.0
-            for r in range(4):
-                for c in range(4):
-                    P[r, c] = T2[r, c] * (0.5 / k)
-                    E[r, c] += P[r, c]
-                    big = max(big, abs(P[r, c]))
-            if big <= 1e-17:
-                break
-        _mm4(S, E, T2)
-    else:
-        _eigh4(T1, mu, E, True)
-        lo = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
-        hi = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
-        if lo < -_EXP_LIMIT or hi > _EXP_LIMIT:
-            return False
-        _mm4(S, E, T2)
-        for c in range(4):
-            e = math.exp(0.5 * mu[c])
-            for r in range(4):
-                T2[r, c] *= e
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = T2[r, 0] * T2[c, 0] + T2[r, 1] * T2[c, 1] + T2[r, 2] * T2[c, 2] + T2[r, 3] * T2[c, 3]
-            if not math.isfinite(T1[r, c]):
-                return False
-    for r in range(4):
-        for c in range(4):
-            out[r, c] = 0.5 * (T1[r, c] + T1[c, r])
-    return True
-
-
-@njit(_f8(_m, _m, _m, _f8, _t, _v), **_inl)
-def _bregman(Lt, Lh, Si, gamma, S4, lam):
-    """Log-det Bregman divergence ``gamma sum_j (lambda_j - 1 - log lambda_j)`` over the
-    eigenvalues of ``Lh^{-1} Lt`` (those of ``Si sym(Lt) Si``, ``Si = Lh^{-1/2}``), with the
-    series of :func:`amgc.lie.pseudo_inertia._lambda_minus_log_minus_one` near 1 and
-    exactly 0.0 for identical inputs (:func:`amgc.lie.pseudo_inertia.bregman_logdet`)."""
-    equal = True
-    for r in range(4):
-        for c in range(4):
-            if Lt[r, c] != Lh[r, c]:
-                equal = False
-    if equal:
-        return 0.0
-    T1, T2, U = S4[0], S4[1], S4[2]
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (Lt[r, c] + Lt[c, r])
-    _mm4(Si, T1, T2)
-    _mm4(T2, Si, T1)
-    for r in range(4):
-        for c in range(4):
-            T2[r, c] = 0.5 * (T1[r, c] + T1[c, r])
-    _eigh4(T2, lam, U, False)
-    total = 0.0
-    for j in range(4):
-        x = lam[j] - 1.0
-        if abs(x) < _SERIES_CUTOFF:
-            acc = 0.0
-            for k in range(13, 1, -1):
-                acc = acc * x + ((1.0 if k % 2 == 0 else -1.0) / k)
-            total += acc * x * x
-        else:
-            total += x - math.log1p(x)
-    return gamma * total
+    """Lee-Kwon-Park's exponential-map step: :func:`amgc.compiled.inertia.spd_exp_step` with
+    ``G = S = L^{1/2}``, ``G^{-T} = Si = L^{-1/2}``, the Taylor series up to
+    ``|X|_F <= _TAYLOR_NORM`` and the reference's eigenvalue route beyond; ``False`` (``out``
+    untouched) where the reference raises or the result is not finite."""
+    return spd_exp_step(S, Si, D, dt, _TAYLOR_NORM, True, S4, mu, out) == EXP_OK
 
 
 def adaptive_workspace(n: int) -> list:
@@ -1222,13 +880,13 @@ def adaptive_workspace(n: int) -> list:
             ("mat4", (8, 4, 4)), ("scratch4", (4, 4, 4)), ("vec4", (3, 4)), ("s", (6,)), ("phi", (3, 10))]
 
 
-@njit(_i8(_i8), **_inl)
+@njit(**_inl)
 def adaptive_work_size(n):
     """Length of :func:`adaptive_kernel`'s ``W`` (the sizes of :func:`adaptive_workspace`)."""
     return n + 18 * n + 16 * n + 3 * n + 1 + 2 * n + (68 * n + 16) + 12 * n + 16 * n + 128 + 64 + 12 + 6 + 30
 
 
-@njit(types.none(_m, _i8, _i8, _m), **_inl)
+@njit(**_inl)
 def _K4(K, r, c, out):
     """``out`` (4, 4) from ``K[r, c:c + 16]`` (row-major)."""
     for a in range(4):
@@ -1236,7 +894,7 @@ def _K4(K, r, c, out):
             out[a, b] = K[r, c + 4 * a + b]
 
 
-@njit(types.none(_m, _v), **_inl)
+@njit(**_inl)
 def _params(L, phi):
     """``phi`` (10,) of the symmetrised ``L`` (4, 4), Pinocchio order
     (:func:`amgc.lie.pseudo_inertia.params_from_pseudo`): ``I_O = tr(Sigma) 1 - Sigma``."""
@@ -1254,7 +912,7 @@ def _params(L, phi):
     phi[9] = tr - s22
 
 
-@njit(types.none(_v, _m), **_inl)
+@njit(**_inl)
 def _pseudo(phi, L):
     """``L`` (4, 4) of ``phi`` (:func:`amgc.lie.pseudo_inertia.pseudo_from_params`):
     ``Sigma = 1/2 tr(I_O) 1 - I_O``."""
@@ -1269,7 +927,7 @@ def _pseudo(phi, L):
     L[3, 3] = phi[0]
 
 
-@njit(types.none(_v, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), **_inl)
+@njit(**_inl)
 def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4, x5):
     """``out += sign K(x)^T a`` (10,): ``K(x)`` the momentum regressor, ``K(x) phi = M(phi) x``
     (:func:`amgc.lie.pseudo_inertia._momentum_regressor`), so ``K(x)^T a`` is the gradient
@@ -1289,7 +947,7 @@ def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4
     out[9] += sign * (x2 * a2)
 
 
-@njit(types.none(_v, _v, _v, _v, _v), **_inl)
+@njit(**_inl)
 def _regressor_T(s, V, V_r, A, out):
     """``out = Y^T s`` (10,) for ``Y = wrench_regressor(A, V, V_r) = K(A) - ad_V^T K(V_r)``
     (:func:`amgc.lie.pseudo_inertia.wrench_regressor`): ``Y^T s = K(A)^T s - K(V_r)^T [V, s]``."""
@@ -1301,39 +959,43 @@ def _regressor_T(s, V, V_r, A, out):
                            V_r[0], V_r[1], V_r[2], V_r[3], V_r[4], V_r[5])
 
 
-@njit(_KERNEL, **_jit)
+@kernel(_KERNEL, **_jit)
 def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Slotine-Li / Lee-Kwon-Park (:mod:`amgc.control.adaptive_baselines`): required
     motion, regressor wrenches with the current ``L_hat``, joint torques, the diagnostics on
     ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed)."""
     n = q.shape[0]
-    if K.shape[0] != 2 * n + 2 or K.shape[1] != _NCOL or W.shape[0] != adaptive_work_size(n):
-        return BAD_SHAPE
-    if not _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
+    status = _inputs_status(K, 2 * n + 2, W, adaptive_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status != OK:
+        return status
     o = 0
-    tau = W[o:o + n]; o += n
-    V_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A_r = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    F = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    L_hat = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    min_eig = W[o:o + n]; o += n
-    fro = W[o:o + n]; o += n
-    jen = W[o:o + 1]; o += 1
-    breg = W[o:o + n]; o += n
-    dq_r = W[o:o + n]; o += n
-    ddq_r = W[o:o + n]; o += n
-    T_local = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    X = W[o:o + 36 * n].reshape((n, 6, 6)); o += 36 * n
-    T_world = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    T_tip = W[o:o + 16].reshape((4, 4)); o += 16
-    V = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    A_eff = W[o:o + 6 * n].reshape((n, 6)); o += 6 * n
-    L_new = W[o:o + 16 * n].reshape((n, 4, 4)); o += 16 * n
-    M4 = W[o:o + 128].reshape((8, 4, 4)); o += 128
-    S4 = W[o:o + 64].reshape((4, 4, 4)); o += 64
-    v4 = W[o:o + 12].reshape((3, 4)); o += 12
-    s = W[o:o + 6]; o += 6
+    tau = W[o:o + n]
+    o += n
+    V_r, A_r, F, o = _three_sixes(W, o, n)
+    L_hat = W[o:o + 16 * n].reshape((n, 4, 4))
+    o += 16 * n
+    min_eig = W[o:o + n]
+    o += n
+    fro = W[o:o + n]
+    o += n
+    jen = W[o:o + 1]
+    o += 1
+    breg, dq_r, ddq_r, o = _three_vectors(W, o, n)
+    T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
+    V = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    A_eff = W[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    L_new = W[o:o + 16 * n].reshape((n, 4, 4))
+    o += 16 * n
+    M4 = W[o:o + 128].reshape((8, 4, 4))
+    o += 128
+    S4 = W[o:o + 64].reshape((4, 4, 4))
+    o += 64
+    v4 = W[o:o + 12].reshape((3, 4))
+    o += 12
+    s = W[o:o + 6]
+    o += 6
     phis = W[o:o + 30].reshape((3, 10))
     A4, U4, Sq, Si, Lt, Lc, D, T4 = M4[0], M4[1], M4[2], M4[3], M4[4], M4[5], M4[6], M4[7]
     wL, mu, lam = v4[0], v4[1], v4[2]
@@ -1355,22 +1017,14 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         b0, b1, b2, b3, b4, b5 = _bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5)
         A_eff[i, 0], A_eff[i, 1], A_eff[i, 2] = A_r[i, 0] + b0, A_r[i, 1] + b1, A_r[i, 2] + b2
         A_eff[i, 3], A_eff[i, 4], A_eff[i, 5] = A_r[i, 3] + b3, A_r[i, 4] + b4, A_r[i, 5] + b5
-        a0, a1, a2, a3, a4, a5 = _M_hat(L_hat, i, A_eff[i, 0], A_eff[i, 1], A_eff[i, 2],
+        a0, a1, a2, a3, a4, a5 = spatial_apply(L_hat[i], A_eff[i, 0], A_eff[i, 1], A_eff[i, 2],
                                         A_eff[i, 3], A_eff[i, 4], A_eff[i, 5])
-        m0, m1, m2, m3, m4, m5 = _M_hat(L_hat, i, x0, x1, x2, x3, x4, x5)
+        m0, m1, m2, m3, m4, m5 = spatial_apply(L_hat[i], x0, x1, x2, x3, x4, x5)
         c0, c1, c2, c3, c4, c5 = _ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)
         d0, d1, d2, d3, d4, d5 = _K6(K, G, _AD_KV, x0 - w0, x1 - w1, x2 - w2, x3 - v0, x4 - v1, x5 - v2)
         f0, f1, f2 = (a0 - c0) + d0, (a1 - c1) + d1, (a2 - c2) + d2
         f3, f4, f5 = (a3 - c3) + d3, (a4 - c4) + d4, (a5 - c5) + d5
-        if i + 1 < n:
-            k0, k1, k2, k3, k4, k5 = _XT(T_local, i + 1, F[i + 1, 0], F[i + 1, 1], F[i + 1, 2],
-                                         F[i + 1, 3], F[i + 1, 4], F[i + 1, 5])
-            f0 += k0
-            f1 += k1
-            f2 += k2
-            f3 += k3
-            f4 += k4
-            f5 += k5
+        f0, f1, f2, f3, f4, f5 = add_child_wrench(T_local, F, i, f0, f1, f2, f3, f4, f5)
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = f0, f1, f2, f3, f4, f5
         tau[i] = _xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, _IM] * ddq_r[i]
     jen[0] = math.sqrt(e2)
@@ -1394,7 +1048,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         if has_true:
             if spd:
                 _K4(K, g + i, _AD_LTRUE, Lt)
-                breg[i] = _bregman(Lt, Lh, Si, gamma, S4, lam)
+                breg[i] = bregman(Lt, Lh, Si, gamma, S4, lam)
             else:
                 breg[i] = math.inf
         for k in range(6):
@@ -1404,12 +1058,9 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
             if not spd:
                 status = ADAPTATION_REFUSED
                 continue
-            _adaptation_direction(s, V[i], V_r[i], A_eff[i], S4, Lc)
-            _mm4(Lh, Lc, T4)
-            _mm4(T4, Lh, D)
-            for r in range(4):
-                for c in range(4):
-                    D[r, c] = D[r, c] / gamma - sigma * (Lh[r, c] - K[g + i, _AD_L0 + 4 * r + c])
+            adaptation_direction(V[i], 0, V_r[i], 0, A_eff[i], 0, S4, Lc)
+            _K4(K, g + i, _AD_L0, A4)
+            adaptation_rate(Lh, Lc, A4, gamma, sigma, T4, D)
             if not _spd_exp_step(Sq, Si, D, dt, S4, mu, L_new[i]):
                 status = ADAPTATION_REFUSED
         else:
@@ -1447,7 +1098,9 @@ class FastStep:
     """
 
     def __init__(self, kernel, K: np.ndarray, W: np.ndarray, views: dict, reference, scalars=None):
-        self.kernel = kernel
+        from amgc.compiled.cache import ready
+
+        self.kernel = ready(kernel)  # compiled on first use (once per environment)
         self.K = K
         self.W = W
         self.views = views
