@@ -89,7 +89,7 @@ class SimulationResult:
                                                      "tau_fb_peak": None}
         unit = self.meta.get("torque_unit", "kN m")  # results saved before #11: the 4R's kN m
         m = tracking_metrics(self.t, self.position_error, self.orientation_error_deg, self.tau, self.gravity_torque,
-                             self.feedforward_torque, torque_unit=unit)
+                             torque_unit=unit, feedforward_torque=self.feedforward_torque)
         if "contact_task" in self.meta and "contact_normal_force" in self.diagnostics:
             m.update(self.contact_metrics())
         limit = self.meta.get("torque_limit")
