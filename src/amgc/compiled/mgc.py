@@ -9,7 +9,7 @@ order, with the same equations and the same small-angle branches:
 =================================  =====================================================
 fast path                          reference
 =================================  =====================================================
-:func:`_forward_pass`              ``Robot._forward_pass`` (eqs. ``Ti``, ``Vi``, ``Ai``)
+:func:`_forward_pass`              ``Robot.forward_pass`` (eqs. ``Ti``, ``Vi``, ``Ai``)
 :func:`_body_required_motion`      ``RigidBodyController.required_motion`` (``e``,
                                    ``eq:log_error``, ``Ve``, ``Vri``, ``A^r``)
 :func:`_joint_required_velocity`   ``JointController.required_joint_velocity`` (``dthetar``)
@@ -366,7 +366,7 @@ def _x_apply(S, tl, w0, w1, w2, v0, v1, v2):
 # ----------------------------------------------------------------------------- robot passes
 @njit(**_helper)
 def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
-    """Kinematics and the twist/acceleration recursions of one pass (``Robot._forward_pass``;
+    """Kinematics and the twist/acceleration recursions of one pass (``Robot.forward_pass``;
     eqs. ``Ti``, ``Vi``, ``Ai``) on the joint state recorded in the pass's blocks, which start
     at ``S[g]`` (``g = n * _ACT`` or ``n * _DES``); base acceleration ``(b0, ..., b5)``; the tip
     pose goes to ``S[tip:tip+16]``.
