@@ -3,6 +3,8 @@
 - makes ``tests/strategies.py`` importable (``from strategies import ...``);
 - a hypothesis profile without per-example deadline (first calls into scipy/pinocchio are
   slow), derandomised so that failures reproduce; ``HYPOTHESIS_PROFILE`` overrides it;
+- ``robot``: the benchmark heavy-duty 4R and ``ref``: its circle reference, per module (a
+  module that needs another robot defines its own ``robot``);
 - ``rng``: a seeded numpy generator; ``panda_urdf``, ``ur5_urdf``: URDFs shipped by the
   ``example-robot-data`` test extra (a test that needs them fails with an install hint when the extra is missing).
 """
@@ -51,3 +53,19 @@ def panda_urdf() -> Path:
 def ur5_urdf() -> Path:
     """Path of the UR5 URDF from ``example-robot-data``."""
     return _example_robot_data_file("ur_description/urdf/ur5_robot.urdf")
+
+
+@pytest.fixture(scope="module")
+def robot():
+    """The benchmark heavy-duty 4R (docs/BENCHMARK.md §3)."""
+    import amgc
+
+    return amgc.robots.heavy_duty_4r()
+
+
+@pytest.fixture(scope="module")
+def ref(robot):
+    """The circle reference of the benchmark (docs/BENCHMARK.md §2)."""
+    from amgc.sim.references import make_reference
+
+    return make_reference("circle", robot)

@@ -21,21 +21,12 @@ from amgc.errors import (
     UnsupportedFeatureError,
 )
 from amgc.sim.closed_loop import simulate
-from amgc.sim.references import make_reference
 from amgc.sim.result import SimulationResult
 
 Q0 = np.deg2rad([-10.0, 70.0, -90.0, -70.0])
 Z = np.zeros(4)
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
-
-
-@pytest.fixture(scope="module")
-def ref(robot):
-    return make_reference("circle", robot)
 
 
 # ---------------------------------------------------------------------------- dynamics inputs

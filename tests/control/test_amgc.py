@@ -7,7 +7,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import amgc
 from amgc.control.amgc import AdaptiveModularGeometricController, adaptation_direction
 from amgc.control.registry import make_controller
 from amgc.errors import DivergenceError, InputError
@@ -33,10 +32,6 @@ def test_trace_representation_of_the_adaptation_direction(s, V, Vr, Ar, seed):
     assert np.allclose(Lcal, Lcal.T)
     assert np.allclose(Lcal, p4.trace_representation(Y.T @ s), atol=1e-9 * (1 + np.abs(Lcal).max()))
 
-
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
 
 
 def test_gamma_100x_smaller_exp_map_stays_spd_where_euler_fails(robot):

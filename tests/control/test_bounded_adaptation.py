@@ -6,27 +6,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import amgc
 from amgc.control.amgc import AdaptiveModularGeometricController as AMGC
 from amgc.control.registry import make_controller
 from amgc.errors import DivergenceError, InputError
 from amgc.experiments.scenarios import get_scenario
 from amgc.lie import inertia_bounds as ib
 from amgc.sim.closed_loop import simulate
-from amgc.sim.references import make_reference
 
 #: membership tolerance of the margin diagnostic: log((1 + INSIDE_RTOL) c) - log c
 MARGIN_TOL = 2 * ib.INSIDE_RTOL
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
-
-
-@pytest.fixture(scope="module")
-def ref(robot):
-    return make_reference("circle", robot)
 
 
 def _s1(robot, ref, controller, density, duration, **gains):

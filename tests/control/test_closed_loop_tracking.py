@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import amgc
 from amgc.control.registry import make_controller
 from amgc.lie import se3
 from amgc.sim.closed_loop import simulate
@@ -14,10 +13,6 @@ from amgc.sim.references import JointSineReference, make_reference
 
 ALL = ["mgc", "amgc", "vdc", "gic", "ctc", "slotine-li", "lee-natural"]
 
-
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
 
 
 @pytest.mark.parametrize("name", ALL)

@@ -6,15 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import amgc
 from amgc.control.gains import Gain, GainSet
 from amgc.control.registry import CONTROLLERS, controller_class, make_controller
 from amgc.errors import InputError, InputTypeError
 
-
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
 
 
 ASYM = np.eye(6) + np.triu(np.ones((6, 6)), 1)

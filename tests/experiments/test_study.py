@@ -57,10 +57,6 @@ delay_ticks = 1
 METRICS = ["e_rms_p", "e_max_p", "e_ss_p", "e_iae_p", "e_rms_o", "e_max_o", "tau_rms"]
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
-
 
 @pytest.fixture(scope="module")
 def small_spec_file(tmp_path_factory) -> Path:

@@ -15,13 +15,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import amgc
 from amgc.experiments.study import StudySpecError, parse_spec, run_study
 
-
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
 
 
 BASE = {"study": {"name": "h", "samples": 1}, "run": {"duration": 0.02},

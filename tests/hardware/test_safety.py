@@ -7,16 +7,11 @@ import math
 import numpy as np
 import pytest
 
-import amgc
 from amgc.errors import InputError
 from amgc.hardware import Fault, SafetyConfig, SafetyLayer, default_torque_limits
 from amgc.hardware import safety as sf
 from amgc.sim.references import make_reference
 
-
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
 
 
 def _layer(robot, **cfg):

@@ -22,10 +22,6 @@ from amgc.sim.plants import make_plant
 from amgc.sim.references import JointSineReference
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
-
 
 Q_TOUCH = np.deg2rad([2.60, 55.81, -80.19, -65.62])
 NORMAL = np.array([0.0, np.cos(np.pi / 6), np.sin(np.pi / 6)])

@@ -23,7 +23,6 @@ from amgc.sim import fast_loop
 from amgc.sim.closed_loop import simulate
 from amgc.sim.measurement import Measurement
 from amgc.sim.plants import NativePlant
-from amgc.sim.references import make_reference
 from amgc.sim.result import SimulationResult
 
 ALL = ["mgc", "amgc", "ctc", "vdc", "gic", "slotine-li", "lee-natural"]
@@ -33,14 +32,6 @@ DQ0 = np.zeros(4)
 pytestmark = pytest.mark.skipif(not fast_loop._jit_available(), reason="the JIT is disabled")
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
-
-
-@pytest.fixture(scope="module")
-def ref(robot):
-    return make_reference("circle", robot)
 
 
 def _buffer(controller) -> np.ndarray:

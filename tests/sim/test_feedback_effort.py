@@ -6,19 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-import pytest
 
-import amgc
 from amgc.control.registry import make_controller
 from amgc.model.pinocchio_bridge import to_pinocchio
 from amgc.sim.closed_loop import feedforward_torques, simulate
 from amgc.sim.references import make_reference
 from amgc.sim.result import SimulationResult
 
-
-@pytest.fixture(scope="module")
-def robot():
-    return amgc.robots.heavy_duty_4r()
 
 
 def test_feedforward_is_inverse_dynamics_along_the_reference(robot):

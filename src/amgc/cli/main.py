@@ -377,6 +377,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
 
     if args.duration is None:
         args.duration = 10.0
+    check_out_dir(args.out)  # before the run: a bad --out must not cost the result
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
     faults = [Fault.parse(f) for f in args.fault or []]
     safety = SafetyConfig(
@@ -449,9 +450,9 @@ def add_hil_parser(sub) -> None:
                    help="the robot process' plant")
     p.add_argument("--reference", help="circle | paper-literal | joint-sine | pose-circle")
     p.add_argument("--scenario", help="nominal | adaptive-minus10 | adaptive-plus10 | tracking")
-    p.add_argument("--duration", type=float, help="seconds of streaming (default 10)")
-    p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per tick")
+    p.add_argument("--duration", type=positive_float, help="seconds of streaming (default 10)")
+    p.add_argument("--dt", type=positive_float, default=1e-3, help="control period [s] (default 1e-3: 1 kHz)")
+    p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps of the plant per tick")
     p.add_argument("--home", nargs="+", type=float, help="home configuration [deg] for joint-sine / pose-circle")
     p.add_argument("--gains", help="controller gains as a JSON object")
     p.add_argument("--fault", action="append", metavar="KIND[:RATE][@START[-STOP]][/TICKS]",
@@ -460,9 +461,9 @@ def add_hil_parser(sub) -> None:
     p.add_argument("--torque-limit", type=float, nargs="+", help="|tau| limits [N m] (default: effort limits or 3x the reference's inverse dynamics)")
     p.add_argument("--velocity-limit", type=float, nargs="+", help="|dq| limits [rad/s] (default none)")
     p.add_argument("--velocity-filter-hz", type=float, help="low-pass the measured velocity (default off)")
-    p.add_argument("--stale-ticks", type=int, default=5, help="trip after this many ticks without a fresh state")
+    p.add_argument("--stale-ticks", type=positive_int, default=5, help="trip after this many ticks without a fresh state")
     p.add_argument("--frozen-ticks", type=int, default=20, help="trip after this many bit-identical states (0: off)")
-    p.add_argument("--max-misses", type=int, default=5, help="trip after this many deadline misses in a row")
+    p.add_argument("--max-misses", type=positive_int, default=5, help="trip after this many deadline misses in a row")
     p.add_argument("--rt-priority", type=int, default=50, help="SCHED_FIFO priority of both processes (0: normal scheduling)")
     p.add_argument("--cpu", type=int, help="pin the runner to this CPU")
     p.add_argument("--robot-cpu", type=int, help="pin the robot process to this CPU")

@@ -825,25 +825,37 @@ class PoseCircleReference(Reference):
         k4 = self._rhs(Q + hh * k3, t + h).dq
         return Q + hh * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
 
+    #: How messages name the task: (Jacobian, error, unit of both).
+    _TASK_WORDS = ("J", "pose error", "")
+
+    def _task_jacobian_and_error(self, r: _RhsTerms) -> tuple[np.ndarray, np.ndarray]:
+        """The task Jacobian (N, m, n) and task error (N, m) whose conditioning and size
+        :meth:`_check_state` watches."""
+        return r.J, r.eta
+
+    def _target_text(self, T_d: np.ndarray) -> str:
+        """The target of one node, for messages; ``T_d`` (4, 4)."""
+        return f"target pose (position {_fmt_vec(T_d[:3, 3])} m, orientation held at home)"
+
     def _check_state(self, t: np.ndarray, r: _RhsTerms, T_d: np.ndarray) -> None:
-        sigma = np.linalg.svd(r.J, compute_uv=False)[:, -1]
-        err = np.linalg.norm(r.eta, axis=1)
+        """Refuse the first node near a singularity or off its target (``WorkspaceError``)."""
+        J, e = self._task_jacobian_and_error(r)
+        sigma = np.linalg.svd(J, compute_uv=False)[:, -1]
+        err = np.linalg.norm(e, axis=1)
         bad = (sigma < self.singularity_threshold) | ~(err <= self.pose_tolerance)
         if not np.any(bad):
             return
         k = int(np.flatnonzero(bad)[0])
-        target = (
-            f"target pose (position {_fmt_vec(T_d[k, :3, 3])} m, orientation held at home)"
-            f" at t = {t[k]:.3f} s"
-        )
+        jac, what, unit = self._TASK_WORDS
+        target = f"{self._target_text(T_d[k])} at t = {t[k]:.3f} s"
         if sigma[k] < self.singularity_threshold:
             raise self._fail(
-                f"{target} is too close to a singularity (sigma_min(J) = {sigma[k]:.2e} <"
-                f" {self.singularity_threshold:.1e}); choose another start with --home (q_home)"
+                f"{target} is too close to a singularity (sigma_min({jac}) = {sigma[k]:.2e}{unit} <"
+                f" {self.singularity_threshold:.1e}{unit}); choose another start with --home (q_home)"
             )
         raise self._fail(
-            f"{target} cannot be tracked by the differential IK (pose error {err[k]:.2e} >"
-            f" {self.pose_tolerance:.1e}; target out of reach?)"
+            f"{target} cannot be tracked by the differential IK ({what} {err[k]:.2e}{unit} >"
+            f" {self.pose_tolerance:.1e}{unit}; target out of reach?)"
         )
 
     def _extend_nodes(self, k_max: int) -> None:
@@ -977,23 +989,13 @@ class PositionCircleReference(PoseCircleReference):
         d_null = dz - mv(dJpinv, mv(r.Jp, z)) - mv(r.Jpinv, mv(dJp, z)) - mv(r.Jpinv, mv(r.Jp, dz))
         return mv(dJpinv, r.y) + mv(r.Jpinv, dy) + d_null
 
-    def _check_state(self, t: np.ndarray, r: _PositionTerms, T_d: np.ndarray) -> None:
-        sigma = np.linalg.svd(r.Jp, compute_uv=False)[:, -1]
-        err = np.linalg.norm(r.e, axis=1)
-        bad = (sigma < self.singularity_threshold) | ~(err <= self.pose_tolerance)
-        if not np.any(bad):
-            return
-        k = int(np.flatnonzero(bad)[0])
-        target = f"target position {_fmt_vec(T_d[k, :3, 3])} m at t = {t[k]:.3f} s"
-        if sigma[k] < self.singularity_threshold:
-            raise self._fail(
-                f"{target} is too close to a singularity (sigma_min(J_p) = {sigma[k]:.2e} m <"
-                f" {self.singularity_threshold:.1e} m); choose another start with --home (q_home)"
-            )
-        raise self._fail(
-            f"{target} cannot be tracked by the differential IK (position error {err[k]:.2e} m >"
-            f" {self.pose_tolerance:.1e} m; target out of reach?)"
-        )
+    _TASK_WORDS = ("J_p", "position error", " m")
+
+    def _task_jacobian_and_error(self, r: _PositionTerms) -> tuple[np.ndarray, np.ndarray]:
+        return r.Jp, r.e
+
+    def _target_text(self, T_d: np.ndarray) -> str:
+        return f"target position {_fmt_vec(T_d[:3, 3])} m"
 
 
 # ============================================================================================
