@@ -96,7 +96,13 @@ def screen_joint_inputs(n: int, items) -> None:
     """Check ``(name, value, bound)`` triples in order: a cheap screen for float64 (n,) arrays
     within bounds, else :func:`joint_vector` (which raises naming the first bad one)."""
     for name, value, bound in items:
-        if (type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64
-                and (n == 0 or np.abs(value).max() <= bound)):  # NaN fails the comparison
-            continue
+        if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
+            # Python floats of a short vector: ~0.5 us where numpy's abs().max() costs ~3 us.
+            # A NaN makes the sum NaN (fails ``s == s``); an inf fails the min/max bounds.
+            xs = value.tolist()
+            if n == 0:
+                continue
+            s = sum(xs)
+            if s == s and -bound <= min(xs) and max(xs) <= bound:
+                continue
         joint_vector(name, value, n, bound)
