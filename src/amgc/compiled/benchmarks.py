@@ -81,11 +81,11 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     TICK,
 )
 from amgc.compiled.core import kernel
-from amgc.compiled.dynamics import crba as _crba
+from amgc.compiled.dynamics import crba
 from amgc.compiled.dynamics import kinematics_views
-from amgc.compiled.dynamics import finite as _finite
-from amgc.compiled.dynamics import fk as _fk
-from amgc.compiled.dynamics import rnea as _rnea
+from amgc.compiled.dynamics import finite
+from amgc.compiled.dynamics import fk
+from amgc.compiled.dynamics import rnea
 from amgc.compiled.layout import A0 as _A0
 from amgc.compiled.layout import IM as _IM
 from amgc.compiled.layout import MI as _MI
@@ -213,8 +213,8 @@ def _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d):
 def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
     """All five joint vectors have ``n`` entries and are finite."""
     return (q.shape[0] == n and dq.shape[0] == n and q_d.shape[0] == n and dq_d.shape[0] == n
-            and ddq_d.shape[0] == n and _finite(q) and _finite(dq) and _finite(q_d)
-            and _finite(dq_d) and _finite(ddq_d))
+            and ddq_d.shape[0] == n and finite(q) and finite(dq) and finite(q_d)
+            and finite(dq_d) and finite(ddq_d))
 
 
 # ============================================================================= recursions
@@ -450,8 +450,8 @@ def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     for k in range(n):
         e[k] = q_d[k] - q[k]
         cmd[k] = ddq_d[k] + (K[g + k, _CTC_KD] * (dq_d[k] - dq[k]) + K[g + k, _CTC_KP] * e[k])
-    _fk(K, q, T_local, X, T_world, T_tip)
-    _rnea(K, _A0, dq, cmd, T_local, V, A, F, tau)
+    fk(K, q, T_local, X, T_world, T_tip)
+    rnea(K, _A0, dq, cmd, T_local, V, A, F, tau)
     return OK
 
 
@@ -539,7 +539,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     # (VDC1) required joint velocity and acceleration
     e2 = _required_joint_rates(K, g, _VDC_LAM, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r)
     # actual X_i, V_i
-    _fk(K, q, T_local, X, T_world, T_tip)
+    fk(K, q, T_local, X, T_world, T_tip)
     _twists(K, T_local, dq, V)
     # (VDC2)-(VDC3) required twists and their derivatives, A_r,0 = (0, -g)
     _required(K, _A0, T_local, dq, dq_r, ddq_r, V_r, A_r)
@@ -682,15 +682,15 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     R3 = W[o:o + 9].reshape((3, 3))
     G = n + 1
     # ---- actual motion: tip pose, J_b, dJ_b, M(q), G(q), body twists (for C(q, dq))
-    _fk(K, q, T_local, X, T_world, T_tip)
+    fk(K, q, T_local, X, T_world, T_tip)
     _twists(K, T_local, dq, V)
     _tip_jacobians(K, T_local, dq, J, dJ)
-    _crba(K, T_local, X, Ic, H)
+    crba(K, T_local, X, Ic, H)
     for k in range(n):
         zero[k] = 0.0
-    _rnea(K, _A0, zero, zero, T_local, V_g, A_g, F_g, Gq)
+    rnea(K, _A0, zero, zero, T_local, V_g, A_g, F_g, Gq)
     # ---- (G1) desired tip pose, twist and acceleration (gravity off)
-    _fk(K, q_d, T_local_d, X_d, T_world_d, T_tip_d)
+    fk(K, q_d, T_local_d, X_d, T_world_d, T_tip_d)
     _required(K, _Z6, T_local_d, dq_d, dq_d, ddq_d, V_des, A_des)
     m = n - 1
     v6[1, 0], v6[1, 1], v6[1, 2], v6[1, 3], v6[1, 4], v6[1, 5] = _X_tip(
@@ -829,7 +829,7 @@ def coriolis_matrix_kernel(K, q, dq, work, out):
     vecs = work[o:o + 2 * n].reshape((2, n))
     V, P, Q, F = B6[0], B6[1], B6[2], B6[3]
     u, col = vecs[0], vecs[1]
-    _fk(K, q, T_local, X, T_world, T_tip)
+    fk(K, q, T_local, X, T_world, T_tip)
     _twists(K, T_local, dq, V)
     for j in range(n):
         for k in range(n):
@@ -1006,7 +1006,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     has_true = K[G, _AD_HAS_TRUE] != 0.0
     # required joint velocity and acceleration
     e2 = _required_joint_rates(K, g, _AD_LAM, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r)
-    _fk(K, q, T_local, X, T_world, T_tip)
+    fk(K, q, T_local, X, T_world, T_tip)
     _twists(K, T_local, dq, V)
     _required(K, _A0, T_local, dq, dq_r, ddq_r, V_r, A_r)
     # F_i = Y_i phi_hat_i + K_v (V_r,i - V_i) + X_{i+1}^T F_{i+1},

@@ -75,7 +75,7 @@ from numba import njit, types
 
 from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK
 from amgc.compiled.core import kernel
-from amgc.compiled.dynamics import finite as _finite
+from amgc.compiled.dynamics import finite
 from amgc.compiled.layout import A0 as _A0
 from amgc.compiled.layout import IM as _IM
 from amgc.compiled.layout import NCOL as _NCOL
@@ -708,7 +708,7 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
     if (P.shape[0] != n + 1 or P.shape[1] != NP or S.shape[0] != n * _BODY_WIDTH + _TAIL_WIDTH
             or dq.shape[0] != n or q_d.shape[0] != n or dq_d.shape[0] != n or ddq_d.shape[0] != n):
         return BAD_SHAPE
-    if not (_finite(q) and _finite(dq) and _finite(q_d) and _finite(dq_d) and _finite(ddq_d)):
+    if not (finite(q) and finite(dq) and finite(q_d) and finite(dq_d) and finite(ddq_d)):
         return NON_FINITE
     for k in range(n):
         S[n * (_ACT + _PQ) + k] = q[k]

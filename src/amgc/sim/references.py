@@ -752,16 +752,22 @@ class PoseCircleReference(Reference):
         self._node_rate = np.zeros((1, n))  # right-hand side at the last node
 
     # ---------------------------------------------------------------- desired pose
-    def desired_pose(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``T_d`` (N, 4, 4) and its body twist ``V_d`` and acceleration ``A_d`` (N, 6) at
-        times ``t`` (N,) [s] (analytic)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
+    def _circle(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World tip position ``p_d``, ``dp_d``, ``ddp_d`` (N, 3) [m, m/s, m/s^2] on the circle
+        through the home tip at times ``t`` (N,) [s]."""
         om = 2.0 * np.pi / self.period
         c, s = np.cos(om * t)[:, None], np.sin(om * t)[:, None]
         r = self.radius
         p = self.T_home[:3, 3] + r * (c - 1.0) * self.u + r * s * self.w
         dp = r * om * (-s * self.u + c * self.w)
         ddp = -r * om * om * (c * self.u + s * self.w)
+        return p, dp, ddp
+
+    def desired_pose(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``T_d`` (N, 4, 4) and its body twist ``V_d`` and acceleration ``A_d`` (N, 6) at
+        times ``t`` (N,) [s] (analytic)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p, dp, ddp = self._circle(t)
         R = self.T_home[:3, :3]
         N = t.shape[0]
         T = _make_poses(np.broadcast_to(R, (N, 3, 3)), p)
@@ -947,16 +953,6 @@ class PositionCircleReference(PoseCircleReference):
     name: ClassVar[str] = "position-circle"
     _min_dof: ClassVar[int] = 3
     _task: ClassVar[str] = "moves the tip position"
-
-    def _circle(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World ``p_d``, ``dp_d``, ``ddp_d`` (N, 3) at times ``t`` (N,)."""
-        om = 2.0 * np.pi / self.period
-        c, s = np.cos(om * t)[:, None], np.sin(om * t)[:, None]
-        r = self.radius
-        p = self.T_home[:3, 3] + r * (c - 1.0) * self.u + r * s * self.w
-        dp = r * om * (-s * self.u + c * self.w)
-        ddp = -r * om * om * (c * self.u + s * self.w)
-        return p, dp, ddp
 
     def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _PositionTerms:
         mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
