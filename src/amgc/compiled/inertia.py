@@ -219,18 +219,30 @@ def bregman_term(lam):
 
 
 @njit(**HELPER_NP)
+def same4(A, B):
+    """Whether the 4x4 ``A`` and ``B`` are equal entry by entry."""
+    for r in range(4):
+        for c in range(4):
+            if A[r, c] != B[r, c]:
+                return False
+    return True
+
+
+@njit(**HELPER_NP)
+def bregman_eigvals(gamma, lam):
+    """``gamma sum_j (lambda_j - 1 - log lambda_j)`` for the relative eigenvalues ``lam`` (4,)
+    (eq. ``d_h lam``)."""
+    return gamma * (bregman_term(lam[0]) + bregman_term(lam[1]) + bregman_term(lam[2])
+                    + bregman_term(lam[3]))
+
+
+@njit(**HELPER_NP)
 def bregman(Lt, Lh, Git, gamma, S4, lam):
     """Log-det Bregman divergence ``gamma sum_j (lambda_j - 1 - log lambda_j)`` over the
     eigenvalues of ``Lh^{-1} Lt`` (:func:`relative_eigvals`, left in ``lam``), exactly 0.0 for
     identical inputs (:func:`amgc.lie.pseudo_inertia.bregman_logdet`; ``lam`` then not
     computed)."""
-    equal = True
-    for r in range(4):
-        for c in range(4):
-            if Lt[r, c] != Lh[r, c]:
-                equal = False
-    if equal:
+    if same4(Lt, Lh):
         return 0.0
     relative_eigvals(Lt, Git, S4, lam)
-    return gamma * (bregman_term(lam[0]) + bregman_term(lam[1]) + bregman_term(lam[2])
-                    + bregman_term(lam[3]))
+    return bregman_eigvals(gamma, lam)

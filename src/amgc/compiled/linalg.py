@@ -2,9 +2,10 @@
 
 - :func:`cholesky` (``H = L L^T``) and :func:`cholesky_solve` (``L L^T x = b``): the one
   Cholesky of the package (forward dynamics ``M(q) ddq = tau - h``, the Lee-Kwon-Park metric);
-- :func:`lower_inverse_T`;
+- :func:`lower_inverse_T`; :func:`cholesky4` (both for a 4x4, on scalars);
 - symmetric 4x4 matrices (pseudo-inertias, paper §4): :func:`eigh4` (cyclic Jacobi, high
-  relative accuracy), :func:`mm4`, :func:`mm4_tn`, :func:`spectral4` (``L^{1/2}``, ``L^{-1/2}``).
+  relative accuracy), :func:`shifted_pd4` (eigenvalue bounds by Cholesky), :func:`mm4`,
+  :func:`mm4_tn`, :func:`spectral4` (``L^{1/2}``, ``L^{-1/2}``).
 """
 
 from __future__ import annotations
@@ -75,6 +76,50 @@ def cholesky_solve(L, b, x):
 
 
 @njit(**HELPER)
+def cholesky4(H, L, Lit):
+    """:func:`cholesky` and :func:`lower_inverse_T` of a 4x4 ``H`` (lower triangle read) on
+    scalars, in the same order of operations: ``H = L L^T``, ``Lit = L^{-T}``; ``False`` (and
+    ``L``, ``Lit`` untouched) when ``H`` is not numerically positive definite."""
+    s = H[0, 0]
+    if not s > 0.0:
+        return False
+    l00 = math.sqrt(s)
+    l10, l20, l30 = H[1, 0] / l00, H[2, 0] / l00, H[3, 0] / l00
+    s = H[1, 1] - l10 * l10
+    if not s > 0.0:
+        return False
+    l11 = math.sqrt(s)
+    l21 = (H[2, 1] - l20 * l10) / l11
+    l31 = (H[3, 1] - l30 * l10) / l11
+    s = H[2, 2] - l20 * l20 - l21 * l21
+    if not s > 0.0:
+        return False
+    l22 = math.sqrt(s)
+    l32 = (H[3, 2] - l30 * l20 - l31 * l21) / l22
+    s = H[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
+    if not s > 0.0:
+        return False
+    l33 = math.sqrt(s)
+    L[0, 0], L[0, 1], L[0, 2], L[0, 3] = l00, 0.0, 0.0, 0.0
+    L[1, 0], L[1, 1], L[1, 2], L[1, 3] = l10, l11, 0.0, 0.0
+    L[2, 0], L[2, 1], L[2, 2], L[2, 3] = l20, l21, l22, 0.0
+    L[3, 0], L[3, 1], L[3, 2], L[3, 3] = l30, l31, l32, l33
+    # Lit[j, i] = (L^{-1})[i, j] = -(sum_{k=j}^{i-1} L[i, k] Lit[j, k]) / L[i, i]
+    m00, m11, m22, m33 = 1.0 / l00, 1.0 / l11, 1.0 / l22, 1.0 / l33
+    m10 = -(l10 * m00) / l11
+    m20 = -(l20 * m00 + l21 * m10) / l22
+    m30 = -(l30 * m00 + l31 * m10 + l32 * m20) / l33
+    m21 = -(l21 * m11) / l22
+    m31 = -(l31 * m11 + l32 * m21) / l33
+    m32 = -(l32 * m22) / l33
+    Lit[0, 0], Lit[0, 1], Lit[0, 2], Lit[0, 3] = m00, m10, m20, m30
+    Lit[1, 0], Lit[1, 1], Lit[1, 2], Lit[1, 3] = 0.0, m11, m21, m31
+    Lit[2, 0], Lit[2, 1], Lit[2, 2], Lit[2, 3] = 0.0, 0.0, m22, m32
+    Lit[3, 0], Lit[3, 1], Lit[3, 2], Lit[3, 3] = 0.0, 0.0, 0.0, m33
+    return True
+
+
+@njit(**HELPER)
 def lower_inverse_T(L, Lit):
     """``Lit = L^{-T}`` (upper triangular) for a lower-triangular ``L`` by forward
     substitution on the columns of ``L^{-1}`` (``Lit[j, i] = (L^{-1})[i, j]``)."""
@@ -91,52 +136,92 @@ def lower_inverse_T(L, Lit):
 
 
 @njit(**HELPER)
+def jacobi_pair(app, aqq, apq, akp, akq, alp, alq):
+    """One Jacobi rotation of a symmetric 4x4 matrix in the plane ``(p, q)``, on scalars:
+    the diagonal pair ``a_pp, a_qq``, the entry ``a_pq`` and the entries ``a_kp, a_kq``,
+    ``a_lp, a_lq`` of the two other rows ``k, l``. Returns them rotated (``a_pq = 0``) with
+    ``(c, s, rotated)``; no rotation (``c, s = 1, 0``) when ``a_pq`` is below the relative
+    threshold :data:`JACOBI_TOL` (it is then set to zero, as a converged entry)."""
+    if apq == 0.0 or abs(apq) <= JACOBI_TOL * math.sqrt(abs(app * aqq)):
+        return app, aqq, 0.0, akp, akq, alp, alq, 1.0, 0.0, False
+    t, c, s = jacobi_rotation((aqq - app) / (2.0 * apq))
+    return (app - t * apq, aqq + t * apq, 0.0, c * akp - s * akq, s * akp + c * akq,
+            c * alp - s * alq, s * alp + c * alq, c, s, True)
+
+
+@njit(**HELPER)
+def _rotate_columns(U, p, q, c, s):
+    """``U[:, p], U[:, q] <- c U_p - s U_q, s U_p + c U_q`` (the accumulated eigenvectors)."""
+    for k in range(4):
+        ukp, ukq = U[k, p], U[k, q]
+        U[k, p] = c * ukp - s * ukq
+        U[k, q] = s * ukp + c * ukq
+
+
+@njit(**HELPER)
 def eigh4(A, w, U, vectors):
-    """Eigen-decomposition of the symmetric 4x4 ``A`` (destroyed) by cyclic Jacobi
-    rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,) unsorted, eigenvectors the
-    columns of ``U`` (accumulated only if ``vectors``). Backward stable like LAPACK's
-    ``syevd`` (what ``np.linalg.eigh`` calls) and more accurate for small eigenvalues of
-    graded matrices; the results differ from numpy's by rounding, except for the order and
-    signs of the eigenvectors, which no caller depends on."""
+    """Eigen-decomposition of the symmetric 4x4 ``A`` (read from its upper triangle, not
+    modified) by cyclic Jacobi rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,)
+    unsorted, eigenvectors the columns of ``U`` (accumulated only if ``vectors``). The ten
+    distinct entries stay in registers (:func:`jacobi_pair`, sweeps in the order
+    ``(0,1), (0,2), (0,3), (1,2), (1,3), (2,3)``). Backward stable like LAPACK's ``syevd``
+    (what ``np.linalg.eigh`` calls) and more accurate for small eigenvalues of graded
+    matrices; the results differ from numpy's by rounding, except for the order and signs of
+    the eigenvectors, which no caller depends on."""
     if vectors:
         for r in range(4):
             for c in range(4):
                 U[r, c] = 1.0 if r == c else 0.0
+    a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
+    a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
     for _ in range(JACOBI_SWEEPS):
-        rotated = False
-        for p in range(3):
-            for q in range(p + 1, 4):
-                apq = A[p, q]
-                if apq == 0.0:
-                    continue
-                app, aqq = A[p, p], A[q, q]
-                if abs(apq) <= JACOBI_TOL * math.sqrt(abs(app * aqq)):
-                    A[p, q] = 0.0
-                    A[q, p] = 0.0
-                    continue
-                rotated = True
-                t, c, s = jacobi_rotation((aqq - app) / (2.0 * apq))
-                for k in range(4):
-                    if k != p and k != q:
-                        akp, akq = A[k, p], A[k, q]
-                        A[k, p] = c * akp - s * akq
-                        A[p, k] = A[k, p]
-                        A[k, q] = s * akp + c * akq
-                        A[q, k] = A[k, q]
-                A[p, p] = app - t * apq
-                A[q, q] = aqq + t * apq
-                A[p, q] = 0.0
-                A[q, p] = 0.0
-                if not vectors:
-                    continue
-                for k in range(4):
-                    ukp, ukq = U[k, p], U[k, q]
-                    U[k, p] = c * ukp - s * ukq
-                    U[k, q] = s * ukp + c * ukq
-        if not rotated:
+        # plane (p, q), the other rows k < l: (a_kp, a_kq), (a_lp, a_lq)
+        a00, a11, a01, a02, a12, a03, a13, c, s, r1 = jacobi_pair(a00, a11, a01, a02, a12, a03, a13)
+        if vectors and r1:
+            _rotate_columns(U, 0, 1, c, s)
+        a00, a22, a02, a01, a12, a03, a23, c, s, r2 = jacobi_pair(a00, a22, a02, a01, a12, a03, a23)
+        if vectors and r2:
+            _rotate_columns(U, 0, 2, c, s)
+        a00, a33, a03, a01, a13, a02, a23, c, s, r3 = jacobi_pair(a00, a33, a03, a01, a13, a02, a23)
+        if vectors and r3:
+            _rotate_columns(U, 0, 3, c, s)
+        a11, a22, a12, a01, a02, a13, a23, c, s, r4 = jacobi_pair(a11, a22, a12, a01, a02, a13, a23)
+        if vectors and r4:
+            _rotate_columns(U, 1, 2, c, s)
+        a11, a33, a13, a01, a03, a12, a23, c, s, r5 = jacobi_pair(a11, a33, a13, a01, a03, a12, a23)
+        if vectors and r5:
+            _rotate_columns(U, 1, 3, c, s)
+        a22, a33, a23, a02, a03, a12, a13, c, s, r6 = jacobi_pair(a22, a33, a23, a02, a03, a12, a13)
+        if vectors and r6:
+            _rotate_columns(U, 2, 3, c, s)
+        if not (r1 or r2 or r3 or r4 or r5 or r6):
             break
-    for k in range(4):
-        w[k] = A[k, k]
+    w[0], w[1], w[2], w[3] = a00, a11, a22, a33
+
+
+@njit(**HELPER)
+def shifted_pd4(A, a, b):
+    """Whether ``a A + b I`` is numerically positive definite, for the symmetric 4x4 ``A``
+    (upper triangle read): its Cholesky factorisation, on scalars, succeeds. A cheap
+    certificate for eigenvalue bounds (``a = 1, b = -x``: ``lambda_min(A) > x``;
+    ``a = -1, b = x``: ``lambda_max(A) < x``), up to a backward error of a few ``eps |A|``;
+    ``False`` for NaN entries."""
+    m = a * A[0, 0] + b
+    if not m > 0.0:
+        return False
+    l00 = math.sqrt(m)
+    l10, l20, l30 = a * A[0, 1] / l00, a * A[0, 2] / l00, a * A[0, 3] / l00
+    m = a * A[1, 1] + b - l10 * l10
+    if not m > 0.0:
+        return False
+    l11 = math.sqrt(m)
+    l21, l31 = (a * A[1, 2] - l20 * l10) / l11, (a * A[1, 3] - l30 * l10) / l11
+    m = a * A[2, 2] + b - l20 * l20 - l21 * l21
+    if not m > 0.0:
+        return False
+    l32 = (a * A[2, 3] - l30 * l20 - l31 * l21) / math.sqrt(m)
+    m = a * A[3, 3] + b - l30 * l30 - l31 * l31 - l32 * l32
+    return m > 0.0
 
 
 @njit(**HELPER)

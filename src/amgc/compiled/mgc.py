@@ -86,14 +86,15 @@ from amgc.compiled.inertia import (
     EXP_OK,
     adaptation_direction,
     adaptation_rate,
-    bregman,
+    bregman_eigvals,
     congruence_sym,
     relative_eigvals,
+    same4,
     spatial_store,
     spd_exp_step,
 )
 from amgc.compiled.layout import pack_constants
-from amgc.compiled.linalg import cholesky, eigh4, lower_inverse_T, mm4
+from amgc.compiled.linalg import cholesky4, eigh4, mm4, shifted_pd4
 from amgc.compiled.spatial import ad_inv_apply, inertia_apply2, screw_exp
 from amgc.compiled.spatial import bracket as _bracket
 from amgc.compiled.spatial import cross as _cross
@@ -741,7 +742,8 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
 # ----------------------------------------------------------------------------- adaptation
 # AMGC's step of eq. ``M_adapt`` on the pseudo-inertia algebra shared with Lee-Kwon-Park
 # (amgc.compiled.inertia); 4x4 matrices are views of ``S`` (``L_hat``, ``L_new``, the scratch
-# block ``work4``) and of ``P`` (``L0``, ``L_true``).
+# block ``work4``) and of ``P`` (``L0``, ``L_true``). The scratch views ``W`` are made once per
+# tick (:func:`_work4`; a view costs ~25 ns) and handed to every helper.
 @njit(**_helper)
 def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
@@ -753,7 +755,13 @@ def _work4(S, n):
 
 
 @njit(**_helper)
-def _adapt_diagnostics_body(P, S, n, i):
+def _mat4(X, o):
+    """The 4x4 view of the 16 numbers at ``X[o:o+16]`` (1-D ``X``)."""
+    return X[o:o + 16].reshape((4, 4))
+
+
+@njit(**_helper)
+def _adapt_diagnostics_w(P, S, n, i, W):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
     ``lambda_min(L_hat)`` and, with the true ``L_i`` attached, the Bregman divergence
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
@@ -769,8 +777,8 @@ def _adapt_diagnostics_body(P, S, n, i):
         ss += x * x
     if not math.isfinite(ss):
         return False
-    S4, G, Git, D, A, mu = _work4(S, n)
-    L = S[lh:lh + 16].reshape((4, 4))
+    S4, G, Git, D, A, mu = W
+    L = _mat4(S, lh)
     for r in range(4):
         for c in range(4):
             A[r, c] = 0.5 * (L[r, c] + L[c, r])
@@ -787,13 +795,13 @@ def _adapt_diagnostics_body(P, S, n, i):
         S[n * _D_DR + i] = math.inf
         S[n * _D_LMAX + i] = math.inf
         return True
-    if not cholesky(L, G):
+    if not cholesky4(L, G, Git):
         return False
-    lower_inverse_T(G, Git)
     Lt = P[i, _LT:_LT + 16].reshape((4, 4))
     relative_eigvals(Lt, Git, S4, mu)
     m0, m1, m2, m3 = mu[0], mu[1], mu[2], mu[3]
-    S[n * _D_BREG + i] = bregman(Lt, L, Git, P[n, _GAMMA], S4, mu)  # 0.0 when L_hat = L
+    # exactly 0.0 when L_hat = L (as bregman_logdet)
+    S[n * _D_BREG + i] = 0.0 if same4(Lt, L) else bregman_eigvals(P[n, _GAMMA], mu)
     g0, g1, g2, g3 = math.log(m0), math.log(m1), math.log(m2), math.log(m3)
     S[n * _D_DR + i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3)
     S[n * _D_LMAX + i] = max(max(m0, m1), max(m2, m3))
@@ -801,7 +809,7 @@ def _adapt_diagnostics_body(P, S, n, i):
 
 
 @njit(**_helper)
-def _adapt_body(P, S, n, i):
+def _adapt_body(P, S, n, i, W):
     """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
 
@@ -812,10 +820,9 @@ def _adapt_body(P, S, n, i):
     ``"euler"``: ``L_new = L_hat + dt sym(D)``. ``False``: the reference must take this step
     (Cholesky failure, a large or non-finite step)."""
     lh = n * _LH + 16 * i
-    ln = n * _LN + 16 * i
-    L = S[lh:lh + 16].reshape((4, 4))
-    L_new = S[ln:ln + 16].reshape((4, 4))
-    S4, G, Git, D, A, mu = _work4(S, n)
+    L = _mat4(S, lh)
+    L_new = _mat4(S, n * _LN + 16 * i)
+    S4, G, Git, D, A, mu = W
     adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
     adaptation_rate(L, A, P[i, _L0:_L0 + 16].reshape((4, 4)), P[n, _GAMMA], P[n, _SIGMA], G, D)
     dt = P[n, _DT]
@@ -824,9 +831,8 @@ def _adapt_body(P, S, n, i):
             for c in range(4):
                 L_new[r, c] = L[r, c] + dt * (0.5 * (D[r, c] + D[c, r]))
         return True
-    if not cholesky(L, G):
+    if not cholesky4(L, G, Git):
         return False
-    lower_inverse_T(G, Git)
     # law="bounded" (#12): no step longer than 2 log c (d_R), the reference takes it
     cap = min(TAYLOR_MAX_NORM, 2.0 * math.log(P[n, _BOUND])) if P[n, _PROJECT] != 0.0 else TAYLOR_MAX_NORM
     return spd_exp_step(G, Git, D, dt, cap, False, S4, mu, L_new) == EXP_OK
@@ -840,22 +846,25 @@ def _commit_estimate(S, n, i):
     ln = n * _LN + 16 * i
     for k in range(16):
         S[lh + k] = S[ln + k]
-    spatial_store(S[lh:lh + 16].reshape((4, 4)), S, n * _M + 36 * i)
+    spatial_store(_mat4(S, lh), S, n * _M + 36 * i)
 
 
 # ----------------------------------------------------------------------------- bounded law (#12)
 # The bound B_c(L0) = {L0/c <= L <= c L0} of amgc.lie.inertia_bounds: the margin of the current
 # estimates (diagnostics) and the projection of the new ones (law="bounded"), in whitened
-# coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T.
+# coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T (left in W's G,
+# Git by :func:`_factor_L0`, once per body and tick).
 @njit(**_helper)
-def _whitened(P, S, n, i, o, Z):
-    """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` at ``S[o:o+16]`` and
-    body ``i``'s ``L0 = G0 G0^T``; ``G0`` and ``G0^{-T}`` left in the ``work4`` block's ``G``,
-    ``Git`` (``D`` used as scratch)."""
-    S4, G, Git, D, A, mu = _work4(S, n)
-    cholesky(P[i, _L0:_L0 + 16].reshape((4, 4)), G)  # L0 is SPD (validated)
-    lower_inverse_T(G, Git)
-    congruence_sym(Git, S[o:o + 16].reshape((4, 4)), Z, D)
+def _factor_L0(P, i, W):
+    """``G0``, ``G0^{-T}`` of body ``i``'s ``L0 = G0 G0^T`` into ``W``'s ``G``, ``Git``."""
+    cholesky4(P[i, _L0:_L0 + 16].reshape((4, 4)), W[1], W[2])  # L0 is SPD (validated)
+
+
+@njit(**_helper)
+def _whitened(S, o, W, Z):
+    """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` at ``S[o:o+16]``
+    and the factor of :func:`_factor_L0` (``W``'s ``D`` used as scratch)."""
+    congruence_sym(W[2], _mat4(S, o), Z, W[3])
     for r in range(4):
         for c in range(r + 1, 4):
             v = 0.5 * (Z[r, c] + Z[c, r])
@@ -864,10 +873,11 @@ def _whitened(P, S, n, i, o, Z):
 
 
 @njit(**_helper)
-def _bound_margin_body(P, S, n, i):
-    """``log c - max_j |log z_j|`` of the current ``L_hat_i`` (``inertia_bounds.bound_margin``)."""
-    S4, G, Git, D, A, mu = _work4(S, n)
-    _whitened(P, S, n, i, n * _LH + 16 * i, A)
+def _bound_margin_w(P, S, n, i, W):
+    """``log c - max_j |log z_j|`` of the current ``L_hat_i`` (``inertia_bounds.bound_margin``),
+    after :func:`_factor_L0`."""
+    S4, G, Git, D, A, mu = W
+    _whitened(S, n * _LH + 16 * i, W, A)
     eigh4(A, mu, S4[0], False)
     z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
     z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
@@ -877,21 +887,28 @@ def _bound_margin_body(P, S, n, i):
 
 
 @njit(**_helper)
-def _project_body(P, S, n, i):
+def _project_body(P, S, n, i, W):
     """``L_new_i <- P(L_new_i)``: clip the eigenvalues of ``Z`` to ``[1/c, c]``
     (``inertia_bounds.project`` for ``"exp"``, ``project_euclidean`` for ``"euler"``); the
-    distance moved into the ``projection_distance`` block. ``False``: non-finite numbers."""
+    distance moved into the ``projection_distance`` block; after :func:`_factor_L0`.
+    ``False``: non-finite numbers."""
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
-    S4, G, Git, D, A, mu = _work4(S, n)
-    _whitened(P, S, n, i, ln, A)
+    S4, G, Git, D, A, mu = W
+    _whitened(S, ln, W, A)
+    lo, hi = 1.0 / c, c
+    # the common case, inside: certified by two 4x4 Cholesky factorisations of shifted Z
+    # (margin 1e-12 tr Z beyond the tolerance, far above their round-off), no eigensolver
+    slack = 1e-12 * abs(A[0, 0] + A[1, 1] + A[2, 2] + A[3, 3])
+    if (shifted_pd4(A, 1.0, -((1.0 - _INSIDE_RTOL) * lo + slack))
+            and shifted_pd4(A, -1.0, (1.0 + _INSIDE_RTOL) * hi - slack)):
+        return True
     U = S4[0]
     eigh4(A, mu, U, True)
     z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
     z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
     if not math.isfinite(z0 + z3):
         return False
-    lo, hi = 1.0 / c, c
     if z0 >= (1.0 - _INSIDE_RTOL) * lo and z3 <= (1.0 + _INSIDE_RTOL) * hi:
         return True
     euler = P[n, _EULER] != 0.0
@@ -906,7 +923,7 @@ def _project_body(P, S, n, i):
     # C = G0 U sqrt(clip(w)), P(L) = C C^T
     C = S4[1]
     mm4(G, U, C)
-    L_new = S[ln:ln + 16].reshape((4, 4))
+    L_new = _mat4(S, ln)
     for r in range(4):
         for q in range(4):
             L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
@@ -916,19 +933,34 @@ def _project_body(P, S, n, i):
 
 
 @njit(**_helper)
-def _bounded_estimates(P, S, n):
+def _bounded_estimates(P, S, n, W):
     """The bound's part of one AMGC tick: every body's margin of ``L_hat`` and, for
-    law="bounded", the projection of ``L_new``. ``False``: the reference must finish."""
+    law="bounded", the projection of ``L_new``. ``False``: the reference must finish (it
+    recomputes every body's diagnostics)."""
+    project = P[n, _PROJECT] != 0.0
     for i in range(n):
-        S[n * _D_MARGIN + i] = _bound_margin_body(P, S, n, i)
+        _factor_L0(P, i, W)
+        S[n * _D_MARGIN + i] = _bound_margin_w(P, S, n, i, W)
         S[n * _D_PROJ + i] = 0.0
         S[n * _D_PACT + i] = 0.0
-    if P[n, _PROJECT] == 0.0:
-        return True
-    for i in range(n):
-        if not _project_body(P, S, n, i):
+        if project and not _project_body(P, S, n, i, W):
             return False
     return True
+
+
+@njit(**_helper)
+def _adapt_diagnostics_body(P, S, n, i):
+    """:func:`_adapt_diagnostics_w` with its own scratch views (for AMGC's port tick)."""
+    return _adapt_diagnostics_w(P, S, n, i, _work4(S, n))
+
+
+@njit(**_helper)
+def _bound_margin_body(P, S, n, i):
+    """:func:`_bound_margin_w` with its own scratch views and factor of ``L0`` (for AMGC's
+    port tick)."""
+    W = _work4(S, n)
+    _factor_L0(P, i, W)
+    return _bound_margin_w(P, S, n, i, W)
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -951,17 +983,18 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     if status != OK:
         return status
     n = q.shape[0]
+    W = _work4(S, n)
     breg = 0.0
     for i in range(n):
-        if not _adapt_diagnostics_body(P, S, n, i):
+        if not _adapt_diagnostics_w(P, S, n, i, W):
             return ADAPT_FALLBACK
         breg += S[n * _D_BREG + i]
     if P[n, _HAS_TRUE] != 0.0:
         S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
     for i in range(n):
-        if not _adapt_body(P, S, n, i):
+        if not _adapt_body(P, S, n, i, W):
             return ADAPT_FALLBACK
-    if not _bounded_estimates(P, S, n):
+    if not _bounded_estimates(P, S, n, W):
         return ADAPT_FALLBACK
     for i in range(n):
         _commit_estimate(S, n, i)
