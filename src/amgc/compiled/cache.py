@@ -34,11 +34,14 @@ _state = {"checked": None}
 
 
 def _constants() -> tuple:
-    """The constants the kernels import from :mod:`amgc.lie` (baked in when they compile)."""
+    """The constants the kernels import from :mod:`amgc.lie` and :mod:`amgc._validation` (baked
+    in when they compile)."""
+    from amgc import _validation
     from amgc.lie import inertia_bounds, pseudo_inertia, se3, so3
 
     return (so3.SMALL_ANGLE, so3.NEAR_PI, se3.Q_SERIES_ANGLE, se3.Q_SERIES_COEFFS,
-            pseudo_inertia.EXP_LIMIT, pseudo_inertia.SERIES_CUTOFF, inertia_bounds.INSIDE_RTOL)
+            pseudo_inertia.EXP_LIMIT, pseudo_inertia.SERIES_CUTOFF, inertia_bounds.INSIDE_RTOL,
+            _validation.MAX_JOINT_STATE, _validation.MAX_JOINT_EFFORT)
 
 
 def fingerprint(package: Path | None = None, constants: tuple | None = None) -> str:

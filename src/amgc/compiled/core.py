@@ -31,6 +31,9 @@ BAD_SHAPE = 2
 NOT_POSITIVE_DEFINITE = 3
 #: AMGC: the MGC part of the tick is done, the adaptation must run on the reference path.
 ADAPT_FALLBACK = 4
+#: An input is finite but beyond the magnitude bound of the public dynamics
+#: (:data:`amgc._validation.MAX_JOINT_STATE`, ``MAX_JOINT_EFFORT``); nothing was written.
+OUT_OF_RANGE = 5
 
 # ----------------------------------------------------------------------------- types
 f8 = types.float64

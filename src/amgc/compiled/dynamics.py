@@ -40,6 +40,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     NON_FINITE,
     NOT_POSITIVE_DEFINITE,
     OK,
+    OUT_OF_RANGE,
     b1,
     f8,
     i8,
@@ -58,6 +59,7 @@ from amgc.compiled.layout import XI as _XI
 from amgc.compiled.layout import Z6 as _Z6
 from amgc.compiled.linalg import cholesky, cholesky_solve
 from amgc.compiled.spatial import inertia_apply2, screw_exp
+from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
 
@@ -69,6 +71,18 @@ def finite(x):
         if not math.isfinite(x[k]):
             return False
     return True
+
+
+@njit(**HELPER)
+def screened(x, bound):
+    """``NON_FINITE`` if ``x`` holds a NaN or inf, else ``OUT_OF_RANGE`` if some ``|x_k| > bound``,
+    else ``OK``: the magnitude screen of the public dynamics
+    (:func:`amgc._validation.screen_joint_inputs`), done in the kernel so the common path costs
+    no Python; the caller builds the error message only when it fails."""
+    for k in range(x.shape[0]):
+        if not abs(x[k]) <= bound:
+            return OUT_OF_RANGE if math.isfinite(x[k]) else NON_FINITE
+    return OK
 
 
 @njit(**HELPER)
@@ -390,18 +404,24 @@ def fk_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip):
     return OK
 
 
-@kernel(_i8(_m, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v))
-def rnea_kernel(C, gravity, q, dq, ddq, q_rec, dq_rec, ddq_rec,
+@kernel(_i8(_m, _b1, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v))
+def rnea_kernel(C, gravity, bounded, q, dq, ddq, q_rec, dq_rec, ddq_rec,
                 T_local, X, T_world, T_world_tip, V, A, F, tau):
     """Inverse dynamics: kinematics, body ``V``, ``A``, ``F`` and joint ``tau`` (base
-    acceleration ``A0`` if ``gravity`` else 0); ``(q, dq, ddq)`` recorded."""
+    acceleration ``A0`` if ``gravity`` else 0); ``(q, dq, ddq)`` recorded. ``bounded``: refuse
+    (``OUT_OF_RANGE``) ``|q|, |dq| > MAX_JOINT_STATE`` or ``|ddq| > MAX_JOINT_EFFORT``."""
     n = q.shape[0]
     if (dq.shape[0] != n or ddq.shape[0] != n or q_rec.shape[0] != n
             or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
             or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
             or not body_shapes_ok(n, V, A, F, tau)):
         return BAD_SHAPE
-    if not (finite(q) and finite(dq) and finite(ddq)):
+    if bounded:
+        status = max(screened(q, MAX_JOINT_STATE), screened(dq, MAX_JOINT_STATE),
+                     screened(ddq, MAX_JOINT_EFFORT))
+        if status != OK:
+            return status
+    elif not (finite(q) and finite(dq) and finite(ddq)):
         return NON_FINITE
     q_rec[:] = q
     dq_rec[:] = dq
@@ -427,12 +447,13 @@ def crba_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip, Ic, H):
     return OK
 
 
-@kernel(_i8(_m, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v, _t, _m, _m, _v))
-def forward_dynamics_kernel(C, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
+@kernel(_i8(_m, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v, _t, _m, _m, _v))
+def forward_dynamics_kernel(C, bounded, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
                             T_local, X, T_world, T_world_tip, V, A, F, tau, Ic, H, L, ddq_out):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))``: ``h`` = RNEA at ``ddq = 0`` with gravity
     (left in ``tau``, ``V``, ``A``, ``F``; ``ddq_rec`` zeroed), ``M(q)`` in ``H``, its
-    Cholesky factor in ``L``."""
+    Cholesky factor in ``L``. ``bounded``: refuse (``OUT_OF_RANGE``) ``|tau_in| >
+    MAX_JOINT_EFFORT`` or ``|q|, |dq| > MAX_JOINT_STATE``."""
     n = q.shape[0]
     if (dq.shape[0] != n or tau_in.shape[0] != n or q_rec.shape[0] != n
             or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
@@ -442,7 +463,12 @@ def forward_dynamics_kernel(C, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
             or H.shape[0] != n or H.shape[1] != n or L.shape[0] != n or L.shape[1] != n
             or ddq_out.shape[0] != n):
         return BAD_SHAPE
-    if not (finite(tau_in) and finite(q) and finite(dq)):
+    if bounded:
+        status = max(screened(tau_in, MAX_JOINT_EFFORT), screened(q, MAX_JOINT_STATE),
+                     screened(dq, MAX_JOINT_STATE))
+        if status != OK:
+            return status
+    elif not (finite(tau_in) and finite(q) and finite(dq)):
         return NON_FINITE
     q_rec[:] = q
     dq_rec[:] = dq

@@ -21,6 +21,7 @@ from amgc.compiled.core import HELPER
 #: norms), the criterion that keeps Jacobi's high relative accuracy; sweeps are capped.
 JACOBI_TOL = 2.220446049250313e-16
 JACOBI_SWEEPS = 60
+_JACOBI_TOL2 = JACOBI_TOL * JACOBI_TOL
 
 
 @njit(**HELPER)
@@ -142,7 +143,7 @@ def jacobi_pair(app, aqq, apq, akp, akq, alp, alq):
     ``a_lp, a_lq`` of the two other rows ``k, l``. Returns them rotated (``a_pq = 0``) with
     ``(c, s, rotated)``; no rotation (``c, s = 1, 0``) when ``a_pq`` is below the relative
     threshold :data:`JACOBI_TOL` (it is then set to zero, as a converged entry)."""
-    if apq == 0.0 or abs(apq) <= JACOBI_TOL * math.sqrt(abs(app * aqq)):
+    if apq == 0.0 or apq * apq <= _JACOBI_TOL2 * abs(app * aqq):  # |a_pq| <= tol sqrt(|a_pp a_qq|)
         return app, aqq, 0.0, akp, akq, alp, alq, 1.0, 0.0, False
     t, c, s = jacobi_rotation((aqq - app) / (2.0 * apq))
     return (app - t * apq, aqq + t * apq, 0.0, c * akp - s * akq, s * akp + c * akq,

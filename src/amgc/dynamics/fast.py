@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from amgc._validation import as_array, positive_scalar
+from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE, as_array, positive_scalar, screen_joint_inputs
 from amgc.compiled import jit_disabled_by_environment
 from amgc.compiled import cache
 from amgc.compiled.layout import ROBOT_COLUMNS, pack_constants, work_size
@@ -154,21 +154,26 @@ class FastDynamics:
                 raise self._failed(status, "kinematics")
         return data
 
-    def inverse_dynamics(self, q, dq, ddq, data, gravity: bool = True) -> np.ndarray:
+    def inverse_dynamics(self, q, dq, ddq, data, gravity: bool = True, bounded: bool = False) -> np.ndarray:
         """RNEA into ``data`` (``q``, ``dq``, ``ddq``, kinematics, ``V``, ``A``, ``F``, ``tau``);
-        returns ``data.tau``. ``gravity=False`` uses a zero base acceleration."""
+        returns ``data.tau``. ``gravity=False`` uses a zero base acceleration. ``bounded``: the
+        magnitude screen of :meth:`Robot.inverse_dynamics <amgc.model.robot.Robot.inverse_dynamics>`
+        runs in the kernel; a refused input raises the screen's error naming it."""
         try:
-            status = self.rnea_kernel(self.C, gravity, q, dq, ddq, data.q, data.dq, data.ddq,
-                                 data.T_local, data.X, data.T_world, data.T_world_tip,
-                                 data.V, data.A, data.F, data.tau)
+            status = self.rnea_kernel(self.C, gravity, bounded, q, dq, ddq, data.q, data.dq, data.ddq,
+                                      data.T_local, data.X, data.T_world, data.T_world_tip,
+                                      data.V, data.A, data.F, data.tau)
         except TypeError:
             status = -1
         if status != OK:
+            if bounded:
+                screen_joint_inputs(self.dof, (("q", q, MAX_JOINT_STATE), ("dq", dq, MAX_JOINT_STATE),
+                                               ("ddq", ddq, MAX_JOINT_EFFORT)))
             q, dq, ddq = self._inputs(("q", q), ("dq", dq), ("ddq", ddq))
             self._check_data(data, _RNEA)
-            status = self.rnea_kernel(self.C, bool(gravity), q, dq, ddq, data.q, data.dq, data.ddq,
-                                 data.T_local, data.X, data.T_world, data.T_world_tip,
-                                 data.V, data.A, data.F, data.tau)
+            status = self.rnea_kernel(self.C, bool(gravity), bool(bounded), q, dq, ddq, data.q, data.dq,
+                                      data.ddq, data.T_local, data.X, data.T_world, data.T_world_tip,
+                                      data.V, data.A, data.F, data.tau)
             if status != OK:
                 raise self._failed(status, "inverse_dynamics")
         return data.tau
@@ -189,28 +194,32 @@ class FastDynamics:
                 raise self._failed(status, "mass_matrix")
         return data.mass_matrix
 
-    def forward_dynamics(self, q, dq, tau, data) -> np.ndarray:
+    def forward_dynamics(self, q, dq, tau, data, bounded: bool = False) -> np.ndarray:
         """``ddq = M(q)^{-1} (tau - h(q, dq))`` into ``data.ddq_out`` (returned). ``data`` also
         holds the bias pass (``tau`` = ``h``, ``V``, ``A``, ``F``; ``ddq`` = 0), ``mass_matrix``,
         ``composite`` and the Cholesky factor ``cholesky`` of the mass matrix.
 
         Should the factorisation fail (``M(q)`` not numerically positive definite, which
         physically consistent inertias exclude), the system is solved by
-        ``np.linalg.solve`` like the reference path, and ``data.cholesky`` is not valid."""
+        ``np.linalg.solve`` like the reference path, and ``data.cholesky`` is not valid.
+        ``bounded``: the magnitude screen of ``Robot.forward_dynamics`` runs in the kernel."""
         try:
             status = self.forward_dynamics_kernel(
-                self.C, q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
+                self.C, bounded, q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
                 data.T_world, data.T_world_tip, data.V, data.A, data.F, data.tau,
                 data.composite, data.mass_matrix, data.cholesky, data.ddq_out)
         except TypeError:
             status = -1
         if status == OK:
             return data.ddq_out
+        if bounded and status != NOT_POSITIVE_DEFINITE:
+            screen_joint_inputs(self.dof, (("tau", tau, MAX_JOINT_EFFORT), ("q", q, MAX_JOINT_STATE),
+                                           ("dq", dq, MAX_JOINT_STATE)))
         tau, q, dq = self._inputs(("tau", tau), ("q", q), ("dq", dq))
         if status != NOT_POSITIVE_DEFINITE:
             self._check_data(data, _FD)
             status = self.forward_dynamics_kernel(
-                self.C, q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
+                self.C, bool(bounded), q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
                 data.T_world, data.T_world_tip, data.V, data.A, data.F, data.tau,
                 data.composite, data.mass_matrix, data.cholesky, data.ddq_out)
         if status == NOT_POSITIVE_DEFINITE:

@@ -255,13 +255,18 @@ class Robot:
         bound = MAX_JOINT_EFFORT if name in ("ddq", "tau") else MAX_JOINT_STATE
         return joint_vector(name, value, self.dof, bound)
 
+    @staticmethod
+    def _check_workspace(data) -> None:
+        """Refuse a ``data`` that is neither ``None`` nor a :class:`RobotData`."""
+        if data is not None and not isinstance(data, RobotData):
+            raise InputTypeError(f"data: expected a RobotData (robot.create_data()) or None, got"
+                                 f" {type(data).__name__}")
+
     def _screen(self, data, **named) -> None:
         """Refuse bad joint vectors (non-finite, complex, wrong shape, overflowing magnitude,
         ``MAX_JOINT_STATE`` for ``q``/``dq``, ``MAX_JOINT_EFFORT`` for ``ddq``/``tau``) and a
         ``data`` that is not a :class:`RobotData`, before either path runs."""
-        if data is not None and not isinstance(data, RobotData):
-            raise InputTypeError(f"data: expected a RobotData (robot.create_data()) or None, got"
-                                 f" {type(data).__name__}")
+        self._check_workspace(data)
         screen_joint_inputs(self.dof, ((k, v, MAX_JOINT_EFFORT if k in ("ddq", "tau") else MAX_JOINT_STATE)
                                        for k, v in named.items()))
 
@@ -333,8 +338,15 @@ class Robot:
         when ``data`` is given, else a new array. Compiled kernel (module docstring); the
         reference is :meth:`inverse_dynamics_reference`.
         """
-        self._screen(data, q=q, dq=dq, ddq=ddq)
-        return self._inverse_dynamics(q, dq, ddq, data, gravity)
+        fast = self._fast()
+        if fast is None:
+            self._screen(data, q=q, dq=dq, ddq=ddq)
+            return self.inverse_dynamics_reference(q, dq, ddq, data, gravity=gravity)
+        # the magnitude screen runs in the kernel (``bounded``); its error names the argument
+        self._check_workspace(data)
+        if data is None:
+            return fast.inverse_dynamics(q, dq, ddq, self.create_data(), gravity, True).copy()
+        return fast.inverse_dynamics(q, dq, ddq, data, gravity, True)
 
     def _inverse_dynamics(self, q, dq, ddq, data, gravity: bool = True) -> np.ndarray:
         """:meth:`inverse_dynamics` without the magnitude screen (for recorded states of a
@@ -414,8 +426,12 @@ class Robot:
         ``data`` keeps the bias pass (``tau`` = ``C dq + G``, ``V``, ``A``, ``F``) and
         ``mass_matrix``. Compiled kernel (RNEA + CRBA + Cholesky); the reference is
         :meth:`forward_dynamics_reference`."""
-        self._screen(data, tau=tau, q=q, dq=dq)  # tau first, as the reference
-        return self._forward_dynamics(q, dq, tau, data)
+        fast = self._fast()
+        if fast is None:
+            self._screen(data, tau=tau, q=q, dq=dq)  # tau first, as the reference
+            return self.forward_dynamics_reference(q, dq, tau, data)
+        self._check_workspace(data)  # the magnitude screen runs in the kernel (tau, q, dq)
+        return fast.forward_dynamics(q, dq, tau, data or self.create_data(), True).copy()
 
     def _forward_dynamics(self, q, dq, tau, data=None) -> np.ndarray:
         """:meth:`forward_dynamics` without the magnitude screen (the plants' RK4 stages, whose
