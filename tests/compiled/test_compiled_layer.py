@@ -217,3 +217,33 @@ def test_the_private_import_check_can_fail(tmp_path, monkeypatch):
     (root / "a" / "x.py").write_text("from amgc.a.y import _ok\n")
     monkeypatch.setattr(sys.modules[__name__], "SRC", root)
     assert _private_imports() == ["amgc/b/m.py:1: amgc.a.x._hidden"]
+
+
+def _numba_outside(root: Path) -> list[str]:
+    """Files under ``root`` (the ``amgc`` source tree) outside ``compiled/`` that compile
+    something with numba (``njit``/``jit``/``cfunc``/``vectorize`` called or used as decorator)."""
+    found = []
+    for f in sorted(root.rglob("*.py")):
+        if f.relative_to(root).parts[0] == "compiled":
+            continue
+        tree = ast.parse(f.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.ImportFrom, ast.Import)):
+                names = [a.name for a in node.names]
+                mod = getattr(node, "module", None) or ""
+                if (mod == "numba" and any(n in ("njit", "jit", "cfunc", "vectorize") for n in names)):
+                    found.append(f"{f.relative_to(root.parent)}:{node.lineno}")
+    return found
+
+
+def test_every_numba_kernel_lives_in_the_compiled_layer():
+    assert _numba_outside(SRC) == []
+
+
+def test_the_numba_outside_check_can_fail(tmp_path):
+    root = tmp_path / "amgc"
+    (root / "hardware").mkdir(parents=True)
+    (root / "compiled").mkdir()
+    (root / "hardware" / "s.py").write_text("def f():\n    from numba import njit\n    return njit(f)\n")
+    (root / "compiled" / "k.py").write_text("from numba import njit\n")
+    assert _numba_outside(root) == ["amgc/hardware/s.py:2"]

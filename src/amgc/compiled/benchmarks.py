@@ -15,11 +15,11 @@ from small compiled stages, one per equation of the controller's module docstrin
   :mod:`amgc.compiled.dynamics`, the Christoffel-consistent Coriolis matrix applied to a vector
   by an O(n) recursion (:func:`_coriolis_apply`, equal to Pinocchio's
   ``computeCoriolisMatrix``), the dynamically consistent inverse by Cholesky and a one-sided
-  Jacobi SVD (:func:`_cholesky`, :func:`_lower_inverse_T`, :func:`_pinv`);
+  Jacobi SVD (:func:`cholesky`, :func:`lower_inverse_T`, :func:`_pinv`);
 - :func:`adaptive_kernel`: the Slotine-Li structure of :mod:`amgc.control.adaptive_baselines`
   with the Euclidean update (Slotine & Li 1987) or the Lee-Kwon-Park natural update on P(4)
   by the exponential map of :func:`amgc.lie.pseudo_inertia.spd_exp_step`
-  (:func:`_spd_exp_step`, on a cyclic Jacobi eigensolver :func:`_eigh4`), and the
+  (:func:`_spd_exp_step`, on a cyclic Jacobi eigensolver :func:`eigh4`), and the
   distance diagnostics of :mod:`amgc.lie.pseudo_inertia` (:func:`_bregman`).
 
 Conventions are the package's: twists ``(omega, v)``, wrenches ``(tau, f)``,
@@ -70,33 +70,19 @@ import math
 import numpy as np
 from numba import njit, types
 
+from amgc.compiled import spatial
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
     BAD_SHAPE,
-    JIT_ENABLED,
     HELPER_NP,
+    JIT_ENABLED,
     KERNEL_NP,
     NON_FINITE,
     NOT_POSITIVE_DEFINITE,
     OK,
     TICK,
+    kernel,
 )
-from amgc.compiled.core import kernel
-from amgc.compiled.dynamics import crba
-from amgc.compiled.dynamics import kinematics_views
-from amgc.compiled.dynamics import finite
-from amgc.compiled.dynamics import fk
-from amgc.compiled.dynamics import rnea
-from amgc.compiled.layout import A0 as _A0
-from amgc.compiled.layout import IM as _IM
-from amgc.compiled.layout import MI as _MI
-from amgc.compiled.layout import NCOL as _NCOL
-from amgc.compiled.layout import TIP as _TIP
-from amgc.compiled.layout import XI as _XI
-from amgc.compiled.layout import Z6 as _Z6
-from amgc.compiled.layout import pack_constants
-from amgc.compiled.linalg import JACOBI_SWEEPS as _JACOBI_SWEEPS
-from amgc.compiled.linalg import JACOBI_TOL as _JACOBI_TOL
-from amgc.compiled.linalg import cholesky as _cholesky
+from amgc.compiled.dynamics import crba, finite, fk, kinematics_views, rnea
 from amgc.compiled.inertia import (
     EXP_OK,
     adaptation_direction,
@@ -105,15 +91,17 @@ from amgc.compiled.inertia import (
     spatial_apply,
     spd_exp_step,
 )
-from amgc.compiled.linalg import eigh4 as _eigh4
-from amgc.compiled.linalg import jacobi_rotation
-from amgc.compiled.linalg import lower_inverse_T as _lower_inverse_T
-from amgc.compiled.linalg import spectral4 as _spectral4
-from amgc.compiled.spatial import X as _X
-from amgc.compiled.spatial import ad_inv_apply, add_child_wrench
-from amgc.compiled.spatial import ad_T as _ad_T
-from amgc.compiled.spatial import bracket as _bracket
-from amgc.compiled.spatial import cross as _cross
+from amgc.compiled.layout import A0, IM, MI, NCOL, TIP, XI, Z6, pack_constants
+from amgc.compiled.linalg import (
+    JACOBI_SWEEPS,
+    JACOBI_TOL,
+    cholesky,
+    eigh4,
+    jacobi_rotation,
+    lower_inverse_T,
+    spectral4,
+)
+from amgc.compiled.spatial import ad_inv_apply, ad_T, add_child_wrench, bracket, cross
 from amgc.lie import pseudo_inertia as p4
 
 #: Status: an adaptation step the reference path refuses (estimate not SPD, ``exp`` out of
@@ -152,8 +140,8 @@ _SMALL_ANGLE = 1e-4
 # ============================================================================= small helpers
 @njit(**_inl)
 def _X_tip(K, n, w0, w1, w2, v0, v1, v2):
-    """``X_tip W = Ad_{T_tip^{-1}} W`` for the constant tip offset ``T_tip = K[n, _TIP:]``."""
-    o = _TIP
+    """``X_tip W = Ad_{T_tip^{-1}} W`` for the constant tip offset ``T_tip = K[n, TIP:]``."""
+    o = TIP
     return ad_inv_apply(K[n, o], K[n, o + 1], K[n, o + 2], K[n, o + 4], K[n, o + 5], K[n, o + 6],
                         K[n, o + 8], K[n, o + 9], K[n, o + 10], K[n, o + 3], K[n, o + 7], K[n, o + 11],
                         w0, w1, w2, v0, v1, v2)
@@ -161,8 +149,8 @@ def _X_tip(K, n, w0, w1, w2, v0, v1, v2):
 
 @njit(**_inl)
 def _M(K, i, x0, x1, x2, x3, x4, x5):
-    """``M_i x`` with the model's spatial inertia ``M_i = K[i, _MI:_MI + 36]`` (6x6)."""
-    return _K6(K, i, _MI, x0, x1, x2, x3, x4, x5)
+    """``M_i x`` with the model's spatial inertia ``M_i = K[i, MI:MI + 36]`` (6x6)."""
+    return _K6(K, i, MI, x0, x1, x2, x3, x4, x5)
 
 
 @njit(**_inl)
@@ -179,8 +167,8 @@ def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
 @njit(**_inl)
 def _xi_dot(K, i, t0, t1, t2, f0, f1, f2):
     """``xi_i^T F`` (the joint's share of a wrench, eq. ``Ji``)."""
-    return (K[i, _XI] * t0 + K[i, _XI + 1] * t1 + K[i, _XI + 2] * t2 + K[i, _XI + 3] * f0
-            + K[i, _XI + 4] * f1 + K[i, _XI + 5] * f2)
+    return (K[i, XI] * t0 + K[i, XI + 1] * t1 + K[i, XI + 2] * t2 + K[i, XI + 3] * f0
+            + K[i, XI + 4] * f1 + K[i, XI + 5] * f2)
 
 
 @njit(**_inl)
@@ -202,7 +190,7 @@ def _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d):
     """A benchmark kernel's input check: ``BAD_SHAPE`` unless ``K`` is ``(rows, NCOL)`` and
     ``W`` has ``size`` floats, ``NON_FINITE`` unless the five joint vectors have ``n`` finite
     entries, else ``OK``."""
-    if K.shape[0] != rows or K.shape[1] != _NCOL or W.shape[0] != size:
+    if K.shape[0] != rows or K.shape[1] != NCOL or W.shape[0] != size:
         return BAD_SHAPE
     if not _inputs_ok(q.shape[0], q, dq, q_d, dq_d, ddq_d):
         return NON_FINITE
@@ -224,14 +212,14 @@ def _twist_step(K, T, i, V, r):
     if i == 0:
         x0 = x1 = x2 = x3 = x4 = x5 = 0.0
     else:
-        x0, x1, x2, x3, x4, x5 = _X(T, i, V[i - 1, 0], V[i - 1, 1], V[i - 1, 2],
+        x0, x1, x2, x3, x4, x5 = spatial.X(T, i, V[i - 1, 0], V[i - 1, 1], V[i - 1, 2],
                                     V[i - 1, 3], V[i - 1, 4], V[i - 1, 5])
-    V[i, 0] = x0 + K[i, _XI] * r
-    V[i, 1] = x1 + K[i, _XI + 1] * r
-    V[i, 2] = x2 + K[i, _XI + 2] * r
-    V[i, 3] = x3 + K[i, _XI + 3] * r
-    V[i, 4] = x4 + K[i, _XI + 4] * r
-    V[i, 5] = x5 + K[i, _XI + 5] * r
+    V[i, 0] = x0 + K[i, XI] * r
+    V[i, 1] = x1 + K[i, XI + 1] * r
+    V[i, 2] = x2 + K[i, XI + 2] * r
+    V[i, 3] = x3 + K[i, XI + 3] * r
+    V[i, 4] = x4 + K[i, XI + 4] * r
+    V[i, 5] = x5 + K[i, XI + 5] * r
     return x0, x1, x2, x3, x4, x5
 
 
@@ -268,23 +256,23 @@ def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
     n = dq.shape[0]
     for i in range(n):
         if i == 0:
-            y0, y1, y2, y3, y4, y5 = _X(T, 0, K[n, a0], K[n, a0 + 1], K[n, a0 + 2],
+            y0, y1, y2, y3, y4, y5 = spatial.X(T, 0, K[n, a0], K[n, a0 + 1], K[n, a0 + 2],
                                         K[n, a0 + 3], K[n, a0 + 4], K[n, a0 + 5])
         else:
-            y0, y1, y2, y3, y4, y5 = _X(T, i, A_r[i - 1, 0], A_r[i - 1, 1], A_r[i - 1, 2],
+            y0, y1, y2, y3, y4, y5 = spatial.X(T, i, A_r[i - 1, 0], A_r[i - 1, 1], A_r[i - 1, 2],
                                         A_r[i - 1, 3], A_r[i - 1, 4], A_r[i - 1, 5])
         x0, x1, x2, x3, x4, x5 = _twist_step(K, T, i, V_r, dq_r[i])
         d = dq[i]
-        b0, b1, b2, b3, b4, b5 = _bracket(K[i, _XI] * d, K[i, _XI + 1] * d, K[i, _XI + 2] * d,
-                                          K[i, _XI + 3] * d, K[i, _XI + 4] * d, K[i, _XI + 5] * d,
+        b0, b1, b2, b3, b4, b5 = bracket(K[i, XI] * d, K[i, XI + 1] * d, K[i, XI + 2] * d,
+                                          K[i, XI + 3] * d, K[i, XI + 4] * d, K[i, XI + 5] * d,
                                           x0, x1, x2, x3, x4, x5)
         rr = ddq_r[i]
-        A_r[i, 0] = y0 - b0 + K[i, _XI] * rr
-        A_r[i, 1] = y1 - b1 + K[i, _XI + 1] * rr
-        A_r[i, 2] = y2 - b2 + K[i, _XI + 2] * rr
-        A_r[i, 3] = y3 - b3 + K[i, _XI + 3] * rr
-        A_r[i, 4] = y4 - b4 + K[i, _XI + 4] * rr
-        A_r[i, 5] = y5 - b5 + K[i, _XI + 5] * rr
+        A_r[i, 0] = y0 - b0 + K[i, XI] * rr
+        A_r[i, 1] = y1 - b1 + K[i, XI + 1] * rr
+        A_r[i, 2] = y2 - b2 + K[i, XI + 2] * rr
+        A_r[i, 3] = y3 - b3 + K[i, XI + 3] * rr
+        A_r[i, 4] = y4 - b4 + K[i, XI + 4] * rr
+        A_r[i, 5] = y5 - b5 + K[i, XI + 5] * rr
 
 
 @njit(**_inl)
@@ -309,17 +297,17 @@ def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
     # P = J u, Q = dJ u: the required-twist recursion driven by (u, 0) from a resting base
     for k in range(n):
         out[k] = 0.0
-    _required(K, _Z6, T, dq, u, out, P, Q)
+    _required(K, Z6, T, dq, u, out, P, Q)
     for i in range(n - 1, -1, -1):
         w0, w1, w2, v0, v1, v2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
         p0, p1, p2, p3, p4_, p5 = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
         g0, g1, g2, g3, g4, g5 = _M(K, i, Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3], Q[i, 4], Q[i, 5])
-        c0, c1, c2, c3, c4, c5 = _bracket(w0, w1, w2, v0, v1, v2, p0, p1, p2, p3, p4_, p5)
+        c0, c1, c2, c3, c4, c5 = bracket(w0, w1, w2, v0, v1, v2, p0, p1, p2, p3, p4_, p5)
         a0, a1, a2, a3, a4, a5 = _M(K, i, c0, c1, c2, c3, c4, c5)          # M [V, P]
         m0, m1, m2, m3, m4, m5 = _M(K, i, p0, p1, p2, p3, p4_, p5)
-        e0, e1, e2, e3, e4, e5 = _ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)  # ad_V^T M P
+        e0, e1, e2, e3, e4, e5 = ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)  # ad_V^T M P
         h0, h1, h2, h3, h4, h5 = _M(K, i, w0, w1, w2, v0, v1, v2)
-        f0, f1, f2, f3, f4, f5 = _ad_T(p0, p1, p2, p3, p4_, p5, h0, h1, h2, h3, h4, h5)  # ad_P^T M V
+        f0, f1, f2, f3, f4, f5 = ad_T(p0, p1, p2, p3, p4_, p5, h0, h1, h2, h3, h4, h5)  # ad_P^T M V
         g0 += 0.5 * (a0 - e0 - f0)
         g1 += 0.5 * (a1 - e1 - f1)
         g2 += 0.5 * (a2 - e2 - f2)
@@ -350,7 +338,7 @@ def _pinv(A, G, Vs, out):
     for r in range(kk):
         for c in range(kk):
             Vs[r, c] = 1.0 if r == c else 0.0
-    for _ in range(_JACOBI_SWEEPS):
+    for _ in range(JACOBI_SWEEPS):
         rotated = False
         for p in range(kk - 1):
             for q in range(p + 1, kk):
@@ -360,7 +348,7 @@ def _pinv(A, G, Vs, out):
                     alpha += a * a
                     beta += b * b
                     gamma += a * b
-                if gamma == 0.0 or abs(gamma) <= _JACOBI_TOL * math.sqrt(alpha * beta):
+                if gamma == 0.0 or abs(gamma) <= JACOBI_TOL * math.sqrt(alpha * beta):
                     continue
                 rotated = True
                 t, c, s = jacobi_rotation((beta - alpha) / (2.0 * gamma))
@@ -451,7 +439,7 @@ def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         e[k] = q_d[k] - q[k]
         cmd[k] = ddq_d[k] + (K[g + k, _CTC_KD] * (dq_d[k] - dq[k]) + K[g + k, _CTC_KP] * e[k])
     fk(K, q, T_local, X, T_world, T_tip)
-    rnea(K, _A0, dq, cmd, T_local, V, A, F, tau)
+    rnea(K, A0, dq, cmd, T_local, V, A, F, tau)
     return OK
 
 
@@ -477,14 +465,14 @@ def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
     i00, i01, i02 = K[r, o], K[r, o + 1], K[r, o + 2]
     i10, i11, i12 = K[r, o + 3], K[r, o + 4], K[r, o + 5]
     i20, i21, i22 = K[r, o + 6], K[r, o + 7], K[r, o + 8]
-    a0, a1, a2 = _cross(w0, w1, w2, i00 * x0 + i01 * x1 + i02 * x2,
+    a0, a1, a2 = cross(w0, w1, w2, i00 * x0 + i01 * x1 + i02 * x2,
                         i10 * x0 + i11 * x1 + i12 * x2, i20 * x0 + i21 * x1 + i22 * x2)
-    b0, b1, b2 = _cross(w0, w1, w2, x0, x1, x2)
-    d0, d1, d2 = _cross(c0, c1, c2, x0, x1, x2)
-    e0, e1, e2 = _cross(w0, w1, w2, d0, d1, d2)          # omega x (c x x_w)
-    f0, f1, f2 = _cross(c0, c1, c2, e0, e1, e2)
-    g0, g1, g2 = _cross(w0, w1, w2, x3, x4, x5)          # omega x x_v
-    h0, h1, h2 = _cross(c0, c1, c2, g0, g1, g2)
+    b0, b1, b2 = cross(w0, w1, w2, x0, x1, x2)
+    d0, d1, d2 = cross(c0, c1, c2, x0, x1, x2)
+    e0, e1, e2 = cross(w0, w1, w2, d0, d1, d2)          # omega x (c x x_w)
+    f0, f1, f2 = cross(c0, c1, c2, e0, e1, e2)
+    g0, g1, g2 = cross(w0, w1, w2, x3, x4, x5)          # omega x x_v
+    h0, h1, h2 = cross(c0, c1, c2, g0, g1, g2)
     return (a0 + (i00 * b0 + i01 * b1 + i02 * b2) - m * f0 + m * h0,
             a1 + (i10 * b0 + i11 * b1 + i12 * b2) - m * f1 + m * h1,
             a2 + (i20 * b0 + i21 * b1 + i22 * b2) - m * f2 + m * h2,
@@ -495,10 +483,10 @@ def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
 def _lie_coriolis_apply(K, i, w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5):
     """``C(V) x = (M ad_V - ad_V^T M) x = M [V, x] - ad_V^T (M x)``
     (:func:`amgc.control.vdc.lie_coriolis`)."""
-    b0, b1, b2, b3, b4, b5 = _bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5)
+    b0, b1, b2, b3, b4, b5 = bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5)
     a0, a1, a2, a3, a4, a5 = _M(K, i, b0, b1, b2, b3, b4, b5)
     m0, m1, m2, m3, m4, m5 = _M(K, i, x0, x1, x2, x3, x4, x5)
-    e0, e1, e2, e3, e4, e5 = _ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)
+    e0, e1, e2, e3, e4, e5 = ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)
     return a0 - e0, a1 - e1, a2 - e2, a3 - e3, a4 - e4, a5 - e5
 
 
@@ -542,7 +530,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     fk(K, q, T_local, X, T_world, T_tip)
     _twists(K, T_local, dq, V)
     # (VDC2)-(VDC3) required twists and their derivatives, A_r,0 = (0, -g)
-    _required(K, _A0, T_local, dq, dq_r, ddq_r, V_r, A_r)
+    _required(K, A0, T_local, dq, dq_r, ddq_r, V_r, A_r)
     # (VDC4)-(VDC6) required wrenches tip to base, joint torques
     for i in range(n - 1, -1, -1):
         r = g + i
@@ -558,7 +546,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         f3, f4, f5 = (a3 + c3) + d3, (a4 + c4) + d4, (a5 + c5) + d5
         f0, f1, f2, f3, f4, f5 = add_child_wrench(T_local, F_r, i, f0, f1, f2, f3, f4, f5)
         F_r[i, 0], F_r[i, 1], F_r[i, 2], F_r[i, 3], F_r[i, 4], F_r[i, 5] = f0, f1, f2, f3, f4, f5
-        tau[i] = ((_xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, _IM] * ddq_r[i])
+        tau[i] = ((_xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, IM] * ddq_r[i])
                   + K[r, _VDC_KA] * (dq_r[i] - dq[i]))
         s = 0.0
         for k in range(6):
@@ -586,15 +574,15 @@ def _tip_jacobians(K, T, dq, J, dJ):
     The tip is fixed to the last body: ``J = X_tip J_n``, ``dJ = X_tip dJ_n``."""
     n = dq.shape[0]
     for j in range(n):
-        c0, c1, c2 = K[j, _XI], K[j, _XI + 1], K[j, _XI + 2]
-        c3, c4, c5 = K[j, _XI + 3], K[j, _XI + 4], K[j, _XI + 5]
+        c0, c1, c2 = K[j, XI], K[j, XI + 1], K[j, XI + 2]
+        c3, c4, c5 = K[j, XI + 3], K[j, XI + 4], K[j, XI + 5]
         d0 = d1 = d2 = d3 = d4 = d5 = 0.0
         for i in range(j + 1, n):
-            c0, c1, c2, c3, c4, c5 = _X(T, i, c0, c1, c2, c3, c4, c5)
-            y0, y1, y2, y3, y4, y5 = _X(T, i, d0, d1, d2, d3, d4, d5)
+            c0, c1, c2, c3, c4, c5 = spatial.X(T, i, c0, c1, c2, c3, c4, c5)
+            y0, y1, y2, y3, y4, y5 = spatial.X(T, i, d0, d1, d2, d3, d4, d5)
             s = dq[i]
-            b0, b1, b2, b3, b4, b5 = _bracket(K[i, _XI] * s, K[i, _XI + 1] * s, K[i, _XI + 2] * s,
-                                              K[i, _XI + 3] * s, K[i, _XI + 4] * s, K[i, _XI + 5] * s,
+            b0, b1, b2, b3, b4, b5 = bracket(K[i, XI] * s, K[i, XI + 1] * s, K[i, XI + 2] * s,
+                                              K[i, XI + 3] * s, K[i, XI + 4] * s, K[i, XI + 5] * s,
                                               c0, c1, c2, c3, c4, c5)
             d0, d1, d2, d3, d4, d5 = y0 - b0, y1 - b1, y2 - b2, y3 - b3, y4 - b4, y5 - b5
         J[0, j], J[1, j], J[2, j], J[3, j], J[4, j], J[5, j] = _X_tip(K, n, c0, c1, c2, c3, c4, c5)
@@ -688,10 +676,10 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     crba(K, T_local, X, Ic, H)
     for k in range(n):
         zero[k] = 0.0
-    rnea(K, _A0, zero, zero, T_local, V_g, A_g, F_g, Gq)
+    rnea(K, A0, zero, zero, T_local, V_g, A_g, F_g, Gq)
     # ---- (G1) desired tip pose, twist and acceleration (gravity off)
     fk(K, q_d, T_local_d, X_d, T_world_d, T_tip_d)
-    _required(K, _Z6, T_local_d, dq_d, dq_d, ddq_d, V_des, A_des)
+    _required(K, Z6, T_local_d, dq_d, dq_d, ddq_d, V_des, A_des)
     m = n - 1
     v6[1, 0], v6[1, 1], v6[1, 2], v6[1, 3], v6[1, 4], v6[1, 5] = _X_tip(
         K, n, V_des[m, 0], V_des[m, 1], V_des[m, 2], V_des[m, 3], V_des[m, 4], V_des[m, 5])
@@ -718,12 +706,12 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         x0 = R3[0, 0] * v6[src, 0] + R3[0, 1] * v6[src, 1] + R3[0, 2] * v6[src, 2]
         x1 = R3[1, 0] * v6[src, 0] + R3[1, 1] * v6[src, 1] + R3[1, 2] * v6[src, 2]
         x2 = R3[2, 0] * v6[src, 0] + R3[2, 1] * v6[src, 1] + R3[2, 2] * v6[src, 2]
-        y0, y1, y2 = _cross(pe0, pe1, pe2, x0, x1, x2)
+        y0, y1, y2 = cross(pe0, pe1, pe2, x0, x1, x2)
         v6[dst, 0], v6[dst, 1], v6[dst, 2] = x0, x1, x2
         v6[dst, 3] = y0 + (R3[0, 0] * v6[src, 3] + R3[0, 1] * v6[src, 4] + R3[0, 2] * v6[src, 5])
         v6[dst, 4] = y1 + (R3[1, 0] * v6[src, 3] + R3[1, 1] * v6[src, 4] + R3[1, 2] * v6[src, 5])
         v6[dst, 5] = y2 + (R3[2, 0] * v6[src, 3] + R3[2, 1] * v6[src, 4] + R3[2, 2] * v6[src, 5])
-    b0, b1, b2, b3, b4, b5 = _bracket(v6[0, 0], v6[0, 1], v6[0, 2], v6[0, 3], v6[0, 4], v6[0, 5],
+    b0, b1, b2, b3, b4, b5 = bracket(v6[0, 0], v6[0, 1], v6[0, 2], v6[0, 3], v6[0, 4], v6[0, 5],
                                       v6[3, 0], v6[3, 1], v6[3, 2], v6[3, 3], v6[3, 4], v6[3, 5])
     v6[4, 0] -= b0
     v6[4, 1] -= b1
@@ -756,9 +744,9 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     v6[6, 1] = 0.5 * ((a02 - a20) - (a20 - a02))
     v6[6, 2] = 0.5 * ((a10 - a01) - (a01 - a10))
     # ---- (G5) dynamically consistent inverse J^-1 = L^-T (J_b L^-T)^+, M = L L^T
-    if not _cholesky(H, L):
+    if not cholesky(H, L):
         return NOT_POSITIVE_DEFINITE
-    _lower_inverse_T(L, Lit)
+    lower_inverse_T(L, Lit)
     for r in range(6):
         for c in range(n):
             s = 0.0
@@ -933,8 +921,8 @@ def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4
     (:func:`amgc.lie.pseudo_inertia._momentum_regressor`), so ``K(x)^T a`` is the gradient
     of ``a^T M(phi) x`` in ``phi``: ``(x_v . a_v, x_v x a_w - x_w x a_v, the I_O terms of
     a_w^T I_O x_w)``."""
-    p0, p1, p2 = _cross(x3, x4, x5, a0, a1, a2)
-    q0, q1, q2 = _cross(x0, x1, x2, a3, a4, a5)
+    p0, p1, p2 = cross(x3, x4, x5, a0, a1, a2)
+    q0, q1, q2 = cross(x0, x1, x2, a3, a4, a5)
     out[0] += sign * (x3 * a3 + x4 * a4 + x5 * a5)
     out[1] += sign * (p0 - q0)
     out[2] += sign * (p1 - q1)
@@ -951,7 +939,7 @@ def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4
 def _regressor_T(s, V, V_r, A, out):
     """``out = Y^T s`` (10,) for ``Y = wrench_regressor(A, V, V_r) = K(A) - ad_V^T K(V_r)``
     (:func:`amgc.lie.pseudo_inertia.wrench_regressor`): ``Y^T s = K(A)^T s - K(V_r)^T [V, s]``."""
-    u0, u1, u2, u3, u4, u5 = _bracket(V[0], V[1], V[2], V[3], V[4], V[5], s[0], s[1], s[2], s[3], s[4], s[5])
+    u0, u1, u2, u3, u4, u5 = bracket(V[0], V[1], V[2], V[3], V[4], V[5], s[0], s[1], s[2], s[3], s[4], s[5])
     for k in range(10):
         out[k] = 0.0
     _add_momentum_gradient(out, 1.0, s[0], s[1], s[2], s[3], s[4], s[5], A[0], A[1], A[2], A[3], A[4], A[5])
@@ -1008,25 +996,25 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     e2 = _required_joint_rates(K, g, _AD_LAM, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r)
     fk(K, q, T_local, X, T_world, T_tip)
     _twists(K, T_local, dq, V)
-    _required(K, _A0, T_local, dq, dq_r, ddq_r, V_r, A_r)
+    _required(K, A0, T_local, dq, dq_r, ddq_r, V_r, A_r)
     # F_i = Y_i phi_hat_i + K_v (V_r,i - V_i) + X_{i+1}^T F_{i+1},
     # Y_i phi = M(phi) A_eff - ad_V^T (M(phi) V_r), A_eff = A_r + [V, V_r]
     for i in range(n - 1, -1, -1):
         w0, w1, w2, v0, v1, v2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
         x0, x1, x2, x3, x4, x5 = V_r[i, 0], V_r[i, 1], V_r[i, 2], V_r[i, 3], V_r[i, 4], V_r[i, 5]
-        b0, b1, b2, b3, b4, b5 = _bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5)
+        b0, b1, b2, b3, b4, b5 = bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5)
         A_eff[i, 0], A_eff[i, 1], A_eff[i, 2] = A_r[i, 0] + b0, A_r[i, 1] + b1, A_r[i, 2] + b2
         A_eff[i, 3], A_eff[i, 4], A_eff[i, 5] = A_r[i, 3] + b3, A_r[i, 4] + b4, A_r[i, 5] + b5
         a0, a1, a2, a3, a4, a5 = spatial_apply(L_hat[i], A_eff[i, 0], A_eff[i, 1], A_eff[i, 2],
                                         A_eff[i, 3], A_eff[i, 4], A_eff[i, 5])
         m0, m1, m2, m3, m4, m5 = spatial_apply(L_hat[i], x0, x1, x2, x3, x4, x5)
-        c0, c1, c2, c3, c4, c5 = _ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)
+        c0, c1, c2, c3, c4, c5 = ad_T(w0, w1, w2, v0, v1, v2, m0, m1, m2, m3, m4, m5)
         d0, d1, d2, d3, d4, d5 = _K6(K, G, _AD_KV, x0 - w0, x1 - w1, x2 - w2, x3 - v0, x4 - v1, x5 - v2)
         f0, f1, f2 = (a0 - c0) + d0, (a1 - c1) + d1, (a2 - c2) + d2
         f3, f4, f5 = (a3 - c3) + d3, (a4 - c4) + d4, (a5 - c5) + d5
         f0, f1, f2, f3, f4, f5 = add_child_wrench(T_local, F, i, f0, f1, f2, f3, f4, f5)
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = f0, f1, f2, f3, f4, f5
-        tau[i] = _xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, _IM] * ddq_r[i]
+        tau[i] = _xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, IM] * ddq_r[i]
     jen[0] = math.sqrt(e2)
     # diagnostics on the current estimates, then the updates into L_new
     status = OK
@@ -1038,13 +1026,13 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 A4[r, c] = 0.5 * (Lh[r, c] + Lh[c, r])
                 f2s += Lh[r, c] * Lh[r, c]
         fro[i] = math.sqrt(f2s)
-        _eigh4(A4, wL, U4, natural or has_true)
+        eigh4(A4, wL, U4, natural or has_true)
         lo = min(min(wL[0], wL[1]), min(wL[2], wL[3]))
         min_eig[i] = lo
         spd = lo > 0.0
         if spd and (natural or has_true):
-            _spectral4(U4, wL, False, Sq)
-            _spectral4(U4, wL, True, Si)
+            spectral4(U4, wL, False, Sq)
+            spectral4(U4, wL, True, Si)
         if has_true:
             if spd:
                 _K4(K, g + i, _AD_LTRUE, Lt)
@@ -1152,7 +1140,7 @@ def _workspace(spec: list, size: int) -> tuple[np.ndarray, dict]:
 def _constants(robot, extra_rows: int) -> np.ndarray:
     """``K``: the robot's packed constants (rows ``0..n``) and ``extra_rows`` zero rows."""
     C = pack_constants(robot)
-    K = np.zeros((C.shape[0] + extra_rows, _NCOL))
+    K = np.zeros((C.shape[0] + extra_rows, NCOL))
     K[:C.shape[0]] = C
     return K
 

@@ -32,6 +32,7 @@ import math
 
 from numba import njit
 
+from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
     BAD_SHAPE,
     HELPER,
@@ -44,22 +45,15 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     b1,
     f8,
     i8,
+    kernel,
     mat,
     ten,
     vec,
     vin,
 )
-from amgc.compiled.core import kernel
-from amgc.compiled.layout import A0 as _A0
-from amgc.compiled.layout import IM as _IM
-from amgc.compiled.layout import MI as _MI
-from amgc.compiled.layout import NCOL as _NCOL
-from amgc.compiled.layout import TIP as _TIP
-from amgc.compiled.layout import XI as _XI
-from amgc.compiled.layout import Z6 as _Z6
+from amgc.compiled.layout import A0, IM, MI, NCOL, TIP, XI, Z6
 from amgc.compiled.linalg import cholesky, cholesky_solve
 from amgc.compiled.spatial import inertia_apply2, screw_exp
-from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
 
@@ -88,7 +82,7 @@ def screened(x, bound):
 @njit(**HELPER)
 def kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip):
     return (
-        C.shape[0] == n + 1 and C.shape[1] == _NCOL
+        C.shape[0] == n + 1 and C.shape[1] == NCOL
         and T_local.shape[0] == n and T_local.shape[1] == 4 and T_local.shape[2] == 4
         and X.shape[0] == n and X.shape[1] == 6 and X.shape[2] == 6
         and T_world.shape[0] == n and T_world.shape[1] == 4 and T_world.shape[2] == 4
@@ -145,7 +139,7 @@ def fk(C, q, T_local, X, T_world, T_world_tip):
         for k in range(4):
             s4 = 0.0
             for m in range(4):
-                s4 += T_world[n - 1, r, m] * C[n, _TIP + 4 * m + k]
+                s4 += T_world[n - 1, r, m] * C[n, TIP + 4 * m + k]
             T_world_tip[r, k] = s4
 
 
@@ -182,8 +176,8 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
         # A_i = X A_{i-1} - [s, X V_{i-1}] + xi ddq, s = xi dq;
         # [s, W] = (s_w x w, s_w x v - w x s_v)
         d = dq[i]
-        sw0, sw1, sw2 = C[i, _XI] * d, C[i, _XI + 1] * d, C[i, _XI + 2] * d
-        sv0, sv1, sv2 = C[i, _XI + 3] * d, C[i, _XI + 4] * d, C[i, _XI + 5] * d
+        sw0, sw1, sw2 = C[i, XI] * d, C[i, XI + 1] * d, C[i, XI + 2] * d
+        sv0, sv1, sv2 = C[i, XI + 3] * d, C[i, XI + 4] * d, C[i, XI + 5] * d
         ow0, ow1, ow2 = V[i, 0], V[i, 1], V[i, 2]
         ov0, ov1, ov2 = V[i, 3], V[i, 4], V[i, 5]
         A[i, 0] -= sw1 * ow2 - sw2 * ow1
@@ -194,11 +188,11 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
         A[i, 5] -= (sw0 * ov1 - sw1 * ov0) - (ow0 * sv1 - ow1 * sv0)
         dd = ddq[i]
         for r in range(6):
-            A[i, r] += C[i, _XI + r] * dd
-            V[i, r] += C[i, _XI + r] * d
+            A[i, r] += C[i, XI + r] * dd
+            V[i, r] += C[i, XI + r] * d
     for i in range(n - 1, -1, -1):
         # (t, f) = M V and g = M A
-        t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5 = inertia_apply2(C[i], _MI, V[i], 0, A[i], 0)
+        t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5 = inertia_apply2(C[i], MI, V[i], 0, A[i], 0)
         w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2]
         v0, v1, v2 = V[i, 3], V[i, 4], V[i, 5]
         # M A - ad_V^T (t, f), ad_V^T (t, f) = (t x w + f x v, f x w)
@@ -229,8 +223,8 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
         F[i, 3] = g3
         F[i, 4] = g4
         F[i, 5] = g5
-        tau[i] = (C[i, _XI] * g0 + C[i, _XI + 1] * g1 + C[i, _XI + 2] * g2 + C[i, _XI + 3] * g3
-                  + C[i, _XI + 4] * g4 + C[i, _XI + 5] * g5) + C[i, _IM] * ddq[i]
+        tau[i] = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
+                  + C[i, XI + 4] * g4 + C[i, XI + 5] * g5) + C[i, IM] * ddq[i]
 
 
 @njit(**HELPER)
@@ -246,7 +240,7 @@ def crba(C, T_local, X, Ic, H):
         if i + 1 == n:
             for r in range(6):
                 for c in range(6):
-                    Ic[i, r, c] = C[i, _MI + 6 * r + c]
+                    Ic[i, r, c] = C[i, MI + 6 * r + c]
             continue
         j = i + 1
         # Ic[i] <- Ic[j] @ X[j]
@@ -276,24 +270,24 @@ def crba(C, T_local, X, Ic, H):
             y0, y1, y2 = Ic[i, 0, c], Ic[i, 1, c], Ic[i, 2, c]
             y3, y4, y5 = Ic[i, 3, c], Ic[i, 4, c], Ic[i, 5, c]
             for r in range(3):
-                Ic[i, r, c] = C[i, _MI + 6 * r + c] + (
+                Ic[i, r, c] = C[i, MI + 6 * r + c] + (
                     X[j, 0, r] * y0 + X[j, 1, r] * y1 + X[j, 2, r] * y2
                     + X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
             for r in range(3, 6):
-                Ic[i, r, c] = C[i, _MI + 6 * r + c] + (
+                Ic[i, r, c] = C[i, MI + 6 * r + c] + (
                     X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
     for i in range(n):
         t0 = t1 = t2 = f0 = f1 = f2 = 0.0
         for k in range(6):
-            s = C[i, _XI + k]
+            s = C[i, XI + k]
             t0 += Ic[i, 0, k] * s
             t1 += Ic[i, 1, k] * s
             t2 += Ic[i, 2, k] * s
             f0 += Ic[i, 3, k] * s
             f1 += Ic[i, 4, k] * s
             f2 += Ic[i, 5, k] * s
-        H[i, i] = (C[i, _XI] * t0 + C[i, _XI + 1] * t1 + C[i, _XI + 2] * t2 + C[i, _XI + 3] * f0
-                   + C[i, _XI + 4] * f1 + C[i, _XI + 5] * f2) + C[i, _IM]
+        H[i, i] = (C[i, XI] * t0 + C[i, XI + 1] * t1 + C[i, XI + 2] * t2 + C[i, XI + 3] * f0
+                   + C[i, XI + 4] * f1 + C[i, XI + 5] * f2) + C[i, IM]
         for j in range(i - 1, -1, -1):
             # (t, f) <- X_{j+1}^T (t, f) = (R t + p x (R f), R f), (R, p) = T_local[j+1]
             J = j + 1
@@ -305,8 +299,8 @@ def crba(C, T_local, X, Ic, H):
             rt1 = T_local[J, 1, 0] * t0 + T_local[J, 1, 1] * t1 + T_local[J, 1, 2] * t2 + (q2 * rf0 - q0 * rf2)
             rt2 = T_local[J, 2, 0] * t0 + T_local[J, 2, 1] * t1 + T_local[J, 2, 2] * t2 + (q0 * rf1 - q1 * rf0)
             t0, t1, t2, f0, f1, f2 = rt0, rt1, rt2, rf0, rf1, rf2
-            h = (C[j, _XI] * t0 + C[j, _XI + 1] * t1 + C[j, _XI + 2] * t2 + C[j, _XI + 3] * f0
-                 + C[j, _XI + 4] * f1 + C[j, _XI + 5] * f2)
+            h = (C[j, XI] * t0 + C[j, XI + 1] * t1 + C[j, XI + 2] * t2 + C[j, XI + 3] * f0
+                 + C[j, XI + 4] * f1 + C[j, XI + 5] * f2)
             H[i, j] = h
             H[j, i] = h
 
@@ -319,7 +313,7 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
     fk(C, q, T_local, X, T_world, T_world_tip)
     for k in range(n):
         ddq[k] = 0.0
-    rnea(C, _A0, dq, ddq, T_local, V, A, F, tau)
+    rnea(C, A0, dq, ddq, T_local, V, A, F, tau)
     crba(C, T_local, X, Ic, H)
     for k in range(n):
         ddq_out[k] = tau_in[k] - tau[k]
@@ -427,7 +421,7 @@ def rnea_kernel(C, gravity, bounded, q, dq, ddq, q_rec, dq_rec, ddq_rec,
     dq_rec[:] = dq
     ddq_rec[:] = ddq
     fk(C, q, T_local, X, T_world, T_world_tip)
-    rnea(C, _A0 if gravity else _Z6, dq, ddq, T_local, V, A, F, tau)
+    rnea(C, A0 if gravity else Z6, dq, ddq, T_local, V, A, F, tau)
     return OK
 
 
@@ -489,7 +483,7 @@ def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
     """
     n = q.shape[0]
     if (dq.shape[0] != n or tau.shape[0] != n or damping.shape[0] != n
-            or C.shape[0] != n + 1 or C.shape[1] != _NCOL
+            or C.shape[0] != n + 1 or C.shape[1] != NCOL
             or work.shape[0] != 130 * n + 2 * n * n + 16):  # work_size(n)
         return BAD_SHAPE
     if not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):

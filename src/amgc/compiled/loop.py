@@ -19,10 +19,9 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, types
 
-from amgc.compiled.core import POWER, TICK, b1, f8, i8, ivec, mat, min_, ten, vec
-from amgc.compiled.core import kernel
+from amgc.compiled.core import POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec
 from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea
-from amgc.compiled.layout import A0 as _A0
+from amgc.compiled.layout import A0
 
 #: Ticks per call of the compiled loop (a multiple of 500: ``progress_callback``'s period).
 CHUNK = 2000
@@ -182,7 +181,7 @@ def tip_and_gravity(Cc, rec_q, k0, k1, rec_T, rec_G):
     g = _model_work(rec_q.shape[1])
     for k in range(k0, k1):
         fk(Cc, rec_q[k], g.T_local, g.X, g.T_world, rec_T[k])
-        rnea(Cc, _A0, g.zero, g.zero, g.T_local, g.V, g.A, g.F, rec_G[k])
+        rnea(Cc, A0, g.zero, g.zero, g.T_local, g.V, g.A, g.F, rec_G[k])
     return 0
 
 
@@ -221,7 +220,7 @@ def run_ticks(step, power, P, S, tau_idx, diag_idx, wrench, k0, k1, stage, steps
             if not (have0 and finite(w.acc)):  # numpy's solve, or the error Python raises
                 return WRENCH_FALLBACK, k, 0
             # the plant's joint wrenches at (q, dq, ddq) (rnea_kernel on its kinematics above)
-            rnea(Cp, _A0, dq, w.acc, w.T_local, w.V, w.A, w.F, w.tau)
+            rnea(Cp, A0, dq, w.acc, w.T_local, w.V, w.A, w.F, w.tau)
             power(S, w.F)
         status = _finish_tick(k, steps, S, diag_idx, rec_diag, q, dq, tau_k, Cp, visc, dt, substeps, clock, w,
                               have0)

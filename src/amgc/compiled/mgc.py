@@ -73,15 +73,18 @@ import math
 import numpy as np
 from numba import njit, types
 
-from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK
-from amgc.compiled.core import kernel
+from amgc.compiled.core import (
+    ADAPT_FALLBACK,
+    BAD_SHAPE,
+    HELPER,
+    JIT_ENABLED,
+    KERNEL,
+    NON_FINITE,
+    OK,
+    TICK,
+    kernel,
+)
 from amgc.compiled.dynamics import finite
-from amgc.compiled.layout import A0 as _A0
-from amgc.compiled.layout import IM as _IM
-from amgc.compiled.layout import NCOL as _NCOL
-from amgc.compiled.layout import TIP as _TIP
-from amgc.compiled.layout import XI as _XI
-from amgc.compiled.layout import Z6 as _Z6
 from amgc.compiled.inertia import (
     EXP_OK,
     adaptation_direction,
@@ -93,12 +96,10 @@ from amgc.compiled.inertia import (
     spatial_store,
     spd_exp_step,
 )
-from amgc.compiled.layout import pack_constants
+from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import cholesky4, eigh4, mm4, shifted_pd4
-from amgc.compiled.spatial import ad_inv_apply, inertia_apply2, screw_exp
-from amgc.compiled.spatial import bracket as _bracket
-from amgc.compiled.spatial import cross as _cross
-from amgc.lie.inertia_bounds import INSIDE_RTOL as _INSIDE_RTOL
+from amgc.compiled.spatial import ad_inv_apply, bracket, cross, inertia_apply2, screw_exp
+from amgc.lie.inertia_bounds import INSIDE_RTOL
 from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
 
@@ -117,7 +118,7 @@ __all__ = [
 TAYLOR_MAX_NORM = 1.0
 
 # ----------------------------------------------------------------------------- layout of P
-_GAM = _NCOL        # P[i, _GAM + k] = Gamma_i[k]
+_GAM = NCOL        # P[i, _GAM + k] = Gamma_i[k]
 _KV = _GAM + 6      # P[i, _KV + 6 r + c] = Kv_i[r, c]
 _KZ = _KV + 36      # P[i, _KZ + 6 r + c] = Kz_i[r, c]
 _KA = _KZ + 36      # P[i, _KA] = k_a,i
@@ -127,13 +128,13 @@ _LT = _L0 + 16      # P[i, _LT + 4 r + c] = L_i[r, c] (true pseudo-inertia, diag
 #: Number of columns of ``P``.
 NP = _LT + 16
 # row n (after fast.pack_constants' tip pose, A0 and zeros):
-_GAMMA = _NCOL      # P[n, _GAMMA] = gamma
-_SIGMA = _NCOL + 1  # P[n, _SIGMA] = sigma [1/s]
-_DT = _NCOL + 2     # P[n, _DT] = dt [s]
-_EULER = _NCOL + 3  # P[n, _EULER] = 1.0 for update="euler", 0.0 for "exp"
-_HAS_TRUE = _NCOL + 4  # P[n, _HAS_TRUE] = 1.0 when the true pseudo-inertias are attached
-_BOUND = _NCOL + 5  # P[n, _BOUND] = bound factor c of B_c(L0) (amgc.lie.inertia_bounds)
-_PROJECT = _NCOL + 6  # P[n, _PROJECT] = 1.0 for law="bounded" (project onto B_c(L0)), 0.0 "paper"
+_GAMMA = NCOL      # P[n, _GAMMA] = gamma
+_SIGMA = NCOL + 1  # P[n, _SIGMA] = sigma [1/s]
+_DT = NCOL + 2     # P[n, _DT] = dt [s]
+_EULER = NCOL + 3  # P[n, _EULER] = 1.0 for update="euler", 0.0 for "exp"
+_HAS_TRUE = NCOL + 4  # P[n, _HAS_TRUE] = 1.0 when the true pseudo-inertias are attached
+_BOUND = NCOL + 5  # P[n, _BOUND] = bound factor c of B_c(L0) (amgc.lie.inertia_bounds)
+_PROJECT = NCOL + 6  # P[n, _PROJECT] = 1.0 for law="bounded" (project onto B_c(L0)), 0.0 "paper"
 
 # ----------------------------------------------------------------------------- layout of S
 _PASS = (("q", 1), ("dq", 1), ("ddq", 1), ("T_local", 16), ("X", 36), ("T_world", 16), ("V", 6), ("A", 6))
@@ -224,7 +225,7 @@ def pack(robot, Gamma, Kv, Kz, k_a) -> tuple[np.ndarray, np.ndarray]:
     ``M`` = the robot's nominal ones, and NaN power flows (not observed yet)."""
     n = robot.dof
     P = np.zeros((n + 1, NP))
-    P[:, :_NCOL] = pack_constants(robot)
+    P[:, :NCOL] = pack_constants(robot)
     P[:n, _GAM:_GAM + 6] = Gamma
     P[:n, _KV:_KV + 36] = np.reshape(Kv, (n, 36))
     P[:n, _KZ:_KZ + 36] = np.reshape(Kz, (n, 36))
@@ -284,8 +285,8 @@ def _jl_inv_coeff(theta):
 @njit(**_helper)
 def _jl_inv_apply(d, w0, w1, w2, x0, x1, x2):
     """``J_l^{SO3}(w)^{-1} x = x - w x x / 2 + d w x (w x x)``."""
-    c0, c1, c2 = _cross(w0, w1, w2, x0, x1, x2)
-    cc0, cc1, cc2 = _cross(w0, w1, w2, c0, c1, c2)
+    c0, c1, c2 = cross(w0, w1, w2, x0, x1, x2)
+    cc0, cc1, cc2 = cross(w0, w1, w2, c0, c1, c2)
     return x0 - 0.5 * c0 + d * cc0, x1 - 0.5 * c1 + d * cc1, x2 - 0.5 * c2 + d * cc2
 
 
@@ -304,16 +305,16 @@ def _q_apply(w0, w1, w2, v0, v1, v2, y0, y1, y2):
         a = (theta - s) / theta**3
         b = (theta * theta + 2.0 * co - 2.0) / (2.0 * theta**4)
         c = (2.0 * theta - 3.0 * s + theta * co) / (2.0 * theta**5)
-    vy0, vy1, vy2 = _cross(v0, v1, v2, y0, y1, y2)            # V y
-    wy0, wy1, wy2 = _cross(w0, w1, w2, y0, y1, y2)            # W y
-    wvy0, wvy1, wvy2 = _cross(w0, w1, w2, vy0, vy1, vy2)      # W V y
-    vwy0, vwy1, vwy2 = _cross(v0, v1, v2, wy0, wy1, wy2)      # V W y
-    wvwy0, wvwy1, wvwy2 = _cross(w0, w1, w2, vwy0, vwy1, vwy2)  # W V W y
-    wwvy0, wwvy1, wwvy2 = _cross(w0, w1, w2, wvy0, wvy1, wvy2)  # W W V y
-    wwy0, wwy1, wwy2 = _cross(w0, w1, w2, wy0, wy1, wy2)      # W W y
-    vwwy0, vwwy1, vwwy2 = _cross(v0, v1, v2, wwy0, wwy1, wwy2)  # V W W y
-    p0, p1, p2 = _cross(w0, w1, w2, vwwy0, vwwy1, vwwy2)      # W V W W y
-    r0, r1, r2 = _cross(w0, w1, w2, wvwy0, wvwy1, wvwy2)      # W W V W y
+    vy0, vy1, vy2 = cross(v0, v1, v2, y0, y1, y2)            # V y
+    wy0, wy1, wy2 = cross(w0, w1, w2, y0, y1, y2)            # W y
+    wvy0, wvy1, wvy2 = cross(w0, w1, w2, vy0, vy1, vy2)      # W V y
+    vwy0, vwy1, vwy2 = cross(v0, v1, v2, wy0, wy1, wy2)      # V W y
+    wvwy0, wvwy1, wvwy2 = cross(w0, w1, w2, vwy0, vwy1, vwy2)  # W V W y
+    wwvy0, wwvy1, wwvy2 = cross(w0, w1, w2, wvy0, wvy1, wvy2)  # W W V y
+    wwy0, wwy1, wwy2 = cross(w0, w1, w2, wy0, wy1, wy2)      # W W y
+    vwwy0, vwwy1, vwwy2 = cross(v0, v1, v2, wwy0, wwy1, wwy2)  # V W W y
+    p0, p1, p2 = cross(w0, w1, w2, vwwy0, vwwy1, vwwy2)      # W V W W y
+    r0, r1, r2 = cross(w0, w1, w2, wvwy0, wvwy1, wvwy2)      # W W V W y
     return (0.5 * vy0 + a * (wvy0 + vwy0 + wvwy0) + b * (wwvy0 + vwwy0 - 3.0 * wvwy0) + c * (p0 + r0),
             0.5 * vy1 + a * (wvy1 + vwy1 + wvwy1) + b * (wwvy1 + vwwy1 - 3.0 * wvwy1) + c * (p1 + r1),
             0.5 * vy2 + a * (wvy2 + vwy2 + wvwy2) + b * (wwvy2 + vwwy2 - 3.0 * wvwy2) + c * (p2 + r2))
@@ -422,28 +423,28 @@ def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
                                                     S[ao - 3], S[ao - 2], S[ao - 1])
         d = S[g + n * _PDQ + i]
         dd = S[g + n * _PDDQ + i]
-        s0, s1, s2 = P[i, _XI] * d, P[i, _XI + 1] * d, P[i, _XI + 2] * d
-        s3, s4, s5 = P[i, _XI + 3] * d, P[i, _XI + 4] * d, P[i, _XI + 5] * d
-        b0, b1, b2, b3, b4, b5 = _bracket(s0, s1, s2, s3, s4, s5, xv0, xv1, xv2, xv3, xv4, xv5)
+        s0, s1, s2 = P[i, XI] * d, P[i, XI + 1] * d, P[i, XI + 2] * d
+        s3, s4, s5 = P[i, XI + 3] * d, P[i, XI + 4] * d, P[i, XI + 5] * d
+        b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, xv0, xv1, xv2, xv3, xv4, xv5)
         S[vo] = xv0 + s0
         S[vo + 1] = xv1 + s1
         S[vo + 2] = xv2 + s2
         S[vo + 3] = xv3 + s3
         S[vo + 4] = xv4 + s4
         S[vo + 5] = xv5 + s5
-        S[ao] = xa0 - b0 + P[i, _XI] * dd
-        S[ao + 1] = xa1 - b1 + P[i, _XI + 1] * dd
-        S[ao + 2] = xa2 - b2 + P[i, _XI + 2] * dd
-        S[ao + 3] = xa3 - b3 + P[i, _XI + 3] * dd
-        S[ao + 4] = xa4 - b4 + P[i, _XI + 4] * dd
-        S[ao + 5] = xa5 - b5 + P[i, _XI + 5] * dd
+        S[ao] = xa0 - b0 + P[i, XI] * dd
+        S[ao + 1] = xa1 - b1 + P[i, XI + 1] * dd
+        S[ao + 2] = xa2 - b2 + P[i, XI + 2] * dd
+        S[ao + 3] = xa3 - b3 + P[i, XI + 3] * dd
+        S[ao + 4] = xa4 - b4 + P[i, XI + 4] * dd
+        S[ao + 5] = xa5 - b5 + P[i, XI + 5] * dd
     # tip pose T_world[n-1] T_tip
     tw = g + n * _PTW + 16 * (n - 1)
     for r in range(4):
         for k in range(4):
             s4 = 0.0
             for m in range(4):
-                s4 += S[tw + 4 * r + m] * P[n, _TIP + 4 * m + k]
+                s4 += S[tw + 4 * r + m] * P[n, TIP + 4 * m + k]
             S[tip + 4 * r + k] = s4
 
 
@@ -505,7 +506,7 @@ def _body_required_motion(P, S, n, i):
     k0, k1, k2 = _jl_inv_apply(dr, -w0, -w1, -w2, q0 - u3, q1 - u4, q2 - u5)
     ed0, ed1, ed2, ed3, ed4, ed5 = -j0, -j1, -j2, k0, k1, k2
     # [V^e, Ad_{e^{-1}} V_d]
-    b0, b1, b2, b3, b4, b5 = _bracket(u0, u1, u2, u3, u4, u5, h0, h1, h2, h3, h4, h5)
+    b0, b1, b2, b3, b4, b5 = bracket(u0, u1, u2, u3, u4, u5, h0, h1, h2, h3, h4, h5)
     o = 6 * i
     eta, ve, vr, ar, etd = n * _ETA + o, n * _VE + o, n * _VR + o, n * _AR + o, n * _ETAD + o
     S[eta], S[eta + 1], S[eta + 2], S[eta + 3], S[eta + 4], S[eta + 5] = w0, w1, w2, v0, v1, v2
@@ -541,21 +542,21 @@ def _joint_required_velocity(P, S, n, i):
     ar = n * _AR + 6 * i
     if i == 0:
         xv0, xv1, xv2, xv3, xv4, xv5 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        xa0, xa1, xa2, xa3, xa4, xa5 = _x_apply(S, tl, P[n, _A0], P[n, _A0 + 1], P[n, _A0 + 2],
-                                                P[n, _A0 + 3], P[n, _A0 + 4], P[n, _A0 + 5])
+        xa0, xa1, xa2, xa3, xa4, xa5 = _x_apply(S, tl, P[n, A0], P[n, A0 + 1], P[n, A0 + 2],
+                                                P[n, A0 + 3], P[n, A0 + 4], P[n, A0 + 5])
     else:
         xv0, xv1, xv2, xv3, xv4, xv5 = _x_apply(S, tl, S[vr - 6], S[vr - 5], S[vr - 4],
                                                 S[vr - 3], S[vr - 2], S[vr - 1])
         xa0, xa1, xa2, xa3, xa4, xa5 = _x_apply(S, tl, S[ar - 6], S[ar - 5], S[ar - 4],
                                                 S[ar - 3], S[ar - 2], S[ar - 1])
-    x0, x1, x2 = P[i, _XI], P[i, _XI + 1], P[i, _XI + 2]
-    x3, x4, x5 = P[i, _XI + 3], P[i, _XI + 4], P[i, _XI + 5]
+    x0, x1, x2 = P[i, XI], P[i, XI + 1], P[i, XI + 2]
+    x3, x4, x5 = P[i, XI + 3], P[i, XI + 4], P[i, XI + 5]
     w0, w1, w2 = S[vr] - xv0, S[vr + 1] - xv1, S[vr + 2] - xv2
     w3, w4, w5 = S[vr + 3] - xv3, S[vr + 4] - xv4, S[vr + 5] - xv5
     xx = P[i, _XX]
     dth_r = (x0 * w0 + x1 * w1 + x2 * w2 + x3 * w3 + x4 * w4 + x5 * w5) / xx
     d = S[n * (_ACT + _PDQ) + i]
-    b0, b1, b2, b3, b4, b5 = _bracket(x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d,
+    b0, b1, b2, b3, b4, b5 = bracket(x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d,
                                       xv0, xv1, xv2, xv3, xv4, xv5)
     z0, z1, z2 = S[ar] - xa0 + b0, S[ar + 1] - xa1 + b1, S[ar + 2] - xa2 + b2
     z3, z4, z5 = S[ar + 3] - xa3 + b3, S[ar + 4] - xa4 + b4, S[ar + 5] - xa5 + b5
@@ -587,9 +588,9 @@ def _body_required_wrench(P, S, n, i):
     w0, w1, w2 = S[va], S[va + 1], S[va + 2]
     v0, v1, v2 = S[va + 3], S[va + 4], S[va + 5]
     # - ad_V^T (t, f) = -(t x w + f x v, f x w)
-    a0, a1, a2 = _cross(t0, t1, t2, w0, w1, w2)
-    b0, b1, b2 = _cross(f0, f1, f2, v0, v1, v2)
-    c0, c1, c2 = _cross(f0, f1, f2, w0, w1, w2)
+    a0, a1, a2 = cross(t0, t1, t2, w0, w1, w2)
+    b0, b1, b2 = cross(f0, f1, f2, v0, v1, v2)
+    c0, c1, c2 = cross(f0, f1, f2, w0, w1, w2)
     g0 -= a0 + b0
     g1 -= a1 + b1
     g2 -= a2 + b2
@@ -619,7 +620,7 @@ def _body_required_wrench(P, S, n, i):
         rf1 = S[tl + 4] * cf0 + S[tl + 5] * cf1 + S[tl + 6] * cf2
         rf2 = S[tl + 8] * cf0 + S[tl + 9] * cf1 + S[tl + 10] * cf2
         p0, p1, p2 = S[tl + 3], S[tl + 7], S[tl + 11]
-        x0, x1, x2 = _cross(p0, p1, p2, rf0, rf1, rf2)
+        x0, x1, x2 = cross(p0, p1, p2, rf0, rf1, rf2)
         S[fo] += S[tl] * ct0 + S[tl + 1] * ct1 + S[tl + 2] * ct2 + x0
         S[fo + 1] += S[tl + 4] * ct0 + S[tl + 5] * ct1 + S[tl + 6] * ct2 + x1
         S[fo + 2] += S[tl + 8] * ct0 + S[tl + 9] * ct1 + S[tl + 10] * ct2 + x2
@@ -635,9 +636,9 @@ def _joint_torque(P, S, n, i):
     fo = n * _FR + 6 * i
     xf = 0.0
     for k in range(6):
-        xf += P[i, _XI + k] * S[fo + k]
+        xf += P[i, XI + k] * S[fo + k]
     dth_r = S[n * _DTHR + i]
-    J_r = P[i, _IM] * S[n * _DDTHR + i] + P[i, _KA] * (dth_r - S[n * (_ACT + _PDQ) + i])
+    J_r = P[i, IM] * S[n * _DDTHR + i] + P[i, _KA] * (dth_r - S[n * (_ACT + _PDQ) + i])
     S[n * _TAU + i] = xf + J_r
 
 
@@ -668,7 +669,7 @@ def _body_lyapunov(P, S, n, i):
 def _joint_lyapunov(P, S, n, i):
     """``V_ai = 1/2 I_m (dtheta^r - dtheta)^2`` (``JointController.lyapunov``, eq. ``Va``)."""
     e = S[n * _DTHR + i] - S[n * (_ACT + _PDQ) + i]
-    return 0.5 * P[i, _IM] * e * e
+    return 0.5 * P[i, IM] * e * e
 
 
 @njit(**_helper)
@@ -719,10 +720,10 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
         S[n * (_DES + _PDQ) + k] = dq_d[k]
         S[n * (_DES + _PDDQ) + k] = ddq_d[k]
     # 1-2. actual pass (zero base acceleration, ddq = 0) and desired pass (gravity, ddq_d)
-    _forward_pass(P, S, n, n * _ACT, P[n, _Z6], P[n, _Z6 + 1], P[n, _Z6 + 2], P[n, _Z6 + 3],
-                  P[n, _Z6 + 4], P[n, _Z6 + 5], n * _BODY_WIDTH + _T_ATIP)
-    _forward_pass(P, S, n, n * _DES, P[n, _A0], P[n, _A0 + 1], P[n, _A0 + 2], P[n, _A0 + 3],
-                  P[n, _A0 + 4], P[n, _A0 + 5], n * _BODY_WIDTH + _T_DTIP)
+    _forward_pass(P, S, n, n * _ACT, P[n, Z6], P[n, Z6 + 1], P[n, Z6 + 2], P[n, Z6 + 3],
+                  P[n, Z6 + 4], P[n, Z6 + 5], n * _BODY_WIDTH + _T_ATIP)
+    _forward_pass(P, S, n, n * _DES, P[n, A0], P[n, A0 + 1], P[n, A0 + 2], P[n, A0 + 3],
+                  P[n, A0 + 4], P[n, A0 + 5], n * _BODY_WIDTH + _T_DTIP)
     # 3. body modules: required twist and acceleration
     for i in range(n):
         _body_required_motion(P, S, n, i)
@@ -900,8 +901,8 @@ def _project_body(P, S, n, i, W):
     # the common case, inside: certified by two 4x4 Cholesky factorisations of shifted Z
     # (margin 1e-12 tr Z beyond the tolerance, far above their round-off), no eigensolver
     slack = 1e-12 * abs(A[0, 0] + A[1, 1] + A[2, 2] + A[3, 3])
-    if (shifted_pd4(A, 1.0, -((1.0 - _INSIDE_RTOL) * lo + slack))
-            and shifted_pd4(A, -1.0, (1.0 + _INSIDE_RTOL) * hi - slack)):
+    if (shifted_pd4(A, 1.0, -((1.0 - INSIDE_RTOL) * lo + slack))
+            and shifted_pd4(A, -1.0, (1.0 + INSIDE_RTOL) * hi - slack)):
         return True
     U = S4[0]
     eigh4(A, mu, U, True)
@@ -909,7 +910,7 @@ def _project_body(P, S, n, i, W):
     z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
     if not math.isfinite(z0 + z3):
         return False
-    if z0 >= (1.0 - _INSIDE_RTOL) * lo and z3 <= (1.0 + _INSIDE_RTOL) * hi:
+    if z0 >= (1.0 - INSIDE_RTOL) * lo and z3 <= (1.0 + INSIDE_RTOL) * hi:
         return True
     euler = P[n, _EULER] != 0.0
     if not (euler or z0 > 0.0):

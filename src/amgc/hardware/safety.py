@@ -24,8 +24,8 @@ fresh state for ``stale_ticks``, ``max_consecutive_misses`` deadlines missed in 
 commands not acknowledged for ``ack_ticks``, the robot's own stop, Ctrl-C); they trip
 through the same :meth:`SafetyLayer.trip`.
 
-The per-tick checks are compiled (numba, warmed up by :meth:`SafetyLayer.warm_up`) and cost
-well under a microsecond; with ``AMGC_DISABLE_JIT=1`` they run as plain Python.
+The per-tick checks are compiled (numba, :mod:`amgc.compiled.safety`; warmed up by
+:meth:`SafetyLayer.warm_up`) and cost well under a microsecond; with ``AMGC_DISABLE_JIT=1`` they run as plain Python.
 """
 
 from __future__ import annotations
@@ -38,12 +38,16 @@ import numpy as np
 from amgc.errors import InputError
 
 # ---------------------------------------------------------------------------- causes
-OK = 0
-NONFINITE_STATE = 1
-JOINT_LIMIT = 2
-VELOCITY_LIMIT = 3
-FROZEN_SENSOR = 4
-NONFINITE_TORQUE = 5
+# (the ones the per-tick kernels return live with them, in amgc.compiled.safety)
+from amgc.compiled.safety import (
+    FROZEN_SENSOR,
+    JOINT_LIMIT,
+    NONFINITE_STATE,
+    NONFINITE_TORQUE,
+    OK,
+    VELOCITY_LIMIT,
+)
+
 STALE_STATE = 6
 DEADLINE_MISSES = 7
 COMMANDS_UNACKED = 8
@@ -69,83 +73,11 @@ UNTRUSTED_STATE = (NONFINITE_STATE, FROZEN_SENSOR, STALE_STATE, ROBOT_STOPPED)
 
 
 # ---------------------------------------------------------------------------- kernels
-def _check_state(q, dq, q_prev, dq_prev, qmin, qmax, vmax, frozen, frozen_ticks):
-    """``(cause, joint, frozen)`` for the measured state; updates ``q_prev``/``dq_prev``."""
-    n = q.shape[0]
-    same = True
-    for i in range(n):
-        if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
-            return NONFINITE_STATE, i, frozen
-        if q[i] != q_prev[i] or dq[i] != dq_prev[i]:
-            same = False
-        q_prev[i] = q[i]
-        dq_prev[i] = dq[i]
-    for i in range(n):
-        if q[i] < qmin[i] or q[i] > qmax[i]:
-            return JOINT_LIMIT, i, frozen
-        if abs(dq[i]) > vmax[i]:
-            return VELOCITY_LIMIT, i, frozen
-    frozen = frozen + 1 if same else 0
-    if frozen_ticks > 0 and frozen >= frozen_ticks:
-        return FROZEN_SENSOR, -1, frozen
-    return OK, -1, frozen
-
-
-def _filter_velocity(dq, dq_f, alpha):
-    """First-order low pass ``dq_f += alpha (dq - dq_f)`` in place."""
-    for i in range(dq.shape[0]):
-        dq_f[i] += alpha * (dq[i] - dq_f[i])
-
-
-def _limit_torque(tau, limit, rate_step, tau_prev, out):
-    """``(cause, joint, clipped, rate_limited)``: ``out`` = ``tau`` clipped to ``±limit`` and
-    to ``tau_prev ± rate_step``; ``tau_prev`` becomes ``out``. Non-finite: nothing written."""
-    n = tau.shape[0]
-    for i in range(n):
-        if not math.isfinite(tau[i]):
-            return NONFINITE_TORQUE, i, 0, 0
-    clipped = 0
-    rated = 0
-    for i in range(n):
-        x = tau[i]
-        if x > limit[i]:
-            x = limit[i]
-            clipped += 1
-        elif x < -limit[i]:
-            x = -limit[i]
-            clipped += 1
-        lo = tau_prev[i] - rate_step[i]
-        hi = tau_prev[i] + rate_step[i]
-        if x > hi:
-            x = hi
-            rated += 1
-        elif x < lo:
-            x = lo
-            rated += 1
-        out[i] = x
-        tau_prev[i] = x
-    return OK, -1, clipped, rated
-
-
-def _compile():
-    from amgc.compiled import jit_disabled_by_environment
-
-    if jit_disabled_by_environment():
-        return _check_state, _filter_velocity, _limit_torque
-    from numba import njit
-
-    return (njit(cache=True)(_check_state), njit(cache=True)(_filter_velocity),
-            njit(cache=True)(_limit_torque))
-
-
-_KERNELS = None
-
-
 def _kernels():
-    global _KERNELS
-    if _KERNELS is None:
-        _KERNELS = _compile()
-    return _KERNELS
+    """The compiled per-tick checks (:mod:`amgc.compiled.safety`)."""
+    from amgc.compiled import safety
+
+    return safety.kernels()
 
 
 # ---------------------------------------------------------------------------- config

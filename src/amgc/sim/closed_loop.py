@@ -77,10 +77,11 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
 def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
     """Feed the controller the wrenches the plant's joints transmit at ``(q, dq, tau)``
     (its power-flow diagnostics); ``""``, or what failed when the state has blown up (the
-    run then ends as diverged, with its result)."""
+    run then ends as diverged, with its result): the public ``Robot.inverse_dynamics`` refuses
+    a non-finite or overflowing state with an :class:`~amgc.errors.InputError`."""
     try:
         ddq = plant.acceleration(q, dq, tau)
-        plant.robot._inverse_dynamics(q, dq, ddq, plant_data)
+        plant.robot.inverse_dynamics(q, dq, ddq, plant_data)
     except (InputError, DivergenceError) as exc:
         return f"the plant's joint wrenches for the power flows failed: {exc}"
     controller.observe_plant_wrench(plant_data.F)
