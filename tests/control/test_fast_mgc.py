@@ -164,7 +164,8 @@ def test_mgc_step_matches_reference(robot, rng, k_a):
         ref.observe_plant_wrench_reference(F)
         # the flows are sums of products that cancel: relative to the size of the products
         dF = np.abs(ref.state.F_r - F)
-        scale = max(float((dF * np.abs(ref.state.V_r - ref._actual.V)).sum()), float((dF * np.abs(ref.state.residual)).sum()))
+        scale = max(float((dF * np.abs(ref.state.V_r - ref._actual.V)).sum()),
+                    float((dF * np.abs(ref.state.residual)).sum()))
         for k in ("power_flow", "power_residual"):
             assert _rel(fast.diagnostics()[k], ref.diagnostics()[k], floor=max(scale, 1.0)) < RTOL, k
 
@@ -403,7 +404,8 @@ def test_bad_input_raises_like_the_reference(cls):
     z = np.zeros(4)
     for j, name in enumerate(NAMES):
         for bad, match in ((np.zeros(3), rf"{name}: expected shape \(4,\), got shape \(3,\)"),
-                           (np.array([0.0, np.nan, 0.0, 0.0]), rf"{name}: expected finite values, got nan at index \(1,\)"),
+                           (np.array([0.0, np.nan, 0.0, 0.0]),
+                            rf"{name}: expected finite values, got nan at index \(1,\)"),
                            (np.zeros((4, 1)), rf"{name}: expected shape \(4,\), got shape \(4, 1\)")):
             args = [z] * 5
             args[j] = bad

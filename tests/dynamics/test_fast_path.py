@@ -233,7 +233,8 @@ def test_inputs_of_any_layout_are_accepted(rng):
         assert _rel(robot.mass_matrix(args[0]), robot.mass_matrix_reference(args[0])) < RTOL
         assert _rel(robot.forward_dynamics(args[0], args[1], tau.tolist()),
                     robot.forward_dynamics_reference(args[0], args[1], tau)) < RTOL
-    assert _rel(robot.inverse_dynamics(q, dq, ddq, gravity=0), robot.inverse_dynamics_reference(q, dq, ddq, gravity=False)) < RTOL
+    assert _rel(robot.inverse_dynamics(q, dq, ddq, gravity=0),
+                robot.inverse_dynamics_reference(q, dq, ddq, gravity=False)) < RTOL
 
 
 def test_bad_input_raises_like_the_reference(rng):

@@ -191,8 +191,8 @@ def test_amgc_adaptation_fallbacks_and_failures(robot, ref, gamma):
     ``_adapt`` (a Python fallback tick, then the compiled loop resumes); one that would
     overflow raises InertiaError there: the same "controller 'amgc' failed" divergence.
     (The paper's law: the bounded one does not fail, tests/control/test_bounded_adaptation.py.)"""
-    _, err = assert_same_runs(lambda: make_controller("amgc", robot, gamma=gamma, law="paper"), ref, duration=0.5, q0=Q0,
-                              dq0=DQ0, plant_factory=lambda: NativePlant(robot))
+    _, err = assert_same_runs(lambda: make_controller("amgc", robot, gamma=gamma, law="paper"), ref,
+                              duration=0.5, q0=Q0, dq0=DQ0, plant_factory=lambda: NativePlant(robot))
     assert "controller 'amgc' failed" in str(err)
 
 

@@ -59,7 +59,8 @@ Kernels carry explicit signatures and are compiled when this module is first imp
 (~15-17 s of CPU once per environment; :func:`coriolis_matrix_kernel`, for tests, on first
 use), then loaded from numba's disk cache (``cache=True``, ~0.2 s). The package's one
 fingerprint (:mod:`amgc.compiled.cache`) keeps that cache consistent with the helpers the
-kernels inline. ``AMGC_DISABLE_JIT=1`` (read when a controller is built or unpickled) keeps the controllers on the reference path and this module unimported.
+kernels inline. ``AMGC_DISABLE_JIT=1`` (read when a controller is built or unpickled) keeps the
+controllers on the reference path and this module unimported.
 Thread safety: the kernels hold the GIL, and each controller owns its work buffer.
 """
 
@@ -156,12 +157,18 @@ def _M(K, i, x0, x1, x2, x3, x4, x5):
 @njit(**_inl)
 def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
     """``G x`` for a 6x6 gain stored row-major in ``K[r, c:c + 36]``."""
-    return (K[r, c] * x0 + K[r, c + 1] * x1 + K[r, c + 2] * x2 + K[r, c + 3] * x3 + K[r, c + 4] * x4 + K[r, c + 5] * x5,
-            K[r, c + 6] * x0 + K[r, c + 7] * x1 + K[r, c + 8] * x2 + K[r, c + 9] * x3 + K[r, c + 10] * x4 + K[r, c + 11] * x5,
-            K[r, c + 12] * x0 + K[r, c + 13] * x1 + K[r, c + 14] * x2 + K[r, c + 15] * x3 + K[r, c + 16] * x4 + K[r, c + 17] * x5,
-            K[r, c + 18] * x0 + K[r, c + 19] * x1 + K[r, c + 20] * x2 + K[r, c + 21] * x3 + K[r, c + 22] * x4 + K[r, c + 23] * x5,
-            K[r, c + 24] * x0 + K[r, c + 25] * x1 + K[r, c + 26] * x2 + K[r, c + 27] * x3 + K[r, c + 28] * x4 + K[r, c + 29] * x5,
-            K[r, c + 30] * x0 + K[r, c + 31] * x1 + K[r, c + 32] * x2 + K[r, c + 33] * x3 + K[r, c + 34] * x4 + K[r, c + 35] * x5)
+    return ((K[r, c] * x0 + K[r, c + 1] * x1 + K[r, c + 2] * x2
+             + K[r, c + 3] * x3 + K[r, c + 4] * x4 + K[r, c + 5] * x5),
+            (K[r, c + 6] * x0 + K[r, c + 7] * x1 + K[r, c + 8] * x2
+             + K[r, c + 9] * x3 + K[r, c + 10] * x4 + K[r, c + 11] * x5),
+            (K[r, c + 12] * x0 + K[r, c + 13] * x1 + K[r, c + 14] * x2
+             + K[r, c + 15] * x3 + K[r, c + 16] * x4 + K[r, c + 17] * x5),
+            (K[r, c + 18] * x0 + K[r, c + 19] * x1 + K[r, c + 20] * x2
+             + K[r, c + 21] * x3 + K[r, c + 22] * x4 + K[r, c + 23] * x5),
+            (K[r, c + 24] * x0 + K[r, c + 25] * x1 + K[r, c + 26] * x2
+             + K[r, c + 27] * x3 + K[r, c + 28] * x4 + K[r, c + 29] * x5),
+            (K[r, c + 30] * x0 + K[r, c + 31] * x1 + K[r, c + 32] * x2
+             + K[r, c + 33] * x3 + K[r, c + 34] * x4 + K[r, c + 35] * x5))
 
 
 @njit(**_inl)

@@ -374,7 +374,8 @@ def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
     pose goes to ``S[tip:tip+16]``.
 
     The same helpers as :func:`amgc.compiled.dynamics.fk` (:func:`~amgc.compiled.spatial.screw_exp`)
-    and the forward half of :func:`amgc.compiled.dynamics.rnea`, on this module's layout. (Offsets are passed as run-time
+    and the forward half of :func:`amgc.compiled.dynamics.rnea`, on this module's layout.
+    (Offsets are passed as run-time
     integers: numba would compile one specialisation per literal argument.)
     """
     for i in range(n):

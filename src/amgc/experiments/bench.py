@@ -199,7 +199,8 @@ def format_table(doc: dict) -> str:
         floor = doc["hil"].get("machine_floor")
         if floor:
             lines.append(f"  machine floor: 1 ms SCHED_FIFO sleeps oversleep p99 {floor['oversleep_p99_us']:.1f} µs,"
-                         f" max {floor['oversleep_max_us']:.0f} µs, {floor['over_900us_per_1e5']:.1f} per 1e5 by > 900 µs")
+                         f" max {floor['oversleep_max_us']:.0f} µs,"
+                         f" {floor['over_900us_per_1e5']:.1f} per 1e5 by > 900 µs")
         for key, v in doc["hil"].items():
             if key == "machine_floor":
                 continue
@@ -259,7 +260,8 @@ def bench_hil(seconds: float = 10.0, robots=None, controllers=("mgc", "amgc"), p
 
     out = {"machine_floor": sleep_jitter(min(seconds, 20.0))}
     for robot in robots:
-        tag = "4r" if robot.name.startswith("heavy_duty_4r") else re.split(r"[^a-z0-9]", robot.name.lower())[0] or "robot"
+        tag = ("4r" if robot.name.startswith("heavy_duty_4r")
+               else re.split(r"[^a-z0-9]", robot.name.lower())[0] or "robot")
         for name in controllers:
             ctrl, ref, q0, dq0, plant_robot = hil_case(robot, name)
             ref.sample(np.arange(int(round(seconds / 1e-3)) + 1) * 1e-3)  # cached: before the robot starts

@@ -143,7 +143,8 @@ class SafetyConfig:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name}: expected a positive number, got {v!r}")
         if self.velocity_filter_hz is not None and not (self.velocity_filter_hz > 0):
-            raise InputError(f"velocity_filter_hz: expected a positive cut-off [Hz] or None, got {self.velocity_filter_hz!r}")
+            raise InputError("velocity_filter_hz: expected a positive cut-off [Hz] or None,"
+                             f" got {self.velocity_filter_hz!r}")
 
 
 def _per_joint(name, value, n):

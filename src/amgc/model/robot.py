@@ -120,7 +120,8 @@ class Robot:
         for b, j in zip(bodies, joints):
             kind = screw_kind(b.screw, b.name)
             if kind != j.kind:
-                raise InputError(f"joint {j.name!r}: kind {j.kind!r} does not match the screw of body {b.name!r} ({kind})")
+                raise InputError(f"joint {j.name!r}: kind {j.kind!r} does not match the screw of body"
+                                 f" {b.name!r} ({kind})")
         object.__setattr__(self, "bodies", bodies)
         object.__setattr__(self, "joints", joints)
         T_tip = check_pose("T_last_tip", self.T_last_tip).copy()
@@ -497,8 +498,10 @@ class Robot:
 
     def summary(self) -> str:
         """A human-readable table of the chain."""
-        lines = [f"{self.name}: {self.dof} joints, total mass {self.total_mass:.3f} kg, gravity {self.gravity.tolist()} m/s^2"]
-        lines.append(f"{'#':>2} {'joint':<16} {'kind':<9} {'body':<16} {'mass kg':>10} {'com (body frame) m':>26} {'armature':>9}")
+        lines = [f"{self.name}: {self.dof} joints, total mass {self.total_mass:.3f} kg,"
+                 f" gravity {self.gravity.tolist()} m/s^2"]
+        lines.append(f"{'#':>2} {'joint':<16} {'kind':<9} {'body':<16} {'mass kg':>10}"
+                     f" {'com (body frame) m':>26} {'armature':>9}")
         for i, (b, j) in enumerate(zip(self.bodies, self.joints)):
             c = ", ".join(f"{x:+.3f}" for x in b.com)
             lines.append(f"{i + 1:>2} {j.name:<16} {j.kind:<9} {b.name:<16} {b.mass:>10.3f} {c:>26} {j.armature:>9.3g}")
