@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
@@ -47,6 +48,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     i8,
     kernel,
     mat,
+    min_,
     ten,
     vec,
     vin,
@@ -56,6 +58,7 @@ from amgc.compiled.linalg import cholesky, cholesky_solve
 from amgc.compiled.spatial import inertia_apply2, screw_exp
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
+_min = min_
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -423,6 +426,32 @@ def rnea_kernel(C, gravity, bounded, q, dq, ddq, q_rec, dq_rec, ddq_rec,
     fk(C, q, T_local, X, T_world, T_world_tip)
     rnea(C, A0 if gravity else Z6, dq, ddq, T_local, V, A, F, tau)
     return OK
+
+
+@kernel(_i8(_m, _b1, _min, _min, _min, _m))
+def rnea_batch_kernel(C, bounded, Q, DQ, DDQ, TAU):
+    """``TAU[k] = rnea(Q[k], DQ[k], DDQ[k])`` with gravity for every row ``k`` (N, n): the same
+    helpers as :func:`rnea_kernel`, one dispatch for a whole path (the feed-forward torques of
+    a reference). Returns ``-1``, or the first row an input of which is refused (non-finite,
+    or beyond the magnitude bound when ``bounded``; rows from it on are not written), or
+    ``-2`` for mismatched shapes (nothing written)."""
+    N, n = Q.shape
+    if (C.shape[0] != n + 1 or C.shape[1] != NCOL or DQ.shape[0] != N or DQ.shape[1] != n
+            or DDQ.shape[0] != N or DDQ.shape[1] != n or TAU.shape[0] != N or TAU.shape[1] != n):
+        return -2
+    T_local, X, T_world = np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4))
+    T_tip, V, A, F = np.zeros((4, 4)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
+    for k in range(N):
+        if bounded:
+            status = max(screened(Q[k], MAX_JOINT_STATE), screened(DQ[k], MAX_JOINT_STATE),
+                         screened(DDQ[k], MAX_JOINT_EFFORT))
+            if status != OK:
+                return k
+        elif not (finite(Q[k]) and finite(DQ[k]) and finite(DDQ[k])):
+            return k
+        fk(C, Q[k], T_local, X, T_world, T_tip)
+        rnea(C, A0, DQ[k], DDQ[k], T_local, V, A, F, TAU[k])
+    return -1
 
 
 @kernel(_i8(_m, _vin, _v, _t, _t, _t, _m, _t, _m))

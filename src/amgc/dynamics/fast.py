@@ -93,6 +93,7 @@ class FastDynamics:
 
     fk_kernel = _Kernel()
     rnea_kernel = _Kernel()
+    rnea_batch_kernel = _Kernel()
     crba_kernel = _Kernel()
     forward_dynamics_kernel = _Kernel()
     rk4_step_kernel = _Kernel()
@@ -177,6 +178,22 @@ class FastDynamics:
             if status != OK:
                 raise self._failed(status, "inverse_dynamics")
         return data.tau
+
+    def inverse_dynamics_path(self, q, dq, ddq, bounded: bool = True) -> tuple[np.ndarray, int]:
+        """``(tau, k)``: the inverse dynamics (with gravity) of every row of the paths ``q``,
+        ``dq``, ``ddq`` (N, n) in one kernel call (:func:`amgc.compiled.dynamics.rnea_batch_kernel`),
+        and ``k = -1``, or the first row whose input the kernel refused (non-finite; beyond the
+        magnitude screen when ``bounded``), from which on ``tau`` is not filled: the caller
+        names the bad input by the per-row call."""
+        q, dq, ddq = (np.ascontiguousarray(x, dtype=float) for x in (q, dq, ddq))
+        if q.ndim != 2 or q.shape[1] != self.dof or dq.shape != q.shape or ddq.shape != q.shape:
+            raise InputError(f"q, dq, ddq: expected three (N, {self.dof}) arrays, got shapes"
+                             f" {q.shape}, {dq.shape}, {ddq.shape}")
+        tau = np.empty(q.shape)
+        k = self.rnea_batch_kernel(self.C, bool(bounded), q, dq, ddq, tau)
+        if k == -2:
+            raise self._failed(BAD_SHAPE, "inverse_dynamics_path")
+        return tau, int(k)
 
     def mass_matrix(self, q, data) -> np.ndarray:
         """CRBA into ``data`` (``q``, kinematics, ``composite``); returns ``data.mass_matrix``."""

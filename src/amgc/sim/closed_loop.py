@@ -35,10 +35,19 @@ from amgc.sim.result import SimulationResult
 def tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tip poses (N, 4, 4) and gravity torques ``G(q)`` (N, n) of the controller's model along
     the recorded joint path (after the run, so the loop itself stays lean)."""
-    data = robot.create_data()
     N, n = q.shape
     T = np.empty((N, 4, 4))
     G = np.empty((N, n))
+    fast = robot.compiled_dynamics()
+    if fast is not None:  # one kernel call for the whole path (amgc.compiled.loop.tip_and_gravity)
+        from amgc.compiled.cache import import_kernels, ready
+
+        qc = np.array(q, dtype=float, order="C")  # a writable C-contiguous copy (the signature)
+        ready(import_kernels("loop").tip_and_gravity)(fast.C, qc, 0, N, T, G)
+        bad = ~np.isfinite(qc).all(axis=1)  # as below: a non-finite recorded state has no values
+        T[bad], G[bad] = np.nan, np.nan
+        return T, G
+    data = robot.create_data()
     zero = np.zeros(n)
     for k in range(N):
         try:  # unscreened: the last states of a diverged run are reported as they are
@@ -65,9 +74,14 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
     hit = per_owner.get(key)
     if hit is not None and hit[0] is robot:
         return hit[1]
+    fast = robot.compiled_dynamics()
+    start = 0
+    if fast is not None:  # one kernel call for the whole path
+        ff, start = fast.inverse_dynamics_path(samples.q, samples.dq, samples.ddq)
+    else:
+        ff = np.empty(samples.q.shape)
     data = robot.create_data()
-    ff = np.empty(samples.q.shape)
-    for k in range(ff.shape[0]):
+    for k in range(start if start >= 0 else ff.shape[0], ff.shape[0]):  # raises naming a refused input
         ff[k] = robot.inverse_dynamics(samples.q[k], samples.dq[k], samples.ddq[k], data)
     ff.setflags(write=False)
     per_owner[key] = (robot, ff)
