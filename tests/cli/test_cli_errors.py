@@ -4,6 +4,7 @@ never a traceback; --out is checked before the run; a diverged run still prints 
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -131,3 +132,24 @@ def test_study_out_naming_a_file_is_refused(tmp_path, capsys):
     taken.write_text("x")
     code, _, err = _run(capsys, "study", str(spec), "--out", str(taken), "--workers", "0")
     assert code == 2 and "--out: expected a directory" in err
+
+
+def test_tune_command_writes_gains_and_fronts_with_its_command(capsys, tmp_path):
+    """`amgc tune` end to end on a tiny budget (0.3 s horizon): the gains file holds the searched
+    controller with the command that produced it, the fronts file its rows, and a rerun reuses
+    every evaluation from the logs."""
+    gains, pareto, evals = tmp_path / "gains.json", tmp_path / "pareto.json", tmp_path / "evals"
+    argv = ("tune", "--controller", "ctc", "--horizon", "0.3", "--samples", "2", "--refine", "1",
+            "--restarts", "1", "--workers", "0", "--evals", str(evals), "--out", str(gains),
+            "--pareto", str(pareto))
+    code, out, err = _run(capsys, *argv)
+    assert code == 0, err
+    assert "ctc: e_rms_p" in out and f"wrote {gains}" in out
+    doc = json.loads(gains.read_text())
+    rec = doc["controllers"]["ctc"]
+    assert rec["command"].startswith("amgc tune --controller ctc") and set(rec["gains"]) == {"kp", "kd"}
+    assert all(v > 0 for v in rec["gains"].values())
+    assert "ctc" in json.loads(pareto.read_text())["fronts"]
+    code, out, _ = _run(capsys, *argv)
+    reused = re.search(r"\((\d+) evaluations reused\)", out)
+    assert code == 0 and reused and int(reused.group(1)) >= 3  # 2 samples + 1 refinement (+ the paper point)

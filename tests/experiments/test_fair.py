@@ -79,3 +79,44 @@ def test_row_labels_and_html():
     assert fair.row_label("vdc") == "VDC (tuned)" and fair.row_label("slotine-li") == "Slotine–Li (defaults)"
     out = fair._md_to_html("### T\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n- x < y")
     assert "<h3>T</h3>" in out and "<th>a</th>" in out and "<td>2</td>" in out and "x &lt; y" in out
+
+
+# ------------------------------------------------------------------ the adaptive comparison
+def _adaptive_row(case, row, e, status="ok", within=True, violation=0.0):
+    return {"case": case, "row": row, "label": fair.row_label(row), "status": status, "within_bound": within,
+            "metrics": {"e_rms_p": e, "consistency_violation_fraction": violation}}
+
+
+def test_adaptive_sentences_name_the_best_tuned_law_the_bound_and_p4():
+    rows = [_adaptive_row("adaptive-minus10", "amgc@tuned", 8e-4),
+            _adaptive_row("adaptive-minus10", "slotine-li@tuned", 3e-4, within=False, violation=0.2),
+            _adaptive_row("adaptive-minus10", "lee-natural@tuned", 9e-4),
+            _adaptive_row("adaptive-minus10", "slotine-li", 1e-4, violation=0.5),  # untuned: never "best"
+            _adaptive_row("adaptive-plus10", "amgc@tuned", 7e-4),
+            _adaptive_row("adaptive-plus10", "lee-natural@tuned", 6e-4, status="diverged")]
+    minus, plus = fair.adaptive_sentences(rows)
+    # the best tracker among the tuned rows, even when it misses the bound: the sentence says so
+    assert minus.startswith("adaptive-minus10:") and "Slotine–Li (tuned) tracks best (e_rms_p 3.00e-04 m)" in minus
+    assert "no γ, σ of Slotine–Li (tuned) meets the bound" in minus
+    assert "leave the physically consistent set P(4) in: Slotine–Li (tuned), Slotine–Li (defaults)" in minus
+    # a diverged row is not a winner; no violation -> the sentence says none leaves P(4)
+    assert "AMGC (tuned) tracks best (e_rms_p 7.00e-04 m)" in plus
+    assert "meets the bound" not in plus and "no estimate leaves the physically consistent set P(4)" in plus
+
+
+def test_adaptive_sentences_skip_cases_without_a_tuned_run():
+    assert fair.adaptive_sentences([_adaptive_row("adaptive-plus10", "amgc", 1e-3)]) == []
+
+
+def test_bound_column_is_the_tuners_feasibility_against_amgc_paper():
+    from amgc.experiments.reproduce import tuned_gains
+
+    target = tuned_gains()["controllers"]["amgc"]["paper_gain_effort"]["circle"]
+    at = {"status": "ok", "metrics": {"tau_fb_rms": target["tau_fb_rms"], "tau_fb_peak": target["tau_fb_peak"]}}
+    assert fair._within(at) is True
+    louder = {"status": "ok", "metrics": {**at["metrics"], "tau_fb_rms": 1.5 * target["tau_fb_rms"]}}
+    assert fair._within(louder) is False
+    peaky = {"status": "ok", "metrics": {**at["metrics"], "tau_fb_peak": [2 * p for p in target["tau_fb_peak"]]}}
+    assert fair._within(peaky) is False
+    assert fair._within({**at, "status": "diverged"}) is False
+    assert fair._within({"status": "ok", "metrics": {"tau_fb_rms": 1.0}}) is None  # no peaks recorded
