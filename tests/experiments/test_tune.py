@@ -57,6 +57,28 @@ def test_pareto_rows_are_monotone_in_effort(tiny):
                 assert all(b <= a for a, b in itertools.pairwise(vals)), (name, ref, key)  # more effort: no worse
 
 
+def test_every_other_effort_level_gets_its_own_refinement():
+    """S1 searches run their own Nelder-Mead at every front level other than 1 (``refine``
+    evaluations each, on the first reference); the front at a level is at least as good as the
+    best point of its own refinement feasible there; S2 searches refine at level 1 only."""
+    budget = T.Budget(samples=2, refine=3, restarts=1, horizon=0.3)
+    job = T.search_job("ctc", 0, budget)
+    assert set(job["refined_at_levels"]) == {f"{c:g}" for c in T.EFFORT_LEVELS if c != 1.0}
+    by_key = {e["key"]: e for e in job["evaluations"]}
+    for keys in job["refined_at_levels"].values():
+        assert 1 <= len(keys) <= budget.refine
+        assert all(by_key[k]["reference"] == "circle" for k in keys)
+    _, front = T.assemble("ctc", [job], budget, "amgc tune --controller ctc")
+    target = job["targets"]["circle"]
+    for row in front["circle"]:
+        own = [by_key[k]["metrics"]["e_rms_p"] for k in job["refined_at_levels"].get(f"{row['level']:g}", [])
+               if T.feasible(by_key[k]["metrics"], target, row["level"])]
+        if own:
+            assert row["e_rms_p"] <= min(own)
+    s2 = T.search_job("amgc", 0, T.Budget(samples=2, refine=1, restarts=1, horizon=0.3))
+    assert s2["refined_at_levels"] == {}
+
+
 def test_rerun_resumes_from_the_logs(tiny):
     out, budget, doc = tiny
     again = T.run_tuning(["ctc"], budget, out, workers=0)

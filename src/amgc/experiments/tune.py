@@ -24,9 +24,12 @@ module answers it with one procedure for every controller (docs/BENCHMARK.md §7
   every restart (the paper-gain point counts as a candidate for MGC and AMGC), and the spread
   of the per-restart winners is reported.
 - **Pareto fronts** (S1, references ``circle`` and ``paper-literal``): every Sobol point is
-  evaluated on both references; for each effort level ``c`` in :data:`EFFORT_LEVELS` the
-  front holds the lowest ``e_rms_p``, ``e_rms_o``, ``e_iae_p`` over the evaluations feasible
-  at ``c`` (each metric's own minimum), with the per-restart spread.
+  evaluated on both references, and at every effort level ``c`` in :data:`EFFORT_LEVELS` other
+  than 1 the search runs its own Nelder-Mead (``refine`` evaluations on ``circle``, from the
+  best Sobol point feasible at ``c``, its winner scored on ``paper-literal``); the front holds,
+  per level, the lowest ``e_rms_p``, ``e_rms_o``, ``e_iae_p`` over every evaluation feasible at
+  ``c`` (each metric's own minimum), with the per-restart spread. The level-1 winner is chosen
+  over every evaluation of the search, the per-level refinements included.
 - **Executor**: one job per (controller, restart) on an embedded ``distributed.LocalCluster``
   (the executor of ``amgc study``), ``workers=0`` in this process. Every evaluation is appended
   to ``<out>/evals/<controller>-r<k>.jsonl`` as it finishes; a rerun with the same budget
@@ -341,14 +344,55 @@ def search_job(name: str, restart: int, budget: Budget, log_path: str | None = N
     if budget.refine > 0:
         minimize(objective, start, method="Nelder-Mead",
                  options={"maxfev": budget.refine, "xatol": 1e-3, "fatol": 1e-6})
-    # the refined winner on the other references too (so the tuned gains are scored there)
-    pool = [r for r in refined + first if feasible(r["metrics"], targets[refs[0]], 1.0, tol)]
+    at_levels = {}
+    if stage == "S1":  # the Pareto fronts: the same refinement at every other effort level
+        for level in EFFORT_LEVELS:
+            if level != 1.0:
+                at_levels[level] = _refine_at_level(run, first, pts, targets[refs[0]], level, tol,
+                                                    budget.refine, refs)
+    # this restart's winner (over all its evaluations) on the other references too, so the tuned
+    # gains are scored there
+    pool = [r for r in log.used.values()
+            if r["reference"] == refs[0] and feasible(r["metrics"], targets[refs[0]], 1.0, tol)]
     if pool:
         best = min(pool, key=lambda r: r["metrics"]["e_rms_p"])
         for ref in refs[1:]:
             run(best["z"], ref, "winner")
     return {"controller": name, "restart": restart, "evaluations": list(log.used.values()),
+            "refined_at_levels": {f"{c:g}": [e["key"] for e in v] for c, v in at_levels.items()},
             "targets": targets, "reused": log.reused, "wall_time_s": time.perf_counter() - t0}
+
+
+def _refine_at_level(run, first: list[dict], pts: np.ndarray, target: dict, level: float, tol: float,
+                     maxfev: int, refs: tuple[str, ...]) -> list[dict]:
+    """Nelder-Mead at effort ``level`` (``maxfev`` evaluations on ``refs[0]``), started from the
+    best Sobol point feasible at that level (or the least-violating one); the level's winner is
+    then scored on the other references, so every front point has all of its metrics. Returns
+    the refinement's evaluations (on ``refs[0]``)."""
+    from scipy.optimize import minimize
+
+    if maxfev <= 0:
+        return []
+    phase = f"refine@{level:g}"
+    feas = [k for k, s in enumerate(first) if feasible(s["metrics"], target, level, tol)]
+    if feas:
+        start = pts[min(feas, key=lambda k: first[k]["metrics"]["e_rms_p"])]
+    else:
+        start = pts[int(np.argmin([_penalised(s["metrics"], target, level, tol) for s in first]))]
+    refined: list[dict] = []
+
+    def objective(z):
+        rec = run(z, refs[0], phase)
+        refined.append(rec)
+        return _penalised(rec["metrics"], target, level, tol)
+
+    minimize(objective, start, method="Nelder-Mead", options={"maxfev": maxfev, "xatol": 1e-3, "fatol": 1e-6})
+    pool = [r for r in refined + first if feasible(r["metrics"], target, level, tol)]
+    if pool:
+        best = min(pool, key=lambda r: r["metrics"]["e_rms_p"])
+        for ref in refs[1:]:
+            run(best["z"], ref, "winner@" + f"{level:g}")
+    return refined
 
 
 # ------------------------------------------------------------------------------ assembly
