@@ -4,6 +4,9 @@ the headline sentences follow the data; the committed Pareto fronts are complete
 from __future__ import annotations
 
 import copy
+import json
+
+import numpy as np
 
 import pytest
 
@@ -120,3 +123,37 @@ def test_bound_column_is_the_tuners_feasibility_against_amgc_paper():
     assert fair._within(peaky) is False
     assert fair._within({**at, "status": "diverged"}) is False
     assert fair._within({"status": "ok", "metrics": {"tau_fb_rms": 1.0}}) is None  # no peaks recorded
+
+
+# ------------------------------------------------------------------ the density study at the headline's gains
+def test_density_study_summary_and_its_sentence(tmp_path):
+    import pandas as pd
+
+    rows = []
+    for sample in range(4):
+        rows.append({"study": "d", "label": "mgc-tuned", "controller": "mgc", "sample": sample, "status": "ok",
+                     "e_rms_p": [1e-3, 2e-3, 3e-3, 9e-3][sample], "e_ss_p": 1e-4, "wall_time_s": 1.0})
+        rows.append({"study": "d", "label": "vdc", "controller": "vdc", "sample": sample,
+                     "status": "diverged" if sample == 3 else "ok",
+                     "e_rms_p": [2e-3, 1e-3, 4e-3, float("nan")][sample], "e_ss_p": 2e-4, "wall_time_s": 1.0})
+    pd.DataFrame(rows).to_csv(tmp_path / "table.csv", index=False)
+    out = tmp_path / "density.json"
+    assert fair.main(["density", str(tmp_path), "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["samples"] == 4 and doc["command"].startswith("amgc study studies/density_mc_tuned.toml")
+    v = doc["labels"]["vdc"]
+    assert (v["runs"], v["ok"]) == (4, 3) and v["e_rms_p_by_sample"][3] is None
+    assert v["e_rms_p"]["median"] == pytest.approx(2e-3)
+    assert doc["labels"]["mgc-tuned"]["e_rms_p"]["p95"] == pytest.approx(np.percentile([1e-3, 2e-3, 3e-3, 9e-3], 95))
+    text = fair._robustness_density(doc, "mgc@tuned", "vdc")
+    assert "MGC tracks better in 2 of 3 paired samples" in text and "4-sample density study" in text
+    assert fair._robustness_density(doc, "mgc", "vdc") == ""  # no paper-gain MGC in this study: no claim
+    heads = fair.headline(_doc(0.1, 0.2), "circle", {"fronts": {}}, tuned={}, density=doc)
+    tuned_vdc = heads[1]["comparisons"][0]["sentence"]
+    assert "MGC tracks better in 2 of 3 paired samples" in tuned_vdc and tuned_vdc.endswith(".")
+
+
+def test_density_summary_needs_a_finished_study(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        fair.main(["density", str(tmp_path)])
+    assert "expected a finished study directory with table.csv" in capsys.readouterr().err

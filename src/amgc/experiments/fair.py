@@ -86,17 +86,76 @@ def _robustness_levels(pareto: dict, reference: str, mgc_row: str, other: str, m
             + (f"; MGC leads at {', '.join(f'{w:g}×' for w in wins)}" if 0 < len(wins) < len(pairs) else ""))
 
 
+#: Rows of the S1 headline -> labels of the density study with the same gains
+#: (``studies/density_mc_tuned.toml``).
+DENSITY_LABELS = {"mgc": "mgc-paper", "mgc@tuned": "mgc-tuned", "vdc": "vdc", "gic": "gic", "ctc": "ctc"}
+DENSITY_COMMAND = ("amgc study studies/density_mc_tuned.toml --out results/study-density-mc-tuned && "
+                   "python -m amgc.experiments.fair density results/study-density-mc-tuned")
+
+
+def density_data() -> dict:
+    """The committed summary of the density study at the headline's gains (package data
+    ``density_tuned.json``, written by :func:`summarise_density_study`), or {}."""
+    f = resources.files("amgc.data").joinpath("density_tuned.json")
+    return json.loads(f.read_text()) if f.is_file() else {}
+
+
+def summarise_density_study(study_dir: str | Path) -> dict:
+    """Per label of a finished density study (``table.csv`` in ``study_dir``): status counts,
+    median and 95th percentile of ``e_rms_p`` and ``e_ss_p`` [m] over the runs that finished,
+    and every sample's ``e_rms_p`` (None where the run did not finish), so that paired
+    comparisons (sample *i* is the same plant for every controller) can be counted."""
+    import pandas as pd
+
+    study_dir = Path(study_dir)
+    table = pd.read_csv(study_dir / "table.csv")
+    out: dict[str, Any] = {"command": DENSITY_COMMAND, "study": str(table["study"].iloc[0]),
+                           "samples": int(table["sample"].nunique()), "labels": {}}
+    for label, sub in table.groupby("label", sort=False):
+        sub = sub.sort_values("sample")
+        ok = sub[sub["status"] == "ok"]
+        entry: dict[str, Any] = {"controller": str(sub["controller"].iloc[0]), "runs": int(len(sub)),
+                                 "ok": int(len(ok))}
+        for key in ("e_rms_p", "e_ss_p"):
+            v = ok[key].to_numpy(dtype=float)
+            entry[key] = {"median": float(np.median(v)), "p95": float(np.percentile(v, 95))} if v.size else None
+        entry["e_rms_p_by_sample"] = [float(e) if st == "ok" and np.isfinite(e) else None
+                                      for e, st in zip(sub["e_rms_p"], sub["status"])]
+        if "wall_time_s" in sub:
+            entry["wall_time_s"] = float(sub["wall_time_s"].sum())
+        out["labels"][str(label)] = entry
+    return out
+
+
+def _robustness_density(density: dict, mgc_row: str, other: str) -> str:
+    """The ranking across the density study at these gains: medians, p95s, paired wins."""
+    labels = density.get("labels", {})
+    a, b = labels.get(DENSITY_LABELS.get(mgc_row, "")), labels.get(DENSITY_LABELS.get(other, ""))
+    if not a or not b or not a["e_rms_p"] or not b["e_rms_p"]:
+        return ""
+    pairs = [(x, y) for x, y in zip(a["e_rms_p_by_sample"], b["e_rms_p_by_sample"]) if x is not None and y is not None]
+    wins = sum(x < y for x, y in pairs)
+    return (f"; across the {density['samples']}-sample density study at these gains (±10 % per link, start on"
+            f" the path) e_rms_p median / p95 {row_label(mgc_row)} {a['e_rms_p']['median']:.2e} /"
+            f" {a['e_rms_p']['p95']:.2e} m, {row_label(other)} {b['e_rms_p']['median']:.2e} /"
+            f" {b['e_rms_p']['p95']:.2e} m, MGC tracks better in {wins} of {len(pairs)} paired samples")
+
+
 def _restart_spread(tuned: dict, name: str) -> tuple[float, float] | None:
     s = tuned.get(name, {}).get("restarts", {}).get("e_rms_p", {})
     return None if s.get("min") is None else (s["min"], s["max"])
 
 
-def headline(doc: dict, reference: str, pareto: dict | None = None, tuned: dict | None = None) -> list[dict]:
+def headline(doc: dict, reference: str, pareto: dict | None = None, tuned: dict | None = None,
+             density: dict | None = None) -> list[dict]:
     """The two headline tables of S1 on ``reference``: ``[{"title", "rows", "comparisons"}]``;
-    rows carry the metrics, comparisons MGC's reductions, the paper's and a sentence."""
+    rows carry the metrics, comparisons MGC's reductions, the paper's and a sentence (whose
+    robustness part draws on the Pareto fronts, the restarts and, on ``circle``, the density
+    study at the same gains: ``density``, default the committed :func:`density_data`)."""
     from amgc.experiments.reproduce import paper_table, tuned_gains
 
     pareto = pareto_data() if pareto is None else pareto
+    density = density_data() if density is None else density
     tuned = tuned_gains().get("controllers", {}) if tuned is None else tuned
     runs = _runs(doc, reference)
     paper_rows = {(r["case"], r["controller"]): r for r in paper_table()["rows"]}
@@ -121,12 +180,13 @@ def headline(doc: dict, reference: str, pareto: dict | None = None, tuned: dict 
             red = {k: _reduction(a["metrics"][k], b["metrics"][k]) for k in ERROR_KEYS}
             paper = {k: claims.get(f"mgc_vs_{other}_{k}_percent") for k in ERROR_KEYS}
             comps.append({"mgc": mgc_row, "other": other, "ours_percent": red, "paper_percent": paper,
-                          "sentence": _sentence(mgc_row, other, a, b, red, paper, reference, pareto, tuned)})
+                          "sentence": _sentence(mgc_row, other, a, b, red, paper, reference, pareto, tuned,
+                                                density if reference == "circle" else {})})
         out.append({"title": title, "rows": table, "comparisons": comps})
     return out
 
 
-def _sentence(mgc_row, other, a, b, red, paper, reference, pareto, tuned) -> str:
+def _sentence(mgc_row, other, a, b, red, paper, reference, pareto, tuned, density=None) -> str:
     e = red["e_rms_p"]
     lead = row_label(mgc_row) if e is not None and e > 0 else row_label(other)
     if paper["e_rms_p"] is None:
@@ -148,7 +208,7 @@ def _sentence(mgc_row, other, a, b, red, paper, reference, pareto, tuned) -> str
         width = max(hi - lo for _, s in spreads if s for lo, hi in [s])
         text += (f"; restart winners' e_rms_p {', '.join(sp)} m: the gap {gap:.4f} m is "
                  + ("larger than" if gap > width else "within") + " the search's spread")
-    return text + "."
+    return text + _robustness_density(density or {}, mgc_row, other) + "."
 
 
 def adaptive_table(doc: dict, reference: str) -> list[dict]:
@@ -372,5 +432,30 @@ def write(doc: dict, out: Path) -> list[Path]:
     return files
 
 
-__all__: list[Any] = ["adaptive_table", "headline", "headline_markdown", "pareto_figure", "pareto_markdown",
+def main(argv: list[str] | None = None) -> int:
+    """``python -m amgc.experiments.fair density STUDY_DIR [--out FILE]``: summarise a finished
+    density study into the package data the headline reads (default
+    ``src/amgc/data/density_tuned.json``)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m amgc.experiments.fair")
+    sub = ap.add_subparsers(dest="what", required=True)
+    d = sub.add_parser("density", help="summarise a density study (table.csv) for the headline")
+    d.add_argument("study_dir")
+    d.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "data" / "density_tuned.json"))
+    args = ap.parse_args(argv)
+    if not (Path(args.study_dir) / "table.csv").is_file():
+        ap.error(f"study_dir: expected a finished study directory with table.csv, got {args.study_dir!r}")
+    doc = summarise_density_study(args.study_dir)
+    Path(args.out).write_text(json.dumps(doc, indent=1))
+    print(f"wrote {args.out}: " + ", ".join(f"{k} e_rms_p median {v['e_rms_p']['median']:.3g} m"
+                                            for k, v in doc["labels"].items() if v["e_rms_p"]))
+    return 0
+
+
+__all__: list[Any] = ["adaptive_table", "density_data", "headline", "summarise_density_study", "headline_markdown", "pareto_figure", "pareto_markdown",
                       "row_label", "write"]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
