@@ -209,7 +209,25 @@ class ModularGeometricController(TipPort, Controller):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
         the compiled tick (:mod:`amgc.compiled.mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
-        return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
+        kernel = self._kernel
+        if kernel is None or self.interaction is not None:
+            return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
+        # the common path: one kernel call and a finiteness check of tau (Controller._checked_step
+        # only when the kernel refused the tick or tau is not finite)
+        try:
+            status = kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
+        except TypeError:  # not C-contiguous float64 arrays: validate and convert
+            status = -1
+        tau = self.tau
+        if status == 0 and math.isfinite(sum(tau.tolist())):
+            return tau
+        return self._checked_step(lambda *args: self._settle(status, *args), t, q, dq, q_d, dq_d, ddq_d)
+
+    def _settle(self, status, t, q, dq, q_d, dq_d, ddq_d):
+        """What :meth:`_step` does after the kernel returned ``status``."""
+        if status != 0:
+            self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
+        return self.tau
 
     def _step(self, t, q, dq, q_d, dq_d, ddq_d):
         kernel = self._kernel
@@ -221,9 +239,7 @@ class ModularGeometricController(TipPort, Controller):
             status = kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
         except TypeError:  # not C-contiguous float64 arrays: validate and convert
             status = -1
-        if status != 0:
-            self._kernel_failed(status, q, dq, q_d, dq_d, ddq_d)
-        return self.tau
+        return self._settle(status, t, q, dq, q_d, dq_d, ddq_d)
 
     def compiled_tick(self) -> CompiledTick | None:
         """The compiled tick (:class:`~amgc.control.base.CompiledTick`): the kernel of
