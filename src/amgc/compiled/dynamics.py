@@ -83,6 +83,15 @@ def screened(x, bound):
 
 
 @njit(**HELPER)
+def screened3(bounded, x, bx, y, by, z, bz):
+    """The screen of three input vectors: :func:`screened` of each against its bound when
+    ``bounded`` (the first refusal's status), else ``NON_FINITE`` unless all are finite."""
+    if bounded:
+        return max(screened(x, bx), screened(y, by), screened(z, bz))
+    return OK if finite(x) and finite(y) and finite(z) else NON_FINITE
+
+
+@njit(**HELPER)
 def kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip):
     return (
         C.shape[0] == n + 1 and C.shape[1] == NCOL
@@ -413,13 +422,9 @@ def rnea_kernel(C, gravity, bounded, q, dq, ddq, q_rec, dq_rec, ddq_rec,
             or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
             or not body_shapes_ok(n, V, A, F, tau)):
         return BAD_SHAPE
-    if bounded:
-        status = max(screened(q, MAX_JOINT_STATE), screened(dq, MAX_JOINT_STATE),
-                     screened(ddq, MAX_JOINT_EFFORT))
-        if status != OK:
-            return status
-    elif not (finite(q) and finite(dq) and finite(ddq)):
-        return NON_FINITE
+    status = screened3(bounded, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq, MAX_JOINT_EFFORT)
+    if status != OK:
+        return status
     q_rec[:] = q
     dq_rec[:] = dq
     ddq_rec[:] = ddq
@@ -442,12 +447,7 @@ def rnea_batch_kernel(C, bounded, Q, DQ, DDQ, TAU):
     T_local, X, T_world = np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4))
     T_tip, V, A, F = np.zeros((4, 4)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
     for k in range(N):
-        if bounded:
-            status = max(screened(Q[k], MAX_JOINT_STATE), screened(DQ[k], MAX_JOINT_STATE),
-                         screened(DDQ[k], MAX_JOINT_EFFORT))
-            if status != OK:
-                return k
-        elif not (finite(Q[k]) and finite(DQ[k]) and finite(DDQ[k])):
+        if screened3(bounded, Q[k], MAX_JOINT_STATE, DQ[k], MAX_JOINT_STATE, DDQ[k], MAX_JOINT_EFFORT) != OK:
             return k
         fk(C, Q[k], T_local, X, T_world, T_tip)
         rnea(C, A0, DQ[k], DDQ[k], T_local, V, A, F, TAU[k])
@@ -477,6 +477,9 @@ def forward_dynamics_kernel(C, bounded, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
     (left in ``tau``, ``V``, ``A``, ``F``; ``ddq_rec`` zeroed), ``M(q)`` in ``H``, its
     Cholesky factor in ``L``. ``bounded``: refuse (``OUT_OF_RANGE``) ``|tau_in| >
     MAX_JOINT_EFFORT`` or ``|q|, |dq| > MAX_JOINT_STATE``."""
+    status = screened3(bounded, tau_in, MAX_JOINT_EFFORT, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE)
+    if status != OK:  # (reads only the inputs, whatever their lengths)
+        return status
     n = q.shape[0]
     if (dq.shape[0] != n or tau_in.shape[0] != n or q_rec.shape[0] != n
             or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
@@ -486,13 +489,6 @@ def forward_dynamics_kernel(C, bounded, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
             or H.shape[0] != n or H.shape[1] != n or L.shape[0] != n or L.shape[1] != n
             or ddq_out.shape[0] != n):
         return BAD_SHAPE
-    if bounded:
-        status = max(screened(tau_in, MAX_JOINT_EFFORT), screened(q, MAX_JOINT_STATE),
-                     screened(dq, MAX_JOINT_STATE))
-        if status != OK:
-            return status
-    elif not (finite(tau_in) and finite(q) and finite(dq)):
-        return NON_FINITE
     q_rec[:] = q
     dq_rec[:] = dq
     if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq_rec,

@@ -160,6 +160,16 @@ def _rotate_columns(U, p, q, c, s):
 
 
 @njit(**HELPER)
+def _plane(U, vectors, p, q, app, aqq, apq, akp, akq, alp, alq):
+    """:func:`jacobi_pair` in the plane ``(p, q)``, the rotation accumulated into ``U``'s
+    columns when ``vectors``; returns the rotated entries and whether it rotated."""
+    app, aqq, apq, akp, akq, alp, alq, c, s, rotated = jacobi_pair(app, aqq, apq, akp, akq, alp, alq)
+    if vectors and rotated:
+        _rotate_columns(U, p, q, c, s)
+    return app, aqq, apq, akp, akq, alp, alq, rotated
+
+
+@njit(**HELPER)
 def eigh4(A, w, U, vectors):
     """Eigen-decomposition of the symmetric 4x4 ``A`` (read from its upper triangle, not
     modified) by cyclic Jacobi rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,)
@@ -177,24 +187,12 @@ def eigh4(A, w, U, vectors):
     a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
     for _ in range(JACOBI_SWEEPS):
         # plane (p, q), the other rows k < l: (a_kp, a_kq), (a_lp, a_lq)
-        a00, a11, a01, a02, a12, a03, a13, c, s, r1 = jacobi_pair(a00, a11, a01, a02, a12, a03, a13)
-        if vectors and r1:
-            _rotate_columns(U, 0, 1, c, s)
-        a00, a22, a02, a01, a12, a03, a23, c, s, r2 = jacobi_pair(a00, a22, a02, a01, a12, a03, a23)
-        if vectors and r2:
-            _rotate_columns(U, 0, 2, c, s)
-        a00, a33, a03, a01, a13, a02, a23, c, s, r3 = jacobi_pair(a00, a33, a03, a01, a13, a02, a23)
-        if vectors and r3:
-            _rotate_columns(U, 0, 3, c, s)
-        a11, a22, a12, a01, a02, a13, a23, c, s, r4 = jacobi_pair(a11, a22, a12, a01, a02, a13, a23)
-        if vectors and r4:
-            _rotate_columns(U, 1, 2, c, s)
-        a11, a33, a13, a01, a03, a12, a23, c, s, r5 = jacobi_pair(a11, a33, a13, a01, a03, a12, a23)
-        if vectors and r5:
-            _rotate_columns(U, 1, 3, c, s)
-        a22, a33, a23, a02, a03, a12, a13, c, s, r6 = jacobi_pair(a22, a33, a23, a02, a03, a12, a13)
-        if vectors and r6:
-            _rotate_columns(U, 2, 3, c, s)
+        a00, a11, a01, a02, a12, a03, a13, r1 = _plane(U, vectors, 0, 1, a00, a11, a01, a02, a12, a03, a13)
+        a00, a22, a02, a01, a12, a03, a23, r2 = _plane(U, vectors, 0, 2, a00, a22, a02, a01, a12, a03, a23)
+        a00, a33, a03, a01, a13, a02, a23, r3 = _plane(U, vectors, 0, 3, a00, a33, a03, a01, a13, a02, a23)
+        a11, a22, a12, a01, a02, a13, a23, r4 = _plane(U, vectors, 1, 2, a11, a22, a12, a01, a02, a13, a23)
+        a11, a33, a13, a01, a03, a12, a23, r5 = _plane(U, vectors, 1, 3, a11, a33, a13, a01, a03, a12, a23)
+        a22, a33, a23, a02, a03, a12, a13, r6 = _plane(U, vectors, 2, 3, a22, a33, a23, a02, a03, a12, a13)
         if not (r1 or r2 or r3 or r4 or r5 or r6):
             break
     w[0], w[1], w[2], w[3] = a00, a11, a22, a33

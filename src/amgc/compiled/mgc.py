@@ -73,29 +73,10 @@ import math
 import numpy as np
 from numba import njit, types
 
-from amgc.compiled.core import (
-    ADAPT_FALLBACK,
-    BAD_SHAPE,
-    HELPER,
-    JIT_ENABLED,
-    KERNEL,
-    NON_FINITE,
-    OK,
-    TICK,
-    kernel,
-)
+from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK, kernel
 from amgc.compiled.dynamics import finite
-from amgc.compiled.inertia import (
-    EXP_OK,
-    adaptation_direction,
-    adaptation_rate,
-    bregman_eigvals,
-    congruence_sym,
-    relative_eigvals,
-    same4,
-    spatial_store,
-    spd_exp_step,
-)
+from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, bregman_eigvals, congruence_sym,
+                                   relative_eigvals, same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import cholesky4, eigh4, mm4, shifted_pd4
 from amgc.compiled.spatial import ad_inv_apply, bracket, cross, inertia_apply2, screw_exp
