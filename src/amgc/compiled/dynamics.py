@@ -48,7 +48,6 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     i8,
     kernel,
     mat,
-    min_,
     ten,
     vec,
     vin,
@@ -58,7 +57,6 @@ from amgc.compiled.linalg import cholesky, cholesky_solve
 from amgc.compiled.spatial import inertia_apply2, screw_exp
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
-_min = min_
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -433,7 +431,7 @@ def rnea_kernel(C, gravity, bounded, q, dq, ddq, q_rec, dq_rec, ddq_rec,
     return OK
 
 
-@kernel(_i8(_m, _b1, _min, _min, _min, _m))
+@kernel(_i8(_m, _b1, _m, _m, _m, _m))  # writable paths: fk/rnea as compiled for the loop's kernels
 def rnea_batch_kernel(C, bounded, Q, DQ, DDQ, TAU):
     """``TAU[k] = rnea(Q[k], DQ[k], DDQ[k])`` with gravity for every row ``k`` (N, n): the same
     helpers as :func:`rnea_kernel`, one dispatch for a whole path (the feed-forward torques of

@@ -185,7 +185,9 @@ class FastDynamics:
         and ``k = -1``, or the first row whose input the kernel refused (non-finite; beyond the
         magnitude screen when ``bounded``), from which on ``tau`` is not filled: the caller
         names the bad input by the per-row call."""
-        q, dq, ddq = (np.ascontiguousarray(x, dtype=float) for x in (q, dq, ddq))
+        # writable C-contiguous copies: the kernel then shares the specialisation of the robot
+        # passes with the loop's kernels (a first run compiles less)
+        q, dq, ddq = (np.array(x, dtype=float, order="C") for x in (q, dq, ddq))
         if q.ndim != 2 or q.shape[1] != self.dof or dq.shape != q.shape or ddq.shape != q.shape:
             raise InputError(f"q, dq, ddq: expected three (N, {self.dof}) arrays, got shapes"
                              f" {q.shape}, {dq.shape}, {ddq.shape}")
