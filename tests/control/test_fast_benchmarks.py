@@ -46,6 +46,7 @@ requires_jit = pytest.mark.skipif(not JIT, reason="compiled path disabled (AMGC_
 
 if JIT:
     from amgc.compiled import benchmarks as fb
+    from amgc.compiled.linalg import eigh4
 
 
 def _rel(a, b) -> float:
@@ -273,7 +274,7 @@ def test_jacobi_eigensolver_and_pseudo_inverse_match_lapack(rng):
             B = rng.normal(size=(4, 4))
             A = scale * (B @ np.diag([1.0, 1e-2, 1e-5, 3.0]) @ B.T)
             w, U = np.zeros(4), np.zeros((4, 4))
-            fb._eigh4(A.copy(), w, U, True)
+            eigh4(A.copy(), w, U, True)
             assert np.allclose(np.sort(w), np.linalg.eigvalsh(A), rtol=0, atol=1e-14 * np.abs(A).max())
             assert np.abs(U @ np.diag(w) @ U.T - A).max() < 1e-14 * np.abs(A).max()
             assert np.abs(U.T @ U - np.eye(4)).max() < 1e-14
