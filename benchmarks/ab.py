@@ -1,0 +1,67 @@
+"""Before/after per-call timings of two source trees on the same machine in the same minutes.
+
+    python benchmarks/ab.py BEFORE_SRC AFTER_SRC [4r] [panda]
+
+e.g. ``git archive 71bbadb src | tar -x -C /tmp/before`` then
+``python benchmarks/ab.py /tmp/before/src src 4r panda``. Each tree runs in its own process
+(``PYTHONPATH=<tree>``), alternately, and reports the minimum over 60 batches of 200 calls
+(robust to a machine shared with other work) of what ``amgc bench`` times: ``pin.rnea``,
+``Robot.inverse_dynamics``, ``Robot.forward_dynamics``, the MGC and AMGC steps and their bare
+kernels, each also as a ratio to ``pin.rnea`` of the same process.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+_CHILD = r'''
+import sys, timeit, numpy as np
+import amgc, pinocchio as pin
+from amgc.control.registry import make_controller
+from amgc.model.pinocchio_bridge import to_pinocchio
+from amgc.experiments.bench import _panda, _controller_gains
+
+def t(fn):
+    fn()
+    return min(timeit.repeat(fn, number=200, repeat=60)) / 200 * 1e6
+
+for name in sys.argv[1:]:
+    robot = amgc.robots.heavy_duty_4r() if name == "4r" else _panda()
+    rng = np.random.default_rng(0)
+    n = robot.dof
+    q, dq, ddq, tau = (rng.normal(scale=0.3, size=n) for _ in range(4))
+    model = to_pinocchio(robot); pdata = model.createData(); data = robot.create_data()
+    res = {"rnea": t(lambda: pin.rnea(model, pdata, q, dq, ddq))}
+    res["inverse_dynamics"] = t(lambda: robot.inverse_dynamics(q, dq, ddq, data))
+    res["forward_dynamics"] = t(lambda: robot.forward_dynamics(q, dq, tau, data))
+    q_d, dq_d = q + 1e-4, dq.copy()
+    for c_name in ("mgc", "amgc"):
+        c = make_controller(c_name, robot, **_controller_gains(c_name, robot)); c.reset()
+        res[c_name] = t(lambda: c.step(0.0, q, dq, q_d, dq_d, ddq))
+        k, P, S = c._kernel, c._P, c._S
+        res[c_name + "_kernel"] = t(lambda: k(P, S, q, dq, q_d, dq_d, ddq))
+    r = res["rnea"]
+    print(name, " ".join(f"{k}={v:.2f}({v / r:.2f}x)" for k, v in res.items()), flush=True)
+'''
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) < 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    before, after, robots = argv[0], argv[1], argv[2:] or ["4r"]
+    for label, src in (("before", before), ("after", after)):
+        env = dict(os.environ, PYTHONPATH=os.path.abspath(src))
+        out = subprocess.run([sys.executable, "-c", _CHILD, *robots], env=env, capture_output=True, text=True)
+        for line in out.stdout.splitlines():
+            print(f"{label:6s} {line}")
+        if out.returncode:
+            print(out.stderr, file=sys.stderr)
+            return out.returncode
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
