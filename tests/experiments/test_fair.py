@@ -150,7 +150,10 @@ def test_density_study_summary_and_its_sentence(tmp_path):
     assert fair._robustness_density(doc, "mgc", "vdc") == ""  # no paper-gain MGC in this study: no claim
     heads = fair.headline(_doc(0.1, 0.2), "circle", {"fronts": {}}, tuned={}, density=doc)
     tuned_vdc = heads[1]["comparisons"][0]["sentence"]
-    assert "MGC tracks better in 2 of 3 paired samples" in tuned_vdc and tuned_vdc.endswith(".")
+    assert "MGC tracks better in 2 of 3 paired samples (the same ranking as on S1)" in tuned_vdc
+    assert tuned_vdc.endswith(".")
+    flipped = fair.headline(_doc(0.2, 0.1), "circle", {"fronts": {}}, tuned={}, density=doc)
+    assert "(the opposite ranking to S1's)" in flipped[1]["comparisons"][0]["sentence"]
 
 
 def test_density_summary_needs_a_finished_study(tmp_path, capsys):

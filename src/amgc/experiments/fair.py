@@ -127,8 +127,9 @@ def summarise_density_study(study_dir: str | Path) -> dict:
     return out
 
 
-def _robustness_density(density: dict, mgc_row: str, other: str) -> str:
-    """The ranking across the density study at these gains: medians, p95s, paired wins."""
+def _robustness_density(density: dict, mgc_row: str, other: str, mgc_leads_s1: bool | None = None) -> str:
+    """The ranking across the density study at these gains: medians, p95s, paired wins, and
+    (given who leads on S1) whether the study's majority ranking is S1's or the opposite."""
     labels = density.get("labels", {})
     a, b = labels.get(DENSITY_LABELS.get(mgc_row, "")), labels.get(DENSITY_LABELS.get(other, ""))
     if not a or not b or not a["e_rms_p"] or not b["e_rms_p"]:
@@ -138,7 +139,10 @@ def _robustness_density(density: dict, mgc_row: str, other: str) -> str:
     return (f"; across the {density['samples']}-sample density study at these gains (±10 % per link, start on"
             f" the path) e_rms_p median / p95 {row_label(mgc_row)} {a['e_rms_p']['median']:.2e} /"
             f" {a['e_rms_p']['p95']:.2e} m, {row_label(other)} {b['e_rms_p']['median']:.2e} /"
-            f" {b['e_rms_p']['p95']:.2e} m, MGC tracks better in {wins} of {len(pairs)} paired samples")
+            f" {b['e_rms_p']['p95']:.2e} m, MGC tracks better in {wins} of {len(pairs)} paired samples"
+            + ("" if mgc_leads_s1 is None or 2 * wins == len(pairs) else
+               " (the same ranking as on S1)" if (2 * wins > len(pairs)) == mgc_leads_s1 else
+               " (the opposite ranking to S1's)"))
 
 
 def _restart_spread(tuned: dict, name: str) -> tuple[float, float] | None:
@@ -208,7 +212,7 @@ def _sentence(mgc_row, other, a, b, red, paper, reference, pareto, tuned, densit
         width = max(hi - lo for _, s in spreads if s for lo, hi in [s])
         text += (f"; restart winners' e_rms_p {', '.join(sp)} m: the gap {gap:.4f} m is "
                  + ("larger than" if gap > width else "within") + " the search's spread")
-    return text + _robustness_density(density or {}, mgc_row, other) + "."
+    return text + _robustness_density(density or {}, mgc_row, other, e is not None and e > 0) + "."
 
 
 def adaptive_table(doc: dict, reference: str) -> list[dict]:
