@@ -80,9 +80,24 @@ def test_bandwidth_is_limited_by_the_arm_and_by_the_control_period():
     assert np.allclose(slow["kp"], lam**2) and np.allclose(slow["kd"], 2 * lam)
 
 
+def _assert_gic_within_bandwidth(robot):
+    """GIC's damping and stiffness modes stay within 20 kappa and 4 lam kappa at every sample
+    of the default reference (the discrete bound is 2/dt = 2000/s; kappa is 10 to 30/s)."""
+    kappa, lam = defaults.bandwidths(robot)
+    gic = defaults.default_gains("gic", robot)
+    S = np.zeros((6, 6))
+    S[:3, :3], S[3:, 3:] = defaults.rotational_stiffness(gic["K_R"]), gic["K_p"]
+    for q in defaults._reference_samples(robot):
+        M, Jt = robot.mass_matrix(q), robot.body_jacobian(q)
+        damping = np.real(np.linalg.eigvals(np.linalg.solve(M, Jt.T @ gic["K_d"] @ Jt)))
+        stiffness = np.real(np.linalg.eigvals(np.linalg.solve(M, Jt.T @ S @ Jt)))
+        assert damping.max() <= 20 * kappa and stiffness.max() <= 4 * lam * kappa, robot.dof
+
+
 def test_joint_space_and_task_space_gains_respect_the_bandwidth():
     """Slotine-Li's fastest velocity mode is kappa at home; GIC's damping and stiffness stay
-    within 2 kappa M and 2 lam kappa M (so the discrete loop is stable at dt)."""
+    within a small multiple of 2 kappa M and lam kappa M along the whole default reference
+    (so the discrete loop is stable at dt), on a 7-joint chain whose links weigh 0.05..500 kg."""
     robot = spread_chain(7, 3)
     kappa, lam = defaults.bandwidths(robot)
     q = default_home(robot)
@@ -91,12 +106,43 @@ def test_joint_space_and_task_space_gains_respect_the_bandwidth():
     sl = defaults.default_gains("slotine-li", robot)
     D = sl["Kv"] * np.einsum("kai,kaj->ij", J, J)
     assert np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, D)))) == pytest.approx(kappa, rel=1e-9)
-    gic = defaults.default_gains("gic", robot)
-    Jt = robot.body_jacobian(q)
-    Kd = Jt.T @ gic["K_d"] @ Jt
-    K = Jt[3:].T @ gic["K_p"] @ Jt[3:] + Jt[:3].T @ (2 * gic["K_R"]) @ Jt[:3]
-    assert np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, Kd)))) <= 2 * kappa * 1.01
-    assert np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, K)))) <= 2 * lam * kappa * 1.01
+    _assert_gic_within_bandwidth(robot)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [3, 4, 5, 6, 8, 9])
+def test_gic_gains_respect_the_bandwidth_along_the_reference(n):
+    """The chains of tests/anyarm/test_runs.py: with gains shaped at home only, the 5-joint
+    chain's damping reached 300 kappa half a circle later and the run diverged."""
+    _assert_gic_within_bandwidth(spread_chain(n, n))
+
+
+def test_gic_rotational_gain_gives_the_asked_small_angle_stiffness(rng):
+    """The Hessian of GIC's potential at R = R_d is tr(K_R) 1 - K_R (finite differences of the
+    elastic wrench), and rotational_gain meets a stiffness S where it can and stays below it
+    (and SPD) where S violates the triangle inequality of its eigenvalues."""
+    from amgc.control.gic import elastic_wrench
+    from amgc.lie import so3
+
+    R_d = so3.exp_so3(rng.normal(size=3))
+    T_d = np.eye(4)
+    T_d[:3, :3] = R_d
+    for spread in (4.0, 1e4):
+        U = so3.exp_so3(rng.normal(size=3))
+        S = U @ np.diag([2.0, 3.0, spread]) @ U.T
+        K_R = defaults.rotational_gain(S)
+        assert np.all(np.linalg.eigvalsh(K_R) > 0)
+        h = 1e-6
+        H = np.empty((3, 3))
+        for k in range(3):
+            T = T_d.copy()
+            T[:3, :3] = R_d @ so3.exp_so3(h * np.eye(3)[k])
+            H[:, k] = elastic_wrench(T, T_d, np.eye(3), K_R)[:3] / h
+        assert np.allclose(H, defaults.rotational_stiffness(K_R), rtol=1e-5, atol=1e-5)
+        if spread == 4.0:
+            assert np.allclose(defaults.rotational_stiffness(K_R), S)
+        else:
+            assert np.all(np.linalg.eigvalsh(S - defaults.rotational_stiffness(K_R)) > -1e-9)
 
 
 def test_given_gains_win_over_defaults():

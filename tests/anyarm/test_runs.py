@@ -53,20 +53,39 @@ def test_random_chain_short_default_run(n):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("n", range(2, 10))
-@pytest.mark.parametrize("controller", ["mgc", "amgc", "vdc", "ctc"])
+@pytest.mark.parametrize("controller", CONTROLLERS)
 def test_random_chain_ten_seconds(n, controller):
-    """Link masses 0.05 .. 500 kg in one chain, 2 to 9 joints."""
+    """Link masses 0.05 .. 500 kg in one chain, 2 to 9 joints (GIC included: its gains are
+    shaped by the mobility averaged over the reference and its rotational gain has the asked
+    stiffness, docs/GAINS.md; on 7 to 9 joints its null-space posture term acts)."""
     res, m = _run(spread_chain(n, n), controller, 10.0)
     assert res.status == "ok" and m["e_ss_p"] <= 1e-3
 
 
+def test_gic_posture_term_is_invisible_at_the_tip(rng):
+    """(G7): J_b M^-1 tau_N = 0 on a 7-joint chain; the term is off for 6 joints or fewer."""
+    robot = amgc.robots.random_chain(7, 7)
+    ctrl = make_controller("gic", robot, k_n=3.0)
+    assert ctrl.posture_active and ctrl.compiled_tick() is None
+    assert not make_controller("gic", amgc.robots.random_chain(6, 7), k_n=3.0).posture_active
+    q, dq, q_d, dq_d, ddq_d = rng.normal(size=(5, 7))
+    tau_n = ctrl.posture_torque(q, dq, q_d, dq_d, ddq_d)
+    J, M = robot.body_jacobian(q), robot.mass_matrix(q)
+    assert np.abs(J @ np.linalg.solve(M, tau_n)).max() < 1e-9 * max(np.abs(tau_n).max(), 1.0)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("n", [3, 6, 8, 9])
-def test_random_chain_ten_seconds_gic(n):
-    """GIC (an SE(3) task controller) on the chains where its defaults hold (docs/GAINS.md:
-    the 4-, 5- and 7-joint chains of this family drift or diverge)."""
-    res, m = _run(spread_chain(n, n), "gic", 10.0)
-    assert res.status == "ok" and m["e_ss_p"] <= 1e-3
+def test_gic_posture_term_holds_the_self_motion():
+    """Off (k_n = 0), a 2 s run's self-motion drifts further from the reference's joint path
+    than with the default k_n (measured: 0.022 vs 1.3e-4 rad)."""
+    robot = spread_chain(7, 7)
+    ref = default_reference(robot)
+    drift = {}
+    for k_n in (None, 0.0):
+        c = make_controller("gic", robot, **({} if k_n is None else {"k_n": k_n}))
+        res = simulate(c, ref, duration=2.0, plant="native", progress=False)
+        drift[k_n] = np.abs(res.q - res.q_desired).max()
+    assert drift[None] < 0.5 * drift[0.0]
 
 
 def test_effort_limits_saturate_by_default_and_can_be_switched_off():

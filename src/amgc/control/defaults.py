@@ -14,8 +14,8 @@ its own inertia, reach and control period:
 - joint-space laws (CTC, Slotine-Li, Lee-Kwon-Park): ``k_p = lam^2``, ``k_d = 2 lam`` (CTC),
   ``Lambda = lam`` and a scalar ``K_v = k 1_6`` with ``k`` chosen so that the fastest mode of
   ``M(q_home)^-1 sum_i J_i^T K_v J_i`` is ``kappa``;
-- task-space GIC: ``K_d = 2 kappa A^+``, ``K_p = lam kappa A_vv^+``, ``K_R = lam kappa A_ww^+ / 2``
-  (small-angle stiffness ``lam kappa A_ww^+``) with ``A = J M^-1 J^T`` at home, so ``A^+`` is
+- task-space GIC: ``K_d = 2 kappa A^+``, ``K_p = lam kappa A_vv^+`` and ``K_R`` whose
+  small-angle stiffness ``tr(K_R) 1 - K_R`` is ``lam kappa A_ww^+`` (:func:`rotational_gain`) with ``A = J M^-1 J^T`` at home, so ``A^+`` is
   the tip's operational inertia and ``A_vv^+``, ``A_ww^+`` the inertias of a pure translation /
   rotation (regularised to be positive definite);
 - adaptation gains: ``gamma`` has units of energy, so it is the paper's value scaled by the
@@ -101,29 +101,89 @@ def _joint_space_kv(robot: Robot, kappa: float) -> float:
     return kappa / fastest
 
 
-def _spd_inverse(A: np.ndarray, floor: bool = False) -> np.ndarray:
-    """``A^+`` of a symmetric PSD ``A``; where ``A`` is rank deficient (arms with fewer than 6
-    joints; or always with ``floor``) plus 1e-3 of its mean eigenvalue, so that it is positive
-    definite (the term also acts on the directions the task cannot see)."""
-    X = np.linalg.pinv(A, rcond=1e-10, hermitian=True)
-    X = 0.5 * (X + X.T)
-    w = np.linalg.eigvalsh(X)
-    if not floor and w.min() > 1e-12 * max(float(w.max()), 1e-300):
-        return X
-    return X + (1e-3 * max(float(w.mean()), 1e-12) - min(float(w.min()), 0.0)) * np.eye(len(X))
+def _spd_inverse(A: np.ndarray) -> np.ndarray:
+    """``A^+`` (k, k) of a symmetric PSD ``A`` made positive definite: on the directions ``A``
+    does not reach (eigenvalues below ``1e-10`` of the largest: the tip motions an arm with
+    fewer than 6 joints cannot make) it is ``1e-3`` of its smallest eigenvalue on the others.
+    The added gain acts only where the arm cannot move at home, and is small next to every gain
+    it has there, so it cannot leak a large gain into other joints as the arm moves."""
+    w, U = np.linalg.eigh(0.5 * (A + A.T))
+    reached = w > 1e-10 * max(float(w.max()), 1e-300)
+    inv = np.zeros_like(w)
+    inv[reached] = 1.0 / w[reached]
+    inv[~reached] = 1e-3 * inv[reached].min()
+    return (U * inv) @ U.T
+
+
+#: Configurations of the default reference (one period) over which GIC's mobility is averaged.
+GIC_SAMPLES = 21
+
+
+def _reference_samples(robot: Robot) -> list[np.ndarray]:
+    """``GIC_SAMPLES`` joint configurations (n,) of the robot's default reference over one
+    period (the home alone if that reference cannot be made)."""
+    from amgc.errors import WorkspaceError
+    from amgc.sim.references import default_reference, default_reference_name
+
+    try:  # a coarse ODE grid is enough for an average
+        coarse = {"ode_step": 0.02} if default_reference_name(robot).endswith("circle") else {}
+        ref = default_reference(robot, **coarse)
+        ts = np.linspace(0.0, float(getattr(ref, "period", 10.0)), GIC_SAMPLES)
+        return [np.asarray(ref.joint(t)[0], dtype=float) for t in ts]
+    except WorkspaceError:
+        return [_home(robot)]
 
 
 def _operational_inertias(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """At home, with ``A = J M^-1 J^T`` (tip body Jacobian, ``(omega, v)`` order): the tip's
-    operational inertia ``A^+`` (6, 6) and the inverses of the angular and linear blocks,
-    ``A_ww^+``, ``A_vv^+`` (3, 3) (the inertia felt by a pure rotation / translation with the
-    other free: ``J_v^T A_vv^-1 J_v <= M``, so a stiffness on each block stays within ``M``)."""
-    q = _home(robot)
-    J = robot.body_jacobian(q)
-    A = J @ np.linalg.solve(robot.mass_matrix(q), J.T)
-    A = 0.5 * (A + A.T)
-    deficient = robot.dof < 6  # the task has directions the arm cannot move in
-    return _spd_inverse(A), _spd_inverse(A[:3, :3], deficient), _spd_inverse(A[3:, 3:], deficient)
+    """GIC's inertia scales from the tip mobility ``A(q) = J M^-1 J^T`` (tip body Jacobian,
+    ``(omega, v)`` order) averaged over the default reference, ``Abar`` (the harmonic mean of
+    the operational inertias ``A(q)^+``): ``Abar^+`` (6, 6) and the inverses of its angular and
+    linear blocks ``Abar_ww^+``, ``Abar_vv^+`` (3, 3), the inertias felt by a pure rotation /
+    translation with the other free (``J_v^T A_vv^-1 J_v <= M``).
+
+    Why the average: a constant task-space gain shaped by ``A(q_home)^+`` alone gives heavy
+    links' directions gains that, as ``J`` turns along the path, land on light joints (on a
+    chain of 500 kg and 50 g links, 300 times the intended damping bandwidth half a circle
+    later, beyond the discrete bound ``2/dt``). Since every ``A(q_k) <= N Abar``, the averaged
+    gain is within ``N`` (in practice 2 to 10) of the intended one at every sample, and
+    equal to it on a path of constant mobility."""
+    As = []
+    for q in _reference_samples(robot):
+        J = robot.body_jacobian(q)
+        A = J @ np.linalg.solve(robot.mass_matrix(q), J.T)
+        As.append(0.5 * (A + A.T))
+    A = np.mean(As, axis=0)
+    return _spd_inverse(A), _spd_inverse(A[:3, :3]), _spd_inverse(A[3:, 3:])
+
+
+#: Smallest eigenvalue of GIC's ``K_R`` relative to the smallest rotational stiffness asked for.
+_KR_FLOOR = 1e-3
+
+
+def rotational_gain(S: np.ndarray) -> np.ndarray:
+    """GIC's ``K_R`` (3, 3) SPD whose small-angle rotational stiffness is ``S`` (3, 3) SPD, or
+    below it where ``S`` cannot be met.
+
+    The potential ``tr(K_R (1 - R_d^T R))`` of [SPRCH] has, at ``R = R_d exp(theta^)``, the
+    Hessian ``tr(K_R) 1 - K_R`` (not ``2 K_R``, unless ``K_R`` is isotropic): the stiffness about
+    an eigenvector of ``K_R`` is the sum of the *other two* eigenvalues. So
+    ``K_R = tr(S)/2 1 - S`` (same eigenvectors), which is positive definite only when every
+    eigenvalue of ``S`` is below the sum of the other two. Where it is not (a rotation the arm
+    can hardly make has a huge operational inertia, e.g. arms with fewer than 6 joints), the
+    largest eigenvalue is lowered to ``s_1 + s_2 - 2 eps`` (``eps = _KR_FLOOR s_1``): the
+    stiffness is then ``S`` in the two other directions and below ``S`` in that one."""
+    w, U = np.linalg.eigh(0.5 * (S + S.T))
+    eps = _KR_FLOOR * w[0]
+    w = w.copy()
+    w[2] = min(w[2], w[0] + w[1] - 2.0 * eps)
+    k = 0.5 * np.sum(w) - w
+    return (U * k) @ U.T
+
+
+def rotational_stiffness(K_R: np.ndarray) -> np.ndarray:
+    """Small-angle stiffness ``tr(K_R) 1 - K_R`` (3, 3) [N m/rad] of GIC's rotational gain
+    ``K_R`` (3, 3): the Hessian of ``tr(K_R (1 - R_d^T R))`` at ``R = R_d``."""
+    return np.trace(K_R) * np.eye(3) - K_R
 
 
 def _regressor_scale(robot: Robot) -> float:
@@ -145,7 +205,7 @@ def paper_gains(controller: str) -> dict[str, Any]:
     benchmark defaults of docs/BENCHMARK.md §4)."""
     from amgc.control.adaptive_baselines import NaturalAdaptiveController, SlotineLiController
     from amgc.control.amgc import PAPER_GAMMA_ADAPT, PAPER_SIGMA
-    from amgc.control.gic import DEFAULT_KD, DEFAULT_KP, DEFAULT_KR
+    from amgc.control.gic import DEFAULT_KD, DEFAULT_KN, DEFAULT_KP, DEFAULT_KR
     from amgc.control.mgc import PAPER_GAMMA, PAPER_KV
     from amgc.control.vdc import DEFAULT_KV, DEFAULT_LAMBDA
 
@@ -153,7 +213,7 @@ def paper_gains(controller: str) -> dict[str, Any]:
         "mgc": {"Gamma": PAPER_GAMMA, "Kv": PAPER_KV, "k_a": 0.0},
         "amgc": {"Gamma": PAPER_GAMMA, "Kv": PAPER_KV, "k_a": 0.0, "gamma": PAPER_GAMMA_ADAPT, "sigma": PAPER_SIGMA},
         "vdc": {"lam": DEFAULT_LAMBDA, "Kv": DEFAULT_KV, "k_a": 0.0},
-        "gic": {"K_p": DEFAULT_KP, "K_R": DEFAULT_KR, "K_d": DEFAULT_KD},
+        "gic": {"K_p": DEFAULT_KP, "K_R": DEFAULT_KR, "K_d": DEFAULT_KD, "k_n": DEFAULT_KN},
         "ctc": {"kp": 9.0, "kd": 6.0},
         "slotine-li": {"Lambda": 5.0, "Kv": 2000.0, "gamma": SlotineLiController.DEFAULT_GAMMA},
         "lee-natural": {"Lambda": 5.0, "Kv": 2000.0, "gamma": NaturalAdaptiveController.DEFAULT_GAMMA},
@@ -180,7 +240,8 @@ def scaled_gains(controller: str, robot: Robot, dt: float = DEFAULT_DT) -> dict[
         return {"kp": lam * lam, "kd": 2.0 * lam}
     if controller == "gic":
         Lx, Lw, Lv = _operational_inertias(robot)
-        return {"K_p": lam * kappa * Lv, "K_R": 0.5 * lam * kappa * Lw, "K_d": 2.0 * kappa * Lx}
+        return {"K_p": lam * kappa * Lv, "K_R": rotational_gain(lam * kappa * Lw), "K_d": 2.0 * kappa * Lx,
+                "k_n": lam}
     if controller in ("slotine-li", "lee-natural"):
         from amgc.control.adaptive_baselines import NaturalAdaptiveController
 
@@ -219,7 +280,7 @@ def fill_defaults(controller: str, robot: Robot, given: dict[str, Any], dt: floa
 #: The gains each controller gets a default for (the keys of :func:`default_gains`).
 _KEYS = {
     "mgc": ("Gamma", "Kv", "k_a"), "amgc": ("Gamma", "Kv", "k_a", "gamma", "sigma"),
-    "vdc": ("lam", "Kv", "k_a"), "gic": ("K_p", "K_R", "K_d"), "ctc": ("kp", "kd"),
+    "vdc": ("lam", "Kv", "k_a"), "gic": ("K_p", "K_R", "K_d", "k_n"), "ctc": ("kp", "kd"),
     "slotine-li": ("Lambda", "Kv", "gamma"), "lee-natural": ("Lambda", "Kv", "gamma"),
 }
 
@@ -254,6 +315,8 @@ __all__ = [
     "default_gains",
     "fill_defaults",
     "paper_gains",
+    "rotational_gain",
+    "rotational_stiffness",
     "scaled_gains",
 ]
 

@@ -125,6 +125,9 @@ DEFAULT_KP = 2.0e4
 DEFAULT_KR = 1.0e4
 #: Default damping ``K_d = diag(d_R 1_3, d_p 1_3)``: angular [N m s], linear [N s].
 DEFAULT_KD = (1.0e4, 1.0e4, 1.0e4, 2.0e4, 2.0e4, 2.0e4)
+#: Default null-space posture bandwidth ``k_n`` [1/s] (used only by arms with more than 6 joints;
+#: robot-scaled defaults give ``lam``, docs/GAINS.md).
+DEFAULT_KN = 0.0
 
 
 def Ad_dot(Ad_g: np.ndarray, V_d: np.ndarray, V_b: np.ndarray) -> np.ndarray:
@@ -155,6 +158,14 @@ class GeometricImpedanceController(CompiledStep, Controller):
     K_R : rotational stiffness, scalar, (3,) or (3, 3) SPD [N m] (default ``1e4 1_3``)
     K_d : twist-error damping, scalar, (6,) or (6, 6) SPD in ``(omega, v)`` order
         [N m s | N s] (default ``diag(1e4, 1e4, 1e4, 2e4, 2e4, 2e4)``)
+    k_n : null-space posture bandwidth [1/s] >= 0, arms with more than 6 joints only (not in
+        [SPRCH], whose law leaves the self-motion undamped): the term (G7)
+        ``tau_N = M N (ddtheta_d + 2 k_n (dtheta_d - dtheta) + k_n^2 (theta_d - theta))`` with
+        ``N = 1 - J^-1 J_b`` the dynamically consistent null-space projector, so that
+        ``J_b M^-1 tau_N = 0`` (the tip does not feel it) and the self-motion follows the
+        reference's joint trajectory, critically damped at ``k_n``. ``0`` switches it off.
+        Robot-scaled default ``lam`` (docs/GAINS.md). With it on, the controller runs the
+        compiled SPRCH kernel plus (G7) in numpy and is not offered to the compiled loop.
 
     Diagnostics: ``position_error`` (1,) ``|p - p_d|`` [m], ``rotation_error`` (1,) the angle
     of ``R_d^T R`` [rad], ``twist_error_norm`` (1,) ``|e_V|`` (mixed units).
@@ -168,13 +179,17 @@ class GeometricImpedanceController(CompiledStep, Controller):
         Gain("K_p", "matrix3", "spd", default=DEFAULT_KP, doc="translational stiffness [N/m]"),
         Gain("K_R", "matrix3", "spd", default=DEFAULT_KR, doc="rotational stiffness [N m]"),
         Gain("K_d", "matrix6", "spd", default=DEFAULT_KD, doc="twist-error damping [N m s | N s]"),
+        Gain("k_n", "scalar", "nonnegative", default=DEFAULT_KN,
+             doc="null-space posture bandwidth [1/s] (more than 6 joints)"),
     )
     GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
-    def __init__(self, robot: Robot, K_p=None, K_R=None, K_d=None):
-        g = self.GAINS.resolve(robot, K_p=K_p, K_R=K_R, K_d=K_d)
+    def __init__(self, robot: Robot, K_p=None, K_R=None, K_d=None, k_n=None):
+        g = self.GAINS.resolve(robot, K_p=K_p, K_R=K_R, K_d=K_d, k_n=k_n)
         super().__init__(robot)
         self.K_p, self.K_R, self.K_d = g["K_p"], g["K_R"], g["K_d"]
+        self.k_n = float(g["k_n"])
+        self._posture_data = robot.create_data()
         self.pin_model = to_pinocchio(robot)
         self.pin_data = self.pin_model.createData()
         self._tip = self.pin_model.getFrameId("tip")
@@ -192,7 +207,29 @@ class GeometricImpedanceController(CompiledStep, Controller):
         from amgc.compiled import load
 
         kernels = load("benchmarks")
-        return None if kernels is None else kernels.bind_gic(self)
+        if kernels is None:
+            return None
+        fast = kernels.bind_gic(self)
+        fast.reference = self._sprch_reference  # a refused tick: the kernel's law, (G7) added by step
+        return fast
+
+    @property
+    def posture_active(self) -> bool:
+        """Whether the null-space posture term (G7) acts: more than 6 joints and ``k_n > 0``."""
+        return self.robot.dof > 6 and self.k_n > 0.0
+
+    def posture_torque(self, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
+        """The null-space posture torque (G7) (n,) [N m]: ``M N a`` with
+        ``a = ddtheta_d + 2 k_n (dtheta_d - dtheta) + k_n^2 (theta_d - theta)`` and
+        ``N = 1 - J^-1 J_b`` (``J^-1`` the dynamically consistent inverse of the tip body
+        Jacobian), so that ``J_b M^-1 tau_N = 0``."""
+        data = self._posture_data
+        J = self.robot.body_jacobian(q, data)
+        M = self.robot.mass_matrix(q, data).copy()
+        k = self.k_n
+        a = np.asarray(ddq_d, float) + 2.0 * k * (np.asarray(dq_d, float) - dq) + k * k * (np.asarray(q_d, float) - q)
+        Na = a - self.consistent_inverse(J, M) @ (J @ a)
+        return M @ Na
 
     # ------------------------------------------------------------------ model terms
     def _actual_terms(self, q: np.ndarray, dq: np.ndarray):
@@ -238,8 +275,29 @@ class GeometricImpedanceController(CompiledStep, Controller):
     #: This class's compiled kernel computes its ``step_reference`` (control.base.CompiledTick).
     compiled_tick = CompiledStep.compiled_tick
 
+    def compiled_tick(self):
+        """The compiled kernel's tick, unless the posture term (G7) acts (the kernel computes
+        [SPRCH]'s law only): then ``None`` and the closed loop runs :meth:`step`."""
+        return None if self.posture_active else CompiledStep.compiled_tick(self)
+
+    def step(self, t, q, dq, q_d, dq_d, ddq_d):
+        """One tick: eqs. (G1)-(G6) by the compiled kernel (or the reference when the JIT is
+        off), plus the posture term (G7) on arms with more than 6 joints."""
+        if not self.posture_active or self._fast is None:
+            return CompiledStep.step(self, t, q, dq, q_d, dq_d, ddq_d)
+        tau = self._checked_step(self._fast.step, t, q, dq, q_d, dq_d, ddq_d)
+        tau += self.posture_torque(np.asarray(q, float), np.asarray(dq, float), q_d, dq_d, ddq_d)
+        return tau
+
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` with Pinocchio's joint-space terms and numpy (the reference path)."""
+        tau = self._sprch_reference(t, q, dq, q_d, dq_d, ddq_d)
+        if self.posture_active:
+            tau += self.posture_torque(np.asarray(q, float), np.asarray(dq, float), q_d, dq_d, ddq_d)
+        return tau
+
+    def _sprch_reference(self, t, q, dq, q_d, dq_d, ddq_d):
+        """Eqs. (G1)-(G6) of [SPRCH] (no posture term), Pinocchio and numpy."""
         n = self.robot.dof
         q = as_array("q", q, (n,))
         dq = as_array("dq", dq, (n,))
@@ -262,4 +320,4 @@ class GeometricImpedanceController(CompiledStep, Controller):
         return self.tau
 
     def gains(self) -> dict:
-        return {"K_p": self.K_p.tolist(), "K_R": self.K_R.tolist(), "K_d": self.K_d.tolist()}
+        return {"K_p": self.K_p.tolist(), "K_R": self.K_R.tolist(), "K_d": self.K_d.tolist(), "k_n": self.k_n}
