@@ -272,10 +272,7 @@ class GeometricImpedanceController(CompiledStep, Controller):
         return Lit @ np.linalg.pinv(J @ Lit)
 
     # ------------------------------------------------------------------ control law
-    #: This class's compiled kernel computes its ``step_reference`` (control.base.CompiledTick).
-    compiled_tick = CompiledStep.compiled_tick
-
-    def compiled_tick(self):
+    def compiled_tick(self):  # this class's kernel computes its step (control.base.CompiledTick)
         """The compiled kernel's tick, unless the posture term (G7) acts (the kernel computes
         [SPRCH]'s law only): then ``None`` and the closed loop runs :meth:`step`."""
         return None if self.posture_active else CompiledStep.compiled_tick(self)
