@@ -123,8 +123,9 @@ _KA = _KZ + 36      # P[i, _KA] = k_a,i
 _XX = _KA + 1       # P[i, _XX] = xi_i^T xi_i
 _L0 = _XX + 1       # P[i, _L0 + 4 r + c] = L0_i[r, c]
 _LT = _L0 + 16      # P[i, _LT + 4 r + c] = L_i[r, c] (true pseudo-inertia, diagnostics)
+_TLIM = _LT + 16    # P[i, _TLIM] = effort limit of joint i for AMGC's anti-windup (#11); 0: none
 #: Number of columns of ``P``.
-NP = _LT + 16
+NP = _TLIM + 1
 # row n (after fast.pack_constants' tip pose, A0 and zeros):
 _GAMMA = _NCOL      # P[n, _GAMMA] = gamma
 _SIGMA = _NCOL + 1  # P[n, _SIGMA] = sigma [1/s]
@@ -209,7 +210,7 @@ def layout(n: int) -> dict[str, dict]:
     base = n * _BODY_WIDTH
     S.update({name: (base + _T[name], (4, 4) if w == 16 else (w,)) for name, w in TAIL_BLOCKS})
     P = {"Gamma": (_GAM, (6,)), "Kv": (_KV, (6, 6)), "Kz": (_KZ, (6, 6)), "k_a": (_KA, ()),
-         "L0": (_L0, (4, 4)), "L_true": (_LT, (4, 4))}
+         "L0": (_L0, (4, 4)), "L_true": (_LT, (4, 4)), "effort_limit": (_TLIM, ())}
     row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE,
              "bound": _BOUND, "project": _PROJECT}
     return {"S": S, "P": P, "P_row_n": row_n}
@@ -940,6 +941,23 @@ def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
 
 
+@njit(**_helper)
+def _hold_if_saturated(P, S, n):
+    """#11, AMGC's anti-windup (``AMGC._saturation_gate``): ``True`` when a commanded torque
+    ``tau_i`` exceeds its effort limit ``P[i, _TLIM] > 0`` (0: no limit), i.e. the actuators
+    will not apply this tick's torque; the tick then keeps ``L_hat`` and fills the bound's
+    diagnostics as the reference does (margin of ``L_hat``, no projection)."""
+    for i in range(n):
+        lim = P[i, _TLIM]
+        if lim > 0.0 and abs(S[n * _TAU + i]) > lim:
+            for j in range(n):
+                S[n * _D_MARGIN + j] = _bound_margin_body(P, S, n, j)
+                S[n * _D_PROJ + j] = 0.0
+                S[n * _D_PACT + j] = 0.0
+            return True
+    return False
+
+
 @kernel(TICK)
 def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One AMGC tick (``AdaptiveModularGeometricController.step_reference``): the MGC tick with
@@ -958,6 +976,8 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
         breg += S[n * _D_BREG + i]
     if P[n, _HAS_TRUE] != 0.0:
         S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
+    if _hold_if_saturated(P, S, n):  # #11 anti-windup: hold the estimates on a saturated tick
+        return OK
     for i in range(n):
         if not _adapt_body(P, S, n, i):
             return ADAPT_FALLBACK

@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from amgc.control.amgc import adaptation_direction
+from amgc.control.anti_windup import SaturationGate
 from amgc.control.base import CompiledStep, Controller, ScalarGain
 from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet, scalar_validator
@@ -53,8 +54,15 @@ from amgc.lie.se3 import bracket
 from amgc.model.robot import Robot
 
 
-class _JointSpaceAdaptive(CompiledStep, Controller):
-    """Shared Slotine-Li structure; subclasses define the parameter update."""
+class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
+    """Shared Slotine-Li structure; subclasses define the parameter update.
+
+    While saturated (#11, :mod:`amgc.control.anti_windup`): with effort limits known
+    (:meth:`set_effort_limits`), ``saturation_adaptation="gate"`` (default) keeps ``L_hat`` on
+    every tick whose commanded torque exceeds a limit. The compiled kernel adapts inside the
+    tick, so the compiled ``step`` restores the estimates after such a tick, and the
+    controller is then not offered to the compiled closed loop (``compiled_tick`` is ``None``
+    while the gate can act: the run takes the Python loop, each tick still compiled)."""
 
     #: Default adaptation gain; the Euclidean law needs a very different scale (see subclasses).
     DEFAULT_GAMMA = 1e4
@@ -77,7 +85,8 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
     GAINS = robot_scaled(GAINS)  # #11: robot-scaled defaults (control/defaults.py)
 
     def __init__(self, robot: Robot, *, Lambda=None, Kv=None, gamma=None, sigma=None, dt=None,
-                 bound: float | None = None, plant_wrench_diagnostics: bool = False):
+                 bound: float | None = None, plant_wrench_diagnostics: bool = False,
+                 saturation_adaptation: str = "gate"):
         g = self.GAINS.resolve(robot, Lambda=Lambda, Kv=Kv, gamma=gamma, sigma=sigma, dt=dt, bound=bound,
                                plant_wrench_diagnostics=plant_wrench_diagnostics)
         super().__init__(robot)
@@ -102,6 +111,7 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
             from amgc.control.amgc import ADAPTIVE_SUMMARIES
 
             self.summaries = dict(ADAPTIVE_SUMMARIES)
+        self._init_saturation(saturation_adaptation)  # #11: anti-windup
         self._attach_fast()
 
     # ------------------------------------------------------------------ compiled path
@@ -137,8 +147,21 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
     def reset(self) -> None:
         self.L_hat[:] = self.L0
 
-    #: This class's compiled kernel computes its ``step_reference`` (control.base.CompiledTick).
-    compiled_tick = CompiledStep.compiled_tick
+    def compiled_tick(self):  # this class's kernel computes its step (control.base.CompiledTick)
+        """The kernel's tick, unless the saturation gate can act (the kernel adapts on every
+        tick; :meth:`step` then restores the estimates of a saturated tick)."""
+        return None if self.gates_saturation else CompiledStep.compiled_tick(self)
+
+    def step(self, t, q, dq, q_d, dq_d, ddq_d):
+        """One tick (compiled kernel, else :meth:`step_reference`); with the saturation gate
+        able to act, the estimates of a tick whose torque exceeds a limit are restored."""
+        if self._fast is None or not self.gates_saturation:
+            return CompiledStep.step(self, t, q, dq, q_d, dq_d, ddq_d)
+        before = self.L_hat.copy()
+        tau = CompiledStep.step(self, t, q, dq, q_d, dq_d, ddq_d)
+        if self._saturation_gate():
+            self.L_hat[:] = before
+        return tau
 
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in pure numpy (the reference path)."""
@@ -165,6 +188,11 @@ class _JointSpaceAdaptive(CompiledStep, Controller):
             self.tau[i] = robot.screws[i] @ F + robot.armature[i] * ddq_r[i]
         regressors.reverse()
         self._diagnose(q_d - q)
+        if self._saturation_gate():  # #11: hold the estimates on a saturated tick
+            if self.bound is not None:
+                self._diag["projection_distance"][:] = 0.0
+                self._diag["projection_active"][:] = 0.0
+            return self.tau
         for i in range(n):
             self._update(i, regressors[i], self.V_r[i] - data.V[i])
             if self.bound is not None:

@@ -45,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from amgc._validation import nonnegative_scalar
+from amgc.control.anti_windup import SaturationGate
 from amgc.control.base import ScalarGain
 from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, as_real, scalar_validator, show
@@ -97,7 +98,7 @@ def _robot_argument(name: str, value, robot) -> Robot:
     return value
 
 
-class AdaptiveModularGeometricController(ModularGeometricController):
+class AdaptiveModularGeometricController(SaturationGate, ModularGeometricController):
     """AMGC: MGC gains plus ``gamma`` (one for the whole manipulator), leakage ``sigma`` [1/s],
     nominal ``L0`` (default: the controller model's pseudo-inertias) and ``L_hat(0) = L0``;
     ``law`` (``"bounded"`` default, or ``"paper"``) and ``bound`` (``c > 1``, default 2).
@@ -113,6 +114,13 @@ class AdaptiveModularGeometricController(ModularGeometricController):
     (default) holds ``L_hat`` while in contact (the estimates learn in free motion only);
     ``"ignore"`` adapts as in free space (for comparison: the constrained motion error then
     drifts the estimates, see the tests).
+
+    While saturated (anti-windup, docs/ADAPTATION.md): once the actuators' effort limits are
+    known (:meth:`set_effort_limits`; :func:`amgc.sim.closed_loop.simulate` passes the limits
+    it saturates at), ``saturation_adaptation="gate"`` (default) holds ``L_hat`` on every tick
+    whose commanded torque exceeds a limit (the plant does not receive that torque, so the
+    tracking error of that tick says nothing about the inertia estimate); ``"ignore"``
+    adapts through saturation (the estimates then wind up).
     """
 
     name = "amgc"
@@ -158,6 +166,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
         plant_wrench_diagnostics: bool = True,
         contact_adaptation: str = "gate",
         contact_threshold: float = 0.0,
+        saturation_adaptation: str = "gate",
     ):
         if Kv is not None and Kv_per_inertia is not None:
             raise InputError("Kv_per_inertia: give Kv or Kv_per_inertia, not both")
@@ -173,6 +182,7 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             raise InputError(f"contact_adaptation: expected one of {list(CONTACT_ADAPTATION)}, got {contact_adaptation!r}")
         self.contact_adaptation = contact_adaptation
         self.contact_threshold = nonnegative_scalar("contact_threshold", contact_threshold)
+        self._init_saturation(saturation_adaptation)  # #11: anti-windup (control/anti_windup.py)
         self.gamma = gamma
         self.sigma = sigma
         self.dt = dt
@@ -361,13 +371,22 @@ class AdaptiveModularGeometricController(ModularGeometricController):
             return False
         return task.in_contact(self._actual.T_world_tip, self.contact_threshold)
 
+    # -- anti-windup (#11, control/anti_windup.py) -------------------------------------------
+    def _sync_effort_limit(self) -> None:
+        """The compiled kernel's copy in ``P`` (0: no limit, or anti-windup off)."""
+        if self.__dict__.get("_layout") is not None and "_effort_limit" in self.__dict__:
+            on = self._saturation_adaptation == "gate"
+            lim = self._effort_limit
+            c = self._layout["P"]["effort_limit"][0]
+            self._P[:self.robot.dof, c] = np.where(on & np.isfinite(lim), lim, 0.0)
+
     def _adapt(self, lean: bool = False) -> None:
         """One step of eq. ``M_adapt`` for every body module (in contact: see the class
         docstring's ``contact_adaptation``). ``lean``: the exponential step without the
         validation of every matrix (:func:`_lean_exp_step`), falling back to the validated one
         when the estimate is not numerically SPD."""
         st, act = self.state, self._actual
-        if self._contact_gate():
+        if self._contact_gate() or self._saturation_gate():
             return
         for i in range(self.robot.dof):
             s = st.V_r[i] - act.V[i]

@@ -225,6 +225,8 @@ def simulate(
         controller.attach_plant_model(plant.robot)
     if hasattr(controller, "dt"):  # discrete-time laws (adaptation) run at the control period
         controller.dt = dt
+    if hasattr(controller, "set_effort_limits"):  # #11: anti-windup of the adaptive laws
+        controller.set_effort_limits(limit)
     controller.reset()
     fast_run = None
     if compiled is None or compiled:
