@@ -103,7 +103,7 @@ def test_saturated_run_with_the_gate_stays_closer_to_the_truth(robot, ref):
         res = simulate(c, ref, duration=5.0, plant=NativePlant(plant_robot), q0=Q0, dq0=np.zeros(4),
                        torque_limit=limit, progress=False)
         out[mode] = res.status, res.metrics(), res.diagnostics["riemannian_distance"][-1]
-    (s_g, m_g, d_g), (s_i, m_i, d_i) = out["gate"], out["ignore"]
+    (s_g, m_g, d_g), (_, m_i, d_i) = out["gate"], out["ignore"]
     assert s_g == "ok" and m_g["saturated_fraction"] < 0.5 * m_i["saturated_fraction"]
     assert m_g["e_ss_p"] < 0.1 * m_i["e_ss_p"]
     assert d_g.sum() < d_i.sum()
