@@ -136,7 +136,9 @@ def simulate(
     effort_limits : when ``torque_limit`` is not given, saturate at the plant robot's joint
         effort limits (``JointModule.effort_limit``, from the URDF/MJCF) where they are finite
         (default); ``False`` applies the controller's torques unsaturated. The fraction of ticks
-        with a saturated joint is the metric ``saturated_fraction``
+        with a saturated joint is the metric ``saturated_fraction``. A controller with
+        ``set_effort_limits`` (the adaptive ones) is told the limits of the run: their
+        adaptation holds on saturated ticks (anti-windup, docs/ADAPTATION.md)
     damping : joint viscous damping of the plant [N m s/rad]
     velocity_bound : a joint speed above this [rad/s or m/s] counts as divergence (> 0; ``inf``
         disables the bound; NaN is refused)
