@@ -7,6 +7,7 @@ import pytest
 
 import amgc
 from amgc.errors import InputError
+from amgc.lie.so3 import log_so3
 from amgc.model.home import conditioning, default_home, search_box
 from amgc.sim.references import (
     PositionCircleReference,
@@ -78,3 +79,24 @@ def test_singularity_error_suggests_home():
     robot = amgc.robots.load("ur5")
     with pytest.raises(InputError, match="--home"):
         make_reference("pose-circle", robot, q_home=np.zeros(6)).validate([0.0, 1.0])
+
+
+def _orientation_stats(ref):
+    s = ref.sample(np.linspace(0.0, 10.0, 201))
+    R0 = s.T_tip[0, :3, :3]
+    angle = [np.linalg.norm(log_so3(R0.T @ T[:3, :3])) for T in s.T_tip]
+    tool_pitch = np.arccos(np.clip(s.T_tip[:, 2, 2], -1.0, 1.0))  # tool (z) axis to the vertical
+    return np.degrees(max(angle)), np.degrees(np.ptp(tool_pitch))
+
+
+def test_position_circle_holds_the_orientation_the_arm_can_hold():
+    """SO-101 (5 joints: pan, three parallel pitch joints, roll): with the orientation task
+    (default) the tool's pitch stays within 5 deg over the circle and the whole orientation
+    error is a third of the free one (measured: pitch range 3.7 vs 51 deg, largest error 16.8
+    vs 56 deg; the rest is the yaw the pan must make)."""
+    robot = amgc.robots.load("so101")
+    q_home = default_home(robot)
+    held = _orientation_stats(PositionCircleReference(robot, q_home=q_home))
+    free = _orientation_stats(PositionCircleReference(robot, q_home=q_home, orientation_gain=0.0, check_limits=False))
+    assert held[1] < 5.0 < 20.0 < free[1]
+    assert held[0] < 0.4 * free[0]

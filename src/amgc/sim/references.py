@@ -651,6 +651,12 @@ class _RhsTerms:
     p_t: np.ndarray  # (N, 3)
 
 
+#: Damping ``delta`` [rad/rad] of the orientation task's pseudo-inverse ``B^+`` in
+#: :class:`PositionCircleReference` (rotations the free joints can make only with
+#: ``sigma(B) << delta`` are not asked for).
+_ORIENTATION_DAMPING = 0.1
+
+
 class PoseCircleReference(Reference):
     """A tip circle through the home pose, orientation held (``name = "pose-circle"``).
 
@@ -927,32 +933,64 @@ class _PositionTerms:
     dp_d: np.ndarray  # (N, 3)
     ddp_d: np.ndarray  # (N, 3)
     y: np.ndarray  # (N, 3) dp_d + K_e e
-    z: np.ndarray  # (N, n) k_n (q_home - theta)
+    z: np.ndarray  # (N, n) k_n (q_home - theta) - (k_o/2) B^+ v
     dq: np.ndarray  # (N, n)
     R_t: np.ndarray  # (N, 3, 3)
     p_t: np.ndarray  # (N, 3)
+    A: np.ndarray  # (N, 3, 3) R_home^T R_t
+    v: np.ndarray  # (N, 3) vee(A - A^T)
+    Jwinv: np.ndarray  # (N, n, 3) damped pseudo-inverse of B = J_w (1 - J_p^+ J_p)
+    Mw: np.ndarray  # (N, 3, 3) (B B^T + delta^2 1)^-1
+
+
+#: Damping ``delta`` [rad/rad] of the orientation task's pseudo-inverse ``B^+`` in
+#: :class:`PositionCircleReference` (rotations the free joints can make only with
+#: ``sigma(B) << delta`` are not asked for).
+_ORIENTATION_DAMPING = 0.1
 
 
 class PositionCircleReference(PoseCircleReference):
     """The tip *position* on the circle of :class:`PoseCircleReference`, for arms that cannot
-    hold a full pose (``name = "position-circle"``, 3 or more joints).
+    hold a full pose (``name = "position-circle"``, 3 or more joints); the home orientation
+    held as far as the joints left over by the position allow.
 
-    Joint trajectory: the closed-loop differential IK ODE on the world tip position
+    Joint trajectory: the closed-loop differential IK ODE on the world tip position, with the
+    orientation as a secondary task in the null space of the position (gradient projection)::
 
-        ``dtheta = J_p^+ (dp_d + K_e (p_d - p)) + (I - J_p^+ J_p) k_n (q_home - theta)``,
+        dtheta = J_p^+ (dp_d + K_e (p_d - p)) + (I - J_p^+ J_p) z,
+        z = -(k_o/2) B^+ vee(A - A^T) + k_n (q_home - theta),   A = R_home^T R(theta),
 
     ``J_p = R_tip J_v`` (3, n) the world linear-velocity Jacobian, ``J_p^+`` its damped
-    pseudo-inverse; the position error obeys ``de/dt = -K_e e`` (exact tracking from
-    ``q_home``). The orientation is not a task: it is left free, and the redundant joints
-    (if any) are pulled toward ``q_home``, which keeps it near the home orientation.
+    pseudo-inverse, ``J_w`` (3, n) the tip body angular-velocity Jacobian, ``B = J_w (1 - J_p^+
+    J_p)`` the rotations the joints left free by the position can make and ``B^+`` its
+    pseudo-inverse damped by ``delta = 0.1`` (task priority [Siciliano §3.7]). The position
+    error obeys ``de/dt = -K_e e`` (exact tracking from ``q_home``);
+    ``vee(A - A^T)/2 = sin(angle) axis`` is the orientation error, so the
+    joints the position does not use (``n - 3`` of them) reduce it at rate ``k_o``
+    (``orientation_gain``, default 10/s): the components of the home orientation the arm can
+    hold while its tip runs the circle are held, the others are left free. On a 5-joint arm
+    such as SO-101 (pan, three parallel pitch joints, a roll) that is the tool's pitch and its
+    roll about the tool axis; the yaw follows the pan that the circle needs. A 3-joint arm has
+    no joint left: its orientation is free. ``k_n`` (``nullspace_gain``; default 0 when
+    ``k_o > 0``, else 1/s) pulls the remaining null-space motion toward ``q_home``.
     ``ddtheta^d`` is the exact derivative along the solution (``dJ_p = R (w^ J_v + dJ_v)``,
-    ``w = J_w dtheta``). Same parameters and checks as :class:`PoseCircleReference` (the
-    singularity check on ``sigma_min(J_p)`` [m], the tolerance on ``|p_d - p|`` [m]).
+    ``w = J_w dtheta``, ``d/dt vee(A - A^T) = (tr(A) 1 - A^T) w``). Same parameters and checks
+    as :class:`PoseCircleReference` (the singularity check on ``sigma_min(J_p)`` [m], the
+    tolerance on ``|p_d - p|`` [m]), plus ``orientation_gain`` ``k_o`` [1/s] >= 0 (0: the
+    orientation is not a task, the redundant joints are pulled toward ``q_home`` only).
     """
 
     name: ClassVar[str] = "position-circle"
     _min_dof: ClassVar[int] = 3
     _task: ClassVar[str] = "moves the tip position"
+
+    def __init__(self, robot: Robot, q_home: Sequence[float], radius: float = 0.1, period: float = 10.0,
+                 normal: Sequence[float] = (0.0, 0.0, 1.0), *, orientation_gain: float = 10.0,
+                 nullspace_gain: float | None = None, **kwargs: Any):
+        self.orientation_gain = nonnegative_scalar("orientation_gain", orientation_gain)
+        if nullspace_gain is None:
+            nullspace_gain = 0.0 if self.orientation_gain > 0.0 else 1.0
+        super().__init__(robot, q_home, radius, period, normal, nullspace_gain=nullspace_gain, **kwargs)
 
     def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _PositionTerms:
         mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
@@ -964,9 +1002,15 @@ class PositionCircleReference(PoseCircleReference):
         y = dp_d + self.pose_gain * e
         Minv = np.linalg.inv(Jp @ Jp.transpose(0, 2, 1) + (self.damping**2) * np.eye(3))
         Jpinv = Jp.transpose(0, 2, 1) @ Minv
-        z = self.nullspace_gain * (self.q_home - Q)
+        A = np.einsum("ji,njk->nik", self.T_home[:3, :3], R_t)  # R_home^T R
+        v = np.stack([A[:, 2, 1] - A[:, 1, 2], A[:, 0, 2] - A[:, 2, 0], A[:, 1, 0] - A[:, 0, 1]], axis=1)
+        # the orientation Jacobian restricted to the position's null space, B = J_w N
+        B = J[:, :3] @ (np.eye(J.shape[2]) - Jpinv @ Jp)
+        Mw = np.linalg.inv(B @ B.transpose(0, 2, 1) + _ORIENTATION_DAMPING**2 * np.eye(3))
+        Jwinv = B.transpose(0, 2, 1) @ Mw
+        z = self.nullspace_gain * (self.q_home - Q) - 0.5 * self.orientation_gain * mv(Jwinv, v)
         dq = mv(Jpinv, y) + z - mv(Jpinv, mv(Jp, z))
-        return _PositionTerms(J, Jp, Jpinv, Minv, e, dp_d, ddp_d, y, z, dq, R_t, p_t)
+        return _PositionTerms(J, Jp, Jpinv, Minv, e, dp_d, ddp_d, y, z, dq, R_t, p_t, A, v, Jwinv, Mw)
 
     def _ddq(self, Q: np.ndarray, t: np.ndarray, r: _PositionTerms) -> np.ndarray:
         mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
@@ -981,7 +1025,16 @@ class PositionCircleReference(PoseCircleReference):
         dJpT = dJp.transpose(0, 2, 1)
         Md = dJp @ r.Jp.transpose(0, 2, 1) + r.Jp @ dJpT
         dJpinv = dJpT @ r.Minv - r.Jpinv @ Md @ r.Minv
-        z, dz = r.z, -self.nullspace_gain * dq
+        trA = np.einsum("nii->n", r.A)
+        dv = trA[:, None] * w - np.einsum("nki,nk->ni", r.A, w)  # (tr(A) 1 - A^T) w
+        Jw, dJw = r.J[:, :3], Jd[:, :3]
+        N = np.eye(Jw.shape[2]) - r.Jpinv @ r.Jp
+        B = Jw @ N
+        dB = dJw @ N - Jw @ (dJpinv @ r.Jp + r.Jpinv @ dJp)
+        dBT = dB.transpose(0, 2, 1)
+        dJwinv = dBT @ r.Mw - r.Jwinv @ (dB @ B.transpose(0, 2, 1) + B @ dBT) @ r.Mw
+        dz = -self.nullspace_gain * dq - 0.5 * self.orientation_gain * (mv(dJwinv, r.v) + mv(r.Jwinv, dv))
+        z = r.z
         d_null = dz - mv(dJpinv, mv(r.Jp, z)) - mv(r.Jpinv, mv(dJp, z)) - mv(r.Jpinv, mv(r.Jp, dz))
         return mv(dJpinv, r.y) + mv(r.Jpinv, dy) + d_null
 
