@@ -387,10 +387,47 @@ def _adaptive_lyapunov_figure(runs, title):
 
 
 # ------------------------------------------------------------------------------------ html
+# #11: every figure's caption is a sentence (the file stem stays the image's alt text)
+FIGURE_CAPTIONS = {
+    "pareto": "Pareto fronts of amgc tune: the lowest tracking errors each controller reaches at each "
+              "feedback-effort level, one panel per metric and reference.",
+    "Path_track": "Tip position and pitch angle ζ of each controller against the desired ones in S1 "
+                  "(nominal model, 1.37 m initial tip error).",
+    "circle": "The 3-D tip paths of each controller in S1, with tip frames drawn along them, next to the "
+              "desired circle.",
+    "animation": "Animation of the arm under MGC in S1, from the initial error to the tracked circle.",
+    "controller_snaps": "Snapshots of the arm under each controller in S1, from the start to the end of the "
+                        "run (denser early, while the initial error closes).",
+    "tracking_error": "Tip position and orientation errors of each controller over time in S1.",
+    "torques": "Joint torques of each controller in S1, in kN·m.",
+    "er_10m": "Tracking errors of AMGC, MGC, Slotine–Li and Lee–Kwon–Park in S2 with the plant's link "
+              "densities at −10 % of the controller's model.",
+    "er_10p": "Tracking errors of AMGC, MGC, Slotine–Li and Lee–Kwon–Park in S2 with the plant's link "
+              "densities at +10 % of the controller's model.",
+    "L_hat": "Frobenius norms of AMGC's pseudo-inertia estimates per body in the two S2 cases.",
+    "mgc_diagnostics": "MGC's per-module diagnostics in S1: log errors, twist errors, Lyapunov terms and "
+                       "virtual power flows per body, and the required-velocity residuals.",
+    "amgc_lyapunov": "AMGC's Lyapunov terms in S2: the tracking sum of V_i, the Bregman divergences of the "
+                     "estimates and their largest eigenvalue ratios.",
+    "s1_density_minus10": "Tracking errors of AMGC (bounded law) and MGC from S1's start with the plant's "
+                          "densities at −10 %.",
+    "s1_density_plus10": "Tracking errors of AMGC (bounded law) and MGC from S1's start with the plant's "
+                         "densities at +10 %.",
+    "amgc_bounds": "AMGC's margin to the bound B_c(L⁰) and its projection steps per body in the S1 ±10 % "
+                   "runs.",
+}
+
+
+def figure_caption(stem: str) -> str:
+    """The caption sentence of the report figure ``stem`` (:data:`FIGURE_CAPTIONS`)."""
+    return FIGURE_CAPTIONS.get(stem, f"Figure {stem.replace('_', ' ')} of this run.")
+
+
 def _img(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode()
     mime = "image/gif" if path.suffix == ".gif" else "image/png"
-    return f'<figure><img src="data:{mime};base64,{data}" alt="{path.stem}"><figcaption>{path.stem}</figcaption></figure>'
+    caption = html.escape(figure_caption(path.stem))
+    return f'<figure><img src="data:{mime};base64,{data}" alt="{path.stem}"><figcaption>{caption}</figcaption></figure>'
 
 
 def _discussion(doc: dict) -> str:
