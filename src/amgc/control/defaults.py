@@ -14,10 +14,12 @@ its own inertia, reach and control period:
 - joint-space laws (CTC, Slotine-Li, Lee-Kwon-Park): ``k_p = lam^2``, ``k_d = 2 lam`` (CTC),
   ``Lambda = lam`` and a scalar ``K_v = k 1_6`` with ``k`` chosen so that the fastest mode of
   ``M(q_home)^-1 sum_i J_i^T K_v J_i`` is ``kappa``;
-- task-space GIC: ``K_d = 2 kappa A^+``, ``K_p = lam kappa A_vv^+`` and ``K_R`` whose
-  small-angle stiffness ``tr(K_R) 1 - K_R`` is ``lam kappa A_ww^+`` (:func:`rotational_gain`) with ``A = J M^-1 J^T`` at home, so ``A^+`` is
-  the tip's operational inertia and ``A_vv^+``, ``A_ww^+`` the inertias of a pure translation /
-  rotation (regularised to be positive definite);
+- task-space GIC: ``K_d = 2 kappa Abar^+``, ``K_p = lam kappa Abar_vv^+`` and ``K_R`` whose
+  small-angle stiffness ``tr(K_R) 1 - K_R`` is ``lam kappa Abar_ww^+`` (:func:`rotational_gain`),
+  with ``Abar`` the tip mobility ``J M^-1 J^T`` averaged over the default reference (so
+  ``Abar^+`` is the harmonic mean of the tip's operational inertias, and ``Abar_vv^+``,
+  ``Abar_ww^+`` the inertias of a pure translation / rotation; made positive definite where the
+  arm cannot move); the null-space posture bandwidth ``k_n = lam`` (more than 6 joints);
 - adaptation gains: ``gamma`` has units of energy, so it is the paper's value scaled by the
   arm's potential-energy scale ``E = m g l`` relative to the 4R's (AMGC, Lee-Kwon-Park); the
   Euclidean Slotine-Li update couples with the velocity loop as an oscillator of frequency
