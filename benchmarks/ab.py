@@ -1,13 +1,15 @@
 """Before/after per-call timings of two source trees on the same machine in the same minutes.
 
-    python benchmarks/ab.py BEFORE_SRC AFTER_SRC [4r] [panda]
+    python benchmarks/ab.py BEFORE_SRC AFTER_SRC [4r] [panda] [s1]
 
 e.g. ``git archive 71bbadb src | tar -x -C /tmp/before`` then
 ``python benchmarks/ab.py /tmp/before/src src 4r panda``. Each tree runs in its own process
 (``PYTHONPATH=<tree>``), alternately, and reports the minimum over 60 batches of 200 calls
 (robust to a machine shared with other work) of what ``amgc bench`` times: ``pin.rnea``,
 ``Robot.inverse_dynamics``, ``Robot.forward_dynamics``, the MGC and AMGC steps and their bare
-kernels, each also as a ratio to ``pin.rnea`` of the same process.
+kernels, each also as a ratio to ``pin.rnea`` of the same process; ``s1``: S1 with MGC for 60 s
+on the native plant, the loop's and the end-to-end real-time factors (best of 3, as ``amgc bench``
+counts them).
 """
 
 from __future__ import annotations
@@ -27,7 +29,30 @@ def t(fn):
     fn()
     return min(timeit.repeat(fn, number=200, repeat=60)) / 200 * 1e6
 
+def s1():
+    import time
+    from amgc.experiments.scenarios import get_scenario
+    from amgc.sim.closed_loop import simulate
+    from amgc.sim.references import make_reference
+    robot = amgc.robots.heavy_duty_4r()
+    q0, dq0 = get_scenario("nominal").initial_state(make_reference("circle", robot))
+    simulate(make_controller("mgc", robot), make_reference("circle", robot), duration=0.05, q0=q0, dq0=dq0,
+             progress=False)
+    best = None
+    for _ in range(3):
+        ref = make_reference("circle", robot)  # a fresh reference: no cached samples
+        t0 = time.perf_counter()
+        res = simulate(make_controller("mgc", robot), ref, duration=60.0, q0=q0, dq0=dq0, progress=False)
+        wall = time.perf_counter() - t0
+        if best is None or wall < best[0]:
+            best = (wall, res.meta["wall_time_s"])
+    print(f"s1 loop rtf {60 / best[1]:.0f}, end to end rtf {60 / best[0]:.0f}"
+          f" (wall {best[0]:.2f} s, loop {best[1]:.2f} s; best of 3)", flush=True)
+
 for name in sys.argv[1:]:
+    if name == "s1":
+        s1()
+        continue
     robot = amgc.robots.heavy_duty_4r() if name == "4r" else _panda()
     rng = np.random.default_rng(0)
     n = robot.dof
