@@ -34,6 +34,7 @@ from amgc.control.force import ForceLoopController, ForceProfile, TipForceTask, 
 from amgc.errors import InputError, UnknownNameError
 from amgc.model.robot import Robot
 from amgc.sim.contact import ContactSurface, ForceTorqueSensor
+from amgc.sim.metrics import CONTACT_METRIC_KEYS
 from amgc.lie.batch import make_poses as _make_poses
 from amgc.sim.references import Benchmark4RTaskReference as _Benchmark4RTaskReference
 from amgc.sim.references import PoseCircleReference
@@ -166,7 +167,17 @@ class ContactSetup:
                 "t_ramp_end": self.force.t_end, "t_trace": self.path.t_trace, **self.path.as_dict()}
 
 
-def plate_press(robot: Robot | None = None, *, period: float = 60.0) -> ContactSetup:
+#: Phase times of both scenarios [s]: approach, force ramp; and each one's circle period.
+T_APPROACH, T_RAMP = 2.0, 2.0
+PERIODS = {"plate-press": 60.0, "table-press": 20.0}
+
+
+def scenario_duration(name: str) -> float:
+    """The full duration [s] of the contact scenario ``name`` (approach + ramp + circle)."""
+    return T_APPROACH + T_RAMP + PERIODS[name]
+
+
+def plate_press(robot: Robot | None = None, *, period: float = PERIODS["plate-press"]) -> ContactSetup:
     """The ``plate-press`` setup (module docstring) for the benchmark 4R (``robot`` default
     :func:`amgc.robots.heavy_duty_4r`; the controller's model)."""
     from amgc.model.robots import heavy_duty_4r
@@ -180,11 +191,11 @@ def plate_press(robot: Robot | None = None, *, period: float = 60.0) -> ContactS
     start = centre + R * u
     r = 0.05
     path = ContactPath(start=start, normal=n, u=u, w=w, radius=R, tip_radius=r, standoff=0.05,
-                       t_approach=2.0, t_ramp=2.0, period=period)
+                       t_approach=T_APPROACH, t_ramp=T_RAMP, period=period)
     surface = ContactSurface(point=start, normal=n, friction=0.3, tip_radius=r, stiffness=2e7,
                              damping=4e5, friction_velocity=1e-3, half_size=(1.5, 1.5), solreffriction=(1.0, 1.0))
     ref = PlatePressReference(robot, path)
-    return ContactSetup("plate-press", robot, surface, ref, path, ForceProfile(5000.0, 2.0, 2.0),
+    return ContactSetup("plate-press", robot, surface, ref, path, ForceProfile(5000.0, T_APPROACH, T_RAMP),
                         gains={"gic": {}, "ctc": {}}, force_gains={"k_f": 0.2, "k_i": 20.0})
 
 
@@ -207,7 +218,7 @@ def _table_home(robot: Robot, q_home) -> np.ndarray:
     return default_home(robot)
 
 
-def table_press(robot: Robot, q_home=None, *, period: float = 20.0) -> ContactSetup:
+def table_press(robot: Robot, q_home=None, *, period: float = PERIODS["table-press"]) -> ContactSetup:
     """The ``table-press`` setup (module docstring) for ``robot`` (>= 6 joints) at
     ``q_home`` (n,) [rad] (default: :data:`TABLE_HOMES` by robot name, else the default home)."""
     if robot is None:
@@ -223,12 +234,12 @@ def table_press(robot: Robot, q_home=None, *, period: float = 20.0) -> ContactSe
     r, standoff = 0.01, 0.05
     start = p_home - (standoff + r) * n
     path = ContactPath(start=start, normal=n, u=u, w=w, radius=0.05, tip_radius=r, standoff=standoff,
-                       t_approach=2.0, t_ramp=2.0, period=period)
+                       t_approach=T_APPROACH, t_ramp=T_RAMP, period=period)
     surface = ContactSurface(point=start, normal=n, friction=0.5, tip_radius=r, stiffness=2e4,
                              damping=4e2, friction_velocity=1e-3, half_size=(0.5, 0.5))
     ref = TablePressReference(robot, q_home, path)
     light = {"Gamma": (30.0,) * 6, "Kv_per_inertia": 100.0}
-    return ContactSetup("table-press", robot, surface, ref, path, ForceProfile(10.0, 2.0, 2.0),
+    return ContactSetup("table-press", robot, surface, ref, path, ForceProfile(10.0, T_APPROACH, T_RAMP),
                         gains={"mgc": light, "amgc": {**light, "gamma": 1.0, "sigma": 0.1},
                                "gic": {"K_p": 500.0, "K_R": 50.0, "K_d": (10.0, 10.0, 10.0, 50.0, 50.0, 50.0)},
                                "ctc": {"kp": 100.0, "kd": 20.0}},
@@ -280,28 +291,34 @@ def run_contact(name: str, controller: str = "mgc", *, robot: Robot | None = Non
                 density_scale: float = 1.0, duration: float | None = None, dt: float = 1e-3,
                 substeps: int = 1, gains: dict | None = None, mode: str | None = None,
                 force_gains: dict | None = None, sensor: ForceTorqueSensor | None = None,
-                q_home=None, setup: ContactSetup | None = None, progress: bool | None = False, **kwargs):
+                q_home=None, setup: ContactSetup | None = None, progress: bool | None = False,
+                plant_robot: Robot | None = None, plant_options: dict | None = None,
+                simulate_options: dict | None = None, **kwargs):
     """One contact run; returns the :class:`~amgc.sim.result.SimulationResult` (its
     ``metrics()`` include the contact metrics). ``density_scale`` scales the plant's link
-    densities (the controller keeps the nominal model); ``duration`` defaults to the
-    scenario's (shorter runs stop mid-way through the circle)."""
+    densities (the controller keeps the nominal model), or ``plant_robot`` is the plant's
+    model (e.g. a study's perturbed one); ``duration`` defaults to the scenario's (shorter
+    runs stop mid-way through the circle). ``plant_options`` go to
+    :func:`~amgc.sim.plants.make_plant` (e.g. friction), ``simulate_options`` to
+    :func:`~amgc.sim.closed_loop.simulate` (e.g. ``q0``, ``measurement``, ``torque_limit``),
+    ``kwargs`` to the controller."""
     from amgc.sim.closed_loop import simulate
     from amgc.sim.plants import make_plant
 
     if setup is None:
         setup = make_setup(name, robot, **({"q_home": q_home} if name == "table-press" else {}))
     ctrl = make_contact_controller(setup, controller, gains=gains, mode=mode, force_gains=force_gains, **kwargs)
-    plant_robot = setup.robot.with_density_scale(density_scale) if density_scale != 1.0 else setup.robot
-    p = make_plant(plant, plant_robot, dt=dt, substeps=substeps, contact=setup.surface)
+    if plant_robot is None:
+        plant_robot = setup.robot.with_density_scale(density_scale) if density_scale != 1.0 else setup.robot
+    p = make_plant(plant, plant_robot, dt=dt, substeps=substeps, contact=setup.surface, **(plant_options or {}))
     T = setup.duration if duration is None else float(duration)
     meta = {"scenario": setup.name, "density_scale": density_scale, "contact_task": setup.task_meta()}
     return simulate(ctrl, setup.reference, duration=T, plant=p, dt=dt, progress=progress,
-                    ft_sensor=sensor, meta=meta)
+                    ft_sensor=sensor, meta=meta, **(simulate_options or {}))
 
 
 # ------------------------------------------------------------------ the study of docs/CONTACT.md
-REPORT_KEYS = ("f_rms_err", "f_max", "contact_loss_fraction", "e_rms_p_tangential", "penetration_max")
-
+REPORT_KEYS = CONTACT_METRIC_KEYS
 
 def contact_study(name: str = "plate-press", controllers=("mgc", "amgc", "gic", "ctc"),
                   densities=(1.0, 0.9, 1.1), *, plant: str = "mujoco", robot: Robot | None = None,

@@ -253,41 +253,59 @@ def energy_balance(result, plant_robot) -> dict[str, float]:
             "residual": work - dE - env}
 
 
+def surface_axes(normal) -> tuple[np.ndarray, np.ndarray]:
+    """In-plane unit vectors ``(u, w)`` of a surface with unit ``normal`` (3,), as in
+    :attr:`ContactSurface.frame` (the figures' axes)."""
+    n = np.asarray(normal, dtype=float)
+    e = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = e - (e @ n) * n
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
 def plot_contact(result):
     """Three panels of a contact run: the normal force against the desired one, the tip's path
     in the surface (actual and desired, in the surface frame), and the power through the tip
     port with the environment's cumulative work."""
+    task, d, t = result.meta["contact_task"], result.diagnostics, result.t
+    u, w = surface_axes(task["normal"])
+    p, pd = result.tip_position, result.tip_position_desired
+    return plot_contact_signals(
+        t, d["contact_normal_force"], result.desired_normal_force(), (p @ u, p @ w), (pd @ u, pd @ w),
+        port_power(result), task["t_trace"],
+        f"{result.meta.get('label', '')} on {result.meta.get('plant', '')}: {task['scenario']}")
+
+
+def plot_contact_signals(t, f_n, f_d, path, path_d, power, t_trace: float, title: str):
+    """:func:`plot_contact` from the signals: time ``t`` (N,) [s], normal force ``f_n`` and
+    desired ``f_d`` (N,) [N], the tip centre ``path = (u, w)`` and desired ``path_d`` in the
+    surface frame (each (N,) [m], drawn from ``t_trace`` [s] on), the tip-port power (N,) [W]
+    (also from a results file's thinned series)."""
     import matplotlib.pyplot as plt
 
-    task, d, t = result.meta["contact_task"], result.diagnostics, result.t
-    n = np.asarray(task["normal"])
-    e = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = e - (e @ n) * n
-    u /= np.linalg.norm(u)
-    w = np.cross(n, u)
+    t, power = np.asarray(t, dtype=float), np.asarray(power, dtype=float)
     fig, ax = plt.subplots(1, 3, figsize=(14, 4))
-    ax[0].plot(t, d["contact_normal_force"], label="normal force")
-    ax[0].plot(t, result.desired_normal_force(), "--", label="desired")
+    ax[0].plot(t, f_n, label="normal force")
+    ax[0].plot(t, f_d, "--", label="desired")
     ax[0].set_xlabel("t [s]")
     ax[0].set_ylabel("f_n [N]")
     ax[0].legend()
-    trace = t >= task["t_trace"]
-    p, pd = result.tip_position[trace], result.tip_position_desired[trace]
-    ax[1].plot(p @ u, p @ w, label="tip")
-    ax[1].plot(pd @ u, pd @ w, "--", label="desired")
+    trace = t >= t_trace
+    ax[1].plot(np.asarray(path[0])[trace], np.asarray(path[1])[trace], label="tip")
+    ax[1].plot(np.asarray(path_d[0])[trace], np.asarray(path_d[1])[trace], "--", label="desired")
     ax[1].set_aspect("equal", adjustable="datalim")
     ax[1].set_xlabel("u [m]")
     ax[1].set_ylabel("w [m]")
     ax[1].set_title("path on the surface")
     ax[1].legend()
-    P = port_power(result)
-    ax[2].plot(t, P, label="-<F_ext, V_tip> [W]")
+    ax[2].plot(t, power, label="-<F_ext, V_tip> [W]")
     ax2 = ax[2].twinx()
-    ax2.plot(t, np.concatenate([[0.0], np.cumsum(0.5 * (P[1:] + P[:-1]) * np.diff(t))]), "k:", label="work [J]")
+    ax2.plot(t, np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))]), "k:",
+             label="work [J]")
     ax2.set_ylabel("work on the environment [J]")
     ax[2].set_xlabel("t [s]")
     ax[2].set_ylabel("tip-port power [W]")
     ax[2].legend(loc="upper left")
-    fig.suptitle(f"{result.meta.get('label', '')} on {result.meta.get('plant', '')}: {task['scenario']}")
+    fig.suptitle(title)
     fig.tight_layout()
     return fig

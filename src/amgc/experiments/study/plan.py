@@ -333,9 +333,25 @@ def _cached_robot(robot_params: dict):
     return _ROBOTS[key]
 
 
+def _contact_setup(robot, robot_params: dict, run: dict):
+    """The contact scenario's setup (surface, path, reference, desired force) of a study run
+    (issue 16), cached per robot; ``None`` for a free-space scenario."""
+    from amgc.experiments.contact_tasks import CONTACT_SCENARIOS, make_setup
+
+    if run["scenario"] not in CONTACT_SCENARIOS:
+        return None
+    key = json.dumps(["contact", robot_params, run["scenario"]], sort_keys=True)
+    if key not in _REFERENCES:
+        _REFERENCES[key] = make_setup(run["scenario"], robot)
+    return _REFERENCES[key]
+
+
 def _reference(robot, robot_params: dict, run: dict):
     from amgc.sim.references import default_home, make_reference
 
+    setup = _contact_setup(robot, robot_params, run)
+    if setup is not None:
+        return setup.reference
     key = json.dumps([robot_params, run["reference"], run["reference_options"]], sort_keys=True)
     if key not in _REFERENCES:
         opts = dict(run["reference_options"])

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from amgc.errors import InputError
-from amgc.experiments.study.plan import _cached_robot, _reference
+from amgc.experiments.study.plan import _cached_robot, _contact_setup, _reference
 from amgc.experiments.study.spec import DEFAULT_TIMEOUT_S, STATUSES
 from amgc.experiments.study.store import _error_result
 
@@ -46,7 +46,11 @@ def build_plant_robot(robot, scenario_density: float, plant: dict):
 def _metric_columns(result, joint_names: list[str]) -> dict[str, float]:
     from amgc.sim.metrics import METRIC_KEYS
 
+    from amgc.sim.metrics import CONTACT_METRIC_KEYS as CONTACT_KEYS
+
     cols = {k: math.nan for k in (*METRIC_KEYS, "tau_feedback_rms")}
+    if result is not None and "contact_task" in result.meta:  # issue 16: the contact metrics too
+        cols.update({k: math.nan for k in CONTACT_KEYS})
     cols.update({f"tau_peak.{j}": math.nan for j in joint_names})
     if result is None or len(result.t) < 1:
         return cols
@@ -91,20 +95,23 @@ def execute_run(params: dict) -> dict:
         run, pl = params["run"], params["plant"]
         robot = _cached_robot(params["robot"])
         joint_names = robot.joint_names
-        scenario = get_scenario(run["scenario"])
+        setup = _contact_setup(robot, params["robot"], run)  # issue 16: None in free space
+        scenario = get_scenario(run["scenario"] if setup is None else "tracking")
         if "plant_density" in run:  # #12
             from amgc.experiments.scenarios import with_plant_density
 
             scenario = with_plant_density(scenario, run["plant_density"])
         reference = _reference(robot, params["robot"], run)
-        controller = _make_controller(params["controller"], robot, params["gains"], run["plant_wrench_diagnostics"])
         plant_robot = build_plant_robot(robot, scenario.density_scale, pl)
         out["plant.total_mass"] = plant_robot.total_mass
         for b in plant_robot.bodies:
             out[f"plant.mass.{b.name}"] = b.mass
-        plant = make_plant(run["plant"], plant_robot, dt=run["dt"], substeps=run["substeps"],
-                           friction_viscous=pl.get("friction_viscous", 0.0),
-                           friction_coulomb=pl.get("friction_coulomb", 0.0))
+        if setup is None:
+            controller = _make_controller(params["controller"], robot, params["gains"],
+                                          run["plant_wrench_diagnostics"])
+            plant = make_plant(run["plant"], plant_robot, dt=run["dt"], substeps=run["substeps"],
+                               friction_viscous=pl.get("friction_viscous", 0.0),
+                               friction_coulomb=pl.get("friction_coulomb", 0.0))
         q0, dq0 = scenario.initial_state(reference)
         if "q0_offset_deg" in pl:  # #12: perturbations.initial
             q0 = q0 + np.deg2rad(np.asarray(pl["q0_offset_deg"], dtype=float))
@@ -121,10 +128,21 @@ def execute_run(params: dict) -> dict:
                                       f" {total}); raise run.timeout if it is just slow")
 
         try:
-            result = simulate(controller, reference, duration=run["duration"], plant=plant, dt=run["dt"],
-                              q0=q0, dq0=dq0, torque_limit=pl.get("torque_limit"),
-                              velocity_bound=run["velocity_bound"], progress=False, measurement=measurement,
-                              label=params["label"], progress_callback=watchdog)
+            if setup is not None:  # issue 16: a contact scenario, its port and its surface
+                from amgc.experiments.contact_tasks import run_contact
+
+                result = run_contact(
+                    setup.name, params["controller"], setup=setup, plant=run["plant"], plant_robot=plant_robot,
+                    duration=run["duration"], dt=run["dt"], substeps=run["substeps"], gains=params["gains"],
+                    plant_options={k: pl.get(k, 0.0) for k in ("friction_viscous", "friction_coulomb")},
+                    simulate_options=dict(q0=q0, dq0=dq0, torque_limit=pl.get("torque_limit"),
+                                          velocity_bound=run["velocity_bound"], measurement=measurement,
+                                          label=params["label"], progress_callback=watchdog))
+            else:
+                result = simulate(controller, reference, duration=run["duration"], plant=plant, dt=run["dt"],
+                                  q0=q0, dq0=dq0, torque_limit=pl.get("torque_limit"),
+                                  velocity_bound=run["velocity_bound"], progress=False, measurement=measurement,
+                                  label=params["label"], progress_callback=watchdog)
             out["status"] = "ok"
         except DivergenceError as exc:
             result = exc.result

@@ -322,18 +322,22 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
     run_doc = _table(doc, "run", err, default={})
     _check_keys(run_doc, "run", _RUN_KEYS, err)
     scenario = run_doc.get("scenario", "nominal" if is_4r else "tracking")
-    if scenario not in SCENARIOS:
-        raise err("run.scenario", f"expected one of {list(SCENARIOS)}, got {scenario!r}")
-    reference = run_doc.get("reference", "circle" if is_4r else "pose-circle")
-    if reference not in REFERENCE_NAMES:
+    contact = _check_contact_run(scenario, run_doc, is_4r, err)  # issue 16: plate-press / table-press
+    if scenario not in SCENARIOS and not contact:
+        raise err("run.scenario", f"expected one of {[*SCENARIOS, *CONTACT_SCENARIOS]}, got {scenario!r}")
+    reference = run_doc.get("reference", scenario if contact else "circle" if is_4r else "pose-circle")
+    if reference not in REFERENCE_NAMES and not contact:
         raise err("run.reference", f"expected one of {list(REFERENCE_NAMES)}, got {reference!r}")
     ref_opts = run_doc.get("reference_options", {})
     if not isinstance(ref_opts, dict):
         raise err("run.reference_options", f"expected a table of keyword arguments, got {ref_opts!r}")
-    duration = run_doc.get("duration", SCENARIOS[scenario].duration)
+    duration = run_doc.get("duration", scenario_duration(scenario) if contact else SCENARIOS[scenario].duration)
     if not _is_number(duration) or duration <= 0:
         raise err("run.duration", f"expected a positive number of seconds, got {duration!r}")
-    plant = run_doc.get("plant", "native")
+    if contact and duration <= T_APPROACH + T_RAMP:
+        raise err("run.duration", f"expected more than the approach and the force ramp of {scenario}"
+                                  f" ({T_APPROACH + T_RAMP:g} s: the contact metrics start after them), got {duration!r}")
+    plant = run_doc.get("plant", "mujoco" if contact else "native")
     if plant not in PLANT_KINDS:
         raise err("run.plant", f"expected one of {list(PLANT_KINDS)}, got {plant!r}")
     dt = run_doc.get("dt", 1e-3)
@@ -384,6 +388,9 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
         _check_keys(c, where, ("name", "label", "gains"), err, required=("name",))
         if c["name"] not in CONTROLLERS:
             raise err(f"{where}.name", f"expected one of {list(CONTROLLERS)}, got {c['name']!r}")
+        if contact and c["name"] not in CONTACT_CONTROLLERS:
+            raise err(f"{where}.name", f"expected one of {list(CONTACT_CONTROLLERS)} for the contact scenario"
+                                       f" {scenario!r}, got {c['name']!r}")
         label = c.get("label", c["name"])
         if not isinstance(label, str) or not label or "." in label:
             raise err(f"{where}.label", f"expected a non-empty string without '.', got {label!r}")
@@ -461,6 +468,33 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
                                    f" the bound is {limit} (AMGC_STUDY_MAX_RUNS)")
     _check_values(spec, err)
     return spec
+
+
+# ============================== issue 16: contact scenarios in study files ==========================
+from amgc.experiments.contact_tasks import (  # noqa: E402  (light: numpy and the model only)
+    CONTACT_CONTROLLERS,
+    CONTACT_SCENARIOS,
+    T_APPROACH,
+    T_RAMP,
+    scenario_duration,
+)
+
+
+def _check_contact_run(scenario, run_doc: dict, is_4r: bool, err) -> bool:
+    """Whether ``run.scenario`` is a contact scenario (``plate-press`` needs the benchmark 4R,
+    ``table-press`` an arm given by URDF); its reference is the scenario's own path."""
+    if scenario not in CONTACT_SCENARIOS:
+        return False
+    if scenario == "plate-press" and not is_4r:
+        raise err("run.scenario", "plate-press is the benchmark 4R's (robot.name = 'heavy4r'); an arm of a URDF"
+                                  " takes table-press")
+    if scenario == "table-press" and is_4r:
+        raise err("run.scenario", "table-press needs an arm with >= 6 joints (robot.urdf and robot.tip);"
+                                  " the 4R takes plate-press")
+    for key in ("reference", "reference_options"):
+        if key in run_doc and (key == "reference_options" or run_doc[key] != scenario):
+            raise err(f"run.{key}", f"a contact scenario follows its own path ({scenario}); leave {key} out")
+    return True
 
 
 def max_runs() -> int:

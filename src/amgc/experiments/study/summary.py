@@ -12,13 +12,15 @@ import numpy as np
 
 from amgc.experiments.study.spec import STATUSES, SUMMARY_METRICS, StudySpec
 
+from amgc.sim.metrics import CONTACT_METRIC_KEYS as CONTACT_METRICS  # issue 16 (docs/CONTACT.md)
+
 
 def _tidy(df):
     """Fixed column order: run identity, grid, parameters, status, metrics, plant, timing."""
     lead = ["index", "run_id", "study", "controller", "label", "seed", "sample", "grid_point"]
     tail = ["gains", "status", "message", "t_end"]
     metric_like = [c for c in df.columns if c.startswith(("e_", "tau_")) or c == "min_eig_Lhat"
-                   or c.startswith("min_") or c.startswith("max_")]
+                   or c.startswith("min_") or c.startswith("max_") or c in CONTACT_METRICS]
     plant = [c for c in df.columns if c.startswith("plant.")]
     rest = [c for c in df.columns if c not in lead + tail + metric_like + plant + ["wall_time_s"]]
     grid = [c for c in rest if c.startswith("grid.")]
@@ -60,6 +62,9 @@ def summarise(table, spec: StudySpec) -> dict:
                  **{s: int((sub["status"] == s).sum()) for s in STATUSES}}
         for m in SUMMARY_METRICS:
             entry[m] = _stats(ok[m])
+        for m in CONTACT_METRICS:  # issue 16: a contact study's metrics
+            if m in table.columns:
+                entry[m] = _stats(ok[m])
         doc["controllers"][c.label] = entry
         gcols = [f"grid.{a}" for a, _ in spec.grid_axes(c.label)]
         if gcols:
@@ -91,6 +96,13 @@ def summary_markdown(summary: dict) -> str:
         lines.append(f"| {label} | {e['runs']} | {e['ok']} | {e['diverged']} | {e['error']} | "
                      f"{_fmt(e['e_ss_p']['median'])} | {_fmt(e['e_ss_p']['p95'])} | "
                      f"{_fmt(e['e_rms_p']['median'])} | {_fmt(e['e_rms_p']['p95'])} |")
+    contact = [m for m in CONTACT_METRICS if any(m in e for e in summary["controllers"].values())]
+    if contact:  # issue 16
+        lines += ["", "## Contact", "", "| controller | " + " | ".join(f"{m} median | {m} p95" for m in contact) + " |",
+                  "|---|" + "---:|" * (2 * len(contact))]
+        for label, e in summary["controllers"].items():
+            lines.append(f"| {label} | " + " | ".join(f"{_fmt(e[m]['median'])} | {_fmt(e[m]['p95'])}"
+                                                     for m in contact) + " |")
     if summary.get("grid"):
         keys = [k for k in summary["grid"][0] if k not in ("label", "grid_point", "runs", "diverged", "error",
                                                             "e_ss_p_median", "e_rms_p_median")]
