@@ -355,17 +355,35 @@ def test_plate_press_density_error_amgc_no_worse_than_mgc(plate_runs, density):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("controller", ["mgc", "amgc"])
 @pytest.mark.parametrize("arm", ["panda", "ur5"])
-def test_table_press_on_mujoco_with_the_scenario_gains(arm, panda_urdf, ur5_urdf):
+def test_table_press_on_mujoco_with_default_gains(arm, controller, panda_urdf, ur5_urdf):
+    """The full 24 s table-press with every gain at its default (robot-scaled motion gains of
+    amgc.control.defaults, default_force_gains): status ok, f_rms_err <= 10 % of 10 N."""
     import warnings
 
-    from amgc.experiments.contact_tasks import run_contact
+    from amgc.control.registry import make_controller
+    from amgc.experiments.contact_tasks import make_setup, run_contact
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Panda's locked fingers
         robot = (amgc.Robot.from_urdf(panda_urdf, tip="panda_hand") if arm == "panda"
                  else amgc.Robot.from_urdf(ur5_urdf, tip="tool0"))
-    r = run_contact("table-press", "mgc", robot=robot, plant="mujoco")
+    setup = make_setup("table-press", robot)
+    assert setup.gains == {} and setup.force_gains == {}  # nothing scenario-specific
+    r = run_contact("table-press", controller, setup=setup, plant="mujoco")
     m = r.metrics()
     assert r.status == "ok" and m["contact_loss_fraction"] == 0.0
     assert m["f_rms_err"] <= 0.1 * 10.0
+    defaults = make_controller(controller, robot, dt=1e-3).gains()
+    np.testing.assert_array_equal(np.asarray(r.meta["gains"]["Kv"]), np.asarray(defaults["Kv"]))
+    assert r.meta["gains"]["force"]["k_i"] == 20.0 and r.meta["gains"]["force"]["k_f"] == 0.2
+
+
+def test_default_force_gains_are_bounded_by_the_control_period():
+    from amgc.control.force import default_force_gains
+
+    assert default_force_gains(1e-3) == {"k_f": 0.2, "k_i": 20.0}
+    assert default_force_gains(4e-3)["k_i"] == pytest.approx(5.0)
+    with pytest.raises(InputError, match="dt"):
+        default_force_gains(0.0)

@@ -50,6 +50,24 @@ def smoothstep(x: np.ndarray | float) -> np.ndarray:
     return s, ds, dds
 
 
+#: Force loop defaults: proportional gain [-] and the integral rate [1/s] at a 1 kHz loop.
+K_F_DEFAULT, K_I_DEFAULT = 0.2, 20.0
+#: Largest integral rate times the control period (``k_i dt <= C_FORCE_DT``).
+C_FORCE_DT = 0.02
+
+
+def default_force_gains(dt: float = 1e-3) -> dict[str, float]:
+    """The force loop's default gains for the control period ``dt`` [s]: ``k_f = 0.2`` and
+    ``k_i = min(20, C_FORCE_DT/dt)`` 1/s. Both act on the measured force error, so they are
+    dimensionless in the robot's size (the same on the 9.35 t 4R at 5 kN and on a 4 kg arm at
+    10 N; docs/CONTACT.md): only the sampled integrator's rate is bounded, by the period, as
+    the velocity loops' bandwidths are in :mod:`amgc.control.defaults`."""
+    dt = float(dt)
+    if not dt > 0.0:
+        raise InputError(f"dt: expected a positive control period [s], got {dt!r}")
+    return {"k_f": K_F_DEFAULT, "k_i": min(K_I_DEFAULT, C_FORCE_DT / dt)}
+
+
 class ForceProfile:
     """Desired normal force ``f_d(t)`` [N]: 0 until ``t_start``, a quintic ramp to ``force``
     over ``ramp`` [s], then constant."""
@@ -96,7 +114,7 @@ class TipForceTask:
     MODES = ("hybrid", "impedance")
 
     def __init__(self, normal, force: Callable[[float], float] | float, *, mode: str = "hybrid",
-                 k_f: float = 0.2, k_i: float = 5.0, windup: float | None = None,
+                 k_f: float = K_F_DEFAULT, k_i: float = K_I_DEFAULT, windup: float | None = None,
                  select_motion: bool = True, compensate: bool = True):
         n = as_array("normal", normal, (3,)).astype(float)
         if np.linalg.norm(n) < 1e-12:

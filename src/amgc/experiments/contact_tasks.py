@@ -155,8 +155,8 @@ class ContactSetup:
     reference: Any
     path: ContactPath
     force: ForceProfile
-    gains: dict[str, dict] = field(default_factory=dict)
-    force_gains: dict[str, float] = field(default_factory=dict)
+    gains: dict[str, dict] = field(default_factory=dict)  # per controller; {} = the defaults
+    force_gains: dict[str, float] = field(default_factory=dict)  # {} = default_force_gains(dt)
 
     @property
     def duration(self) -> float:
@@ -195,8 +195,7 @@ def plate_press(robot: Robot | None = None, *, period: float = PERIODS["plate-pr
     surface = ContactSurface(point=start, normal=n, friction=0.3, tip_radius=r, stiffness=2e7,
                              damping=4e5, friction_velocity=1e-3, half_size=(1.5, 1.5), solreffriction=(1.0, 1.0))
     ref = PlatePressReference(robot, path)
-    return ContactSetup("plate-press", robot, surface, ref, path, ForceProfile(5000.0, T_APPROACH, T_RAMP),
-                        gains={"gic": {}, "ctc": {}}, force_gains={"k_f": 0.2, "k_i": 20.0})
+    return ContactSetup("plate-press", robot, surface, ref, path, ForceProfile(5000.0, T_APPROACH, T_RAMP))
 
 
 #: Home configurations of the table-press for the arms the tests use [rad].
@@ -238,12 +237,8 @@ def table_press(robot: Robot, q_home=None, *, period: float = PERIODS["table-pre
     surface = ContactSurface(point=start, normal=n, friction=0.5, tip_radius=r, stiffness=2e4,
                              damping=4e2, friction_velocity=1e-3, half_size=(0.5, 0.5))
     ref = TablePressReference(robot, q_home, path)
-    light = {"Gamma": (30.0,) * 6, "Kv_per_inertia": 100.0}
-    return ContactSetup("table-press", robot, surface, ref, path, ForceProfile(10.0, T_APPROACH, T_RAMP),
-                        gains={"mgc": light, "amgc": {**light, "gamma": 1.0, "sigma": 0.1},
-                               "gic": {"K_p": 500.0, "K_R": 50.0, "K_d": (10.0, 10.0, 10.0, 50.0, 50.0, 50.0)},
-                               "ctc": {"kp": 100.0, "kd": 20.0}},
-                        force_gains={"k_f": 0.2, "k_i": 20.0})
+    # every controller with its robot-scaled defaults (amgc.control.defaults, docs/GAINS.md)
+    return ContactSetup("table-press", robot, surface, ref, path, ForceProfile(10.0, T_APPROACH, T_RAMP))
 
 
 CONTACT_SCENARIOS = {"plate-press": plate_press, "table-press": table_press}
@@ -264,23 +259,27 @@ def make_setup(name: str, robot: Robot | None = None, **kwargs) -> ContactSetup:
 
 
 def make_contact_controller(setup: ContactSetup, controller: str, *, gains: dict | None = None,
-                            mode: str | None = None, force_gains: dict | None = None, **kwargs):
+                            mode: str | None = None, force_gains: dict | None = None, dt: float = 1e-3,
+                            **kwargs):
     """The controller ``controller`` (``mgc | amgc | gic | ctc``) with its environment port:
     MGC/AMGC through the tip module (eq. ``Fri``), GIC and CTC with the port as an outer
-    force loop (:class:`~amgc.control.force.ForceLoopController`)."""
+    force loop (:class:`~amgc.control.force.ForceLoopController`). Gains not given: the
+    robot-scaled defaults for the control period ``dt`` [s] (the paper's on the 4R), and the
+    force loop's :func:`~amgc.control.force.default_force_gains`."""
+    from amgc.control.force import default_force_gains
     from amgc.control.registry import make_controller
 
     if controller not in CONTACT_CONTROLLERS:
         raise UnknownNameError(f"controller: expected one of {list(CONTACT_CONTROLLERS)} for a contact run, got {controller!r}")
     mode = mode or CONTACT_CONTROLLERS[controller]
-    fg = {**setup.force_gains, **(force_gains or {})}
+    fg = {**default_force_gains(dt), **setup.force_gains, **(force_gains or {})}
     fg.setdefault("select_motion", controller in ("mgc", "amgc"))
     task = TipForceTask(setup.surface.normal, setup.force, mode=mode, **fg)
     g = {**setup.gains.get(controller, {}), **(gains or {})}
     if controller in ("mgc", "amgc"):
         g.setdefault("plant_wrench_diagnostics", False)
     g.update(kwargs)
-    inner = make_controller(controller, setup.robot, **g)
+    inner = make_controller(controller, setup.robot, dt=dt, **g)
     if controller in ("mgc", "amgc"):
         inner.set_interaction(task)
         return inner
@@ -307,7 +306,8 @@ def run_contact(name: str, controller: str = "mgc", *, robot: Robot | None = Non
 
     if setup is None:
         setup = make_setup(name, robot, **({"q_home": q_home} if name == "table-press" else {}))
-    ctrl = make_contact_controller(setup, controller, gains=gains, mode=mode, force_gains=force_gains, **kwargs)
+    ctrl = make_contact_controller(setup, controller, gains=gains, mode=mode, force_gains=force_gains, dt=dt,
+                                   **kwargs)
     if plant_robot is None:
         plant_robot = setup.robot.with_density_scale(density_scale) if density_scale != 1.0 else setup.robot
     p = make_plant(plant, plant_robot, dt=dt, substeps=substeps, contact=setup.surface, **(plant_options or {}))
