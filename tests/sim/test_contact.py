@@ -240,6 +240,49 @@ def test_tip_port_energy_balance_within_integration_error(robot):
     assert residual[0] < 1e-2 and residual[1] < residual[0] / 4
 
 
+@pytest.mark.parametrize("kind", ["native", "mujoco"])
+def test_transmitted_wrenches_with_the_environment_balance_the_applied_torques(robot, kind):
+    """eq. Fi with the environment as module n + 1: the plant's transmitted wrenches at its
+    actual acceleration, with the tip's contact wrench carried down the chain, give back the
+    applied torques (without it they miss J_b^T F_ext)."""
+    from amgc.sim.contact import add_environment_wrench
+
+    p = make_plant(kind, robot, contact=_press(robot, depth=1e-3, friction=0.3))
+    p.reset(Q_TOUCH)
+    tau = robot.gravity_torques(Q_TOUCH) + 1e3 * np.array([1.0, -2.0, 3.0, 1.0])
+    p.step(tau, 1e-3)  # MuJoCo's contact force depends on the applied torque
+    q, dq = p.q.copy(), p.dq.copy()
+    ddq, W = p.acceleration_and_tip_wrench(q, dq, tau)
+    assert np.linalg.norm(W) > 1e3
+    data = robot.create_data()
+    robot._inverse_dynamics(q, dq, ddq, data)
+    free = np.einsum("ij,ij->i", robot.screws, data.F)
+    add_environment_wrench(robot, data, W)
+    joint = np.einsum("ij,ij->i", robot.screws, data.F)
+    scale = np.abs(tau).max()
+    assert np.abs(free - tau).max() > 0.1 * np.abs(robot.body_jacobian(q).T @ W).max()
+    np.testing.assert_allclose(joint, tau, atol=(1e-10 if kind == "native" else 1e-5) * scale)
+
+
+@pytest.mark.parametrize("kind", ["native", "mujoco"])
+def test_virtual_power_flows_sum_to_the_environment_port(robot, kind):
+    """eq. vpf in a contact run (MGC keeping its power flows): summed over the modules the
+    internal flows cancel, leaving the environment port, the joint ports and the dthetar
+    residual: sum_i <dB_i, dV_i> + p_{n+1} = sum_i (xi^T dF_i) d(dtheta)_i + sum_i <dF_i, r_i>."""
+    c = MGC(robot)  # plant_wrench_diagnostics on by default
+    c.set_interaction(TipForceTask(NORMAL, ForceProfile(5000.0, 0.0, 0.3), k_i=20.0))
+    ref = JointSineReference(robot, q_home=Q_TOUCH, amplitude=[0.0, 0.02, -0.02, 0.0], frequency=1.0)
+    p = make_plant(kind, robot, contact=_press(robot, friction=0.3), substeps=2)
+    r = simulate(c, ref, duration=0.5, plant=p, progress=False)
+    d = r.diagnostics
+    assert r.status == "ok" and np.isfinite(d["power_flow"]).all()
+    port = np.abs(d["port_power_flow"]).max()
+    assert port > 100.0  # the test exercises the port
+    scale = max(port, np.abs(d["module_power"]).max(), np.abs(d["power_residual"]).max())
+    assert np.abs(d["power_balance"]).max() < 1e-9 * scale
+    assert "port_power_flow" not in MGC(robot).diagnostics()
+
+
 # ------------------------------------------------------------------ AMGC in contact
 def test_amgc_does_not_mistake_the_contact_wrench_for_an_inertia_error(robot):
     """Impedance press with the desired tip 5 cm inside the plate (exact model): the blocked

@@ -143,6 +143,7 @@ class TipForceTask:
         self._integral = 0.0
         self._t_prev: float | None = None
         self.measured = np.zeros(6)
+        self.last_wrench = np.zeros(6)  # F^r_{n+1} of the last tick (tip frame)
         self.last = {"desired_normal_force": 0.0, "commanded_normal_force": 0.0, "measured_normal_force": 0.0}
 
     def observe(self, W_meas: np.ndarray) -> None:
@@ -176,6 +177,7 @@ class TipForceTask:
             F[:3] = -self.measured[:3]
             F[3:] = -(self.measured[3:] - n_t * (n_t @ self.measured[3:]))
         F[3:] -= f_cmd * n_t
+        self.last_wrench = F.copy()
         return F
 
     def motion_projector(self, T_tip: np.ndarray, X_tip: np.ndarray) -> np.ndarray | None:
@@ -212,6 +214,12 @@ class TipPort:
         if task is not None:
             for k in ("desired_normal_force", "commanded_normal_force", "measured_normal_force"):
                 d[k] = np.zeros(1)
+            if "power_flow" in d and hasattr(self, "state"):  # eq:vpf at the port (closed loop)
+                for k in self.PORT_FLOWS:
+                    d[k] = np.full(1, np.nan)
+        else:
+            for k in self.PORT_FLOWS:
+                d.pop(k, None)
 
     def reset(self) -> None:
         super().reset()
@@ -225,6 +233,24 @@ class TipPort:
     def _record_interaction(self) -> None:
         for k, v in self.interaction.last.items():
             self._diag[k][0] = v
+
+    #: Diagnostics of :meth:`observe_port_flow` (eq. ``eq:vpf`` at the port), [W].
+    PORT_FLOWS = {"port_power_flow": "port", "module_power": "bodies", "joint_power": "joints",
+                  "power_balance": "balance"}
+
+    def observe_port_flow(self, F_actual: np.ndarray, W_env: np.ndarray, dq: np.ndarray) -> None:
+        """The virtual power flows at the environment port and their sum over the modules
+        (:func:`amgc.sim.contact.port_power_flows`), recorded as diagnostics when the
+        controller keeps its power flows (``plant_wrench_diagnostics``); the closed loop calls
+        it after :meth:`observe_plant_wrench` with the plant's wrenches including the
+        environment's, the environment's wrench on the tip ``W_env`` (6,) and ``dq`` (n,)."""
+        if "power_flow" not in self._diag or not hasattr(self, "state"):
+            return
+        from amgc.sim.contact import port_power_flows
+
+        flows = port_power_flows(self, F_actual, W_env, dq)
+        for key, name in self.PORT_FLOWS.items():
+            self._diag.setdefault(key, np.zeros(1))[0] = flows[name]
 
 
 class ForceLoopController(TipPort, Controller):

@@ -77,13 +77,25 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
 def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
     """Feed the controller the wrenches the plant's joints transmit at ``(q, dq, tau)``
     (its power-flow diagnostics); ``""``, or what failed when the state has blown up (the
-    run then ends as diverged, with its result)."""
+    run then ends as diverged, with its result). With a contact surface the wrenches
+    include the environment's at the tip (eq. ``Fi`` with the environment as module
+    ``n + 1``), and the controller's port flows are observed too (docs/CONTACT.md)."""
+    W_env = None
     try:
-        ddq = plant.acceleration(q, dq, tau)
+        if getattr(plant, "contact", None) is not None:  # issue 16: the environment port
+            ddq, W_env = plant.acceleration_and_tip_wrench(q, dq, tau)
+        else:
+            ddq = plant.acceleration(q, dq, tau)
         plant.robot._inverse_dynamics(q, dq, ddq, plant_data)
     except (InputError, DivergenceError) as exc:
         return f"the plant's joint wrenches for the power flows failed: {exc}"
+    if W_env is not None:
+        from amgc.sim.contact import add_environment_wrench
+
+        add_environment_wrench(plant.robot, plant_data, W_env)
     controller.observe_plant_wrench(plant_data.F)
+    if W_env is not None and hasattr(controller, "observe_port_flow"):
+        controller.observe_port_flow(plant_data.F, W_env, dq)
     return ""
 
 
@@ -210,8 +222,8 @@ def simulate(
         observe_tip = getattr(controller, "observe_tip_wrench", None)
     elif ft_sensor is not None:
         raise InputError("ft_sensor: given for a plant without a contact surface")
-    # the plant's transmitted wrenches (eq:vpf) would miss the environment's: not in contact runs
-    wants_wrench = getattr(controller, "wants_plant_wrench", False) and contact is None
+    # the plant's transmitted wrenches (eq:vpf); with contact they include the environment's
+    wants_wrench = getattr(controller, "wants_plant_wrench", False)
     plant_data = plant.robot.create_data() if wants_wrench else None
     if measurement is not None:
         if not isinstance(measurement, Measurement):

@@ -221,6 +221,58 @@ class ForceTorqueSensor:
                 "time_constant": self.time_constant, "seed": self.seed}
 
 
+# ------------------------------------------------------------------ the port's wrenches and power
+def add_environment_wrench(robot, data, W_env: np.ndarray) -> None:
+    """Add the environment to the wrenches a plant's joints transmit (paper eq. ``Fi`` with the
+    environment as the tip body's child): ``data.F`` (n, 6) of an inverse-dynamics pass at the
+    plant's actual accelerations gets ``F_n -= Ad^T_{T_{n,tip}^{-1}} W_env`` and every parent
+    the change through its child port, ``dF_i = Ad^T_{T_{i,i+1}^{-1}} dF_{i+1}``. ``W_env``
+    (6,) is the environment's wrench on the tip ``(torque, force)``, tip frame."""
+    dF = -(robot.tip_adjoint_inverse.T @ np.asarray(W_env, dtype=float))
+    n = robot.dof
+    data.F[n - 1] += dF
+    for i in range(n - 2, -1, -1):
+        dF = data.X[i + 1].T @ dF
+        data.F[i] += dF
+
+
+def port_power_flows(controller, F_actual: np.ndarray, W_env: np.ndarray, dq: np.ndarray) -> dict[str, float]:
+    """The virtual power flows of eq. ``eq:vpf`` at the environment port and their sum over
+    the modules of an MGC/AMGC ``controller`` after its tick [W].
+
+    With ``dF_i = F^r_i - F_i``, ``dV_i = V^r_i - V_i`` (``F_actual`` (n, 6) the plant's
+    transmitted wrenches with the environment, :func:`add_environment_wrench`), the
+    environment port's ``dF_{n+1} = F^r_{n+1} - F_{n+1}`` (``F_{n+1} = -W_env``, the wrench
+    the robot exerts on the environment) and ``dV_{n+1} = Ad_{T_{n,tip}^{-1}} dV_n``:
+
+    - ``port``: ``p_{n+1} = <dF_{n+1}, dV_{n+1}>``, the boundary flow the paper's proof drops;
+    - ``bodies``: ``sum_i <dB_i, dV_i>`` with ``dB_i = dF_i - Ad^T dF_{i+1}`` each body's own
+      part of its balance (eq. ``Fri`` minus eq. ``Fi``);
+    - ``joints``: ``sum_i (xi_i^T dF_i)(dtheta^r_i - dtheta_i)``, the joint ports;
+    - ``residual``: ``sum_i <dF_i, r_i>``, the part eq. ``dthetar``'s residual ``r_i`` leaves;
+    - ``balance``: ``bodies + port - joints - residual``: the internal flows ``p_i`` cancel
+      between adjacent modules, so this is zero up to round-off when the environment port
+      is the only boundary (tested).
+    """
+    robot, st, act = controller.robot, controller.state, controller._actual
+    X_tip = robot.tip_adjoint_inverse
+    task = controller.interaction
+    dF = st.F_r - F_actual
+    dV = st.V_r - act.V
+    n = robot.dof
+    dF_env = task.last_wrench + np.asarray(W_env, dtype=float)
+    port = float(dF_env @ (X_tip @ dV[n - 1]))
+    child = np.empty_like(dF)
+    child[n - 1] = X_tip.T @ dF_env
+    for i in range(n - 1):
+        child[i] = act.X[i + 1].T @ dF[i + 1]
+    bodies = float(np.einsum("ij,ij->", dF - child, dV))
+    joints = float(np.einsum("ij,ij->i", robot.screws, dF) @ (st.dtheta_r - np.asarray(dq, dtype=float)))
+    residual = float(np.einsum("ij,ij->", dF, st.residual))
+    return {"port": port, "bodies": bodies, "joints": joints, "residual": residual,
+            "balance": bodies + port - joints - residual}
+
+
 # ------------------------------------------------------------------ energy and figures
 def port_power(result) -> np.ndarray:
     """Power the robot delivers to the environment through the tip port, ``-<F_ext, V_tip>``

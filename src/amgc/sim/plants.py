@@ -195,6 +195,19 @@ class Plant(ABC):
         """``(W, f_n, delta)`` at the current state; the penalty surface by default."""
         return self.contact.penalty_wrench(T_tip, V_tip)
 
+    def acceleration_and_tip_wrench(self, q: np.ndarray, dq: np.ndarray,
+                                    tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`acceleration` at ``(q, dq, tau)`` and the environment's wrench on the tip
+        (6,) ``(torque, force)`` [N m, N] in the tip frame that goes with it (the penalty
+        surface's depends on ``(q, dq)`` only; MuJoCo's on ``tau`` too)."""
+        ddq = self.acceleration(q, dq, tau)
+        data = self.__dict__.get("_sdata")
+        if data is None:
+            data = self._sdata = self.robot.create_data()
+        J = self.robot.body_jacobian(np.asarray(q, dtype=float), data)
+        W, _, _ = self.contact.penalty_wrench(data.T_world_tip, J @ np.asarray(dq, dtype=float))
+        return ddq, W
+
     def _contact_torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``J_b(q)^T F_ext(q, dq)`` (n,): the penalty surface's generalized force."""
         data = self.__dict__.get("_sdata")
@@ -583,6 +596,21 @@ class MujocoPlant(Plant):
         s.qvel[:] = self._dq
         s.qfrc_applied[:] = self.data.qfrc_applied  # the generalized force held over the last step
         mj.mj_forward(self.model, s)
+        return self._scratch_contact_wrench(T_tip)
+
+    def acceleration_and_tip_wrench(self, q, dq, tau):
+        """:meth:`Plant.acceleration_and_tip_wrench`: the contact wrench of the same
+        ``mj_forward`` (under ``tau``) as the acceleration."""
+        ddq = self.acceleration(q, dq, tau)
+        data = self.__dict__.get("_sdata")
+        if data is None:
+            data = self._sdata = self.robot.create_data()
+        self.robot.kinematics(np.asarray(q, dtype=float), data)
+        return ddq, self._scratch_contact_wrench(data.T_world_tip)[0]
+
+    def _scratch_contact_wrench(self, T_tip):
+        """``(W, f_n, delta)`` from the contacts of the scratch data's last ``mj_forward``."""
+        mj, s = self._mj, self._scratch
         R, p = T_tip[:3, :3], T_tip[:3, 3]
         f = np.zeros(3)
         m = np.zeros(3)
