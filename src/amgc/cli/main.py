@@ -300,7 +300,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from amgc.experiments.reproduce import reproduce
 
     check_out_dir(args.out)
-    doc = reproduce(args.out, plant=args.plant, quick=args.quick, workers=args.workers)
+    doc = reproduce(args.out, plant=args.plant, quick=args.quick, workers=args.workers,
+                    contact=getattr(args, "contact", False))
     bad = [r["key"] for r in doc["runs"] if r["status"] != "ok"]
     print(f"amgc reproduce: {len(doc['runs'])} runs in {doc['wall_time_s']:.1f} s -> {args.out}/"
           f" (metrics.json, table.md, table.csv, report.html, figures){' [QUICK]' if args.quick else ''}")
@@ -516,6 +517,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
     p.add_argument("--quick", action="store_true", help="tenfold shorter horizons (for CI and a first look)")
     p.add_argument("--workers", type=positive_int, help="parallel processes (default: all cores)")
+    p.add_argument("--contact", action="store_true",
+                   help="also re-measure the contact results (plate-press, table-press on MuJoCo; ~30 min)"
+                        " for the report's contact section (default: the package's measured file)")
     p.set_defaults(func=cmd_reproduce)
 
     from amgc.experiments.reproduce import tuned_gains_path

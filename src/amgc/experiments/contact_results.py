@@ -170,6 +170,19 @@ def measure(scenario: str, *, controllers=CONTROLLERS, densities=DENSITIES, arms
     return section
 
 
+#: The grids of the package's file: plate-press at three densities, table-press at the nominal one.
+GRIDS = {"plate-press": {"densities": DENSITIES}, "table-press": {"densities": (1.0,)}}
+
+
+def measure_all(out: str | Path, *, workers: int | None = 1, command: str | None = None,
+                progress: bool = True) -> Path:
+    """Both scenarios on their :data:`GRIDS` into the results file ``out``; returns its path."""
+    for scenario, grid in GRIDS.items():
+        measure(scenario, densities=grid["densities"], workers=workers or 1, out=out, progress=progress,
+                command=command)
+    return Path(out)
+
+
 def _print_row(row: dict) -> None:
     short = {k: v for k, v in row.items() if k not in ("series",)}
     print(json.dumps(short, default=float), flush=True)

@@ -515,7 +515,123 @@ total wall time {doc['wall_time_s']:.1f} s. Versions: <code>{html.escape(str(doc
 <h2>Gains and effort (reference circle)</h2>
 <table><tr><th>run</th><th>gains</th><th>τ<sub>rms</sub> [kN·m]</th><th>rms of τ − G(q) [kN·m]</th><th>τ<sub>fb,rms</sub> = rms of τ − τ<sub>ff</sub> [kN·m]</th><th>peak |τ| per joint [kN·m]</th><th>wall [s]</th></tr>{gains_rows}</table>
 <h2>Figures</h2>{''.join(_img(p) for p in pngs if p.is_file())}
+<h2>Contact: the environment at the tip port (docs/CONTACT.md)</h2>{write_contact_section(out, _contact_results_of(doc))}
 </body></html>"""
     path = out / "report.html"
     path.write_text(body)
     return path
+
+
+# ============================== #16: contact results (measured; amgc/data/contact_results.json) =====
+#: Figures of the contact section: the nominal plate-press runs of MGC and AMGC.
+CONTACT_FIGURES = {"contact_plate_mgc": ("plate-press", "mgc"), "contact_plate_amgc": ("plate-press", "amgc")}
+
+
+def _contact_cell(v, scale: float = 1.0, fmt: str = "{:.3g}") -> str:
+    return "–" if v is None else fmt.format(v * scale)
+
+
+def contact_rows_html(section: dict) -> str:
+    """One contact scenario's rows (a section of the results file) as an HTML table."""
+    head = ("<tr><th>arm</th><th>controller</th><th>plant density</th><th>status</th><th>f_rms_err [N]</th>"
+            "<th>f_max [N]</th><th>contact loss</th><th>e_rms_p_tangential [mm]</th><th>penetration_max [mm]</th>"
+            "<th>energy residual [% of actuator work]</th><th>wall [s]</th></tr>")
+    rows = []
+    for r in section["rows"]:
+        e = r.get("energy")
+        res = "–" if not e or not e["actuator_work"] else f"{100 * e['residual'] / abs(e['actuator_work']):.2g}"
+        status = html.escape(r["status"]) + (f" <small>{html.escape(r['message'][:80])}</small>" if r["message"] else "")
+        rows.append(f"<tr><td>{html.escape(r['arm'])}</td><td>{html.escape(r['label'])}</td><td>{r['density']:g}</td>"
+                    f"<td>{status}</td><td>{_contact_cell(r['f_rms_err'])}</td>"
+                    f"<td>{_contact_cell(r['f_max'], fmt='{:.0f}')}</td><td>{_contact_cell(r['contact_loss_fraction'])}</td>"
+                    f"<td>{_contact_cell(r['e_rms_p_tangential'], 1e3)}</td><td>{_contact_cell(r['penetration_max'], 1e3)}</td>"
+                    f"<td>{res}</td><td>{r['wall_s']:.0f}</td></tr>")
+    return f"<table>{head}{''.join(rows)}</table>"
+
+
+def contact_findings(section: dict) -> list[str]:
+    """Sentences read off one scenario's rows (nothing typed in): the nominal force errors, and
+    per density error whether AMGC's f_rms_err is at most MGC's."""
+    rows = {(r["arm"], r["controller"], r["density"]): r for r in section["rows"]}
+    out = []
+    for arm in dict.fromkeys(r["arm"] for r in section["rows"]):
+        nominal = [(c, rows[(arm, c, 1.0)]) for c in ("mgc", "amgc", "gic", "ctc") if (arm, c, 1.0) in rows]
+        if nominal:
+            out.append(f"{arm}, nominal model: f_rms_err " + ", ".join(
+                f"{r['label']} {_contact_cell(r['f_rms_err'])} N" for _, r in nominal) + "; tangential RMS " + ", ".join(
+                f"{r['label']} {_contact_cell(r['e_rms_p_tangential'], 1e3)} mm" for _, r in nominal) + ".")
+        for rho in sorted({d for (a, _, d) in rows if a == arm and d != 1.0}):
+            a, m = rows.get((arm, "amgc", rho)), rows.get((arm, "mgc", rho))
+            if a and m and a["f_rms_err"] is not None and m["f_rms_err"] is not None:
+                verdict = "no worse than" if a["f_rms_err"] <= m["f_rms_err"] * (1 + 1e-3) else "worse than"
+                out.append(f"{arm}, plant density ×{rho:g}: AMGC's f_rms_err {a['f_rms_err']:.3g} N is {verdict} MGC's"
+                           f" {m['f_rms_err']:.3g} N (impact peak {a['f_max']:.0f} N against {m['f_max']:.0f} N,"
+                           f" tangential RMS {1e3 * a['e_rms_p_tangential']:.3g} mm against"
+                           f" {1e3 * m['e_rms_p_tangential']:.3g} mm).")
+    return out
+
+
+def _contact_results_of(doc: dict) -> dict | None:
+    """The results file ``amgc reproduce --contact`` measured into the output directory
+    (``doc["contact_results_file"]``), else ``None`` (the package's)."""
+    from amgc.experiments.contact_results import load_results
+
+    path = doc.get("contact_results_file")
+    return load_results(path) if path else None
+
+
+def write_contact_section(out: Path, results: dict | None = None) -> str:
+    """The report's contact section (HTML) from the measured results file (default the
+    package's ``amgc/data/contact_results.json``, written by
+    ``python -m amgc.experiments.contact_results SCENARIO``; nothing is simulated here), its
+    figures ``contact_plate_mgc.png`` / ``contact_plate_amgc.png`` (normal force against the
+    desired one, the path on the plate, the tip-port power) and ``contact.md``."""
+    from amgc.experiments.contact_results import load_results
+    from amgc.experiments.contact_tasks import markdown_table
+
+    results = load_results() if results is None else results
+    if not results:
+        return ("<p>No measured contact results in this installation (run <code>python -m "
+                "amgc.experiments.contact_results plate-press</code>).</p>")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from amgc.sim.contact import plot_contact_signals
+
+    parts, md = [], ["# Contact results (measured)", ""]
+    for scenario, section in results.items():
+        cmd, date = html.escape(section["command"]), html.escape(section["date"])
+        override = section.get("duration_override_s")
+        note = f" <b>Shortened runs: {override:g} s each.</b>" if override else ""
+        parts.append(f"<h3><code>{html.escape(scenario)}</code> on MuJoCo</h3><p>Measured {date} by "
+                     f"<code>{cmd}</code> (rerun it to regenerate; <code>amgc reproduce --contact</code> does it"
+                     f" into the output directory).{note} Plant density: the plant's link densities scaled, the"
+                     " controllers keep the nominal model.</p>" + contact_rows_html(section)
+                     + "<ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in contact_findings(section)) + "</ul>")
+        md += [f"## {scenario}", "", f"Measured {section['date']} by `{section['command']}`.", "",
+               markdown_table([{**r, "controller": f"{r['arm']} {r['label']}" if scenario != "plate-press"
+                                else r["label"]} for r in section["rows"]]), "",
+               *[f"- {s}" for s in contact_findings(section)], ""]
+    (out / "contact.md").write_text("\n".join(md))
+    figures = []
+    for name, (scenario, controller) in CONTACT_FIGURES.items():
+        row = next((r for r in results.get(scenario, {}).get("rows", [])
+                    if r["controller"] == controller and r["density"] == 1.0 and "series" in r), None)
+        if row is None:
+            continue
+        s = row["series"]
+        nan = np.nan
+
+        def arr(k, s=s):
+            return np.array([nan if x is None else x for x in s[k]], dtype=float)
+
+        fig = plot_contact_signals(arr("t"), arr("f_n"), arr("f_d"), (arr("u"), arr("w")), (arr("u_d"), arr("w_d")),
+                                   arr("port_power"), s["t_trace"],
+                                   f"{row['label']} on MuJoCo: {scenario}, nominal model (measured {results[scenario]['date']})")
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        figures.append(path)
+    return "".join(parts) + "".join(_img(p) for p in figures)

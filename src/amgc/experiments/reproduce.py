@@ -183,8 +183,11 @@ def _slice(result, horizon: float):
 
 
 def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = False, workers: int | None = None,
-              progress: bool = True) -> dict[str, Any]:
-    """Run the whole study and write every output into ``out``. Returns the metrics document."""
+              progress: bool = True, contact: bool = False) -> dict[str, Any]:
+    """Run the whole study and write every output into ``out``. Returns the metrics document.
+    ``contact``: also re-measure the contact results (docs/CONTACT.md, about half an hour)
+    into ``out/contact_results.json`` for the report's contact section, which otherwise
+    renders the package's measured file."""
     from amgc.experiments import report as report_mod
 
     out = Path(out)
@@ -203,6 +206,11 @@ def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = 
         "wall_time_s": total,
         "runs": sorted(runs, key=lambda r: [s.key for s in specs].index(r["key"])),
     }
+    if contact:  # issue 16: the contact runs (Python loop, slow), measured into out/
+        from amgc.experiments.contact_results import measure_all
+
+        doc["contact_results_file"] = str(measure_all(out / "contact_results.json", workers=workers,
+                                                      command="amgc reproduce --contact", progress=progress))
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=_default))
     report_mod.write_tables(doc, out)
     report_mod.write_figures(doc, out)
