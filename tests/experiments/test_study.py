@@ -426,4 +426,4 @@ def test_shipped_studies_parse(robot):
         spec = load_spec(f)
         counts[spec.name] = len(plan(spec, robot))
     assert counts == {"density-mc": 1000, "payload-sweep": 22, "mgc-gain-sweep": 25,
-                      "amgc-random-starts": 300, "contact-density": 12}
+                      "amgc-random-starts": 300, "contact-density": 12, "density-mc-tuned": 1400}
