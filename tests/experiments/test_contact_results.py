@@ -50,8 +50,8 @@ def test_thinned_grid_keeps_the_ends_and_is_finer_before_the_circle():
     t = np.arange(0.0, 10.0005, 1e-3)
     k = thinned_indices(t, 5.0)
     assert k[0] == 0 and k[-1] == len(t) - 1
-    assert np.all(np.diff(t[k][t[k] < 5.0]) == pytest.approx(5e-3))
-    assert np.diff(t[k][t[k] >= 5.0])[:-1] == pytest.approx(0.1)
+    assert np.diff(t[k][t[k] < 5.0]) == pytest.approx(1e-2)
+    assert np.diff(t[k][t[k] >= 5.0])[:-1] == pytest.approx(0.2)
 
 
 @pytest.mark.slow

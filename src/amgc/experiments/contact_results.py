@@ -10,8 +10,8 @@ which run every (controller, plant density) of the scenario on MuJoCo and write 
 scenario into the package file ``amgc/data/contact_results.json`` (or ``--out``): the command
 and the date it ran, the library versions, one row per run (status, the contact metrics,
 the tip port's energy balance, wall time) and, for the figures, the normal force, the path in
-the surface and the tip-port power of every run on a thinned time grid (every 5th sample
-during the approach and the ramp, every 100th on the circle). The report renders its contact
+the surface and the tip-port power of every run on a thinned time grid (every 10th sample
+until 1 s into the circle, every 200th after). The report renders its contact
 section from that file (:func:`amgc.experiments.report.write_contact_section`);
 ``amgc reproduce --contact`` re-measures it first.
 """
@@ -56,7 +56,7 @@ def _round(a, digits: int = 6) -> list:
     return np.array(out, dtype=object).reshape(a.shape).tolist()
 
 
-def thinned_indices(t: np.ndarray, t_fine_end: float, fine: int = 5, coarse: int = 100) -> np.ndarray:
+def thinned_indices(t: np.ndarray, t_fine_end: float, fine: int = 10, coarse: int = 200) -> np.ndarray:
     """Every ``fine``-th sample before ``t_fine_end`` [s], every ``coarse``-th after, and the last."""
     k = np.arange(len(t))
     keep = ((t < t_fine_end) & (k % fine == 0)) | ((t >= t_fine_end) & (k % coarse == 0))
@@ -166,7 +166,7 @@ def measure(scenario: str, *, controllers=CONTROLLERS, densities=DENSITIES, arms
     doc = load_results(path)
     doc[scenario] = section
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(doc, indent=1, default=float) + "\n")
+    path.write_text(dump_results(doc))
     return section
 
 
@@ -181,6 +181,19 @@ def measure_all(out: str | Path, *, workers: int | None = 1, command: str | None
         measure(scenario, densities=grid["densities"], workers=workers or 1, out=out, progress=progress,
                 command=command)
     return Path(out)
+
+
+def dump_results(doc: dict) -> str:
+    """The results file's text: one line per row (its figure series on the row's line)."""
+    lines = ["{"]
+    for i, (scenario, section) in enumerate(doc.items()):
+        head = {k: v for k, v in section.items() if k != "rows"}
+        lines.append(f"{json.dumps(scenario)}: {json.dumps(head, default=float)[:-1]}, \"rows\": [")
+        rows = [json.dumps(r, default=float) for r in section["rows"]]
+        lines.append(",\n".join(rows))
+        lines.append("]}" + ("," if i < len(doc) - 1 else ""))
+    lines.append("}")
+    return "\n".join(lines) + "\n"
 
 
 def _print_row(row: dict) -> None:
