@@ -36,6 +36,13 @@ def test_the_report_section_renders_the_file_without_simulating(tmp_path):
     text = write_contact_section(tmp_path, doc)
     for name in CONTACT_FIGURES:
         assert (tmp_path / f"{name}.png").is_file() and name in text
+    stamp = tmp_path / "contact_figures.sha256"
+    mtime = {n: (tmp_path / f"{n}.png").stat().st_mtime_ns for n in CONTACT_FIGURES}
+    assert write_contact_section(tmp_path, doc) == text  # the same results: figures kept
+    assert all((tmp_path / f"{n}.png").stat().st_mtime_ns == t for n, t in mtime.items())
+    stamp.write_text("other results")
+    write_contact_section(tmp_path, doc)
+    assert all((tmp_path / f"{n}.png").stat().st_mtime_ns > t for n, t in mtime.items())
     assert doc["plate-press"]["command"] in text
     for r in doc["plate-press"]["rows"]:
         assert f"{r['f_rms_err']:.3g}" in text
@@ -66,4 +73,4 @@ def test_the_command_writes_a_section_with_the_figures_series(tmp_path):
     assert len(s["t"]) == len(s["f_n"]) == len(s["port_power"]) and s["t"][-1] == 4.5
     assert rows[0]["f_rms_err"] <= 0.05 * 5000.0
     text = write_contact_section(tmp_path, doc)
-    assert (tmp_path / "contact_plate_mgc.png").is_file() and "Shortened runs: 4.5 s" in text
+    assert (tmp_path / "contact_plate_nominal.png").is_file() and "Shortened runs: 4.5 s" in text

@@ -6,6 +6,7 @@ import base64
 import csv
 import html
 import io
+import json
 from pathlib import Path
 from typing import Any
 
@@ -523,8 +524,10 @@ total wall time {doc['wall_time_s']:.1f} s. Versions: <code>{html.escape(str(doc
 
 
 # ============================== #16: contact results (measured; amgc/data/contact_results.json) =====
-#: Figures of the contact section: the nominal plate-press runs of MGC and AMGC.
-CONTACT_FIGURES = {"contact_plate_mgc": ("plate-press", "mgc"), "contact_plate_amgc": ("plate-press", "amgc")}
+#: Figures of the contact section (one row of panels per run): plate-press with MGC and AMGC at
+#: the nominal model, and at plant density x0.9 (where they differ).
+CONTACT_FIGURES = {"contact_plate_nominal": ("plate-press", ("mgc", "amgc"), 1.0),
+                   "contact_plate_minus10": ("plate-press", ("mgc", "amgc"), 0.9)}
 
 
 def _contact_cell(v, scale: float = 1.0, fmt: str = "{:.3g}") -> str:
@@ -616,22 +619,34 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
                *[f"- {s}" for s in contact_findings(section)], ""]
     (out / "contact.md").write_text("\n".join(md))
     figures = []
-    for name, (scenario, controller) in CONTACT_FIGURES.items():
-        row = next((r for r in results.get(scenario, {}).get("rows", [])
-                    if r["controller"] == controller and r["density"] == 1.0 and "series" in r), None)
-        if row is None:
+    # the figures depend on the results only: kept from an earlier report of the same results
+    import hashlib
+
+    stamp = out / "contact_figures.sha256"
+    digest = hashlib.sha256(json.dumps(results, sort_keys=True).encode()).hexdigest()
+    fresh = stamp.is_file() and stamp.read_text() == digest
+    for name, (scenario, controllers, rho) in CONTACT_FIGURES.items():
+        rows = [r for c in controllers for r in results.get(scenario, {}).get("rows", [])
+                if r["controller"] == c and r["density"] == rho and "series" in r]
+        if not rows:
             continue
-        s = row["series"]
-        nan = np.nan
+        if fresh and (out / f"{name}.png").is_file():
+            figures.append(out / f"{name}.png")
+            continue
+        fig, axes = plt.subplots(len(rows), 3, figsize=(14, 3.6 * len(rows)), squeeze=False)
+        for ax, row in zip(axes, rows):
+            s = row["series"]
 
-        def arr(k, s=s):
-            return np.array([nan if x is None else x for x in s[k]], dtype=float)
+            def arr(k, s=s):
+                return np.array([np.nan if x is None else x for x in s[k]], dtype=float)
 
-        fig = plot_contact_signals(arr("t"), arr("f_n"), arr("f_d"), (arr("u"), arr("w")), (arr("u_d"), arr("w_d")),
-                                   arr("port_power"), s["t_trace"],
-                                   f"{row['label']} on MuJoCo: {scenario}, nominal model (measured {results[scenario]['date']})")
+            plot_contact_signals(arr("t"), arr("f_n"), arr("f_d"), (arr("u"), arr("w")), (arr("u_d"), arr("w_d")),
+                                 arr("port_power"), s["t_trace"], f"{row['label']}, plant density ×{rho:g}", axes=ax)
+        fig.suptitle(f"{scenario} on MuJoCo (measured {results[scenario]['date']}; thinned series of the results file)")
+        fig.subplots_adjust(left=0.06, right=0.94, top=0.9, bottom=0.08, wspace=0.35, hspace=0.4)
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=100)
+        fig.savefig(path, dpi=90)
         plt.close(fig)
         figures.append(path)
+    stamp.write_text(digest)
     return "".join(parts) + "".join(_img(p) for p in figures)

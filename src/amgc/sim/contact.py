@@ -328,15 +328,19 @@ def plot_contact(result):
         f"{result.meta.get('label', '')} on {result.meta.get('plant', '')}: {task['scenario']}")
 
 
-def plot_contact_signals(t, f_n, f_d, path, path_d, power, t_trace: float, title: str):
+def plot_contact_signals(t, f_n, f_d, path, path_d, power, t_trace: float, title: str, axes=None):
     """:func:`plot_contact` from the signals: time ``t`` (N,) [s], normal force ``f_n`` and
     desired ``f_d`` (N,) [N], the tip centre ``path = (u, w)`` and desired ``path_d`` in the
     surface frame (each (N,) [m], drawn from ``t_trace`` [s] on), the tip-port power (N,) [W]
-    (also from a results file's thinned series)."""
+    (also from a results file's thinned series). ``axes``: three axes to draw into (a row of
+    a larger figure; ``title`` then heads the first), else a new figure."""
     import matplotlib.pyplot as plt
 
     t, power = np.asarray(t, dtype=float), np.asarray(power, dtype=float)
-    fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+    if axes is None:
+        fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+    else:
+        fig, ax = None, axes
     ax[0].plot(t, f_n, label="normal force")
     ax[0].plot(t, f_d, "--", label="desired")
     ax[0].set_xlabel("t [s]")
@@ -358,6 +362,9 @@ def plot_contact_signals(t, f_n, f_d, path, path_d, power, t_trace: float, title
     ax[2].set_xlabel("t [s]")
     ax[2].set_ylabel("tip-port power [W]")
     ax[2].legend(loc="upper left")
+    if fig is None:
+        ax[0].set_title(title, fontsize=9, loc="left")
+        return None
     fig.suptitle(title)
     fig.tight_layout()
     return fig
