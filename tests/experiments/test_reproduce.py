@@ -81,3 +81,19 @@ def test_bounded_adaptation_rows_laws_and_figures(quick_run):
     assert "AMGC (paper law)" in table and "AMGC (bounded, c = 2)" in table
     for name in ("s1_density_minus10", "s1_density_plus10", "amgc_bounds"):
         assert (out / f"{name}.png").stat().st_size > 10_000, name
+
+
+# ------------------------------------------------------------------ issue 16: the contact section
+def test_report_has_the_measured_contact_section(quick_run):
+    """Rendered from the package's measured file (no contact run inside reproduce)."""
+    from amgc.experiments.contact_results import load_results
+    from amgc.experiments.report import CONTACT_FIGURES
+
+    out, doc = quick_run
+    html = (out / "report.html").read_text()
+    measured = load_results()
+    assert "Contact: the environment at the tip port" in html and measured["plate-press"]["command"] in html
+    assert "amgc reproduce --contact" in html and "contact_results_file" not in doc
+    for name in CONTACT_FIGURES:
+        assert (out / f"{name}.png").stat().st_size > 10_000, name
+    assert "| amgc | 1.1 |" in (out / "contact.md").read_text()
