@@ -26,6 +26,12 @@ def test_the_package_file_holds_every_plate_press_run_with_its_command():
         assert all(r[k] is not None and np.isfinite(r[k]) for k in CONTACT_METRIC_KEYS)
         e = r["energy"]  # the tip port's balance, within the integration error
         assert abs(e["residual"]) < 0.01 * abs(e["actuator_work"])
+    flows = doc.get("plate-press power flows")
+    if flows is not None:  # eq:vpf: the modules' flows sum to the port's within round-off
+        for r in flows["rows"]:
+            f = r["power_flows"]
+            assert f["max_abs_flow"] > 0 and f["max_abs_balance"] < 1e-9 * f["max_abs_flow"]
+            assert len(f["module_work"]) == 4 and len(r["series"]["p_i"]) == 4
     if "table-press" in doc:
         for r in doc["table-press"]["rows"]:
             assert r["status"] == "ok" and r["f_rms_err"] <= 0.1 * 10.0, r["arm"] + r["controller"]
@@ -49,6 +55,8 @@ def test_the_report_section_renders_the_file_without_simulating(tmp_path):
     md = (tmp_path / "contact.md").read_text()
     assert "| amgc | 0.9 |" in md and doc["plate-press"]["date"] in md
     assert any("no worse than" in s or "worse than" in s for s in contact_findings(doc["plate-press"]))
+    if "plate-press power flows" in doc:
+        assert (tmp_path / "contact_power_flows.png").is_file() and "eq:vpf" in text
     empty = write_contact_section(tmp_path, {})
     assert "contact_results plate-press" in empty
 

@@ -4,7 +4,9 @@ Contact runs go through the Python closed loop (a few ms per tick: the full ``pl
 64 s of simulated time), too slow for the default ``amgc reproduce``. They are measured once by
 
     python -m amgc.experiments.contact_results plate-press [--workers 2]
-    python -m amgc.experiments.contact_results table-press [--workers 2]
+    python -m amgc.experiments.contact_results table-press --densities 1 [--workers 2]
+    python -m amgc.experiments.contact_results plate-press --power-flows --controllers mgc,amgc \
+        --densities 1,0.9 --duration 10
 
 which run every (controller, plant density) of the scenario on MuJoCo and write one section per
 scenario into the package file ``amgc/data/contact_results.json`` (or ``--out``): the command
@@ -94,10 +96,30 @@ def _robot_for(scenario: str, arm: str | None):
         return Robot.from_urdf(example_robot_data_dir() / EXAMPLE_ROBOTS[name][0], tip, name=arm)
 
 
+def power_flow_summary(result) -> tuple[dict, dict]:
+    """eq. ``eq:vpf`` in a contact run with the power flows on: the summary (the work of each
+    module's flow ``int p_i dt``, of the port's ``int p_{n+1} dt`` [J], and the largest
+    ``|power_balance|`` against the largest flow [W]) and the thinned series (``p_i`` per
+    module, ``p_port``, ``module_power``, ``power_residual``, ``power_balance``)."""
+    d, t = result.diagnostics, result.t
+    p = d["power_flow"]
+    flows = np.column_stack([p, d["port_power_flow"], d["module_power"], d["power_residual"]])
+    summary = {"module_work": [float(x) for x in np.trapezoid(p, t, axis=0)],
+               "port_work": float(np.trapezoid(d["port_power_flow"][:, 0], t)),
+               "max_abs_flow": float(np.nanmax(np.abs(flows))),
+               "max_abs_balance": float(np.nanmax(np.abs(d["power_balance"])))}
+    idx = thinned_indices(t, result.meta["contact_task"]["t_trace"] + 1.0)
+    series = {"p_i": _round(p[idx].T), **{k: _round(d[name][idx, 0]) for k, name in (
+        ("p_port", "port_power_flow"), ("module_power", "module_power"), ("power_residual", "power_residual"),
+        ("power_balance", "power_balance"))}}
+    return summary, series
+
+
 def run_one(scenario: str, controller: str, density: float, arm: str | None = None,
-            duration: float | None = None, plant: str = "mujoco") -> dict:
+            duration: float | None = None, plant: str = "mujoco", power_flows: bool = False) -> dict:
     """One row of the results file (with its figure series): status, the contact metrics, the
-    tip port's energy balance [J] and the wall time [s]."""
+    tip port's energy balance [J] and the wall time [s]; with ``power_flows`` (MGC, AMGC) the
+    virtual power flows of eq. ``eq:vpf`` too (:func:`power_flow_summary`)."""
     from amgc.errors import DivergenceError
     from amgc.experiments.contact_tasks import run_contact
     from amgc.sim.contact import energy_balance
@@ -105,7 +127,7 @@ def run_one(scenario: str, controller: str, density: float, arm: str | None = No
     robot = _robot_for(scenario, arm)
     try:
         r = run_contact(scenario, controller, robot=robot, plant=plant, density_scale=density,
-                        duration=duration)
+                        duration=duration, gains={"plant_wrench_diagnostics": True} if power_flows else None)
     except DivergenceError as exc:
         if exc.result is None:
             raise
@@ -122,6 +144,9 @@ def run_one(scenario: str, controller: str, density: float, arm: str | None = No
         plant_robot = base.with_density_scale(density) if density != 1.0 else base
         row["energy"] = energy_balance(r, plant_robot)
         row["series"] = series_of(r)
+        if power_flows:
+            row["power_flows"], more = power_flow_summary(r)
+            row["series"].update(more)
     return row
 
 
@@ -131,14 +156,16 @@ def _run_args(args):
 
 def measure(scenario: str, *, controllers=CONTROLLERS, densities=DENSITIES, arms=None,
             duration: float | None = None, workers: int = 1, out: str | Path | None = None,
-            command: str | None = None, progress: bool = True) -> dict:
+            command: str | None = None, progress: bool = True, power_flows: bool = False) -> dict:
     """Run the scenario's grid and write its section into the results file ``out`` (default
-    the package's); returns the section."""
+    the package's; the section ``SCENARIO`` or, with ``power_flows``, ``SCENARIO power
+    flows``); returns the section."""
     if scenario == "plate-press":
-        jobs = [(scenario, c, d, None, duration) for c in controllers for d in densities]
+        jobs = [(scenario, c, d, None, duration, "mujoco", power_flows) for c in controllers for d in densities]
     elif scenario == "table-press":
         arms = arms or tuple(TABLE_ARMS)
-        jobs = [(scenario, c, d, a, duration) for a in arms for c in controllers for d in densities]
+        jobs = [(scenario, c, d, a, duration, "mujoco", power_flows) for a in arms for c in controllers
+                for d in densities]
     else:
         from amgc.errors import UnknownNameError
 
@@ -161,10 +188,11 @@ def measure(scenario: str, *, controllers=CONTROLLERS, densities=DENSITIES, arms
 
     section = {"command": command or f"python -m amgc.experiments.contact_results {scenario}",
                "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-               "versions": _versions(), "duration_override_s": duration, "rows": rows}
+               "versions": _versions(), "duration_override_s": duration, "scenario": scenario,
+               "power_flows": power_flows, "rows": rows}
     path = Path(out) if out is not None else results_path()
     doc = load_results(path)
-    doc[scenario] = section
+    doc[f"{scenario} power flows" if power_flows else scenario] = section
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(dump_results(doc))
     return section
@@ -180,7 +208,13 @@ def measure_all(out: str | Path, *, workers: int | None = 1, command: str | None
     for scenario, grid in GRIDS.items():
         measure(scenario, densities=grid["densities"], workers=workers or 1, out=out, progress=progress,
                 command=command)
+    measure("plate-press", **POWER_FLOW_RUNS, workers=workers or 1, out=out, progress=progress,
+            command=command, power_flows=True)
     return Path(out)
+
+
+#: The power-flow section of the package's file: MGC and AMGC, nominal and x0.9, 10 s of plate-press.
+POWER_FLOW_RUNS = {"controllers": ("mgc", "amgc"), "densities": (1.0, 0.9), "duration": 10.0}
 
 
 def dump_results(doc: dict) -> str:
@@ -210,11 +244,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="shorter runs (s; for a first look)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", help="results file (default: the package's)")
+    ap.add_argument("--power-flows", action="store_true",
+                    help="MGC/AMGC with the virtual power flows of eq:vpf recorded (section 'SCENARIO power flows')")
     a = ap.parse_args(argv)
+    if a.power_flows and not set(a.controllers.split(",")) <= {"mgc", "amgc"}:
+        ap.error("--power-flows: the power flows are MGC's and AMGC's; give --controllers mgc,amgc")
     argv = sys.argv[1:] if argv is None else argv
     measure(a.scenario, controllers=tuple(a.controllers.split(",")),
             densities=tuple(float(x) for x in a.densities.split(",")), arms=tuple(a.arms.split(",")),
-            duration=a.duration, workers=a.workers, out=a.out,
+            duration=a.duration, workers=a.workers, out=a.out, power_flows=a.power_flows,
             command="python -m amgc.experiments.contact_results " + " ".join(argv))
     return 0
 

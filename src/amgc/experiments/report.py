@@ -605,6 +605,8 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
 
     parts, md = [], ["# Contact results (measured)", ""]
     for scenario, section in results.items():
+        if section.get("power_flows"):  # eq:vpf: rendered after the scenario tables
+            continue
         cmd, date = html.escape(section["command"]), html.escape(section["date"])
         override = section.get("duration_override_s")
         note = f" <b>Shortened runs: {override:g} s each.</b>" if override else ""
@@ -648,5 +650,63 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
         fig.savefig(path, dpi=90)
         plt.close(fig)
         figures.append(path)
+    for key, section in results.items():
+        if section.get("power_flows"):
+            html_part, path = _power_flow_section(out, key, section, fresh)
+            parts.append(html_part)
+            if path is not None:
+                figures.append(path)
     stamp.write_text(digest)
     return "".join(parts) + "".join(_img(p) for p in figures)
+
+
+def _power_flow_section(out: Path, key: str, section: dict, fresh: bool) -> tuple[str, Path | None]:
+    """A power-flow section of the results file (eq. ``eq:vpf`` in contact): a table of the
+    flows' work per module and at the port, the modules' sum against the largest flow, and
+    the figure ``contact_power_flows.png`` (``p_i``, ``p_{n+1}`` over time per run)."""
+    head = ("<tr><th>controller</th><th>plant density</th><th>status</th><th>∫p<sub>i</sub> dt per body module [J]</th>"
+            "<th>∫p<sub>n+1</sub> dt, the port [J]</th><th>largest |flow| [W]</th>"
+            "<th>largest |Σ balance| [W]</th></tr>")
+    rows, ok = [], []
+    for r in section["rows"]:
+        f = r.get("power_flows")
+        if f is None:
+            rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{r['density']:g}</td>"
+                        f"<td>{html.escape(r['status'])}</td><td colspan=4>–</td></tr>")
+            continue
+        ok.append(r)
+        rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{r['density']:g}</td><td>{html.escape(r['status'])}</td>"
+                    f"<td>{', '.join(f'{x:.3g}' for x in f['module_work'])}</td><td>{f['port_work']:.3g}</td>"
+                    f"<td>{f['max_abs_flow']:.3g}</td><td>{f['max_abs_balance']:.2g}</td></tr>")
+    text = (f"<h3>Virtual power flows (eq. <code>eq:vpf</code>), {html.escape(section.get('scenario', key))}</h3>"
+            f"<p>Measured {html.escape(section['date'])} by <code>{html.escape(section['command'])}</code>"
+            + (f" (runs of {section['duration_override_s']:g} s)" if section.get("duration_override_s") else "")
+            + ". p<sub>i</sub> = ⟨F<sup>r</sup><sub>i</sub> − F<sub>i</sub>, V<sup>r</sup><sub>i</sub> − V<sub>i</sub>⟩"
+            " with the plant's transmitted wrenches including the environment's; p<sub>n+1</sub> the environment"
+            " port's. Summed over the modules the internal flows cancel: Σ⟨dB<sub>i</sub>, dV<sub>i</sub>⟩ +"
+            " p<sub>n+1</sub> − (joint ports) − (eq. dthetar residual) = 0 up to round-off (docs/CONTACT.md).</p>"
+            f"<table>{head}{''.join(rows)}</table>")
+    path = out / "contact_power_flows.png"
+    if not ok:
+        return text, None
+    if fresh and path.is_file():
+        return text, path
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(ok), figsize=(4.6 * len(ok), 3.6), squeeze=False, sharex=True)
+    for ax, r in zip(axes[0], ok):
+        s = r["series"]
+        t = np.asarray(s["t"], dtype=float)
+        for i, p in enumerate(s["p_i"]):
+            ax.plot(t, np.asarray(p, dtype=float), lw=0.9, label=f"p_{i + 1}")
+        ax.plot(t, np.asarray(s["p_port"], dtype=float), "k--", lw=1.0, label="p_n+1 (port)")
+        ax.set_title(f"{r['label']}, density ×{r['density']:g}", fontsize=9)
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("virtual power flow [W]")
+    fig.suptitle(f"eq:vpf in {section.get('scenario', key)} (measured {section['date']})", fontsize=10)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.84, bottom=0.14, wspace=0.3)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return text, path
