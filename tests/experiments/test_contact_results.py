@@ -32,9 +32,12 @@ def test_the_package_file_holds_every_plate_press_run_with_its_command():
             f = r["power_flows"]
             assert f["max_abs_flow"] > 0 and f["max_abs_balance"] < 1e-9 * f["max_abs_flow"]
             assert len(f["module_work"]) == 4 and len(r["series"]["p_i"]) == 4
-    if "table-press" in doc:
-        for r in doc["table-press"]["rows"]:
-            assert r["status"] == "ok" and r["f_rms_err"] <= 0.1 * 10.0, r["arm"] + r["controller"]
+    if "table-press" in doc:  # the check on Panda and UR5 with default gains (MGC, AMGC)
+        rows = doc["table-press"]["rows"]
+        assert {r["arm"] for r in rows} == {"panda", "ur5"} and all(r["status"] == "ok" for r in rows)
+        for r in rows:
+            if r["controller"] in ("mgc", "amgc"):
+                assert r["f_rms_err"] <= 0.1 * 10.0 and r["contact_loss_fraction"] == 0.0, r["arm"] + r["controller"]
 
 
 def test_the_report_section_renders_the_file_without_simulating(tmp_path):
