@@ -26,6 +26,13 @@ def test_the_package_file_holds_every_plate_press_run_with_its_command():
         assert all(r[k] is not None and np.isfinite(r[k]) for k in CONTACT_METRIC_KEYS)
         e = r["energy"]  # the tip port's balance, within the integration error
         assert abs(e["residual"]) < 0.01 * abs(e["actuator_work"])
+    by = {(r["controller"], r["density"]): r for r in section["rows"]}  # the issue's checks, as measured
+    for c in ("mgc", "amgc"):
+        m = by[(c, 1.0)]
+        assert m["contact_loss_fraction"] == 0.0 and m["f_rms_err"] <= 0.05 * 5000.0
+        assert m["e_rms_p_tangential"] <= 0.005
+    for rho in (0.9, 1.1):
+        assert by[("amgc", rho)]["f_rms_err"] <= by[("mgc", rho)]["f_rms_err"] * (1.0 + 1e-3)
     flows = doc.get("plate-press power flows")
     if flows is not None:  # eq:vpf: the modules' flows sum to the port's within round-off
         for r in flows["rows"]:
