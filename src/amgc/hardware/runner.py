@@ -178,6 +178,8 @@ def run_hil(
         controller.attach_plant_model(plant_robot)
     if hasattr(controller, "dt"):
         controller.dt = dt
+    if hasattr(controller, "set_effort_limits"):  # #11: anti-windup at the safety layer's limits
+        controller.set_effort_limits(layer.torque_limit)
     # ---- warm-up: compile and run every per-tick path on the initial state
     controller.reset()
     for _ in range(max(1, warmup_ticks)):
