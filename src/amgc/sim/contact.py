@@ -221,6 +221,58 @@ class ForceTorqueSensor:
                 "time_constant": self.time_constant, "seed": self.seed}
 
 
+# ------------------------------------------------------------------ the port's wrenches and power
+def add_environment_wrench(robot, data, W_env: np.ndarray) -> None:
+    """Add the environment to the wrenches a plant's joints transmit (paper eq. ``Fi`` with the
+    environment as the tip body's child): ``data.F`` (n, 6) of an inverse-dynamics pass at the
+    plant's actual accelerations gets ``F_n -= Ad^T_{T_{n,tip}^{-1}} W_env`` and every parent
+    the change through its child port, ``dF_i = Ad^T_{T_{i,i+1}^{-1}} dF_{i+1}``. ``W_env``
+    (6,) is the environment's wrench on the tip ``(torque, force)``, tip frame."""
+    dF = -(robot.tip_adjoint_inverse.T @ np.asarray(W_env, dtype=float))
+    n = robot.dof
+    data.F[n - 1] += dF
+    for i in range(n - 2, -1, -1):
+        dF = data.X[i + 1].T @ dF
+        data.F[i] += dF
+
+
+def port_power_flows(controller, F_actual: np.ndarray, W_env: np.ndarray, dq: np.ndarray) -> dict[str, float]:
+    """The virtual power flows of eq. ``eq:vpf`` at the environment port and their sum over
+    the modules of an MGC/AMGC ``controller`` after its tick [W].
+
+    With ``dF_i = F^r_i - F_i``, ``dV_i = V^r_i - V_i`` (``F_actual`` (n, 6) the plant's
+    transmitted wrenches with the environment, :func:`add_environment_wrench`), the
+    environment port's ``dF_{n+1} = F^r_{n+1} - F_{n+1}`` (``F_{n+1} = -W_env``, the wrench
+    the robot exerts on the environment) and ``dV_{n+1} = Ad_{T_{n,tip}^{-1}} dV_n``:
+
+    - ``port``: ``p_{n+1} = <dF_{n+1}, dV_{n+1}>``, the boundary flow the paper's proof drops;
+    - ``bodies``: ``sum_i <dB_i, dV_i>`` with ``dB_i = dF_i - Ad^T dF_{i+1}`` each body's own
+      part of its balance (eq. ``Fri`` minus eq. ``Fi``);
+    - ``joints``: ``sum_i (xi_i^T dF_i)(dtheta^r_i - dtheta_i)``, the joint ports;
+    - ``residual``: ``sum_i <dF_i, r_i>``, the part eq. ``dthetar``'s residual ``r_i`` leaves;
+    - ``balance``: ``bodies + port - joints - residual``: the internal flows ``p_i`` cancel
+      between adjacent modules, so this is zero up to round-off when the environment port
+      is the only boundary (tested).
+    """
+    robot, st, act = controller.robot, controller.state, controller._actual
+    X_tip = robot.tip_adjoint_inverse
+    task = controller.interaction
+    dF = st.F_r - F_actual
+    dV = st.V_r - act.V
+    n = robot.dof
+    dF_env = task.last_wrench + np.asarray(W_env, dtype=float)
+    port = float(dF_env @ (X_tip @ dV[n - 1]))
+    child = np.empty_like(dF)
+    child[n - 1] = X_tip.T @ dF_env
+    for i in range(n - 1):
+        child[i] = act.X[i + 1].T @ dF[i + 1]
+    bodies = float(np.einsum("ij,ij->", dF - child, dV))
+    joints = float(np.einsum("ij,ij->i", robot.screws, dF) @ (st.dtheta_r - np.asarray(dq, dtype=float)))
+    residual = float(np.einsum("ij,ij->", dF, st.residual))
+    return {"port": port, "bodies": bodies, "joints": joints, "residual": residual,
+            "balance": bodies + port - joints - residual}
+
+
 # ------------------------------------------------------------------ energy and figures
 def port_power(result) -> np.ndarray:
     """Power the robot delivers to the environment through the tip port, ``-<F_ext, V_tip>``
@@ -253,41 +305,66 @@ def energy_balance(result, plant_robot) -> dict[str, float]:
             "residual": work - dE - env}
 
 
+def surface_axes(normal) -> tuple[np.ndarray, np.ndarray]:
+    """In-plane unit vectors ``(u, w)`` of a surface with unit ``normal`` (3,), as in
+    :attr:`ContactSurface.frame` (the figures' axes)."""
+    n = np.asarray(normal, dtype=float)
+    e = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = e - (e @ n) * n
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
 def plot_contact(result):
     """Three panels of a contact run: the normal force against the desired one, the tip's path
     in the surface (actual and desired, in the surface frame), and the power through the tip
     port with the environment's cumulative work."""
+    task, d, t = result.meta["contact_task"], result.diagnostics, result.t
+    u, w = surface_axes(task["normal"])
+    p, pd = result.tip_position, result.tip_position_desired
+    return plot_contact_signals(
+        t, d["contact_normal_force"], result.desired_normal_force(), (p @ u, p @ w), (pd @ u, pd @ w),
+        port_power(result), task["t_trace"],
+        f"{result.meta.get('label', '')} on {result.meta.get('plant', '')}: {task['scenario']}")
+
+
+def plot_contact_signals(t, f_n, f_d, path, path_d, power, t_trace: float, title: str, axes=None):
+    """:func:`plot_contact` from the signals: time ``t`` (N,) [s], normal force ``f_n`` and
+    desired ``f_d`` (N,) [N], the tip centre ``path = (u, w)`` and desired ``path_d`` in the
+    surface frame (each (N,) [m], drawn from ``t_trace`` [s] on), the tip-port power (N,) [W]
+    (also from a results file's thinned series). ``axes``: three axes to draw into (a row of
+    a larger figure; ``title`` then heads the first), else a new figure."""
     import matplotlib.pyplot as plt
 
-    task, d, t = result.meta["contact_task"], result.diagnostics, result.t
-    n = np.asarray(task["normal"])
-    e = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = e - (e @ n) * n
-    u /= np.linalg.norm(u)
-    w = np.cross(n, u)
-    fig, ax = plt.subplots(1, 3, figsize=(14, 4))
-    ax[0].plot(t, d["contact_normal_force"], label="normal force")
-    ax[0].plot(t, result.desired_normal_force(), "--", label="desired")
+    t, power = np.asarray(t, dtype=float), np.asarray(power, dtype=float)
+    if axes is None:
+        fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+    else:
+        fig, ax = None, axes
+    ax[0].plot(t, f_n, label="normal force")
+    ax[0].plot(t, f_d, "--", label="desired")
     ax[0].set_xlabel("t [s]")
     ax[0].set_ylabel("f_n [N]")
     ax[0].legend()
-    trace = t >= task["t_trace"]
-    p, pd = result.tip_position[trace], result.tip_position_desired[trace]
-    ax[1].plot(p @ u, p @ w, label="tip")
-    ax[1].plot(pd @ u, pd @ w, "--", label="desired")
+    trace = t >= t_trace
+    ax[1].plot(np.asarray(path[0])[trace], np.asarray(path[1])[trace], label="tip")
+    ax[1].plot(np.asarray(path_d[0])[trace], np.asarray(path_d[1])[trace], "--", label="desired")
     ax[1].set_aspect("equal", adjustable="datalim")
     ax[1].set_xlabel("u [m]")
     ax[1].set_ylabel("w [m]")
     ax[1].set_title("path on the surface")
     ax[1].legend()
-    P = port_power(result)
-    ax[2].plot(t, P, label="-<F_ext, V_tip> [W]")
+    ax[2].plot(t, power, label="-<F_ext, V_tip> [W]")
     ax2 = ax[2].twinx()
-    ax2.plot(t, np.concatenate([[0.0], np.cumsum(0.5 * (P[1:] + P[:-1]) * np.diff(t))]), "k:", label="work [J]")
+    ax2.plot(t, np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))]), "k:",
+             label="work [J]")
     ax2.set_ylabel("work on the environment [J]")
     ax[2].set_xlabel("t [s]")
     ax[2].set_ylabel("tip-port power [W]")
     ax[2].legend(loc="upper left")
-    fig.suptitle(f"{result.meta.get('label', '')} on {result.meta.get('plant', '')}: {task['scenario']}")
+    if fig is None:
+        ax[0].set_title(title, fontsize=9, loc="left")
+        return None
+    fig.suptitle(title)
     fig.tight_layout()
     return fig
