@@ -98,8 +98,12 @@ def test_effort_limits_saturate_by_default_and_can_be_switched_off():
     assert np.all(np.abs(sat.tau) <= limits) and sat.metrics()["saturated_fraction"] > 0
     free = simulate(make_controller("mgc", ur5), ref, effort_limits=False, **kw)
     assert np.any(np.abs(free.tau) > limits) and "saturated_fraction" not in free.metrics()
-    heavy = simulate(make_controller("mgc", amgc.robots.heavy_duty_4r()), default_reference(amgc.robots.heavy_duty_4r()),
-                     duration=0.01, progress=False)
+    heavy = simulate(
+        make_controller("mgc", amgc.robots.heavy_duty_4r()),
+        default_reference(amgc.robots.heavy_duty_4r()),
+        duration=0.01,
+        progress=False,
+    )
     assert heavy.meta["torque_limit"] is None  # the benchmark arm has no effort limits
 
 

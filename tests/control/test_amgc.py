@@ -98,8 +98,8 @@ def test_s2_short_amgc_beats_mgc(robot):
 @pytest.mark.slow
 @pytest.mark.parametrize("density", [0.9, 1.1])
 def test_s2_full_amgc_vs_mgc(robot, density):
-    """benchmark S2 (docs/BENCHMARK.md §4): AMGC reaches e_ss <= 2 mm and e_rms at least 10x below MGC's on the same run,
-    and every L_hat stays SPD over a 120 s run."""
+    """benchmark S2 (docs/BENCHMARK.md §4): AMGC reaches e_ss <= 2 mm and e_rms at least 10x below
+    MGC's on the same run, and every L_hat stays SPD over a 120 s run."""
     long = _s2(robot, "amgc", density, 120.0)
     assert np.all(long.diagnostics["Lhat_min_eig"] > 0)
     from amgc.experiments.reproduce import _slice

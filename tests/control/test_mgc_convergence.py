@@ -58,8 +58,8 @@ def test_mgc_random_chain_on_mujoco_converges():
 
 @pytest.mark.slow
 def test_mgc_s1_converges_with_the_paper_gains():
-    """benchmark S1 (docs/BENCHMARK.md §4): from theta(0) = [-10, 70, -90, -70] deg, MGC with the paper's gains ends the 60 s
-    run with tip error below 1 mm and orientation error below 0.01 deg."""
+    """benchmark S1 (docs/BENCHMARK.md §4): from theta(0) = [-10, 70, -90, -70] deg, MGC with the
+    paper's gains ends the 60 s run with tip error below 1 mm and orientation error below 0.01 deg."""
     robot = amgc.robots.heavy_duty_4r()
     ref = make_reference("circle", robot)
     q0, dq0 = get_scenario("nominal").initial_state(ref)

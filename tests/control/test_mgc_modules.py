@@ -49,7 +49,14 @@ def test_required_acceleration_is_derivative_of_required_twist(robot):
         st = ctrl.state
         T = robot.forward_kinematics(q).T_world_body
         gravity = np.array([se3.Ad_inv(Ti) @ robot.base_acceleration for Ti in T])
-        return st.V_r.copy(), st.A_r - gravity, st.dtheta_r.copy(), st.ddtheta_r.copy(), st.eta.copy(), st.eta_dot.copy()
+        return (
+            st.V_r.copy(),
+            st.A_r - gravity,
+            st.dtheta_r.copy(),
+            st.ddtheta_r.copy(),
+            st.eta.copy(),
+            st.eta_dot.copy(),
+        )
 
     t0, h = 0.7, 1e-5
     Vr_p, _, dr_p, _, eta_p, _ = tick(t0 + h)

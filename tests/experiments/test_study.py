@@ -230,7 +230,9 @@ def test_gain_grid_plan(robot):
     assert len(runs) == 3 * 3 * 2
     first, last = runs[0]["params"], runs[-1]["params"]
     assert first["gains"] == {"Kv": 1000.0, "Gamma": [15.0, 15.0, 15.0, 10.0, 0.05, 5.0]}
-    assert last["gains"]["Kv"] == pytest.approx(4000.0) and last["plant"]["payload"]["mass"] == pytest.approx(0.2 * robot.total_mass)
+    assert last["gains"]["Kv"] == pytest.approx(4000.0) and last["plant"]["payload"]["mass"] == pytest.approx(
+        0.2 * robot.total_mass
+    )
     assert runs[-1]["columns"]["grid.payload.mass_fraction"] == pytest.approx(0.2)
     assert len({r["run_id"] for r in runs}) == len(runs)
 

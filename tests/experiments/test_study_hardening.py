@@ -98,7 +98,11 @@ DAMAGE = [
     ("garbage metric", lambda doc: doc["result"].update(e_rms_p="garbage") or doc, "result.e_rms_p: expected a number"),
     ("status only", lambda doc: doc.update(result={"status": "ok"}) or doc, "result.e_rms_p: missing"),
     ("huge metric", lambda doc: doc["result"].update(e_rms_p=1e300) or doc, r"result.e_rms_p: expected a value in"),
-    ("nan metric of an ok run", lambda doc: doc["result"].update(e_max_p=float("nan")) or doc, "result.e_max_p: expected a finite"),
+    (
+        "nan metric of an ok run",
+        lambda doc: doc["result"].update(e_max_p=float("nan")) or doc,
+        "result.e_max_p: expected a finite",
+    ),
     ("bad status", lambda doc: doc["result"].update(status="banana") or doc, "result.status"),
     ("other params", lambda doc: doc["params"].update(controller="vdc") or doc, "params: not the parameters"),
 ]

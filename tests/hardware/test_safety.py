@@ -91,7 +91,9 @@ def test_safe_stop_damps_then_brakes_and_brakes_at_once_for_an_untrusted_state(r
     dq = np.array([0.0, 0.2, -0.1, 0.0])
     tau, brake = layer.safe_stop_torque(0.5, q0, dq)
     assert not brake and np.all(np.isfinite(tau))
-    assert tau[1] < layer.robot.gravity_torques(q0)[1] or np.isclose(tau[1], layer.torque_limit[1])  # damping opposes dq
+    assert tau[1] < layer.robot.gravity_torques(q0)[1] or np.isclose(
+        tau[1], layer.torque_limit[1]
+    )  # damping opposes dq
     tau, brake = layer.safe_stop_torque(0.6, q0, np.zeros(4))  # slow: brakes
     assert brake and not tau.any()
     layer2, _ = _layer(robot)

@@ -158,7 +158,10 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"\nat q = {out['q_deg']} deg:")
         print(f"  tip position      {out['tip_position_m']} m")
         print(f"  gravity torques   {out['gravity_torques_Nm']} N m  (amgc recursions)")
-        print(f"  Pinocchio         {out['pinocchio_gravity_torques_Nm']} N m  (rel. diff {out['max_relative_difference']:.1e})")
+        print(
+            f"  Pinocchio         {out['pinocchio_gravity_torques_Nm']} N m"
+            f"  (rel. diff {out['max_relative_difference']:.1e})"
+        )
     return 0
 
 
@@ -323,10 +326,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
     for name, rec in doc["records"].items():
         m, t = rec["metrics"], next(iter(rec["paper_gain_effort"].values()))
         spread = rec["restarts"]["e_rms_p"]
-        print(f"{name}: e_rms_p {m['e_rms_p']:.4f} m (paper-gain reference {t['e_rms_p']:.4f}), tau_fb_rms"
-              f" {m.get('tau_fb_rms', float('nan')):.3f} kN m (bound {t['tau_fb_rms']:.3f}), feasible={rec['feasible']},"
-              f" restarts e_rms_p min/median/max {spread['min']}/{spread['median']}/{spread['max']},"
-              f" gains {rec['search_gains']}")
+        print(
+            f"{name}: e_rms_p {m['e_rms_p']:.4f} m (paper-gain reference {t['e_rms_p']:.4f}), tau_fb_rms"
+            f" {m.get('tau_fb_rms', float('nan')):.3f} kN m (bound {t['tau_fb_rms']:.3f}), feasible={rec['feasible']},"
+            f" restarts e_rms_p min/median/max {spread['min']}/{spread['median']}/{spread['max']},"
+            f" gains {rec['search_gains']}"
+        )
     path = write_tuned(doc, Path(args.out), Path(args.pareto) if args.pareto else None)
     print(f"amgc tune: {doc['wall_time_s']:.0f} s wall ({doc['reused']} evaluations reused); wrote {path}"
           + (f" and {args.pareto}" if args.pareto else ""))
@@ -431,7 +436,9 @@ def cmd_hil(args: argparse.Namespace) -> int:
         for k, v in out_doc.items():
             if k in ("trips", "robot_counts", "realtime_not_set"):
                 continue
-            val = ", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else (f"{v:.6g}" if isinstance(v, float) else v)
+            val = (
+                ", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else (f"{v:.6g}" if isinstance(v, float) else v)
+            )
             print(f"  {k:<22} {val}")
         for tr in out_doc["trips"]:
             print(f"  trip at t = {tr['t']:.4f} s (tick {tr['seq']}): {tr['cause']} {tr['detail']}")
@@ -459,17 +466,28 @@ def add_hil_parser(sub) -> None:
     p.add_argument("--fault", action="append", metavar="KIND[:RATE][@START[-STOP]][/TICKS]",
                    help=f"inject a fault (repeatable); KIND one of {', '.join(FAULT_KINDS)}")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault draws")
-    p.add_argument("--torque-limit", type=float, nargs="+", help="|tau| limits [N m] (default: effort limits or 3x the reference's inverse dynamics)")
+    p.add_argument(
+        "--torque-limit",
+        type=float,
+        nargs="+",
+        help="|tau| limits [N m] (default: effort limits or 3x the reference's inverse dynamics)",
+    )
     p.add_argument("--velocity-limit", type=float, nargs="+", help="|dq| limits [rad/s] (default none)")
     p.add_argument("--velocity-filter-hz", type=float, help="low-pass the measured velocity (default off)")
-    p.add_argument("--stale-ticks", type=positive_int, default=5, help="trip after this many ticks without a fresh state")
+    p.add_argument(
+        "--stale-ticks", type=positive_int, default=5, help="trip after this many ticks without a fresh state"
+    )
     p.add_argument("--frozen-ticks", type=int, default=20, help="trip after this many bit-identical states (0: off)")
     p.add_argument("--max-misses", type=positive_int, default=5, help="trip after this many deadline misses in a row")
-    p.add_argument("--rt-priority", type=int, default=50, help="SCHED_FIFO priority of both processes (0: normal scheduling)")
+    p.add_argument(
+        "--rt-priority", type=int, default=50, help="SCHED_FIFO priority of both processes (0: normal scheduling)"
+    )
     p.add_argument("--cpu", type=int, help="pin the runner to this CPU")
     p.add_argument("--robot-cpu", type=int, help="pin the robot process to this CPU")
     p.add_argument("--no-mlock", action="store_true", help="do not lock the runner's memory")
-    p.add_argument("--warmup-ticks", type=int, default=200, help="controller steps before the run (compilation, caches)")
+    p.add_argument(
+        "--warmup-ticks", type=int, default=200, help="controller steps before the run (compilation, caches)"
+    )
     p.add_argument("--out", help="directory for result.npz, metrics.json, figures and timing.png")
     p.add_argument("--json", action="store_true", help="print metrics and timing as one JSON object")
     p.set_defaults(func=cmd_hil)
@@ -480,7 +498,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("info", help="summarise a robot model and cross-check it against Pinocchio")
     add_robot_arguments(p)
-    p.add_argument("--q", nargs="+", type=float, help="joint configuration [deg] (default: θ^d(0) of docs/BENCHMARK.md §3 for heavy4r, zeros otherwise)")
+    p.add_argument(
+        "--q",
+        nargs="+",
+        type=float,
+        help="joint configuration [deg] (default: θ^d(0) of docs/BENCHMARK.md §3 for heavy4r, zeros otherwise)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_info)
 
@@ -508,7 +531,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="directory for result.npz, metrics.json and figures")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object on stdout")
     # contact scenarios (issue 16)
-    p.add_argument("--contact-mode", choices=["hybrid", "impedance"], help="force mode of a contact scenario (default: hybrid for mgc/amgc/ctc, impedance for gic)")
+    p.add_argument(
+        "--contact-mode",
+        choices=["hybrid", "impedance"],
+        help="force mode of a contact scenario (default: hybrid for mgc/amgc/ctc, impedance for gic)",
+    )
     p.add_argument("--force-gains", help="force-loop gains of a contact scenario as JSON, e.g. '{\"k_i\": 20}'")
     p.set_defaults(func=cmd_simulate)
 
@@ -531,7 +558,9 @@ def build_parser() -> argparse.ArgumentParser:
                         " of AMGC, Slotine-Li and Lee-Kwon-Park on S2)")
     p.add_argument("--horizon", type=positive_float, default=60.0, help="horizon of each evaluation [s] (default 60)")
     p.add_argument("--samples", type=positive_int, default=16, help="Sobol samples of the log-gain box per restart")
-    p.add_argument("--refine", type=nonnegative_int, default=8, help="Nelder-Mead evaluations per restart after the sample")
+    p.add_argument(
+        "--refine", type=nonnegative_int, default=8, help="Nelder-Mead evaluations per restart after the sample"
+    )
     p.add_argument("--restarts", type=positive_int, default=2, help="independent restarts (seeds seed, seed + 1, ...)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--plant", default="native", choices=["native", "pinocchio", "mujoco"])
@@ -539,7 +568,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                " process)")
     p.add_argument("--evals", default="results/tune", help="directory of the evaluation logs; a rerun reuses them"
                                                            " (resume)")
-    p.add_argument("--out", default=str(tuned_gains_path()), help="gains file (default: the package's, read by reproduce)")
+    p.add_argument(
+        "--out", default=str(tuned_gains_path()), help="gains file (default: the package's, read by reproduce)"
+    )
     p.add_argument("--pareto", default=str(tuned_gains_path().with_name("pareto.json")),
                    help="Pareto-front file (default: the package's, drawn by reproduce); '' to skip")
     p.set_defaults(func=cmd_tune)
@@ -556,7 +587,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("study", help="Monte Carlo robustness study or gain sweep (TOML file; docs/STUDIES.md)")
     p.add_argument("spec", help="study file (TOML)")
     p.add_argument("--out", help="output directory (default: results/study-NAME); completed runs there are reused")
-    p.add_argument("--workers", type=nonnegative_int, help="processes of the local Dask cluster (default: all cores; 0: no Dask, in this process)")
+    p.add_argument(
+        "--workers",
+        type=nonnegative_int,
+        help="processes of the local Dask cluster (default: all cores; 0: no Dask, in this process)",
+    )
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--dry-run", action="store_true", help="print the plan (runs per controller, grid) and exit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

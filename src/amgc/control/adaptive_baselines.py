@@ -135,7 +135,9 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
 
     gamma = ScalarGain(scalar_validator("positive"), "Adaptation gain (> 0).")
     sigma = ScalarGain(scalar_validator("nonnegative"), "Leakage toward ``L0`` [1/s] (>= 0).")
-    dt = ScalarGain(scalar_validator("positive"), "Period of the discrete update [s] (> 0); the simulation sets the control period.")
+    dt = ScalarGain(
+        scalar_validator("positive"), "Period of the discrete update [s] (> 0); the simulation sets the control period."
+    )
 
     # ------------------------------------------------------------------ control law
     def attach_plant_model(self, plant_robot: Robot) -> None:

@@ -179,7 +179,9 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
             g[k] for k in ("gamma", "sigma", "dt", "update", "L0", "L_hat0", "true_robot"))
         n = robot.dof
         if contact_adaptation not in CONTACT_ADAPTATION:
-            raise InputError(f"contact_adaptation: expected one of {list(CONTACT_ADAPTATION)}, got {contact_adaptation!r}")
+            raise InputError(
+                f"contact_adaptation: expected one of {list(CONTACT_ADAPTATION)}, got {contact_adaptation!r}"
+            )
         self.contact_adaptation = contact_adaptation
         self.contact_threshold = nonnegative_scalar("contact_threshold", contact_threshold)
         self._init_saturation(saturation_adaptation)  # #11: anti-windup (control/anti_windup.py)

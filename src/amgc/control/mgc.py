@@ -116,7 +116,9 @@ class ModularGeometricController(TipPort, Controller):
         self._kernel = self._power_kernel = None
         fast = _fast_module()
         if fast is None:
-            self.bodies = [RigidBodyController(b, self.Gamma[i], self.Kv[i], self.Kz[i]) for i, b in enumerate(robot.bodies)]
+            self.bodies = [
+                RigidBodyController(b, self.Gamma[i], self.Kv[i], self.Kz[i]) for i, b in enumerate(robot.bodies)
+            ]
             self.joints = [JointController(j, robot.screws[i], self.k_a[i]) for i, j in enumerate(robot.joints)]
             self._actual = robot.create_data()
             self._desired = robot.create_data()
@@ -160,7 +162,9 @@ class ModularGeometricController(TipPort, Controller):
         modules on those views), so that both paths read and write the same numbers."""
         robot, n = self.robot, self.robot.dof
         self.Gamma, self.Kv, self.Kz, self.k_a = (self._constant(k) for k in ("Gamma", "Kv", "Kz", "k_a"))
-        self.bodies = [RigidBodyController(b, self.Gamma[i], self.Kv[i], self.Kz[i]) for i, b in enumerate(robot.bodies)]
+        self.bodies = [
+            RigidBodyController(b, self.Gamma[i], self.Kv[i], self.Kz[i]) for i, b in enumerate(robot.bodies)
+        ]
         self.joints = [JointController(j, robot.screws[i], self.k_a[i]) for i, j in enumerate(robot.joints)]
         self.tau = self._view("tau")
         for attr, pre in (("_actual", "a_"), ("_desired", "d_")):

@@ -270,7 +270,9 @@ def make_contact_controller(setup: ContactSetup, controller: str, *, gains: dict
     from amgc.control.registry import make_controller
 
     if controller not in CONTACT_CONTROLLERS:
-        raise UnknownNameError(f"controller: expected one of {list(CONTACT_CONTROLLERS)} for a contact run, got {controller!r}")
+        raise UnknownNameError(
+            f"controller: expected one of {list(CONTACT_CONTROLLERS)} for a contact run, got {controller!r}"
+        )
     mode = mode or CONTACT_CONTROLLERS[controller]
     fg = {**default_force_gains(dt), **setup.force_gains, **(force_gains or {})}
     fg.setdefault("select_motion", controller in ("mgc", "amgc"))
@@ -345,7 +347,8 @@ def contact_study(name: str = "plate-press", controllers=("mgc", "amgc", "gic", 
 
 def markdown_table(rows: list[dict]) -> str:
     """The rows of :func:`contact_study` as a Markdown table."""
-    head = "| controller | density | status | f_rms_err [N] | f_max [N] | contact loss | e_rms_p_tangential [mm] | penetration_max [mm] |"
+    head = ("| controller | density | status | f_rms_err [N] | f_max [N] | contact loss |"
+            " e_rms_p_tangential [mm] | penetration_max [mm] |")
     lines = [head, "|---|---|---|---|---|---|---|---|"]
     def g(r, k, scale=1.0, fmt="{:.3g}"):
         return "-" if r[k] is None else fmt.format(r[k] * scale)

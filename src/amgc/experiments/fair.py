@@ -272,9 +272,15 @@ def headline_markdown(doc: dict, pareto: dict | None = None, tuned: dict | None 
     refs = sorted({r["reference"] for r in doc["runs"]}, key=lambda r: (r != "circle", r))
     for ref in refs:
         for h in headline(doc, ref, pareto, tuned):
-            lines += [f"### Headline, {h['title']} (S1, reference `{ref}`)", "",
-                      ("| row | e_rms_p [m] | e_rms_o [deg] | e_iae_p [m s] | τ_fb,rms [kN·m] | peak τ, max joint [kN·m] |"
-                       " τ_rms [kN·m] |"), "|---|---|---|---|---|---|---|"]
+            lines += [
+                f"### Headline, {h['title']} (S1, reference `{ref}`)",
+                "",
+                (
+                    "| row | e_rms_p [m] | e_rms_o [deg] | e_iae_p [m s] | τ_fb,rms [kN·m] | peak τ, max joint [kN·m] |"
+                    " τ_rms [kN·m] |"
+                ),
+                "|---|---|---|---|---|---|---|",
+            ]
             for r in h["rows"]:
                 m, p = r["metrics"], r["paper"]
                 def cell(k, m=m, p=p):
@@ -457,8 +463,17 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-__all__: list[Any] = ["adaptive_table", "density_data", "headline", "summarise_density_study", "headline_markdown", "pareto_figure", "pareto_markdown",
-                      "row_label", "write"]
+__all__: list[Any] = [
+    "adaptive_table",
+    "density_data",
+    "headline",
+    "summarise_density_study",
+    "headline_markdown",
+    "pareto_figure",
+    "pareto_markdown",
+    "row_label",
+    "write",
+]
 
 
 if __name__ == "__main__":

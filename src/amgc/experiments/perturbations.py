@@ -106,7 +106,9 @@ def _per_body(robot, name: str, values) -> list:
         return [None] * robot.dof
     values = list(values)
     if len(values) != robot.dof:
-        raise PerturbationError(f"{name}: expected one value per body ({robot.dof}: {robot.body_names}), got {len(values)}")
+        raise PerturbationError(
+            f"{name}: expected one value per body ({robot.dof}: {robot.body_names}), got {len(values)}"
+        )
     return values
 
 
@@ -119,7 +121,9 @@ def congruence(robot, A: Sequence[np.ndarray | None], what: str = "congruence"):
             continue
         Ai = np.asarray(Ai, dtype=float)
         if Ai.shape != (4, 4) or not np.all(np.isfinite(Ai)):
-            raise PerturbationError(f"{what} of body {robot.bodies[i].name!r}: expected a finite 4x4 matrix, got shape {Ai.shape}")
+            raise PerturbationError(
+                f"{what} of body {robot.bodies[i].name!r}: expected a finite 4x4 matrix, got shape {Ai.shape}"
+            )
         if abs(np.linalg.det(Ai)) < 1e-12:
             raise PerturbationError(f"{what} of body {robot.bodies[i].name!r}: expected an invertible 4x4 matrix")
         L = pseudo_from_spatial(M[i])
@@ -180,5 +184,7 @@ def check_consistent(robot, what: str = "perturbation"):
         if not is_physically_consistent(b.spatial_inertia):
             lam = float(np.linalg.eigvalsh(pseudo_from_spatial(b.spatial_inertia)).min())
             raise PerturbationError(
-                f"{what}: body {b.name!r} is no longer physically consistent (smallest pseudo-inertia eigenvalue {lam:.3e})")
+                f"{what}: body {b.name!r} is no longer physically consistent"
+                f" (smallest pseudo-inertia eigenvalue {lam:.3e})"
+            )
     return robot

@@ -5,7 +5,6 @@ from __future__ import annotations
 import base64
 import csv
 import html
-import io
 import json
 from pathlib import Path
 from typing import Any
@@ -142,8 +141,20 @@ def write_tables(doc: dict, out: Path) -> None:
              "(paper rows only; extra rows are ours). `*` marks a run that diverged.", ""]
     with open(out / "table.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["reference", "case", "controller", "source", *METRIC_KEYS, "tau_feedback_rms", "tau_fb_rms", "tau_peak",
-                    "status", "wall_time_s"])
+        w.writerow(
+            [
+                "reference",
+                "case",
+                "controller",
+                "source",
+                *METRIC_KEYS,
+                "tau_feedback_rms",
+                "tau_fb_rms",
+                "tau_peak",
+                "status",
+                "wall_time_s",
+            ]
+        )
         for ref in refs:
             runs = _runs_by(doc, ref)
             lines += [f"## Reference `{ref}`", "",
@@ -157,11 +168,26 @@ def write_tables(doc: dict, out: Path) -> None:
                     ours = f"{m[k]:.4f}"
                     cells.append(f"{ours} / {p[k]:.4f}" if p else ours)
                 star = "" if r["status"] == "ok" else " *"
-                lines.append(f"| {CASE_TITLES[case]} | {_label(name, r)}{star} | " + " | ".join(cells)
-                             + f" | {m.get('tau_feedback_rms', float('nan')):.3f} | {m.get('tau_fb_rms', float('nan')):.3f}"
-                             f" | {r['status']} |")
-                w.writerow([ref, case, name, "amgc", *[m[k] for k in METRIC_KEYS], m.get("tau_feedback_rms"), m.get("tau_fb_rms"),
-                            " ".join(f"{x:.3f}" for x in m.get("tau_peak", [])), r["status"], f"{r['wall_time_s']:.2f}"])
+                lines.append(
+                    f"| {CASE_TITLES[case]} | {_label(name, r)}{star} | "
+                    + " | ".join(cells)
+                    + f" | {m.get('tau_feedback_rms', float('nan')):.3f} | {m.get('tau_fb_rms', float('nan')):.3f}"
+                    f" | {r['status']} |"
+                )
+                w.writerow(
+                    [
+                        ref,
+                        case,
+                        name,
+                        "amgc",
+                        *[m[k] for k in METRIC_KEYS],
+                        m.get("tau_feedback_rms"),
+                        m.get("tau_fb_rms"),
+                        " ".join(f"{x:.3f}" for x in m.get("tau_peak", [])),
+                        r["status"],
+                        f"{r['wall_time_s']:.2f}",
+                    ]
+                )
                 if p:
                     w.writerow([ref, case, name, "paper", *[p[k] for k in METRIC_KEYS], "", "", "", "", ""])
             lines += ["", f"Headline percentages (MGC's reduction of each metric), reference `{ref}`:", "",
@@ -216,7 +242,10 @@ def write_figures(doc: dict, out: Path, reference: str = "circle") -> list[Path]
     s1 = [r for r in (_load(doc, reference, "nominal", c) for c in ("mgc", "mgc@tuned", "vdc", "gic", "ctc"))
           if r is not None]
     if s1:
-        save(plot_comparison(s1, "tracking", f"Tip position and pitch ζ against desired, S1, {reference}{tag}"), "Path_track")
+        save(
+            plot_comparison(s1, "tracking", f"Tip position and pitch ζ against desired, S1, {reference}{tag}"),
+            "Path_track",
+        )
         save(plot_comparison(s1, "errors", f"Tracking errors, S1, {reference}{tag}"), "tracking_error")
         save(plot_comparison(s1, "torques", f"Joint torques, S1, {reference}{tag}"), "torques")
         save(_circle_figure(s1, f"3-D tip paths with tip frames, S1, {reference}{tag}"), "circle")
@@ -481,7 +510,9 @@ def compact_gains(g) -> str:
             blocks = a.reshape(-1, a.shape[-1], a.shape[-1])
             if all(np.allclose(b, np.diag(np.diag(b))) for b in blocks) and np.allclose(blocks, blocks[0]):
                 a = np.diag(blocks[0])
-                return ("diag(" + ", ".join(f"{x:.4g}" for x in a) + ")") if not np.allclose(a, a[0]) else f"{a[0]:.4g}·I"
+                return (
+                    ("diag(" + ", ".join(f"{x:.4g}" for x in a) + ")") if not np.allclose(a, a[0]) else f"{a[0]:.4g}·I"
+                )
         flat = a.ravel()
         if np.allclose(flat, flat[0]):
             return f"{flat[0]:.4g}"
@@ -530,7 +561,9 @@ def write_html(doc: dict, out: Path) -> Path:
         f"<td>{r['metrics']['tau_rms']:.2f}</td><td>{r['metrics'].get('tau_feedback_rms', float('nan')):.2f}</td>"
         f"<td>{r['metrics'].get('tau_fb_rms', float('nan')):.3f}</td>"
         f"<td>{', '.join(f'{x:.1f}' for x in r['metrics'].get('tau_peak', []))}</td><td>{r['wall_time_s']:.1f}</td></tr>"
-        for r in doc["runs"] if r["reference"] == "circle")
+        for r in doc["runs"]
+        if r["reference"] == "circle"
+    )
     banner = f'<p class="banner">{html.escape(doc["note"])}</p>' if doc["quick"] else ""
     body = f"""<!doctype html><html><head><meta charset="utf-8"><title>amgc reproduction</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}}
@@ -539,20 +572,20 @@ td:first-child,td:nth-child(2){{text-align:left}}small{{color:#777}}
 pre{{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:11px}}img{{max-width:100%}}
 .banner{{background:#fee;border:2px solid #c00;padding:.6em;font-weight:bold}}figure{{margin:1em 0}}</style></head><body>
 <h1>Adaptive Modular Geometric Control — reproduction of the paper's study</h1>{banner}
-<p>Plant <code>{html.escape(doc['plant'])}</code>; control at 1 kHz with zero-order hold, RK4 plant;
-total wall time {doc['wall_time_s']:.1f} s. Versions: <code>{html.escape(str(doc['versions']))}</code></p>
+<p>Plant <code>{html.escape(doc["plant"])}</code>; control at 1 kHz with zero-order hold, RK4 plant;
+total wall time {doc["wall_time_s"]:.1f} s. Versions: <code>{html.escape(str(doc["versions"]))}</code></p>
 <h2>Scenarios</h2><ul>
 <li>S1 nominal: θ(0) = [−10, 70, −90, −70]°, θ̇(0) = 0, exact model; MGC Γ = diag(30,30,30,20,0.1,10), K<sub>v</sub> = 2000·I, k<sub>a</sub> = 0.</li>
 <li>S2: θ(0) = θ<sup>d</sup>(0), plant densities ×0.9 and ×1.1, controller keeps the nominal model; AMGC γ = 10⁴, σ = 0.1, L̂(0) = L⁰ (runs of 120 s, metrics on the first 60 s), with the paper's adaptation law (eq. M_adapt as printed).</li>
 <li>S1 start, ±10 % density (not in the paper): S1's θ(0) with S2's plants; AMGC with its default bounded law (eq. M_adapt followed by the log-det Bregman projection onto {{L⁰/c ⪯ L̂ ⪯ c L⁰}}, c = 2; docs/ADAPTATION.md) next to MGC. The paper's law diverges from S1's start.</li></ul>
 <h2>Table <code>tab:controller_metrics</code>: ours, with the paper's value below</h2>
-{''.join(_html_table(doc, r) for r in refs)}
+{"".join(_html_table(doc, r) for r in refs)}
 <p>The same numbers are in <code>table.md</code>, <code>table.csv</code> and <code>metrics.json</code>.</p>
 <h2>Discussion</h2>{_discussion(doc)}
 <h2>The headline stated twice: paper gains and all tuned (docs/BENCHMARK.md §7)</h2>{_fair_html(doc)}
 <h2>Gains and effort (reference circle)</h2>
 <table><tr><th>run</th><th>gains</th><th>τ<sub>rms</sub> [kN·m]</th><th>rms of τ − G(q) [kN·m]</th><th>τ<sub>fb,rms</sub> = rms of τ − τ<sub>ff</sub> [kN·m]</th><th>peak |τ| per joint [kN·m]</th><th>wall [s]</th></tr>{gains_rows}</table>
-<h2>Figures</h2>{''.join(_img(p) for p in pngs if p.is_file())}
+<h2>Figures</h2>{"".join(_img(p) for p in pngs if p.is_file())}
 <h2>Contact: the environment at the tip port (docs/CONTACT.md)</h2>{write_contact_section(out, _contact_results_of(doc))}
 </body></html>"""
     path = out / "report.html"
@@ -580,12 +613,16 @@ def contact_rows_html(section: dict) -> str:
     for r in section["rows"]:
         e = r.get("energy")
         res = "–" if not e or not e["actuator_work"] else f"{100 * e['residual'] / abs(e['actuator_work']):.2g}"
-        status = html.escape(r["status"]) + (f" <small>{html.escape(r['message'][:80])}</small>" if r["message"] else "")
-        rows.append(f"<tr><td>{html.escape(r['arm'])}</td><td>{html.escape(r['label'])}</td><td>{r['density']:g}</td>"
-                    f"<td>{status}</td><td>{_contact_cell(r['f_rms_err'])}</td>"
-                    f"<td>{_contact_cell(r['f_max'], fmt='{:.0f}')}</td><td>{_contact_cell(r['contact_loss_fraction'])}</td>"
-                    f"<td>{_contact_cell(r['e_rms_p_tangential'], 1e3)}</td><td>{_contact_cell(r['penetration_max'], 1e3)}</td>"
-                    f"<td>{res}</td><td>{r['wall_s']:.0f}</td></tr>")
+        status = html.escape(r["status"]) + (
+            f" <small>{html.escape(r['message'][:80])}</small>" if r["message"] else ""
+        )
+        rows.append(
+            f"<tr><td>{html.escape(r['arm'])}</td><td>{html.escape(r['label'])}</td><td>{r['density']:g}</td>"
+            f"<td>{status}</td><td>{_contact_cell(r['f_rms_err'])}</td>"
+            f"<td>{_contact_cell(r['f_max'], fmt='{:.0f}')}</td><td>{_contact_cell(r['contact_loss_fraction'])}</td>"
+            f"<td>{_contact_cell(r['e_rms_p_tangential'], 1e3)}</td><td>{_contact_cell(r['penetration_max'], 1e3)}</td>"
+            f"<td>{res}</td><td>{r['wall_s']:.0f}</td></tr>"
+        )
     return f"<table>{head}{''.join(rows)}</table>"
 
 
@@ -597,9 +634,13 @@ def contact_findings(section: dict) -> list[str]:
     for arm in dict.fromkeys(r["arm"] for r in section["rows"]):
         nominal = [(c, rows[(arm, c, 1.0)]) for c in ("mgc", "amgc", "gic", "ctc") if (arm, c, 1.0) in rows]
         if nominal:
-            out.append(f"{arm}, nominal model: f_rms_err " + ", ".join(
-                f"{r['label']} {_contact_cell(r['f_rms_err'])} N" for _, r in nominal) + "; tangential RMS " + ", ".join(
-                f"{r['label']} {_contact_cell(r['e_rms_p_tangential'], 1e3)} mm" for _, r in nominal) + ".")
+            out.append(
+                f"{arm}, nominal model: f_rms_err "
+                + ", ".join(f"{r['label']} {_contact_cell(r['f_rms_err'])} N" for _, r in nominal)
+                + "; tangential RMS "
+                + ", ".join(f"{r['label']} {_contact_cell(r['e_rms_p_tangential'], 1e3)} mm" for _, r in nominal)
+                + "."
+            )
         for rho in sorted({d for (a, _, d) in rows if a == arm and d != 1.0}):
             a, m = rows.get((arm, "amgc", rho)), rows.get((arm, "mgc", rho))
             if a and m and a["f_rms_err"] is not None and m["f_rms_err"] is not None:

@@ -15,12 +15,11 @@ says so in every output).
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import platform
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -162,9 +161,16 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
     if "Lhat_min_eig" in window.diagnostics:  # physical consistency of the estimates (L_hat > 0)
         metrics["consistency_violation_fraction"] = float(np.mean(np.any(window.diagnostics["Lhat_min_eig"] <= 0,
                                                                           axis=1)))
-    out: dict[str, Any] = {**asdict(spec), "key": spec.key, "row": spec.row, "metrics": metrics, "status": result.status,
-                           "message": result.meta.get("message", ""), "gains_used": controller.gains(),
-                           "wall_time_s": wall}
+    out: dict[str, Any] = {
+        **asdict(spec),
+        "key": spec.key,
+        "row": spec.row,
+        "metrics": metrics,
+        "status": result.status,
+        "message": result.meta.get("message", ""),
+        "gains_used": controller.gains(),
+        "wall_time_s": wall,
+    }
     if out_dir is not None:
         path = Path(out_dir) / "runs" / (spec.key.replace("/", "__") + ".npz")
         # figures need no more than 100 Hz: keep the files small and fast to write

@@ -35,7 +35,8 @@ class Scenario:
             return q_d.copy(), dq_d.copy()
         if len(self.q0_deg) != reference.robot.dof:
             raise UnknownNameError(
-                f"scenario {self.name!r}: defined for a {len(self.q0_deg)}-joint robot, got {reference.robot.dof} joints"
+                f"scenario {self.name!r}: defined for a {len(self.q0_deg)}-joint robot,"
+                f" got {reference.robot.dof} joints"
             )
         return np.deg2rad(np.array(self.q0_deg)), np.zeros(reference.robot.dof)
 

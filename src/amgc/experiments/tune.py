@@ -522,7 +522,9 @@ def run_tuning(controllers: list[str], budget: Budget, out: str | Path, workers:
     (out / "evals").mkdir(parents=True, exist_ok=True)
     command = command or default_command(controllers, budget)
     t0 = time.perf_counter()
-    calls = [(n, r, budget, str(out / "evals" / f"{n}-r{r}.jsonl")) for n in controllers for r in range(budget.restarts)]
+    calls = [
+        (n, r, budget, str(out / "evals" / f"{n}-r{r}.jsonl")) for n in controllers for r in range(budget.restarts)
+    ]
     jobs = _executor_map(search_job, calls, (os.cpu_count() or 1) if workers is None else workers)
     wall = time.perf_counter() - t0
     records, fronts = {}, {}

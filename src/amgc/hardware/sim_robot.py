@@ -2,9 +2,10 @@
 
 :class:`SimulatedRobot` implements :class:`~amgc.hardware.protocol.RobotInterface`. On
 entering its context it starts a process (``python -m amgc.hardware.robot_process``: a fresh
-interpreter, nothing shared with the runner, control messages over a socket pair) that builds the plant (:func:`amgc.sim.plants.make_plant`,
-``native`` or ``mujoco``), warms it up and waits. :meth:`~SimulatedRobot.start` starts its
-clock; then at every tick ``k`` (wall time ``T0 + k dt``, CLOCK_MONOTONIC) the robot
+interpreter, nothing shared with the runner, control messages over a socket pair) that builds
+the plant (:func:`amgc.sim.plants.make_plant`, ``native`` or ``mujoco``), warms it up and waits.
+:meth:`~SimulatedRobot.start` starts its clock; then at every tick ``k`` (wall time
+``T0 + k dt``, CLOCK_MONOTONIC) the robot
 
 1. publishes state ``k`` (``q``, ``dq`` at robot time ``k dt``; seq, timestamps, the seq of
    the last command it accepted, its brake/watchdog flags) as a state packet;

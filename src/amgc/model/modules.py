@@ -112,10 +112,15 @@ def screw_kind(screw: np.ndarray, name: str) -> JointKind:
     nw = float(np.linalg.norm(w))
     if nw < 1e-12:
         if abs(np.linalg.norm(v) - 1.0) > 1e-9:
-            raise InputError(f"screw of body {name!r}: prismatic screw (0, a) needs |a| = 1, got |a| = {np.linalg.norm(v):.6g}")
+            raise InputError(
+                f"screw of body {name!r}: prismatic screw (0, a) needs |a| = 1, got |a| = {np.linalg.norm(v):.6g}"
+            )
         return "prismatic"
     if abs(nw - 1.0) > 1e-9:
         raise InputError(f"screw of body {name!r}: revolute screw (a, v) needs |a| = 1, got |a| = {nw:.6g}")
     if abs(w @ v) > 1e-9:
-        raise InputError(f"screw of body {name!r}: expected zero pitch (a . v = 0), got a . v = {w @ v:.3e} (helical joints are unsupported)")
+        raise InputError(
+            f"screw of body {name!r}: expected zero pitch (a . v = 0), got a . v = {w @ v:.3e}"
+            " (helical joints are unsupported)"
+        )
     return "revolute"

@@ -99,7 +99,9 @@ class SimulationResult:
             m["saturated_fraction"] = float(np.mean(np.any(np.abs(self.tau) >= lim * (1 - 1e-12), axis=1)))
         for name, (diag, reducer) in self.meta.get("summaries", {}).items():
             if diag in self.diagnostics and self.diagnostics[diag].size:
-                m[name] = float({"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag]))
+                m[name] = float(
+                    {"min": np.nanmin, "max": np.nanmax, "mean": np.nanmean}[reducer](self.diagnostics[diag])
+                )
         return m
 
     def desired_normal_force(self) -> np.ndarray:
@@ -107,7 +109,9 @@ class SimulationResult:
         from amgc.control.force import ForceProfile
 
         task = self.meta["contact_task"]
-        return np.asarray(ForceProfile(task["force"], task["t_approach"], task["t_ramp_end"] - task["t_approach"])(self.t))
+        return np.asarray(
+            ForceProfile(task["force"], task["t_approach"], task["t_ramp_end"] - task["t_approach"])(self.t)
+        )
 
     def contact_metrics(self) -> dict[str, float]:
         """The contact metrics of :func:`amgc.sim.metrics.contact_metrics` (contact runs only)."""

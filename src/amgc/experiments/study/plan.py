@@ -204,7 +204,11 @@ def _realise(spec: StudySpec, robot, resolve: _Resolver) -> tuple[dict, dict | N
             frac = float(np.asarray(v.scaled(resolve("payload.mass_fraction", v)), dtype=float))
             cols["payload.mass_fraction"] = frac
             m = frac * robot.total_mass
-        r = float(np.asarray(f["radius"].scaled(resolve("payload.radius", f["radius"])), dtype=float)) if "radius" in f else 0.0
+        r = (
+            float(np.asarray(f["radius"].scaled(resolve("payload.radius", f["radius"])), dtype=float))
+            if "radius" in f
+            else 0.0
+        )
         plant["payload"] = {"mass": m, "radius": r, "offset": list(f.get("offset", (0.0, 0.0, 0.0)))}
         cols["payload.mass"] = m
         cols["payload.radius"] = r
@@ -225,7 +229,11 @@ def _realise(spec: StudySpec, robot, resolve: _Resolver) -> tuple[dict, dict | N
         for k in ("noise_q", "noise_dq"):
             if k in f:
                 v = f[k]
-                x = v.scaled(v.const) if (v.kind == "const" and np.ndim(v.const) == 1) else v.scaled(resolve(f"measurement.{k}", v))
+                x = (
+                    v.scaled(v.const)
+                    if (v.kind == "const" and np.ndim(v.const) == 1)
+                    else v.scaled(resolve(f"measurement.{k}", v))
+                )
             else:
                 x = 0.0
             meas[k] = x
@@ -236,7 +244,9 @@ def _realise(spec: StudySpec, robot, resolve: _Resolver) -> tuple[dict, dict | N
                     cols[f"measurement.{k}.{joints[j]}"] = float(xj)
         d = f["delay_ticks"].scaled(resolve("measurement.delay_ticks", f["delay_ticks"])) if "delay_ticks" in f else 0
         if not float(d).is_integer() or d < 0:
-            raise StudySpecError(f"{spec.source}: perturbations.measurement.delay_ticks: expected a whole number >= 0, got {d!r}")
+            raise StudySpecError(
+                f"{spec.source}: perturbations.measurement.delay_ticks: expected a whole number >= 0, got {d!r}"
+            )
         meas["delay_ticks"] = int(d)
         cols["measurement.delay_ticks"] = int(d)
         meas["seed"] = int(np.random.SeedSequence(
@@ -245,9 +255,15 @@ def _realise(spec: StudySpec, robot, resolve: _Resolver) -> tuple[dict, dict | N
         measurement = meas
     if "saturation" in P:
         v = P["saturation"]["torque_limit"]
-        lim = v.scaled(v.const) if (v.kind == "const" and np.ndim(v.const) == 1) else v.scaled(resolve("saturation.torque_limit", v))
+        lim = (
+            v.scaled(v.const)
+            if (v.kind == "const" and np.ndim(v.const) == 1)
+            else v.scaled(resolve("saturation.torque_limit", v))
+        )
         if np.ndim(lim) == 1 and len(lim) != n:
-            raise StudySpecError(f"{spec.source}: perturbations.saturation.torque_limit: expected a number or {n} values, got {len(lim)}")
+            raise StudySpecError(
+                f"{spec.source}: perturbations.saturation.torque_limit: expected a number or {n} values, got {len(lim)}"
+            )
         plant["torque_limit"] = lim
         for j, x in enumerate(np.broadcast_to(np.asarray(lim, dtype=float), (n,))):
             cols[f"torque_limit.{joints[j]}"] = float(x)

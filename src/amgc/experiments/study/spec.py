@@ -271,7 +271,9 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
 
     from amgc.control.registry import CONTROLLERS
 
-    _check_keys(doc, "", ("study", "robot", "run", "controllers", "perturbations"), err, required=("study", "controllers"))
+    _check_keys(
+        doc, "", ("study", "robot", "run", "controllers", "perturbations"), err, required=("study", "controllers")
+    )
     study = _table(doc, "study", err)
     _check_keys(study, "study", ("name", "description", "seed", "samples"), err, required=("name",))
     name = study["name"]
@@ -335,8 +337,11 @@ def parse_spec(doc: dict, *, base_dir: str | Path | None = None, source: str = "
     if not _is_number(duration) or duration <= 0:
         raise err("run.duration", f"expected a positive number of seconds, got {duration!r}")
     if contact and duration <= T_APPROACH + T_RAMP:
-        raise err("run.duration", f"expected more than the approach and the force ramp of {scenario}"
-                                  f" ({T_APPROACH + T_RAMP:g} s: the contact metrics start after them), got {duration!r}")
+        raise err(
+            "run.duration",
+            f"expected more than the approach and the force ramp of {scenario}"
+            f" ({T_APPROACH + T_RAMP:g} s: the contact metrics start after them), got {duration!r}",
+        )
     plant = run_doc.get("plant", "mujoco" if contact else "native")
     if plant not in PLANT_KINDS:
         raise err("run.plant", f"expected one of {list(PLANT_KINDS)}, got {plant!r}")
