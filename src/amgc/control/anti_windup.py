@@ -47,7 +47,7 @@ class SaturationGate:
         if value not in SATURATION_ADAPTATION:
             raise InputError(f"saturation_adaptation: expected one of {list(SATURATION_ADAPTATION)}, got {value!r}")
         self.__dict__["_saturation_adaptation"] = value
-        self._sync_effort_limit()
+        self._update_gate_flag()
 
     @property
     def effort_limits(self) -> np.ndarray:
@@ -71,12 +71,17 @@ class SaturationGate:
             if np.any(np.isnan(lim)) or np.any(lim <= 0.0):
                 raise InputError(f"limits: expected {n} positive effort limits (inf: none), got {show(lim)}")
         self._effort_limit = lim
-        self._sync_effort_limit()
+        self._update_gate_flag()
 
     @property
     def gates_saturation(self) -> bool:
-        """Whether the gate can act: mode ``"gate"`` and at least one finite limit."""
-        return self._saturation_adaptation == "gate" and bool(np.isfinite(self._effort_limit).any())
+        """Whether the gate can act: mode ``"gate"`` and at least one finite limit (kept as a
+        flag, set when the mode or the limits change: :meth:`step` reads it every tick)."""
+        return self._gates_saturation
+
+    def _update_gate_flag(self) -> None:
+        self._gates_saturation = self._saturation_adaptation == "gate" and bool(np.isfinite(self._effort_limit).any())
+        self._sync_effort_limit()
 
     def _sync_effort_limit(self) -> None:
         """Hook: copy the limits where a compiled kernel reads them."""
