@@ -82,6 +82,6 @@ def kernel(signature, **options):
 
 # Before any kernel module (they all import this one) loads kernels from the disk cache: drop
 # them if they were compiled from other sources of this package (amgc.compiled.cache).
-from amgc.compiled import cache as _cache  # noqa: E402
+from amgc.compiled import cache  # noqa: E402
 
-_cache.ensure_fresh()
+cache.ensure_fresh()

@@ -234,11 +234,7 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
 
     @law.setter
     def law(self, value) -> None:
-        if value not in ("bounded", "paper"):
-            raise InputError(f"law: expected 'bounded' or 'paper', got {value!r}")
-        self.__dict__["_law"] = value
-        if self.__dict__.get("_layout") is not None:
-            self._P[self.robot.dof, self._layout["P_row_n"]["project"]] = 1.0 if value == "bounded" else 0.0
+        self._set_choice("law", value, ("bounded", "paper"), column="project")
 
     @property
     def bound(self) -> float:
@@ -257,11 +253,16 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
 
     @update.setter
     def update(self, value) -> None:
-        if value not in ("exp", "euler"):
-            raise InputError(f"update: expected 'exp' or 'euler', got {value!r}")
-        self.__dict__["_update"] = value
+        self._set_choice("update", value, ("exp", "euler"), column="euler", flag="euler")
+
+    def _set_choice(self, name: str, value, choices: tuple[str, str], column: str, flag: str | None = None) -> None:
+        """Set the string option ``name`` (one of ``choices``) and, once the packed buffers exist,
+        its 0/1 column of the kernel constants (1 when ``value == flag``, default ``choices[0]``)."""
+        if value not in choices:
+            raise InputError(f"{name}: expected {' or '.join(map(repr, choices))}, got {value!r}")
+        self.__dict__["_" + name] = value
         if self.__dict__.get("_layout") is not None:
-            self._P[self.robot.dof, self._layout["P_row_n"]["euler"]] = 1.0 if value == "euler" else 0.0
+            self._P[self.robot.dof, self._layout["P_row_n"][column]] = 1.0 if value == (flag or choices[0]) else 0.0
 
     # ------------------------------------------------------------------ packed buffers
     _DERIVED = ModularGeometricController._DERIVED + ("L_hat", "M_hat", "L0", "L_true")

@@ -35,10 +35,10 @@ from amgc.errors import InputError, UnknownNameError
 from amgc.model.robot import Robot
 from amgc.sim.contact import ContactSurface, ForceTorqueSensor
 from amgc.sim.metrics import CONTACT_METRIC_KEYS
-from amgc.lie.batch import make_poses as _make_poses
-from amgc.sim.references import Benchmark4RTaskReference as _Benchmark4RTaskReference
+from amgc.lie.batch import make_poses
+from amgc.sim.references import Benchmark4RTaskReference
 from amgc.sim.references import PoseCircleReference
-from amgc.sim.references import rot_x as _rot_x
+from amgc.sim.references import rot_x
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ class ContactPath:
                 "t_ramp": self.t_ramp, "period": self.period}
 
 
-class PlatePressReference(_Benchmark4RTaskReference):
+class PlatePressReference(Benchmark4RTaskReference):
     """The ``plate-press`` tip path for the benchmark 4R, pitch held, closed-form IK and
     exact joint derivatives (:class:`~amgc.sim.references.CircleReference`'s machinery)."""
 
@@ -137,7 +137,7 @@ class TablePressReference(PoseCircleReference):
         p, dp, ddp = self.path(t)
         R = self.T_home[:3, :3]
         N = t.shape[0]
-        T = _make_poses(np.broadcast_to(R, (N, 3, 3)), p)
+        T = make_poses(np.broadcast_to(R, (N, 3, 3)), p)
         V = np.concatenate([np.zeros((N, 3)), dp @ R], axis=1)
         A = np.concatenate([np.zeros((N, 3)), ddp @ R], axis=1)
         return T, V, A
@@ -183,7 +183,7 @@ def plate_press(robot: Robot | None = None, *, period: float = PERIODS["plate-pr
     from amgc.model.robots import heavy_duty_4r
 
     robot = robot or heavy_duty_4r()
-    Rt = _rot_x(np.pi / 6.0)
+    Rt = rot_x(np.pi / 6.0)
     centre = Rt @ np.array([5.0, 0.0, -0.5])
     u, w = Rt @ np.array([1.0, 0.0, 0.0]), Rt @ np.array([0.0, 0.0, 1.0])
     n = np.cross(w, u)  # R_x(pi/6) (0, 1, 0): the robot side of the plate

@@ -304,8 +304,8 @@ def paper_target(stage: str, reference: str, horizon: float, plant: str = "nativ
 
 def search_job(name: str, restart: int, budget: Budget, log_path: str | None = None) -> dict:
     """One restart of the search of ``name``: the Sobol sample on every reference of its stage,
-    then Nelder-Mead on the first reference at level 1. Returns every evaluation."""
-    from scipy.optimize import minimize
+    then Nelder-Mead on the first reference at level 1 and, on S1, at every other effort level
+    (:func:`_refine_at_level`). Returns every evaluation."""
     from scipy.stats import qmc
 
     space = SPACES[name]
@@ -331,25 +331,12 @@ def search_job(name: str, restart: int, budget: Budget, log_path: str | None = N
     pts = qmc.scale(sobol.random(budget.samples), lo, hi)
     sample = [[run(z, ref, "sobol") for ref in refs] for z in pts]
     first = [s[0] for s in sample]
-    feas = [k for k, s in enumerate(first) if feasible(s["metrics"], targets[refs[0]], 1.0, tol)]
-    scores = [_penalised(s["metrics"], targets[refs[0]], 1.0, tol) for s in first]
-    start = pts[min(feas, key=lambda k: first[k]["metrics"]["e_rms_p"])] if feas else pts[int(np.argmin(scores))]
-    refined = []
-
-    def objective(z):
-        rec = run(z, refs[0], "refine")
-        refined.append(rec)
-        return _penalised(rec["metrics"], targets[refs[0]], 1.0, tol)
-
-    if budget.refine > 0:
-        minimize(objective, start, method="Nelder-Mead",
-                 options={"maxfev": budget.refine, "xatol": 1e-3, "fatol": 1e-6})
     at_levels = {}
-    if stage == "S1":  # the Pareto fronts: the same refinement at every other effort level
-        for level in EFFORT_LEVELS:
-            if level != 1.0:
-                at_levels[level] = _refine_at_level(run, first, pts, targets[refs[0]], level, tol,
-                                                    budget.refine, refs)
+    # level 1 first (the tuned gains), then, on S1, every other effort level (the Pareto fronts)
+    for level in (1.0, *(c for c in EFFORT_LEVELS if c != 1.0 and stage == "S1")):
+        refined = _refine_at_level(run, first, pts, targets[refs[0]], level, tol, budget.refine, refs)
+        if level != 1.0:
+            at_levels[level] = refined
     # this restart's winner (over all its evaluations) on the other references too, so the tuned
     # gains are scored there
     pool = [r for r in log.used.values()
@@ -365,15 +352,17 @@ def search_job(name: str, restart: int, budget: Budget, log_path: str | None = N
 
 def _refine_at_level(run, first: list[dict], pts: np.ndarray, target: dict, level: float, tol: float,
                      maxfev: int, refs: tuple[str, ...]) -> list[dict]:
-    """Nelder-Mead at effort ``level`` (``maxfev`` evaluations on ``refs[0]``), started from the
-    best Sobol point feasible at that level (or the least-violating one); the level's winner is
-    then scored on the other references, so every front point has all of its metrics. Returns
-    the refinement's evaluations (on ``refs[0]``)."""
+    """Nelder-Mead at effort ``level`` (``maxfev`` evaluations on ``refs[0]``, on ``e_rms_p``
+    plus the constraint penalty), started from the best Sobol point feasible at that level (or
+    the least-violating one). At a level other than 1 the level's winner is then scored on the
+    other references, so every front point has all of its metrics (level 1's winner is chosen
+    after every level has run, by :func:`search_job`). Returns the refinement's evaluations
+    (on ``refs[0]``)."""
     from scipy.optimize import minimize
 
     if maxfev <= 0:
         return []
-    phase = f"refine@{level:g}"
+    phase = "refine" if level == 1.0 else f"refine@{level:g}"
     feas = [k for k, s in enumerate(first) if feasible(s["metrics"], target, level, tol)]
     if feas:
         start = pts[min(feas, key=lambda k: first[k]["metrics"]["e_rms_p"])]
@@ -388,7 +377,7 @@ def _refine_at_level(run, first: list[dict], pts: np.ndarray, target: dict, leve
 
     minimize(objective, start, method="Nelder-Mead", options={"maxfev": maxfev, "xatol": 1e-3, "fatol": 1e-6})
     pool = [r for r in refined + first if feasible(r["metrics"], target, level, tol)]
-    if pool:
+    if pool and level != 1.0:
         best = min(pool, key=lambda r: r["metrics"]["e_rms_p"])
         for ref in refs[1:]:
             run(best["z"], ref, "winner@" + f"{level:g}")
