@@ -4,7 +4,8 @@
   Cholesky of the package (forward dynamics ``M(q) ddq = tau - h``, the Lee-Kwon-Park metric);
 - :func:`lower_inverse_T`; :func:`cholesky4` (both for a 4x4, on scalars);
 - symmetric 4x4 matrices (pseudo-inertias, paper §4): :func:`eigh4` (cyclic Jacobi, high
-  relative accuracy), :func:`shifted_pd4` (eigenvalue bounds by Cholesky), :func:`mm4`,
+  relative accuracy), :func:`eigvals4_pair` (two solves interleaved), :func:`shifted_pd4`
+  (eigenvalue bounds by Cholesky), :func:`mm4`,
   :func:`mm4_tn`, :func:`spectral4` (``L^{1/2}``, ``L^{-1/2}``).
 """
 
@@ -160,13 +161,55 @@ def _rotate_columns(U, p, q, c, s):
 
 
 @njit(**HELPER)
-def _plane(U, vectors, p, q, app, aqq, apq, akp, akq, alp, alq):
-    """:func:`jacobi_pair` in the plane ``(p, q)``, the rotation accumulated into ``U``'s
-    columns when ``vectors``; returns the rotated entries and whether it rotated."""
-    app, aqq, apq, akp, akq, alp, alq, c, s, rotated = jacobi_pair(app, aqq, apq, akp, akq, alp, alq)
-    if vectors and rotated:
-        _rotate_columns(U, p, q, c, s)
-    return app, aqq, apq, akp, akq, alp, alq, rotated
+def _rotation(app, aqq, apq):
+    """``(t, c, s, rotated)`` of the Jacobi rotation that zeroes ``a_pq`` of a symmetric
+    matrix (the rotation of :func:`jacobi_pair`, ``t = tan``, ``c = cos``, ``s = sin`` of its
+    angle), ``(0, 1, 0, False)`` below the relative threshold :data:`JACOBI_TOL`. With
+    ``d = a_qq - a_pp``, ``b = 2 a_pq``, ``r = sqrt(d^2 + b^2)``, ``u = |d| + r``:
+    ``t = sgn(d) b / u``, ``c = sqrt(u / (2 r))``, ``s = t c`` (Golub & Van Loan's smaller
+    angle, three dependent square roots and divisions instead of five); where ``d^2 + b^2``
+    would overflow or underflow, :func:`jacobi_rotation`."""
+    if apq == 0.0 or apq * apq <= _JACOBI_TOL2 * abs(app * aqq):  # |a_pq| <= tol sqrt(|a_pp a_qq|)
+        return 0.0, 1.0, 0.0, False
+    d = aqq - app
+    b = 2.0 * apq
+    r = math.sqrt(d * d + b * b)
+    if not (r > 1e-150 and r < 1e150):
+        t, c, s = jacobi_rotation(d / b)
+        return t, c, s, True
+    u = abs(d) + r
+    t = (b if d >= 0.0 else -b) / u
+    c = math.sqrt(u / (2.0 * r))
+    return t, c, t * c, True
+
+
+@njit(**HELPER)
+def _two_planes(U, vectors, p, q, r, s, app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
+    """One parallel Jacobi step: the rotations in the disjoint planes ``(p, q)`` and
+    ``(r, s)``, both computed from the current entries (they commute), on scalars: the two
+    diagonal pairs, the two zeroed entries and the 2x2 block ``a_pr, a_ps, a_qr, a_qs``
+    between the planes (``R_pq^T B R_rs``, columns rotated as in :func:`jacobi_pair`).
+    The rotations are accumulated into ``U``'s columns when ``vectors``; returns the rotated
+    entries and whether either plane rotated."""
+    t1, c1, s1, rot1 = _rotation(app, aqq, apq)
+    t2, c2, s2, rot2 = _rotation(arr, ass, ars)
+    if rot1:
+        app, aqq, apq = app - t1 * apq, aqq + t1 * apq, 0.0
+        apr, aqr = c1 * apr - s1 * aqr, s1 * apr + c1 * aqr
+        aps, aqs = c1 * aps - s1 * aqs, s1 * aps + c1 * aqs
+        if vectors:
+            _rotate_columns(U, p, q, c1, s1)
+    else:
+        apq = 0.0
+    if rot2:
+        arr, ass, ars = arr - t2 * ars, ass + t2 * ars, 0.0
+        apr, aps = c2 * apr - s2 * aps, s2 * apr + c2 * aps
+        aqr, aqs = c2 * aqr - s2 * aqs, s2 * aqr + c2 * aqs
+        if vectors:
+            _rotate_columns(U, r, s, c2, s2)
+    else:
+        ars = 0.0
+    return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, rot1 or rot2
 
 
 @njit(**HELPER)
@@ -174,9 +217,11 @@ def eigh4(A, w, U, vectors):
     """Eigen-decomposition of the symmetric 4x4 ``A`` (read from its upper triangle, not
     modified) by cyclic Jacobi rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,)
     unsorted, eigenvectors the columns of ``U`` (accumulated only if ``vectors``). The ten
-    distinct entries stay in registers (:func:`jacobi_pair`, sweeps in the order
-    ``(0,1), (0,2), (0,3), (1,2), (1,3), (2,3)``). Backward stable like LAPACK's ``syevd``
-    (what ``np.linalg.eigh`` calls) and more accurate for small eigenvalues of graded
+    distinct entries stay in registers; each sweep rotates the six planes in the parallel
+    (round-robin) order ``{(0,1), (2,3)}, {(0,2), (1,3)}, {(0,3), (1,2)}``, two independent
+    rotations at a time (:func:`_two_planes`), which halves the dependent chain of square
+    roots and divisions that bounds the solver's speed. Backward stable like LAPACK's
+    ``syevd`` (what ``np.linalg.eigh`` calls) and more accurate for small eigenvalues of graded
     matrices; the results differ from numpy's by rounding, except for the order and signs of
     the eigenvectors, which no caller depends on."""
     if vectors:
@@ -186,16 +231,62 @@ def eigh4(A, w, U, vectors):
     a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
     a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
     for _ in range(JACOBI_SWEEPS):
-        # plane (p, q), the other rows k < l: (a_kp, a_kq), (a_lp, a_lq)
-        a00, a11, a01, a02, a12, a03, a13, r1 = _plane(U, vectors, 0, 1, a00, a11, a01, a02, a12, a03, a13)
-        a00, a22, a02, a01, a12, a03, a23, r2 = _plane(U, vectors, 0, 2, a00, a22, a02, a01, a12, a03, a23)
-        a00, a33, a03, a01, a13, a02, a23, r3 = _plane(U, vectors, 0, 3, a00, a33, a03, a01, a13, a02, a23)
-        a11, a22, a12, a01, a02, a13, a23, r4 = _plane(U, vectors, 1, 2, a11, a22, a12, a01, a02, a13, a23)
-        a11, a33, a13, a01, a03, a12, a23, r5 = _plane(U, vectors, 1, 3, a11, a33, a13, a01, a03, a12, a23)
-        a22, a33, a23, a02, a03, a12, a13, r6 = _plane(U, vectors, 2, 3, a22, a33, a23, a02, a03, a12, a13)
-        if not (r1 or r2 or r3 or r4 or r5 or r6):
+        a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, rotated = _sweep(
+            U, vectors, a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
+        if not rotated:
             break
     w[0], w[1], w[2], w[3] = a00, a11, a22, a33
+
+
+@njit(**HELPER)
+def _sweep(U, vectors, a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+    """One sweep of :func:`eigh4` on the ten entries; returns them and whether it rotated."""
+    # planes (p, q) and (r, s); the block between them: a_pr, a_ps, a_qr, a_qs
+    a00, a11, a01, a22, a33, a23, a02, a03, a12, a13, r1 = _two_planes(
+        U, vectors, 0, 1, 2, 3, a00, a11, a01, a22, a33, a23, a02, a03, a12, a13)
+    a00, a22, a02, a11, a33, a13, a01, a03, a12, a23, r2 = _two_planes(
+        U, vectors, 0, 2, 1, 3, a00, a22, a02, a11, a33, a13, a01, a03, a12, a23)
+    a00, a33, a03, a11, a22, a12, a01, a02, a13, a23, r3 = _two_planes(
+        U, vectors, 0, 3, 1, 2, a00, a33, a03, a11, a22, a12, a01, a02, a13, a23)
+    return a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, r1 or r2 or r3
+
+
+@njit(**HELPER)
+def eigvals4_pair(A, B, wa, wb):
+    """The eigenvalues ``wa`` of ``A`` and ``wb`` of ``B`` (symmetric 4x4, upper triangles
+    read), exactly those of :func:`eigh4` (values only) on each: the two solves run
+    interleaved, plane pair by plane pair, so that the processor overlaps their dependent
+    chains of square roots and divisions (about the cost of one solve for two)."""
+    a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
+    a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
+    b00, b11, b22, b33 = B[0, 0], B[1, 1], B[2, 2], B[3, 3]
+    b01, b02, b03, b12, b13, b23 = B[0, 1], B[0, 2], B[0, 3], B[1, 2], B[1, 3], B[2, 3]
+    run_a, run_b = True, True
+    for _ in range(JACOBI_SWEEPS):
+        if run_a and run_b:
+            a00, a11, a01, a22, a33, a23, a02, a03, a12, a13, ra1 = _two_planes(
+                A, False, 0, 1, 2, 3, a00, a11, a01, a22, a33, a23, a02, a03, a12, a13)
+            b00, b11, b01, b22, b33, b23, b02, b03, b12, b13, rb1 = _two_planes(
+                B, False, 0, 1, 2, 3, b00, b11, b01, b22, b33, b23, b02, b03, b12, b13)
+            a00, a22, a02, a11, a33, a13, a01, a03, a12, a23, ra2 = _two_planes(
+                A, False, 0, 2, 1, 3, a00, a22, a02, a11, a33, a13, a01, a03, a12, a23)
+            b00, b22, b02, b11, b33, b13, b01, b03, b12, b23, rb2 = _two_planes(
+                B, False, 0, 2, 1, 3, b00, b22, b02, b11, b33, b13, b01, b03, b12, b23)
+            a00, a33, a03, a11, a22, a12, a01, a02, a13, a23, ra3 = _two_planes(
+                A, False, 0, 3, 1, 2, a00, a33, a03, a11, a22, a12, a01, a02, a13, a23)
+            b00, b33, b03, b11, b22, b12, b01, b02, b13, b23, rb3 = _two_planes(
+                B, False, 0, 3, 1, 2, b00, b33, b03, b11, b22, b12, b01, b02, b13, b23)
+            run_a, run_b = ra1 or ra2 or ra3, rb1 or rb2 or rb3
+        elif run_a:
+            a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, run_a = _sweep(
+                A, False, a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
+        elif run_b:
+            b00, b11, b22, b33, b01, b02, b03, b12, b13, b23, run_b = _sweep(
+                B, False, b00, b11, b22, b33, b01, b02, b03, b12, b13, b23)
+        else:
+            break
+    wa[0], wa[1], wa[2], wa[3] = a00, a11, a22, a33
+    wb[0], wb[1], wb[2], wb[3] = b00, b11, b22, b33
 
 
 @njit(**HELPER)

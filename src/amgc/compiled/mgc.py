@@ -78,7 +78,7 @@ from amgc.compiled.dynamics import finite
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, bregman_eigvals, congruence_sym,
                                    relative_eigvals, same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
-from amgc.compiled.linalg import cholesky4, eigh4, mm4, shifted_pd4
+from amgc.compiled.linalg import cholesky4, eigh4, eigvals4_pair, mm4, shifted_pd4
 from amgc.compiled.spatial import ad_inv_apply, bracket, cross, inertia_apply2, screw_exp
 from amgc.lie.inertia_bounds import INSIDE_RTOL
 from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
@@ -107,8 +107,10 @@ _XX = _KA + 1       # P[i, _XX] = xi_i^T xi_i
 _L0 = _XX + 1       # P[i, _L0 + 4 r + c] = L0_i[r, c]
 _LT = _L0 + 16      # P[i, _LT + 4 r + c] = L_i[r, c] (true pseudo-inertia, diagnostics)
 _TLIM = _LT + 16    # P[i, _TLIM] = effort limit of joint i for AMGC's anti-windup (#11); 0: none
+_G0 = _TLIM + 1     # P[i, _G0 + 4 r + c] = G0_i[r, c], the Cholesky factor L0_i = G0_i G0_i^T
+_G0IT = _G0 + 16    # P[i, _G0IT + 4 r + c] = (G0_i^{-T})[r, c] (set_nominal)
 #: Number of columns of ``P``.
-NP = _TLIM + 1
+NP = _G0IT + 16
 # row n (after fast.pack_constants' tip pose, A0 and zeros):
 _GAMMA = NCOL      # P[n, _GAMMA] = gamma
 _SIGMA = NCOL + 1  # P[n, _SIGMA] = sigma [1/s]
@@ -138,7 +140,7 @@ BODY_BLOCKS = (
 )
 #: Blocks after the per-body ones: (name, numbers).
 TAIL_BLOCKS = (("a_T_world_tip", 16), ("d_T_world_tip", 16), ("lyapunov_total", 1),
-               ("power_residual", 1), ("lyapunov_adaptive_total", 1), ("work4", 132))
+               ("power_residual", 1), ("lyapunov_adaptive_total", 1), ("work4", 136))
 
 def _offsets(blocks) -> tuple[dict[str, int], int]:
     """``name -> offset`` of consecutive ``(name, width)`` blocks, and their total width."""
@@ -193,7 +195,8 @@ def layout(n: int) -> dict[str, dict]:
     base = n * _BODY_WIDTH
     S.update({name: (base + _T[name], (4, 4) if w == 16 else (w,)) for name, w in TAIL_BLOCKS})
     P = {"Gamma": (_GAM, (6,)), "Kv": (_KV, (6, 6)), "Kz": (_KZ, (6, 6)), "k_a": (_KA, ()),
-         "L0": (_L0, (4, 4)), "L_true": (_LT, (4, 4)), "effort_limit": (_TLIM, ())}
+         "L0": (_L0, (4, 4)), "L_true": (_LT, (4, 4)), "effort_limit": (_TLIM, ()),
+         "L0_factor": (_G0, (4, 4)), "L0_factor_inv_T": (_G0IT, (4, 4))}
     row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE,
              "bound": _BOUND, "project": _PROJECT}
     return {"S": S, "P": P, "P_row_n": row_n}
@@ -224,6 +227,18 @@ def pack(robot, Gamma, Kv, Kz, k_a) -> tuple[np.ndarray, np.ndarray]:
     views["power_flow"][:] = np.nan
     views["power_residual"][:] = np.nan
     return P, S
+
+
+def set_nominal(P, L0) -> None:
+    """AMGC's nominal pseudo-inertias ``L0`` (n, 4, 4) (SPD, validated) into ``P``, with their
+    Cholesky factors ``G0`` (``L0 = G0 G0^T``) and ``G0^{-T}``: the whitening of the bound
+    ``B_c(L0)`` (:func:`_whitened`), computed once instead of per body and tick."""
+    n = P.shape[0] - 1
+    L0 = np.asarray(L0, dtype=float).reshape(n, 4, 4)
+    G0 = np.linalg.cholesky(L0)
+    P[:n, _L0:_L0 + 16] = L0.reshape(n, 16)
+    P[:n, _G0:_G0 + 16] = G0.reshape(n, 16)
+    P[:n, _G0IT:_G0IT + 16] = np.linalg.inv(G0).transpose(0, 2, 1).reshape(n, 16)
 
 
 # ----------------------------------------------------------------------------- signatures
@@ -731,11 +746,11 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
 @njit(**_helper)
 def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
-    ``Git``, ``D``, ``A`` (4, 4) and ``mu`` (4,)."""
+    ``Git``, ``D``, ``A`` (4, 4), ``mu`` and ``nu`` (4,)."""
     o = n * _BODY_WIDTH + _T_W4
     return (S[o:o + 64].reshape((4, 4, 4)), S[o + 64:o + 80].reshape((4, 4)),
             S[o + 80:o + 96].reshape((4, 4)), S[o + 96:o + 112].reshape((4, 4)),
-            S[o + 112:o + 128].reshape((4, 4)), S[o + 128:o + 132])
+            S[o + 112:o + 128].reshape((4, 4)), S[o + 128:o + 132], S[o + 132:o + 136])
 
 
 @njit(**_helper)
@@ -747,7 +762,10 @@ def _mat4(X, o):
 @njit(**_helper)
 def _adapt_diagnostics_w(P, S, n, i, W):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
-    ``lambda_min(L_hat)`` and, with the true ``L_i`` attached, the Bregman divergence
+    ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin`; both eigenvalue problems
+    solved together by :func:`~amgc.compiled.linalg.eigvals4_pair`), no projection yet
+    (``projection_distance`` and ``projection_active`` 0) and, with the true ``L_i`` attached,
+    the Bregman divergence
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
@@ -761,17 +779,21 @@ def _adapt_diagnostics_w(P, S, n, i, W):
         ss += x * x
     if not math.isfinite(ss):
         return False
-    S4, G, Git, D, A, mu = W
+    S4, G, Git, D, A, mu, nu = W
     L = _mat4(S, lh)
     for r in range(4):
         for c in range(4):
             A[r, c] = 0.5 * (L[r, c] + L[c, r])
-    eigh4(A, mu, G, False)
+    _whitened(P, i, L, D, G)
+    eigvals4_pair(A, D, mu, nu)
     l0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
     if not math.isfinite(l0 + max(max(mu[0], mu[1]), max(mu[2], mu[3]))):
         return False  # overflow in the rotations: let the reference decide
     S[n * _D_LN + i] = math.sqrt(ss)
     S[n * _D_LMIN + i] = l0
+    S[n * _D_MARGIN + i] = _margin(P, n, nu)
+    S[n * _D_PROJ + i] = 0.0
+    S[n * _D_PACT + i] = 0.0
     if P[n, _HAS_TRUE] == 0.0:
         return True
     if not l0 > 0.0:
@@ -806,7 +828,7 @@ def _adapt_body(P, S, n, i, W):
     lh = n * _LH + 16 * i
     L = _mat4(S, lh)
     L_new = _mat4(S, n * _LN + 16 * i)
-    S4, G, Git, D, A, mu = W
+    S4, G, Git, D, A, mu, nu = W
     adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
     adaptation_rate(L, A, P[i, _L0:_L0 + 16].reshape((4, 4)), P[n, _GAMMA], P[n, _SIGMA], G, D)
     dt = P[n, _DT]
@@ -836,19 +858,12 @@ def _commit_estimate(S, n, i):
 # ----------------------------------------------------------------------------- bounded law (#12)
 # The bound B_c(L0) = {L0/c <= L <= c L0} of amgc.lie.inertia_bounds: the margin of the current
 # estimates (diagnostics) and the projection of the new ones (law="bounded"), in whitened
-# coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T (left in W's G,
-# Git by :func:`_factor_L0`, once per body and tick).
+# coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T (in P: set_nominal).
 @njit(**_helper)
-def _factor_L0(P, i, W):
-    """``G0``, ``G0^{-T}`` of body ``i``'s ``L0 = G0 G0^T`` into ``W``'s ``G``, ``Git``."""
-    cholesky4(P[i, _L0:_L0 + 16].reshape((4, 4)), W[1], W[2])  # L0 is SPD (validated)
-
-
-@njit(**_helper)
-def _whitened(S, o, W, Z):
-    """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` at ``S[o:o+16]``
-    and the factor of :func:`_factor_L0` (``W``'s ``D`` used as scratch)."""
-    congruence_sym(W[2], _mat4(S, o), Z, W[3])
+def _whitened(P, i, L, Z, T):
+    """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` and body ``i``'s
+    factor ``G0`` (``T``: 4x4 scratch)."""
+    congruence_sym(P[i, _G0IT:_G0IT + 16].reshape((4, 4)), L, Z, T)
     for r in range(4):
         for c in range(r + 1, 4):
             v = 0.5 * (Z[r, c] + Z[c, r])
@@ -857,14 +872,11 @@ def _whitened(S, o, W, Z):
 
 
 @njit(**_helper)
-def _bound_margin_w(P, S, n, i, W):
-    """``log c - max_j |log z_j|`` of the current ``L_hat_i`` (``inertia_bounds.bound_margin``),
-    after :func:`_factor_L0`."""
-    S4, G, Git, D, A, mu = W
-    _whitened(S, n * _LH + 16 * i, W, A)
-    eigh4(A, mu, S4[0], False)
-    z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
-    z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
+def _margin(P, n, z):
+    """``log c - max_j |log z_j|`` for the eigenvalues ``z`` (4,) of the whitened ``L_hat``
+    (``inertia_bounds.bound_margin``); ``-inf`` unless ``min z > 0``."""
+    z0 = min(min(z[0], z[1]), min(z[2], z[3]))
+    z3 = max(max(z[0], z[1]), max(z[2], z[3]))
     if not z0 > 0.0:
         return -math.inf
     return math.log(P[n, _BOUND]) - max(abs(math.log(z0)), abs(math.log(z3)))
@@ -874,12 +886,12 @@ def _bound_margin_w(P, S, n, i, W):
 def _project_body(P, S, n, i, W):
     """``L_new_i <- P(L_new_i)``: clip the eigenvalues of ``Z`` to ``[1/c, c]``
     (``inertia_bounds.project`` for ``"exp"``, ``project_euclidean`` for ``"euler"``); the
-    distance moved into the ``projection_distance`` block; after :func:`_factor_L0`.
+    distance moved into the ``projection_distance`` block.
     ``False``: non-finite numbers."""
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
-    S4, G, Git, D, A, mu = W
-    _whitened(S, ln, W, A)
+    S4, G, Git, D, A, mu, nu = W
+    _whitened(P, i, _mat4(S, ln), A, D)
     lo, hi = 1.0 / c, c
     # the common case, inside: certified by two 4x4 Cholesky factorisations of shifted Z
     # (margin 1e-12 tr Z beyond the tolerance, far above their round-off), no eigensolver
@@ -906,7 +918,7 @@ def _project_body(P, S, n, i, W):
             U[r, k] *= math.sqrt(wc)
     # C = G0 U sqrt(clip(w)), P(L) = C C^T
     C = S4[1]
-    mm4(G, U, C)
+    mm4(P[i, _G0:_G0 + 16].reshape((4, 4)), U, C)
     L_new = _mat4(S, ln)
     for r in range(4):
         for q in range(4):
@@ -918,17 +930,13 @@ def _project_body(P, S, n, i, W):
 
 @njit(**_helper)
 def _bounded_estimates(P, S, n, W):
-    """The bound's part of one AMGC tick: every body's margin of ``L_hat`` and, for
-    law="bounded", the projection of ``L_new``. ``False``: the reference must finish (it
-    recomputes every body's diagnostics)."""
-    project = P[n, _PROJECT] != 0.0
-    for i in range(n):
-        _factor_L0(P, i, W)
-        S[n * _D_MARGIN + i] = _bound_margin_w(P, S, n, i, W)
-        S[n * _D_PROJ + i] = 0.0
-        S[n * _D_PACT + i] = 0.0
-        if project and not _project_body(P, S, n, i, W):
-            return False
+    """The bound's part of one AMGC tick after the diagnostics (which hold the margins of
+    ``L_hat``): for law="bounded", the projection of every ``L_new``. ``False``: the reference
+    must finish (it recomputes every body's diagnostics)."""
+    if P[n, _PROJECT] != 0.0:
+        for i in range(n):
+            if not _project_body(P, S, n, i, W):
+                return False
     return True
 
 
@@ -936,15 +944,6 @@ def _bounded_estimates(P, S, n, W):
 def _adapt_diagnostics_body(P, S, n, i):
     """:func:`_adapt_diagnostics_w` with its own scratch views (for AMGC's port tick)."""
     return _adapt_diagnostics_w(P, S, n, i, _work4(S, n))
-
-
-@njit(**_helper)
-def _bound_margin_body(P, S, n, i):
-    """:func:`_bound_margin_w` with its own scratch views and factor of ``L0`` (for AMGC's
-    port tick)."""
-    W = _work4(S, n)
-    _factor_L0(P, i, W)
-    return _bound_margin_w(P, S, n, i, W)
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -960,15 +959,11 @@ def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
 def _hold_if_saturated(P, S, n):
     """#11, AMGC's anti-windup (``AMGC._saturation_gate``): ``True`` when a commanded torque
     ``tau_i`` exceeds its effort limit ``P[i, _TLIM] > 0`` (0: no limit), i.e. the actuators
-    will not apply this tick's torque; the tick then keeps ``L_hat`` and fills the bound's
-    diagnostics as the reference does (margin of ``L_hat``, no projection)."""
+    will not apply this tick's torque; the tick then keeps ``L_hat`` (its diagnostics, margin
+    included and no projection, are those of :func:`_adapt_diagnostics_w`, as in the reference)."""
     for i in range(n):
         lim = P[i, _TLIM]
         if lim > 0.0 and abs(S[n * _TAU + i]) > lim:
-            for j in range(n):
-                S[n * _D_MARGIN + j] = _bound_margin_body(P, S, n, j)
-                S[n * _D_PROJ + j] = 0.0
-                S[n * _D_PACT + j] = 0.0
             return True
     return False
 
@@ -1028,7 +1023,6 @@ def power_flow_kernel(S, F):
     return OK
 
 
-#: Body ``i``'s adaptation diagnostics and bound margin, called from Python by AMGC's port tick
-#: (:meth:`amgc.control.amgc.AdaptiveModularGeometricController._after_port_tick`).
+#: Body ``i``'s adaptation diagnostics (bound margin included), called from Python by AMGC's port
+#: tick (:meth:`amgc.control.amgc.AdaptiveModularGeometricController._after_port_tick`).
 adapt_diagnostics_body = _adapt_diagnostics_body
-bound_margin_body = _bound_margin_body

@@ -198,8 +198,9 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
             self.L_hat = self.L_hat0.copy()
             self.M_hat = np.array([p4.spatial_from_pseudo(L) for L in self.L_hat])
         else:  # the views made by _bind_buffers
-            c = self._layout["P"]["L0"][0]
-            self._P[:n, c:c + 16] = L0.reshape(n, 16)
+            from amgc.compiled.mgc import set_nominal
+
+            set_nominal(self._P, L0)  # L0 and its Cholesky factor (the bound's whitening)
             self.L_hat[:] = self.L_hat0
             self.M_hat[:] = [p4.spatial_from_pseudo(L) for L in self.L_hat]
         self.L_true = None
@@ -346,13 +347,9 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
 
         n = self.robot.dof
         if all(fast_mgc.adapt_diagnostics_body(self._P, self._S, n, i) for i in range(n)):
-            d = self._diag
-            if self.L_true is not None:  # as the kernel does
+            d = self._diag  # margins included, no projection yet (as the kernel does)
+            if self.L_true is not None:
                 d["lyapunov_adaptive_total"][0] = d["lyapunov_total"][0] + d["bregman"].sum()
-            for i in range(n):
-                d["bound_margin"][i] = fast_mgc.bound_margin_body(self._P, self._S, n, i)
-            d["projection_distance"][:] = 0.0
-            d["projection_active"][:] = 0.0
         else:
             self._adapt_diagnostics()
         self._adapt(lean=True)
