@@ -62,8 +62,11 @@ disk cache consistent with all of them.
 Kernels return an integer status and never raise: ``OK`` (0), ``NON_FINITE`` (1) or
 ``BAD_SHAPE`` (2) for inputs (nothing written), ``ADAPT_FALLBACK`` (4, AMGC only): the MGC
 part of the tick is done but the adaptation must run on the reference path (``L_hat`` and
-``M_hat`` untouched). Kernels carry explicit signatures (the dispatcher is the type check),
-compile when this module is first imported and are cached on disk (``cache=True``).
+``M_hat`` untouched), :data:`TORQUE_NOT_FINITE` (10): the tick is done but a torque is NaN
+or infinite (so that ``step`` needs no finiteness check of its own on the common path: the
+caller traces it to its input, as after a non-finite torque of the reference). Kernels carry
+explicit signatures (the dispatcher is the type check), compile on first use and are cached on
+disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -88,12 +91,14 @@ _Q_A, _Q_B, _Q_C = Q_SERIES_COEFFS
 _jit = KERNEL
 
 __all__ = [
-    "JIT_ENABLED", "OK", "NON_FINITE", "BAD_SHAPE", "ADAPT_FALLBACK", "NP", "BODY_BLOCKS",
+    "JIT_ENABLED", "OK", "NON_FINITE", "BAD_SHAPE", "ADAPT_FALLBACK", "TORQUE_NOT_FINITE", "NP", "BODY_BLOCKS",
     "TAIL_BLOCKS", "state_size", "layout", "pack", "mgc_step_kernel", "amgc_step_kernel",
     "power_flow_kernel",
 ]
 
 # ADAPT_FALLBACK (amgc.compiled.core): finish the tick's adaptation on the reference path.
+#: Status of a tick that completed with a non-finite torque (``tau`` written, diagnostics too).
+TORQUE_NOT_FINITE = 10
 
 #: ``|Y|_F`` up to which the exponential map uses the Taylor series of ``expm(Y/2)``.
 TAYLOR_MAX_NORM = 1.0
@@ -396,18 +401,22 @@ def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
             S[xo + 6 * (3 + r)] = p1 * c2 - p2 * c1
             S[xo + 6 * (3 + r) + 1] = p2 * c0 - p0 * c2
             S[xo + 6 * (3 + r) + 2] = p0 * c1 - p1 * c0
-        # T_world[i] = T_world[i-1] T_local[i]
+        # T_world[i] = T_world[i-1] T_local[i]: both with the last row (0, 0, 0, 1) exactly, so
+        # the product's terms with it are skipped (the same sums, in the same order)
         if i == 0:
             for k in range(16):
                 S[tw + k] = S[tl + k]
         else:
             tp = tw - 16
-            for r in range(4):
+            for r in range(3):
+                a0, a1, a2 = S[tp + 4 * r], S[tp + 4 * r + 1], S[tp + 4 * r + 2]
                 for k in range(4):
-                    s4 = 0.0
-                    for m in range(4):
-                        s4 += S[tp + 4 * r + m] * S[tl + 4 * m + k]
-                    S[tw + k + 4 * r] = s4
+                    S[tw + k + 4 * r] = a0 * S[tl + k] + a1 * S[tl + 4 + k] + a2 * S[tl + 8 + k]
+                S[tw + 3 + 4 * r] += S[tp + 4 * r + 3]
+            S[tw + 12] = 0.0
+            S[tw + 13] = 0.0
+            S[tw + 14] = 0.0
+            S[tw + 15] = 1.0
         # V_i = X V_{i-1} + xi dq, A_i = X A_{i-1} - [xi dq, X V_{i-1}] + xi ddq (eqs. Vi, Ai)
         vo = g + n * _PV + 6 * i
         ao = g + n * _PA + 6 * i
@@ -947,12 +956,23 @@ def _adapt_diagnostics_body(P, S, n, i):
 
 
 # ----------------------------------------------------------------------------- kernels
+@njit(**_helper)
+def _done(S, n):
+    """The status of a completed tick: ``OK``, or :data:`TORQUE_NOT_FINITE` when a torque is
+    NaN or infinite."""
+    for i in range(n):
+        if not math.isfinite(S[n * _TAU + i]):
+            return TORQUE_NOT_FINITE
+    return OK
+
+
 @kernel(TICK)
 def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick (``ModularGeometricController.step_reference``): actual pass, desired
     pass with gravity as base acceleration, body modules (``V^r``, ``A^r``), joint modules
     (``dtheta^r``), required wrenches tip to base, torques (``S``'s ``tau`` block), diagnostics."""
-    return _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
+    status = _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
+    return _done(S, q.shape[0]) if status == OK else status
 
 
 @njit(**_helper)
@@ -974,7 +994,8 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     the module inertias ``M = M_hat`` (eq. ``Fr_ad``), the adaptation diagnostics on the
     current estimates, then every body's step of eq. ``M_adapt``. The new estimates are
     committed only when every body's step succeeded; else ``ADAPT_FALLBACK`` (``L_hat``,
-    ``M_hat`` untouched)."""
+    ``M_hat`` untouched; also when a torque is not finite: the adaptation then refuses the
+    non-finite step). :data:`TORQUE_NOT_FINITE` when the tick completed with one."""
     status = _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
     if status != OK:
         return status
@@ -988,7 +1009,7 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     if P[n, _HAS_TRUE] != 0.0:
         S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
     if _hold_if_saturated(P, S, n):  # #11 anti-windup: hold the estimates on a saturated tick
-        return OK
+        return _done(S, n)
     for i in range(n):
         if not _adapt_body(P, S, n, i, W):
             return ADAPT_FALLBACK
@@ -996,7 +1017,7 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
         return ADAPT_FALLBACK
     for i in range(n):
         _commit_estimate(S, n, i)
-    return OK
+    return _done(S, n)
 
 
 @kernel(_i8(_v, _min))

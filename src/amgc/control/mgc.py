@@ -216,15 +216,14 @@ class ModularGeometricController(TipPort, Controller):
         kernel = self._kernel
         if kernel is None or self.interaction is not None:
             return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
-        # the common path: one kernel call and a finiteness check of tau (Controller._checked_step
-        # only when the kernel refused the tick or tau is not finite)
+        # the common path: one kernel call (status 0: done, every torque finite; otherwise
+        # Controller._checked_step, which traces a refused tick or a non-finite torque)
         try:
             status = kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
         except TypeError:  # not C-contiguous float64 arrays: validate and convert
             status = -1
-        tau = self.tau
-        if status == 0 and math.isfinite(sum(tau.tolist())):
-            return tau
+        if status == 0:
+            return self.tau
         return self._checked_step(lambda *args: self._settle(status, *args), t, q, dq, q_d, dq_d, ddq_d)
 
     def _settle(self, status, t, q, dq, q_d, dq_d, ddq_d):
@@ -273,7 +272,7 @@ class ModularGeometricController(TipPort, Controller):
             status = ready(fast_mgc.mgc_step_kernel)(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
         except TypeError:
             status = -1
-        if status != fast_mgc.OK:
+        if status not in (fast_mgc.OK, fast_mgc.TORQUE_NOT_FINITE):
             return self.step_reference(t, q, dq, q_d, dq_d, ddq_d)
         self._apply_port(t, np.asarray(dq, dtype=float))
         self._update_diagnostics(dq)
@@ -317,13 +316,19 @@ class ModularGeometricController(TipPort, Controller):
 
     def _kernel_failed(self, status: int, q, dq, q_d, dq_d, ddq_d) -> None:
         """The kernel refused the inputs (dispatch ``TypeError``, wrong length, non-finite) or
-        asked for the reference: raise as the reference path does, or retry / finish."""
+        asked for the reference: raise as the reference path does, or retry / finish. A tick
+        done with a non-finite torque (``TORQUE_NOT_FINITE``) needs nothing more here: the
+        caller traces the torque to its input (``Controller._checked_step``, or the compiled
+        loop's torque check)."""
         from amgc.compiled import core as fast_mgc
+        from amgc.compiled.mgc import TORQUE_NOT_FINITE
 
+        if status == TORQUE_NOT_FINITE:
+            return
         if status in (-1, fast_mgc.NON_FINITE, fast_mgc.BAD_SHAPE):
             args = self._check_inputs(q, dq, q_d, dq_d, ddq_d)
             status = self._kernel(self._P, self._S, *args)
-        if status != fast_mgc.OK:
+        if status not in (fast_mgc.OK, TORQUE_NOT_FINITE):
             self._kernel_status(status)
 
     def _kernel_status(self, status: int) -> None:
