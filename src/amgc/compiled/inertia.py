@@ -118,13 +118,23 @@ def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
 
 @njit(**HELPER_NP)
 def congruence_sym(Git, A, T1, T2):
-    """``T1 = Git^T sym(A) Git`` (= ``G^{-1} sym(A) G^{-T}`` for ``Git = G^{-T}``; ``T2``
-    scratch; not symmetrised)."""
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (A[r, c] + A[c, r])
-    mm4_tn(Git, T1, T2)
-    mm4(T2, Git, T1)
+    """``T1 = Git^T sym(A) Git`` (= ``G^{-1} sym(A) G^{-T}`` for ``Git = G^{-T}``), exactly
+    symmetric: ``sym(A)`` on scalars, then column by column ``m = sym(A) Git[:, c]`` and the
+    upper triangle ``T1[r, c] = Git[:, r]^T m`` (``r <= c``), mirrored. (``T2``: unused, kept
+    for the callers' scratch layout.)"""
+    s00, s11, s22, s33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
+    s01, s02, s03 = 0.5 * (A[0, 1] + A[1, 0]), 0.5 * (A[0, 2] + A[2, 0]), 0.5 * (A[0, 3] + A[3, 0])
+    s12, s13, s23 = 0.5 * (A[1, 2] + A[2, 1]), 0.5 * (A[1, 3] + A[3, 1]), 0.5 * (A[2, 3] + A[3, 2])
+    for c in range(4):
+        g0, g1, g2, g3 = Git[0, c], Git[1, c], Git[2, c], Git[3, c]
+        m0 = s00 * g0 + s01 * g1 + s02 * g2 + s03 * g3
+        m1 = s01 * g0 + s11 * g1 + s12 * g2 + s13 * g3
+        m2 = s02 * g0 + s12 * g1 + s22 * g2 + s23 * g3
+        m3 = s03 * g0 + s13 * g1 + s23 * g2 + s33 * g3
+        for r in range(c + 1):
+            v = Git[0, r] * m0 + Git[1, r] * m1 + Git[2, r] * m2 + Git[3, r] * m3
+            T1[r, c] = v
+            T1[c, r] = v
 
 
 @njit(**HELPER_NP)

@@ -88,6 +88,10 @@ from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
 
 _Q_A, _Q_B, _Q_C = Q_SERIES_COEFFS
+# cos_t beyond which _log_so3 evaluates acos: safely inside [cos(2 SMALL_ANGLE), 1] and
+# [-1, cos(pi - 2 NEAR_PI)], where its branch thresholds theta < SMALL_ANGLE, pi - theta <= NEAR_PI lie
+_COS_SMALL = math.cos(2.0 * SMALL_ANGLE)
+_COS_NEAR_PI = math.cos(math.pi - 2.0 * NEAR_PI)
 _jit = KERNEL
 
 __all__ = [
@@ -328,7 +332,9 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     small-angle and near-pi branches)."""
     cos_t = 0.5 * ((e00 + e11 + e22) - 1.0)
     cos_t = min(max(cos_t, -1.0), 1.0)
-    theta = math.acos(cos_t)
+    # theta = acos(cos_t) decides the branch; the general branch takes theta from atan2, so
+    # acos is evaluated only where cos_t is near a threshold (the same decisions, the same numbers)
+    theta = math.acos(cos_t) if (cos_t > _COS_SMALL or cos_t < _COS_NEAR_PI) else 0.5 * math.pi
     s0, s1, s2 = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
     if theta < SMALL_ANGLE:
         f = 1.0 + theta * theta / 6.0
@@ -507,10 +513,10 @@ def _body_required_motion(P, S, n, i):
     u3, u4, u5 = h3 - S[va + 3], h4 - S[va + 4], h5 - S[va + 5]
     # eta_dot = -J_r(eta)^{-1} V^e, J_r(eta)^{-1} = J_l(-eta)^{-1} = [[J, 0], [-J Q J, J]]
     # with J = J_l^{SO3}(-w)^{-1}, Q = Q(-v, -w): eta_dot = (-J u_w, J (Q J u_w - u_v))
-    dr = _jl_inv_coeff(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2))
-    j0, j1, j2 = _jl_inv_apply(dr, -w0, -w1, -w2, u0, u1, u2)
+    # (J_l^{SO3}(-w)^{-1}'s coefficient is that of J_l^{SO3}(w)^{-1}: d depends on |w| only)
+    j0, j1, j2 = _jl_inv_apply(dl, -w0, -w1, -w2, u0, u1, u2)
     q0, q1, q2 = _q_apply(-w0, -w1, -w2, -v0, -v1, -v2, j0, j1, j2)
-    k0, k1, k2 = _jl_inv_apply(dr, -w0, -w1, -w2, q0 - u3, q1 - u4, q2 - u5)
+    k0, k1, k2 = _jl_inv_apply(dl, -w0, -w1, -w2, q0 - u3, q1 - u4, q2 - u5)
     ed0, ed1, ed2, ed3, ed4, ed5 = -j0, -j1, -j2, k0, k1, k2
     # [V^e, Ad_{e^{-1}} V_d]
     b0, b1, b2, b3, b4, b5 = bracket(u0, u1, u2, u3, u4, u5, h0, h1, h2, h3, h4, h5)
