@@ -1,6 +1,6 @@
 """Before/after per-call timings of two source trees on the same machine in the same minutes.
 
-    python benchmarks/ab.py BEFORE_SRC AFTER_SRC [4r] [panda] [s1]
+    python benchmarks/ab.py BEFORE_SRC AFTER_SRC [4r] [panda] [s1] [bench]
 
 e.g. ``git archive 71bbadb src | tar -x -C /tmp/before`` then
 ``python benchmarks/ab.py /tmp/before/src src 4r panda``. Each tree runs in its own process
@@ -9,7 +9,7 @@ e.g. ``git archive 71bbadb src | tar -x -C /tmp/before`` then
 ``Robot.inverse_dynamics``, ``Robot.forward_dynamics``, the MGC and AMGC steps and their bare
 kernels, each also as a ratio to ``pin.rnea`` of the same process; ``s1``: S1 with MGC for 60 s
 on the native plant, the loop's and the end-to-end real-time factors (best of 3, as ``amgc bench``
-counts them).
+counts them); ``bench``: also the CTC, VDC, GIC and Slotine-Li steps.
 """
 
 from __future__ import annotations
@@ -50,6 +50,8 @@ def s1():
           f" (wall {best[0]:.2f} s, loop {best[1]:.2f} s; best of 3)", flush=True)
 
 for name in sys.argv[1:]:
+    if name == "bench":
+        continue
     if name == "s1":
         s1()
         continue
@@ -67,6 +69,10 @@ for name in sys.argv[1:]:
         res[c_name] = t(lambda: c.step(0.0, q, dq, q_d, dq_d, ddq))
         k, P, S = c._kernel, c._P, c._S
         res[c_name + "_kernel"] = t(lambda: k(P, S, q, dq, q_d, dq_d, ddq))
+    if "bench" in sys.argv[1:]:  # the benchmark controllers' steps too
+        for c_name in ("ctc", "vdc", "gic", "slotine-li"):
+            c = make_controller(c_name, robot); c.reset()
+            res[c_name] = t(lambda: c.step(0.0, q, dq, q_d, dq_d, ddq))
     r = res["rnea"]
     print(name, " ".join(f"{k}={v:.2f}({v / r:.2f}x)" for k, v in res.items()), flush=True)
 '''

@@ -83,7 +83,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     TICK,
     kernel,
 )
-from amgc.compiled.dynamics import crba, finite, fk, kinematics_views, rnea
+from amgc.compiled.dynamics import block, crba, finite, fk, kinematics_views, panel, rnea
 from amgc.compiled.inertia import (
     EXP_OK,
     adaptation_direction,
@@ -188,8 +188,8 @@ def _three_vectors(W, o, n):
 def _three_sixes(W, o, n):
     """Three consecutive (n, 6) views of ``W`` from offset ``o`` (twists or wrenches per
     body), and the next offset."""
-    return (W[o:o + 6 * n].reshape((n, 6)), W[o + 6 * n:o + 12 * n].reshape((n, 6)),
-            W[o + 12 * n:o + 18 * n].reshape((n, 6)), o + 18 * n)
+    return (panel(W, o, n, 6), panel(W, o + 6 * n, n, 6),
+            panel(W, o + 12 * n, n, 6), o + 18 * n)
 
 
 @njit(**_inl)
@@ -528,7 +528,7 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     rve = W[o:o + n]
     o += n
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
-    V = W[o:o + 6 * n].reshape((n, 6))
+    V = panel(W, o, n, 6)
     g = n + 1
     lie = K[2 * n + 1, _VDC_LIE] != 0.0
     # (VDC1) required joint velocity and acceleration
@@ -647,34 +647,34 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     o += 3
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     T_local_d, X_d, T_world_d, T_tip_d, o = kinematics_views(W, o, n)
-    B6 = W[o:o + 54 * n].reshape((9, n, 6))
+    B6 = block(W, o, 9, n, 6)
     o += 54 * n
     V, V_des, A_des, V_g, A_g, F_g, P, Q, F_c = B6[0], B6[1], B6[2], B6[3], B6[4], B6[5], B6[6], B6[7], B6[8]
-    Ic = W[o:o + 36 * n].reshape((n, 6, 6))
+    Ic = block(W, o, n, 6, 6)
     o += 36 * n
-    Hs = W[o:o + 3 * n * n].reshape((3, n, n))
+    Hs = block(W, o, 3, n, n)
     o += 3 * n * n
     H, L, Lit = Hs[0], Hs[1], Hs[2]
-    J = W[o:o + 6 * n].reshape((6, n))
+    J = panel(W, o, 6, n)
     o += 6 * n
-    dJ = W[o:o + 6 * n].reshape((6, n))
+    dJ = panel(W, o, 6, n)
     o += 6 * n
-    JL = W[o:o + 6 * n].reshape((6, n))
+    JL = panel(W, o, 6, n)
     o += 6 * n
-    Ap = W[o:o + 6 * n].reshape((n, 6))
+    Ap = panel(W, o, n, 6)
     o += 6 * n
-    Jinv = W[o:o + 6 * n].reshape((n, 6))
+    Jinv = panel(W, o, n, 6)
     o += 6 * n
-    Gs = W[o:o + 6 * n].reshape((max(6, n), kk))
+    Gs = panel(W, o, max(6, n), kk)
     o += 6 * n
-    Vs = W[o:o + kk * kk].reshape((kk, kk))
+    Vs = panel(W, o, kk, kk)
     o += kk * kk
-    vecs = W[o:o + 7 * n].reshape((7, n))
+    vecs = panel(W, o, 7, n)
     o += 7 * n
     Gq, zero, u, a1, a2, Cu, w = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5], vecs[6]
-    v6 = W[o:o + 60].reshape((10, 6))
+    v6 = panel(W, o, 10, 6)
     o += 60
-    R3 = W[o:o + 9].reshape((3, 3))
+    R3 = panel(W, o, 3, 3)
     G = n + 1
     # ---- actual motion: tip pose, J_b, dJ_b, M(q), G(q), body twists (for C(q, dq))
     fk(K, q, T_local, X, T_world, T_tip)
@@ -819,9 +819,9 @@ def coriolis_matrix_kernel(K, q, dq, work, out):
     ``work``: ``94 n + 16`` floats. No checks: see :func:`coriolis_matrix`."""
     n = q.shape[0]
     T_local, X, T_world, T_tip, o = kinematics_views(work, 0, n)
-    B6 = work[o:o + 24 * n].reshape((4, n, 6))
+    B6 = block(work, o, 4, n, 6)
     o += 24 * n
-    vecs = work[o:o + 2 * n].reshape((2, n))
+    vecs = panel(work, o, 2, n)
     V, P, Q, F = B6[0], B6[1], B6[2], B6[3]
     u, col = vecs[0], vecs[1]
     fk(K, q, T_local, X, T_world, T_tip)
@@ -967,7 +967,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     tau = W[o:o + n]
     o += n
     V_r, A_r, F, o = _three_sixes(W, o, n)
-    L_hat = W[o:o + 16 * n].reshape((n, 4, 4))
+    L_hat = block(W, o, n, 4, 4)
     o += 16 * n
     min_eig = W[o:o + n]
     o += n
@@ -977,21 +977,21 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     o += 1
     breg, dq_r, ddq_r, o = _three_vectors(W, o, n)
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
-    V = W[o:o + 6 * n].reshape((n, 6))
+    V = panel(W, o, n, 6)
     o += 6 * n
-    A_eff = W[o:o + 6 * n].reshape((n, 6))
+    A_eff = panel(W, o, n, 6)
     o += 6 * n
-    L_new = W[o:o + 16 * n].reshape((n, 4, 4))
+    L_new = block(W, o, n, 4, 4)
     o += 16 * n
-    M4 = W[o:o + 128].reshape((8, 4, 4))
+    M4 = block(W, o, 8, 4, 4)
     o += 128
-    S4 = W[o:o + 64].reshape((4, 4, 4))
+    S4 = block(W, o, 4, 4, 4)
     o += 64
-    v4 = W[o:o + 12].reshape((3, 4))
+    v4 = panel(W, o, 3, 4)
     o += 12
     s = W[o:o + 6]
     o += 6
-    phis = W[o:o + 30].reshape((3, 10))
+    phis = panel(W, o, 3, 10)
     A4, U4, Sq, Si, Lt, Lc, D, T4 = M4[0], M4[1], M4[2], M4[3], M4[4], M4[5], M4[6], M4[7]
     wL, mu, lam = v4[0], v4[1], v4[2]
     phi, phi0, grad = phis[0], phis[1], phis[2]

@@ -21,19 +21,15 @@ from amgc.compiled import jit_disabled_by_environment
 JIT_ENABLED = not (jit_disabled_by_environment() or bool(_numba_config.DISABLE_JIT))
 
 # ----------------------------------------------------------------------------- status codes
-#: Kernels return an integer status and never raise.
-OK = 0
-#: An input is NaN or infinite; nothing was written.
-NON_FINITE = 1
-#: An input or workspace array has the wrong shape; nothing was written.
-BAD_SHAPE = 2
-#: The Cholesky factorisation of ``M(q)`` failed.
-NOT_POSITIVE_DEFINITE = 3
-#: AMGC: the MGC part of the tick is done, the adaptation must run on the reference path.
-ADAPT_FALLBACK = 4
-#: An input is finite but beyond the magnitude bound of the public dynamics
-#: (:data:`amgc._validation.MAX_JOINT_STATE`, ``MAX_JOINT_EFFORT``); nothing was written.
-OUT_OF_RANGE = 5
+# (defined in the numba-free :mod:`amgc.compiled.status`, so the model can test a kernel's status)
+from amgc.compiled.status import (  # noqa: E402,F401  (re-exported)
+    ADAPT_FALLBACK,
+    BAD_SHAPE,
+    NON_FINITE,
+    NOT_POSITIVE_DEFINITE,
+    OK,
+    OUT_OF_RANGE,
+)
 
 # ----------------------------------------------------------------------------- types
 f8 = types.float64

@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.lib.stride_tricks import as_strided
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
@@ -52,7 +53,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     vec,
     vin,
 )
-from amgc.compiled.layout import A0, IM, MI, NCOL, TIP, XI, Z6
+from amgc.compiled.layout import A0, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
 from amgc.compiled.linalg import cholesky, cholesky_solve
 from amgc.compiled.spatial import inertia_apply2, screw_exp
 
@@ -377,57 +378,106 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
 
 
 @njit(**HELPER)
+def block(work, o, n, r, c):
+    """The ``(n, r, c)`` C-ordered view of ``work[o:o + n r c]``: ``as_strided`` on the slice,
+    which numba inlines (``reshape`` calls a runtime helper, ~20 ns per view)."""
+    return as_strided(work[o:o + n * r * c], shape=(n, r, c), strides=(8 * r * c, 8 * c, 8))
+
+
+@njit(**HELPER)
+def panel(work, o, r, c):
+    """The ``(r, c)`` C-ordered view of ``work[o:o + r c]`` (as :func:`block`)."""
+    return as_strided(work[o:o + r * c], shape=(r, c), strides=(8 * c, 8))
+
+
+@njit(**HELPER)
 def kinematics_views(work, o, n):
     """``T_local`` (n, 4, 4), ``X`` (n, 6, 6), ``T_world`` (n, 4, 4), ``T_world_tip`` (4, 4)
     carved from the flat ``work`` buffer from offset ``o`` (``68 n + 16`` floats), and the
     offset after them."""
-    T_local = work[o:o + 16 * n].reshape((n, 4, 4))
-    o += 16 * n
-    X = work[o:o + 36 * n].reshape((n, 6, 6))
-    o += 36 * n
-    T_world = work[o:o + 16 * n].reshape((n, 4, 4))
-    o += 16 * n
-    T_world_tip = work[o:o + 16].reshape((4, 4))
-    return T_local, X, T_world, T_world_tip, o + 16
+    T_local = block(work, o, n, 4, 4)
+    X = block(work, o + 16 * n, n, 6, 6)
+    T_world = block(work, o + 52 * n, n, 4, 4)
+    T_world_tip = panel(work, o + 68 * n, 4, 4)
+    return T_local, X, T_world, T_world_tip, o + 68 * n + 16
+
+
+# A RobotData buffer ``W`` (:func:`amgc.compiled.layout.robot_data_layout`): ``q, dq, ddq``
+# (3n) | kinematics (:func:`kinematics_views`, from 3n) | ``V, A, F`` (18n), ``tau`` (n) |
+# ``H`` (n^2), ``Ic`` (36n), ``ddq_out`` (n), ``L`` (n^2). A kernel carves only the views its
+# pass writes (each view costs ~20 ns).
+
+@njit(**HELPER)
+def record(W, o, x):
+    """``W[o:o + len(x)] = x`` (the recorded joint vectors, without a view)."""
+    for k in range(x.shape[0]):
+        W[o + k] = x[k]
+
+
+@njit(**HELPER)
+def motion_views(W, n):
+    """``V, A, F`` (n, 6) and ``tau`` (n,) of the buffer ``W``."""
+    o = 71 * n + 16
+    VAF = block(W, o, 3, n, 6)
+    return VAF[0], VAF[1], VAF[2], W[o + 18 * n:o + 19 * n]
+
+
+@njit(**HELPER)
+def mass_views(W, n):
+    """``H`` (n, n), ``Ic`` (n, 6, 6), ``ddq_out`` (n,) and ``L`` (n, n) of the buffer ``W``."""
+    o = 90 * n + 16
+    H = panel(W, o, n, n)
+    Ic = block(W, o + n * n, n, 6, 6)
+    o += n * n + 36 * n
+    return H, Ic, W[o:o + n], panel(W, o + n, n, n)
+
+
+@njit(**HELPER)
+def data_shapes_ok(C, W, n):
+    """``C`` is an ``(n + 1, NCOL)`` constants array and ``W`` the workspace buffer of ``n``
+    joints (``2 n^2 + 127 n + 16`` floats)."""
+    return C.shape[0] == n + 1 and C.shape[1] == NCOL and W.shape[0] == 2 * n * n + 127 * n + 16
 
 
 # ----------------------------------------------------------------------------- kernels
 # Every kernel takes the constants ``C`` first and returns a status code (module docstring);
-# nothing is written unless the inputs pass the shape and finiteness checks.
+# nothing is written unless the inputs pass the shape and finiteness checks. ``W`` is the flat
+# buffer of a RobotData (:func:`record`, :func:`kinematics_views`, :func:`motion_views`,
+# :func:`mass_views`).
 
-@kernel(_i8(_m, _vin, _v, _t, _t, _t, _m))
-def fk_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip):
-    """Kinematics: ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q``; ``q_rec[:] = q``."""
-    n = q.shape[0]
-    if q_rec.shape[0] != n or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip):
+@kernel(_i8(_m, _vin, _v))
+def fk_kernel(C, q, W):
+    """Kinematics: ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q``; ``q`` recorded."""
+    if not data_shapes_ok(C, W, q.shape[0]):
         return BAD_SHAPE
     if not finite(q):
         return NON_FINITE
-    q_rec[:] = q
+    n = q.shape[0]
+    record(W, 0, q)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
     fk(C, q, T_local, X, T_world, T_world_tip)
     return OK
 
 
-@kernel(_i8(_m, _b1, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v))
-def rnea_kernel(C, gravity, bounded, q, dq, ddq, q_rec, dq_rec, ddq_rec,
-                T_local, X, T_world, T_world_tip, V, A, F, tau):
+@kernel(_i8(_m, _i8, _vin, _vin, _vin, _v))
+def rnea_kernel(C, flags, q, dq, ddq, W):
     """Inverse dynamics: kinematics, body ``V``, ``A``, ``F`` and joint ``tau`` (base
-    acceleration ``A0`` if ``gravity`` else 0); ``(q, dq, ddq)`` recorded. ``bounded``: refuse
-    (``OUT_OF_RANGE``) ``|q|, |dq| > MAX_JOINT_STATE`` or ``|ddq| > MAX_JOINT_EFFORT``."""
+    acceleration ``A0`` if ``flags & WITH_GRAVITY`` else 0); ``(q, dq, ddq)`` recorded.
+    ``flags & BOUNDED``: refuse (``OUT_OF_RANGE``) ``|q|, |dq| > MAX_JOINT_STATE`` or
+    ``|ddq| > MAX_JOINT_EFFORT``."""
     n = q.shape[0]
-    if (dq.shape[0] != n or ddq.shape[0] != n or q_rec.shape[0] != n
-            or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
-            or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
-            or not body_shapes_ok(n, V, A, F, tau)):
+    if dq.shape[0] != n or ddq.shape[0] != n or not data_shapes_ok(C, W, n):
         return BAD_SHAPE
-    status = screened3(bounded, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq, MAX_JOINT_EFFORT)
+    status = screened3(flags & BOUNDED != 0, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq, MAX_JOINT_EFFORT)
     if status != OK:
         return status
-    q_rec[:] = q
-    dq_rec[:] = dq
-    ddq_rec[:] = ddq
+    record(W, 0, q)
+    record(W, n, dq)
+    record(W, 2 * n, ddq)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+    V, A, F, tau = motion_views(W, n)
     fk(C, q, T_local, X, T_world, T_world_tip)
-    rnea(C, A0 if gravity else Z6, dq, ddq, T_local, V, A, F, tau)
+    rnea(C, A0 if flags & WITH_GRAVITY else Z6, dq, ddq, T_local, V, A, F, tau)
     return OK
 
 
@@ -452,44 +502,40 @@ def rnea_batch_kernel(C, bounded, Q, DQ, DDQ, TAU):
     return -1
 
 
-@kernel(_i8(_m, _vin, _v, _t, _t, _t, _m, _t, _m))
-def crba_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip, Ic, H):
+@kernel(_i8(_m, _vin, _v))
+def crba_kernel(C, q, W):
     """Mass matrix ``H = M(q)`` (armature on the diagonal), composite inertias ``Ic``."""
-    n = q.shape[0]
-    if (q_rec.shape[0] != n or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
-            or Ic.shape[0] != n or Ic.shape[1] != 6 or Ic.shape[2] != 6
-            or H.shape[0] != n or H.shape[1] != n):
+    if not data_shapes_ok(C, W, q.shape[0]):
         return BAD_SHAPE
     if not finite(q):
         return NON_FINITE
-    q_rec[:] = q
+    n = q.shape[0]
+    record(W, 0, q)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+    H, Ic, _, _ = mass_views(W, n)
     fk(C, q, T_local, X, T_world, T_world_tip)
     crba(C, T_local, X, Ic, H)
     return OK
 
 
-@kernel(_i8(_m, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v, _t, _m, _m, _v))
-def forward_dynamics_kernel(C, bounded, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
-                            T_local, X, T_world, T_world_tip, V, A, F, tau, Ic, H, L, ddq_out):
+@kernel(_i8(_m, _i8, _vin, _vin, _vin, _v))
+def forward_dynamics_kernel(C, flags, q, dq, tau_in, W):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))``: ``h`` = RNEA at ``ddq = 0`` with gravity
-    (left in ``tau``, ``V``, ``A``, ``F``; ``ddq_rec`` zeroed), ``M(q)`` in ``H``, its
-    Cholesky factor in ``L``. ``bounded``: refuse (``OUT_OF_RANGE``) ``|tau_in| >
+    (left in ``tau``, ``V``, ``A``, ``F``; ``ddq`` zeroed), ``M(q)`` in ``H``, its Cholesky
+    factor in ``L``. ``flags & BOUNDED``: refuse (``OUT_OF_RANGE``) ``|tau_in| >
     MAX_JOINT_EFFORT`` or ``|q|, |dq| > MAX_JOINT_STATE``."""
-    status = screened3(bounded, tau_in, MAX_JOINT_EFFORT, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE)
+    status = screened3(flags & BOUNDED != 0, tau_in, MAX_JOINT_EFFORT, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE)
     if status != OK:  # (reads only the inputs, whatever their lengths)
         return status
     n = q.shape[0]
-    if (dq.shape[0] != n or tau_in.shape[0] != n or q_rec.shape[0] != n
-            or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
-            or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
-            or not body_shapes_ok(n, V, A, F, tau)
-            or Ic.shape[0] != n or Ic.shape[1] != 6 or Ic.shape[2] != 6
-            or H.shape[0] != n or H.shape[1] != n or L.shape[0] != n or L.shape[1] != n
-            or ddq_out.shape[0] != n):
+    if dq.shape[0] != n or tau_in.shape[0] != n or not data_shapes_ok(C, W, n):
         return BAD_SHAPE
-    q_rec[:] = q
-    dq_rec[:] = dq
-    if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq_rec,
+    record(W, 0, q)
+    record(W, n, dq)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+    V, A, F, tau = motion_views(W, n)
+    H, Ic, ddq_out, L = mass_views(W, n)
+    if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, W[2 * n:3 * n],
                Ic, H, L, ddq_out):
         return NOT_POSITIVE_DEFINITE
     return OK
@@ -512,13 +558,13 @@ def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
     if not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):
         return NON_FINITE
     T_local, X, T_world, T_world_tip, o = kinematics_views(work, 0, n)
-    VAF = work[o:o + 18 * n].reshape((3, n, 6))
+    VAF = block(work, o, 3, n, 6)
     o += 18 * n
-    Ic = work[o:o + 36 * n].reshape((n, 6, 6))
+    Ic = block(work, o, n, 6, 6)
     o += 36 * n
-    HL = work[o:o + 2 * n * n].reshape((2, n, n))
+    HL = block(work, o, 2, n, n)
     o += 2 * n * n
-    vv = work[o:o + 8 * n].reshape((8, n))
+    vv = panel(work, o, 8, n)
     V, A, F = VAF[0], VAF[1], VAF[2]
     H, L = HL[0], HL[1]
     bias, zdd, qs, vs, kq, kv, tt, acc = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]

@@ -12,10 +12,17 @@ array (numba's dispatcher costs ~60 ns per array argument and a reshape inside a
 
 Controllers append their own columns after :data:`NCOL` (:mod:`amgc.compiled.mgc`) or rows
 after ``n`` (:mod:`amgc.compiled.benchmarks`).
+
+The workspace of the robot passes, :class:`amgc.model.robot.RobotData`, is the opposite case:
+fifteen arrays, most of which a pass writes. Their dispatch would cost more than the pass
+itself (~1.6 us of a 2.6 us RNEA on four joints), so they are views of ONE flat buffer
+(:data:`ROBOT_DATA_FIELDS`, :func:`robot_data_layout`) that a kernel carves again
+(:func:`amgc.compiled.dynamics.kinematics_views`, ``motion_views``, ``mass_views``).
 """
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 
 import numpy as np
@@ -27,6 +34,13 @@ RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6")
 ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=59, TIP=0, A0=16, Z6=22)
 
 T0, XI, MI, IM, NCOL, TIP, A0, Z6 = ROBOT_COLUMNS
+
+#: Bits of the ``flags`` argument of the robot-pass kernels (an integer: numba dispatches a
+#: bool argument ~50 ns slower): :data:`WITH_GRAVITY` the base acceleration is ``A_0``
+#: (else zero); :data:`BOUNDED` the kernel refuses inputs beyond the magnitude screen of the
+#: public dynamics (status ``OUT_OF_RANGE``).
+WITH_GRAVITY = 1
+BOUNDED = 2
 
 
 def pack_constants(robot) -> np.ndarray:
@@ -48,3 +62,29 @@ def work_size(n: int) -> int:
     16n, ``X`` 36n, ``T_world`` 16n, ``T_world_tip`` 16, ``V``/``A``/``F`` 18n, ``Ic`` 36n,
     ``H``/``L`` 2n^2, and eight (n,) vectors (bias, zero ddq, qs, vs, kq, kv, tau_total, acc)."""
     return 130 * n + 2 * n * n + 16
+
+
+#: The fields of a :class:`~amgc.model.robot.RobotData` workspace in the order of its flat
+#: buffer, with their shapes for ``n`` joints (``"n"`` stands for ``n``).
+ROBOT_DATA_FIELDS = (
+    ("q", ("n",)), ("dq", ("n",)), ("ddq", ("n",)),
+    ("T_local", ("n", 4, 4)), ("X", ("n", 6, 6)), ("T_world", ("n", 4, 4)), ("T_world_tip", (4, 4)),
+    ("V", ("n", 6)), ("A", ("n", 6)), ("F", ("n", 6)), ("tau", ("n",)),
+    ("mass_matrix", ("n", "n")), ("composite", ("n", 6, 6)), ("ddq_out", ("n",)), ("cholesky", ("n", "n")),
+)
+
+
+def robot_data_layout(n: int) -> dict[str, tuple[int, tuple[int, ...]]]:
+    """``{field: (offset, shape)}`` of the flat workspace buffer of an ``n``-joint robot, in
+    :data:`ROBOT_DATA_FIELDS`'s order (the order the kernels of :mod:`amgc.compiled.dynamics` carve)."""
+    layout, offset = {}, 0
+    for name, dims in ROBOT_DATA_FIELDS:
+        shape = tuple(n if d == "n" else d for d in dims)
+        layout[name] = (offset, shape)
+        offset += math.prod(shape)
+    return layout
+
+
+def robot_data_size(n: int) -> int:
+    """Length of the flat workspace buffer of an ``n``-joint robot: ``2 n^2 + 127 n + 16``."""
+    return 2 * n * n + 127 * n + 16

@@ -30,7 +30,7 @@ import numpy as np
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE, as_array, positive_scalar, screen_joint_inputs
 from amgc.compiled import jit_disabled_by_environment
 from amgc.compiled import cache
-from amgc.compiled.layout import ROBOT_COLUMNS, pack_constants, work_size
+from amgc.compiled.layout import BOUNDED, ROBOT_COLUMNS, WITH_GRAVITY, pack_constants, robot_data_size, work_size
 from amgc.errors import InputError
 
 _kernels = cache.import_kernels("dynamics")  # compiles nothing: each kernel on first use
@@ -57,6 +57,14 @@ _KIN = ("q", "T_local", "X", "T_world", "T_world_tip")
 _RNEA = _KIN + ("dq", "ddq", "V", "A", "F", "tau")
 _CRBA = _KIN + ("composite", "mass_matrix")
 _FD = _RNEA + ("composite", "mass_matrix", "cholesky", "ddq_out")
+#: ... and the flat buffer they are views of (what the kernels take).
+_ALL = _FD + ("buffer",)
+
+
+def _flags(gravity, bounded) -> int:
+    """The ``flags`` argument of the robot-pass kernels (:data:`amgc.compiled.layout.WITH_GRAVITY`,
+    :data:`~amgc.compiled.layout.BOUNDED`)."""
+    return (WITH_GRAVITY if gravity else 0) | (BOUNDED if bounded else 0)
 
 
 class _Kernel:
@@ -122,7 +130,7 @@ class FastDynamics:
             "q": (n,), "dq": (n,), "ddq": (n,), "T_local": (n, 4, 4), "X": (n, 6, 6),
             "T_world": (n, 4, 4), "T_world_tip": (4, 4), "V": (n, 6), "A": (n, 6), "F": (n, 6),
             "tau": (n,), "mass_matrix": (n, n), "composite": (n, 6, 6), "cholesky": (n, n),
-            "ddq_out": (n,),
+            "ddq_out": (n,), "buffer": (robot_data_size(n),),
         }
         for name in names:
             a = getattr(data, name, None)
@@ -140,17 +148,39 @@ class FastDynamics:
             return np.linalg.LinAlgError(f"{what}: the mass matrix is not numerically positive definite")
         return RuntimeError(f"{what}: compiled kernel returned status {status} on validated input")
 
+    def _on_packed_copy(self, data, written, run):
+        """Run ``run(copy)`` on a packed :class:`~amgc.model.robot.RobotData` copy of ``data``
+        (whose fields were rebound, so ``data.buffer`` is ``None``) and write the fields the pass
+        writes (``written``) back into ``data``'s arrays (checked first)."""
+        from amgc.model.robot import RobotData
+
+        self._check_data(data, written)
+        packed = RobotData(self.dof)
+        for name in _FD:
+            a = getattr(data, name, None)
+            if isinstance(a, np.ndarray) and a.shape == getattr(packed, name).shape:
+                getattr(packed, name)[...] = a
+        try:
+            return run(packed)
+        finally:
+            for name in written:
+                getattr(data, name)[...] = getattr(packed, name)
+
     # ---------------------------------------------------------------- passes
+    # ``data.buffer`` goes to the kernels as one argument (the fields are its views).
     def kinematics(self, q, data):
         """Fill ``data.q``, ``T_local``, ``X``, ``T_world``, ``T_world_tip``; returns ``data``."""
+        W = data.buffer
+        if W is None:
+            self._on_packed_copy(data, _KIN, lambda packed: self.kinematics(q, packed))
+            return data
         try:
-            status = self.fk_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world, data.T_world_tip)
+            status = self.fk_kernel(self.C, q, W)
         except TypeError:
             status = -1
         if status != OK:
             (q,) = self._inputs(("q", q))
-            self._check_data(data, _KIN)
-            status = self.fk_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world, data.T_world_tip)
+            status = self.fk_kernel(self.C, q, W)
             if status != OK:
                 raise self._failed(status, "kinematics")
         return data
@@ -160,10 +190,13 @@ class FastDynamics:
         returns ``data.tau``. ``gravity=False`` uses a zero base acceleration. ``bounded``: the
         magnitude screen of :meth:`Robot.inverse_dynamics <amgc.model.robot.Robot.inverse_dynamics>`
         runs in the kernel; a refused input raises the screen's error naming it."""
+        W = data.buffer
+        if W is None:
+            self._on_packed_copy(data, _RNEA, lambda packed: self.inverse_dynamics(q, dq, ddq, packed, gravity,
+                                                                                   bounded))
+            return data.tau
         try:
-            status = self.rnea_kernel(self.C, gravity, bounded, q, dq, ddq, data.q, data.dq, data.ddq,
-                                      data.T_local, data.X, data.T_world, data.T_world_tip,
-                                      data.V, data.A, data.F, data.tau)
+            status = self.rnea_kernel(self.C, _flags(gravity, bounded), q, dq, ddq, W)
         except TypeError:
             status = -1
         if status != OK:
@@ -171,10 +204,8 @@ class FastDynamics:
                 screen_joint_inputs(self.dof, (("q", q, MAX_JOINT_STATE), ("dq", dq, MAX_JOINT_STATE),
                                                ("ddq", ddq, MAX_JOINT_EFFORT)))
             q, dq, ddq = self._inputs(("q", q), ("dq", dq), ("ddq", ddq))
-            self._check_data(data, _RNEA)
-            status = self.rnea_kernel(self.C, bool(gravity), bool(bounded), q, dq, ddq, data.q, data.dq,
-                                      data.ddq, data.T_local, data.X, data.T_world, data.T_world_tip,
-                                      data.V, data.A, data.F, data.tau)
+            self._check_data(data, _ALL)
+            status = self.rnea_kernel(self.C, _flags(gravity, bounded), q, dq, ddq, W)
             if status != OK:
                 raise self._failed(status, "inverse_dynamics")
         return data.tau
@@ -199,16 +230,18 @@ class FastDynamics:
 
     def mass_matrix(self, q, data) -> np.ndarray:
         """CRBA into ``data`` (``q``, kinematics, ``composite``); returns ``data.mass_matrix``."""
+        W = data.buffer
+        if W is None:
+            self._on_packed_copy(data, _CRBA, lambda packed: self.mass_matrix(q, packed))
+            return data.mass_matrix
         try:
-            status = self.crba_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world,
-                                 data.T_world_tip, data.composite, data.mass_matrix)
+            status = self.crba_kernel(self.C, q, W)
         except TypeError:
             status = -1
         if status != OK:
             (q,) = self._inputs(("q", q))
-            self._check_data(data, _CRBA)
-            status = self.crba_kernel(self.C, q, data.q, data.T_local, data.X, data.T_world,
-                                 data.T_world_tip, data.composite, data.mass_matrix)
+            self._check_data(data, _ALL)
+            status = self.crba_kernel(self.C, q, W)
             if status != OK:
                 raise self._failed(status, "mass_matrix")
         return data.mass_matrix
@@ -222,11 +255,12 @@ class FastDynamics:
         physically consistent inertias exclude), the system is solved by
         ``np.linalg.solve`` like the reference path, and ``data.cholesky`` is not valid.
         ``bounded``: the magnitude screen of ``Robot.forward_dynamics`` runs in the kernel."""
+        W = data.buffer
+        if W is None:
+            self._on_packed_copy(data, _FD, lambda packed: self.forward_dynamics(q, dq, tau, packed, bounded))
+            return data.ddq_out
         try:
-            status = self.forward_dynamics_kernel(
-                self.C, bounded, q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
-                data.T_world, data.T_world_tip, data.V, data.A, data.F, data.tau,
-                data.composite, data.mass_matrix, data.cholesky, data.ddq_out)
+            status = self.forward_dynamics_kernel(self.C, _flags(True, bounded), q, dq, tau, W)
         except TypeError:
             status = -1
         if status == OK:
@@ -236,11 +270,8 @@ class FastDynamics:
                                            ("dq", dq, MAX_JOINT_STATE)))
         tau, q, dq = self._inputs(("tau", tau), ("q", q), ("dq", dq))
         if status != NOT_POSITIVE_DEFINITE:
-            self._check_data(data, _FD)
-            status = self.forward_dynamics_kernel(
-                self.C, bool(bounded), q, dq, tau, data.q, data.dq, data.ddq, data.T_local, data.X,
-                data.T_world, data.T_world_tip, data.V, data.A, data.F, data.tau,
-                data.composite, data.mass_matrix, data.cholesky, data.ddq_out)
+            self._check_data(data, _ALL)
+            status = self.forward_dynamics_kernel(self.C, _flags(True, bounded), q, dq, tau, W)
         if status == NOT_POSITIVE_DEFINITE:
             data.ddq_out[:] = np.linalg.solve(data.mass_matrix, tau - data.tau)
         elif status != OK:

@@ -41,6 +41,8 @@ from amgc.dynamics.recursions import (
 )
 from amgc.errors import InputError, InputTypeError, UnknownNameError
 from amgc.compiled import jit_disabled_by_environment
+from amgc.compiled.layout import BOUNDED, ROBOT_DATA_FIELDS, WITH_GRAVITY, robot_data_layout, robot_data_size
+from amgc.compiled.status import OK
 from amgc.lie import se3
 from amgc.model.modules import BodyModule, JointModule, screw_kind
 
@@ -68,25 +70,59 @@ class RobotData:
       ``ddq_out`` (n,)              accelerations of the last forward-dynamics pass
       ``cholesky`` (n, n)           lower Cholesky factor of ``mass_matrix`` from the last
                                     compiled forward-dynamics pass (not filled by the reference)
+      ``buffer`` (2 n^2 + 127 n + 16,)   the flat float64 array all of the above are views of
+                                    (:func:`amgc.compiled.layout.robot_data_layout`), which the
+                                    compiled passes take as ONE argument; ``None`` once a field
+                                    has been rebound to another array (the passes then work on
+                                    a packed copy and write the fields back: slower, same numbers)
     """
 
     def __init__(self, dof: int):
-        n = dof
-        self.q = np.zeros(n)
-        self.dq = np.zeros(n)
-        self.ddq = np.zeros(n)
-        self.T_local = np.tile(np.eye(4), (n, 1, 1))
-        self.X = np.tile(np.eye(6), (n, 1, 1))
-        self.T_world = np.tile(np.eye(4), (n, 1, 1))
-        self.T_world_tip = np.eye(4)
-        self.V = np.zeros((n, 6))
-        self.A = np.zeros((n, 6))
-        self.F = np.zeros((n, 6))
-        self.tau = np.zeros(n)
-        self.mass_matrix = np.zeros((n, n))
-        self.composite = np.zeros((n, 6, 6))
-        self.ddq_out = np.zeros(n)
-        self.cholesky = np.zeros((n, n))
+        n = int(dof)
+        buffer = np.zeros(robot_data_size(n))
+        object.__setattr__(self, "buffer", buffer)
+        for name, (offset, shape) in robot_data_layout(n).items():
+            object.__setattr__(self, name, buffer[offset:offset + int(np.prod(shape))].reshape(shape))
+        for name in ("T_local", "X", "T_world", "T_world_tip"):
+            view = getattr(self, name)
+            view[...] = np.eye(view.shape[-1])
+
+    def __setattr__(self, name: str, value) -> None:
+        if name == "buffer":
+            raise AttributeError("RobotData.buffer is read-only (the fields are views of it)")
+        if name in _ROBOT_DATA_FIELD_NAMES:
+            object.__setattr__(self, "buffer", None)  # the fields no longer all live in it
+        object.__setattr__(self, name, value)
+
+    def __getstate__(self) -> dict:
+        """Pickle / deep-copy: the buffer alone while the fields are its views, else the fields."""
+        if self.buffer is not None:
+            return {"buffer": self.buffer}
+        return dict(self.__dict__)
+
+    def __setstate__(self, state: dict) -> None:
+        buffer = state.get("buffer")
+        if buffer is None:
+            self.__dict__.update(state)
+            return
+        n = _dof_of_buffer(buffer.shape[0])
+        object.__setattr__(self, "buffer", buffer)
+        for name, (offset, shape) in robot_data_layout(n).items():
+            object.__setattr__(self, name, buffer[offset:offset + int(np.prod(shape))].reshape(shape))
+
+
+#: ``flags`` of :meth:`Robot.inverse_dynamics`'s kernel call (``gravity=True``).
+_GRAVITY_BOUNDED = WITH_GRAVITY | BOUNDED
+
+_ROBOT_DATA_FIELD_NAMES = frozenset(name for name, _ in ROBOT_DATA_FIELDS)
+
+
+def _dof_of_buffer(size: int) -> int:
+    """``n`` with ``robot_data_size(n) == size``."""
+    n = int((-127 + (127 ** 2 - 8 * (16 - size)) ** 0.5) / 4 + 0.5)
+    if robot_data_size(n) != size:
+        raise InputError(f"buffer: expected the length of a RobotData buffer (2 n^2 + 127 n + 16), got {size}")
+    return n
 
 
 #: ``AMGC_DISABLE_JIT`` set to a true value (:func:`amgc.compiled.jit_disabled_by_environment`).
@@ -339,11 +375,19 @@ class Robot:
         when ``data`` is given, else a new array. Compiled kernel (module docstring); the
         reference is :meth:`inverse_dynamics_reference`.
         """
-        fast = self._fast()
+        fast = self.__dict__.get("_fast_dynamics") or self._fast()  # (the first lookup is the cache)
         if fast is None:
             self._screen(data, q=q, dq=dq, ddq=ddq)
             return self.inverse_dynamics_reference(q, dq, ddq, data, gravity=gravity)
-        # the magnitude screen runs in the kernel (``bounded``); its error names the argument
+        if type(data) is RobotData:
+            # The common path, one dispatch: the kernel screens the inputs (``bounded``); on any
+            # refusal (a status, or TypeError for an argument it does not take, e.g. a rebound
+            # field's ``buffer = None``) it wrote nothing and FastDynamics below says why.
+            try:
+                if fast.rnea_kernel(fast.C, _GRAVITY_BOUNDED if gravity else BOUNDED, q, dq, ddq, data.buffer) == OK:
+                    return data.tau
+            except TypeError:
+                pass
         self._check_workspace(data)
         if data is None:
             return fast.inverse_dynamics(q, dq, ddq, self.create_data(), gravity, True).copy()
