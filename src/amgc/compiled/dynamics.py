@@ -113,7 +113,15 @@ def body_shapes_ok(n, V, A, F, tau):
 @njit(**HELPER)
 def fk(C, q, T_local, X, T_world, T_world_tip):
     """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`~amgc.compiled.spatial.screw_exp`),
-    ``X[i] = Ad_inv(T_local[i])``, ``T_world``, tip."""
+    ``X[i] = Ad_inv(T_local[i])`` (:func:`fk_local`), ``T_world``, tip (:func:`world_poses`)."""
+    fk_local(C, q, T_local, X)
+    world_poses(C, T_local, T_world, T_world_tip)
+
+
+@njit(**HELPER)
+def fk_local(C, q, T_local, X):
+    """``T_local[i] = T0_i exp(xi_i q_i)`` and ``X[i] = Ad_inv(T_local[i])``: what the dynamics
+    passes need (the plant's RK4 stages stop here)."""
     n = q.shape[0]
     for i in range(n):
         (T_local[i, 0, 0], T_local[i, 0, 1], T_local[i, 0, 2], T_local[i, 0, 3],
@@ -134,18 +142,22 @@ def fk(C, q, T_local, X, T_world, T_world_tip):
             X[i, 3 + r, 0] = p1 * c2 - p2 * c1
             X[i, 3 + r, 1] = p2 * c0 - p0 * c2
             X[i, 3 + r, 2] = p0 * c1 - p1 * c0
-        # T_world[i] = T_world[i-1] @ T_local[i]
-        if i == 0:
-            for r in range(4):
-                for k in range(4):
-                    T_world[0, r, k] = T_local[0, r, k]
-        else:
-            for r in range(4):
-                for k in range(4):
-                    s4 = 0.0
-                    for m in range(4):
-                        s4 += T_world[i - 1, r, m] * T_local[i, m, k]
-                    T_world[i, r, k] = s4
+
+
+@njit(**HELPER)
+def world_poses(C, T_local, T_world, T_world_tip):
+    """``T_world[i] = T_world[i-1] T_local[i]`` and the tip pose ``T_world[n-1] T_last_tip``."""
+    n = T_local.shape[0]
+    for r in range(4):
+        for k in range(4):
+            T_world[0, r, k] = T_local[0, r, k]
+    for i in range(1, n):
+        for r in range(4):
+            for k in range(4):
+                s4 = 0.0
+                for m in range(4):
+                    s4 += T_world[i - 1, r, m] * T_local[i, m, k]
+                T_world[i, r, k] = s4
     for r in range(4):
         for k in range(4):
             s4 = 0.0
@@ -317,11 +329,14 @@ def crba(C, T_local, X, Ic, H):
 
 
 @njit(inline="always", fastmath=False)  # numba-IR inlined into its callers
-def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out):
+def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
-    pass's); ``False`` if ``M(q)`` is not numerically positive definite."""
+    pass's); ``False`` if ``M(q)`` is not numerically positive definite. The world poses
+    ``T_world``, ``T_world_tip`` (which the dynamics do not need) are computed only if ``world``."""
     n = q.shape[0]
-    fk(C, q, T_local, X, T_world, T_world_tip)
+    fk_local(C, q, T_local, X)
+    if world:
+        world_poses(C, T_local, T_world, T_world_tip)
     for k in range(n):
         ddq[k] = 0.0
     rnea(C, A0, dq, ddq, T_local, V, A, F, tau)
@@ -353,7 +368,7 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
                 for k in range(n):
                     tt[k] = tau[k] - visc[k] * vx[k]
                 if not fd(C, qx, vx, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
-                           Ic, H, L, acc):
+                           Ic, H, L, acc, False):
                     return False
             if stage == 0:
                 for k in range(n):
@@ -502,6 +517,82 @@ def rnea_batch_kernel(C, bounded, Q, DQ, DDQ, TAU):
     return -1
 
 
+@kernel(_i8(_m, _m, _t, _t))
+def tip_jacobian_batch_kernel(C, Q, T_tip, J):
+    """For every row ``k`` of ``Q`` (N, n): the tip pose ``T_tip[k]`` (4, 4) and the tip body
+    Jacobian ``J[k]`` (6, n), column ``j`` = ``Ad_{G_j} xi_j`` with ``G_j = T_tip^{-1} T_j``
+    [MLS §3.4]: ``(R_G w_j, p_G x R_G w_j + R_G v_j)``, ``R_G = R_tip^T R_j``, ``p_G = R_tip^T
+    (p_j - p_tip)``. Returns ``-1``, or the first row with a non-finite entry (rows from it on
+    not written), or ``-2`` for mismatched shapes (nothing written)."""
+    N, n = Q.shape
+    if (C.shape[0] != n + 1 or C.shape[1] != NCOL or T_tip.shape[0] != N or T_tip.shape[1] != 4
+            or T_tip.shape[2] != 4 or J.shape[0] != N or J.shape[1] != 6 or J.shape[2] != n):
+        return -2
+    T_local, X, T_world = np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4))
+    for k in range(N):
+        if not finite(Q[k]):
+            return k
+        Tt = T_tip[k]
+        fk(C, Q[k], T_local, X, T_world, Tt)
+        for j in range(n):
+            d0 = T_world[j, 0, 3] - Tt[0, 3]
+            d1 = T_world[j, 1, 3] - Tt[1, 3]
+            d2 = T_world[j, 2, 3] - Tt[2, 3]
+            sw0, sw1, sw2 = C[j, XI], C[j, XI + 1], C[j, XI + 2]
+            sv0, sv1, sv2 = C[j, XI + 3], C[j, XI + 4], C[j, XI + 5]
+            # world directions of xi_j's parts: R_j w_j, R_j v_j
+            a0 = T_world[j, 0, 0] * sw0 + T_world[j, 0, 1] * sw1 + T_world[j, 0, 2] * sw2
+            a1 = T_world[j, 1, 0] * sw0 + T_world[j, 1, 1] * sw1 + T_world[j, 1, 2] * sw2
+            a2 = T_world[j, 2, 0] * sw0 + T_world[j, 2, 1] * sw1 + T_world[j, 2, 2] * sw2
+            b0 = T_world[j, 0, 0] * sv0 + T_world[j, 0, 1] * sv1 + T_world[j, 0, 2] * sv2
+            b1 = T_world[j, 1, 0] * sv0 + T_world[j, 1, 1] * sv1 + T_world[j, 1, 2] * sv2
+            b2 = T_world[j, 2, 0] * sv0 + T_world[j, 2, 1] * sv1 + T_world[j, 2, 2] * sv2
+            for r in range(3):
+                w = Tt[0, r] * a0 + Tt[1, r] * a1 + Tt[2, r] * a2        # (R_tip^T R_j w_j)_r
+                J[k, r, j] = w
+            w0, w1, w2 = J[k, 0, j], J[k, 1, j], J[k, 2, j]
+            g0 = Tt[0, 0] * d0 + Tt[1, 0] * d1 + Tt[2, 0] * d2          # p_G = R_tip^T (p_j - p_tip)
+            g1 = Tt[0, 1] * d0 + Tt[1, 1] * d1 + Tt[2, 1] * d2
+            g2 = Tt[0, 2] * d0 + Tt[1, 2] * d1 + Tt[2, 2] * d2
+            J[k, 3, j] = Tt[0, 0] * b0 + Tt[1, 0] * b1 + Tt[2, 0] * b2 + (g1 * w2 - g2 * w1)
+            J[k, 4, j] = Tt[0, 1] * b0 + Tt[1, 1] * b1 + Tt[2, 1] * b2 + (g2 * w0 - g0 * w2)
+            J[k, 5, j] = Tt[0, 2] * b0 + Tt[1, 2] * b1 + Tt[2, 2] * b2 + (g0 * w1 - g1 * w0)
+    return -1
+
+
+@kernel(_i8(_t, _m, _m))
+def tip_bias_batch_kernel(J, DQ, OUT):
+    """``OUT[k] = dJ/dt dq`` (6,) for every row: the tip body acceleration at ``ddq = 0``
+    without gravity of the Jacobians ``J`` (N, 6, n) at rates ``DQ`` (N, n),
+    ``sum_j dq_j [J_j, S_j]`` with ``S_j = sum_{k>j} J_k dq_k`` and ``[V, W] = (w1 x w2,
+    w1 x v2 - w2 x v1)`` (:func:`amgc.sim.references._tip_bias_acceleration`). Returns ``-1``,
+    or ``-2`` for mismatched shapes (nothing written)."""
+    N, n = DQ.shape
+    if J.shape[0] != N or J.shape[1] != 6 or J.shape[2] != n or OUT.shape[0] != N or OUT.shape[1] != 6:
+        return -2
+    for k in range(N):
+        s0 = s1 = s2 = s3 = s4 = s5 = 0.0  # S_j, the suffix sum
+        o0 = o1 = o2 = o3 = o4 = o5 = 0.0
+        for j in range(n - 1, -1, -1):
+            d = DQ[k, j]
+            w0, w1, w2 = J[k, 0, j], J[k, 1, j], J[k, 2, j]
+            v0, v1, v2 = J[k, 3, j], J[k, 4, j], J[k, 5, j]
+            o0 += d * (w1 * s2 - w2 * s1)
+            o1 += d * (w2 * s0 - w0 * s2)
+            o2 += d * (w0 * s1 - w1 * s0)
+            o3 += d * ((w1 * s5 - w2 * s4) - (s1 * v2 - s2 * v1))
+            o4 += d * ((w2 * s3 - w0 * s5) - (s2 * v0 - s0 * v2))
+            o5 += d * ((w0 * s4 - w1 * s3) - (s0 * v1 - s1 * v0))
+            s0 += w0 * d
+            s1 += w1 * d
+            s2 += w2 * d
+            s3 += v0 * d
+            s4 += v1 * d
+            s5 += v2 * d
+        OUT[k, 0], OUT[k, 1], OUT[k, 2], OUT[k, 3], OUT[k, 4], OUT[k, 5] = o0, o1, o2, o3, o4, o5
+    return -1
+
+
 @kernel(_i8(_m, _vin, _v))
 def crba_kernel(C, q, W):
     """Mass matrix ``H = M(q)`` (armature on the diagonal), composite inertias ``Ic``."""
@@ -536,7 +627,7 @@ def forward_dynamics_kernel(C, flags, q, dq, tau_in, W):
     V, A, F, tau = motion_views(W, n)
     H, Ic, ddq_out, L = mass_views(W, n)
     if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, W[2 * n:3 * n],
-               Ic, H, L, ddq_out):
+               Ic, H, L, ddq_out, True):
         return NOT_POSITIVE_DEFINITE
     return OK
 

@@ -18,6 +18,7 @@ from collections import namedtuple
 
 import numpy as np
 from numba import njit, types
+from numba.core.types.function_type import CompileResultWAP
 
 from amgc.compiled.core import POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec
 from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea
@@ -148,7 +149,7 @@ def _stage0(Cp, q, dq, tau, visc, w):
     for i in range(q.shape[0]):
         w.tt[i] = tau[i] - visc[i] * dq[i]
     return fd(Cp, q, dq, w.tt, w.T_local, w.X, w.T_world, w.T_world_tip, w.V, w.A, w.F, w.bias, w.zdd,
-               w.Ic, w.H, w.L, w.acc)
+               w.Ic, w.H, w.L, w.acc, False)
 
 
 @njit(**_inl)
@@ -165,6 +166,13 @@ def _finish_tick(k, steps, S, diag_idx, rec_diag, q, dq, tau_k, Cp, visc, dt, su
         if not _finite_state(q, dq):
             return PLANT_NONFINITE
     return DONE
+
+
+def function_pointer(dispatcher):
+    """``dispatcher`` (a kernel compiled for its one signature) as the first-class function
+    argument ``run_ticks`` takes, its C address looked up once: passed as the dispatcher
+    itself, numba looks the address up again on every call (~1 ms per chunk and kernel)."""
+    return CompileResultWAP(dispatcher.overloads[dispatcher.signatures[0]])
 
 
 @kernel(POWER, **_jit)

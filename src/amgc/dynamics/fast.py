@@ -102,6 +102,8 @@ class FastDynamics:
     fk_kernel = _Kernel()
     rnea_kernel = _Kernel()
     rnea_batch_kernel = _Kernel()
+    tip_jacobian_batch_kernel = _Kernel()
+    tip_bias_batch_kernel = _Kernel()
     crba_kernel = _Kernel()
     forward_dynamics_kernel = _Kernel()
     rk4_step_kernel = _Kernel()
@@ -227,6 +229,30 @@ class FastDynamics:
         if k == -2:
             raise self._failed(BAD_SHAPE, "inverse_dynamics_path")
         return tau, int(k)
+
+    def tip_jacobians_path(self, Q) -> tuple[np.ndarray, np.ndarray]:
+        """``(T_tip, J)``: the tip poses (N, 4, 4) and tip body Jacobians (N, 6, n) of every row
+        of ``Q`` (N, n) in one kernel call (:func:`amgc.compiled.dynamics.tip_jacobian_batch_kernel`).
+        Raises :class:`~amgc.errors.InputError` naming the first non-finite row."""
+        Q = np.array(Q, dtype=float, order="C")
+        if Q.ndim != 2 or Q.shape[1] != self.dof:
+            raise InputError(f"Q: expected an (N, {self.dof}) array of joint positions, got shape {Q.shape}")
+        T_tip, J = np.empty((Q.shape[0], 4, 4)), np.empty((Q.shape[0], 6, self.dof))
+        k = self.tip_jacobian_batch_kernel(self.C, Q, T_tip, J)
+        if k == -2:
+            raise self._failed(BAD_SHAPE, "tip_jacobians_path")
+        if k >= 0:
+            raise InputError(f"Q[{k}]: expected finite joint positions, got {Q[k]}")
+        return T_tip, J
+
+    def tip_bias_path(self, J, DQ) -> np.ndarray:
+        """``dJ/dt dq`` (N, 6) of the tip body Jacobians ``J`` (N, 6, n) at the rates ``DQ``
+        (N, n) in one kernel call (:func:`amgc.compiled.dynamics.tip_bias_batch_kernel`)."""
+        J, DQ = np.array(J, dtype=float, order="C"), np.array(DQ, dtype=float, order="C")
+        out = np.empty((DQ.shape[0] if DQ.ndim == 2 else 0, 6))
+        if J.ndim != 3 or DQ.ndim != 2 or self.tip_bias_batch_kernel(J, DQ, out) == -2:
+            raise InputError(f"J, DQ: expected (N, 6, n) and (N, n) arrays, got shapes {J.shape}, {DQ.shape}")
+        return out
 
     def mass_matrix(self, q, data) -> np.ndarray:
         """CRBA into ``data`` (``q``, kinematics, ``composite``); returns ``data.mass_matrix``."""

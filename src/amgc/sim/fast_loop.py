@@ -73,6 +73,7 @@ from amgc.compiled.loop import (  # noqa: E402
     START,
     TAU_NONFINITE,
     WRENCH_FALLBACK,
+    function_pointer,
     no_power_flow,
     run_ticks,
     tip_and_gravity,
@@ -329,7 +330,8 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     Cp, Cc = cplant.C, fd_model.C
     measure = measurement is not None
     run = CompiledRun(
-        tick=tick, step=step, power=ready(power) if power is not None else no_power_flow, P=P, S=S,
+        tick=tick, step=function_pointer(step),
+        power=function_pointer(ready(power) if power is not None else no_power_flow), P=P, S=S,
         controller=controller, plant=plant, cplant=cplant, robot=robot,
         tau_idx=tau_idx, diag_idx=diag_idx, diag_slices=slices, wrench=bool(wants_wrench),
         N=N, steps=int(steps), times=times, dt=float(dt), substeps=cplant.substeps,

@@ -132,6 +132,7 @@ class _ChainKinematics:
     """
 
     def __init__(self, robot: Robot):
+        self.robot = robot
         self.n = robot.dof
         self.screws = np.array(robot.screws, dtype=float)  # (n, 6)
         self.revolute = [bool(np.linalg.norm(s[:3]) > 0.5) for s in self.screws]
@@ -170,6 +171,18 @@ class _ChainKinematics:
         v = np.einsum("nkac,kc->nka", RG, self.screws[:, 3:]) + _cross(pG, w)
         return np.concatenate([w, v], axis=-1).transpose(0, 2, 1)
 
+    def tip_jacobians(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip rotations ``R_t`` (N, 3, 3), positions ``p_t`` (N, 3) and body Jacobians ``J``
+        (N, 6, n) for Q (N, n): :meth:`forward` and :meth:`body_jacobian` in one compiled call
+        (:meth:`amgc.dynamics.fast.FastDynamics.tip_jacobians_path`, the same formula) when the
+        robot has compiled dynamics, else these two."""
+        fast = self.robot.compiled_dynamics()
+        if fast is None:
+            R_b, p_b, R_t, p_t = self.forward(Q)
+            return R_t, p_t, self.body_jacobian(R_b, p_b, R_t, p_t)
+        T_t, J = fast.tip_jacobians_path(Q)
+        return T_t[:, :3, :3], T_t[:, :3, 3], J
+
     def poses(self, Q: np.ndarray) -> np.ndarray:
         """Tip poses (N, 4, 4)."""
         _, _, R_t, p_t = self.forward(Q)
@@ -189,10 +202,13 @@ def _jacobian_dot(J: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return _bracket(J.transpose(0, 2, 1), S.transpose(0, 2, 1)).transpose(0, 2, 1)
 
 
-def _tip_bias_acceleration(J: np.ndarray, dq: np.ndarray) -> np.ndarray:
+def _tip_bias_acceleration(J: np.ndarray, dq: np.ndarray, fast=None) -> np.ndarray:
     """``dJ/dt dq`` (N, 6): the tip body acceleration at ``ddq = 0`` without gravity, i.e.
     ``Ad_{T_last,tip}^{-1} A_n`` of the acceleration recursion (eq. ``Ai``) with ``ddq = 0``:
-    ``sum_{j<k} dq_j dq_k [J_j, J_k]``."""
+    ``sum_{j<k} dq_j dq_k [J_j, J_k]``. ``fast``: a robot's compiled dynamics, which computes
+    the same sum in one kernel call (:meth:`~amgc.dynamics.fast.FastDynamics.tip_bias_path`)."""
+    if fast is not None:
+        return fast.tip_bias_path(J, dq)
     return np.einsum("nij,nj->ni", _jacobian_dot(J, dq), dq)
 
 
@@ -498,13 +514,13 @@ class _Benchmark4RTaskReference(Reference):
     def _evaluate(self, t: np.ndarray) -> ReferenceSamples:
         P, dP, ddP = self.position(t)
         Q = self.inverse_kinematics(P, t)
-        R_b, p_b, R_t, p_t = self._kin.forward(Q)
-        Jb = self._kin.body_jacobian(R_b, p_b, R_t, p_t)  # (N, 6, 4)
+        R_t, p_t, Jb = self._kin.tip_jacobians(Q)  # Jb (N, 6, 4)
         N = t.shape[0]
         J_task = np.empty((N, 4, 4))
         J_task[:, :3, :] = R_t @ Jb[:, 3:, :]
         J_task[:, 3, :] = (0.0, 1.0, 1.0, 1.0)
-        sigma = np.linalg.svd(J_task, compute_uv=False)[:, -1]
+        # sigma_min(J_task) = sqrt(lambda_min(J_task^T J_task)) (a symmetric eigensolve: half an SVD's time)
+        sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(J_task.transpose(0, 2, 1) @ J_task)[:, 0], 0.0))
         bad = sigma < self.singularity_threshold
         if np.any(bad):
             k = int(np.flatnonzero(bad)[0])
@@ -518,7 +534,7 @@ class _Benchmark4RTaskReference(Reference):
         ddx = np.concatenate([ddP, np.zeros((N, 1))], axis=1)
         dQ = np.linalg.solve(J_task, dx[..., None])[..., 0]
         V = np.einsum("nij,nj->ni", Jb, dQ)
-        a_b = _tip_bias_acceleration(Jb, dQ)
+        a_b = _tip_bias_acceleration(Jb, dQ, self.robot.compiled_dynamics())
         bias = np.zeros((N, 4))
         bias[:, :3] = np.einsum("nij,nj->ni", R_t, a_b[:, 3:] + _cross(V[:, :3], V[:, 3:]))
         ddQ = np.linalg.solve(J_task, (ddx - bias)[..., None])[..., 0]
@@ -784,8 +800,7 @@ class PoseCircleReference(Reference):
     # ---------------------------------------------------------------- the ODE
     def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _RhsTerms:
         """Right-hand side ``dtheta`` (N, n) of the IK ODE at (Q (N, n), t (N,)), with terms."""
-        R_b, p_b, R_t, p_t = self._kin.forward(Q)
-        J = self._kin.body_jacobian(R_b, p_b, R_t, p_t)
+        R_t, p_t, J = self._kin.tip_jacobians(Q)
         T_d, V_d, A_d = self.desired_pose(t)
         R_e = np.einsum("nba,nbc->nac", R_t, T_d[:, :3, :3])  # R^T R_d
         p_e = np.einsum("nba,nb->na", R_t, T_d[:, :3, 3] - p_t)  # R^T (p_d - p)
@@ -994,8 +1009,7 @@ class PositionCircleReference(PoseCircleReference):
 
     def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _PositionTerms:
         mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
-        R_b, p_b, R_t, p_t = self._kin.forward(Q)
-        J = self._kin.body_jacobian(R_b, p_b, R_t, p_t)
+        R_t, p_t, J = self._kin.tip_jacobians(Q)
         Jp = R_t @ J[:, 3:]
         p_d, dp_d, ddp_d = self._circle(t)
         e = p_d - p_t

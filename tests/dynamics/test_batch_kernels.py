@@ -1,0 +1,66 @@
+"""The batched kinematics kernels the references sample with: tip poses and body Jacobians
+of many configurations in one call, and the tip bias acceleration ``dJ/dt dq``, against the
+per-configuration reference (``Robot.body_jacobian``) and the numpy batch formulas."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from amgc.dynamics import fast
+from amgc.errors import InputError
+from amgc.model.robots import random_chain
+from amgc.sim import references
+
+requires_jit = pytest.mark.skipif(
+    not fast.JIT_ENABLED or fast.jit_disabled_by_environment(),
+    reason="compiled path disabled (AMGC_DISABLE_JIT / NUMBA_DISABLE_JIT)",
+)
+
+
+@requires_jit
+@pytest.mark.parametrize("n, seed", [(1, 0), (3, 1), (4, 2), (7, 3), (9, 4)])
+def test_tip_jacobians_equal_the_per_configuration_reference(n, seed, rng):
+    robot = random_chain(n, seed)
+    Q = rng.normal(scale=1.5, size=(25, n))
+    T_tip, J = robot.compiled_dynamics().tip_jacobians_path(Q)
+    for k in range(Q.shape[0]):
+        data = robot.create_data()
+        np.testing.assert_allclose(J[k], robot.body_jacobian(Q[k], data), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(T_tip[k], data.T_world_tip, rtol=1e-12, atol=1e-12)
+    kin = references._ChainKinematics(robot)
+    R_b, p_b, R_t, p_t = kin.forward(Q)
+    np.testing.assert_allclose(kin.body_jacobian(R_b, p_b, R_t, p_t), J, rtol=1e-12, atol=1e-12)
+    R1, p1, J1 = kin.tip_jacobians(Q)
+    assert np.array_equal(J1, J) and np.array_equal(R1, T_tip[:, :3, :3]) and np.array_equal(p1, T_tip[:, :3, 3])
+
+
+@requires_jit
+@pytest.mark.parametrize("n, seed", [(2, 0), (4, 1), (7, 2)])
+def test_tip_bias_equals_the_numpy_sum_and_a_finite_difference(n, seed, rng):
+    robot = random_chain(n, seed)
+    Q, DQ = rng.normal(size=(10, n)), rng.normal(size=(10, n))
+    fd_model = robot.compiled_dynamics()
+    _, J = fd_model.tip_jacobians_path(Q)
+    bias = references._tip_bias_acceleration(J, DQ, fd_model)
+    np.testing.assert_allclose(bias, references._tip_bias_acceleration(J, DQ), rtol=1e-12, atol=1e-12)
+    # dJ/dt dq by a central difference of J along q(t) = q + t dq
+    h = 1e-6
+    _, Jp = fd_model.tip_jacobians_path(Q + h * DQ)
+    _, Jm = fd_model.tip_jacobians_path(Q - h * DQ)
+    fd = np.einsum("nij,nj->ni", (Jp - Jm) / (2 * h), DQ)
+    np.testing.assert_allclose(bias, fd, rtol=1e-6, atol=1e-7)
+
+
+@requires_jit
+def test_batch_kernels_refuse_bad_input():
+    robot = random_chain(3, 0)
+    fd_model = robot.compiled_dynamics()
+    Q = np.zeros((4, 3))
+    Q[2, 1] = np.nan
+    with pytest.raises(InputError, match=r"Q\[2\]: expected finite"):
+        fd_model.tip_jacobians_path(Q)
+    with pytest.raises(InputError, match=r"Q: expected an \(N, 3\) array"):
+        fd_model.tip_jacobians_path(np.zeros((4, 2)))
+    with pytest.raises(InputError, match="J, DQ: expected"):
+        fd_model.tip_bias_path(np.zeros((4, 6, 3)), np.zeros((4, 2)))
