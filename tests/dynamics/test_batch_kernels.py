@@ -64,3 +64,37 @@ def test_batch_kernels_refuse_bad_input():
         fd_model.tip_jacobians_path(np.zeros((4, 2)))
     with pytest.raises(InputError, match="J, DQ: expected"):
         fd_model.tip_bias_path(np.zeros((4, 6, 3)), np.zeros((4, 2)))
+
+
+@requires_jit
+@pytest.mark.parametrize("name", ["circle", "paper-literal"])
+def test_compiled_4r_task_rates_equal_the_numpy_batch(name, monkeypatch):
+    import amgc
+
+    robot = amgc.robots.heavy_duty_4r()
+    t = np.linspace(0.0, 60.0, 601)
+    compiled = references.make_reference(name, robot).sample(t)
+    monkeypatch.setattr(type(robot), "compiled_dynamics", lambda self: None)
+    numpy_batch = references.make_reference(name, robot).sample(t)
+    assert np.array_equal(compiled.q, numpy_batch.q)
+    for field in ("dq", "ddq", "T_tip"):
+        a, b = getattr(compiled, field), getattr(numpy_batch, field)
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-12 * np.abs(b).max(), err_msg=field)
+
+
+@requires_jit
+def test_compiled_4r_task_names_the_singular_time_as_the_numpy_batch(monkeypatch):
+    import amgc
+    from amgc.errors import WorkspaceError
+
+    robot = amgc.robots.heavy_duty_4r()
+    t = np.linspace(0.0, 60.0, 61)
+    messages = []
+    for compiled in (True, False):
+        if not compiled:
+            monkeypatch.setattr(type(robot), "compiled_dynamics", lambda self: None)
+        ref = references.make_reference("circle", robot, singularity_threshold=50.0)
+        with pytest.raises(WorkspaceError, match="too close to a singularity") as info:
+            ref.sample(t)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]

@@ -54,7 +54,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     vin,
 )
 from amgc.compiled.layout import A0, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
-from amgc.compiled.linalg import cholesky, cholesky_solve
+from amgc.compiled.linalg import cholesky, cholesky_solve, eigh4
 from amgc.compiled.spatial import inertia_apply2, screw_exp
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
@@ -590,6 +590,108 @@ def tip_bias_batch_kernel(J, DQ, OUT):
             s4 += v1 * d
             s5 += v2 * d
         OUT[k, 0], OUT[k, 1], OUT[k, 2], OUT[k, 3], OUT[k, 4], OUT[k, 5] = o0, o1, o2, o3, o4, o5
+    return -1
+
+
+@njit(**HELPER)
+def lu_solve_small(A, b):
+    """Solve ``A x = b`` in place (``A`` (m, m) overwritten by its LU factors, ``b`` (m,) by
+    ``x``) by Gaussian elimination with partial pivoting (LAPACK ``gesv``'s algorithm, which
+    ``np.linalg.solve`` calls). ``False`` if a pivot is exactly zero."""
+    m = b.shape[0]
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if A[p, c] == 0.0:
+            return False
+        if p != c:
+            for k in range(m):
+                A[c, k], A[p, k] = A[p, k], A[c, k]
+            b[c], b[p] = b[p], b[c]
+        for r in range(c + 1, m):
+            f = A[r, c] / A[c, c]
+            A[r, c] = f
+            for k in range(c + 1, m):
+                A[r, k] -= f * A[c, k]
+            b[r] -= f * b[c]
+    for c in range(m - 1, -1, -1):
+        x = b[c]
+        for k in range(c + 1, m):
+            x -= A[c, k] * b[k]
+        b[c] = x / A[c, c]
+    return True
+
+
+@kernel(_i8(_t, _t, _m, _m, _m, _m, _v, _f8))
+def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
+    """Joint rates of the benchmark 4R's task ``x = (p_tip, theta_2 + theta_3 + theta_4)`` for
+    every row ``k`` (:class:`amgc.sim.references._Benchmark4RTaskReference`): the task Jacobian
+    ``J_task = [R_tip J_v; (0, 1, 1, 1)]`` from the tip body Jacobian ``J[k]`` (6, 4) and pose
+    ``T_tip[k]``, ``sigma[k] = sigma_min(J_task) = sqrt(lambda_min(J_task^T J_task))``
+    (:func:`amgc.compiled.linalg.eigh4`), ``dQ[k] = J_task^{-1} (dP[k], 0)`` and ``ddQ[k] =
+    J_task^{-1} (ddP[k] - R_tip (a_v + w x v), 0)`` with ``(w, v) = J dQ`` and ``a = dJ/dt dQ``
+    (the tip bias acceleration, as :func:`tip_bias_batch_kernel`). Returns ``-1``, or the first
+    row with ``sigma < threshold`` (its ``sigma`` written; rows from it on not solved), or
+    ``-2`` for mismatched shapes (nothing written)."""
+    N = J.shape[0]
+    if (J.shape[1] != 6 or J.shape[2] != 4 or T_tip.shape[0] != N or T_tip.shape[1] != 4 or T_tip.shape[2] != 4
+            or dP.shape[0] != N or dP.shape[1] != 3 or ddP.shape[0] != N or ddP.shape[1] != 3
+            or dQ.shape[0] != N or dQ.shape[1] != 4 or ddQ.shape[0] != N or ddQ.shape[1] != 4
+            or sigma.shape[0] != N):
+        return -2
+    Jt, LU, G = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4))
+    w4, U4, x = np.zeros(4), np.zeros((4, 4)), np.zeros(4)
+    for k in range(N):
+        for c in range(4):
+            for r in range(3):
+                Jt[r, c] = T_tip[k, r, 0] * J[k, 3, c] + T_tip[k, r, 1] * J[k, 4, c] + T_tip[k, r, 2] * J[k, 5, c]
+            Jt[3, c] = 0.0 if c == 0 else 1.0
+        for r in range(4):
+            for c in range(4):
+                G[r, c] = Jt[0, r] * Jt[0, c] + Jt[1, r] * Jt[1, c] + Jt[2, r] * Jt[2, c] + Jt[3, r] * Jt[3, c]
+        eigh4(G, w4, U4, False)
+        sigma[k] = math.sqrt(max(min(w4[0], w4[1], w4[2], w4[3]), 0.0))
+        if not sigma[k] >= threshold:
+            return k
+        for r in range(4):
+            for c in range(4):
+                LU[r, c] = Jt[r, c]
+        x[0], x[1], x[2], x[3] = dP[k, 0], dP[k, 1], dP[k, 2], 0.0
+        if not lu_solve_small(LU, x):
+            return k
+        for c in range(4):
+            dQ[k, c] = x[c]
+        # tip twist (w, v) = J dQ and bias a = sum_j dq_j [J_j, S_j] (tip_bias_batch_kernel's sum)
+        s0 = s1 = s2 = s3 = s4 = s5 = 0.0  # S_j, then the tip twist
+        o3 = o4 = o5 = 0.0                  # the linear part of the bias
+        for j in range(3, -1, -1):
+            d = x[j]
+            a0, a1, a2 = J[k, 0, j], J[k, 1, j], J[k, 2, j]
+            b0, b1, b2 = J[k, 3, j], J[k, 4, j], J[k, 5, j]
+            o3 += d * ((a1 * s5 - a2 * s4) - (s1 * b2 - s2 * b1))
+            o4 += d * ((a2 * s3 - a0 * s5) - (s2 * b0 - s0 * b2))
+            o5 += d * ((a0 * s4 - a1 * s3) - (s0 * b1 - s1 * b0))
+            s0 += a0 * d
+            s1 += a1 * d
+            s2 += a2 * d
+            s3 += b0 * d
+            s4 += b1 * d
+            s5 += b2 * d
+        w0, w1, w2, v0, v1, v2 = s0, s1, s2, s3, s4, s5
+        c0 = o3 + (w1 * v2 - w2 * v1)
+        c1 = o4 + (w2 * v0 - w0 * v2)
+        c2 = o5 + (w0 * v1 - w1 * v0)
+        for r in range(3):
+            x[r] = ddP[k, r] - (T_tip[k, r, 0] * c0 + T_tip[k, r, 1] * c1 + T_tip[k, r, 2] * c2)
+        x[3] = 0.0
+        for r in range(4):
+            for c in range(4):
+                LU[r, c] = Jt[r, c]
+        lu_solve_small(LU, x)
+        for c in range(4):
+            ddQ[k, c] = x[c]
     return -1
 
 

@@ -104,6 +104,7 @@ class FastDynamics:
     rnea_batch_kernel = _Kernel()
     tip_jacobian_batch_kernel = _Kernel()
     tip_bias_batch_kernel = _Kernel()
+    task4_rates_batch_kernel = _Kernel()
     crba_kernel = _Kernel()
     forward_dynamics_kernel = _Kernel()
     rk4_step_kernel = _Kernel()
@@ -234,7 +235,7 @@ class FastDynamics:
         """``(T_tip, J)``: the tip poses (N, 4, 4) and tip body Jacobians (N, 6, n) of every row
         of ``Q`` (N, n) in one kernel call (:func:`amgc.compiled.dynamics.tip_jacobian_batch_kernel`).
         Raises :class:`~amgc.errors.InputError` naming the first non-finite row."""
-        Q = np.array(Q, dtype=float, order="C")
+        Q = np.require(Q, float, ("C", "W"))  # a copy only if needed
         if Q.ndim != 2 or Q.shape[1] != self.dof:
             raise InputError(f"Q: expected an (N, {self.dof}) array of joint positions, got shape {Q.shape}")
         T_tip, J = np.empty((Q.shape[0], 4, 4)), np.empty((Q.shape[0], 6, self.dof))
@@ -248,11 +249,26 @@ class FastDynamics:
     def tip_bias_path(self, J, DQ) -> np.ndarray:
         """``dJ/dt dq`` (N, 6) of the tip body Jacobians ``J`` (N, 6, n) at the rates ``DQ``
         (N, n) in one kernel call (:func:`amgc.compiled.dynamics.tip_bias_batch_kernel`)."""
-        J, DQ = np.array(J, dtype=float, order="C"), np.array(DQ, dtype=float, order="C")
+        J, DQ = np.require(J, float, ("C", "W")), np.require(DQ, float, ("C", "W"))
         out = np.empty((DQ.shape[0] if DQ.ndim == 2 else 0, 6))
         if J.ndim != 3 or DQ.ndim != 2 or self.tip_bias_batch_kernel(J, DQ, out) == -2:
             raise InputError(f"J, DQ: expected (N, 6, n) and (N, n) arrays, got shapes {J.shape}, {DQ.shape}")
         return out
+
+    def task4_rates_path(self, J, T_tip, dP, ddP, threshold: float):
+        """``(dQ, ddQ, sigma, k)``: the benchmark 4R's task-space joint rates (N, 4) of tip body
+        Jacobians ``J`` (N, 6, 4), tip poses ``T_tip`` (N, 4, 4) and task rates ``dP``, ``ddP``
+        (N, 3), ``sigma`` (N,) the smallest singular values of the task Jacobians, in one kernel
+        call (:func:`amgc.compiled.dynamics.task4_rates_batch_kernel`); ``k = -1``, or the first
+        row with ``sigma < threshold`` (rows from it on not solved)."""
+        J, T_tip, dP, ddP = (np.require(x, float, ("C", "W")) for x in (J, T_tip, dP, ddP))  # copies only if needed
+        N = J.shape[0]
+        dQ, ddQ, sigma = np.empty((N, 4)), np.empty((N, 4)), np.empty(N)
+        k = self.task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, float(threshold))
+        if k == -2:
+            raise InputError(f"J, T_tip, dP, ddP: expected (N, 6, 4), (N, 4, 4), (N, 3), (N, 3) arrays, got"
+                             f" shapes {J.shape}, {T_tip.shape}, {dP.shape}, {ddP.shape}")
+        return dQ, ddQ, sigma, int(k)
 
     def mass_matrix(self, q, data) -> np.ndarray:
         """CRBA into ``data`` (``q``, kinematics, ``composite``); returns ``data.mass_matrix``."""

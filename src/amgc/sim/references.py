@@ -512,10 +512,22 @@ class _Benchmark4RTaskReference(Reference):
 
     # ---------------------------------------------------------------- evaluation
     def _evaluate(self, t: np.ndarray) -> ReferenceSamples:
+        """Task rates to joint rates: ``J_task dQ = (dP, 0)``, ``J_task ddQ = (ddP - R_tip (a_v +
+        w x v), 0)`` with ``J_task = [R_tip J_v; (0, 1, 1, 1)]`` (position and pitch rows), ``(w,
+        v) = J_b dQ``, ``a = dJ_b/dt dQ``; compiled in two kernel calls
+        (:meth:`~amgc.dynamics.fast.FastDynamics.task4_rates_path`) when the robot has compiled
+        dynamics, else the numpy batch below (the reference)."""
         P, dP, ddP = self.position(t)
         Q = self.inverse_kinematics(P, t)
-        R_t, p_t, Jb = self._kin.tip_jacobians(Q)  # Jb (N, 6, 4)
         N = t.shape[0]
+        fast = self.robot.compiled_dynamics()
+        if fast is not None:
+            T_tip, Jb = fast.tip_jacobians_path(Q)
+            dQ, ddQ, sigma, k = fast.task4_rates_path(Jb, T_tip, dP, ddP, self.singularity_threshold)
+            if k >= 0:
+                raise self._near_singularity(P, t, Q, sigma, k)
+            return ReferenceSamples(t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=T_tip, p_tip=P, zeta=np.full(N, self.pitch))
+        R_t, p_t, Jb = self._kin.tip_jacobians(Q)  # Jb (N, 6, 4)
         J_task = np.empty((N, 4, 4))
         J_task[:, :3, :] = R_t @ Jb[:, 3:, :]
         J_task[:, 3, :] = (0.0, 1.0, 1.0, 1.0)
@@ -523,24 +535,27 @@ class _Benchmark4RTaskReference(Reference):
         sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(J_task.transpose(0, 2, 1) @ J_task)[:, 0], 0.0))
         bad = sigma < self.singularity_threshold
         if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
-            raise self._fail(
-                f"target position {_fmt_vec(P[k])} m at t = {t[k]:.3f} s is too close to a"
-                f" singularity (sigma_min(J_task) = {sigma[k]:.2e}"
-                f" < {self.singularity_threshold:.1e};"
-                f" q = {_fmt_vec(np.rad2deg(Q[k]), 2)} deg)"
-            )
+            raise self._near_singularity(P, t, Q, sigma, int(np.flatnonzero(bad)[0]))
         dx = np.concatenate([dP, np.zeros((N, 1))], axis=1)
         ddx = np.concatenate([ddP, np.zeros((N, 1))], axis=1)
         dQ = np.linalg.solve(J_task, dx[..., None])[..., 0]
         V = np.einsum("nij,nj->ni", Jb, dQ)
-        a_b = _tip_bias_acceleration(Jb, dQ, self.robot.compiled_dynamics())
+        a_b = _tip_bias_acceleration(Jb, dQ)
         bias = np.zeros((N, 4))
         bias[:, :3] = np.einsum("nij,nj->ni", R_t, a_b[:, 3:] + _cross(V[:, :3], V[:, 3:]))
         ddQ = np.linalg.solve(J_task, (ddx - bias)[..., None])[..., 0]
         return ReferenceSamples(
             t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=_make_poses(R_t, p_t), p_tip=P,
             zeta=np.full(N, self.pitch),
+        )
+
+    def _near_singularity(self, P, t, Q, sigma, k: int) -> WorkspaceError:
+        """The error for grid point ``k``, where ``sigma_min(J_task) = sigma[k]`` is below the threshold."""
+        return self._fail(
+            f"target position {_fmt_vec(P[k])} m at t = {t[k]:.3f} s is too close to a"
+            f" singularity (sigma_min(J_task) = {sigma[k]:.2e}"
+            f" < {self.singularity_threshold:.1e};"
+            f" q = {_fmt_vec(np.rad2deg(Q[k]), 2)} deg)"
         )
 
 
