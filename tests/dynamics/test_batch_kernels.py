@@ -1,6 +1,7 @@
-"""The batched kinematics kernels the references sample with: tip poses and body Jacobians
-of many configurations in one call, and the tip bias acceleration ``dJ/dt dq``, against the
-per-configuration reference (``Robot.body_jacobian``) and the numpy batch formulas."""
+"""The batched kernels the references sample large grids with: tip poses and body Jacobians
+of many configurations in one call, and the benchmark 4R's task rates, against the
+per-configuration reference (``Robot.body_jacobian``) and the numpy batch formulas (which
+also sample grids below ``COMPILED_SAMPLING_MIN``)."""
 
 from __future__ import annotations
 
@@ -31,23 +32,24 @@ def test_tip_jacobians_equal_the_per_configuration_reference(n, seed, rng):
     kin = references._ChainKinematics(robot)
     R_b, p_b, R_t, p_t = kin.forward(Q)
     np.testing.assert_allclose(kin.body_jacobian(R_b, p_b, R_t, p_t), J, rtol=1e-12, atol=1e-12)
-    R1, p1, J1 = kin.tip_jacobians(Q)
-    assert np.array_equal(J1, J) and np.array_equal(R1, T_tip[:, :3, :3]) and np.array_equal(p1, T_tip[:, :3, 3])
+    big = np.tile(Q, (references.COMPILED_SAMPLING_MIN // Q.shape[0] + 1, 1))
+    R1, p1, J1 = kin.tip_jacobians(big)  # compiled (a large batch)
+    assert np.array_equal(J1[:25], J) and np.array_equal(R1[:25], T_tip[:, :3, :3])
+    assert np.array_equal(p1[:25], T_tip[:, :3, 3])
+    R0, p0, J0 = kin.tip_jacobians(Q)  # numpy (a small batch)
+    np.testing.assert_allclose(J0, J, rtol=1e-12, atol=1e-12)
 
 
-@requires_jit
 @pytest.mark.parametrize("n, seed", [(2, 0), (4, 1), (7, 2)])
-def test_tip_bias_equals_the_numpy_sum_and_a_finite_difference(n, seed, rng):
+def test_tip_bias_is_the_derivative_of_the_jacobian_along_the_motion(n, seed, rng):
     robot = random_chain(n, seed)
+    kin = references._ChainKinematics(robot)
     Q, DQ = rng.normal(size=(10, n)), rng.normal(size=(10, n))
-    fd_model = robot.compiled_dynamics()
-    _, J = fd_model.tip_jacobians_path(Q)
-    bias = references._tip_bias_acceleration(J, DQ, fd_model)
-    np.testing.assert_allclose(bias, references._tip_bias_acceleration(J, DQ), rtol=1e-12, atol=1e-12)
+    _, _, J = kin.tip_jacobians(Q)
+    bias = references._tip_bias_acceleration(J, DQ)
     # dJ/dt dq by a central difference of J along q(t) = q + t dq
     h = 1e-6
-    _, Jp = fd_model.tip_jacobians_path(Q + h * DQ)
-    _, Jm = fd_model.tip_jacobians_path(Q - h * DQ)
+    Jp, Jm = kin.tip_jacobians(Q + h * DQ)[2], kin.tip_jacobians(Q - h * DQ)[2]
     fd = np.einsum("nij,nj->ni", (Jp - Jm) / (2 * h), DQ)
     np.testing.assert_allclose(bias, fd, rtol=1e-6, atol=1e-7)
 
@@ -62,8 +64,8 @@ def test_batch_kernels_refuse_bad_input():
         fd_model.tip_jacobians_path(Q)
     with pytest.raises(InputError, match=r"Q: expected an \(N, 3\) array"):
         fd_model.tip_jacobians_path(np.zeros((4, 2)))
-    with pytest.raises(InputError, match="J, DQ: expected"):
-        fd_model.tip_bias_path(np.zeros((4, 6, 3)), np.zeros((4, 2)))
+    with pytest.raises(InputError, match="J, T_tip, dP, ddP: expected"):
+        fd_model.task4_rates_path(np.zeros((4, 6, 4)), np.zeros((4, 4, 4)), np.zeros((4, 2)), np.zeros((4, 3)), 0.0)
 
 
 @requires_jit
@@ -72,7 +74,7 @@ def test_compiled_4r_task_rates_equal_the_numpy_batch(name, monkeypatch):
     import amgc
 
     robot = amgc.robots.heavy_duty_4r()
-    t = np.linspace(0.0, 60.0, 601)
+    t = np.linspace(0.0, 60.0, references.COMPILED_SAMPLING_MIN)  # the compiled path's smallest grid
     compiled = references.make_reference(name, robot).sample(t)
     monkeypatch.setattr(type(robot), "compiled_dynamics", lambda self: None)
     numpy_batch = references.make_reference(name, robot).sample(t)
@@ -88,7 +90,7 @@ def test_compiled_4r_task_names_the_singular_time_as_the_numpy_batch(monkeypatch
     from amgc.errors import WorkspaceError
 
     robot = amgc.robots.heavy_duty_4r()
-    t = np.linspace(0.0, 60.0, 61)
+    t = np.linspace(0.0, 60.0, references.COMPILED_SAMPLING_MIN)
     messages = []
     for compiled in (True, False):
         if not compiled:

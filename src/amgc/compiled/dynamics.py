@@ -560,39 +560,6 @@ def tip_jacobian_batch_kernel(C, Q, T_tip, J):
     return -1
 
 
-@kernel(_i8(_t, _m, _m))
-def tip_bias_batch_kernel(J, DQ, OUT):
-    """``OUT[k] = dJ/dt dq`` (6,) for every row: the tip body acceleration at ``ddq = 0``
-    without gravity of the Jacobians ``J`` (N, 6, n) at rates ``DQ`` (N, n),
-    ``sum_j dq_j [J_j, S_j]`` with ``S_j = sum_{k>j} J_k dq_k`` and ``[V, W] = (w1 x w2,
-    w1 x v2 - w2 x v1)`` (:func:`amgc.sim.references._tip_bias_acceleration`). Returns ``-1``,
-    or ``-2`` for mismatched shapes (nothing written)."""
-    N, n = DQ.shape
-    if J.shape[0] != N or J.shape[1] != 6 or J.shape[2] != n or OUT.shape[0] != N or OUT.shape[1] != 6:
-        return -2
-    for k in range(N):
-        s0 = s1 = s2 = s3 = s4 = s5 = 0.0  # S_j, the suffix sum
-        o0 = o1 = o2 = o3 = o4 = o5 = 0.0
-        for j in range(n - 1, -1, -1):
-            d = DQ[k, j]
-            w0, w1, w2 = J[k, 0, j], J[k, 1, j], J[k, 2, j]
-            v0, v1, v2 = J[k, 3, j], J[k, 4, j], J[k, 5, j]
-            o0 += d * (w1 * s2 - w2 * s1)
-            o1 += d * (w2 * s0 - w0 * s2)
-            o2 += d * (w0 * s1 - w1 * s0)
-            o3 += d * ((w1 * s5 - w2 * s4) - (s1 * v2 - s2 * v1))
-            o4 += d * ((w2 * s3 - w0 * s5) - (s2 * v0 - s0 * v2))
-            o5 += d * ((w0 * s4 - w1 * s3) - (s0 * v1 - s1 * v0))
-            s0 += w0 * d
-            s1 += w1 * d
-            s2 += w2 * d
-            s3 += v0 * d
-            s4 += v1 * d
-            s5 += v2 * d
-        OUT[k, 0], OUT[k, 1], OUT[k, 2], OUT[k, 3], OUT[k, 4], OUT[k, 5] = o0, o1, o2, o3, o4, o5
-    return -1
-
-
 @njit(**HELPER)
 def lu_solve_small(A, b):
     """Solve ``A x = b`` in place (``A`` (m, m) overwritten by its LU factors, ``b`` (m,) by
@@ -632,7 +599,7 @@ def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
     ``T_tip[k]``, ``sigma[k] = sigma_min(J_task) = sqrt(lambda_min(J_task^T J_task))``
     (:func:`amgc.compiled.linalg.eigh4`), ``dQ[k] = J_task^{-1} (dP[k], 0)`` and ``ddQ[k] =
     J_task^{-1} (ddP[k] - R_tip (a_v + w x v), 0)`` with ``(w, v) = J dQ`` and ``a = dJ/dt dQ``
-    (the tip bias acceleration, as :func:`tip_bias_batch_kernel`). Returns ``-1``, or the first
+    (the tip bias acceleration, :func:`amgc.sim.references._tip_bias_acceleration`). Returns ``-1``, or the first
     row with ``sigma < threshold`` (its ``sigma`` written; rows from it on not solved), or
     ``-2`` for mismatched shapes (nothing written)."""
     N = J.shape[0]
@@ -663,7 +630,7 @@ def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
             return k
         for c in range(4):
             dQ[k, c] = x[c]
-        # tip twist (w, v) = J dQ and bias a = sum_j dq_j [J_j, S_j] (tip_bias_batch_kernel's sum)
+        # tip twist (w, v) = J dQ and bias a = sum_j dq_j [J_j, S_j], S_j = sum_{k>j} J_k dq_k
         s0 = s1 = s2 = s3 = s4 = s5 = 0.0  # S_j, then the tip twist
         o3 = o4 = o5 = 0.0                  # the linear part of the bias
         for j in range(3, -1, -1):

@@ -103,7 +103,6 @@ class FastDynamics:
     rnea_kernel = _Kernel()
     rnea_batch_kernel = _Kernel()
     tip_jacobian_batch_kernel = _Kernel()
-    tip_bias_batch_kernel = _Kernel()
     task4_rates_batch_kernel = _Kernel()
     crba_kernel = _Kernel()
     forward_dynamics_kernel = _Kernel()
@@ -245,15 +244,6 @@ class FastDynamics:
         if k >= 0:
             raise InputError(f"Q[{k}]: expected finite joint positions, got {Q[k]}")
         return T_tip, J
-
-    def tip_bias_path(self, J, DQ) -> np.ndarray:
-        """``dJ/dt dq`` (N, 6) of the tip body Jacobians ``J`` (N, 6, n) at the rates ``DQ``
-        (N, n) in one kernel call (:func:`amgc.compiled.dynamics.tip_bias_batch_kernel`)."""
-        J, DQ = np.require(J, float, ("C", "W")), np.require(DQ, float, ("C", "W"))
-        out = np.empty((DQ.shape[0] if DQ.ndim == 2 else 0, 6))
-        if J.ndim != 3 or DQ.ndim != 2 or self.tip_bias_batch_kernel(J, DQ, out) == -2:
-            raise InputError(f"J, DQ: expected (N, 6, n) and (N, n) arrays, got shapes {J.shape}, {DQ.shape}")
-        return out
 
     def task4_rates_path(self, J, T_tip, dP, ddP, threshold: float):
         """``(dQ, ddQ, sigma, k)``: the benchmark 4R's task-space joint rates (N, 4) of tip body

@@ -121,6 +121,13 @@ class ReferenceSamples:
 _cross, _bracket, _make_poses = batch.cross, batch.bracket, batch.make_poses
 
 
+#: Grids of at least this many points are sampled by compiled kernels where a reference has
+#: them (``tip_jacobian_batch_kernel``, ``task4_rates_batch_kernel``: ~20 ms for S1's 60 001
+#: points, where numpy takes ~0.5 s); smaller ones by the numpy batch, which takes less than the
+#: kernels' first compilation (~7 s once per environment). The two agree to ~1e-15 relative.
+COMPILED_SAMPLING_MIN = 20_000
+
+
 class _ChainKinematics:
     """Forward kinematics and the tip body Jacobian of a :class:`Robot`, vectorised over N
     configurations. The same formula as :meth:`Robot.kinematics` (paper eq. ``Ti``,
@@ -171,12 +178,17 @@ class _ChainKinematics:
         v = np.einsum("nkac,kc->nka", RG, self.screws[:, 3:]) + _cross(pG, w)
         return np.concatenate([w, v], axis=-1).transpose(0, 2, 1)
 
+    def compiled(self, N: int):
+        """The robot's compiled dynamics if a batch of ``N`` configurations is to use them
+        (:data:`COMPILED_SAMPLING_MIN`), else ``None``."""
+        return self.robot.compiled_dynamics() if N >= COMPILED_SAMPLING_MIN else None
+
     def tip_jacobians(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tip rotations ``R_t`` (N, 3, 3), positions ``p_t`` (N, 3) and body Jacobians ``J``
         (N, 6, n) for Q (N, n): :meth:`forward` and :meth:`body_jacobian` in one compiled call
-        (:meth:`amgc.dynamics.fast.FastDynamics.tip_jacobians_path`, the same formula) when the
-        robot has compiled dynamics, else these two."""
-        fast = self.robot.compiled_dynamics()
+        (:meth:`amgc.dynamics.fast.FastDynamics.tip_jacobians_path`, the same formula) for a
+        large batch (:meth:`compiled`), else these two."""
+        fast = self.compiled(Q.shape[0])
         if fast is None:
             R_b, p_b, R_t, p_t = self.forward(Q)
             return R_t, p_t, self.body_jacobian(R_b, p_b, R_t, p_t)
@@ -202,13 +214,10 @@ def _jacobian_dot(J: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return _bracket(J.transpose(0, 2, 1), S.transpose(0, 2, 1)).transpose(0, 2, 1)
 
 
-def _tip_bias_acceleration(J: np.ndarray, dq: np.ndarray, fast=None) -> np.ndarray:
+def _tip_bias_acceleration(J: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """``dJ/dt dq`` (N, 6): the tip body acceleration at ``ddq = 0`` without gravity, i.e.
     ``Ad_{T_last,tip}^{-1} A_n`` of the acceleration recursion (eq. ``Ai``) with ``ddq = 0``:
-    ``sum_{j<k} dq_j dq_k [J_j, J_k]``. ``fast``: a robot's compiled dynamics, which computes
-    the same sum in one kernel call (:meth:`~amgc.dynamics.fast.FastDynamics.tip_bias_path`)."""
-    if fast is not None:
-        return fast.tip_bias_path(J, dq)
+    ``sum_{j<k} dq_j dq_k [J_j, J_k]``."""
     return np.einsum("nij,nj->ni", _jacobian_dot(J, dq), dq)
 
 
@@ -515,12 +524,12 @@ class _Benchmark4RTaskReference(Reference):
         """Task rates to joint rates: ``J_task dQ = (dP, 0)``, ``J_task ddQ = (ddP - R_tip (a_v +
         w x v), 0)`` with ``J_task = [R_tip J_v; (0, 1, 1, 1)]`` (position and pitch rows), ``(w,
         v) = J_b dQ``, ``a = dJ_b/dt dQ``; compiled in two kernel calls
-        (:meth:`~amgc.dynamics.fast.FastDynamics.task4_rates_path`) when the robot has compiled
-        dynamics, else the numpy batch below (the reference)."""
+        (:meth:`~amgc.dynamics.fast.FastDynamics.task4_rates_path`) on a large grid
+        (:data:`COMPILED_SAMPLING_MIN`), else the numpy batch below (the reference)."""
         P, dP, ddP = self.position(t)
         Q = self.inverse_kinematics(P, t)
         N = t.shape[0]
-        fast = self.robot.compiled_dynamics()
+        fast = self._kin.compiled(N)
         if fast is not None:
             T_tip, Jb = fast.tip_jacobians_path(Q)
             dQ, ddQ, sigma, k = fast.task4_rates_path(Jb, T_tip, dP, ddP, self.singularity_threshold)
