@@ -121,6 +121,13 @@ class ReferenceSamples:
 _cross, _bracket, _make_poses = batch.cross, batch.bracket, batch.make_poses
 
 
+#: Grids of at least this many points are sampled by compiled kernels where a reference has
+#: them (``tip_jacobian_batch_kernel``, ``task4_rates_batch_kernel``: ~20 ms for S1's 60 001
+#: points, where numpy takes ~0.5 s); smaller ones by the numpy batch, which takes less than the
+#: kernels' first compilation (~7 s once per environment). The two agree to ~1e-15 relative.
+COMPILED_SAMPLING_MIN = 20_000
+
+
 class _ChainKinematics:
     """Forward kinematics and the tip body Jacobian of a :class:`Robot`, vectorised over N
     configurations. The same formula as :meth:`Robot.kinematics` (paper eq. ``Ti``,
@@ -132,6 +139,7 @@ class _ChainKinematics:
     """
 
     def __init__(self, robot: Robot):
+        self.robot = robot
         self.n = robot.dof
         self.screws = np.array(robot.screws, dtype=float)  # (n, 6)
         self.revolute = [bool(np.linalg.norm(s[:3]) > 0.5) for s in self.screws]
@@ -169,6 +177,23 @@ class _ChainKinematics:
         w = np.einsum("nkac,kc->nka", RG, self.screws[:, :3])
         v = np.einsum("nkac,kc->nka", RG, self.screws[:, 3:]) + _cross(pG, w)
         return np.concatenate([w, v], axis=-1).transpose(0, 2, 1)
+
+    def compiled(self, N: int):
+        """The robot's compiled dynamics if a batch of ``N`` configurations is to use them
+        (:data:`COMPILED_SAMPLING_MIN`), else ``None``."""
+        return self.robot.compiled_dynamics() if N >= COMPILED_SAMPLING_MIN else None
+
+    def tip_jacobians(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip rotations ``R_t`` (N, 3, 3), positions ``p_t`` (N, 3) and body Jacobians ``J``
+        (N, 6, n) for Q (N, n): :meth:`forward` and :meth:`body_jacobian` in one compiled call
+        (:meth:`amgc.dynamics.fast.FastDynamics.tip_jacobians_path`, the same formula) for a
+        large batch (:meth:`compiled`), else these two."""
+        fast = self.compiled(Q.shape[0])
+        if fast is None:
+            R_b, p_b, R_t, p_t = self.forward(Q)
+            return R_t, p_t, self.body_jacobian(R_b, p_b, R_t, p_t)
+        T_t, J = fast.tip_jacobians_path(Q)
+        return T_t[:, :3, :3], T_t[:, :3, 3], J
 
     def poses(self, Q: np.ndarray) -> np.ndarray:
         """Tip poses (N, 4, 4)."""
@@ -496,24 +521,30 @@ class _Benchmark4RTaskReference(Reference):
 
     # ---------------------------------------------------------------- evaluation
     def _evaluate(self, t: np.ndarray) -> ReferenceSamples:
+        """Task rates to joint rates: ``J_task dQ = (dP, 0)``, ``J_task ddQ = (ddP - R_tip (a_v +
+        w x v), 0)`` with ``J_task = [R_tip J_v; (0, 1, 1, 1)]`` (position and pitch rows), ``(w,
+        v) = J_b dQ``, ``a = dJ_b/dt dQ``; compiled in two kernel calls
+        (:meth:`~amgc.dynamics.fast.FastDynamics.task4_rates_path`) on a large grid
+        (:data:`COMPILED_SAMPLING_MIN`), else the numpy batch below (the reference)."""
         P, dP, ddP = self.position(t)
         Q = self.inverse_kinematics(P, t)
-        R_b, p_b, R_t, p_t = self._kin.forward(Q)
-        Jb = self._kin.body_jacobian(R_b, p_b, R_t, p_t)  # (N, 6, 4)
         N = t.shape[0]
+        fast = self._kin.compiled(N)
+        if fast is not None:
+            T_tip, Jb = fast.tip_jacobians_path(Q)
+            dQ, ddQ, sigma, k = fast.task4_rates_path(Jb, T_tip, dP, ddP, self.singularity_threshold)
+            if k >= 0:
+                raise self._near_singularity(P, t, Q, sigma, k)
+            return ReferenceSamples(t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=T_tip, p_tip=P, zeta=np.full(N, self.pitch))
+        R_t, p_t, Jb = self._kin.tip_jacobians(Q)  # Jb (N, 6, 4)
         J_task = np.empty((N, 4, 4))
         J_task[:, :3, :] = R_t @ Jb[:, 3:, :]
         J_task[:, 3, :] = (0.0, 1.0, 1.0, 1.0)
-        sigma = np.linalg.svd(J_task, compute_uv=False)[:, -1]
+        # sigma_min(J_task) = sqrt(lambda_min(J_task^T J_task)) (a symmetric eigensolve: half an SVD's time)
+        sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(J_task.transpose(0, 2, 1) @ J_task)[:, 0], 0.0))
         bad = sigma < self.singularity_threshold
         if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
-            raise self._fail(
-                f"target position {_fmt_vec(P[k])} m at t = {t[k]:.3f} s is too close to a"
-                f" singularity (sigma_min(J_task) = {sigma[k]:.2e}"
-                f" < {self.singularity_threshold:.1e};"
-                f" q = {_fmt_vec(np.rad2deg(Q[k]), 2)} deg)"
-            )
+            raise self._near_singularity(P, t, Q, sigma, int(np.flatnonzero(bad)[0]))
         dx = np.concatenate([dP, np.zeros((N, 1))], axis=1)
         ddx = np.concatenate([ddP, np.zeros((N, 1))], axis=1)
         dQ = np.linalg.solve(J_task, dx[..., None])[..., 0]
@@ -525,6 +556,15 @@ class _Benchmark4RTaskReference(Reference):
         return ReferenceSamples(
             t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=_make_poses(R_t, p_t), p_tip=P,
             zeta=np.full(N, self.pitch),
+        )
+
+    def _near_singularity(self, P, t, Q, sigma, k: int) -> WorkspaceError:
+        """The error for grid point ``k``, where ``sigma_min(J_task) = sigma[k]`` is below the threshold."""
+        return self._fail(
+            f"target position {_fmt_vec(P[k])} m at t = {t[k]:.3f} s is too close to a"
+            f" singularity (sigma_min(J_task) = {sigma[k]:.2e}"
+            f" < {self.singularity_threshold:.1e};"
+            f" q = {_fmt_vec(np.rad2deg(Q[k]), 2)} deg)"
         )
 
 
@@ -784,8 +824,7 @@ class PoseCircleReference(Reference):
     # ---------------------------------------------------------------- the ODE
     def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _RhsTerms:
         """Right-hand side ``dtheta`` (N, n) of the IK ODE at (Q (N, n), t (N,)), with terms."""
-        R_b, p_b, R_t, p_t = self._kin.forward(Q)
-        J = self._kin.body_jacobian(R_b, p_b, R_t, p_t)
+        R_t, p_t, J = self._kin.tip_jacobians(Q)
         T_d, V_d, A_d = self.desired_pose(t)
         R_e = np.einsum("nba,nbc->nac", R_t, T_d[:, :3, :3])  # R^T R_d
         p_e = np.einsum("nba,nb->na", R_t, T_d[:, :3, 3] - p_t)  # R^T (p_d - p)
@@ -994,8 +1033,7 @@ class PositionCircleReference(PoseCircleReference):
 
     def _rhs(self, Q: np.ndarray, t: np.ndarray) -> _PositionTerms:
         mv = lambda A, x: np.einsum("nij,nj->ni", A, x)
-        R_b, p_b, R_t, p_t = self._kin.forward(Q)
-        J = self._kin.body_jacobian(R_b, p_b, R_t, p_t)
+        R_t, p_t, J = self._kin.tip_jacobians(Q)
         Jp = R_t @ J[:, 3:]
         p_d, dp_d, ddp_d = self._circle(t)
         e = p_d - p_t
