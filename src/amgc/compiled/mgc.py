@@ -17,11 +17,12 @@ fast path                          reference
 :func:`_joint_torque`              ``JointController.torque`` (``tau_i``, ``Jri``)
 :func:`_body_lyapunov`,            ``RigidBodyController.lyapunov`` (``v_i``),
 :func:`_joint_lyapunov`            ``JointController.lyapunov`` (``Va``)
-:func:`_adapt_diagnostics_body`    ``AMGC._adapt_diagnostics`` (``d_h``, ``d_R``, ``lambda_max``)
+:func:`_adapt_diagnostics_body`    ``AMGC._adapt_diagnostics`` (``d_h``, ``d_R``, ``lambda_max``,
+                                   the margin to ``B_c(L0)``: ``inertia_bounds.bound_margin``)
 :func:`_adapt_body`                ``AMGC._adapt`` (``M_adapt``: ``adaptation_direction``,
                                    ``spd_exp_step`` or the Euler step, ``M_hat = f^{-1}(L_hat)``)
-:func:`_bounded_estimates`         ``AMGC._adapt`` with law="bounded": margin to and projection
-                                   onto ``B_c(L0)`` (``inertia_bounds.bound_margin``, ``project``)
+:func:`_bounded_estimates`         ``AMGC._adapt`` with law="bounded": the projection onto
+                                   ``B_c(L0)`` (``inertia_bounds.project``)
 :func:`mgc_step_kernel`            ``ModularGeometricController.step_reference``
 :func:`amgc_step_kernel`           ``AdaptiveModularGeometricController.step_reference``
 :func:`power_flow_kernel`          ``ModularGeometricController.observe_plant_wrench`` (``eq:vpf``)
