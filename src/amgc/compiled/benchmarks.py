@@ -680,7 +680,7 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     fk(K, q, T_local, X, T_world, T_tip)
     _twists(K, T_local, dq, V)
     _tip_jacobians(K, T_local, dq, J, dJ)
-    crba(K, T_local, X, Ic, H)
+    crba(K, T_local, Ic, H)
     for k in range(n):
         zero[k] = 0.0
     rnea(K, A0, zero, zero, T_local, V_g, A_g, F_g, Gq)

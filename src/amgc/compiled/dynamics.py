@@ -251,54 +251,67 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
 
 
 @njit(**HELPER)
-def crba(C, T_local, X, Ic, H):
-    """Composite inertias ``Ic`` (n, 6, 6) and ``H = M(q)`` (n, n) from ``_fk``'s output.
+def crba(C, T_local, Ic, H):
+    """Composite inertias ``Ic`` (n, 6, 6) and ``H = M(q)`` (n, n) from ``fk``'s ``T_local``.
 
-    ``Ic_i = M_i + X_{i+1}^T (Ic_{i+1} X_{i+1})``: the product goes into ``Ic[i]`` first, then
-    column by column (six scalars) into the result; both skip the zero upper-right block of
-    ``X`` (``X[k, c] = 0`` for ``k < 3 <= c``). ``H[i, j] = xi_j^T X_{j+1}^T ... X_i^T Ic_i xi_i``.
+    ``Ic_i = M_i + X_{i+1}^T Ic_{i+1} X_{i+1}``: the congruence is the rigid-body change of
+    frame of a spatial inertia ``[[I_O, hat(h)], [hat(h)^T, m 1]]`` (the form every composite
+    inertia has) by ``T_{i,i+1} = (R, p)`` [Featherstone, RBDA §2.13], on its ten parameters:
+    ``m' = m``, ``h' = R h + m p``, ``I_O' = R I_O R^T - (p (R h)^T + (R h) p^T) + 2 (R h . p) 1
+    - m (p p^T - |p|^2 1)``. ``H[i, j] = xi_j^T X_{j+1}^T ... X_i^T Ic_i xi_i``.
     """
     n = H.shape[0]
     for i in range(n - 1, -1, -1):
+        for r in range(6):
+            for c in range(6):
+                Ic[i, r, c] = C[i, MI + 6 * r + c]
         if i + 1 == n:
-            for r in range(6):
-                for c in range(6):
-                    Ic[i, r, c] = C[i, MI + 6 * r + c]
             continue
         j = i + 1
-        # Ic[i] <- Ic[j] @ X[j]
-        for r in range(6):
-            y0 = y1 = y2 = y3 = y4 = y5 = 0.0
-            for k in range(3):
-                a = Ic[j, r, k]
-                y0 += a * X[j, k, 0]
-                y1 += a * X[j, k, 1]
-                y2 += a * X[j, k, 2]
-            for k in range(3, 6):
-                a = Ic[j, r, k]
-                y0 += a * X[j, k, 0]
-                y1 += a * X[j, k, 1]
-                y2 += a * X[j, k, 2]
-                y3 += a * X[j, k, 3]
-                y4 += a * X[j, k, 4]
-                y5 += a * X[j, k, 5]
-            Ic[i, r, 0] = y0
-            Ic[i, r, 1] = y1
-            Ic[i, r, 2] = y2
-            Ic[i, r, 3] = y3
-            Ic[i, r, 4] = y4
-            Ic[i, r, 5] = y5
-        # Ic[i][:, c] <- M_i[:, c] + X[j]^T Ic[i][:, c]
-        for c in range(6):
-            y0, y1, y2 = Ic[i, 0, c], Ic[i, 1, c], Ic[i, 2, c]
-            y3, y4, y5 = Ic[i, 3, c], Ic[i, 4, c], Ic[i, 5, c]
-            for r in range(3):
-                Ic[i, r, c] = C[i, MI + 6 * r + c] + (
-                    X[j, 0, r] * y0 + X[j, 1, r] * y1 + X[j, 2, r] * y2
-                    + X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
-            for r in range(3, 6):
-                Ic[i, r, c] = C[i, MI + 6 * r + c] + (
-                    X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
+        # the child's parameters: m, h (hat(h) is the upper-right block), I_O (upper-left)
+        m = Ic[j, 3, 3]
+        h0, h1, h2 = Ic[j, 2, 4], Ic[j, 0, 5], Ic[j, 1, 3]
+        p0, p1, p2 = T_local[j, 0, 3], T_local[j, 1, 3], T_local[j, 2, 3]
+        # R h
+        g0 = T_local[j, 0, 0] * h0 + T_local[j, 0, 1] * h1 + T_local[j, 0, 2] * h2
+        g1 = T_local[j, 1, 0] * h0 + T_local[j, 1, 1] * h1 + T_local[j, 1, 2] * h2
+        g2 = T_local[j, 2, 0] * h0 + T_local[j, 2, 1] * h1 + T_local[j, 2, 2] * h2
+        diag = 2.0 * (g0 * p0 + g1 * p1 + g2 * p2) + m * (p0 * p0 + p1 * p1 + p2 * p2)
+        for r in range(3):
+            # row r of R I_O: sum_k R[r, k] I_O[k, :]
+            b0 = T_local[j, r, 0] * Ic[j, 0, 0] + T_local[j, r, 1] * Ic[j, 1, 0] + T_local[j, r, 2] * Ic[j, 2, 0]
+            b1 = T_local[j, r, 0] * Ic[j, 0, 1] + T_local[j, r, 1] * Ic[j, 1, 1] + T_local[j, r, 2] * Ic[j, 2, 1]
+            b2 = T_local[j, r, 0] * Ic[j, 0, 2] + T_local[j, r, 1] * Ic[j, 1, 2] + T_local[j, r, 2] * Ic[j, 2, 2]
+            pr = T_local[j, r, 3]
+            gr = g0 if r == 0 else (g1 if r == 1 else g2)
+            for c in range(r, 3):
+                pc = T_local[j, c, 3]
+                gc = g0 if c == 0 else (g1 if c == 1 else g2)
+                # (R I_O R^T)[r, c] = (row r of R I_O) . (row c of R)
+                v = b0 * T_local[j, c, 0] + b1 * T_local[j, c, 1] + b2 * T_local[j, c, 2]
+                v -= pr * gc + gr * pc + m * (pr * pc)
+                if r == c:
+                    v += diag
+                Ic[i, r, c] += v
+                if c != r:
+                    Ic[i, c, r] += v
+        # h' = R h + m p into hat(h') (upper right) and its transpose (lower left); m into m 1
+        e0, e1, e2 = g0 + m * p0, g1 + m * p1, g2 + m * p2
+        Ic[i, 0, 4] -= e2
+        Ic[i, 0, 5] += e1
+        Ic[i, 1, 3] += e2
+        Ic[i, 1, 5] -= e0
+        Ic[i, 2, 3] -= e1
+        Ic[i, 2, 4] += e0
+        Ic[i, 4, 0] -= e2
+        Ic[i, 5, 0] += e1
+        Ic[i, 3, 1] += e2
+        Ic[i, 5, 1] -= e0
+        Ic[i, 3, 2] -= e1
+        Ic[i, 4, 2] += e0
+        Ic[i, 3, 3] += m
+        Ic[i, 4, 4] += m
+        Ic[i, 5, 5] += m
     for i in range(n):
         t0 = t1 = t2 = f0 = f1 = f2 = 0.0
         for k in range(6):
@@ -340,7 +353,7 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
     for k in range(n):
         ddq[k] = 0.0
     rnea(C, A0, dq, ddq, T_local, V, A, F, tau)
-    crba(C, T_local, X, Ic, H)
+    crba(C, T_local, Ic, H)
     for k in range(n):
         ddq_out[k] = tau_in[k] - tau[k]
     if not cholesky(H, L):
@@ -674,7 +687,7 @@ def crba_kernel(C, q, W):
     T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
     H, Ic, _, _ = mass_views(W, n)
     fk(C, q, T_local, X, T_world, T_world_tip)
-    crba(C, T_local, X, Ic, H)
+    crba(C, T_local, Ic, H)
     return OK
 
 
