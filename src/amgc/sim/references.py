@@ -474,8 +474,9 @@ class _Benchmark4RTaskReference(Reference):
         local = self.center + r * (c * a + s * b)
         dlocal = r * w * (-s * a + c * b)
         ddlocal = -(w * w) * r * (c * a + s * b)
-        Rt = self._R_tilt.T
-        return local @ Rt, dlocal @ Rt, ddlocal @ Rt
+        # R_tilt x for each row (einsum: numpy's matmul hands an (N, 3) @ (3, 3) product to BLAS,
+        # whose threads make it ~30x slower on a busy 2-core machine)
+        return tuple(np.einsum("ij,nj->ni", self._R_tilt, x) for x in (local, dlocal, ddlocal))
 
     # ---------------------------------------------------------------- inverse kinematics
     def inverse_kinematics(self, p: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
