@@ -76,9 +76,10 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numpy.lib.stride_tricks import as_strided
 
 from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK, kernel
-from amgc.compiled.dynamics import finite
+from amgc.compiled.dynamics import block, finite, panel
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, bregman_eigvals, congruence_sym,
                                    relative_eigvals, same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
@@ -764,15 +765,20 @@ def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
     ``Git``, ``D``, ``A`` (4, 4), ``mu`` and ``nu`` (4,)."""
     o = n * _BODY_WIDTH + _T_W4
-    return (S[o:o + 64].reshape((4, 4, 4)), S[o + 64:o + 80].reshape((4, 4)),
-            S[o + 80:o + 96].reshape((4, 4)), S[o + 96:o + 112].reshape((4, 4)),
-            S[o + 112:o + 128].reshape((4, 4)), S[o + 128:o + 132], S[o + 132:o + 136])
+    return (block(S, o, 4, 4, 4), panel(S, o + 64, 4, 4), panel(S, o + 80, 4, 4), panel(S, o + 96, 4, 4),
+            panel(S, o + 112, 4, 4), S[o + 128:o + 132], S[o + 132:o + 136])
 
 
 @njit(**_helper)
 def _mat4(X, o):
     """The 4x4 view of the 16 numbers at ``X[o:o+16]`` (1-D ``X``)."""
-    return X[o:o + 16].reshape((4, 4))
+    return panel(X, o, 4, 4)
+
+
+@njit(**_helper)
+def _pmat4(P, i, c):
+    """The 4x4 view of ``P[i, c:c+16]`` (row-major; ``as_strided``, no runtime reshape)."""
+    return as_strided(P[i, c:c + 16], shape=(4, 4), strides=(32, 8))
 
 
 @njit(**_helper)
@@ -819,7 +825,7 @@ def _adapt_diagnostics_w(P, S, n, i, W):
         return True
     if not cholesky4(L, G, Git):
         return False
-    Lt = P[i, _LT:_LT + 16].reshape((4, 4))
+    Lt = _pmat4(P, i, _LT)
     relative_eigvals(Lt, Git, S4, mu)
     m0, m1, m2, m3 = mu[0], mu[1], mu[2], mu[3]
     # exactly 0.0 when L_hat = L (as bregman_logdet)
@@ -846,7 +852,7 @@ def _adapt_body(P, S, n, i, W):
     L_new = _mat4(S, n * _LN + 16 * i)
     S4, G, Git, D, A, mu, nu = W
     adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
-    adaptation_rate(L, A, P[i, _L0:_L0 + 16].reshape((4, 4)), P[n, _GAMMA], P[n, _SIGMA], G, D)
+    adaptation_rate(L, A, _pmat4(P, i, _L0), P[n, _GAMMA], P[n, _SIGMA], G, D)
     dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
         for r in range(4):
@@ -879,7 +885,7 @@ def _commit_estimate(S, n, i):
 def _whitened(P, i, L, Z, T):
     """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` and body ``i``'s
     factor ``G0`` (``T``: 4x4 scratch)."""
-    congruence_sym(P[i, _G0IT:_G0IT + 16].reshape((4, 4)), L, Z, T)
+    congruence_sym(_pmat4(P, i, _G0IT), L, Z, T)
     for r in range(4):
         for c in range(r + 1, 4):
             v = 0.5 * (Z[r, c] + Z[c, r])
@@ -934,7 +940,7 @@ def _project_body(P, S, n, i, W):
             U[r, k] *= math.sqrt(wc)
     # C = G0 U sqrt(clip(w)), P(L) = C C^T
     C = S4[1]
-    mm4(P[i, _G0:_G0 + 16].reshape((4, 4)), U, C)
+    mm4(_pmat4(P, i, _G0), U, C)
     L_new = _mat4(S, ln)
     for r in range(4):
         for q in range(4):
