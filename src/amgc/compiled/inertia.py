@@ -21,7 +21,7 @@ import math
 from numba import njit
 
 from amgc.compiled.core import HELPER_NP
-from amgc.compiled.linalg import eigh4, mm4, mm4_tn
+from amgc.compiled.linalg import eigh4, mm4
 from amgc.compiled.spatial import bracket, cross
 from amgc.lie.pseudo_inertia import EXP_LIMIT, SERIES_CUTOFF
 
@@ -76,12 +76,18 @@ def spatial_store(L, out, o):
 
 
 @njit(**HELPER_NP)
-def hat4(out, w0, w1, w2, v0, v1, v2):
-    """``out = [[w^, v], [0, 0]]`` (:func:`amgc.lie.se3.hat`)."""
-    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = 0.0, -w2, w1, v0
-    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = w2, 0.0, -w0, v1
-    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = -w1, w0, 0.0, v2
-    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 0.0
+def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
+    """The ten entries ``(00, 11, 22, 33, 01, 02, 03, 12, 13, 23)`` of ``sym(a_hat^T b_hat)`` for
+    twists ``a = (w_a, v_a)``, ``b = (w_b, v_b)`` and ``x_hat = [[w^, v], [0, 0]]``: with
+    ``w^T = -w^``, ``a_hat^T b_hat = [[(w_a . w_b) 1 - w_b w_a^T, -w_a x v_b],
+    [-(w_b x v_a)^T, v_a . v_b]]``, so ``sym`` is ``(w_a . w_b) 1 - sym(w_b w_a^T)``,
+    ``-(w_a x v_b + w_b x v_a) / 2`` in the last column and ``v_a . v_b`` in the corner."""
+    d = a0 * b0 + a1 * b1 + a2 * b2
+    c0, c1, c2 = cross(a0, a1, a2, b3, b4, b5)
+    e0, e1, e2 = cross(b0, b1, b2, a3, a4, a5)
+    return (d - a0 * b0, d - a1 * b1, d - a2 * b2, a3 * b3 + a4 * b4 + a5 * b5,
+            -0.5 * (b0 * a1 + a0 * b1), -0.5 * (b0 * a2 + a0 * b2), -0.5 * (c0 + e0),
+            -0.5 * (b1 * a2 + a1 * b2), -0.5 * (c1 + e1), -0.5 * (c2 + e2))
 
 
 @njit(**HELPER_NP)
@@ -89,20 +95,22 @@ def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
     """``out = Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)`` (4, 4), ``s = V_r - V``, the
     symmetric matrix with ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)``
     (:func:`amgc.control.amgc.adaptation_direction`), for the 6-vectors at ``V[vo:]``,
-    ``V_r[ro:]``, ``A[ao:]`` (1-D buffers)."""
+    ``V_r[ro:]``, ``A[ao:]`` (1-D buffers), on scalars (:func:`_sym_hat_product`; ``S4``:
+    unused, kept for the callers' scratch layout)."""
     s0, s1, s2 = V_r[ro] - V[vo], V_r[ro + 1] - V[vo + 1], V_r[ro + 2] - V[vo + 2]
     s3, s4, s5 = V_r[ro + 3] - V[vo + 3], V_r[ro + 4] - V[vo + 4], V_r[ro + 5] - V[vo + 5]
-    hat4(S4[0], s0, s1, s2, s3, s4, s5)
-    hat4(S4[1], A[ao], A[ao + 1], A[ao + 2], A[ao + 3], A[ao + 4], A[ao + 5])
-    mm4_tn(S4[0], S4[1], S4[2])
+    p = _sym_hat_product(s0, s1, s2, s3, s4, s5, A[ao], A[ao + 1], A[ao + 2], A[ao + 3], A[ao + 4], A[ao + 5])
     u0, u1, u2, u3, u4, u5 = bracket(V[vo], V[vo + 1], V[vo + 2], V[vo + 3], V[vo + 4], V[vo + 5],
                                      s0, s1, s2, s3, s4, s5)
-    hat4(S4[0], u0, u1, u2, u3, u4, u5)
-    hat4(S4[1], V_r[ro], V_r[ro + 1], V_r[ro + 2], V_r[ro + 3], V_r[ro + 4], V_r[ro + 5])
-    mm4_tn(S4[0], S4[1], S4[3])
-    for r in range(4):
-        for c in range(4):
-            out[r, c] = 0.5 * ((S4[2, r, c] - S4[3, r, c]) + (S4[2, c, r] - S4[3, c, r]))
+    m = _sym_hat_product(u0, u1, u2, u3, u4, u5, V_r[ro], V_r[ro + 1], V_r[ro + 2], V_r[ro + 3], V_r[ro + 4],
+                         V_r[ro + 5])
+    out[0, 0], out[1, 1], out[2, 2], out[3, 3] = p[0] - m[0], p[1] - m[1], p[2] - m[2], p[3] - m[3]
+    out[0, 1] = out[1, 0] = p[4] - m[4]
+    out[0, 2] = out[2, 0] = p[5] - m[5]
+    out[0, 3] = out[3, 0] = p[6] - m[6]
+    out[1, 2] = out[2, 1] = p[7] - m[7]
+    out[1, 3] = out[3, 1] = p[8] - m[8]
+    out[2, 3] = out[3, 2] = p[9] - m[9]
 
 
 @njit(**HELPER_NP)
