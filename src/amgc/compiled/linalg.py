@@ -184,31 +184,40 @@ def _rotation(app, aqq, apq):
 
 
 @njit(**HELPER)
-def _two_planes(U, vectors, p, q, r, s, app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
-    """One parallel Jacobi step: the rotations in the disjoint planes ``(p, q)`` and
-    ``(r, s)``, both computed from the current entries (they commute), on scalars: the two
-    diagonal pairs, the two zeroed entries and the 2x2 block ``a_pr, a_ps, a_qr, a_qs``
-    between the planes (``R_pq^T B R_rs``, columns rotated as in :func:`jacobi_pair`).
-    The rotations are accumulated into ``U``'s columns when ``vectors``; returns the rotated
-    entries and whether either plane rotated."""
+def _planes(app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
+    """One parallel Jacobi step on scalars: the rotations in the disjoint planes ``(p, q)``
+    and ``(r, s)``, both computed from the current entries (they commute): the two diagonal
+    pairs, the two zeroed entries and the 2x2 block ``a_pr, a_ps, a_qr, a_qs`` between the
+    planes (``R_pq^T B R_rs``, columns rotated as in :func:`jacobi_pair`). Returns the rotated
+    entries and ``(c, s, rotated)`` of each plane. (No array argument: a call that passes
+    one costs a reference-count pair even when inlined.)"""
     t1, c1, s1, rot1 = _rotation(app, aqq, apq)
     t2, c2, s2, rot2 = _rotation(arr, ass, ars)
     if rot1:
         app, aqq, apq = app - t1 * apq, aqq + t1 * apq, 0.0
         apr, aqr = c1 * apr - s1 * aqr, s1 * apr + c1 * aqr
         aps, aqs = c1 * aps - s1 * aqs, s1 * aps + c1 * aqs
-        if vectors:
-            _rotate_columns(U, p, q, c1, s1)
     else:
         apq = 0.0
     if rot2:
         arr, ass, ars = arr - t2 * ars, ass + t2 * ars, 0.0
         apr, aps = c2 * apr - s2 * aps, s2 * apr + c2 * aps
         aqr, aqs = c2 * aqr - s2 * aqs, s2 * aqr + c2 * aqs
-        if vectors:
-            _rotate_columns(U, r, s, c2, s2)
     else:
         ars = 0.0
+    return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, c1, s1, rot1, c2, s2, rot2
+
+
+@njit(**HELPER)
+def _two_planes(U, p, q, r, s, app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
+    """:func:`_planes`, the rotations accumulated into ``U``'s columns; returns the rotated
+    entries and whether either plane rotated."""
+    app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, c1, s1, rot1, c2, s2, rot2 = _planes(
+        app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs)
+    if rot1:
+        _rotate_columns(U, p, q, c1, s1)
+    if rot2:
+        _rotate_columns(U, r, s, c2, s2)
     return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, rot1 or rot2
 
 
@@ -219,71 +228,70 @@ def eigh4(A, w, U, vectors):
     unsorted, eigenvectors the columns of ``U`` (accumulated only if ``vectors``). The ten
     distinct entries stay in registers; each sweep rotates the six planes in the parallel
     (round-robin) order ``{(0,1), (2,3)}, {(0,2), (1,3)}, {(0,3), (1,2)}``, two independent
-    rotations at a time (:func:`_two_planes`), which halves the dependent chain of square
+    rotations at a time (:func:`_planes`), which halves the dependent chain of square
     roots and divisions that bounds the solver's speed. Backward stable like LAPACK's
     ``syevd`` (what ``np.linalg.eigh`` calls) and more accurate for small eigenvalues of graded
     matrices; the results differ from numpy's by rounding, except for the order and signs of
     the eigenvectors, which no caller depends on."""
+    a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
+    a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
     if vectors:
         for r in range(4):
             for c in range(4):
                 U[r, c] = 1.0 if r == c else 0.0
-    a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
-    a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
-    for _ in range(JACOBI_SWEEPS):
-        a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, rotated = _sweep(
-            U, vectors, a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
-        if not rotated:
-            break
+        for _ in range(JACOBI_SWEEPS):
+            # planes (p, q) and (r, s); the block between them: a_pr, a_ps, a_qr, a_qs
+            a00, a11, a01, a22, a33, a23, a02, a03, a12, a13, r1 = _two_planes(
+                U, 0, 1, 2, 3, a00, a11, a01, a22, a33, a23, a02, a03, a12, a13)
+            a00, a22, a02, a11, a33, a13, a01, a03, a12, a23, r2 = _two_planes(
+                U, 0, 2, 1, 3, a00, a22, a02, a11, a33, a13, a01, a03, a12, a23)
+            a00, a33, a03, a11, a22, a12, a01, a02, a13, a23, r3 = _two_planes(
+                U, 0, 3, 1, 2, a00, a33, a03, a11, a22, a12, a01, a02, a13, a23)
+            if not (r1 or r2 or r3):
+                break
+    else:
+        for _ in range(JACOBI_SWEEPS):
+            a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, rotated = _sweep(
+                a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
+            if not rotated:
+                break
     w[0], w[1], w[2], w[3] = a00, a11, a22, a33
 
 
 @njit(**HELPER)
-def _sweep(U, vectors, a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
-    """One sweep of :func:`eigh4` on the ten entries; returns them and whether it rotated."""
-    # planes (p, q) and (r, s); the block between them: a_pr, a_ps, a_qr, a_qs
-    a00, a11, a01, a22, a33, a23, a02, a03, a12, a13, r1 = _two_planes(
-        U, vectors, 0, 1, 2, 3, a00, a11, a01, a22, a33, a23, a02, a03, a12, a13)
-    a00, a22, a02, a11, a33, a13, a01, a03, a12, a23, r2 = _two_planes(
-        U, vectors, 0, 2, 1, 3, a00, a22, a02, a11, a33, a13, a01, a03, a12, a23)
-    a00, a33, a03, a11, a22, a12, a01, a02, a13, a23, r3 = _two_planes(
-        U, vectors, 0, 3, 1, 2, a00, a33, a03, a11, a22, a12, a01, a02, a13, a23)
-    return a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, r1 or r2 or r3
+def _sweep(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+    """One sweep of :func:`eigh4` (values only) on the ten entries; returns them and whether it
+    rotated."""
+    a00, a11, a01, a22, a33, a23, a02, a03, a12, a13, _, _, ra, _, _, rb = _planes(
+        a00, a11, a01, a22, a33, a23, a02, a03, a12, a13)
+    r1 = ra or rb
+    a00, a22, a02, a11, a33, a13, a01, a03, a12, a23, _, _, ra, _, _, rb = _planes(
+        a00, a22, a02, a11, a33, a13, a01, a03, a12, a23)
+    r2 = ra or rb
+    a00, a33, a03, a11, a22, a12, a01, a02, a13, a23, _, _, ra, _, _, rb = _planes(
+        a00, a33, a03, a11, a22, a12, a01, a02, a13, a23)
+    return a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, r1 or r2 or ra or rb
 
 
 @njit(**HELPER)
 def eigvals4_pair(A, B, wa, wb):
     """The eigenvalues ``wa`` of ``A`` and ``wb`` of ``B`` (symmetric 4x4, upper triangles
     read), exactly those of :func:`eigh4` (values only) on each: the two solves run
-    interleaved, plane pair by plane pair, so that the processor overlaps their dependent
-    chains of square roots and divisions (about the cost of one solve for two)."""
+    interleaved, sweep by sweep, so that the processor overlaps their dependent chains of
+    square roots and divisions."""
     a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
     a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
     b00, b11, b22, b33 = B[0, 0], B[1, 1], B[2, 2], B[3, 3]
     b01, b02, b03, b12, b13, b23 = B[0, 1], B[0, 2], B[0, 3], B[1, 2], B[1, 3], B[2, 3]
     run_a, run_b = True, True
     for _ in range(JACOBI_SWEEPS):
-        if run_a and run_b:
-            a00, a11, a01, a22, a33, a23, a02, a03, a12, a13, ra1 = _two_planes(
-                A, False, 0, 1, 2, 3, a00, a11, a01, a22, a33, a23, a02, a03, a12, a13)
-            b00, b11, b01, b22, b33, b23, b02, b03, b12, b13, rb1 = _two_planes(
-                B, False, 0, 1, 2, 3, b00, b11, b01, b22, b33, b23, b02, b03, b12, b13)
-            a00, a22, a02, a11, a33, a13, a01, a03, a12, a23, ra2 = _two_planes(
-                A, False, 0, 2, 1, 3, a00, a22, a02, a11, a33, a13, a01, a03, a12, a23)
-            b00, b22, b02, b11, b33, b13, b01, b03, b12, b23, rb2 = _two_planes(
-                B, False, 0, 2, 1, 3, b00, b22, b02, b11, b33, b13, b01, b03, b12, b23)
-            a00, a33, a03, a11, a22, a12, a01, a02, a13, a23, ra3 = _two_planes(
-                A, False, 0, 3, 1, 2, a00, a33, a03, a11, a22, a12, a01, a02, a13, a23)
-            b00, b33, b03, b11, b22, b12, b01, b02, b13, b23, rb3 = _two_planes(
-                B, False, 0, 3, 1, 2, b00, b33, b03, b11, b22, b12, b01, b02, b13, b23)
-            run_a, run_b = ra1 or ra2 or ra3, rb1 or rb2 or rb3
-        elif run_a:
+        if run_a:
             a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, run_a = _sweep(
-                A, False, a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
-        elif run_b:
+                a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
+        if run_b:
             b00, b11, b22, b33, b01, b02, b03, b12, b13, b23, run_b = _sweep(
-                B, False, b00, b11, b22, b33, b01, b02, b03, b12, b13, b23)
-        else:
+                b00, b11, b22, b33, b01, b02, b03, b12, b13, b23)
+        if not (run_a or run_b):
             break
     wa[0], wa[1], wa[2], wa[3] = a00, a11, a22, a33
     wb[0], wb[1], wb[2], wb[3] = b00, b11, b22, b33
