@@ -193,19 +193,19 @@ def _planes(app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
     one costs a reference-count pair even when inlined.)"""
     t1, c1, s1, rot1 = _rotation(app, aqq, apq)
     t2, c2, s2, rot2 = _rotation(arr, ass, ars)
-    if rot1:
-        app, aqq, apq = app - t1 * apq, aqq + t1 * apq, 0.0
-        apr, aqr = c1 * apr - s1 * aqr, s1 * apr + c1 * aqr
-        aps, aqs = c1 * aps - s1 * aqs, s1 * aps + c1 * aqs
-    else:
-        apq = 0.0
-    if rot2:
-        arr, ass, ars = arr - t2 * ars, ass + t2 * ars, 0.0
-        apr, aps = c2 * apr - s2 * aps, s2 * apr + c2 * aps
-        aqr, aqs = c2 * aqr - s2 * aqs, s2 * aqr + c2 * aqs
-    else:
-        ars = 0.0
+    app, aqq, apq, apr, aqr, aps, aqs = _rotate(t1, c1, s1, rot1, app, aqq, apq, apr, aqr, aps, aqs)
+    arr, ass, ars, apr, aps, aqr, aqs = _rotate(t2, c2, s2, rot2, arr, ass, ars, apr, aps, aqr, aqs)
     return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, c1, s1, rot1, c2, s2, rot2
+
+
+@njit(**HELPER)
+def _rotate(t, c, s, rotated, app, aqq, apq, x0, y0, x1, y1):
+    """A plane's rotation applied (when ``rotated``): its diagonal pair, its zeroed entry and
+    the two entry pairs ``(x_k, y_k) = (a_kp, a_kq)`` of the other plane's rows."""
+    if not rotated:
+        return app, aqq, 0.0, x0, y0, x1, y1
+    return (app - t * apq, aqq + t * apq, 0.0, c * x0 - s * y0, s * x0 + c * y0, c * x1 - s * y1,
+            s * x1 + c * y1)
 
 
 @njit(**HELPER)
