@@ -66,10 +66,17 @@ def test_gic_posture_term_is_invisible_at_the_tip(rng):
     """(G7): J_b M^-1 tau_N = 0 on a 7-joint chain; the term is off for 6 joints or fewer."""
     robot = amgc.robots.random_chain(7, 7)
     ctrl = make_controller("gic", robot, k_n=3.0)
-    assert ctrl.posture_active and ctrl.compiled_tick() is None
+    assert ctrl.posture_active and ctrl.compiled_tick() is not None  # the kernel computes (G7) too
     assert not make_controller("gic", amgc.robots.random_chain(6, 7), k_n=3.0).posture_active
     q, dq, q_d, dq_d, ddq_d = rng.normal(size=(5, 7))
     tau_n = ctrl.posture_torque(q, dq, q_d, dq_d, ddq_d)
+    tau = ctrl.step(0.0, q, dq, q_d, dq_d, ddq_d).copy()  # (both return the controller's tau array)
+    tau_ref = ctrl.step_reference(0.0, q, dq, q_d, dq_d, ddq_d).copy()
+    np.testing.assert_allclose(tau, tau_ref, rtol=1e-10, atol=1e-10 * np.abs(tau_ref).max())
+    ctrl.k_n = 0.0  # off: the kernel's and the reference's step lose the same term
+    assert not ctrl.posture_active
+    np.testing.assert_allclose(ctrl.step(0.0, q, dq, q_d, dq_d, ddq_d), tau_ref - tau_n, rtol=1e-9,
+                               atol=1e-9 * np.abs(tau_ref).max())
     J, M = robot.body_jacobian(q), robot.mass_matrix(q)
     assert np.abs(J @ np.linalg.solve(M, tau_n)).max() < 1e-9 * max(np.abs(tau_n).max(), 1.0)
 

@@ -23,6 +23,7 @@ from amgc.sim import fast_loop
 from amgc.sim.closed_loop import simulate
 from amgc.sim.measurement import Measurement
 from amgc.sim.plants import NativePlant
+from amgc.sim.references import make_reference
 from amgc.sim.result import SimulationResult
 
 ALL = ["mgc", "amgc", "ctc", "vdc", "gic", "slotine-li", "lee-natural"]
@@ -90,6 +91,16 @@ def test_every_compiled_controller_gives_the_python_loops_results(robot, ref, na
     res, err = assert_same_runs(lambda: make_controller(name, robot), ref, duration=0.4, q0=Q0, dq0=DQ0,
                                 plant_factory=lambda: NativePlant(robot))
     assert err is None and res.status == "ok" and len(res.t) == 401
+
+
+def test_gic_with_its_posture_term_runs_compiled_and_gives_the_python_loops_results():
+    """A 7-joint arm: GIC's null-space posture term (G7) is in its kernel, so the compiled loop
+    runs it, with the Python loop's numbers."""
+    arm = amgc.robots.random_chain(7, 7)
+    arm_ref = make_reference("joint-sine", arm)
+    res, err = assert_same_runs(lambda: make_controller("gic", arm), arm_ref, duration=0.2,
+                                plant_factory=lambda: NativePlant(arm))
+    assert err is None and res.status == "ok"  # (compiled=True: the compiled loop, or InputError)
 
 
 @pytest.mark.parametrize("update", ["exp", "euler"])

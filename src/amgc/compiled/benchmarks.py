@@ -568,6 +568,8 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
 # ============================================================================= GIC
 # K row n + 1: K_p (3x3) | K_R (3x3) | K_d (6x6), row-major.
 _GIC_KP, _GIC_KR, _GIC_KD = 0, 9, 18
+#: Column of the posture bandwidth ``k_n`` in GIC's gain row (0: the posture term (G7) off).
+_GIC_KN = 54
 
 
 @njit(**_inl)
@@ -634,7 +636,8 @@ def gic_work_size(n):
 
 @kernel(_KERNEL, **_jit)
 def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
-    """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`."""
+    """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`, and the null-space
+    posture term (G7) when its bandwidth ``K[n + 1, _GIC_KN]`` is positive."""
     n = q.shape[0]
     status = _inputs_status(K, n + 2, W, gic_work_size(n), q, dq, q_d, dq_d, ddq_d)
     if status != OK:
@@ -799,6 +802,27 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     _matvec2(J, v6[8], v6[9], a1, a2, True)
     for k in range(n):
         tau[k] = a1[k] - a2[k] + Gq[k]
+    # ---- (G7) null-space posture torque M N a, N a = a - J^-1 (J_b a),
+    # a = ddq_d + 2 k_n (dq_d - dq) + k_n^2 (q_d - q); on when k_n > 0 (more than 6 joints)
+    kn = K[G, _GIC_KN]
+    if kn > 0.0:
+        for k in range(n):
+            u[k] = ddq_d[k] + 2.0 * kn * (dq_d[k] - dq[k]) + kn * kn * (q_d[k] - q[k])
+        for r in range(6):
+            s = 0.0
+            for k in range(n):
+                s += J[r, k] * u[k]
+            v6[7, r] = s
+        for r in range(n):
+            s = 0.0
+            for c in range(6):
+                s += Jinv[r, c] * v6[7, c]
+            a1[r] = u[r] - s
+        for r in range(n):
+            s = 0.0
+            for k in range(n):
+                s += H[r, k] * a1[k]
+            tau[r] += s
     # ---- diagnostics
     diag[0] = math.sqrt(dp0 * dp0 + dp1 * dp1 + dp2 * dp2)
     for r in range(3):  # R_d^T R = R_e^T
@@ -1220,6 +1244,7 @@ def bind_gic(ctrl) -> FastStep:
     _bind_gain(ctrl, "K_p", _view(K, G, slice(_GIC_KP, _GIC_KP + 9), (3, 3)))
     _bind_gain(ctrl, "K_R", _view(K, G, slice(_GIC_KR, _GIC_KR + 9), (3, 3)))
     _bind_gain(ctrl, "K_d", _view(K, G, slice(_GIC_KD, _GIC_KD + 36), (6, 6)))
+    _bind_gain(ctrl, "_posture_gain", K[G, _GIC_KN:_GIC_KN + 1])  # k_n, or 0 (ctrl's posture_gain)
     W, views = _workspace(gic_workspace(n), int(gic_work_size(n)))
     _adopt(ctrl, views, {"tau": "tau"}, ("position_error", "rotation_error", "twist_error_norm"))
     return FastStep(gic_kernel, K, W, views, ctrl.step_reference)

@@ -110,7 +110,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from amgc._validation import as_array
+from amgc._validation import as_array, nonnegative_scalar
 from amgc.control.base import CompiledStep, Controller
 from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet
@@ -188,6 +188,7 @@ class GeometricImpedanceController(CompiledStep, Controller):
         g = self.GAINS.resolve(robot, K_p=K_p, K_R=K_R, K_d=K_d, k_n=k_n)
         super().__init__(robot)
         self.K_p, self.K_R, self.K_d = g["K_p"], g["K_R"], g["K_d"]
+        self._posture_gain = np.zeros(1)  # k_n where (G7) acts, else 0 (the kernel's constant)
         self.k_n = float(g["k_n"])
         self._posture_data = robot.create_data()
         self.pin_model = to_pinocchio(robot)
@@ -209,14 +210,22 @@ class GeometricImpedanceController(CompiledStep, Controller):
         kernels = load("benchmarks")
         if kernels is None:
             return None
-        fast = kernels.bind_gic(self)
-        fast.reference = self._sprch_reference  # a refused tick: the kernel's law, (G7) added by step
-        return fast
+        return kernels.bind_gic(self)
+
+    @property
+    def k_n(self) -> float:
+        """Null-space posture bandwidth [1/s] (:meth:`posture_torque`)."""
+        return self._k_n
+
+    @k_n.setter
+    def k_n(self, value) -> None:
+        self._k_n = nonnegative_scalar("k_n", value)
+        self._posture_gain[0] = self._k_n if self.posture_active else 0.0
 
     @property
     def posture_active(self) -> bool:
         """Whether the null-space posture term (G7) acts: more than 6 joints and ``k_n > 0``."""
-        return self.robot.dof > 6 and self.k_n > 0.0
+        return self.robot.dof > 6 and self._k_n > 0.0
 
     def posture_torque(self, q, dq, q_d, dq_d, ddq_d) -> np.ndarray:
         """The null-space posture torque (G7) (n,) [N m]: ``M N a`` with
@@ -273,18 +282,9 @@ class GeometricImpedanceController(CompiledStep, Controller):
 
     # ------------------------------------------------------------------ control law
     def compiled_tick(self):  # this class's kernel computes its step (control.base.CompiledTick)
-        """The compiled kernel's tick, unless the posture term (G7) acts (the kernel computes
-        [SPRCH]'s law only): then ``None`` and the closed loop runs :meth:`step`."""
-        return None if self.posture_active else CompiledStep.compiled_tick(self)
-
-    def step(self, t, q, dq, q_d, dq_d, ddq_d):
-        """One tick: eqs. (G1)-(G6) by the compiled kernel (or the reference when the JIT is
-        off), plus the posture term (G7) on arms with more than 6 joints."""
-        if not self.posture_active or self._fast is None:
-            return CompiledStep.step(self, t, q, dq, q_d, dq_d, ddq_d)
-        tau = self._checked_step(self._fast.step, t, q, dq, q_d, dq_d, ddq_d)
-        tau += self.posture_torque(np.asarray(q, float), np.asarray(dq, float), q_d, dq_d, ddq_d)
-        return tau
+        """The compiled kernel's tick: eqs. (G1)-(G6) and, on arms with more than 6 joints, the
+        posture term (G7)."""
+        return CompiledStep.compiled_tick(self)
 
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` with Pinocchio's joint-space terms and numpy (the reference path)."""
