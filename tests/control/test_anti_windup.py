@@ -59,20 +59,38 @@ def test_gate_holds_the_estimates_on_a_saturated_tick_on_both_paths(name, rng):
     assert not np.allclose(fast.L_hat, L0)
 
 
-def test_amgc_gate_keeps_the_compiled_closed_loop_and_its_results(robot, ref):
-    """The AMGC kernel gates itself (one effort-limit column in P): the compiled loop runs and
-    gives the Python loop's numbers; the baselines fall back to the Python loop."""
+@pytest.mark.parametrize("name", ["amgc", "slotine-li", "lee-natural"])
+def test_gate_keeps_the_compiled_closed_loop_and_its_results(robot, ref, name):
+    """Every adaptive kernel gates itself (an effort-limit column in its constants): the compiled
+    loop runs with the limits and gives the Python loop's numbers."""
     limit = np.array([3e3, 3e4, 1e4, 2e3])
-    runs = [simulate(controller_class("amgc")(robot), ref, duration=0.3, q0=Q0, dq0=np.zeros(4), torque_limit=limit,
+    runs = [simulate(controller_class(name)(robot), ref, duration=0.3, q0=Q0, dq0=np.zeros(4), torque_limit=limit,
                      compiled=compiled, progress=False) for compiled in (False, True)]
     assert runs[0].metrics()["saturated_fraction"] > 0.1
     np.testing.assert_array_equal(runs[0].q, runs[1].q)
     np.testing.assert_array_equal(runs[0].tau, runs[1].tau)
-    sl = controller_class("slotine-li")(robot)
-    sl.set_effort_limits(limit)
-    assert sl.compiled_tick() is None and sl.gates_saturation
-    sl.set_effort_limits(None)
-    assert not sl.gates_saturation
+    c = controller_class(name)(robot)
+    c.set_effort_limits(limit)
+    assert c.compiled_tick() is not None and c.gates_saturation
+    c.set_effort_limits(None)
+    assert not c.gates_saturation
+
+
+@pytest.mark.parametrize("name", ["slotine-li", "lee-natural"])
+def test_baselines_gate_in_the_kernel_as_the_reference_does(robot, ref, name):
+    """A saturated run of the compiled kernel against the numpy reference step: the same
+    estimates held on the same ticks (agreement to rounding)."""
+    limit = np.array([3e3, 3e4, 1e4, 2e3])
+    runs = []
+    for compiled in (True, False):
+        c = controller_class(name)(robot)
+        if not compiled:
+            c._fast = None  # the numpy reference step (the Python loop)
+        runs.append(simulate(c, ref, duration=0.3, q0=Q0, dq0=np.zeros(4), torque_limit=limit, progress=False))
+        runs[-1].L_hat = c.L_hat.copy()
+    assert runs[0].metrics()["saturated_fraction"] > 0.1
+    np.testing.assert_allclose(runs[0].tau, runs[1].tau, rtol=1e-8, atol=1e-6)
+    np.testing.assert_allclose(runs[0].L_hat, runs[1].L_hat, rtol=1e-8, atol=1e-10)
 
 
 def test_effort_limits_are_checked_and_passed_by_simulate(robot, ref):

@@ -877,6 +877,8 @@ def coriolis_matrix(robot, q, dq) -> np.ndarray:
 # K row 2n + 1: K_v (6x6 row-major), gamma, sigma, dt, 1.0 for the natural (Lee-Kwon-Park)
 # update (0.0: Slotine-Li), 1.0 when L_true is known.
 _AD_LAM, _AD_L0, _AD_LTRUE = 0, 1, 17
+#: Per-joint column of the saturation gate's effort limit (0: no limit, or the gate off; #11).
+_AD_LIM = 33
 _AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE = 0, 36, 37, 38, 39, 40
 
 
@@ -982,7 +984,9 @@ def _regressor_T(s, V, V_r, A, out):
 def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Slotine-Li / Lee-Kwon-Park (:mod:`amgc.control.adaptive_baselines`): required
     motion, regressor wrenches with the current ``L_hat``, joint torques, the diagnostics on
-    ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed)."""
+    ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed), unless
+    the saturation gate holds it (#11: some ``|tau_i|`` above its limit ``K[g + i, _AD_LIM] >
+    0``; :mod:`amgc.control.anti_windup`)."""
     n = q.shape[0]
     status = _inputs_status(K, 2 * n + 2, W, adaptive_work_size(n), q, dq, q_d, dq_d, ddq_d)
     if status != OK:
@@ -1047,7 +1051,12 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = f0, f1, f2, f3, f4, f5
         tau[i] = _xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, IM] * ddq_r[i]
     jen[0] = math.sqrt(e2)
-    # diagnostics on the current estimates, then the updates into L_new
+    gated = False  # the saturation gate: the commanded torque above an effort limit
+    for i in range(n):
+        lim = K[g + i, _AD_LIM]
+        if lim > 0.0 and abs(tau[i]) > lim:
+            gated = True
+    # diagnostics on the current estimates, then (not gated) the updates into L_new
     status = OK
     for i in range(n):
         Lh = L_hat[i]
@@ -1070,6 +1079,8 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 breg[i] = bregman(Lt, Lh, Si, gamma, S4, lam)
             else:
                 breg[i] = math.inf
+        if gated:
+            continue
         for k in range(6):
             s[k] = V_r[i, k] - V[i, k]
         if natural:
@@ -1095,7 +1106,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 for c in range(4):
                     if not math.isfinite(L_new[i, r, c]):
                         status = ADAPTATION_REFUSED
-    if status != OK:
+    if status != OK or gated:
         return status
     for i in range(n):
         for r in range(4):
@@ -1270,4 +1281,12 @@ def bind_adaptive(ctrl, natural: bool) -> FastStep:
     fast = FastStep(adaptive_kernel, K, W, views, ctrl.step_reference,
                     scalars={"gamma": (G, _AD_GAMMA), "sigma": (G, _AD_SIGMA), "dt": (G, _AD_DT)})
     fast.sync(ctrl)
+    set_adaptive_effort_limits(K, n, getattr(ctrl, "_effort_limit", None), ctrl.gates_saturation)
     return fast
+
+
+def set_adaptive_effort_limits(K: np.ndarray, n: int, limits, gate: bool) -> None:
+    """The saturation gate's limits in the adaptive kernel's constants ``K``: the finite entries
+    of ``limits`` (n,) when ``gate``, else 0 (no gate)."""
+    lim = np.zeros(n) if limits is None or not gate else np.where(np.isfinite(limits), limits, 0.0)
+    K[n + 1:2 * n + 1, _AD_LIM] = lim

@@ -59,10 +59,8 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
 
     While saturated (#11, :mod:`amgc.control.anti_windup`): with effort limits known
     (:meth:`set_effort_limits`), ``saturation_adaptation="gate"`` (default) keeps ``L_hat`` on
-    every tick whose commanded torque exceeds a limit. The compiled kernel adapts inside the
-    tick, so the compiled ``step`` restores the estimates after such a tick, and the
-    controller is then not offered to the compiled closed loop (``compiled_tick`` is ``None``
-    while the gate can act: the run takes the Python loop, each tick still compiled)."""
+    every tick whose commanded torque exceeds a limit. The compiled kernel gates itself (the limits are among its constants), so the compiled closed
+    loop runs it too."""
 
     #: Default adaptation gain; the Euclidean law needs a very different scale (see subclasses).
     DEFAULT_GAMMA = 1e4
@@ -150,20 +148,17 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
         self.L_hat[:] = self.L0
 
     def compiled_tick(self):  # this class's kernel computes its step (control.base.CompiledTick)
-        """The kernel's tick, unless the saturation gate can act (the kernel adapts on every
-        tick; :meth:`step` then restores the estimates of a saturated tick)."""
-        return None if self.gates_saturation else CompiledStep.compiled_tick(self)
+        """The kernel's tick (the saturation gate included: its limits are in the kernel's
+        constants, :meth:`_sync_effort_limit`)."""
+        return CompiledStep.compiled_tick(self)
 
-    def step(self, t, q, dq, q_d, dq_d, ddq_d):
-        """One tick (compiled kernel, else :meth:`step_reference`); with the saturation gate
-        able to act, the estimates of a tick whose torque exceeds a limit are restored."""
-        if self._fast is None or not self.gates_saturation:
-            return CompiledStep.step(self, t, q, dq, q_d, dq_d, ddq_d)
-        before = self.L_hat.copy()
-        tau = CompiledStep.step(self, t, q, dq, q_d, dq_d, ddq_d)
-        if self._saturation_gate():
-            self.L_hat[:] = before
-        return tau
+    def _sync_effort_limit(self) -> None:
+        """The compiled kernel's copy of the gate's limits (0: none, or the gate off)."""
+        fast = self.__dict__.get("_fast")
+        if fast is not None:
+            from amgc.compiled.benchmarks import set_adaptive_effort_limits
+
+            set_adaptive_effort_limits(fast.K, self.robot.dof, self._effort_limit, self.gates_saturation)
 
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in pure numpy (the reference path)."""
