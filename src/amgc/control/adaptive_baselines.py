@@ -59,8 +59,8 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
 
     While saturated (#11, :mod:`amgc.control.anti_windup`): with effort limits known
     (:meth:`set_effort_limits`), ``saturation_adaptation="gate"`` (default) keeps ``L_hat`` on
-    every tick whose commanded torque exceeds a limit. The compiled kernel gates itself (the limits are among its constants), so the compiled closed
-    loop runs it too."""
+    every tick whose commanded torque exceeds a limit. The compiled kernel gates itself (the
+    limits are among its constants), so the compiled closed loop runs it too."""
 
     #: Default adaptation gain; the Euclidean law needs a very different scale (see subclasses).
     DEFAULT_GAMMA = 1e4
