@@ -471,10 +471,16 @@ class Robot:
         ``data`` keeps the bias pass (``tau`` = ``C dq + G``, ``V``, ``A``, ``F``) and
         ``mass_matrix``. Compiled kernel (RNEA + CRBA + Cholesky); the reference is
         :meth:`forward_dynamics_reference`."""
-        fast = self._fast()
+        fast = self.__dict__.get("_fast_dynamics") or self._fast()
         if fast is None:
             self._screen(data, tau=tau, q=q, dq=dq)  # tau first, as the reference
             return self.forward_dynamics_reference(q, dq, tau, data)
+        if type(data) is RobotData:  # the common path, one dispatch (as inverse_dynamics)
+            try:
+                if fast.forward_dynamics_kernel(fast.C, _GRAVITY_BOUNDED, q, dq, tau, data.buffer) == OK:
+                    return data.ddq_out.copy()
+            except TypeError:
+                pass
         self._check_workspace(data)  # the magnitude screen runs in the kernel (tau, q, dq)
         return fast.forward_dynamics(q, dq, tau, data or self.create_data(), True).copy()
 
