@@ -613,6 +613,16 @@ def gic_workspace(n: int) -> list:
 
 
 @njit(**_inl)
+def _matvec(A, x, out):
+    """``out = A x``."""
+    for r in range(A.shape[0]):
+        s = 0.0
+        for c in range(A.shape[1]):
+            s += A[r, c] * x[c]
+        out[r] = s
+
+
+@njit(**_inl)
 def _matvec2(A, x, y, ax, ay, transposed):
     """``ax = A x``, ``ay = A y`` (``A^T`` when ``transposed``), one pass over ``A``."""
     rows, cols = (A.shape[1], A.shape[0]) if transposed else (A.shape[0], A.shape[1])
@@ -773,16 +783,8 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     # ---- (G6) w = M J^-1 dV*_d + C J^-1 V*_d - M J^-1 dJ_b J^-1 V*_d
     _matvec2(Jinv, v6[3], v6[4], u, a1, False)
     _coriolis_apply(K, T_local, V, dq, u, P, Q, F_c, Cu)
-    for r in range(6):
-        s = 0.0
-        for k in range(n):
-            s += dJ[r, k] * u[k]
-        v6[7, r] = s
-    for r in range(n):
-        s = 0.0
-        for c in range(6):
-            s += Jinv[r, c] * v6[7, c]
-        a2[r] = s
+    _matvec(dJ, u, v6[7])
+    _matvec(Jinv, v6[7], a2)
     for r in range(n):
         s1 = 0.0
         s2 = 0.0
@@ -808,21 +810,13 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     if kn > 0.0:
         for k in range(n):
             u[k] = ddq_d[k] + 2.0 * kn * (dq_d[k] - dq[k]) + kn * kn * (q_d[k] - q[k])
-        for r in range(6):
-            s = 0.0
-            for k in range(n):
-                s += J[r, k] * u[k]
-            v6[7, r] = s
-        for r in range(n):
-            s = 0.0
-            for c in range(6):
-                s += Jinv[r, c] * v6[7, c]
-            a1[r] = u[r] - s
-        for r in range(n):
-            s = 0.0
-            for k in range(n):
-                s += H[r, k] * a1[k]
-            tau[r] += s
+        _matvec(J, u, v6[7])
+        _matvec(Jinv, v6[7], a1)
+        for k in range(n):
+            a1[k] = u[k] - a1[k]
+        _matvec(H, a1, a2)
+        for k in range(n):
+            tau[k] += a2[k]
     # ---- diagnostics
     diag[0] = math.sqrt(dp0 * dp0 + dp1 * dp1 + dp2 * dp2)
     for r in range(3):  # R_d^T R = R_e^T

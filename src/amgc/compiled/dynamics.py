@@ -251,6 +251,14 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
 
 
 @njit(**HELPER)
+def _add_off_diagonal(Ic, i, r, c, v):
+    """``v`` into entry ``(r, 3 + c)`` of the spatial inertia ``Ic[i]`` (its upper-right block)
+    and into the mirrored ``(3 + c, r)`` (the lower-left block, the transpose)."""
+    Ic[i, r, 3 + c] += v
+    Ic[i, 3 + c, r] += v
+
+
+@njit(**HELPER)
 def crba(C, T_local, Ic, H):
     """Composite inertias ``Ic`` (n, 6, 6) and ``H = M(q)`` (n, n) from ``fk``'s ``T_local``.
 
@@ -297,18 +305,12 @@ def crba(C, T_local, Ic, H):
                     Ic[i, c, r] += v
         # h' = R h + m p into hat(h') (upper right) and its transpose (lower left); m into m 1
         e0, e1, e2 = g0 + m * p0, g1 + m * p1, g2 + m * p2
-        Ic[i, 0, 4] -= e2
-        Ic[i, 0, 5] += e1
-        Ic[i, 1, 3] += e2
-        Ic[i, 1, 5] -= e0
-        Ic[i, 2, 3] -= e1
-        Ic[i, 2, 4] += e0
-        Ic[i, 4, 0] -= e2
-        Ic[i, 5, 0] += e1
-        Ic[i, 3, 1] += e2
-        Ic[i, 5, 1] -= e0
-        Ic[i, 3, 2] -= e1
-        Ic[i, 4, 2] += e0
+        _add_off_diagonal(Ic, i, 0, 1, -e2)
+        _add_off_diagonal(Ic, i, 0, 2, e1)
+        _add_off_diagonal(Ic, i, 1, 0, e2)
+        _add_off_diagonal(Ic, i, 1, 2, -e0)
+        _add_off_diagonal(Ic, i, 2, 0, -e1)
+        _add_off_diagonal(Ic, i, 2, 1, e0)
         Ic[i, 3, 3] += m
         Ic[i, 4, 4] += m
         Ic[i, 5, 5] += m
