@@ -64,7 +64,7 @@ def test_a_changed_kernel_file_invalidates_the_cache(tmp_path):
     assert cache.invalidate_if_stale(cdir, cache.fingerprint(pkg)) is False
     assert sorted(p.name for p in cdir.glob("*.nb?")) == sorted(entries)
     spatial = pkg / "spatial.py"
-    spatial.write_text(spatial.read_text().replace("EXP_SMALL_ANGLE", "EXP_SMALL_ANGLE ", 1))
+    spatial.write_text(spatial.read_text() + "\n# an edit of a helper file\n")
     assert cache.invalidate_if_stale(cdir, cache.fingerprint(pkg)) is True
     assert list(cdir.glob("*.nb?")) == []
     assert (cdir / cache.STAMP).read_text().strip() == cache.fingerprint(pkg)

@@ -6,7 +6,9 @@ array (numba's dispatcher costs ~60 ns per array argument and a reshape inside a
 ~20 ns, so neither separate arrays nor views of a flat buffer):
 
 - row ``i < n``: ``T_{i-1,i}(0)`` (4x4, row-major) | ``xi_i`` (6) | ``M_i`` (6x6, row-major)
-  | ``I_m,i``;
+  | ``I_m,i`` | the joint's exponential precomputed (:func:`amgc.compiled.spatial.screw_exp`):
+  ``omega_i = |w_i|`` (0 for a prismatic joint), the top three rows of ``E1 = T0 xi^ / omega``
+  and ``E2 = T0 xi^2 / omega^2`` (12 each; prismatic: ``E1 = T0 xi^``, ``E2 = 0``);
 - row ``n``: ``T_last_tip`` (4x4) | ``A_0 = (0, -g)`` (6) | zeros (6, the base acceleration
   without gravity) | unused.
 
@@ -30,10 +32,12 @@ import numpy as np
 #: Column of each field: ``C[i, T0 + 4 r + c] = T_{i-1,i}(0)[r, c]``, ``C[i, XI + k] = xi_i[k]``,
 #: ``C[i, MI + 6 r + c] = M_i[r, c]``, ``C[i, IM] = I_m,i``; in row ``n``:
 #: ``C[n, TIP + 4 r + c] = T_last_tip[r, c]``, ``C[n, A0 + k] = A_0[k]``, ``C[n, Z6 + k] = 0``.
-RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6")
-ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=59, TIP=0, A0=16, Z6=22)
+#: ``C[i, OMEGA] = omega_i``, ``C[i, E1 + 4 r + c] = E1_i[r, c]``, ``C[i, E2 + 4 r + c] = E2_i[r, c]``
+#: (``r < 3``).
+RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6 OMEGA E1 E2")
+ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=84, TIP=0, A0=16, Z6=22, OMEGA=59, E1=60, E2=72)
 
-T0, XI, MI, IM, NCOL, TIP, A0, Z6 = ROBOT_COLUMNS
+T0, XI, MI, IM, NCOL, TIP, A0, Z6, OMEGA, E1, E2 = ROBOT_COLUMNS
 
 #: Bits of the ``flags`` argument of the robot-pass kernels (an integer: numba dispatches a
 #: bool argument ~50 ns slower): :data:`WITH_GRAVITY` the base acceleration is ``A_0``
@@ -52,9 +56,28 @@ def pack_constants(robot) -> np.ndarray:
         C[i, XI:XI + 6] = robot.screws[i]
         C[i, MI:MI + 36] = robot.spatial_inertias[i].ravel()
         C[i, IM] = robot.armature[i]
+        C[i, OMEGA:E2 + 12] = exponential_columns(body.T_parent_body_zero, robot.screws[i])
     C[n, TIP:TIP + 16] = np.asarray(robot.T_last_tip, dtype=float).ravel()
     C[n, A0:A0 + 6] = robot.base_acceleration
     return C
+
+
+def exponential_columns(T0_i, screw) -> np.ndarray:
+    """``(omega, E1[:3].ravel(), E2[:3].ravel())`` (25,) of a joint with zero-pitch screw ``xi =
+    (w, v)`` (the joint screws the model accepts, :func:`amgc.model.modules.screw_kind`), so that
+    ``T0 exp(xi^ q) = T0 + sin(omega q) E1 + (1 - cos(omega q)) E2`` (revolute, ``omega = |w|``:
+    ``xi^3 = -omega^2 xi^`` [MLS §2.4]) or ``T0 + q E1`` (prismatic, ``omega = 0``)."""
+    T0_i, screw = np.asarray(T0_i, dtype=float), np.asarray(screw, dtype=float)
+    w, v = screw[:3], screw[3:]
+    hat = np.zeros((4, 4))
+    hat[:3, :3] = [[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]]
+    hat[:3, 3] = v
+    omega = float(np.linalg.norm(w))
+    if omega > 0.0:
+        E1, E2 = T0_i @ hat / omega, T0_i @ hat @ hat / (omega * omega)
+    else:
+        E1, E2 = T0_i @ hat, np.zeros((4, 4))
+    return np.concatenate([[omega], E1[:3].ravel(), E2[:3].ravel()])
 
 
 def work_size(n: int) -> int:

@@ -10,7 +10,7 @@ passed on as twelve scalars, so nothing allocates. Each operation is written onc
   :func:`ad_inv_T_apply` (``Ad_{T^{-1}}^T F = (R t + p x (R f), R f)``), with the
   array-storage forms :func:`X`, :func:`XT`;
 - :func:`screw_exp`: ``T_{i-1,i}(q) = T_{i-1,i}(0) exp(xi^ q)`` in closed form (eq. ``Ti``)
-  with the small-angle series of :func:`amgc.lie.se3.exp` below :data:`EXP_SMALL_ANGLE`.
+  for the zero-pitch joint screws, from products precomputed in the constants.
 """
 
 from __future__ import annotations
@@ -20,8 +20,7 @@ import math
 from numba import njit
 
 from amgc.compiled.core import HELPER
-from amgc.compiled.layout import T0, XI
-from amgc.lie.so3 import SMALL_ANGLE as EXP_SMALL_ANGLE
+from amgc.compiled.layout import E1, E2, OMEGA, T0
 
 
 @njit(**HELPER)
@@ -94,45 +93,26 @@ def screw_exp(C, i, qi):
     """``T_{i-1,i}(q_i) = T_{i-1,i}(0) exp(xi_i^ q_i)`` (eq. ``Ti``) from the packed constants
     ``C`` (:mod:`amgc.compiled.layout`), as its top three rows (12 scalars, row-major).
 
-    ``exp``: ``R = I + a W + b W^2``, ``p = (I + b W + c W^2) u`` for ``xi q = (w, u)``, with
-    ``W^2 = w w^T - |w|^2 I`` and the Taylor series of ``a, b, c`` below
-    :data:`EXP_SMALL_ANGLE` (as :func:`amgc.lie.se3.exp`)."""
-    w0, w1, w2 = C[i, XI] * qi, C[i, XI + 1] * qi, C[i, XI + 2] * qi
-    u0, u1, u2 = C[i, XI + 3] * qi, C[i, XI + 4] * qi, C[i, XI + 5] * qi
-    t2 = w0 * w0 + w1 * w1 + w2 * w2
-    theta = math.sqrt(t2)
-    if theta < EXP_SMALL_ANGLE:
-        a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
-        b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
-        c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
+    A joint screw has zero pitch (:func:`amgc.model.modules.screw_kind`), so ``xi^3 = -omega^2
+    xi^`` with ``omega = |w|`` and ``T0 exp(xi^ q) = T0 + sin(omega q) E1 + (1 - cos(omega q))
+    E2`` with ``E1 = T0 xi^ / omega``, ``E2 = T0 xi^2 / omega^2`` precomputed
+    (:func:`amgc.compiled.layout.exponential_columns`) [MLS §2.4]; a prismatic joint
+    (``omega = 0``) gives ``T0 + q E1``. (The same map as :func:`amgc.lie.se3.exp`, which
+    handles general twists.)"""
+    omega = C[i, OMEGA]
+    if omega > 0.0:
+        a = math.sin(omega * qi)
+        b = 1.0 - math.cos(omega * qi)
     else:
-        s, co = math.sin(theta), math.cos(theta)
-        a = s / theta
-        b = (1.0 - co) / t2
-        c = (theta - s) / (t2 * theta)
-    e00 = 1.0 + b * (w0 * w0 - t2)
-    e11 = 1.0 + b * (w1 * w1 - t2)
-    e22 = 1.0 + b * (w2 * w2 - t2)
-    e01 = -a * w2 + b * w0 * w1
-    e10 = a * w2 + b * w0 * w1
-    e02 = a * w1 + b * w0 * w2
-    e20 = -a * w1 + b * w0 * w2
-    e12 = -a * w0 + b * w1 * w2
-    e21 = a * w0 + b * w1 * w2
-    wu = w0 * u0 + w1 * u1 + w2 * u2
-    pe0 = u0 + b * (w1 * u2 - w2 * u1) + c * (w0 * wu - t2 * u0)
-    pe1 = u1 + b * (w2 * u0 - w0 * u2) + c * (w1 * wu - t2 * u1)
-    pe2 = u2 + b * (w0 * u1 - w1 * u0) + c * (w2 * wu - t2 * u2)
-    # T0 @ E, row by row
-    r0, r1, r2 = C[i, T0], C[i, T0 + 1], C[i, T0 + 2]
-    s0, s1, s2 = C[i, T0 + 4], C[i, T0 + 5], C[i, T0 + 6]
-    k0, k1, k2 = C[i, T0 + 8], C[i, T0 + 9], C[i, T0 + 10]
-    return (r0 * e00 + r1 * e10 + r2 * e20, r0 * e01 + r1 * e11 + r2 * e21,
-            r0 * e02 + r1 * e12 + r2 * e22, r0 * pe0 + r1 * pe1 + r2 * pe2 + C[i, T0 + 3],
-            s0 * e00 + s1 * e10 + s2 * e20, s0 * e01 + s1 * e11 + s2 * e21,
-            s0 * e02 + s1 * e12 + s2 * e22, s0 * pe0 + s1 * pe1 + s2 * pe2 + C[i, T0 + 7],
-            k0 * e00 + k1 * e10 + k2 * e20, k0 * e01 + k1 * e11 + k2 * e21,
-            k0 * e02 + k1 * e12 + k2 * e22, k0 * pe0 + k1 * pe1 + k2 * pe2 + C[i, T0 + 11])
+        a = qi
+        b = 0.0
+    return (C[i, T0] + a * C[i, E1] + b * C[i, E2], C[i, T0 + 1] + a * C[i, E1 + 1] + b * C[i, E2 + 1],
+            C[i, T0 + 2] + a * C[i, E1 + 2] + b * C[i, E2 + 2], C[i, T0 + 3] + a * C[i, E1 + 3] + b * C[i, E2 + 3],
+            C[i, T0 + 4] + a * C[i, E1 + 4] + b * C[i, E2 + 4], C[i, T0 + 5] + a * C[i, E1 + 5] + b * C[i, E2 + 5],
+            C[i, T0 + 6] + a * C[i, E1 + 6] + b * C[i, E2 + 6], C[i, T0 + 7] + a * C[i, E1 + 7] + b * C[i, E2 + 7],
+            C[i, T0 + 8] + a * C[i, E1 + 8] + b * C[i, E2 + 8], C[i, T0 + 9] + a * C[i, E1 + 9] + b * C[i, E2 + 9],
+            C[i, T0 + 10] + a * C[i, E1 + 10] + b * C[i, E2 + 10],
+            C[i, T0 + 11] + a * C[i, E1 + 11] + b * C[i, E2 + 11])
 
 
 @njit(**HELPER)
