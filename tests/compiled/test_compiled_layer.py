@@ -247,3 +247,42 @@ def test_the_numba_outside_check_can_fail(tmp_path):
     (root / "hardware" / "s.py").write_text("def f():\n    from numba import njit\n    return njit(f)\n")
     (root / "compiled" / "k.py").write_text("from numba import njit\n")
     assert _numba_outside(root) == ["amgc/hardware/s.py:2"]
+
+
+# ----------------------------------------------------------------------------- a second process
+_ELSEWHERE_CODE = """
+import sys
+from amgc.compiled import cache, loop
+handed = cache.compile_elsewhere(["loop.no_power_flow"])
+again = cache.compile_elsewhere(["loop.no_power_flow"])  # handed over already: not twice
+k = cache.ready(loop.no_power_flow)
+hits = sum(k.stats.cache_hits.values())
+print(handed, again, hits, k.amgc_ready, cache.is_cached("loop.no_power_flow"))
+"""
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="compile_elsewhere needs a second CPU")
+def test_a_kernel_compiled_in_a_second_process_is_loaded_from_the_cache(tmp_path):
+    """``compile_elsewhere`` hands a kernel to a second process; ``ready`` waits for it and
+    loads it from the (fresh) disk cache instead of compiling it again."""
+    env = dict(os.environ, PYTHONPATH=str(SRC.parent), NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    env.pop("AMGC_COMPILE_ELSEWHERE", None)
+    run = subprocess.run([sys.executable, "-c", _ELSEWHERE_CODE], env=env, capture_output=True, text=True,
+                         check=True)
+    assert run.stdout.split() == ["['loop.no_power_flow']", "[]", "1", "True", "True"], run.stdout + run.stderr
+    assert "compiling kernels (once): loop.no_power_flow in a second process" in run.stderr
+    assert "compiled in a second process" in run.stderr or "in a second process (cached" in run.stderr
+    # switched off: nothing is handed over, the kernel compiles here
+    off = subprocess.run([sys.executable, "-c", _ELSEWHERE_CODE], capture_output=True, text=True, check=True,
+                         env=dict(env, AMGC_COMPILE_ELSEWHERE="0", NUMBA_CACHE_DIR=str(tmp_path / "numba-off")))
+    assert off.stdout.split() == ["[]", "[]", "0", "True", "True"], off.stdout + off.stderr
+    assert "second process" not in off.stderr
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_compile_elsewhere_refuses_what_is_not_a_kernel():
+    with pytest.raises(ValueError, match="names"):
+        cache.compile_elsewhere(["nowhere.kernel"])
+    with pytest.raises(ValueError, match="not a kernel"):
+        cache.compile_elsewhere(["loop.CHUNK"])

@@ -208,6 +208,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out)  # before the run: a bad --out must not cost the result
     if args.scenario in _CONTACT_SCENARIOS:  # issue 16: contact scenarios (docs/CONTACT.md)
         return _finish_simulate(args, out, *_contact_run(args))
+    _compile_loop_ahead(args)
     robot, controller, reference, plant_robot, q0, dq0, duration, scenario = build_run(args)
     plant = args.plant
     if getattr(args, "plant_model", None):  # the user's MuJoCo scene as the plant (#11)
@@ -227,6 +228,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         result = exc.result
         print(f"amgc simulate: {exc}", file=sys.stderr)
     return _finish_simulate(args, out, result, robot, controller, reference, scenario.name, duration)
+
+
+def _compile_loop_ahead(args: argparse.Namespace) -> None:
+    """A run on the native plant takes the compiled loop: on a first run, have it compiled in
+    a second process while this one compiles the controller's tick (``sim.fast_loop.compile_ahead``;
+    docs/PERFORMANCE.md, "First run")."""
+    from amgc.compiled import jit_disabled_by_environment
+
+    if args.plant == "native" and not getattr(args, "plant_model", None) and not jit_disabled_by_environment():
+        from amgc.sim.fast_loop import compile_ahead
+
+        compile_ahead()
 
 
 def _finish_simulate(args, out, result, robot, controller, reference, scenario_name, duration) -> int:

@@ -15,12 +15,21 @@ is first needed, or loads it from the cache, with a message on stderr when it co
 (``amgc: compiling kernels (once): mgc.mgc_step_kernel ...``) and the seconds it took; a
 command compiles only the kernels it calls. :func:`import_kernels` imports a kernel module
 (which compiles nothing by itself).
+
+:func:`compile_elsewhere` hands kernels to a second process that compiles them into the same
+disk cache while this one compiles others (numba compiles one function at a time per
+process, holding the GIL; the machine's second core is otherwise idle on a first run):
+``ready`` of a handed-over kernel then waits for it and loads it from the cache. The numbers
+are the same either way (the same source, the same compile options, loaded from the same
+cache file).
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib
+import os
+import subprocess
 import sys
 import threading
 import time
@@ -30,7 +39,7 @@ from pathlib import Path
 KERNEL_MODULES = ("dynamics", "mgc", "benchmarks", "loop")
 STAMP = "amgc-compiled.fingerprint"
 _PACKAGE = Path(__file__).resolve().parent
-_state = {"checked": None}
+_state = {"checked": None, "where": ""}
 
 
 def _constants() -> tuple:
@@ -123,10 +132,24 @@ def import_kernels(name: str):
     return importlib.import_module(f"amgc.compiled.{name}")
 
 
+def kernel_name(dispatcher) -> str:
+    """``"module.kernel"`` of a kernel dispatcher (e.g. ``"loop.run_ticks"``), as the messages
+    and :func:`compile_elsewhere` name it."""
+    return f"{dispatcher.py_func.__module__.rsplit('.', 1)[-1]}.{dispatcher.py_func.__qualname__}"
+
+
+def is_cached(name: str) -> bool:
+    """Whether numba's disk cache holds an index for the kernel ``name`` (``"module.kernel"``)."""
+    directory = cache_dir()
+    return directory is not None and any(directory.glob(f"{name}-*.nbi"))
+
+
 def ready(dispatcher):
     """``dispatcher`` with its declared signature compiled (from the disk cache when there;
     else compiled, announced on stderr) and further compilation disabled; returned as is
-    when it is plain Python (``NUMBA_DISABLE_JIT``) or has no declared signature."""
+    when it is plain Python (``NUMBA_DISABLE_JIT``) or has no declared signature. A kernel
+    handed to a second process by :func:`compile_elsewhere` is waited for and loaded from the
+    cache (compiled here if that process failed)."""
     signature = getattr(dispatcher, "amgc_signature", None)
     if signature is None or not hasattr(dispatcher, "disable_compile"):
         return dispatcher
@@ -135,20 +158,125 @@ def ready(dispatcher):
     with _LOCK:
         if getattr(dispatcher, "amgc_ready", False):
             return dispatcher
-        module = dispatcher.py_func.__module__.rsplit(".", 1)[-1]
-        name = f"{module}.{dispatcher.py_func.__qualname__}"
-        directory = cache_dir()
-        cold = directory is None or not any(directory.glob(f"{name}-*.nbi"))
-        if cold:
-            print(f"amgc: compiling kernels (once): {name} ...", file=sys.stderr, flush=True)
+        name = kernel_name(dispatcher)
+        cold = not is_cached(name)
+        job = _ELSEWHERE.get(name)
         t0 = time.perf_counter()
+        if cold and job is not None and job.wait(name):
+            cold = False
+            print(f"amgc: {name} ready after {time.perf_counter() - t0:.1f} s of waiting (compiled in a second"
+                  " process)", file=sys.stderr, flush=True)
+        if cold:
+            print(f"amgc: compiling kernels (once): {name}{_state['where']} ...", file=sys.stderr, flush=True)
         dispatcher.compile(signature)
         dispatcher.disable_compile()
         dispatcher.amgc_ready = True
         if cold:
-            print(f"amgc: compiled {name} in {time.perf_counter() - t0:.1f} s (cached for next time)",
-                  file=sys.stderr, flush=True)
+            print(f"amgc: compiled {name} in {time.perf_counter() - t0:.1f} s{_state['where']} (cached for next"
+                  " time)", file=sys.stderr, flush=True)
     return dispatcher
 
 
 _LOCK = threading.Lock()
+
+# ----------------------------------------------------------------------------- a second process
+#: Set to ``0`` (or ``false``, ``no``, ``off``) to compile everything in the calling process.
+SECOND_PROCESS_ENV = "AMGC_COMPILE_ELSEWHERE"
+#: A kernel handed to a second process -> the job compiling it (one job per call).
+_ELSEWHERE: dict[str, _Job] = {}
+
+
+class _Job:
+    """A second Python process compiling kernels into the disk cache; it reports each kernel
+    on its stdout (``ok NAME`` / ``failed NAME``) as it finishes, its compile messages go to
+    the shared stderr."""
+
+    def __init__(self, names: list[str]):
+        import amgc
+
+        self.done: dict[str, bool] = {}
+        self._cond = threading.Condition()
+        env = dict(os.environ)
+        root = str(Path(amgc.__file__).resolve().parents[1])  # the same amgc in the child
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", "import sys; from amgc.compiled import cache; cache._compile_main(sys.argv[1:])",
+             *names], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, env=env, text=True)
+        self.names = list(names)
+        threading.Thread(target=self._read, name="amgc-compile-elsewhere", daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            status, _, name = line.strip().partition(" ")
+            with self._cond:
+                self.done[name] = status == "ok"
+                self._cond.notify_all()
+        self.proc.wait()
+        with self._cond:
+            for name in self.names:
+                self.done.setdefault(name, False)
+            self._cond.notify_all()
+
+    def wait(self, name: str) -> bool:
+        """Block until the second process has finished ``name``; ``True`` if it compiled it
+        into the cache. Says on stderr every 10 s that it is still waiting."""
+        t0 = time.perf_counter()
+        with self._cond:
+            while name not in self.done:
+                if not self._cond.wait(timeout=10.0):
+                    print(f"amgc: still compiling {name} in a second process"
+                          f" ({time.perf_counter() - t0:.0f} s) ...", file=sys.stderr, flush=True)
+            return self.done[name]
+
+
+def compile_elsewhere(names) -> list[str]:
+    """Start a second process compiling the kernels ``names`` (``"module.kernel"``, e.g.
+    ``"loop.run_ticks"``) into numba's disk cache, in order, and return immediately; returns
+    the names handed over: those not yet cached nor compiled or handed over here. Nothing is
+    handed over (``[]``) when the JIT is off, nothing is cached (no writable cache directory),
+    the machine has one CPU, or ``AMGC_COMPILE_ELSEWHERE=0``. :func:`ready` of a handed-over
+    kernel waits for it; a kernel nobody waits for is still cached for the next command
+    (the second process finishes its list even if this one has exited)."""
+    from amgc.compiled import _FALSY, jit_disabled_by_environment
+
+    if (jit_disabled_by_environment() or os.environ.get(SECOND_PROCESS_ENV, "1").strip().lower() in _FALSY
+            or (os.cpu_count() or 1) < 2):
+        return []
+    from amgc.compiled.core import JIT_ENABLED
+
+    if not JIT_ENABLED or cache_dir() is None:
+        return []
+    ensure_fresh()  # the stamp is written before the second process looks at it
+    todo = []
+    for name in names:
+        module, _, fn = str(name).partition(".")
+        if module not in KERNEL_MODULES or not fn:
+            raise ValueError(f"names: expected 'module.kernel' with module one of {KERNEL_MODULES}, got {name!r}")
+        dispatcher = getattr(import_kernels(module), fn, None)
+        if getattr(dispatcher, "amgc_signature", None) is None:
+            raise ValueError(f"names: {name!r} is not a kernel of amgc.compiled.{module}")
+        if not (getattr(dispatcher, "amgc_ready", False) or name in _ELSEWHERE or is_cached(name)):
+            todo.append(name)
+    if todo:
+        job = _Job(todo)
+        for name in todo:
+            _ELSEWHERE[name] = job
+    return todo
+
+
+def _compile_main(names: list[str]) -> None:
+    """The second process of :func:`compile_elsewhere`: compile ``names`` in order, reporting
+    each on stdout (a parent that has exited is ignored: the kernels are cached anyway)."""
+    _state["where"] = " in a second process"
+    for name in names:
+        module, _, fn = name.partition(".")
+        try:
+            ready(getattr(import_kernels(module), fn))
+            status = "ok"
+        except Exception as exc:  # noqa: BLE001 -- the parent then compiles it itself
+            print(f"amgc: {name} failed to compile in a second process: {exc}", file=sys.stderr, flush=True)
+            status = "failed"
+        try:
+            print(f"{status} {name}", flush=True)
+        except OSError:
+            pass
