@@ -97,3 +97,20 @@ def test_report_has_the_measured_contact_section(quick_run):
     for name in CONTACT_FIGURES:
         assert (out / f"{name}.png").stat().st_size > 10_000, name
     assert "| amgc | 1.1 |" in (out / "contact.md").read_text()
+
+
+@pytest.mark.slow
+def test_figures_drawn_on_the_workers_are_the_files_drawn_here(quick_run, tmp_path):
+    """``reproduce`` draws the figure groups on its worker processes; drawn one after the other
+    in this process they are the same bytes (and the same list, in the same order)."""
+    from amgc.experiments import report
+
+    out, doc = quick_run
+    files = report.write_figures(doc, tmp_path)
+    assert [f.name for f in files][:7] == ["Path_track.png", "tracking_error.png", "torques.png", "circle.png",
+                                           "controller_snaps.png", "mgc_diagnostics.png", "animation.gif"]
+    for f in files:
+        if f.suffix in (".png", ".gif"):
+            assert f.read_bytes() == (out / f.name).read_bytes(), f.name
+    with pytest.raises(ValueError, match="group"):
+        report.figure_group("nowhere", doc, tmp_path)

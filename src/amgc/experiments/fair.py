@@ -204,8 +204,9 @@ def _sentence(mgc_row, other, a, b, red, paper, reference, pareto, tuned, densit
     text = (f"{row_label(mgc_row)} vs {row_label(other)}: {lead} tracks better on e_rms_p; MGC's reduction {cuts},"
             f" at {effort}; {verdict}. Robustness: "
             + _robustness_levels(pareto, reference, mgc_row, other, a["metrics"]["e_rms_p"]))
-    spreads = [(n, _restart_spread(tuned, n)) for n in ({mgc_row.partition("@")[0], other} if "@" in mgc_row
-                                                        else {other})]
+    # MGC's first, then the other's (a tuple: a set's order would follow the string hash, per process)
+    names = dict.fromkeys((mgc_row.partition("@")[0], other) if "@" in mgc_row else (other,))
+    spreads = [(n, _restart_spread(tuned, n)) for n in names]
     gap = abs(a["metrics"]["e_rms_p"] - b["metrics"]["e_rms_p"])
     sp = [f"{NAMES[n]} {lo:.4f}–{hi:.4f}" for n, s in spreads if s for lo, hi in [s]]
     if sp and reference == "circle":

@@ -220,8 +220,27 @@ def _trim(res, horizon: float):
     return _slice(res, horizon)
 
 
-def write_figures(doc: dict, out: Path, reference: str = "circle") -> list[Path]:
-    """One PNG per paper figure (for the default reference) plus module diagnostics."""
+#: The figure groups of :func:`write_figures`, in the order of its files. Each reads its own
+#: runs and writes its own files, so they may run in any order or in other processes.
+FIGURE_GROUPS = ("s1", "animation", "adaptive", "bounded", "fair")
+#: The order the groups are handed to a process pool (longest first: the animation's 60 frames).
+_POOL_ORDER = ("animation", "s1", "adaptive", "bounded", "fair")
+
+
+def write_figures(doc: dict, out: Path, reference: str = "circle", pool=None) -> list[Path]:
+    """One PNG per paper figure (for the default reference) plus module diagnostics; the
+    paths written. ``pool``: a ``concurrent.futures`` executor (``amgc reproduce`` passes its
+    worker processes) to draw the :data:`FIGURE_GROUPS` in parallel (the same files)."""
+    if pool is None:
+        parts = {g: figure_group(g, doc, out, reference) for g in FIGURE_GROUPS}
+    else:
+        futures = {g: pool.submit(figure_group, g, doc, Path(out), reference) for g in _POOL_ORDER}
+        parts = {g: futures[g].result() for g in FIGURE_GROUPS}
+    return [path for g in FIGURE_GROUPS for path in parts[g]]
+
+
+def figure_group(group: str, doc: dict, out: Path, reference: str = "circle") -> list[Path]:
+    """Draw one of :data:`FIGURE_GROUPS` into ``out``; the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -229,6 +248,8 @@ def write_figures(doc: dict, out: Path, reference: str = "circle") -> list[Path]
 
     from amgc.sim.plotting import plot_comparison
 
+    if group not in FIGURE_GROUPS:
+        raise ValueError(f"group: expected one of {FIGURE_GROUPS}, got {group!r}")
     files: list[Path] = []
     tag = " (QUICK run)" if doc["quick"] else ""
     horizon = {r["key"]: r["metrics_horizon"] for r in doc["runs"]}
@@ -239,40 +260,45 @@ def write_figures(doc: dict, out: Path, reference: str = "circle") -> list[Path]
         plt.close(fig)
         files.append(path)
 
-    s1 = [r for r in (_load(doc, reference, "nominal", c) for c in ("mgc", "mgc@tuned", "vdc", "gic", "ctc"))
-          if r is not None]
-    if s1:
-        save(
-            plot_comparison(s1, "tracking", f"Tip position and pitch ζ against desired, S1, {reference}{tag}"),
-            "Path_track",
-        )
-        save(plot_comparison(s1, "errors", f"Tracking errors, S1, {reference}{tag}"), "tracking_error")
-        save(plot_comparison(s1, "torques", f"Joint torques, S1, {reference}{tag}"), "torques")
-        save(_circle_figure(s1, f"3-D tip paths with tip frames, S1, {reference}{tag}"), "circle")
-        save(_snapshots_figure(s1, f"Arm snapshots, S1, {reference}{tag}"), "controller_snaps")
-        mgc = s1[0]
-        save(_module_diagnostics_figure(mgc, f"MGC module diagnostics, S1, {reference}{tag}"), "mgc_diagnostics")
-        import amgc
-        from amgc.sim.plotting import animate
+    if group in ("s1", "animation"):
+        s1 = [r for r in (_load(doc, reference, "nominal", c) for c in ("mgc", "mgc@tuned", "vdc", "gic", "ctc"))
+              if r is not None]
+        if s1 and group == "animation":
+            import amgc
+            from amgc.sim.plotting import animate
 
-        files.append(animate(mgc, amgc.robots.heavy_duty_4r(), out / "animation.gif"))
-    for case, name in (("adaptive-minus10", "er_10m"), ("adaptive-plus10", "er_10p")):
-        runs = []
-        for c in ("amgc", "mgc", "slotine-li", "lee-natural"):
-            r = _load(doc, reference, case, c)
-            if r is not None:
-                runs.append(_trim(r, horizon[f"{reference}/{case}/{c}"]))
-        if runs:
-            save(plot_comparison(runs, "errors", f"Tracking errors, {CASE_TITLES[case]}, {reference}{tag}"), name)
-    amgc_runs = [(case, _load(doc, reference, case, "amgc")) for case in ("adaptive-plus10", "adaptive-minus10")]
-    amgc_runs = [(c, r) for c, r in amgc_runs if r is not None]
-    if amgc_runs:
-        save(_lhat_figure(amgc_runs, f"‖L̂_i‖ of AMGC, {reference}{tag}"), "L_hat")
-        save(_adaptive_lyapunov_figure(amgc_runs, f"AMGC Lyapunov terms, {reference}{tag}"), "amgc_lyapunov")
-    write_bounded_figures(doc, out, reference, save, tag)  # #12
-    from amgc.experiments import fair
+            files.append(animate(s1[0], amgc.robots.heavy_duty_4r(), out / "animation.gif"))
+        elif s1:
+            save(
+                plot_comparison(s1, "tracking", f"Tip position and pitch ζ against desired, S1, {reference}{tag}"),
+                "Path_track",
+            )
+            save(plot_comparison(s1, "errors", f"Tracking errors, S1, {reference}{tag}"), "tracking_error")
+            save(plot_comparison(s1, "torques", f"Joint torques, S1, {reference}{tag}"), "torques")
+            save(_circle_figure(s1, f"3-D tip paths with tip frames, S1, {reference}{tag}"), "circle")
+            save(_snapshots_figure(s1, f"Arm snapshots, S1, {reference}{tag}"), "controller_snaps")
+            mgc = s1[0]
+            save(_module_diagnostics_figure(mgc, f"MGC module diagnostics, S1, {reference}{tag}"), "mgc_diagnostics")
+    elif group == "adaptive":
+        for case, name in (("adaptive-minus10", "er_10m"), ("adaptive-plus10", "er_10p")):
+            runs = []
+            for c in ("amgc", "mgc", "slotine-li", "lee-natural"):
+                r = _load(doc, reference, case, c)
+                if r is not None:
+                    runs.append(_trim(r, horizon[f"{reference}/{case}/{c}"]))
+            if runs:
+                save(plot_comparison(runs, "errors", f"Tracking errors, {CASE_TITLES[case]}, {reference}{tag}"), name)
+        amgc_runs = [(case, _load(doc, reference, case, "amgc")) for case in ("adaptive-plus10", "adaptive-minus10")]
+        amgc_runs = [(c, r) for c, r in amgc_runs if r is not None]
+        if amgc_runs:
+            save(_lhat_figure(amgc_runs, f"‖L̂_i‖ of AMGC, {reference}{tag}"), "L_hat")
+            save(_adaptive_lyapunov_figure(amgc_runs, f"AMGC Lyapunov terms, {reference}{tag}"), "amgc_lyapunov")
+    elif group == "bounded":
+        write_bounded_figures(doc, out, reference, save, tag)  # #12
+    else:
+        from amgc.experiments import fair
 
-    files += fair.write(doc, out)  # pareto.png, pareto.md, headline.md
+        files += fair.write(doc, out)  # pareto.png, pareto.md, headline.md
     return files
 
 

@@ -194,15 +194,22 @@ def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = 
     ``contact``: also re-measure the contact results (docs/CONTACT.md, about half an hour)
     into ``out/contact_results.json`` for the report's contact section, which otherwise
     renders the package's measured file."""
-    from amgc.experiments import report as report_mod
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     specs = plan(plant, quick)
     workers = workers or min(len(specs), os.cpu_count() or 1)
-    t0 = time.perf_counter()
-    runs = _execute(specs, out, workers, progress)
-    total = time.perf_counter() - t0
+    with _Pool(workers) as pool:  # the runs, then the figures, on the same worker processes
+        t0 = time.perf_counter()
+        runs = _execute(specs, out, pool, progress)
+        total = time.perf_counter() - t0
+        return _write_outputs(specs, runs, total, out, plant, quick, contact, workers, progress, pool.executor)
+
+
+def _write_outputs(specs, runs, total, out, plant, quick, contact, workers, progress, executor) -> dict[str, Any]:
+    """``metrics.json``, the tables, the figures (drawn on ``executor`` when given) and the
+    HTML report of the study's ``runs``; returns the metrics document."""
+    from amgc.experiments import report as report_mod
+
     doc = {
         "quick": quick,
         "note": ("QUICK RUN: every horizon is shortened tenfold; numbers are not comparable to the paper's"
@@ -219,49 +226,68 @@ def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = 
                                                       command="amgc reproduce --contact", progress=progress))
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=_default))
     report_mod.write_tables(doc, out)
-    report_mod.write_figures(doc, out)
+    report_mod.write_figures(doc, out, pool=executor)
     report_mod.write_html(doc, out)
     return doc
 
 
-def _execute(specs: list[RunSpec], out: Path, workers: int, progress: bool) -> list[dict]:
+class _Pool:
+    """The study's worker processes (``spawn``) and a queue for their progress, or nothing
+    with one worker (everything runs in this process)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.executor = self.manager = self.queue = None
+
+    def __enter__(self):
+        if self.workers > 1:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn")
+            self.manager = ctx.Manager()
+            self.queue = self.manager.Queue()
+            self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+        return self
+
+    def __exit__(self, *exc):
+        if self.executor is not None:
+            self.executor.shutdown(wait=True)
+            self.manager.shutdown()
+        return False
+
+
+def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool) -> list[dict]:
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(specs), desc="amgc reproduce", unit="run", disable=not progress, dynamic_ncols=True)
     running: dict[str, float] = {}
     results = []
-    if workers <= 1:
+    if pool.executor is None:
         for spec in specs:
             bar.set_postfix_str(spec.key)
             results.append(run_spec(spec, str(out)))
             bar.update(1)
         bar.close()
         return results
-    import multiprocessing as mp
-
-    ctx = mp.get_context("spawn")
-    manager = ctx.Manager()
-    queue = manager.Queue()
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(run_spec, s, str(out), queue): s for s in specs}
-        pending = set(futures)
-        while pending:
-            done = {f for f in pending if f.done()}
-            for f in done:
-                results.append(f.result())
-                running.pop(futures[f].key, None)
-                bar.update(1)
-            pending -= done
-            while not queue.empty():
-                key, frac = queue.get_nowait()
-                if frac < 1.0:
-                    running[key] = frac
-                else:
-                    running.pop(key, None)
-            bar.set_postfix_str("  ".join(f"{k} {100 * v:.0f}%" for k, v in sorted(running.items())))
-            if pending:
-                time.sleep(0.2)
-    manager.shutdown()
+    queue = pool.queue
+    futures = {pool.executor.submit(run_spec, s, str(out), queue): s for s in specs}
+    pending = set(futures)
+    while pending:
+        done = {f for f in pending if f.done()}
+        for f in done:
+            results.append(f.result())
+            running.pop(futures[f].key, None)
+            bar.update(1)
+        pending -= done
+        while not queue.empty():
+            key, frac = queue.get_nowait()
+            if frac < 1.0:
+                running[key] = frac
+            else:
+                running.pop(key, None)
+        bar.set_postfix_str("  ".join(f"{k} {100 * v:.0f}%" for k, v in sorted(running.items())))
+        if pending:
+            time.sleep(0.2)
     bar.close()
     return results
 
