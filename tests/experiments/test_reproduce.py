@@ -114,3 +114,24 @@ def test_figures_drawn_on_the_workers_are_the_files_drawn_here(quick_run, tmp_pa
             assert f.read_bytes() == (out / f.name).read_bytes(), f.name
     with pytest.raises(ValueError, match="group"):
         report.figure_group("nowhere", doc, tmp_path)
+
+
+def test_the_study_reference_keeps_the_samples_of_every_grid():
+    """The rows alternate two grids; each is sampled once per process, with the reference's own
+    numbers."""
+    import numpy as np
+
+    from amgc.experiments.reproduce import _ReferenceOnGrids
+    from amgc.experiments.tune import benchmark_reference
+
+    own = benchmark_reference("circle")
+    ref = _ReferenceOnGrids(own)
+    a, b = np.arange(301) * 1e-3, np.arange(601) * 1e-3
+    sa, sb = ref.sample(a), ref.sample(b)
+    assert ref.sample(a) is sa and ref.sample(b) is sb  # no new evaluation on either grid
+    for s, t in ((sa, a), (sb, b)):
+        fresh = own._evaluate(t)
+        for field in ("q", "dq", "ddq", "T_tip"):
+            assert np.array_equal(getattr(s, field), getattr(fresh, field)), field
+    assert ref.name == own.name and ref.robot is own.robot
+    assert ref.sample(a + 1e-3) is not sa  # another grid of the same length

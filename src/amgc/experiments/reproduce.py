@@ -139,7 +139,7 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
 
     robot = benchmark_robot()  # one model and reference per process: tau_ff is computed once
     scenario = get_scenario(spec.case)
-    reference = benchmark_reference(spec.reference)
+    reference = _study_reference(spec.reference, benchmark_reference)
     plant_robot = robot.with_density_scale(scenario.density_scale)
     controller = make_controller(spec.controller, robot, **spec.gains)
     q0, dq0 = scenario.initial_state(reference)
@@ -178,6 +178,41 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
     if progress_queue is not None:
         progress_queue.put((spec.key, 1.0))
     return out
+
+
+class _ReferenceOnGrids:
+    """The study's reference with its samples kept for every time grid it was sampled on (the
+    rows alternate the 60 s and the 120 s grids; a reference keeps its last grid's only, see
+    ``Reference.sample``): the same samples, computed once per grid and process."""
+
+    def __init__(self, reference):
+        self._reference = reference
+        self._grids: dict[tuple, tuple[np.ndarray, Any]] = {}
+
+    def __getattr__(self, name):  # name, robot, joint, ...: the reference's own
+        return getattr(self._reference, name)
+
+    def sample(self, times):
+        t = np.asarray(times, dtype=float)
+        key = (t.shape, float(t.flat[0]), float(t.flat[-1])) if t.size else (t.shape,)
+        hit = self._grids.get(key)
+        if hit is not None and np.array_equal(hit[0], t):
+            return hit[1]
+        samples = self._reference.sample(times)
+        self._grids[key] = (t.copy(), samples)
+        return samples
+
+
+_STUDY_REFERENCES: dict[str, _ReferenceOnGrids] = {}
+
+
+def _study_reference(name: str, make) -> _ReferenceOnGrids:
+    """One :class:`_ReferenceOnGrids` per reference name and process (``tau_ff`` is cached per
+    reference object, :func:`amgc.sim.closed_loop.feedforward_torques`)."""
+    ref = _STUDY_REFERENCES.get(name)
+    if ref is None:
+        ref = _STUDY_REFERENCES[name] = _ReferenceOnGrids(make(name))
+    return ref
 
 
 def _slice(result, horizon: float):
