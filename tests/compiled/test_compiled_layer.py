@@ -262,12 +262,11 @@ print(handed, again, hits, k.amgc_ready, cache.is_cached("loop.no_power_flow"))
 
 
 @pytest.mark.skipif(not JIT, reason="the JIT is disabled")
-@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="compile_elsewhere needs a second CPU")
 def test_a_kernel_compiled_in_a_second_process_is_loaded_from_the_cache(tmp_path):
     """``compile_elsewhere`` hands a kernel to a second process; ``ready`` waits for it and
     loads it from the (fresh) disk cache instead of compiling it again."""
-    env = dict(os.environ, PYTHONPATH=str(SRC.parent), NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    env.pop("AMGC_COMPILE_ELSEWHERE", None)
+    env = dict(os.environ, PYTHONPATH=str(SRC.parent), NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+               AMGC_COMPILE_ELSEWHERE="1")  # whatever the load of the machine running the tests
     run = subprocess.run([sys.executable, "-c", _ELSEWHERE_CODE], env=env, capture_output=True, text=True,
                          check=True)
     assert run.stdout.split() == ["['loop.no_power_flow']", "[]", "1", "True", "True"], run.stdout + run.stderr
@@ -281,8 +280,20 @@ def test_a_kernel_compiled_in_a_second_process_is_loaded_from_the_cache(tmp_path
 
 
 @pytest.mark.skipif(not JIT, reason="the JIT is disabled")
-def test_compile_elsewhere_refuses_what_is_not_a_kernel():
+def test_compile_elsewhere_refuses_what_is_not_a_kernel(monkeypatch):
+    monkeypatch.setenv("AMGC_COMPILE_ELSEWHERE", "1")  # past the load check, to the names
     with pytest.raises(ValueError, match="names"):
         cache.compile_elsewhere(["nowhere.kernel"])
     with pytest.raises(ValueError, match="not a kernel"):
         cache.compile_elsewhere(["loop.CHUNK"])
+
+
+def test_compile_elsewhere_keeps_to_one_process_on_a_busy_machine(monkeypatch):
+    """By default (``auto``) nothing is handed over when no CPU is free: the two processes would
+    share one core, and the second's imports and typing make the whole slower."""
+    monkeypatch.delenv("AMGC_COMPILE_ELSEWHERE", raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: (float(os.cpu_count() or 1), 0.0, 0.0))
+    assert cache._idle_cpu() is False
+    assert cache.compile_elsewhere(["loop.run_ticks"]) == []
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert cache._idle_cpu() is ((os.cpu_count() or 1) >= 2)

@@ -180,7 +180,8 @@ def ready(dispatcher):
 _LOCK = threading.Lock()
 
 # ----------------------------------------------------------------------------- a second process
-#: Set to ``0`` (or ``false``, ``no``, ``off``) to compile everything in the calling process.
+#: ``0`` (or ``false``, ``no``, ``off``): compile everything in the calling process; ``1``: hand
+#: kernels to a second process whatever the load; unset or ``auto``: when a CPU is free.
 SECOND_PROCESS_ENV = "AMGC_COMPILE_ELSEWHERE"
 #: A kernel handed to a second process -> the job compiling it (one job per call).
 _ELSEWHERE: dict[str, _Job] = {}
@@ -229,18 +230,37 @@ class _Job:
             return self.done[name]
 
 
+def _idle_cpu() -> bool:
+    """Whether a CPU is free for a second process: more than one, and the 1-minute load average
+    below ``cpus - 1`` (on a loaded machine the two processes would share one core, and the
+    second's own imports and typing of the shared helpers make the whole slower than one)."""
+    cpus = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (OSError, AttributeError):
+        load = 0.0
+    return cpus >= 2 and load < cpus - 1
+
+
 def compile_elsewhere(names) -> list[str]:
     """Start a second process compiling the kernels ``names`` (``"module.kernel"``, e.g.
     ``"loop.run_ticks"``) into numba's disk cache, in order, and return immediately; returns
     the names handed over: those not yet cached nor compiled or handed over here. Nothing is
     handed over (``[]``) when the JIT is off, nothing is cached (no writable cache directory),
-    the machine has one CPU, or ``AMGC_COMPILE_ELSEWHERE=0``. :func:`ready` of a handed-over
+    ``AMGC_COMPILE_ELSEWHERE=0``, or, by default (``auto``), when no CPU is free (one CPU, or a
+    load average of ``cpus - 1`` or more); ``AMGC_COMPILE_ELSEWHERE=1`` hands over regardless
+    of the load. :func:`ready` of a handed-over
     kernel waits for it; a kernel nobody waits for is still cached for the next command
     (the second process finishes its list even if this one has exited)."""
     from amgc.compiled import _FALSY, jit_disabled_by_environment
 
-    if (jit_disabled_by_environment() or os.environ.get(SECOND_PROCESS_ENV, "1").strip().lower() in _FALSY
-            or (os.cpu_count() or 1) < 2):
+    names = [str(name) for name in names]
+    for name in names:
+        module, _, fn = name.partition(".")
+        if module not in KERNEL_MODULES or not fn:
+            raise ValueError(f"names: expected 'module.kernel' with module one of {KERNEL_MODULES}, got {name!r}")
+    setting = os.environ.get(SECOND_PROCESS_ENV, "auto").strip().lower()
+    if jit_disabled_by_environment() or setting in _FALSY or (setting == "auto" and not _idle_cpu()):
         return []
     from amgc.compiled.core import JIT_ENABLED
 
@@ -249,9 +269,7 @@ def compile_elsewhere(names) -> list[str]:
     ensure_fresh()  # the stamp is written before the second process looks at it
     todo = []
     for name in names:
-        module, _, fn = str(name).partition(".")
-        if module not in KERNEL_MODULES or not fn:
-            raise ValueError(f"names: expected 'module.kernel' with module one of {KERNEL_MODULES}, got {name!r}")
+        module, _, fn = name.partition(".")
         dispatcher = getattr(import_kernels(module), fn, None)
         if getattr(dispatcher, "amgc_signature", None) is None:
             raise ValueError(f"names: {name!r} is not a kernel of amgc.compiled.{module}")

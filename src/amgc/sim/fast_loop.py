@@ -80,9 +80,11 @@ from amgc.compiled.loop import (  # noqa: E402
 
 __all__ = ["CHUNK", "PLANT_COVERS", "CompiledRun", "compile_ahead", "plan"]
 
-#: The compiled loop's kernel that takes longest to compile (it inlines the plant's forward
-#: dynamics and RK4: ~12 s on the project's 2-core machine, more than any controller's tick).
-LOOP_KERNEL = "loop.run_ticks"
+#: The compiled loop's kernels handed to a second process on a first run: the loop, which takes
+#: longest to compile (it inlines the plant's forward dynamics and RK4: ~12 s on the project's
+#: 2-core machine, more than any controller's tick), then the tip/gravity pass, which shares its
+#: robot passes (compiled after it, 0.6 s; alone, 3.7 s).
+LOOP_KERNELS = ("loop.run_ticks", "loop.tip_and_gravity")
 
 
 def compile_ahead() -> list[str]:
@@ -91,7 +93,7 @@ def compile_ahead() -> list[str]:
     it is not cached, so that it compiles while this process compiles the controller's tick
     (both on a first run); :func:`plan` then waits for it. Returns the kernels handed over
     (``[]``: cached already, or no second process)."""
-    return compile_elsewhere([LOOP_KERNEL]) if _jit_available() else []
+    return compile_elsewhere(LOOP_KERNELS) if _jit_available() else []
 
 #: A plant class that defines one of these below the one defining ``compiled_plant`` steps
 #: differently from the compiled RK4 (:func:`amgc.compiled.binding_covers`).
@@ -313,12 +315,12 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     if not compiled_tick_applies(controller):
         return no(f"{type(controller).__name__} changes the law below its compiled tick")
     step, power, P, S = ready(tick.step), tick.power, tick.P, tick.S
-    ready(tip_and_gravity)
     ready(no_power_flow)
     if power is not None:
         ready(power)
     fd_model.rnea_batch_kernel  # noqa: B018 -- tau_ff's kernel, ready before waiting for the loop below
     ready(run_ticks)  # compiled here, or waited for if a second process compiles it (compile_ahead)
+    ready(tip_and_gravity)
     if not (P.dtype == np.float64 and P.ndim == 2 and P.flags.c_contiguous and P.flags.writeable
             and S.dtype == np.float64 and S.ndim == 1 and S.flags.c_contiguous and S.flags.writeable):
         return no("the controller's buffers are not C-contiguous float64 arrays")
