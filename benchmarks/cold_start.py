@@ -2,13 +2,15 @@
 
 Runs ``amgc simulate --duration 1`` (or the command given after ``--``) with ``NUMBA_CACHE_DIR``
 pointing at a new temporary directory, so every kernel it needs compiles, then once more on
-that now warm cache; with ``--compare`` also with ``AMGC_COMPILE_ELSEWHERE=0`` (everything
-compiled in the one process, as before the second-process compile). Prints one line per run
+that now warm cache; with ``--compare`` twice: with ``AMGC_COMPILE_ELSEWHERE=1`` (the loop
+compiled in a second process, whatever the load) and ``=0`` (everything in the one process, as
+before the second-process compile); by default the environment's setting (``auto``: a second
+process when a CPU is free). Prints one line per run
 and, with ``--json``, a JSON document. CPU seconds are user + system of the command and the
 processes it waited for (the second compile process included when it was reaped).
 
     python benchmarks/cold_start.py                 # cold, then warm
-    python benchmarks/cold_start.py --compare       # also with AMGC_COMPILE_ELSEWHERE=0
+    python benchmarks/cold_start.py --compare       # second process forced, then one process
     python benchmarks/cold_start.py -- reproduce --quick --out /tmp/q
 
 Run from the repository root (it puts ``src`` on ``PYTHONPATH``). docs/PERFORMANCE.md, "First
@@ -45,14 +47,16 @@ def timed(command: list[str], env: dict) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--compare", action="store_true", help="also run with AMGC_COMPILE_ELSEWHERE=0")
+    parser.add_argument("--compare", action="store_true",
+                        help="run with AMGC_COMPILE_ELSEWHERE=1, then =0")
     parser.add_argument("--json", action="store_true", help="print a JSON document")
     parser.add_argument("command", nargs="*", default=["simulate", "--duration", "1"])
     args = parser.parse_args(argv)
     env = dict(os.environ, PYTHONPATH=str(SRC) + (os.pathsep + os.environ["PYTHONPATH"]
                                                    if os.environ.get("PYTHONPATH") else ""))
     env.pop("AMGC_DISABLE_JIT", None)
-    modes = [("second process", {})] + ([("one process", {"AMGC_COMPILE_ELSEWHERE": "0"})] if args.compare else [])
+    modes = ([("second process", {"AMGC_COMPILE_ELSEWHERE": "1"}), ("one process", {"AMGC_COMPILE_ELSEWHERE": "0"})]
+             if args.compare else [("default", {})])
     doc = {"command": "amgc " + " ".join(args.command), "load_average": os.getloadavg(), "runs": []}
     for mode, extra in modes:
         with tempfile.TemporaryDirectory(prefix="amgc-numba-") as cache:
