@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.lib.stride_tricks import as_strided
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
@@ -52,8 +53,8 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     vec,
     vin,
 )
-from amgc.compiled.layout import A0, IM, MI, NCOL, TIP, XI, Z6
-from amgc.compiled.linalg import cholesky, cholesky_solve
+from amgc.compiled.layout import A0, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
+from amgc.compiled.linalg import cholesky, cholesky_solve, eigh4
 from amgc.compiled.spatial import inertia_apply2, screw_exp
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
@@ -112,7 +113,15 @@ def body_shapes_ok(n, V, A, F, tau):
 @njit(**HELPER)
 def fk(C, q, T_local, X, T_world, T_world_tip):
     """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`~amgc.compiled.spatial.screw_exp`),
-    ``X[i] = Ad_inv(T_local[i])``, ``T_world``, tip."""
+    ``X[i] = Ad_inv(T_local[i])`` (:func:`fk_local`), ``T_world``, tip (:func:`world_poses`)."""
+    fk_local(C, q, T_local, X)
+    world_poses(C, T_local, T_world, T_world_tip)
+
+
+@njit(**HELPER)
+def fk_local(C, q, T_local, X):
+    """``T_local[i] = T0_i exp(xi_i q_i)`` and ``X[i] = Ad_inv(T_local[i])``: what the dynamics
+    passes need (the plant's RK4 stages stop here)."""
     n = q.shape[0]
     for i in range(n):
         (T_local[i, 0, 0], T_local[i, 0, 1], T_local[i, 0, 2], T_local[i, 0, 3],
@@ -133,18 +142,22 @@ def fk(C, q, T_local, X, T_world, T_world_tip):
             X[i, 3 + r, 0] = p1 * c2 - p2 * c1
             X[i, 3 + r, 1] = p2 * c0 - p0 * c2
             X[i, 3 + r, 2] = p0 * c1 - p1 * c0
-        # T_world[i] = T_world[i-1] @ T_local[i]
-        if i == 0:
-            for r in range(4):
-                for k in range(4):
-                    T_world[0, r, k] = T_local[0, r, k]
-        else:
-            for r in range(4):
-                for k in range(4):
-                    s4 = 0.0
-                    for m in range(4):
-                        s4 += T_world[i - 1, r, m] * T_local[i, m, k]
-                    T_world[i, r, k] = s4
+
+
+@njit(**HELPER)
+def world_poses(C, T_local, T_world, T_world_tip):
+    """``T_world[i] = T_world[i-1] T_local[i]`` and the tip pose ``T_world[n-1] T_last_tip``."""
+    n = T_local.shape[0]
+    for r in range(4):
+        for k in range(4):
+            T_world[0, r, k] = T_local[0, r, k]
+    for i in range(1, n):
+        for r in range(4):
+            for k in range(4):
+                s4 = 0.0
+                for m in range(4):
+                    s4 += T_world[i - 1, r, m] * T_local[i, m, k]
+                T_world[i, r, k] = s4
     for r in range(4):
         for k in range(4):
             s4 = 0.0
@@ -238,54 +251,67 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
 
 
 @njit(**HELPER)
-def crba(C, T_local, X, Ic, H):
-    """Composite inertias ``Ic`` (n, 6, 6) and ``H = M(q)`` (n, n) from ``_fk``'s output.
+def crba(C, T_local, Ic, H):
+    """Composite inertias ``Ic`` (n, 6, 6) and ``H = M(q)`` (n, n) from ``fk``'s ``T_local``.
 
-    ``Ic_i = M_i + X_{i+1}^T (Ic_{i+1} X_{i+1})``: the product goes into ``Ic[i]`` first, then
-    column by column (six scalars) into the result; both skip the zero upper-right block of
-    ``X`` (``X[k, c] = 0`` for ``k < 3 <= c``). ``H[i, j] = xi_j^T X_{j+1}^T ... X_i^T Ic_i xi_i``.
+    ``Ic_i = M_i + X_{i+1}^T Ic_{i+1} X_{i+1}``: the congruence is the rigid-body change of
+    frame of a spatial inertia ``[[I_O, hat(h)], [hat(h)^T, m 1]]`` (the form every composite
+    inertia has) by ``T_{i,i+1} = (R, p)`` [Featherstone, RBDA §2.13], on its ten parameters:
+    ``m' = m``, ``h' = R h + m p``, ``I_O' = R I_O R^T - (p (R h)^T + (R h) p^T) + 2 (R h . p) 1
+    - m (p p^T - |p|^2 1)``. ``H[i, j] = xi_j^T X_{j+1}^T ... X_i^T Ic_i xi_i``.
     """
     n = H.shape[0]
     for i in range(n - 1, -1, -1):
+        for r in range(6):
+            for c in range(6):
+                Ic[i, r, c] = C[i, MI + 6 * r + c]
         if i + 1 == n:
-            for r in range(6):
-                for c in range(6):
-                    Ic[i, r, c] = C[i, MI + 6 * r + c]
             continue
         j = i + 1
-        # Ic[i] <- Ic[j] @ X[j]
-        for r in range(6):
-            y0 = y1 = y2 = y3 = y4 = y5 = 0.0
-            for k in range(3):
-                a = Ic[j, r, k]
-                y0 += a * X[j, k, 0]
-                y1 += a * X[j, k, 1]
-                y2 += a * X[j, k, 2]
-            for k in range(3, 6):
-                a = Ic[j, r, k]
-                y0 += a * X[j, k, 0]
-                y1 += a * X[j, k, 1]
-                y2 += a * X[j, k, 2]
-                y3 += a * X[j, k, 3]
-                y4 += a * X[j, k, 4]
-                y5 += a * X[j, k, 5]
-            Ic[i, r, 0] = y0
-            Ic[i, r, 1] = y1
-            Ic[i, r, 2] = y2
-            Ic[i, r, 3] = y3
-            Ic[i, r, 4] = y4
-            Ic[i, r, 5] = y5
-        # Ic[i][:, c] <- M_i[:, c] + X[j]^T Ic[i][:, c]
-        for c in range(6):
-            y0, y1, y2 = Ic[i, 0, c], Ic[i, 1, c], Ic[i, 2, c]
-            y3, y4, y5 = Ic[i, 3, c], Ic[i, 4, c], Ic[i, 5, c]
-            for r in range(3):
-                Ic[i, r, c] = C[i, MI + 6 * r + c] + (
-                    X[j, 0, r] * y0 + X[j, 1, r] * y1 + X[j, 2, r] * y2
-                    + X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
-            for r in range(3, 6):
-                Ic[i, r, c] = C[i, MI + 6 * r + c] + (
-                    X[j, 3, r] * y3 + X[j, 4, r] * y4 + X[j, 5, r] * y5)
+        # the child's parameters: m, h (hat(h) is the upper-right block), I_O (upper-left)
+        m = Ic[j, 3, 3]
+        h0, h1, h2 = Ic[j, 2, 4], Ic[j, 0, 5], Ic[j, 1, 3]
+        p0, p1, p2 = T_local[j, 0, 3], T_local[j, 1, 3], T_local[j, 2, 3]
+        # R h
+        g0 = T_local[j, 0, 0] * h0 + T_local[j, 0, 1] * h1 + T_local[j, 0, 2] * h2
+        g1 = T_local[j, 1, 0] * h0 + T_local[j, 1, 1] * h1 + T_local[j, 1, 2] * h2
+        g2 = T_local[j, 2, 0] * h0 + T_local[j, 2, 1] * h1 + T_local[j, 2, 2] * h2
+        diag = 2.0 * (g0 * p0 + g1 * p1 + g2 * p2) + m * (p0 * p0 + p1 * p1 + p2 * p2)
+        for r in range(3):
+            # row r of R I_O: sum_k R[r, k] I_O[k, :]
+            b0 = T_local[j, r, 0] * Ic[j, 0, 0] + T_local[j, r, 1] * Ic[j, 1, 0] + T_local[j, r, 2] * Ic[j, 2, 0]
+            b1 = T_local[j, r, 0] * Ic[j, 0, 1] + T_local[j, r, 1] * Ic[j, 1, 1] + T_local[j, r, 2] * Ic[j, 2, 1]
+            b2 = T_local[j, r, 0] * Ic[j, 0, 2] + T_local[j, r, 1] * Ic[j, 1, 2] + T_local[j, r, 2] * Ic[j, 2, 2]
+            pr = T_local[j, r, 3]
+            gr = g0 if r == 0 else (g1 if r == 1 else g2)
+            for c in range(r, 3):
+                pc = T_local[j, c, 3]
+                gc = g0 if c == 0 else (g1 if c == 1 else g2)
+                # (R I_O R^T)[r, c] = (row r of R I_O) . (row c of R)
+                v = b0 * T_local[j, c, 0] + b1 * T_local[j, c, 1] + b2 * T_local[j, c, 2]
+                v -= pr * gc + gr * pc + m * (pr * pc)
+                if r == c:
+                    v += diag
+                Ic[i, r, c] += v
+                if c != r:
+                    Ic[i, c, r] += v
+        # h' = R h + m p into hat(h') (upper right) and its transpose (lower left); m into m 1
+        e0, e1, e2 = g0 + m * p0, g1 + m * p1, g2 + m * p2
+        Ic[i, 0, 4] -= e2
+        Ic[i, 0, 5] += e1
+        Ic[i, 1, 3] += e2
+        Ic[i, 1, 5] -= e0
+        Ic[i, 2, 3] -= e1
+        Ic[i, 2, 4] += e0
+        Ic[i, 4, 0] -= e2
+        Ic[i, 5, 0] += e1
+        Ic[i, 3, 1] += e2
+        Ic[i, 5, 1] -= e0
+        Ic[i, 3, 2] -= e1
+        Ic[i, 4, 2] += e0
+        Ic[i, 3, 3] += m
+        Ic[i, 4, 4] += m
+        Ic[i, 5, 5] += m
     for i in range(n):
         t0 = t1 = t2 = f0 = f1 = f2 = 0.0
         for k in range(6):
@@ -316,15 +342,18 @@ def crba(C, T_local, X, Ic, H):
 
 
 @njit(inline="always", fastmath=False)  # numba-IR inlined into its callers
-def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out):
+def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
-    pass's); ``False`` if ``M(q)`` is not numerically positive definite."""
+    pass's); ``False`` if ``M(q)`` is not numerically positive definite. The world poses
+    ``T_world``, ``T_world_tip`` (which the dynamics do not need) are computed only if ``world``."""
     n = q.shape[0]
-    fk(C, q, T_local, X, T_world, T_world_tip)
+    fk_local(C, q, T_local, X)
+    if world:
+        world_poses(C, T_local, T_world, T_world_tip)
     for k in range(n):
         ddq[k] = 0.0
     rnea(C, A0, dq, ddq, T_local, V, A, F, tau)
-    crba(C, T_local, X, Ic, H)
+    crba(C, T_local, Ic, H)
     for k in range(n):
         ddq_out[k] = tau_in[k] - tau[k]
     if not cholesky(H, L):
@@ -352,7 +381,7 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
                 for k in range(n):
                     tt[k] = tau[k] - visc[k] * vx[k]
                 if not fd(C, qx, vx, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
-                           Ic, H, L, acc):
+                           Ic, H, L, acc, False):
                     return False
             if stage == 0:
                 for k in range(n):
@@ -377,57 +406,106 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
 
 
 @njit(**HELPER)
+def block(work, o, n, r, c):
+    """The ``(n, r, c)`` C-ordered view of ``work[o:o + n r c]``: ``as_strided`` on the slice,
+    which numba inlines (``reshape`` calls a runtime helper, ~20 ns per view)."""
+    return as_strided(work[o:o + n * r * c], shape=(n, r, c), strides=(8 * r * c, 8 * c, 8))
+
+
+@njit(**HELPER)
+def panel(work, o, r, c):
+    """The ``(r, c)`` C-ordered view of ``work[o:o + r c]`` (as :func:`block`)."""
+    return as_strided(work[o:o + r * c], shape=(r, c), strides=(8 * c, 8))
+
+
+@njit(**HELPER)
 def kinematics_views(work, o, n):
     """``T_local`` (n, 4, 4), ``X`` (n, 6, 6), ``T_world`` (n, 4, 4), ``T_world_tip`` (4, 4)
     carved from the flat ``work`` buffer from offset ``o`` (``68 n + 16`` floats), and the
     offset after them."""
-    T_local = work[o:o + 16 * n].reshape((n, 4, 4))
-    o += 16 * n
-    X = work[o:o + 36 * n].reshape((n, 6, 6))
-    o += 36 * n
-    T_world = work[o:o + 16 * n].reshape((n, 4, 4))
-    o += 16 * n
-    T_world_tip = work[o:o + 16].reshape((4, 4))
-    return T_local, X, T_world, T_world_tip, o + 16
+    T_local = block(work, o, n, 4, 4)
+    X = block(work, o + 16 * n, n, 6, 6)
+    T_world = block(work, o + 52 * n, n, 4, 4)
+    T_world_tip = panel(work, o + 68 * n, 4, 4)
+    return T_local, X, T_world, T_world_tip, o + 68 * n + 16
+
+
+# A RobotData buffer ``W`` (:func:`amgc.compiled.layout.robot_data_layout`): ``q, dq, ddq``
+# (3n) | kinematics (:func:`kinematics_views`, from 3n) | ``V, A, F`` (18n), ``tau`` (n) |
+# ``H`` (n^2), ``Ic`` (36n), ``ddq_out`` (n), ``L`` (n^2). A kernel carves only the views its
+# pass writes (each view costs ~20 ns).
+
+@njit(**HELPER)
+def record(W, o, x):
+    """``W[o:o + len(x)] = x`` (the recorded joint vectors, without a view)."""
+    for k in range(x.shape[0]):
+        W[o + k] = x[k]
+
+
+@njit(**HELPER)
+def motion_views(W, n):
+    """``V, A, F`` (n, 6) and ``tau`` (n,) of the buffer ``W``."""
+    o = 71 * n + 16
+    VAF = block(W, o, 3, n, 6)
+    return VAF[0], VAF[1], VAF[2], W[o + 18 * n:o + 19 * n]
+
+
+@njit(**HELPER)
+def mass_views(W, n):
+    """``H`` (n, n), ``Ic`` (n, 6, 6), ``ddq_out`` (n,) and ``L`` (n, n) of the buffer ``W``."""
+    o = 90 * n + 16
+    H = panel(W, o, n, n)
+    Ic = block(W, o + n * n, n, 6, 6)
+    o += n * n + 36 * n
+    return H, Ic, W[o:o + n], panel(W, o + n, n, n)
+
+
+@njit(**HELPER)
+def data_shapes_ok(C, W, n):
+    """``C`` is an ``(n + 1, NCOL)`` constants array and ``W`` the workspace buffer of ``n``
+    joints (``2 n^2 + 127 n + 16`` floats)."""
+    return C.shape[0] == n + 1 and C.shape[1] == NCOL and W.shape[0] == 2 * n * n + 127 * n + 16
 
 
 # ----------------------------------------------------------------------------- kernels
 # Every kernel takes the constants ``C`` first and returns a status code (module docstring);
-# nothing is written unless the inputs pass the shape and finiteness checks.
+# nothing is written unless the inputs pass the shape and finiteness checks. ``W`` is the flat
+# buffer of a RobotData (:func:`record`, :func:`kinematics_views`, :func:`motion_views`,
+# :func:`mass_views`).
 
-@kernel(_i8(_m, _vin, _v, _t, _t, _t, _m))
-def fk_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip):
-    """Kinematics: ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q``; ``q_rec[:] = q``."""
-    n = q.shape[0]
-    if q_rec.shape[0] != n or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip):
+@kernel(_i8(_m, _vin, _v))
+def fk_kernel(C, q, W):
+    """Kinematics: ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q``; ``q`` recorded."""
+    if not data_shapes_ok(C, W, q.shape[0]):
         return BAD_SHAPE
     if not finite(q):
         return NON_FINITE
-    q_rec[:] = q
+    n = q.shape[0]
+    record(W, 0, q)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
     fk(C, q, T_local, X, T_world, T_world_tip)
     return OK
 
 
-@kernel(_i8(_m, _b1, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v))
-def rnea_kernel(C, gravity, bounded, q, dq, ddq, q_rec, dq_rec, ddq_rec,
-                T_local, X, T_world, T_world_tip, V, A, F, tau):
+@kernel(_i8(_m, _i8, _vin, _vin, _vin, _v))
+def rnea_kernel(C, flags, q, dq, ddq, W):
     """Inverse dynamics: kinematics, body ``V``, ``A``, ``F`` and joint ``tau`` (base
-    acceleration ``A0`` if ``gravity`` else 0); ``(q, dq, ddq)`` recorded. ``bounded``: refuse
-    (``OUT_OF_RANGE``) ``|q|, |dq| > MAX_JOINT_STATE`` or ``|ddq| > MAX_JOINT_EFFORT``."""
+    acceleration ``A0`` if ``flags & WITH_GRAVITY`` else 0); ``(q, dq, ddq)`` recorded.
+    ``flags & BOUNDED``: refuse (``OUT_OF_RANGE``) ``|q|, |dq| > MAX_JOINT_STATE`` or
+    ``|ddq| > MAX_JOINT_EFFORT``."""
     n = q.shape[0]
-    if (dq.shape[0] != n or ddq.shape[0] != n or q_rec.shape[0] != n
-            or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
-            or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
-            or not body_shapes_ok(n, V, A, F, tau)):
+    if dq.shape[0] != n or ddq.shape[0] != n or not data_shapes_ok(C, W, n):
         return BAD_SHAPE
-    status = screened3(bounded, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq, MAX_JOINT_EFFORT)
+    status = screened3(flags & BOUNDED != 0, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq, MAX_JOINT_EFFORT)
     if status != OK:
         return status
-    q_rec[:] = q
-    dq_rec[:] = dq
-    ddq_rec[:] = ddq
+    record(W, 0, q)
+    record(W, n, dq)
+    record(W, 2 * n, ddq)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+    V, A, F, tau = motion_views(W, n)
     fk(C, q, T_local, X, T_world, T_world_tip)
-    rnea(C, A0 if gravity else Z6, dq, ddq, T_local, V, A, F, tau)
+    rnea(C, A0 if flags & WITH_GRAVITY else Z6, dq, ddq, T_local, V, A, F, tau)
     return OK
 
 
@@ -452,45 +530,186 @@ def rnea_batch_kernel(C, bounded, Q, DQ, DDQ, TAU):
     return -1
 
 
-@kernel(_i8(_m, _vin, _v, _t, _t, _t, _m, _t, _m))
-def crba_kernel(C, q, q_rec, T_local, X, T_world, T_world_tip, Ic, H):
+@kernel(_i8(_m, _m, _t, _t))
+def tip_jacobian_batch_kernel(C, Q, T_tip, J):
+    """For every row ``k`` of ``Q`` (N, n): the tip pose ``T_tip[k]`` (4, 4) and the tip body
+    Jacobian ``J[k]`` (6, n), column ``j`` = ``Ad_{G_j} xi_j`` with ``G_j = T_tip^{-1} T_j``
+    [MLS §3.4]: ``(R_G w_j, p_G x R_G w_j + R_G v_j)``, ``R_G = R_tip^T R_j``, ``p_G = R_tip^T
+    (p_j - p_tip)``. Returns ``-1``, or the first row with a non-finite entry (rows from it on
+    not written), or ``-2`` for mismatched shapes (nothing written)."""
+    N, n = Q.shape
+    if (C.shape[0] != n + 1 or C.shape[1] != NCOL or T_tip.shape[0] != N or T_tip.shape[1] != 4
+            or T_tip.shape[2] != 4 or J.shape[0] != N or J.shape[1] != 6 or J.shape[2] != n):
+        return -2
+    T_local, X, T_world = np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4))
+    for k in range(N):
+        if not finite(Q[k]):
+            return k
+        Tt = T_tip[k]
+        fk(C, Q[k], T_local, X, T_world, Tt)
+        for j in range(n):
+            d0 = T_world[j, 0, 3] - Tt[0, 3]
+            d1 = T_world[j, 1, 3] - Tt[1, 3]
+            d2 = T_world[j, 2, 3] - Tt[2, 3]
+            sw0, sw1, sw2 = C[j, XI], C[j, XI + 1], C[j, XI + 2]
+            sv0, sv1, sv2 = C[j, XI + 3], C[j, XI + 4], C[j, XI + 5]
+            # world directions of xi_j's parts: R_j w_j, R_j v_j
+            a0 = T_world[j, 0, 0] * sw0 + T_world[j, 0, 1] * sw1 + T_world[j, 0, 2] * sw2
+            a1 = T_world[j, 1, 0] * sw0 + T_world[j, 1, 1] * sw1 + T_world[j, 1, 2] * sw2
+            a2 = T_world[j, 2, 0] * sw0 + T_world[j, 2, 1] * sw1 + T_world[j, 2, 2] * sw2
+            b0 = T_world[j, 0, 0] * sv0 + T_world[j, 0, 1] * sv1 + T_world[j, 0, 2] * sv2
+            b1 = T_world[j, 1, 0] * sv0 + T_world[j, 1, 1] * sv1 + T_world[j, 1, 2] * sv2
+            b2 = T_world[j, 2, 0] * sv0 + T_world[j, 2, 1] * sv1 + T_world[j, 2, 2] * sv2
+            for r in range(3):
+                w = Tt[0, r] * a0 + Tt[1, r] * a1 + Tt[2, r] * a2        # (R_tip^T R_j w_j)_r
+                J[k, r, j] = w
+            w0, w1, w2 = J[k, 0, j], J[k, 1, j], J[k, 2, j]
+            g0 = Tt[0, 0] * d0 + Tt[1, 0] * d1 + Tt[2, 0] * d2          # p_G = R_tip^T (p_j - p_tip)
+            g1 = Tt[0, 1] * d0 + Tt[1, 1] * d1 + Tt[2, 1] * d2
+            g2 = Tt[0, 2] * d0 + Tt[1, 2] * d1 + Tt[2, 2] * d2
+            J[k, 3, j] = Tt[0, 0] * b0 + Tt[1, 0] * b1 + Tt[2, 0] * b2 + (g1 * w2 - g2 * w1)
+            J[k, 4, j] = Tt[0, 1] * b0 + Tt[1, 1] * b1 + Tt[2, 1] * b2 + (g2 * w0 - g0 * w2)
+            J[k, 5, j] = Tt[0, 2] * b0 + Tt[1, 2] * b1 + Tt[2, 2] * b2 + (g0 * w1 - g1 * w0)
+    return -1
+
+
+@njit(**HELPER)
+def lu_solve_small(A, b):
+    """Solve ``A x = b`` in place (``A`` (m, m) overwritten by its LU factors, ``b`` (m,) by
+    ``x``) by Gaussian elimination with partial pivoting (LAPACK ``gesv``'s algorithm, which
+    ``np.linalg.solve`` calls). ``False`` if a pivot is exactly zero."""
+    m = b.shape[0]
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if A[p, c] == 0.0:
+            return False
+        if p != c:
+            for k in range(m):
+                A[c, k], A[p, k] = A[p, k], A[c, k]
+            b[c], b[p] = b[p], b[c]
+        for r in range(c + 1, m):
+            f = A[r, c] / A[c, c]
+            A[r, c] = f
+            for k in range(c + 1, m):
+                A[r, k] -= f * A[c, k]
+            b[r] -= f * b[c]
+    for c in range(m - 1, -1, -1):
+        x = b[c]
+        for k in range(c + 1, m):
+            x -= A[c, k] * b[k]
+        b[c] = x / A[c, c]
+    return True
+
+
+@kernel(_i8(_t, _t, _m, _m, _m, _m, _v, _f8))
+def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
+    """Joint rates of the benchmark 4R's task ``x = (p_tip, theta_2 + theta_3 + theta_4)`` for
+    every row ``k`` (:class:`amgc.sim.references._Benchmark4RTaskReference`): the task Jacobian
+    ``J_task = [R_tip J_v; (0, 1, 1, 1)]`` from the tip body Jacobian ``J[k]`` (6, 4) and pose
+    ``T_tip[k]``, ``sigma[k] = sigma_min(J_task) = sqrt(lambda_min(J_task^T J_task))``
+    (:func:`amgc.compiled.linalg.eigh4`), ``dQ[k] = J_task^{-1} (dP[k], 0)`` and ``ddQ[k] =
+    J_task^{-1} (ddP[k] - R_tip (a_v + w x v), 0)`` with ``(w, v) = J dQ`` and ``a = dJ/dt dQ``
+    (the tip bias acceleration, :func:`amgc.sim.references._tip_bias_acceleration`). Returns ``-1``, or the first
+    row with ``sigma < threshold`` (its ``sigma`` written; rows from it on not solved), or
+    ``-2`` for mismatched shapes (nothing written)."""
+    N = J.shape[0]
+    if (J.shape[1] != 6 or J.shape[2] != 4 or T_tip.shape[0] != N or T_tip.shape[1] != 4 or T_tip.shape[2] != 4
+            or dP.shape[0] != N or dP.shape[1] != 3 or ddP.shape[0] != N or ddP.shape[1] != 3
+            or dQ.shape[0] != N or dQ.shape[1] != 4 or ddQ.shape[0] != N or ddQ.shape[1] != 4
+            or sigma.shape[0] != N):
+        return -2
+    Jt, LU, G = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4))
+    w4, U4, x = np.zeros(4), np.zeros((4, 4)), np.zeros(4)
+    for k in range(N):
+        for c in range(4):
+            for r in range(3):
+                Jt[r, c] = T_tip[k, r, 0] * J[k, 3, c] + T_tip[k, r, 1] * J[k, 4, c] + T_tip[k, r, 2] * J[k, 5, c]
+            Jt[3, c] = 0.0 if c == 0 else 1.0
+        for r in range(4):
+            for c in range(4):
+                G[r, c] = Jt[0, r] * Jt[0, c] + Jt[1, r] * Jt[1, c] + Jt[2, r] * Jt[2, c] + Jt[3, r] * Jt[3, c]
+        eigh4(G, w4, U4, False)
+        sigma[k] = math.sqrt(max(min(w4[0], w4[1], w4[2], w4[3]), 0.0))
+        if not sigma[k] >= threshold:
+            return k
+        for r in range(4):
+            for c in range(4):
+                LU[r, c] = Jt[r, c]
+        x[0], x[1], x[2], x[3] = dP[k, 0], dP[k, 1], dP[k, 2], 0.0
+        if not lu_solve_small(LU, x):
+            return k
+        for c in range(4):
+            dQ[k, c] = x[c]
+        # tip twist (w, v) = J dQ and bias a = sum_j dq_j [J_j, S_j], S_j = sum_{k>j} J_k dq_k
+        s0 = s1 = s2 = s3 = s4 = s5 = 0.0  # S_j, then the tip twist
+        o3 = o4 = o5 = 0.0                  # the linear part of the bias
+        for j in range(3, -1, -1):
+            d = x[j]
+            a0, a1, a2 = J[k, 0, j], J[k, 1, j], J[k, 2, j]
+            b0, b1, b2 = J[k, 3, j], J[k, 4, j], J[k, 5, j]
+            o3 += d * ((a1 * s5 - a2 * s4) - (s1 * b2 - s2 * b1))
+            o4 += d * ((a2 * s3 - a0 * s5) - (s2 * b0 - s0 * b2))
+            o5 += d * ((a0 * s4 - a1 * s3) - (s0 * b1 - s1 * b0))
+            s0 += a0 * d
+            s1 += a1 * d
+            s2 += a2 * d
+            s3 += b0 * d
+            s4 += b1 * d
+            s5 += b2 * d
+        w0, w1, w2, v0, v1, v2 = s0, s1, s2, s3, s4, s5
+        c0 = o3 + (w1 * v2 - w2 * v1)
+        c1 = o4 + (w2 * v0 - w0 * v2)
+        c2 = o5 + (w0 * v1 - w1 * v0)
+        for r in range(3):
+            x[r] = ddP[k, r] - (T_tip[k, r, 0] * c0 + T_tip[k, r, 1] * c1 + T_tip[k, r, 2] * c2)
+        x[3] = 0.0
+        for r in range(4):
+            for c in range(4):
+                LU[r, c] = Jt[r, c]
+        lu_solve_small(LU, x)
+        for c in range(4):
+            ddQ[k, c] = x[c]
+    return -1
+
+
+@kernel(_i8(_m, _vin, _v))
+def crba_kernel(C, q, W):
     """Mass matrix ``H = M(q)`` (armature on the diagonal), composite inertias ``Ic``."""
-    n = q.shape[0]
-    if (q_rec.shape[0] != n or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
-            or Ic.shape[0] != n or Ic.shape[1] != 6 or Ic.shape[2] != 6
-            or H.shape[0] != n or H.shape[1] != n):
+    if not data_shapes_ok(C, W, q.shape[0]):
         return BAD_SHAPE
     if not finite(q):
         return NON_FINITE
-    q_rec[:] = q
+    n = q.shape[0]
+    record(W, 0, q)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+    H, Ic, _, _ = mass_views(W, n)
     fk(C, q, T_local, X, T_world, T_world_tip)
-    crba(C, T_local, X, Ic, H)
+    crba(C, T_local, Ic, H)
     return OK
 
 
-@kernel(_i8(_m, _b1, _vin, _vin, _vin, _v, _v, _v, _t, _t, _t, _m, _m, _m, _m, _v, _t, _m, _m, _v))
-def forward_dynamics_kernel(C, bounded, q, dq, tau_in, q_rec, dq_rec, ddq_rec,
-                            T_local, X, T_world, T_world_tip, V, A, F, tau, Ic, H, L, ddq_out):
+@kernel(_i8(_m, _i8, _vin, _vin, _vin, _v))
+def forward_dynamics_kernel(C, flags, q, dq, tau_in, W):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))``: ``h`` = RNEA at ``ddq = 0`` with gravity
-    (left in ``tau``, ``V``, ``A``, ``F``; ``ddq_rec`` zeroed), ``M(q)`` in ``H``, its
-    Cholesky factor in ``L``. ``bounded``: refuse (``OUT_OF_RANGE``) ``|tau_in| >
+    (left in ``tau``, ``V``, ``A``, ``F``; ``ddq`` zeroed), ``M(q)`` in ``H``, its Cholesky
+    factor in ``L``. ``flags & BOUNDED``: refuse (``OUT_OF_RANGE``) ``|tau_in| >
     MAX_JOINT_EFFORT`` or ``|q|, |dq| > MAX_JOINT_STATE``."""
-    status = screened3(bounded, tau_in, MAX_JOINT_EFFORT, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE)
+    status = screened3(flags & BOUNDED != 0, tau_in, MAX_JOINT_EFFORT, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE)
     if status != OK:  # (reads only the inputs, whatever their lengths)
         return status
     n = q.shape[0]
-    if (dq.shape[0] != n or tau_in.shape[0] != n or q_rec.shape[0] != n
-            or dq_rec.shape[0] != n or ddq_rec.shape[0] != n
-            or not kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip)
-            or not body_shapes_ok(n, V, A, F, tau)
-            or Ic.shape[0] != n or Ic.shape[1] != 6 or Ic.shape[2] != 6
-            or H.shape[0] != n or H.shape[1] != n or L.shape[0] != n or L.shape[1] != n
-            or ddq_out.shape[0] != n):
+    if dq.shape[0] != n or tau_in.shape[0] != n or not data_shapes_ok(C, W, n):
         return BAD_SHAPE
-    q_rec[:] = q
-    dq_rec[:] = dq
-    if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq_rec,
-               Ic, H, L, ddq_out):
+    record(W, 0, q)
+    record(W, n, dq)
+    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+    V, A, F, tau = motion_views(W, n)
+    H, Ic, ddq_out, L = mass_views(W, n)
+    if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, W[2 * n:3 * n],
+               Ic, H, L, ddq_out, True):
         return NOT_POSITIVE_DEFINITE
     return OK
 
@@ -512,13 +731,13 @@ def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
     if not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):
         return NON_FINITE
     T_local, X, T_world, T_world_tip, o = kinematics_views(work, 0, n)
-    VAF = work[o:o + 18 * n].reshape((3, n, 6))
+    VAF = block(work, o, 3, n, 6)
     o += 18 * n
-    Ic = work[o:o + 36 * n].reshape((n, 6, 6))
+    Ic = block(work, o, n, 6, 6)
     o += 36 * n
-    HL = work[o:o + 2 * n * n].reshape((2, n, n))
+    HL = block(work, o, 2, n, n)
     o += 2 * n * n
-    vv = work[o:o + 8 * n].reshape((8, n))
+    vv = panel(work, o, 8, n)
     V, A, F = VAF[0], VAF[1], VAF[2]
     H, L = HL[0], HL[1]
     bias, zdd, qs, vs, kq, kv, tt, acc = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]
