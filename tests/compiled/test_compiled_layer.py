@@ -64,7 +64,7 @@ def test_a_changed_kernel_file_invalidates_the_cache(tmp_path):
     assert cache.invalidate_if_stale(cdir, cache.fingerprint(pkg)) is False
     assert sorted(p.name for p in cdir.glob("*.nb?")) == sorted(entries)
     spatial = pkg / "spatial.py"
-    spatial.write_text(spatial.read_text().replace("EXP_SMALL_ANGLE", "EXP_SMALL_ANGLE ", 1))
+    spatial.write_text(spatial.read_text() + "\n# an edit of a helper file\n")
     assert cache.invalidate_if_stale(cdir, cache.fingerprint(pkg)) is True
     assert list(cdir.glob("*.nb?")) == []
     assert (cdir / cache.STAMP).read_text().strip() == cache.fingerprint(pkg)
@@ -247,3 +247,53 @@ def test_the_numba_outside_check_can_fail(tmp_path):
     (root / "hardware" / "s.py").write_text("def f():\n    from numba import njit\n    return njit(f)\n")
     (root / "compiled" / "k.py").write_text("from numba import njit\n")
     assert _numba_outside(root) == ["amgc/hardware/s.py:2"]
+
+
+# ----------------------------------------------------------------------------- a second process
+_ELSEWHERE_CODE = """
+import sys
+from amgc.compiled import cache, loop
+handed = cache.compile_elsewhere(["loop.no_power_flow"])
+again = cache.compile_elsewhere(["loop.no_power_flow"])  # handed over already: not twice
+k = cache.ready(loop.no_power_flow)
+hits = sum(k.stats.cache_hits.values())
+print(handed, again, hits, k.amgc_ready, cache.is_cached("loop.no_power_flow"))
+"""
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_a_kernel_compiled_in_a_second_process_is_loaded_from_the_cache(tmp_path):
+    """``compile_elsewhere`` hands a kernel to a second process; ``ready`` waits for it and
+    loads it from the (fresh) disk cache instead of compiling it again."""
+    env = dict(os.environ, PYTHONPATH=str(SRC.parent), NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+               AMGC_COMPILE_ELSEWHERE="1")  # whatever the load of the machine running the tests
+    run = subprocess.run([sys.executable, "-c", _ELSEWHERE_CODE], env=env, capture_output=True, text=True,
+                         check=True)
+    assert run.stdout.split() == ["['loop.no_power_flow']", "[]", "1", "True", "True"], run.stdout + run.stderr
+    assert "compiling kernels (once): loop.no_power_flow in a second process" in run.stderr
+    assert "compiled in a second process" in run.stderr or "in a second process (cached" in run.stderr
+    # switched off: nothing is handed over, the kernel compiles here
+    off = subprocess.run([sys.executable, "-c", _ELSEWHERE_CODE], capture_output=True, text=True, check=True,
+                         env=dict(env, AMGC_COMPILE_ELSEWHERE="0", NUMBA_CACHE_DIR=str(tmp_path / "numba-off")))
+    assert off.stdout.split() == ["[]", "[]", "0", "True", "True"], off.stdout + off.stderr
+    assert "second process" not in off.stderr
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_compile_elsewhere_refuses_what_is_not_a_kernel(monkeypatch):
+    monkeypatch.setenv("AMGC_COMPILE_ELSEWHERE", "1")  # past the load check, to the names
+    with pytest.raises(ValueError, match="names"):
+        cache.compile_elsewhere(["nowhere.kernel"])
+    with pytest.raises(ValueError, match="not a kernel"):
+        cache.compile_elsewhere(["loop.CHUNK"])
+
+
+def test_compile_elsewhere_keeps_to_one_process_on_a_busy_machine(monkeypatch):
+    """By default (``auto``) nothing is handed over when no CPU is free: the two processes would
+    share one core, and the second's imports and typing make the whole slower."""
+    monkeypatch.delenv("AMGC_COMPILE_ELSEWHERE", raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: (float(os.cpu_count() or 1), 0.0, 0.0))
+    assert cache._idle_cpu() is False
+    assert cache.compile_elsewhere(["loop.run_ticks"]) == []
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert cache._idle_cpu() is ((os.cpu_count() or 1) >= 2)

@@ -97,3 +97,41 @@ def test_report_has_the_measured_contact_section(quick_run):
     for name in CONTACT_FIGURES:
         assert (out / f"{name}.png").stat().st_size > 10_000, name
     assert "| amgc | 1.1 |" in (out / "contact.md").read_text()
+
+
+@pytest.mark.slow
+def test_figures_drawn_on_the_workers_are_the_files_drawn_here(quick_run, tmp_path):
+    """``reproduce`` draws the figure groups on its worker processes; drawn one after the other
+    in this process they are the same bytes (and the same list, in the same order)."""
+    from amgc.experiments import report
+
+    out, doc = quick_run
+    files = report.write_figures(doc, tmp_path)
+    assert [f.name for f in files][:7] == ["Path_track.png", "tracking_error.png", "torques.png", "circle.png",
+                                           "controller_snaps.png", "mgc_diagnostics.png", "animation.gif"]
+    for f in files:
+        if f.suffix in (".png", ".gif"):
+            assert f.read_bytes() == (out / f.name).read_bytes(), f.name
+    with pytest.raises(ValueError, match="group"):
+        report.figure_group("nowhere", doc, tmp_path)
+
+
+def test_the_study_reference_keeps_the_samples_of_every_grid():
+    """The rows alternate two grids; each is sampled once per process, with the reference's own
+    numbers."""
+    import numpy as np
+
+    from amgc.experiments.reproduce import _ReferenceOnGrids
+    from amgc.experiments.tune import benchmark_reference
+
+    own = benchmark_reference("circle")
+    ref = _ReferenceOnGrids(own)
+    a, b = np.arange(301) * 1e-3, np.arange(601) * 1e-3
+    sa, sb = ref.sample(a), ref.sample(b)
+    assert ref.sample(a) is sa and ref.sample(b) is sb  # no new evaluation on either grid
+    for s, t in ((sa, a), (sb, b)):
+        fresh = own._evaluate(t)
+        for field in ("q", "dq", "ddq", "T_tip"):
+            assert np.array_equal(getattr(s, field), getattr(fresh, field)), field
+    assert ref.name == own.name and ref.robot is own.robot
+    assert ref.sample(a + 1e-3) is not sa  # another grid of the same length

@@ -568,6 +568,8 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
 # ============================================================================= GIC
 # K row n + 1: K_p (3x3) | K_R (3x3) | K_d (6x6), row-major.
 _GIC_KP, _GIC_KR, _GIC_KD = 0, 9, 18
+#: Column of the posture bandwidth ``k_n`` in GIC's gain row (0: the posture term (G7) off).
+_GIC_KN = 54
 
 
 @njit(**_inl)
@@ -611,6 +613,16 @@ def gic_workspace(n: int) -> list:
 
 
 @njit(**_inl)
+def _matvec(A, x, out):
+    """``out = A x``."""
+    for r in range(A.shape[0]):
+        s = 0.0
+        for c in range(A.shape[1]):
+            s += A[r, c] * x[c]
+        out[r] = s
+
+
+@njit(**_inl)
 def _matvec2(A, x, y, ax, ay, transposed):
     """``ax = A x``, ``ay = A y`` (``A^T`` when ``transposed``), one pass over ``A``."""
     rows, cols = (A.shape[1], A.shape[0]) if transposed else (A.shape[0], A.shape[1])
@@ -634,7 +646,8 @@ def gic_work_size(n):
 
 @kernel(_KERNEL, **_jit)
 def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
-    """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`."""
+    """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`, and the null-space
+    posture term (G7) when its bandwidth ``K[n + 1, _GIC_KN]`` is positive."""
     n = q.shape[0]
     status = _inputs_status(K, n + 2, W, gic_work_size(n), q, dq, q_d, dq_d, ddq_d)
     if status != OK:
@@ -770,16 +783,8 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     # ---- (G6) w = M J^-1 dV*_d + C J^-1 V*_d - M J^-1 dJ_b J^-1 V*_d
     _matvec2(Jinv, v6[3], v6[4], u, a1, False)
     _coriolis_apply(K, T_local, V, dq, u, P, Q, F_c, Cu)
-    for r in range(6):
-        s = 0.0
-        for k in range(n):
-            s += dJ[r, k] * u[k]
-        v6[7, r] = s
-    for r in range(n):
-        s = 0.0
-        for c in range(6):
-            s += Jinv[r, c] * v6[7, c]
-        a2[r] = s
+    _matvec(dJ, u, v6[7])
+    _matvec(Jinv, v6[7], a2)
     for r in range(n):
         s1 = 0.0
         s2 = 0.0
@@ -799,6 +804,19 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     _matvec2(J, v6[8], v6[9], a1, a2, True)
     for k in range(n):
         tau[k] = a1[k] - a2[k] + Gq[k]
+    # ---- (G7) null-space posture torque M N a, N a = a - J^-1 (J_b a),
+    # a = ddq_d + 2 k_n (dq_d - dq) + k_n^2 (q_d - q); on when k_n > 0 (more than 6 joints)
+    kn = K[G, _GIC_KN]
+    if kn > 0.0:
+        for k in range(n):
+            u[k] = ddq_d[k] + 2.0 * kn * (dq_d[k] - dq[k]) + kn * kn * (q_d[k] - q[k])
+        _matvec(J, u, v6[7])
+        _matvec(Jinv, v6[7], a1)
+        for k in range(n):
+            a1[k] = u[k] - a1[k]
+        _matvec(H, a1, a2)
+        for k in range(n):
+            tau[k] += a2[k]
     # ---- diagnostics
     diag[0] = math.sqrt(dp0 * dp0 + dp1 * dp1 + dp2 * dp2)
     for r in range(3):  # R_d^T R = R_e^T
@@ -853,6 +871,8 @@ def coriolis_matrix(robot, q, dq) -> np.ndarray:
 # K row 2n + 1: K_v (6x6 row-major), gamma, sigma, dt, 1.0 for the natural (Lee-Kwon-Park)
 # update (0.0: Slotine-Li), 1.0 when L_true is known.
 _AD_LAM, _AD_L0, _AD_LTRUE = 0, 1, 17
+#: Per-joint column of the saturation gate's effort limit (0: no limit, or the gate off; #11).
+_AD_LIM = 33
 _AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE = 0, 36, 37, 38, 39, 40
 
 
@@ -958,7 +978,9 @@ def _regressor_T(s, V, V_r, A, out):
 def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Slotine-Li / Lee-Kwon-Park (:mod:`amgc.control.adaptive_baselines`): required
     motion, regressor wrenches with the current ``L_hat``, joint torques, the diagnostics on
-    ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed)."""
+    ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed), unless
+    the saturation gate holds it (#11: some ``|tau_i|`` above its limit ``K[g + i, _AD_LIM] >
+    0``; :mod:`amgc.control.anti_windup`)."""
     n = q.shape[0]
     status = _inputs_status(K, 2 * n + 2, W, adaptive_work_size(n), q, dq, q_d, dq_d, ddq_d)
     if status != OK:
@@ -1023,7 +1045,12 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = f0, f1, f2, f3, f4, f5
         tau[i] = _xi_dot(K, i, f0, f1, f2, f3, f4, f5) + K[i, IM] * ddq_r[i]
     jen[0] = math.sqrt(e2)
-    # diagnostics on the current estimates, then the updates into L_new
+    gated = False  # the saturation gate: the commanded torque above an effort limit
+    for i in range(n):
+        lim = K[g + i, _AD_LIM]
+        if lim > 0.0 and abs(tau[i]) > lim:
+            gated = True
+    # diagnostics on the current estimates, then (not gated) the updates into L_new
     status = OK
     for i in range(n):
         Lh = L_hat[i]
@@ -1046,6 +1073,8 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 breg[i] = bregman(Lt, Lh, Si, gamma, S4, lam)
             else:
                 breg[i] = math.inf
+        if gated:
+            continue
         for k in range(6):
             s[k] = V_r[i, k] - V[i, k]
         if natural:
@@ -1071,7 +1100,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 for c in range(4):
                     if not math.isfinite(L_new[i, r, c]):
                         status = ADAPTATION_REFUSED
-    if status != OK:
+    if status != OK or gated:
         return status
     for i in range(n):
         for r in range(4):
@@ -1220,6 +1249,7 @@ def bind_gic(ctrl) -> FastStep:
     _bind_gain(ctrl, "K_p", _view(K, G, slice(_GIC_KP, _GIC_KP + 9), (3, 3)))
     _bind_gain(ctrl, "K_R", _view(K, G, slice(_GIC_KR, _GIC_KR + 9), (3, 3)))
     _bind_gain(ctrl, "K_d", _view(K, G, slice(_GIC_KD, _GIC_KD + 36), (6, 6)))
+    _bind_gain(ctrl, "_posture_gain", K[G, _GIC_KN:_GIC_KN + 1])  # k_n, or 0 (ctrl's posture_gain)
     W, views = _workspace(gic_workspace(n), int(gic_work_size(n)))
     _adopt(ctrl, views, {"tau": "tau"}, ("position_error", "rotation_error", "twist_error_norm"))
     return FastStep(gic_kernel, K, W, views, ctrl.step_reference)
@@ -1245,4 +1275,12 @@ def bind_adaptive(ctrl, natural: bool) -> FastStep:
     fast = FastStep(adaptive_kernel, K, W, views, ctrl.step_reference,
                     scalars={"gamma": (G, _AD_GAMMA), "sigma": (G, _AD_SIGMA), "dt": (G, _AD_DT)})
     fast.sync(ctrl)
+    set_adaptive_effort_limits(K, n, getattr(ctrl, "_effort_limit", None), ctrl.gates_saturation)
     return fast
+
+
+def set_adaptive_effort_limits(K: np.ndarray, n: int, limits, gate: bool) -> None:
+    """The saturation gate's limits in the adaptive kernel's constants ``K``: the finite entries
+    of ``limits`` (n,) when ``gate``, else 0 (no gate)."""
+    lim = np.zeros(n) if limits is None or not gate else np.where(np.isfinite(limits), limits, 0.0)
+    K[n + 1:2 * n + 1, _AD_LIM] = lim
