@@ -409,22 +409,18 @@ def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
             S[xo + 6 * (3 + r)] = p1 * c2 - p2 * c1
             S[xo + 6 * (3 + r) + 1] = p2 * c0 - p0 * c2
             S[xo + 6 * (3 + r) + 2] = p0 * c1 - p1 * c0
-        # T_world[i] = T_world[i-1] T_local[i]: both with the last row (0, 0, 0, 1) exactly, so
-        # the product's terms with it are skipped (the same sums, in the same order)
+        # T_world[i] = T_world[i-1] T_local[i]
         if i == 0:
             for k in range(16):
                 S[tw + k] = S[tl + k]
         else:
             tp = tw - 16
-            for r in range(3):
-                a0, a1, a2 = S[tp + 4 * r], S[tp + 4 * r + 1], S[tp + 4 * r + 2]
+            for r in range(4):
                 for k in range(4):
-                    S[tw + k + 4 * r] = a0 * S[tl + k] + a1 * S[tl + 4 + k] + a2 * S[tl + 8 + k]
-                S[tw + 3 + 4 * r] += S[tp + 4 * r + 3]
-            S[tw + 12] = 0.0
-            S[tw + 13] = 0.0
-            S[tw + 14] = 0.0
-            S[tw + 15] = 1.0
+                    s4 = 0.0
+                    for m in range(4):
+                        s4 += S[tp + 4 * r + m] * S[tl + 4 * m + k]
+                    S[tw + k + 4 * r] = s4
         # V_i = X V_{i-1} + xi dq, A_i = X A_{i-1} - [xi dq, X V_{i-1}] + xi ddq (eqs. Vi, Ai)
         vo = g + n * _PV + 6 * i
         ao = g + n * _PA + 6 * i
