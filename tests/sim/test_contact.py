@@ -255,7 +255,7 @@ def test_transmitted_wrenches_with_the_environment_balance_the_applied_torques(r
     ddq, W = p.acceleration_and_tip_wrench(q, dq, tau)
     assert np.linalg.norm(W) > 1e3
     data = robot.create_data()
-    robot._inverse_dynamics(q, dq, ddq, data)
+    robot.inverse_dynamics(q, dq, ddq, data, screen=False)
     free = np.einsum("ij,ij->i", robot.screws, data.F)
     add_environment_wrench(robot, data, W)
     joint = np.einsum("ij,ij->i", robot.screws, data.F)

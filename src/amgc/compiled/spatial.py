@@ -16,6 +16,7 @@ passed on as twelve scalars, so nothing allocates. Each operation is written onc
 from __future__ import annotations
 
 import math
+import sys
 
 from numba import njit
 
@@ -88,6 +89,10 @@ def XT(T, i, t0, t1, t2, f0, f1, f2):
                           t0, t1, t2, f0, f1, f2)
 
 
+#: ``|omega q|`` beyond which ``|omega q|^2`` overflows (``sqrt(DBL_MAX)``): :func:`screw_exp`'s NaN.
+EXP_OVERFLOW = math.sqrt(sys.float_info.max)
+
+
 @njit(**HELPER)
 def screw_exp(C, i, qi):
     """``T_{i-1,i}(q_i) = T_{i-1,i}(0) exp(xi_i^ q_i)`` (eq. ``Ti``) from the packed constants
@@ -98,9 +103,13 @@ def screw_exp(C, i, qi):
     E2`` with ``E1 = T0 xi^ / omega``, ``E2 = T0 xi^2 / omega^2`` precomputed
     (:func:`amgc.compiled.layout.exponential_columns`) [MLS §2.4]; a prismatic joint
     (``omega = 0``) gives ``T0 + q E1``. (The same map as :func:`amgc.lie.se3.exp`, which
-    handles general twists.)"""
+    handles general twists.) A revolute angle with ``|omega q| > sqrt(DBL_MAX)`` gives a NaN
+    pose, as the general formula does (its ``|omega q|^2`` overflows): a pass on such a state
+    is non-finite, and the caller's screen names the input."""
     omega = C[i, OMEGA]
-    if omega > 0.0:
+    if omega > 0.0 and not omega * abs(qi) <= EXP_OVERFLOW:
+        a = b = math.nan
+    elif omega > 0.0:
         a = math.sin(omega * qi)
         b = 1.0 - math.cos(omega * qi)
     else:

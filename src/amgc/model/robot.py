@@ -366,42 +366,37 @@ class Robot:
 
     def inverse_dynamics(
         self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, data: RobotData | None = None,
-        *, gravity: bool = True,
+        *, gravity: bool = True, screen: bool = True,
     ) -> np.ndarray:
         """Joint torques ``tau`` (n,) for motion ``(q, dq, ddq)`` by the paper's recursions
         ``Vi``, ``Ai``, ``Fi``, with ``tau_i = xi_i^T F_i + I_m ddq_i``. Equals Pinocchio's ``rnea``.
 
         Per-body ``V``, ``A``, ``F`` of the pass stay in ``data``; the result is ``data.tau``
-        when ``data`` is given, else a new array. Compiled kernel (module docstring); the
+        when ``data`` is given, else a new array. ``screen=False`` skips the magnitude screen
+        (``|q|, |dq| <= MAX_JOINT_STATE``, ``|ddq| <= MAX_JOINT_EFFORT``; still refusing
+        non-finite input on the compiled path): for the recorded states of a diverged run, which
+        may be huge but are reported, not refused. Compiled kernel (module docstring); the
         reference is :meth:`inverse_dynamics_reference`.
         """
         fast = self.__dict__.get("_fast_dynamics") or self._fast()  # (the first lookup is the cache)
         if fast is None:
-            self._screen(data, q=q, dq=dq, ddq=ddq)
+            if screen:
+                self._screen(data, q=q, dq=dq, ddq=ddq)
             return self.inverse_dynamics_reference(q, dq, ddq, data, gravity=gravity)
         if type(data) is RobotData:
-            # The common path, one dispatch: the kernel screens the inputs (``bounded``); on any
+            # The common path, one dispatch: the kernel screens the inputs (``BOUNDED``); on any
             # refusal (a status, or TypeError for an argument it does not take, e.g. a rebound
             # field's ``buffer = None``) it wrote nothing and FastDynamics below says why.
+            flags = (_GRAVITY_BOUNDED if gravity else BOUNDED) if screen else (WITH_GRAVITY if gravity else 0)
             try:
-                if fast.rnea_kernel(fast.C, _GRAVITY_BOUNDED if gravity else BOUNDED, q, dq, ddq, data.buffer) == OK:
+                if fast.rnea_kernel(fast.C, flags, q, dq, ddq, data.buffer) == OK:
                     return data.tau
             except TypeError:
                 pass
         self._check_workspace(data)
         if data is None:
-            return fast.inverse_dynamics(q, dq, ddq, self.create_data(), gravity, True).copy()
-        return fast.inverse_dynamics(q, dq, ddq, data, gravity, True)
-
-    def _inverse_dynamics(self, q, dq, ddq, data, gravity: bool = True) -> np.ndarray:
-        """:meth:`inverse_dynamics` without the magnitude screen (for recorded states of a
-        diverged run, which may be huge but must be reported, not refused)."""
-        fast = self._fast()
-        if fast is None:
-            return self.inverse_dynamics_reference(q, dq, ddq, data, gravity=gravity)
-        if data is None:
-            return fast.inverse_dynamics(q, dq, ddq, self.create_data(), gravity).copy()
-        return fast.inverse_dynamics(q, dq, ddq, data, gravity)
+            return fast.inverse_dynamics(q, dq, ddq, self.create_data(), gravity, screen).copy()
+        return fast.inverse_dynamics(q, dq, ddq, data, gravity, screen)
 
     def inverse_dynamics_reference(
         self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, data: RobotData | None = None,
@@ -463,34 +458,30 @@ class Robot:
         return H.copy() if own else H
 
     def forward_dynamics(
-        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, data: RobotData | None = None
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, data: RobotData | None = None,
+        *, screen: bool = True,
     ) -> np.ndarray:
         """Joint accelerations ``ddq = M(q)^{-1} (tau - C(q, dq) dq - G(q))`` (n,), a new array
         (also left in ``data.ddq_out``). Equals Pinocchio's ``aba``.
 
         ``data`` keeps the bias pass (``tau`` = ``C dq + G``, ``V``, ``A``, ``F``) and
-        ``mass_matrix``. Compiled kernel (RNEA + CRBA + Cholesky); the reference is
-        :meth:`forward_dynamics_reference`."""
+        ``mass_matrix``. ``screen=False`` skips the magnitude screen of the inputs (the plants'
+        RK4 stages, whose own checks turn a blown-up state into a
+        :class:`~amgc.errors.DivergenceError`). Compiled kernel (RNEA + CRBA + Cholesky); the
+        reference is :meth:`forward_dynamics_reference`."""
         fast = self.__dict__.get("_fast_dynamics") or self._fast()
         if fast is None:
-            self._screen(data, tau=tau, q=q, dq=dq)  # tau first, as the reference
+            if screen:
+                self._screen(data, tau=tau, q=q, dq=dq)  # tau first, as the reference
             return self.forward_dynamics_reference(q, dq, tau, data)
         if type(data) is RobotData:  # the common path, one dispatch (as inverse_dynamics)
             try:
-                if fast.forward_dynamics_kernel(fast.C, _GRAVITY_BOUNDED, q, dq, tau, data.buffer) == OK:
+                if fast.forward_dynamics_kernel(fast.C, BOUNDED if screen else 0, q, dq, tau, data.buffer) == OK:
                     return data.ddq_out.copy()
             except TypeError:
                 pass
         self._check_workspace(data)  # the magnitude screen runs in the kernel (tau, q, dq)
-        return fast.forward_dynamics(q, dq, tau, data or self.create_data(), True).copy()
-
-    def _forward_dynamics(self, q, dq, tau, data=None) -> np.ndarray:
-        """:meth:`forward_dynamics` without the magnitude screen (the plants' RK4 stages, whose
-        own checks turn a blown-up state into a :class:`~amgc.errors.DivergenceError`)."""
-        fast = self._fast()
-        if fast is None:
-            return self.forward_dynamics_reference(q, dq, tau, data)
-        return fast.forward_dynamics(q, dq, tau, data or self.create_data()).copy()
+        return fast.forward_dynamics(q, dq, tau, data or self.create_data(), screen).copy()
 
     def forward_dynamics_reference(
         self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, data: RobotData | None = None

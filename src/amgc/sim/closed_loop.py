@@ -51,7 +51,7 @@ def tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     zero = np.zeros(n)
     for k in range(N):
         try:  # unscreened: the last states of a diverged run are reported as they are
-            G[k] = robot._inverse_dynamics(q[k], zero, zero, data)  # fills the kinematics too
+            G[k] = robot.inverse_dynamics(q[k], zero, zero, data, screen=False)  # fills the kinematics too
             T[k] = data.T_world_tip
         except InputError:  # a blown-up (non-finite) recorded state: nothing to report
             G[k], T[k] = np.nan, np.nan

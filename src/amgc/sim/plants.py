@@ -316,7 +316,7 @@ class NativePlant(_RK4Plant):
         self._coms = np.array([np.append(b.com, 1.0) for b in robot.bodies])  # (n, 4)
 
     def _ddq(self, q, dq, tau_total):
-        return self.robot._forward_dynamics(q, dq, tau_total, self._data)  # RK4 stage: _f checks
+        return self.robot.forward_dynamics(q, dq, tau_total, self._data, screen=False)  # RK4 stage: _f checks
 
     def compiled_plant(self) -> CompiledPlant | None:
         """This plant's :class:`CompiledPlant` (live state arrays), or ``None`` when its step is
