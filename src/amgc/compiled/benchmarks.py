@@ -1275,12 +1275,13 @@ def bind_adaptive(ctrl, natural: bool) -> FastStep:
     fast = FastStep(adaptive_kernel, K, W, views, ctrl.step_reference,
                     scalars={"gamma": (G, _AD_GAMMA), "sigma": (G, _AD_SIGMA), "dt": (G, _AD_DT)})
     fast.sync(ctrl)
-    set_adaptive_effort_limits(K, n, getattr(ctrl, "_effort_limit", None), ctrl.gates_saturation)
+    set_adaptive_effort_limits(K, ctrl.kernel_effort_limits())
     return fast
 
 
-def set_adaptive_effort_limits(K: np.ndarray, n: int, limits, gate: bool) -> None:
-    """The saturation gate's limits in the adaptive kernel's constants ``K``: the finite entries
-    of ``limits`` (n,) when ``gate``, else 0 (no gate)."""
-    lim = np.zeros(n) if limits is None or not gate else np.where(np.isfinite(limits), limits, 0.0)
-    K[n + 1:2 * n + 1, _AD_LIM] = lim
+def set_adaptive_effort_limits(K: np.ndarray, limits: np.ndarray) -> None:
+    """The saturation gate's limits (n,) (0: no gate at a joint;
+    :meth:`~amgc.control.anti_windup.SaturationGate.kernel_effort_limits`) into the adaptive
+    kernel's constants ``K``."""
+    n = limits.shape[0]
+    K[n + 1:2 * n + 1, _AD_LIM] = limits

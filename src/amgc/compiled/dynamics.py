@@ -112,18 +112,18 @@ def body_shapes_ok(n, V, A, F, tau):
 # ----------------------------------------------------------------------------- passes
 @njit(**HELPER)
 def fk(C, q, T_local, X, T_world, T_world_tip):
-    """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`~amgc.compiled.spatial.screw_exp`),
-    ``X[i] = Ad_inv(T_local[i])`` (:func:`fk_local`), ``T_world``, tip (:func:`world_poses`)."""
-    fk_local(C, q, T_local, X)
+    """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`fk_local`), ``X[i] = Ad_inv(T_local[i])``
+    (:func:`adjoint_inverses`), ``T_world``, tip (:func:`world_poses`)."""
+    fk_local(C, q, T_local)
+    adjoint_inverses(T_local, X)
     world_poses(C, T_local, T_world, T_world_tip)
 
 
 @njit(**HELPER)
-def fk_local(C, q, T_local, X):
-    """``T_local[i] = T0_i exp(xi_i q_i)`` and ``X[i] = Ad_inv(T_local[i])``: what the dynamics
-    passes need (the plant's RK4 stages stop here)."""
-    n = q.shape[0]
-    for i in range(n):
+def fk_local(C, q, T_local):
+    """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`~amgc.compiled.spatial.screw_exp`): all the
+    dynamics passes read (the plant's RK4 stages stop here)."""
+    for i in range(q.shape[0]):
         (T_local[i, 0, 0], T_local[i, 0, 1], T_local[i, 0, 2], T_local[i, 0, 3],
          T_local[i, 1, 0], T_local[i, 1, 1], T_local[i, 1, 2], T_local[i, 1, 3],
          T_local[i, 2, 0], T_local[i, 2, 1], T_local[i, 2, 2], T_local[i, 2, 3]) = screw_exp(C, i, q[i])
@@ -131,7 +131,13 @@ def fk_local(C, q, T_local, X):
         T_local[i, 3, 1] = 0.0
         T_local[i, 3, 2] = 0.0
         T_local[i, 3, 3] = 1.0
-        # X = Ad_{T^{-1}} = [[R^T, 0], [-R^T p^, R^T]]; (-R^T p^)[r, k] = (p x R[:, r])_k.
+
+
+@njit(**HELPER)
+def adjoint_inverses(T_local, X):
+    """``X[i] = Ad_{T_local[i]^{-1}} = [[R^T, 0], [-R^T p^, R^T]]`` (6x6) for every body."""
+    for i in range(T_local.shape[0]):
+        # (-R^T p^)[r, k] = (p x R[:, r])_k
         p0, p1, p2 = T_local[i, 0, 3], T_local[i, 1, 3], T_local[i, 2, 3]
         for r in range(3):
             c0, c1, c2 = T_local[i, 0, r], T_local[i, 1, r], T_local[i, 2, r]
@@ -346,11 +352,13 @@ def crba(C, T_local, Ic, H):
 @njit(inline="always", fastmath=False)  # numba-IR inlined into its callers
 def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
-    pass's); ``False`` if ``M(q)`` is not numerically positive definite. The world poses
-    ``T_world``, ``T_world_tip`` (which the dynamics do not need) are computed only if ``world``."""
+    pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X`` and the world
+    poses ``T_world``, ``T_world_tip`` (which the dynamics do not read) are filled only if
+    ``world`` (the public pass's workspace)."""
     n = q.shape[0]
-    fk_local(C, q, T_local, X)
+    fk_local(C, q, T_local)
     if world:
+        adjoint_inverses(T_local, X)
         world_poses(C, T_local, T_world, T_world_tip)
     for k in range(n):
         ddq[k] = 0.0

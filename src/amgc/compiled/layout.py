@@ -47,6 +47,12 @@ WITH_GRAVITY = 1
 BOUNDED = 2
 
 
+def pass_flags(gravity, bounded) -> int:
+    """The ``flags`` argument of the robot-pass kernels: :data:`WITH_GRAVITY` if ``gravity``,
+    :data:`BOUNDED` if ``bounded``."""
+    return (WITH_GRAVITY if gravity else 0) | (BOUNDED if bounded else 0)
+
+
 def pack_constants(robot) -> np.ndarray:
     """The ``(n + 1, NCOL)`` constants array ``C`` of ``robot`` (layout above)."""
     n = robot.dof

@@ -158,7 +158,7 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
         if fast is not None:
             from amgc.compiled.benchmarks import set_adaptive_effort_limits
 
-            set_adaptive_effort_limits(fast.K, self.robot.dof, self._effort_limit, self.gates_saturation)
+            set_adaptive_effort_limits(fast.K, self.kernel_effort_limits())
 
     def step_reference(self, t, q, dq, q_d, dq_d, ddq_d):
         """:meth:`step` in pure numpy (the reference path)."""

@@ -375,10 +375,8 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
     def _sync_effort_limit(self) -> None:
         """The compiled kernel's copy in ``P`` (0: no limit, or anti-windup off)."""
         if self.__dict__.get("_layout") is not None and "_effort_limit" in self.__dict__:
-            on = self._saturation_adaptation == "gate"
-            lim = self._effort_limit
             c = self._layout["P"]["effort_limit"][0]
-            self._P[:self.robot.dof, c] = np.where(on & np.isfinite(lim), lim, 0.0)
+            self._P[:self.robot.dof, c] = self.kernel_effort_limits()
 
     def _adapt(self, lean: bool = False) -> None:
         """One step of eq. ``M_adapt`` for every body module (in contact: see the class

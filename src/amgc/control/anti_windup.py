@@ -84,7 +84,13 @@ class SaturationGate:
         self._sync_effort_limit()
 
     def _sync_effort_limit(self) -> None:
-        """Hook: copy the limits where a compiled kernel reads them."""
+        """Hook: copy the limits where a compiled kernel reads them (:meth:`kernel_effort_limits`)."""
+
+    def kernel_effort_limits(self) -> np.ndarray:
+        """The limits (n,) as the compiled kernels read them: a joint's finite limit while the mode
+        is ``"gate"``, else 0 (no gate at that joint)."""
+        on = self._saturation_adaptation == "gate"
+        return np.where(on & np.isfinite(self._effort_limit), self._effort_limit, 0.0)
 
     def _saturation_gate(self) -> bool:
         """True when this tick's adaptation holds: mode ``"gate"`` and a commanded torque

@@ -30,7 +30,7 @@ import numpy as np
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE, as_array, positive_scalar, screen_joint_inputs
 from amgc.compiled import jit_disabled_by_environment
 from amgc.compiled import cache
-from amgc.compiled.layout import BOUNDED, ROBOT_COLUMNS, WITH_GRAVITY, pack_constants, robot_data_size, work_size
+from amgc.compiled.layout import ROBOT_COLUMNS, pack_constants, pass_flags, robot_data_size, work_size
 from amgc.errors import InputError
 
 _kernels = cache.import_kernels("dynamics")  # compiles nothing: each kernel on first use
@@ -59,12 +59,6 @@ _CRBA = _KIN + ("composite", "mass_matrix")
 _FD = _RNEA + ("composite", "mass_matrix", "cholesky", "ddq_out")
 #: ... and the flat buffer they are views of (what the kernels take).
 _ALL = _FD + ("buffer",)
-
-
-def _flags(gravity, bounded) -> int:
-    """The ``flags`` argument of the robot-pass kernels (:data:`amgc.compiled.layout.WITH_GRAVITY`,
-    :data:`~amgc.compiled.layout.BOUNDED`)."""
-    return (WITH_GRAVITY if gravity else 0) | (BOUNDED if bounded else 0)
 
 
 class _Kernel:
@@ -182,6 +176,7 @@ class FastDynamics:
             status = -1
         if status != OK:
             (q,) = self._inputs(("q", q))
+            self._check_data(data, _ALL)
             status = self.fk_kernel(self.C, q, W)
             if status != OK:
                 raise self._failed(status, "kinematics")
@@ -198,7 +193,7 @@ class FastDynamics:
                                                                                    bounded))
             return data.tau
         try:
-            status = self.rnea_kernel(self.C, _flags(gravity, bounded), q, dq, ddq, W)
+            status = self.rnea_kernel(self.C, pass_flags(gravity, bounded), q, dq, ddq, W)
         except TypeError:
             status = -1
         if status != OK:
@@ -207,7 +202,7 @@ class FastDynamics:
                                                ("ddq", ddq, MAX_JOINT_EFFORT)))
             q, dq, ddq = self._inputs(("q", q), ("dq", dq), ("ddq", ddq))
             self._check_data(data, _ALL)
-            status = self.rnea_kernel(self.C, _flags(gravity, bounded), q, dq, ddq, W)
+            status = self.rnea_kernel(self.C, pass_flags(gravity, bounded), q, dq, ddq, W)
             if status != OK:
                 raise self._failed(status, "inverse_dynamics")
         return data.tau
@@ -292,7 +287,7 @@ class FastDynamics:
             self._on_packed_copy(data, _FD, lambda packed: self.forward_dynamics(q, dq, tau, packed, bounded))
             return data.ddq_out
         try:
-            status = self.forward_dynamics_kernel(self.C, _flags(True, bounded), q, dq, tau, W)
+            status = self.forward_dynamics_kernel(self.C, pass_flags(True, bounded), q, dq, tau, W)
         except TypeError:
             status = -1
         if status == OK:
@@ -303,7 +298,7 @@ class FastDynamics:
         tau, q, dq = self._inputs(("tau", tau), ("q", q), ("dq", dq))
         if status != NOT_POSITIVE_DEFINITE:
             self._check_data(data, _ALL)
-            status = self.forward_dynamics_kernel(self.C, _flags(True, bounded), q, dq, tau, W)
+            status = self.forward_dynamics_kernel(self.C, pass_flags(True, bounded), q, dq, tau, W)
         if status == NOT_POSITIVE_DEFINITE:
             data.ddq_out[:] = np.linalg.solve(data.mass_matrix, tau - data.tau)
         elif status != OK:

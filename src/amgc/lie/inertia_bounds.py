@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from amgc.errors import InputError
-from amgc.lie.pseudo_inertia import _spd, _symmetric
+from amgc.lie.pseudo_inertia import checked_spd, checked_symmetric
 
 __all__ = [
     "DEFAULT_BOUND",
@@ -69,8 +69,8 @@ def bound_factor(name: str, value) -> float:
 def _whiten(L, L0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(L, G0, z, U)``: ``L`` symmetrised, ``L0 = G0 G0^T`` (Cholesky) and the eigen-
     decomposition ``G0^{-1} L G0^{-T} = U diag(z) U^T`` (``z`` ascending)."""
-    L = _symmetric(L, "L", 4, "4x4 pseudo-inertia")
-    L0s, _, _ = _spd(L0, "L0")
+    L = checked_symmetric(L, "L", 4, "4x4 pseudo-inertia")
+    L0s, _, _ = checked_spd(L0, "L0")
     G0 = np.linalg.cholesky(L0s)
     Gi = np.linalg.inv(G0)
     Z = Gi @ L @ Gi.T

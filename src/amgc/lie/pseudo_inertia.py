@@ -67,6 +67,8 @@ from amgc.lie.so3 import hat3, vee3
 
 __all__ = [
     "InertiaError",
+    "checked_spd",
+    "checked_symmetric",
     "spatial_from_params",
     "params_from_spatial",
     "pseudo_from_params",
@@ -150,7 +152,7 @@ def _asymmetry(X: np.ndarray) -> float:
     return float(np.max(np.abs(X - X.T))) / max(scale, np.finfo(float).tiny)
 
 
-def _symmetric(x: object, name: str, n: int, what: str) -> np.ndarray:
+def checked_symmetric(x: object, name: str, n: int, what: str) -> np.ndarray:
     """``x`` as a finite symmetric ``(n, n)`` array (symmetrised), else :class:`InertiaError`."""
     X = _array(x, name, (n, n), what)
     rel = _asymmetry(X)
@@ -162,9 +164,9 @@ def _symmetric(x: object, name: str, n: int, what: str) -> np.ndarray:
     return 0.5 * (X + X.T)
 
 
-def _spd(x: object, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def checked_spd(x: object, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``x`` as an SPD 4x4 pseudo-inertia: returns ``(L, s, U)`` with ``L = U diag(s) U^T``."""
-    L = _symmetric(x, name, 4, "4x4 pseudo-inertia")
+    L = checked_symmetric(x, name, 4, "4x4 pseudo-inertia")
     s, U = np.linalg.eigh(L)
     if not s[0] > 0.0:
         raise InertiaError(
@@ -272,7 +274,7 @@ def params_from_pseudo(L: np.ndarray) -> np.ndarray:
 
     Any symmetric ``L`` is accepted; ``L`` need not be positive definite.
     """
-    L = _symmetric(L, "L", 4, "4x4 pseudo-inertia")
+    L = checked_symmetric(L, "L", 4, "4x4 pseudo-inertia")
     Sigma = L[:3, :3]
     # [WKS] I_O = tr(Sigma) 1 - Sigma (inverse of Sigma = 1/2 tr(I_O) 1 - I_O)
     I = np.trace(Sigma) * np.eye(3) - Sigma
@@ -303,7 +305,7 @@ def spatial_inertia(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> np
     if not m > 0.0:
         raise InertiaError(f"mass: expected a positive mass [kg], got {m}")
     c = _array(com, "com", (3,), "centre of mass [m]")
-    Ic = _symmetric(inertia_com, "inertia_com", 3, "3x3 rotational inertia about the COM")
+    Ic = checked_symmetric(inertia_com, "inertia_com", 3, "3x3 rotational inertia about the COM")
     moments = np.linalg.eigvalsh(Ic)
     tol = CONSISTENCY_RTOL * max(float(np.max(np.abs(moments))), np.finfo(float).tiny)
     if moments[0] < -tol:
@@ -384,9 +386,9 @@ def affine_invariant_inner(L: np.ndarray, X: np.ndarray, Y: np.ndarray) -> float
 
     Invariant under ``(L, X, Y) -> (A L A^T, A X A^T, A Y A^T)`` for invertible ``A``.
     """
-    _, s, U = _spd(L, "L")
-    Xs = _symmetric(X, "X", 4, "4x4 symmetric tangent")
-    Ys = _symmetric(Y, "Y", 4, "4x4 symmetric tangent")
+    _, s, U = checked_spd(L, "L")
+    Xs = checked_symmetric(X, "X", 4, "4x4 symmetric tangent")
+    Ys = checked_symmetric(Y, "Y", 4, "4x4 symmetric tangent")
     Li = (U / s) @ U.T
     # [Paper eq. Metric; Pennec; Moakher]: G_L(X, Y) = 1/2 tr(L^-1 X L^-1 Y)
     A = Li @ Xs
@@ -403,8 +405,8 @@ def affine_invariant_distance(L1: np.ndarray, L2: np.ndarray) -> float:
     1/2, whose geodesic distance is this value divided by ``sqrt(2)``. We follow the
     paper's eq. ``d_R lam``.
     """
-    A, _, _ = _spd(L1, "L1")
-    B, _, _ = _spd(L2, "L2")
+    A, _, _ = checked_spd(L1, "L1")
+    B, _, _ = checked_spd(L2, "L2")
     lam = scipy.linalg.eigh(B, A, eigvals_only=True)
     # [Paper eqs. eq:dR_def, d_R lam; Moakher]: d = ||log(L1^-1/2 L2 L1^-1/2)||_F
     return float(np.sqrt(np.sum(np.log(lam) ** 2)))
@@ -412,8 +414,8 @@ def affine_invariant_distance(L1: np.ndarray, L2: np.ndarray) -> float:
 
 def bregman_eigenvalues(L: np.ndarray, L_hat: np.ndarray) -> np.ndarray:
     """The 4 eigenvalues (ascending, > 0) of ``L_hat^-1 L`` for SPD ``L, L_hat`` (4, 4)."""
-    A, _, _ = _spd(L, "L")
-    B, _, _ = _spd(L_hat, "L_hat")
+    A, _, _ = checked_spd(L, "L")
+    B, _, _ = checked_spd(L_hat, "L_hat")
     # L x = lambda L_hat x  <=>  L_hat^-1 L x = lambda x
     return scipy.linalg.eigh(A, B, eigvals_only=True)
 
@@ -465,8 +467,8 @@ def spd_exp_step(L: np.ndarray, D: np.ndarray, dt: float) -> np.ndarray:
     dt L^-1/2 D L^-1/2)`` must stay below ~1e16 for ``L_new`` to be numerically SPD; steps
     whose ``exp`` would under/overflow raise :class:`InertiaError`.
     """
-    _, s, U = _spd(L, "L")
-    Ds = _symmetric(D, "D", 4, "4x4 symmetric tangent")
+    _, s, U = checked_spd(L, "L")
+    Ds = checked_symmetric(D, "D", 4, "4x4 symmetric tangent")
     h = _scalar(dt, "dt", "a finite step [s]")
     r = np.sqrt(s)
     S = (U * r) @ U.T  # L^{1/2}
@@ -492,8 +494,8 @@ def spd_exp_step(L: np.ndarray, D: np.ndarray, dt: float) -> np.ndarray:
 
 def euler_step(L: np.ndarray, D: np.ndarray, dt: float) -> np.ndarray:
     """Explicit Euler step ``L + dt D`` (4, 4); may leave P(4). For comparison only."""
-    Ls = _symmetric(L, "L", 4, "4x4 pseudo-inertia")
-    Ds = _symmetric(D, "D", 4, "4x4 symmetric tangent")
+    Ls = checked_symmetric(L, "L", 4, "4x4 pseudo-inertia")
+    Ds = checked_symmetric(D, "D", 4, "4x4 symmetric tangent")
     h = _scalar(dt, "dt", "a finite step [s]")
     return Ls + h * Ds
 
@@ -538,7 +540,7 @@ def functional_from_trace_matrix(Lg: np.ndarray) -> np.ndarray:
 
     ``Lg`` (4, 4) symmetric.
     """
-    X = _symmetric(Lg, "Lg", 4, "4x4 trace-representation matrix")
+    X = checked_symmetric(Lg, "Lg", 4, "4x4 trace-representation matrix")
     A = X[:3, :3]
     # Inverting A = tr(G) 1 - G: tr(A) = 2 tr(G), so G = tr(A)/2 1 - A
     G = 0.5 * np.trace(A) * np.eye(3) - A

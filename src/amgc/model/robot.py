@@ -19,6 +19,7 @@ the reference path (with ``AMGC_DISABLE_JIT``, numba is not even imported).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Sequence
 
@@ -41,7 +42,7 @@ from amgc.dynamics.recursions import (
 )
 from amgc.errors import InputError, InputTypeError, UnknownNameError
 from amgc.compiled import jit_disabled_by_environment
-from amgc.compiled.layout import BOUNDED, ROBOT_DATA_FIELDS, WITH_GRAVITY, robot_data_layout, robot_data_size
+from amgc.compiled.layout import ROBOT_DATA_FIELDS, pass_flags, robot_data_layout, robot_data_size
 from amgc.compiled.status import OK
 from amgc.lie import se3
 from amgc.model.modules import BodyModule, JointModule, screw_kind
@@ -78,14 +79,16 @@ class RobotData:
     """
 
     def __init__(self, dof: int):
-        n = int(dof)
-        buffer = np.zeros(robot_data_size(n))
-        object.__setattr__(self, "buffer", buffer)
-        for name, (offset, shape) in robot_data_layout(n).items():
-            object.__setattr__(self, name, buffer[offset:offset + int(np.prod(shape))].reshape(shape))
+        self._bind(int(dof), np.zeros(robot_data_size(int(dof))))
         for name in ("T_local", "X", "T_world", "T_world_tip"):
             view = getattr(self, name)
             view[...] = np.eye(view.shape[-1])
+
+    def _bind(self, n: int, buffer: np.ndarray) -> None:
+        """Make ``buffer`` this workspace's, every field a view of it."""
+        object.__setattr__(self, "buffer", buffer)
+        for name, (offset, shape) in robot_data_layout(n).items():
+            object.__setattr__(self, name, buffer[offset:offset + math.prod(shape)].reshape(shape))
 
     def __setattr__(self, name: str, value) -> None:
         if name == "buffer":
@@ -97,32 +100,17 @@ class RobotData:
     def __getstate__(self) -> dict:
         """Pickle / deep-copy: the buffer alone while the fields are its views, else the fields."""
         if self.buffer is not None:
-            return {"buffer": self.buffer}
+            return {"dof": self.q.shape[0], "buffer": self.buffer}
         return dict(self.__dict__)
 
     def __setstate__(self, state: dict) -> None:
-        buffer = state.get("buffer")
-        if buffer is None:
+        if state.get("buffer") is None:
             self.__dict__.update(state)
-            return
-        n = _dof_of_buffer(buffer.shape[0])
-        object.__setattr__(self, "buffer", buffer)
-        for name, (offset, shape) in robot_data_layout(n).items():
-            object.__setattr__(self, name, buffer[offset:offset + int(np.prod(shape))].reshape(shape))
+        else:
+            self._bind(state["dof"], state["buffer"])
 
-
-#: ``flags`` of :meth:`Robot.inverse_dynamics`'s kernel call (``gravity=True``).
-_GRAVITY_BOUNDED = WITH_GRAVITY | BOUNDED
 
 _ROBOT_DATA_FIELD_NAMES = frozenset(name for name, _ in ROBOT_DATA_FIELDS)
-
-
-def _dof_of_buffer(size: int) -> int:
-    """``n`` with ``robot_data_size(n) == size``."""
-    n = int((-127 + (127 ** 2 - 8 * (16 - size)) ** 0.5) / 4 + 0.5)
-    if robot_data_size(n) != size:
-        raise InputError(f"buffer: expected the length of a RobotData buffer (2 n^2 + 127 n + 16), got {size}")
-    return n
 
 
 #: ``AMGC_DISABLE_JIT`` set to a true value (:func:`amgc.compiled.jit_disabled_by_environment`).
@@ -387,9 +375,8 @@ class Robot:
             # The common path, one dispatch: the kernel screens the inputs (``BOUNDED``); on any
             # refusal (a status, or TypeError for an argument it does not take, e.g. a rebound
             # field's ``buffer = None``) it wrote nothing and FastDynamics below says why.
-            flags = (_GRAVITY_BOUNDED if gravity else BOUNDED) if screen else (WITH_GRAVITY if gravity else 0)
             try:
-                if fast.rnea_kernel(fast.C, flags, q, dq, ddq, data.buffer) == OK:
+                if fast.rnea_kernel(fast.C, pass_flags(gravity, screen), q, dq, ddq, data.buffer) == OK:
                     return data.tau
             except TypeError:
                 pass
@@ -476,7 +463,7 @@ class Robot:
             return self.forward_dynamics_reference(q, dq, tau, data)
         if type(data) is RobotData:  # the common path, one dispatch (as inverse_dynamics)
             try:
-                if fast.forward_dynamics_kernel(fast.C, BOUNDED if screen else 0, q, dq, tau, data.buffer) == OK:
+                if fast.forward_dynamics_kernel(fast.C, pass_flags(True, screen), q, dq, tau, data.buffer) == OK:
                     return data.ddq_out.copy()
             except TypeError:
                 pass

@@ -350,7 +350,7 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     measure = measurement is not None
     run = CompiledRun(
         tick=tick, step=function_pointer(step),
-        power=function_pointer(ready(power) if power is not None else no_power_flow), P=P, S=S,
+        power=function_pointer(power if power is not None else no_power_flow), P=P, S=S,
         controller=controller, plant=plant, cplant=cplant, robot=robot,
         tau_idx=tau_idx, diag_idx=diag_idx, diag_slices=slices, wrench=bool(wants_wrench),
         N=N, steps=int(steps), times=times, dt=float(dt), substeps=cplant.substeps,

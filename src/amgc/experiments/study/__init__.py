@@ -42,20 +42,20 @@ from typing import Any
 from amgc.experiments.study.plan import (  # noqa: F401 (the package's public and shared names)
     _REFERENCES,
     _ROBOTS,
-    _cached_robot,
     _gains,
     _item_values,
     _jsonable,
     _names_subset,
     _realise,
-    _reference,
     _Resolver,
     _run_id,
     _stream,
     build_robot,
+    cached_robot,
     check_controllers_and_reference,
     describe_plan,
     plan,
+    run_reference,
 )
 from amgc.experiments.study.plots import (  # noqa: F401 (the package's public and shared names)
     _sensitivity_figure,

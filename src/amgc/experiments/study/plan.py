@@ -55,7 +55,7 @@ def check_controllers_and_reference(spec: StudySpec, robot) -> None:
                 except TypeError as exc:
                     raise StudySpecError(f"{where}.{exc}") from None
     try:
-        _reference(robot, spec.robot, spec.run)
+        run_reference(robot, spec.robot, spec.run)
     except TypeError as exc:  # an unknown keyword of the reference
         raise StudySpecError(f"{spec.source}: run.reference_options: {exc}") from None
     except InputError as exc:
@@ -342,14 +342,15 @@ _ROBOTS: dict[str, Any] = {}
 _REFERENCES: dict[str, Any] = {}
 
 
-def _cached_robot(robot_params: dict):
+def cached_robot(robot_params: dict):
+    """The robot of a study's ``robot`` parameters (:func:`build_robot`), built once per process."""
     key = json.dumps(robot_params, sort_keys=True)
     if key not in _ROBOTS:
         _ROBOTS[key] = build_robot(robot_params)
     return _ROBOTS[key]
 
 
-def _contact_setup(robot, robot_params: dict, run: dict):
+def contact_setup(robot, robot_params: dict, run: dict):
     """The contact scenario's setup (surface, path, reference, desired force) of a study run
     (issue 16), cached per robot; ``None`` for a free-space scenario."""
     from amgc.experiments.contact_tasks import CONTACT_SCENARIOS, make_setup
@@ -362,10 +363,12 @@ def _contact_setup(robot, robot_params: dict, run: dict):
     return _REFERENCES[key]
 
 
-def _reference(robot, robot_params: dict, run: dict):
+def run_reference(robot, robot_params: dict, run: dict):
+    """The reference of a study run: the contact scenario's (:func:`contact_setup`) or the named
+    one with its options (a default home for the homed references), cached per robot and options."""
     from amgc.sim.references import default_home, make_reference
 
-    setup = _contact_setup(robot, robot_params, run)
+    setup = contact_setup(robot, robot_params, run)
     if setup is not None:
         return setup.reference
     key = json.dumps([robot_params, run["reference"], run["reference_options"]], sort_keys=True)

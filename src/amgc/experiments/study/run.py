@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from amgc.errors import InputError
-from amgc.experiments.study.plan import _cached_robot, _contact_setup, _reference
+from amgc.experiments.study.plan import cached_robot, contact_setup, run_reference
 from amgc.experiments.study.spec import DEFAULT_TIMEOUT_S, STATUSES
 from amgc.experiments.study.store import _error_result
 
@@ -93,15 +93,15 @@ def execute_run(params: dict) -> dict:
         from amgc.sim.plants import make_plant
 
         run, pl = params["run"], params["plant"]
-        robot = _cached_robot(params["robot"])
+        robot = cached_robot(params["robot"])
         joint_names = robot.joint_names
-        setup = _contact_setup(robot, params["robot"], run)  # issue 16: None in free space
+        setup = contact_setup(robot, params["robot"], run)  # issue 16: None in free space
         scenario = get_scenario(run["scenario"] if setup is None else "tracking")
         if "plant_density" in run:  # #12
             from amgc.experiments.scenarios import with_plant_density
 
             scenario = with_plant_density(scenario, run["plant_density"])
-        reference = _reference(robot, params["robot"], run)
+        reference = run_reference(robot, params["robot"], run)
         plant_robot = build_plant_robot(robot, scenario.density_scale, pl)
         out["plant.total_mass"] = plant_robot.total_mass
         for b in plant_robot.bodies:
