@@ -44,7 +44,7 @@ from amgc.experiments.study.plan import (  # noqa: F401 (the package's public an
     _ROBOTS,
     _gains,
     _item_values,
-    _jsonable,
+    jsonable,
     _names_subset,
     _realise,
     _Resolver,
@@ -100,7 +100,7 @@ from amgc.experiments.study.spec import (  # noqa: F401 (the package's public an
 from amgc.experiments.study.store import (  # noqa: F401 (the package's public and shared names)
     _MAX_STORED_METRIC,
     _STORED_NUMBERS,
-    _error_result,
+    error_result,
     _load_stored,
     _store,
     stored_run_problem,
@@ -189,7 +189,7 @@ def run_study(spec: StudySpec | str | Path, out: str | Path | None = None, *, wo
 
     rows = []
     for r in runs:
-        res = dict(results.get(r["run_id"]) or _error_result(r["run_id"], RuntimeError("no result")))
+        res = dict(results.get(r["run_id"]) or error_result(r["run_id"], RuntimeError("no result")))
         res.pop("run_id", None)
         rows.append({**r["columns"], **res})
     table = _tidy(pd.DataFrame(rows))

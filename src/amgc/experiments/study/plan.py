@@ -49,7 +49,7 @@ def check_controllers_and_reference(spec: StudySpec, robot) -> None:
             gain: Gain = declared[g]
             for x in (_candidates(v) if isinstance(v, Value) else [v]):
                 try:
-                    gain.validate(_jsonable(x), robot)
+                    gain.validate(jsonable(x), robot)
                 except InputError as exc:  # InputTypeError is a TypeError: both named here
                     raise StudySpecError(f"{where}.{exc}") from None
                 except TypeError as exc:
@@ -93,13 +93,14 @@ def _names_subset(where: str, names: tuple[str, ...] | None, valid: list[str], w
     return idx
 
 
-def _jsonable(x):
+def jsonable(x):
+    """``x`` with numpy arrays and scalars turned into lists and Python numbers (JSON-ready)."""
     if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
+        return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
+        return jsonable(x.tolist())
     if isinstance(x, (np.floating,)):
         return float(x)
     if isinstance(x, (np.integer,)):
@@ -276,7 +277,7 @@ def _realise(spec: StudySpec, robot, resolve: _Resolver) -> tuple[dict, dict | N
         plant["q0_offset_deg"] = off.tolist()
         for j in range(n):
             cols[f"initial.offset_deg.{joints[j]}"] = float(off[j])
-    return _jsonable(plant), _jsonable(measurement), cols
+    return jsonable(plant), jsonable(measurement), cols
 
 
 def _gains(c: ControllerSpec, resolve: _Resolver) -> tuple[dict, dict]:
@@ -294,7 +295,7 @@ def _gains(c: ControllerSpec, resolve: _Resolver) -> tuple[dict, dict]:
             if v.kind == "random":
                 cols[f"gain.{g}"] = raw
         gains[g] = x
-    return _jsonable(gains), cols
+    return jsonable(gains), cols
 
 
 def _run_id(payload: dict) -> str:

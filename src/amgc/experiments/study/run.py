@@ -17,7 +17,7 @@ import numpy as np
 from amgc.errors import InputError
 from amgc.experiments.study.plan import cached_robot, contact_setup, run_reference
 from amgc.experiments.study.spec import DEFAULT_TIMEOUT_S, STATUSES
-from amgc.experiments.study.store import _error_result
+from amgc.experiments.study.store import error_result
 
 
 class RunTimeoutError(RuntimeError):
@@ -204,7 +204,7 @@ def _execute(todo: list[dict], workers: int | None, scheduler: str | None, on_re
                 try:
                     res = fut.result()
                 except Exception as exc:  # e.g. a worker that died
-                    res = _error_result(run["run_id"], exc)
+                    res = error_result(run["run_id"], exc)
                 done(run, res)
                 fut.release()
         finally:

@@ -11,11 +11,12 @@ import os
 import warnings
 from pathlib import Path
 
-from amgc.experiments.study.plan import _jsonable
+from amgc.experiments.study.plan import jsonable
 from amgc.experiments.study.spec import FORMAT_VERSION, STATUSES
 
 
-def _error_result(run_id: str, exc: BaseException) -> dict:
+def error_result(run_id: str, exc: BaseException) -> dict:
+    """The stored result of a run that raised ``exc`` (status ``"error"``)."""
     return {"run_id": run_id, "status": "error", "message": f"{type(exc).__name__}: {exc}", "t_end": math.nan,
             "wall_time_s": math.nan}
 
@@ -47,7 +48,7 @@ def stored_run_problem(doc, run_id: str, params: dict | None = None) -> str:
         return f"format: expected {FORMAT_VERSION}, got {doc.get('format')!r}"
     if doc.get("run_id") != run_id:
         return f"run_id: expected {run_id!r}, got {doc.get('run_id')!r}"
-    if params is not None and _jsonable(doc.get("params")) != json.loads(json.dumps(params)):
+    if params is not None and jsonable(doc.get("params")) != json.loads(json.dumps(params)):
         return "params: not the parameters this run id stands for"
     res = doc.get("result")
     if not isinstance(res, dict):
