@@ -55,7 +55,8 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
 )
 from amgc.compiled.layout import A0, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
 from amgc.compiled.linalg import cholesky, cholesky_solve, eigh4
-from amgc.compiled.spatial import inertia_apply2, screw_exp
+from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, inertia_params, params_apply,
+                                   params_store, params_to_parent, screw_exp)
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
 
@@ -173,95 +174,95 @@ def world_poses(C, T_local, T_world, T_world_tip):
 
 
 @njit(**HELPER)
-def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
-    """Twist/acceleration recursions and wrench recursion on the kinematics in ``T_local``;
-    the base acceleration is ``C[n, a0:a0 + 6]``."""
+def motion(C, a0, dq, ddq, T_local, V, A):
+    """Twist and acceleration recursions (eqs. ``Vi``, ``Ai``) on the kinematics in ``T_local``,
+    base acceleration ``C[n, a0:a0 + 6]``: ``V_i = X_i V_{i-1} + xi_i dq_i``, ``A_i = X_i A_{i-1}
+    - [xi_i dq_i, X_i V_{i-1}] + xi_i ddq_i``. The parent's twist and acceleration travel in
+    registers; each body's are stored once (numba cannot tell the workspace arrays apart, so a
+    store between two reads of ``T_local`` would force the second to reload)."""
     n = dq.shape[0]
+    pw0 = pw1 = pw2 = pv0 = pv1 = pv2 = 0.0
+    aw0, aw1, aw2 = C[n, a0], C[n, a0 + 1], C[n, a0 + 2]
+    av0, av1, av2 = C[n, a0 + 3], C[n, a0 + 4], C[n, a0 + 5]
     for i in range(n):
-        # parent twist (zero for i = 0) and acceleration (A0 for i = 0)
-        if i == 0:
-            pw0, pw1, pw2, pv0, pv1, pv2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-            aw0, aw1, aw2 = C[n, a0], C[n, a0 + 1], C[n, a0 + 2]
-            av0, av1, av2 = C[n, a0 + 3], C[n, a0 + 4], C[n, a0 + 5]
-        else:
-            pw0, pw1, pw2 = V[i - 1, 0], V[i - 1, 1], V[i - 1, 2]
-            pv0, pv1, pv2 = V[i - 1, 3], V[i - 1, 4], V[i - 1, 5]
-            aw0, aw1, aw2 = A[i - 1, 0], A[i - 1, 1], A[i - 1, 2]
-            av0, av1, av2 = A[i - 1, 3], A[i - 1, 4], A[i - 1, 5]
-        # X W = (R^T w, R^T (v - p x w)) for W = (w, v), (R, p) = T_local[i]
-        p0, p1, p2 = T_local[i, 0, 3], T_local[i, 1, 3], T_local[i, 2, 3]
-        y0 = pv0 - (p1 * pw2 - p2 * pw1)
-        y1 = pv1 - (p2 * pw0 - p0 * pw2)
-        y2 = pv2 - (p0 * pw1 - p1 * pw0)
-        z0 = av0 - (p1 * aw2 - p2 * aw1)
-        z1 = av1 - (p2 * aw0 - p0 * aw2)
-        z2 = av2 - (p0 * aw1 - p1 * aw0)
-        for r in range(3):
-            c0, c1, c2 = T_local[i, 0, r], T_local[i, 1, r], T_local[i, 2, r]
-            V[i, r] = c0 * pw0 + c1 * pw1 + c2 * pw2
-            V[i, 3 + r] = c0 * y0 + c1 * y1 + c2 * y2
-            A[i, r] = c0 * aw0 + c1 * aw1 + c2 * aw2
-            A[i, 3 + r] = c0 * z0 + c1 * z1 + c2 * z2
-        # A_i = X A_{i-1} - [s, X V_{i-1}] + xi ddq, s = xi dq;
-        # [s, W] = (s_w x w, s_w x v - w x s_v)
-        d = dq[i]
-        sw0, sw1, sw2 = C[i, XI] * d, C[i, XI + 1] * d, C[i, XI + 2] * d
-        sv0, sv1, sv2 = C[i, XI + 3] * d, C[i, XI + 4] * d, C[i, XI + 5] * d
-        ow0, ow1, ow2 = V[i, 0], V[i, 1], V[i, 2]
-        ov0, ov1, ov2 = V[i, 3], V[i, 4], V[i, 5]
-        A[i, 0] -= sw1 * ow2 - sw2 * ow1
-        A[i, 1] -= sw2 * ow0 - sw0 * ow2
-        A[i, 2] -= sw0 * ow1 - sw1 * ow0
-        A[i, 3] -= (sw1 * ov2 - sw2 * ov1) - (ow1 * sv2 - ow2 * sv1)
-        A[i, 4] -= (sw2 * ov0 - sw0 * ov2) - (ow2 * sv0 - ow0 * sv2)
-        A[i, 5] -= (sw0 * ov1 - sw1 * ov0) - (ow0 * sv1 - ow1 * sv0)
-        dd = ddq[i]
-        for r in range(6):
-            A[i, r] += C[i, XI + r] * dd
-            V[i, r] += C[i, XI + r] * d
-    for i in range(n - 1, -1, -1):
-        # (t, f) = M V and g = M A
-        t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5 = inertia_apply2(C[i], MI, V[i], 0, A[i], 0)
-        w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2]
-        v0, v1, v2 = V[i, 3], V[i, 4], V[i, 5]
-        # M A - ad_V^T (t, f), ad_V^T (t, f) = (t x w + f x v, f x w)
-        g0 -= (t1 * w2 - t2 * w1) + (f1 * v2 - f2 * v1)
-        g1 -= (t2 * w0 - t0 * w2) + (f2 * v0 - f0 * v2)
-        g2 -= (t0 * w1 - t1 * w0) + (f0 * v1 - f1 * v0)
-        g3 -= f1 * w2 - f2 * w1
-        g4 -= f2 * w0 - f0 * w2
-        g5 -= f0 * w1 - f1 * w0
-        if i + 1 < n:
-            # + X_{i+1}^T F_{i+1} = (R t + p x (R f), R f), (R, p) = T_local[i+1]
-            j = i + 1
-            ct0, ct1, ct2 = F[j, 0], F[j, 1], F[j, 2]
-            cf0, cf1, cf2 = F[j, 3], F[j, 4], F[j, 5]
-            rf0 = T_local[j, 0, 0] * cf0 + T_local[j, 0, 1] * cf1 + T_local[j, 0, 2] * cf2
-            rf1 = T_local[j, 1, 0] * cf0 + T_local[j, 1, 1] * cf1 + T_local[j, 1, 2] * cf2
-            rf2 = T_local[j, 2, 0] * cf0 + T_local[j, 2, 1] * cf1 + T_local[j, 2, 2] * cf2
-            q0, q1, q2 = T_local[j, 0, 3], T_local[j, 1, 3], T_local[j, 2, 3]
-            g0 += T_local[j, 0, 0] * ct0 + T_local[j, 0, 1] * ct1 + T_local[j, 0, 2] * ct2 + (q1 * rf2 - q2 * rf1)
-            g1 += T_local[j, 1, 0] * ct0 + T_local[j, 1, 1] * ct1 + T_local[j, 1, 2] * ct2 + (q2 * rf0 - q0 * rf2)
-            g2 += T_local[j, 2, 0] * ct0 + T_local[j, 2, 1] * ct1 + T_local[j, 2, 2] * ct2 + (q0 * rf1 - q1 * rf0)
-            g3 += rf0
-            g4 += rf1
-            g5 += rf2
-        F[i, 0] = g0
-        F[i, 1] = g1
-        F[i, 2] = g2
-        F[i, 3] = g3
-        F[i, 4] = g4
-        F[i, 5] = g5
-        tau[i] = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
-                  + C[i, XI + 4] * g4 + C[i, XI + 5] * g5) + C[i, IM] * ddq[i]
+        r00, r01, r02, p0 = T_local[i, 0, 0], T_local[i, 0, 1], T_local[i, 0, 2], T_local[i, 0, 3]
+        r10, r11, r12, p1 = T_local[i, 1, 0], T_local[i, 1, 1], T_local[i, 1, 2], T_local[i, 1, 3]
+        r20, r21, r22, p2 = T_local[i, 2, 0], T_local[i, 2, 1], T_local[i, 2, 2], T_local[i, 2, 3]
+        d, dd = dq[i], ddq[i]
+        x0, x1, x2, x3, x4, x5 = C[i, XI], C[i, XI + 1], C[i, XI + 2], C[i, XI + 3], C[i, XI + 4], C[i, XI + 5]
+        # X W = (R^T w, R^T (v - p x w)) of the parent's twist and acceleration
+        o0, o1, o2, o3, o4, o5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                              pw0, pw1, pw2, pv0, pv1, pv2)
+        g0, g1, g2, g3, g4, g5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                              aw0, aw1, aw2, av0, av1, av2)
+        s0, s1, s2, s3, s4, s5 = x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d
+        b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, o0, o1, o2, o3, o4, o5)
+        pw0, pw1, pw2, pv0, pv1, pv2 = o0 + s0, o1 + s1, o2 + s2, o3 + s3, o4 + s4, o5 + s5
+        aw0, aw1, aw2 = g0 - b0 + x0 * dd, g1 - b1 + x1 * dd, g2 - b2 + x2 * dd
+        av0, av1, av2 = g3 - b3 + x3 * dd, g4 - b4 + x4 * dd, g5 - b5 + x5 * dd
+        V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = pw0, pw1, pw2, pv0, pv1, pv2
+        A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = aw0, aw1, aw2, av0, av1, av2
 
 
 @njit(**HELPER)
-def _add_off_diagonal(Ic, i, r, c, v):
-    """``v`` into entry ``(r, 3 + c)`` of the spatial inertia ``Ic[i]`` (its upper-right block)
-    and into the mirrored ``(3 + c, r)`` (the lower-left block, the transpose)."""
-    Ic[i, r, 3 + c] += v
-    Ic[i, 3 + c, r] += v
+def body_wrench(C, i, V, A):
+    """``M_i A_i - ad_{V_i}^T (M_i V_i)`` (eq. ``Fi`` without the child's wrench), ``M_i`` on its
+    ten parameters (:func:`~amgc.compiled.spatial.params_apply`)."""
+    m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(C[i], MI)
+    w0, w1, w2, v0, v1, v2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
+    t0, t1, t2, f0, f1, f2 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, w0, w1, w2, v0, v1, v2)
+    g0, g1, g2, g3, g4, g5 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22,
+                                          A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5])
+    a0, a1, a2, a3, a4, a5 = ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2)
+    return g0 - a0, g1 - a1, g2 - a2, g3 - a3, g4 - a4, g5 - a5
+
+
+@njit(**HELPER)
+def local_pose(T_local, j):
+    """``(R, p)`` of ``T_local[j]`` as twelve scalars (``R`` row by row, then ``p``)."""
+    return (T_local[j, 0, 0], T_local[j, 0, 1], T_local[j, 0, 2], T_local[j, 1, 0], T_local[j, 1, 1],
+            T_local[j, 1, 2], T_local[j, 2, 0], T_local[j, 2, 1], T_local[j, 2, 2],
+            T_local[j, 0, 3], T_local[j, 1, 3], T_local[j, 2, 3])
+
+
+@njit(**HELPER)
+def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
+    """Twist/acceleration recursions (:func:`motion`) and the wrench recursion ``F_i = M_i A_i -
+    ad_{V_i}^T (M_i V_i) + X_{i+1}^T F_{i+1}``, ``tau_i = xi_i^T F_i + I_m ddq_i`` (eq. ``Fi``) on
+    the kinematics in ``T_local``; the base acceleration is ``C[n, a0:a0 + 6]``. The child's
+    wrench travels in registers."""
+    n = dq.shape[0]
+    motion(C, a0, dq, ddq, T_local, V, A)
+    c0 = c1 = c2 = c3 = c4 = c5 = 0.0
+    for i in range(n - 1, -1, -1):
+        g0, g1, g2, g3, g4, g5 = body_wrench(C, i, V, A)
+        if i + 1 < n:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, i + 1)
+            k0, k1, k2, k3, k4, k5 = ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                    c0, c1, c2, c3, c4, c5)
+            g0, g1, g2, g3, g4, g5 = g0 + k0, g1 + k1, g2 + k2, g3 + k3, g4 + k4, g5 + k5
+        F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
+        tau[i] = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
+                  + C[i, XI + 4] * g4 + C[i, XI + 5] * g5) + C[i, IM] * ddq[i]
+        c0, c1, c2, c3, c4, c5 = g0, g1, g2, g3, g4, g5
+
+
+@njit(**HELPER)
+def mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
+    """Row and column ``i`` of ``H = M(q)`` up to the diagonal from the composite inertia ``Ic_i``
+    (its parameters): ``H[i, i] = xi_i^T Ic_i xi_i + I_m,i``, ``H[i, j] = H[j, i] = xi_j^T
+    X_{j+1}^T ... X_i^T Ic_i xi_i`` for ``j < i``."""
+    x0, x1, x2, x3, x4, x5 = C[i, XI], C[i, XI + 1], C[i, XI + 2], C[i, XI + 3], C[i, XI + 4], C[i, XI + 5]
+    t0, t1, t2, f0, f1, f2 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, x0, x1, x2, x3, x4, x5)
+    H[i, i] = (x0 * t0 + x1 * t1 + x2 * t2 + x3 * f0 + x4 * f1 + x5 * f2) + C[i, IM]
+    for j in range(i - 1, -1, -1):
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, j + 1)
+        t0, t1, t2, f0, f1, f2 = ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                t0, t1, t2, f0, f1, f2)
+        h = (C[j, XI] * t0 + C[j, XI + 1] * t1 + C[j, XI + 2] * t2 + C[j, XI + 3] * f0
+             + C[j, XI + 4] * f1 + C[j, XI + 5] * f2)
+        H[i, j] = h
+        H[j, i] = h
 
 
 @njit(**HELPER)
@@ -270,91 +271,66 @@ def crba(C, T_local, Ic, H):
 
     ``Ic_i = M_i + X_{i+1}^T Ic_{i+1} X_{i+1}``: the congruence is the rigid-body change of
     frame of a spatial inertia ``[[I_O, hat(h)], [hat(h)^T, m 1]]`` (the form every composite
-    inertia has) by ``T_{i,i+1} = (R, p)`` [Featherstone, RBDA §2.13], on its ten parameters:
-    ``m' = m``, ``h' = R h + m p``, ``I_O' = R I_O R^T - (p (R h)^T + (R h) p^T) + 2 (R h . p) 1
-    - m (p p^T - |p|^2 1)``. ``H[i, j] = xi_j^T X_{j+1}^T ... X_i^T Ic_i xi_i``.
-    """
+    inertia has) by ``T_{i,i+1} = (R, p)`` (:func:`~amgc.compiled.spatial.params_to_parent`), on
+    its ten parameters, which travel in registers from child to parent; ``H`` by
+    :func:`mass_row`."""
     n = H.shape[0]
+    cm = ch0 = ch1 = ch2 = cI00 = cI01 = cI02 = cI11 = cI12 = cI22 = 0.0
     for i in range(n - 1, -1, -1):
-        for r in range(6):
-            for c in range(6):
-                Ic[i, r, c] = C[i, MI + 6 * r + c]
-        if i + 1 == n:
-            continue
-        j = i + 1
-        # the child's parameters: m, h (hat(h) is the upper-right block), I_O (upper-left)
-        m = Ic[j, 3, 3]
-        h0, h1, h2 = Ic[j, 2, 4], Ic[j, 0, 5], Ic[j, 1, 3]
-        p0, p1, p2 = T_local[j, 0, 3], T_local[j, 1, 3], T_local[j, 2, 3]
-        # R h
-        g0 = T_local[j, 0, 0] * h0 + T_local[j, 0, 1] * h1 + T_local[j, 0, 2] * h2
-        g1 = T_local[j, 1, 0] * h0 + T_local[j, 1, 1] * h1 + T_local[j, 1, 2] * h2
-        g2 = T_local[j, 2, 0] * h0 + T_local[j, 2, 1] * h1 + T_local[j, 2, 2] * h2
-        diag = 2.0 * (g0 * p0 + g1 * p1 + g2 * p2) + m * (p0 * p0 + p1 * p1 + p2 * p2)
-        for r in range(3):
-            # row r of R I_O: sum_k R[r, k] I_O[k, :]
-            b0 = T_local[j, r, 0] * Ic[j, 0, 0] + T_local[j, r, 1] * Ic[j, 1, 0] + T_local[j, r, 2] * Ic[j, 2, 0]
-            b1 = T_local[j, r, 0] * Ic[j, 0, 1] + T_local[j, r, 1] * Ic[j, 1, 1] + T_local[j, r, 2] * Ic[j, 2, 1]
-            b2 = T_local[j, r, 0] * Ic[j, 0, 2] + T_local[j, r, 1] * Ic[j, 1, 2] + T_local[j, r, 2] * Ic[j, 2, 2]
-            pr = T_local[j, r, 3]
-            gr = g0 if r == 0 else (g1 if r == 1 else g2)
-            for c in range(r, 3):
-                pc = T_local[j, c, 3]
-                gc = g0 if c == 0 else (g1 if c == 1 else g2)
-                # (R I_O R^T)[r, c] = (row r of R I_O) . (row c of R)
-                v = b0 * T_local[j, c, 0] + b1 * T_local[j, c, 1] + b2 * T_local[j, c, 2]
-                v -= pr * gc + gr * pc + m * (pr * pc)
-                if r == c:
-                    v += diag
-                Ic[i, r, c] += v
-                if c != r:
-                    Ic[i, c, r] += v
-        # h' = R h + m p into hat(h') (upper right) and its transpose (lower left); m into m 1
-        e0, e1, e2 = g0 + m * p0, g1 + m * p1, g2 + m * p2
-        _add_off_diagonal(Ic, i, 0, 1, -e2)
-        _add_off_diagonal(Ic, i, 0, 2, e1)
-        _add_off_diagonal(Ic, i, 1, 0, e2)
-        _add_off_diagonal(Ic, i, 1, 2, -e0)
-        _add_off_diagonal(Ic, i, 2, 0, -e1)
-        _add_off_diagonal(Ic, i, 2, 1, e0)
-        Ic[i, 3, 3] += m
-        Ic[i, 4, 4] += m
-        Ic[i, 5, 5] += m
-    for i in range(n):
-        t0 = t1 = t2 = f0 = f1 = f2 = 0.0
-        for k in range(6):
-            s = C[i, XI + k]
-            t0 += Ic[i, 0, k] * s
-            t1 += Ic[i, 1, k] * s
-            t2 += Ic[i, 2, k] * s
-            f0 += Ic[i, 3, k] * s
-            f1 += Ic[i, 4, k] * s
-            f2 += Ic[i, 5, k] * s
-        H[i, i] = (C[i, XI] * t0 + C[i, XI + 1] * t1 + C[i, XI + 2] * t2 + C[i, XI + 3] * f0
-                   + C[i, XI + 4] * f1 + C[i, XI + 5] * f2) + C[i, IM]
-        for j in range(i - 1, -1, -1):
-            # (t, f) <- X_{j+1}^T (t, f) = (R t + p x (R f), R f), (R, p) = T_local[j+1]
-            J = j + 1
-            rf0 = T_local[J, 0, 0] * f0 + T_local[J, 0, 1] * f1 + T_local[J, 0, 2] * f2
-            rf1 = T_local[J, 1, 0] * f0 + T_local[J, 1, 1] * f1 + T_local[J, 1, 2] * f2
-            rf2 = T_local[J, 2, 0] * f0 + T_local[J, 2, 1] * f1 + T_local[J, 2, 2] * f2
-            q0, q1, q2 = T_local[J, 0, 3], T_local[J, 1, 3], T_local[J, 2, 3]
-            rt0 = T_local[J, 0, 0] * t0 + T_local[J, 0, 1] * t1 + T_local[J, 0, 2] * t2 + (q1 * rf2 - q2 * rf1)
-            rt1 = T_local[J, 1, 0] * t0 + T_local[J, 1, 1] * t1 + T_local[J, 1, 2] * t2 + (q2 * rf0 - q0 * rf2)
-            rt2 = T_local[J, 2, 0] * t0 + T_local[J, 2, 1] * t1 + T_local[J, 2, 2] * t2 + (q0 * rf1 - q1 * rf0)
-            t0, t1, t2, f0, f1, f2 = rt0, rt1, rt2, rf0, rf1, rf2
-            h = (C[j, XI] * t0 + C[j, XI + 1] * t1 + C[j, XI + 2] * t2 + C[j, XI + 3] * f0
-                 + C[j, XI + 4] * f1 + C[j, XI + 5] * f2)
-            H[i, j] = h
-            H[j, i] = h
+        m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(C[i], MI)
+        if i + 1 < n:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, i + 1)
+            dm, d0, d1, d2, J00, J01, J02, J11, J12, J22 = params_to_parent(
+                r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22)
+            m, h0, h1, h2 = m + dm, h0 + d0, h1 + d1, h2 + d2
+            I00, I01, I02, I11, I12, I22 = I00 + J00, I01 + J01, I02 + J02, I11 + J11, I12 + J12, I22 + J22
+        params_store(Ic, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+        mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+        cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
+
+
+@njit(**HELPER)
+def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_composite):
+    """The backward half of the bias pass fused with :func:`crba` (one sweep tip to base, the
+    child's wrench and composite inertia in registers): ``F``, ``tau = h(q, dq)`` (``V``, ``A`` from
+    :func:`motion` with ``ddq = 0``), ``H = M(q)``, ``ddq_out = tau_in - h``; ``Ic`` written only if
+    ``store_composite``."""
+    n = H.shape[0]
+    c0 = c1 = c2 = c3 = c4 = c5 = 0.0
+    cm = ch0 = ch1 = ch2 = cI00 = cI01 = cI02 = cI11 = cI12 = cI22 = 0.0
+    for i in range(n - 1, -1, -1):
+        g0, g1, g2, g3, g4, g5 = body_wrench(C, i, V, A)
+        m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(C[i], MI)
+        if i + 1 < n:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, i + 1)
+            k0, k1, k2, k3, k4, k5 = ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                    c0, c1, c2, c3, c4, c5)
+            g0, g1, g2, g3, g4, g5 = g0 + k0, g1 + k1, g2 + k2, g3 + k3, g4 + k4, g5 + k5
+            dm, d0, d1, d2, J00, J01, J02, J11, J12, J22 = params_to_parent(
+                r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22)
+            m, h0, h1, h2 = m + dm, h0 + d0, h1 + d1, h2 + d2
+            I00, I01, I02, I11, I12, I22 = I00 + J00, I01 + J01, I02 + J02, I11 + J11, I12 + J12, I22 + J22
+        F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
+        b = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
+             + C[i, XI + 4] * g4 + C[i, XI + 5] * g5)
+        tau[i] = b
+        ddq_out[i] = tau_in[i] - b
+        if store_composite:
+            params_store(Ic, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+        mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+        c0, c1, c2, c3, c4, c5 = g0, g1, g2, g3, g4, g5
+        cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
 
 
 @njit(inline="always", fastmath=False)  # numba-IR inlined into its callers
 def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
-    pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X`` and the world
-    poses ``T_world``, ``T_world_tip`` (which the dynamics do not read) are filled only if
-    ``world`` (the public pass's workspace)."""
+    pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X``, the world
+    poses ``T_world``, ``T_world_tip`` and the composite inertias ``Ic`` (which the dynamics do
+    not read) are filled only if ``world`` (the public pass's workspace). The bias pass's
+    backward sweep and CRBA are one sweep (:func:`bias_and_mass`)."""
     n = q.shape[0]
     fk_local(C, q, T_local)
     if world:
@@ -362,10 +338,8 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
         world_poses(C, T_local, T_world, T_world_tip)
     for k in range(n):
         ddq[k] = 0.0
-    rnea(C, A0, dq, ddq, T_local, V, A, F, tau)
-    crba(C, T_local, Ic, H)
-    for k in range(n):
-        ddq_out[k] = tau_in[k] - tau[k]
+    motion(C, A0, dq, ddq, T_local, V, A)
+    bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, world)
     if not cholesky(H, L):
         return False
     cholesky_solve(L, ddq_out, ddq_out)

@@ -159,3 +159,67 @@ def inertia_apply2(B, o, X, xo, Y, yo):
     t0, t1, t2, f0, f1, f2 = inertia_apply(B, o, X, xo)
     g0, g1, g2, g3, g4, g5 = inertia_apply(B, o, Y, yo)
     return t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5
+
+
+# ----------------------------------------------------------------------------- inertia parameters
+# A spatial inertia ``[[I_O, hat(h)], [hat(h)^T, m 1]]`` (about the body-frame origin, twist
+# order ``(w, v)``) is ten numbers ``(m, h, I_O)``; the passes work on them instead of its 6x6
+# (docs/DECISIONS.md, "Compiled layer": every inertia of the model has that form).
+
+@njit(**HELPER)
+def inertia_params(B, o):
+    """``(m, h0, h1, h2, I00, I01, I02, I11, I12, I22)`` of the 6x6 spatial inertia stored
+    row-major at ``B[o:o+36]`` (1-D): ``m = M[3, 3]``, ``h`` from ``hat(h)`` (upper-right
+    block), ``I_O``'s upper triangle."""
+    return (B[o + 21], B[o + 16], B[o + 5], B[o + 9],
+            B[o], B[o + 1], B[o + 2], B[o + 7], B[o + 8], B[o + 14])
+
+
+@njit(**HELPER)
+def params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, w0, w1, w2, v0, v1, v2):
+    """``M x = (I_O w + h x v, m v - h x w)`` for ``x = (w, v)`` (6 scalars)."""
+    a0, a1, a2 = cross(h0, h1, h2, v0, v1, v2)
+    b0, b1, b2 = cross(h0, h1, h2, w0, w1, w2)
+    return (I00 * w0 + I01 * w1 + I02 * w2 + a0, I01 * w0 + I11 * w1 + I12 * w2 + a1,
+            I02 * w0 + I12 * w1 + I22 * w2 + a2, m * v0 - b0, m * v1 - b1, m * v2 - b2)
+
+
+@njit(**HELPER)
+def params_to_parent(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                     m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
+    """The parameters ``(m, h', I_O')`` of the inertia ``(m, h, I_O)`` of a frame at ``T = (R, p)``
+    expressed in the parent's frame, ``Ad_{T^{-1}}^T M Ad_{T^{-1}}`` [Featherstone, RBDA §2.13]:
+    ``h' = R h + m p``, ``I_O' = R I_O R^T - (p g^T + g p^T) + (2 g.p + m |p|^2) 1 - m p p^T``
+    with ``g = R h``."""
+    g0 = r00 * h0 + r01 * h1 + r02 * h2
+    g1 = r10 * h0 + r11 * h1 + r12 * h2
+    g2 = r20 * h0 + r21 * h1 + r22 * h2
+    diag = 2.0 * (g0 * p0 + g1 * p1 + g2 * p2) + m * (p0 * p0 + p1 * p1 + p2 * p2)
+    # B = R I_O (rows), then (R I_O R^T)[r, c] = B[r] . R[c]
+    b00 = r00 * I00 + r01 * I01 + r02 * I02
+    b01 = r00 * I01 + r01 * I11 + r02 * I12
+    b02 = r00 * I02 + r01 * I12 + r02 * I22
+    b10 = r10 * I00 + r11 * I01 + r12 * I02
+    b11 = r10 * I01 + r11 * I11 + r12 * I12
+    b12 = r10 * I02 + r11 * I12 + r12 * I22
+    b20 = r20 * I00 + r21 * I01 + r22 * I02
+    b21 = r20 * I01 + r21 * I11 + r22 * I12
+    b22 = r20 * I02 + r21 * I12 + r22 * I22
+    J00 = b00 * r00 + b01 * r01 + b02 * r02 - (p0 * g0 + g0 * p0 + m * (p0 * p0)) + diag
+    J01 = b00 * r10 + b01 * r11 + b02 * r12 - (p0 * g1 + g0 * p1 + m * (p0 * p1))
+    J02 = b00 * r20 + b01 * r21 + b02 * r22 - (p0 * g2 + g0 * p2 + m * (p0 * p2))
+    J11 = b10 * r10 + b11 * r11 + b12 * r12 - (p1 * g1 + g1 * p1 + m * (p1 * p1)) + diag
+    J12 = b10 * r20 + b11 * r21 + b12 * r22 - (p1 * g2 + g1 * p2 + m * (p1 * p2))
+    J22 = b20 * r20 + b21 * r21 + b22 * r22 - (p2 * g2 + g2 * p2 + m * (p2 * p2)) + diag
+    return m, g0 + m * p0, g1 + m * p1, g2 + m * p2, J00, J01, J02, J11, J12, J22
+
+
+@njit(**HELPER)
+def params_store(Ic, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
+    """The 6x6 ``[[I_O, hat(h)], [hat(h)^T, m 1]]`` into ``Ic[i]`` (``Ic``: (n, 6, 6))."""
+    Ic[i, 0, 0], Ic[i, 0, 1], Ic[i, 0, 2], Ic[i, 0, 3], Ic[i, 0, 4], Ic[i, 0, 5] = I00, I01, I02, 0.0, -h2, h1
+    Ic[i, 1, 0], Ic[i, 1, 1], Ic[i, 1, 2], Ic[i, 1, 3], Ic[i, 1, 4], Ic[i, 1, 5] = I01, I11, I12, h2, 0.0, -h0
+    Ic[i, 2, 0], Ic[i, 2, 1], Ic[i, 2, 2], Ic[i, 2, 3], Ic[i, 2, 4], Ic[i, 2, 5] = I02, I12, I22, -h1, h0, 0.0
+    Ic[i, 3, 0], Ic[i, 3, 1], Ic[i, 3, 2], Ic[i, 3, 3], Ic[i, 3, 4], Ic[i, 3, 5] = 0.0, h2, -h1, m, 0.0, 0.0
+    Ic[i, 4, 0], Ic[i, 4, 1], Ic[i, 4, 2], Ic[i, 4, 3], Ic[i, 4, 4], Ic[i, 4, 5] = -h2, 0.0, h0, 0.0, m, 0.0
+    Ic[i, 5, 0], Ic[i, 5, 1], Ic[i, 5, 2], Ic[i, 5, 3], Ic[i, 5, 4], Ic[i, 5, 5] = h1, -h0, 0.0, 0.0, 0.0, m
