@@ -84,7 +84,8 @@ from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate
                                    relative_eigvals, same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import cholesky4, eigh4, eigvals4_pair, mm4, shifted_pd4
-from amgc.compiled.spatial import ad_inv_apply, bracket, cross, inertia_apply2, screw_exp
+from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, cross, inertia_params,
+                                   params_apply, screw_exp)
 from amgc.lie.inertia_bounds import INSIDE_RTOL
 from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
@@ -376,101 +377,99 @@ def _x_apply(S, tl, w0, w1, w2, v0, v1, v2):
 
 
 # ----------------------------------------------------------------------------- robot passes
-@njit(**_helper)
-def _forward_pass(P, S, n, g, b0, b1, b2, b3, b4, b5, tip):
-    """Kinematics and the twist/acceleration recursions of one pass (``Robot.forward_pass``;
-    eqs. ``Ti``, ``Vi``, ``Ai``) on the joint state recorded in the pass's blocks, which start
-    at ``S[g]`` (``g = n * _ACT`` or ``n * _DES``); base acceleration ``(b0, ..., b5)``; the tip
-    pose goes to ``S[tip:tip+16]``.
+# One tick works on the single buffer ``S``: numba cannot tell two offsets of it apart, so every
+# store into ``S`` forces a reload of whatever the code reads from it next. The tick therefore
+# keeps each body's quantities in registers (scalars passed between the helpers below, the
+# parent's and the child's carried from one body to the next) and stores every block once.
 
-    The same helpers as :func:`amgc.compiled.dynamics.fk` (:func:`~amgc.compiled.spatial.screw_exp`)
-    and the forward half of :func:`amgc.compiled.dynamics.rnea`, on this module's layout.
-    (Offsets are passed as run-time
-    integers: numba would compile one specialisation per literal argument.)
-    """
-    for i in range(n):
-        tl = g + n * _PTL + 16 * i
-        xo = g + n * _PX + 36 * i
-        tw = g + n * _PTW + 16 * i
-        (S[tl], S[tl + 1], S[tl + 2], S[tl + 3], S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 7],
-         S[tl + 8], S[tl + 9], S[tl + 10], S[tl + 11]) = screw_exp(P, i, S[g + n * _PQ + i])
-        S[tl + 12] = 0.0
-        S[tl + 13] = 0.0
-        S[tl + 14] = 0.0
-        S[tl + 15] = 1.0
-        # X = Ad_{T^{-1}} = [[R^T, 0], [-R^T p^, R^T]]; (-R^T p^)[r, k] = (p x R[:, r])_k
-        p0, p1, p2 = S[tl + 3], S[tl + 7], S[tl + 11]
-        for r in range(3):
-            c0, c1, c2 = S[tl + r], S[tl + 4 + r], S[tl + 8 + r]
-            for k in range(3):
-                S[xo + 6 * r + k] = S[tl + 4 * k + r]
-                S[xo + 6 * r + 3 + k] = 0.0
-                S[xo + 6 * (3 + r) + 3 + k] = S[tl + 4 * k + r]
-            S[xo + 6 * (3 + r)] = p1 * c2 - p2 * c1
-            S[xo + 6 * (3 + r) + 1] = p2 * c0 - p0 * c2
-            S[xo + 6 * (3 + r) + 2] = p0 * c1 - p1 * c0
-        # T_world[i] = T_world[i-1] T_local[i]
-        if i == 0:
-            for k in range(16):
-                S[tw + k] = S[tl + k]
-        else:
-            tp = tw - 16
-            for r in range(4):
-                for k in range(4):
-                    s4 = 0.0
-                    for m in range(4):
-                        s4 += S[tp + 4 * r + m] * S[tl + 4 * m + k]
-                    S[tw + k + 4 * r] = s4
-        # V_i = X V_{i-1} + xi dq, A_i = X A_{i-1} - [xi dq, X V_{i-1}] + xi ddq (eqs. Vi, Ai)
-        vo = g + n * _PV + 6 * i
-        ao = g + n * _PA + 6 * i
-        if i == 0:
-            xv0, xv1, xv2, xv3, xv4, xv5 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-            xa0, xa1, xa2, xa3, xa4, xa5 = _x_apply(S, tl, b0, b1, b2, b3, b4, b5)
-        else:
-            xv0, xv1, xv2, xv3, xv4, xv5 = _x_apply(S, tl, S[vo - 6], S[vo - 5], S[vo - 4],
-                                                    S[vo - 3], S[vo - 2], S[vo - 1])
-            xa0, xa1, xa2, xa3, xa4, xa5 = _x_apply(S, tl, S[ao - 6], S[ao - 5], S[ao - 4],
-                                                    S[ao - 3], S[ao - 2], S[ao - 1])
-        d = S[g + n * _PDQ + i]
-        dd = S[g + n * _PDDQ + i]
-        s0, s1, s2 = P[i, XI] * d, P[i, XI + 1] * d, P[i, XI + 2] * d
-        s3, s4, s5 = P[i, XI + 3] * d, P[i, XI + 4] * d, P[i, XI + 5] * d
-        b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, xv0, xv1, xv2, xv3, xv4, xv5)
-        S[vo] = xv0 + s0
-        S[vo + 1] = xv1 + s1
-        S[vo + 2] = xv2 + s2
-        S[vo + 3] = xv3 + s3
-        S[vo + 4] = xv4 + s4
-        S[vo + 5] = xv5 + s5
-        S[ao] = xa0 - b0 + P[i, XI] * dd
-        S[ao + 1] = xa1 - b1 + P[i, XI + 1] * dd
-        S[ao + 2] = xa2 - b2 + P[i, XI + 2] * dd
-        S[ao + 3] = xa3 - b3 + P[i, XI + 3] * dd
-        S[ao + 4] = xa4 - b4 + P[i, XI + 4] * dd
-        S[ao + 5] = xa5 - b5 + P[i, XI + 5] * dd
-    # tip pose T_world[n-1] T_tip
-    tw = g + n * _PTW + 16 * (n - 1)
+@njit(**_helper)
+def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2,
+               pw0, pw1, pw2, pv0, pv1, pv2, aw0, aw1, aw2, av0, av1, av2):
+    """Body ``i`` of one pass (``Robot.forward_pass``; eqs. ``Ti``, ``Vi``, ``Ai``) whose blocks
+    start at ``S[g]`` (``g = n * _ACT`` or ``n * _DES``), from joint ``i``'s ``(q, dq, ddq) = (qi,
+    d, dd)`` and the parent's world pose ``(t, tp)``, twist ``(pw, pv)`` and acceleration ``(aw,
+    av)`` (for ``i = 0``: the identity, zero, the base acceleration): stores ``T_local``, ``X``,
+    ``T_world``, ``V``, ``A`` of the body and returns ``T_local``'s ``(R, p)``, ``T_world``'s
+    ``(R, p)``, ``V`` and ``A`` (36 scalars). The same helpers as
+    :func:`amgc.compiled.dynamics.fk` and :func:`amgc.compiled.dynamics.motion`."""
+    r00, r01, r02, p0, r10, r11, r12, p1, r20, r21, r22, p2 = screw_exp(P, i, qi)
+    tl = g + n * _PTL + 16 * i
+    S[tl], S[tl + 1], S[tl + 2], S[tl + 3] = r00, r01, r02, p0
+    S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 7] = r10, r11, r12, p1
+    S[tl + 8], S[tl + 9], S[tl + 10], S[tl + 11] = r20, r21, r22, p2
+    S[tl + 12], S[tl + 13], S[tl + 14], S[tl + 15] = 0.0, 0.0, 0.0, 1.0
+    # X = Ad_{T^{-1}} = [[R^T, 0], [-R^T p^, R^T]]; (-R^T p^)[r, k] = (p x R[:, r])_k
+    xo = g + n * _PX + 36 * i
+    c00, c01, c02 = cross(p0, p1, p2, r00, r10, r20)
+    c10, c11, c12 = cross(p0, p1, p2, r01, r11, r21)
+    c20, c21, c22 = cross(p0, p1, p2, r02, r12, r22)
+    S[xo], S[xo + 1], S[xo + 2], S[xo + 3], S[xo + 4], S[xo + 5] = r00, r10, r20, 0.0, 0.0, 0.0
+    S[xo + 6], S[xo + 7], S[xo + 8], S[xo + 9], S[xo + 10], S[xo + 11] = r01, r11, r21, 0.0, 0.0, 0.0
+    S[xo + 12], S[xo + 13], S[xo + 14], S[xo + 15], S[xo + 16], S[xo + 17] = r02, r12, r22, 0.0, 0.0, 0.0
+    S[xo + 18], S[xo + 19], S[xo + 20], S[xo + 21], S[xo + 22], S[xo + 23] = c00, c01, c02, r00, r10, r20
+    S[xo + 24], S[xo + 25], S[xo + 26], S[xo + 27], S[xo + 28], S[xo + 29] = c10, c11, c12, r01, r11, r21
+    S[xo + 30], S[xo + 31], S[xo + 32], S[xo + 33], S[xo + 34], S[xo + 35] = c20, c21, c22, r02, r12, r22
+    # T_world = T_world_parent T_local
+    w00 = t00 * r00 + t01 * r10 + t02 * r20
+    w01 = t00 * r01 + t01 * r11 + t02 * r21
+    w02 = t00 * r02 + t01 * r12 + t02 * r22
+    w10 = t10 * r00 + t11 * r10 + t12 * r20
+    w11 = t10 * r01 + t11 * r11 + t12 * r21
+    w12 = t10 * r02 + t11 * r12 + t12 * r22
+    w20 = t20 * r00 + t21 * r10 + t22 * r20
+    w21 = t20 * r01 + t21 * r11 + t22 * r21
+    w22 = t20 * r02 + t21 * r12 + t22 * r22
+    q0 = t00 * p0 + t01 * p1 + t02 * p2 + tp0
+    q1 = t10 * p0 + t11 * p1 + t12 * p2 + tp1
+    q2 = t20 * p0 + t21 * p1 + t22 * p2 + tp2
+    tw = g + n * _PTW + 16 * i
+    S[tw], S[tw + 1], S[tw + 2], S[tw + 3] = w00, w01, w02, q0
+    S[tw + 4], S[tw + 5], S[tw + 6], S[tw + 7] = w10, w11, w12, q1
+    S[tw + 8], S[tw + 9], S[tw + 10], S[tw + 11] = w20, w21, w22, q2
+    S[tw + 12], S[tw + 13], S[tw + 14], S[tw + 15] = 0.0, 0.0, 0.0, 1.0
+    # V_i = X V_{i-1} + xi dq, A_i = X A_{i-1} - [xi dq, X V_{i-1}] + xi ddq (eqs. Vi, Ai)
+    o0, o1, o2, o3, o4, o5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                          pw0, pw1, pw2, pv0, pv1, pv2)
+    e0, e1, e2, e3, e4, e5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                          aw0, aw1, aw2, av0, av1, av2)
+    x0, x1, x2, x3, x4, x5 = P[i, XI], P[i, XI + 1], P[i, XI + 2], P[i, XI + 3], P[i, XI + 4], P[i, XI + 5]
+    s0, s1, s2, s3, s4, s5 = x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d
+    b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, o0, o1, o2, o3, o4, o5)
+    v0, v1, v2, v3, v4, v5 = o0 + s0, o1 + s1, o2 + s2, o3 + s3, o4 + s4, o5 + s5
+    a0, a1, a2 = e0 - b0 + x0 * dd, e1 - b1 + x1 * dd, e2 - b2 + x2 * dd
+    a3, a4, a5 = e3 - b3 + x3 * dd, e4 - b4 + x4 * dd, e5 - b5 + x5 * dd
+    vo = g + n * _PV + 6 * i
+    ao = g + n * _PA + 6 * i
+    S[vo], S[vo + 1], S[vo + 2], S[vo + 3], S[vo + 4], S[vo + 5] = v0, v1, v2, v3, v4, v5
+    S[ao], S[ao + 1], S[ao + 2], S[ao + 3], S[ao + 4], S[ao + 5] = a0, a1, a2, a3, a4, a5
+    return (r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+            w00, w01, w02, w10, w11, w12, w20, w21, w22, q0, q1, q2,
+            v0, v1, v2, v3, v4, v5, a0, a1, a2, a3, a4, a5)
+
+
+@njit(**_helper)
+def _tip_pose(P, S, n, tip, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2):
+    """``T_world[n-1] T_tip`` (the last body's world pose ``(t, tp)``) into ``S[tip:tip+16]``."""
     for r in range(4):
+        if r == 0:
+            a, b, c, e = t00, t01, t02, tp0
+        elif r == 1:
+            a, b, c, e = t10, t11, t12, tp1
+        elif r == 2:
+            a, b, c, e = t20, t21, t22, tp2
+        else:
+            a, b, c, e = 0.0, 0.0, 0.0, 1.0
         for k in range(4):
-            s4 = 0.0
-            for m in range(4):
-                s4 += S[tw + 4 * r + m] * P[n, TIP + 4 * m + k]
-            S[tip + 4 * r + k] = s4
+            S[tip + 4 * r + k] = (a * P[n, TIP + k] + b * P[n, TIP + 4 + k] + c * P[n, TIP + 8 + k]
+                                  + e * P[n, TIP + 12 + k])
 
 
 # ----------------------------------------------------------------------------- module laws
 @njit(**_helper)
-def _relative_pose(S, td, ta):
-    """``e = T_d^{-1} T`` for the poses at ``S[td]``, ``S[ta]`` (4x4 row-major):
-    ``R_e = R_d^T R``, ``p_e = R_d^T p - R_d^T p_d`` (as ``se3.inverse(T_d) @ T``): the
-    nine entries of ``R_e`` row by row, then ``p_e``."""
-    d00, d01, d02, d10, d11, d12 = S[td], S[td + 1], S[td + 2], S[td + 4], S[td + 5], S[td + 6]
-    d20, d21, d22 = S[td + 8], S[td + 9], S[td + 10]
-    a00, a01, a02, a10, a11, a12 = S[ta], S[ta + 1], S[ta + 2], S[ta + 4], S[ta + 5], S[ta + 6]
-    a20, a21, a22 = S[ta + 8], S[ta + 9], S[ta + 10]
-    p0, p1, p2 = S[ta + 3], S[ta + 7], S[ta + 11]
-    q0, q1, q2 = S[td + 3], S[td + 7], S[td + 11]
+def _relative_pose(d00, d01, d02, d10, d11, d12, d20, d21, d22, q0, q1, q2,
+                   a00, a01, a02, a10, a11, a12, a20, a21, a22, p0, p1, p2):
+    """``e = T_d^{-1} T`` for ``T_d = (R_d, q)``, ``T = (R_a, p)``: ``R_e = R_d^T R_a``, ``p_e = R_d^T p
+    - R_d^T q`` (as ``se3.inverse(T_d) @ T``): the nine entries of ``R_e`` row by row, then ``p_e``."""
     return (d00 * a00 + d10 * a10 + d20 * a20, d00 * a01 + d10 * a11 + d20 * a21, d00 * a02 + d10 * a12 + d20 * a22,
             d01 * a00 + d11 * a10 + d21 * a20, d01 * a01 + d11 * a11 + d21 * a21, d01 * a02 + d11 * a12 + d21 * a22,
             d02 * a00 + d12 * a10 + d22 * a20, d02 * a01 + d12 * a11 + d22 * a21, d02 * a02 + d12 * a12 + d22 * a22,
@@ -480,35 +479,34 @@ def _relative_pose(S, td, ta):
 
 
 @njit(**_helper)
-def _body_required_motion(P, S, n, i):
+def _body_required_motion(P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
+                          hd0, hd1, hd2, hd3, hd4, hd5, ad0, ad1, ad2, ad3, ad4, ad5,
+                          va0, va1, va2, va3, va4, va5):
     """Body ``i``'s configuration error and required twist/acceleration
-    (``RigidBodyController.required_motion``):
+    (``RigidBodyController.required_motion``) from ``e_i = (T^d_i)^{-1} T_i`` (eq. ``e``,
+    :func:`_relative_pose`), the desired twist ``V^d_i = hd`` and acceleration ``A^d_i = ad``
+    and the actual twist ``V_i = va``:
 
-    - ``e_i = (T^d_i)^{-1} T_i`` (eq. ``e``), ``eta_i = log(e_i)^vee`` (eq. ``eq:log_error``)
+    - ``eta_i = log(e_i)^vee`` (eq. ``eq:log_error``)
     - ``V^e_i = Ad_{e^{-1}} V^d_i - V_i`` (eq. ``Ve``)
     - ``V^r_i = Ad_{e^{-1}} V^d_i - Gamma eta_i`` (eq. ``Vri``)
     - ``A^r_i = Ad_{e^{-1}} A^d_i + [V^e_i, Ad_{e^{-1}} V^d_i] - Gamma eta_dot_i`` with
       ``eta_dot = -J_r(eta)^{-1} V^e`` (docs/BENCHMARK.md §2).
+
+    Stores ``eta``, ``V^e``, ``V^r``, ``A^r``, ``eta_dot``; returns ``eta``, ``V^r``, ``A^r``.
     """
-    ta = n * (_ACT + _PTW) + 16 * i
-    td = n * (_DES + _PTW) + 16 * i
-    # e = T_d^{-1} T (eq. e)
-    e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2 = _relative_pose(S, td, ta)
     # eta = log(e) = (w, J_l^{SO3}(w)^{-1} p_e) (se3.log)
     w0, w1, w2 = _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22)
     dl = _jl_inv_coeff(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2))
     v0, v1, v2 = _jl_inv_apply(dl, w0, w1, w2, pe0, pe1, pe2)
     # Ad_{e^{-1}} V_d = (R_e^T w_d, R_e^T (v_d - p_e x w_d)), likewise A_d
-    vd = n * (_DES + _PV) + 6 * i
-    ad = n * (_DES + _PA) + 6 * i
-    va = n * (_ACT + _PV) + 6 * i
     h0, h1, h2, h3, h4, h5 = ad_inv_apply(e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
-                                          S[vd], S[vd + 1], S[vd + 2], S[vd + 3], S[vd + 4], S[vd + 5])
+                                          hd0, hd1, hd2, hd3, hd4, hd5)
     g0, g1, g2, g3, g4, g5 = ad_inv_apply(e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
-                                          S[ad], S[ad + 1], S[ad + 2], S[ad + 3], S[ad + 4], S[ad + 5])
+                                          ad0, ad1, ad2, ad3, ad4, ad5)
     # V^e = Ad_{e^{-1}} V_d - V
-    u0, u1, u2 = h0 - S[va], h1 - S[va + 1], h2 - S[va + 2]
-    u3, u4, u5 = h3 - S[va + 3], h4 - S[va + 4], h5 - S[va + 5]
+    u0, u1, u2 = h0 - va0, h1 - va1, h2 - va2
+    u3, u4, u5 = h3 - va3, h4 - va4, h5 - va5
     # eta_dot = -J_r(eta)^{-1} V^e, J_r(eta)^{-1} = J_l(-eta)^{-1} = [[J, 0], [-J Q J, J]]
     # with J = J_l^{SO3}(-w)^{-1}, Q = Q(-v, -w): eta_dot = (-J u_w, J (Q J u_w - u_v))
     # (J_l^{SO3}(-w)^{-1}'s coefficient is that of J_l^{SO3}(w)^{-1}: d depends on |w| only)
@@ -518,205 +516,164 @@ def _body_required_motion(P, S, n, i):
     ed0, ed1, ed2, ed3, ed4, ed5 = -j0, -j1, -j2, k0, k1, k2
     # [V^e, Ad_{e^{-1}} V_d]
     b0, b1, b2, b3, b4, b5 = bracket(u0, u1, u2, u3, u4, u5, h0, h1, h2, h3, h4, h5)
+    G = _GAM
+    r0, r1, r2 = h0 - P[i, G] * w0, h1 - P[i, G + 1] * w1, h2 - P[i, G + 2] * w2
+    r3, r4, r5 = h3 - P[i, G + 3] * v0, h4 - P[i, G + 4] * v1, h5 - P[i, G + 5] * v2
+    s0 = g0 + b0 - P[i, G] * ed0
+    s1 = g1 + b1 - P[i, G + 1] * ed1
+    s2 = g2 + b2 - P[i, G + 2] * ed2
+    s3 = g3 + b3 - P[i, G + 3] * ed3
+    s4 = g4 + b4 - P[i, G + 4] * ed4
+    s5 = g5 + b5 - P[i, G + 5] * ed5
     o = 6 * i
     eta, ve, vr, ar, etd = n * _ETA + o, n * _VE + o, n * _VR + o, n * _AR + o, n * _ETAD + o
     S[eta], S[eta + 1], S[eta + 2], S[eta + 3], S[eta + 4], S[eta + 5] = w0, w1, w2, v0, v1, v2
     S[ve], S[ve + 1], S[ve + 2], S[ve + 3], S[ve + 4], S[ve + 5] = u0, u1, u2, u3, u4, u5
-    G = _GAM
-    S[vr] = h0 - P[i, G] * w0
-    S[vr + 1] = h1 - P[i, G + 1] * w1
-    S[vr + 2] = h2 - P[i, G + 2] * w2
-    S[vr + 3] = h3 - P[i, G + 3] * v0
-    S[vr + 4] = h4 - P[i, G + 4] * v1
-    S[vr + 5] = h5 - P[i, G + 5] * v2
-    S[ar] = g0 + b0 - P[i, G] * ed0
-    S[ar + 1] = g1 + b1 - P[i, G + 1] * ed1
-    S[ar + 2] = g2 + b2 - P[i, G + 2] * ed2
-    S[ar + 3] = g3 + b3 - P[i, G + 3] * ed3
-    S[ar + 4] = g4 + b4 - P[i, G + 4] * ed4
-    S[ar + 5] = g5 + b5 - P[i, G + 5] * ed5
+    S[vr], S[vr + 1], S[vr + 2], S[vr + 3], S[vr + 4], S[vr + 5] = r0, r1, r2, r3, r4, r5
+    S[ar], S[ar + 1], S[ar + 2], S[ar + 3], S[ar + 4], S[ar + 5] = s0, s1, s2, s3, s4, s5
     S[etd], S[etd + 1], S[etd + 2], S[etd + 3], S[etd + 4], S[etd + 5] = ed0, ed1, ed2, ed3, ed4, ed5
+    return w0, w1, w2, v0, v1, v2, r0, r1, r2, r3, r4, r5, s0, s1, s2, s3, s4, s5
 
 
 @njit(**_helper)
-def _joint_required_velocity(P, S, n, i):
+def _joint_required_velocity(P, S, n, i, d, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                             pv0, pv1, pv2, pv3, pv4, pv5, pa0, pa1, pa2, pa3, pa4, pa5,
+                             vr0, vr1, vr2, vr3, vr4, vr5, ar0, ar1, ar2, ar3, ar4, ar5):
     """Joint ``i``'s required velocity and its exact derivative
     (``JointController.required_joint_velocity``, eq. ``dthetar``, docs/BENCHMARK.md §2):
 
     ``xi_i dtheta^r_i = V^r_i - X_i V^r_{i-1}`` by least squares, ``dtheta^r = xi^T w / xi^T xi``,
     residual ``w - xi dtheta^r``; ``ddtheta^r = xi^T (A^r_i - X_i A^r_{i-1}
     + [xi dtheta_i, X_i V^r_{i-1}]) / xi^T xi``, with ``V^r_0 = 0``, ``A^r_0 = A_0`` and ``X_i`` of
-    the actual joint.
+    the actual joint (``T_local = (R, p)``, joint speed ``d``); the parent's required twist and
+    acceleration are ``pv``, ``pa``, the body's ``vr``, ``ar``. Stores ``dtheta^r``,
+    ``ddtheta^r`` and the residual; returns ``dtheta^r``, ``ddtheta^r`` and ``|residual|^2``.
     """
-    tl = n * (_ACT + _PTL) + 16 * i
-    vr = n * _VR + 6 * i
-    ar = n * _AR + 6 * i
-    if i == 0:
-        xv0, xv1, xv2, xv3, xv4, xv5 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        xa0, xa1, xa2, xa3, xa4, xa5 = _x_apply(S, tl, P[n, A0], P[n, A0 + 1], P[n, A0 + 2],
-                                                P[n, A0 + 3], P[n, A0 + 4], P[n, A0 + 5])
-    else:
-        xv0, xv1, xv2, xv3, xv4, xv5 = _x_apply(S, tl, S[vr - 6], S[vr - 5], S[vr - 4],
-                                                S[vr - 3], S[vr - 2], S[vr - 1])
-        xa0, xa1, xa2, xa3, xa4, xa5 = _x_apply(S, tl, S[ar - 6], S[ar - 5], S[ar - 4],
-                                                S[ar - 3], S[ar - 2], S[ar - 1])
+    xv0, xv1, xv2, xv3, xv4, xv5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                pv0, pv1, pv2, pv3, pv4, pv5)
+    xa0, xa1, xa2, xa3, xa4, xa5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                pa0, pa1, pa2, pa3, pa4, pa5)
     x0, x1, x2 = P[i, XI], P[i, XI + 1], P[i, XI + 2]
     x3, x4, x5 = P[i, XI + 3], P[i, XI + 4], P[i, XI + 5]
-    w0, w1, w2 = S[vr] - xv0, S[vr + 1] - xv1, S[vr + 2] - xv2
-    w3, w4, w5 = S[vr + 3] - xv3, S[vr + 4] - xv4, S[vr + 5] - xv5
+    w0, w1, w2 = vr0 - xv0, vr1 - xv1, vr2 - xv2
+    w3, w4, w5 = vr3 - xv3, vr4 - xv4, vr5 - xv5
     xx = P[i, _XX]
     dth_r = (x0 * w0 + x1 * w1 + x2 * w2 + x3 * w3 + x4 * w4 + x5 * w5) / xx
-    d = S[n * (_ACT + _PDQ) + i]
     b0, b1, b2, b3, b4, b5 = bracket(x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d,
                                       xv0, xv1, xv2, xv3, xv4, xv5)
-    z0, z1, z2 = S[ar] - xa0 + b0, S[ar + 1] - xa1 + b1, S[ar + 2] - xa2 + b2
-    z3, z4, z5 = S[ar + 3] - xa3 + b3, S[ar + 4] - xa4 + b4, S[ar + 5] - xa5 + b5
+    z0, z1, z2 = ar0 - xa0 + b0, ar1 - xa1 + b1, ar2 - xa2 + b2
+    z3, z4, z5 = ar3 - xa3 + b3, ar4 - xa4 + b4, ar5 - xa5 + b5
+    ddth_r = (x0 * z0 + x1 * z1 + x2 * z2 + x3 * z3 + x4 * z4 + x5 * z5) / xx
+    e0, e1, e2 = w0 - x0 * dth_r, w1 - x1 * dth_r, w2 - x2 * dth_r
+    e3, e4, e5 = w3 - x3 * dth_r, w4 - x4 * dth_r, w5 - x5 * dth_r
     S[n * _DTHR + i] = dth_r
-    S[n * _DDTHR + i] = (x0 * z0 + x1 * z1 + x2 * z2 + x3 * z3 + x4 * z4 + x5 * z5) / xx
+    S[n * _DDTHR + i] = ddth_r
     re = n * _RES + 6 * i
-    S[re] = w0 - x0 * dth_r
-    S[re + 1] = w1 - x1 * dth_r
-    S[re + 2] = w2 - x2 * dth_r
-    S[re + 3] = w3 - x3 * dth_r
-    S[re + 4] = w4 - x4 * dth_r
-    S[re + 5] = w5 - x5 * dth_r
+    S[re], S[re + 1], S[re + 2], S[re + 3], S[re + 4], S[re + 5] = e0, e1, e2, e3, e4, e5
+    return dth_r, ddth_r, e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5
 
 
 @njit(**_helper)
-def _body_required_wrench(P, S, n, i):
+def _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2):
+    """``V_i = 1/2 ||V^r_i - V_i||^2_M + 1/2 eta_i^T K_z eta_i`` (``RigidBodyController.lyapunov``,
+    eq. ``v_i``) with the module inertia ``M`` (its ten parameters), for ``V^r_i - V_i = u`` and
+    ``eta_i = (w, v)``."""
+    m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(S, n * _M + 36 * i)
+    t0, t1, t2, f0, f1, f2 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, u0, u1, u2, u3, u4, u5)
+    ks = u0 * t0 + u1 * t1 + u2 * t2 + u3 * f0 + u4 * f1 + u5 * f2
+    ke = 0.0
+    for r in range(6):
+        kz = (P[i, _KZ + 6 * r] * w0 + P[i, _KZ + 6 * r + 1] * w1 + P[i, _KZ + 6 * r + 2] * w2
+              + P[i, _KZ + 6 * r + 3] * v0 + P[i, _KZ + 6 * r + 4] * v1 + P[i, _KZ + 6 * r + 5] * v2)
+        if r == 0:
+            ke += w0 * kz
+        elif r == 1:
+            ke += w1 * kz
+        elif r == 2:
+            ke += w2 * kz
+        elif r == 3:
+            ke += v0 * kz
+        elif r == 4:
+            ke += v1 * kz
+        else:
+            ke += v2 * kz
+    return 0.5 * ks + 0.5 * ke
+
+
+@njit(**_helper)
+def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     """Body ``i``'s required wrench (``RigidBodyController.required_wrench``; eq. ``Fri``, or
     ``Fr_ad`` when the module inertia ``M`` is AMGC's estimate ``M_hat_i``):
 
-    ``F^r_i = M A^r_i - ad_{V_i}^T (M V^r_i) + K_v (V^r_i - V_i) + X_{i+1}^T F^r_{i+1}``;
-    the child's required wrench is the only thing the body hears from another module.
+    ``F^r_i = M A^r_i - ad_{V_i}^T (M V^r_i) + K_v (V^r_i - V_i) + X_{i+1}^T F^r_{i+1}``, ``M`` on
+    its ten parameters; the child's required wrench ``c`` (zero for the last body) is the only
+    thing the body hears from another module. Stores and returns ``F^r_i``.
     """
-    mo = n * _M + 36 * i
     va = n * (_ACT + _PV) + 6 * i
     vr = n * _VR + 6 * i
     ar = n * _AR + 6 * i
+    w0, w1, w2, v0, v1, v2 = S[va], S[va + 1], S[va + 2], S[va + 3], S[va + 4], S[va + 5]
+    y0, y1, y2, y3, y4, y5 = S[vr], S[vr + 1], S[vr + 2], S[vr + 3], S[vr + 4], S[vr + 5]
+    m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(S, n * _M + 36 * i)
     # (t, f) = M V^r and g = M A^r
-    t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5 = inertia_apply2(S, mo, S, vr, S, ar)
-    w0, w1, w2 = S[va], S[va + 1], S[va + 2]
-    v0, v1, v2 = S[va + 3], S[va + 4], S[va + 5]
-    # - ad_V^T (t, f) = -(t x w + f x v, f x w)
-    a0, a1, a2 = cross(t0, t1, t2, w0, w1, w2)
-    b0, b1, b2 = cross(f0, f1, f2, v0, v1, v2)
-    c0, c1, c2 = cross(f0, f1, f2, w0, w1, w2)
-    g0 -= a0 + b0
-    g1 -= a1 + b1
-    g2 -= a2 + b2
-    g3 -= c0
-    g4 -= c1
-    g5 -= c2
+    t0, t1, t2, f0, f1, f2 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, y0, y1, y2, y3, y4, y5)
+    g0, g1, g2, g3, g4, g5 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22,
+                                          S[ar], S[ar + 1], S[ar + 2], S[ar + 3], S[ar + 4], S[ar + 5])
+    # - ad_V^T (t, f)
+    a0, a1, a2, a3, a4, a5 = ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2)
     # + K_v (V^r - V)
-    fo = n * _FR + 6 * i
-    for r in range(6):
-        s = 0.0
-        for k in range(6):
-            s += P[i, _KV + 6 * r + k] * (S[vr + k] - S[va + k])
-        S[fo + r] = s
-    S[fo] += g0
-    S[fo + 1] += g1
-    S[fo + 2] += g2
-    S[fo + 3] += g3
-    S[fo + 4] += g4
-    S[fo + 5] += g5
+    e0, e1, e2, e3, e4, e5 = y0 - w0, y1 - w1, y2 - w2, y3 - v0, y4 - v1, y5 - v2
+    k = _KV
+    F0 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
+          + P[i, k + 5] * e5) + (g0 - a0)
+    k += 6
+    F1 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
+          + P[i, k + 5] * e5) + (g1 - a1)
+    k += 6
+    F2 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
+          + P[i, k + 5] * e5) + (g2 - a2)
+    k += 6
+    F3 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
+          + P[i, k + 5] * e5) + (g3 - a3)
+    k += 6
+    F4 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
+          + P[i, k + 5] * e5) + (g4 - a4)
+    k += 6
+    F5 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
+          + P[i, k + 5] * e5) + (g5 - a5)
     if i + 1 < n:
         # + X_{i+1}^T F^r_{i+1} = (R t + p x (R f), R f), (R, p) = T_local[i+1] (actual)
         tl = n * (_ACT + _PTL) + 16 * (i + 1)
-        fc = fo + 6
-        ct0, ct1, ct2 = S[fc], S[fc + 1], S[fc + 2]
-        cf0, cf1, cf2 = S[fc + 3], S[fc + 4], S[fc + 5]
-        rf0 = S[tl] * cf0 + S[tl + 1] * cf1 + S[tl + 2] * cf2
-        rf1 = S[tl + 4] * cf0 + S[tl + 5] * cf1 + S[tl + 6] * cf2
-        rf2 = S[tl + 8] * cf0 + S[tl + 9] * cf1 + S[tl + 10] * cf2
-        p0, p1, p2 = S[tl + 3], S[tl + 7], S[tl + 11]
-        x0, x1, x2 = cross(p0, p1, p2, rf0, rf1, rf2)
-        S[fo] += S[tl] * ct0 + S[tl + 1] * ct1 + S[tl + 2] * ct2 + x0
-        S[fo + 1] += S[tl + 4] * ct0 + S[tl + 5] * ct1 + S[tl + 6] * ct2 + x1
-        S[fo + 2] += S[tl + 8] * ct0 + S[tl + 9] * ct1 + S[tl + 10] * ct2 + x2
-        S[fo + 3] += rf0
-        S[fo + 4] += rf1
-        S[fo + 5] += rf2
+        k0, k1, k2, k3, k4, k5 = ad_inv_T_apply(S[tl], S[tl + 1], S[tl + 2], S[tl + 4], S[tl + 5], S[tl + 6],
+                                                S[tl + 8], S[tl + 9], S[tl + 10], S[tl + 3], S[tl + 7], S[tl + 11],
+                                                c0, c1, c2, c3, c4, c5)
+        F0, F1, F2, F3, F4, F5 = F0 + k0, F1 + k1, F2 + k2, F3 + k3, F4 + k4, F5 + k5
+    fo = n * _FR + 6 * i
+    S[fo], S[fo + 1], S[fo + 2], S[fo + 3], S[fo + 4], S[fo + 5] = F0, F1, F2, F3, F4, F5
+    return F0, F1, F2, F3, F4, F5
 
 
 @njit(**_helper)
-def _joint_torque(P, S, n, i):
+def _joint_torque(P, S, n, i, F0, F1, F2, F3, F4, F5):
     """``tau_i = xi_i^T F^r_i + J^r_i``, ``J^r_i = I_m ddtheta^r + k_a (dtheta^r - dtheta)``
     (``JointController.torque``; eqs. ``tau_i``, ``Jri``)."""
-    fo = n * _FR + 6 * i
-    xf = 0.0
-    for k in range(6):
-        xf += P[i, XI + k] * S[fo + k]
+    xf = (P[i, XI] * F0 + P[i, XI + 1] * F1 + P[i, XI + 2] * F2 + P[i, XI + 3] * F3 + P[i, XI + 4] * F4
+          + P[i, XI + 5] * F5)
     dth_r = S[n * _DTHR + i]
     J_r = P[i, IM] * S[n * _DDTHR + i] + P[i, _KA] * (dth_r - S[n * (_ACT + _PDQ) + i])
     S[n * _TAU + i] = xf + J_r
 
 
 @njit(**_helper)
-def _body_lyapunov(P, S, n, i):
-    """``V_i = 1/2 ||V^r_i - V_i||^2_M + 1/2 eta_i^T K_z eta_i`` (``RigidBodyController.lyapunov``,
-    eq. ``v_i``) with the module inertia ``M``."""
-    mo = n * _M + 36 * i
-    va = n * (_ACT + _PV) + 6 * i
-    vr = n * _VR + 6 * i
-    eo = n * _ETA + 6 * i
-    ks = 0.0
-    ke = 0.0
-    for r in range(6):
-        sr = S[vr + r] - S[va + r]
-        er = S[eo + r]
-        ms = 0.0
-        kz = 0.0
-        for k in range(6):
-            ms += S[mo + 6 * r + k] * (S[vr + k] - S[va + k])
-            kz += P[i, _KZ + 6 * r + k] * S[eo + k]
-        ks += sr * ms
-        ke += er * kz
-    return 0.5 * ks + 0.5 * ke
-
-
-@njit(**_helper)
-def _joint_lyapunov(P, S, n, i):
-    """``V_ai = 1/2 I_m (dtheta^r - dtheta)^2`` (``JointController.lyapunov``, eq. ``Va``)."""
-    e = S[n * _DTHR + i] - S[n * (_ACT + _PDQ) + i]
-    return 0.5 * P[i, IM] * e * e
-
-
-@njit(**_helper)
-def _norm6(S, o):
-    return math.sqrt(S[o] * S[o] + S[o + 1] * S[o + 1] + S[o + 2] * S[o + 2]
-                     + S[o + 3] * S[o + 3] + S[o + 4] * S[o + 4] + S[o + 5] * S[o + 5])
-
-
-@njit(**_helper)
-def _mgc_diagnostics(P, S, n):
-    """``ModularGeometricController._update_diagnostics``: ``|eta_i|``, ``|V^r_i - V_i|``, the
-    module Lyapunov functions and their sum, ``|w_i - xi_i dtheta^r_i|``."""
-    tot_b = 0.0
-    tot_j = 0.0
-    for i in range(n):
-        va = n * (_ACT + _PV) + 6 * i
-        vr = n * _VR + 6 * i
-        s = 0.0
-        for k in range(6):
-            d = S[vr + k] - S[va + k]
-            s += d * d
-        S[n * _D_ETA + i] = _norm6(S, n * _ETA + 6 * i)
-        S[n * _D_TWE + i] = math.sqrt(s)
-        lb = _body_lyapunov(P, S, n, i)
-        lj = _joint_lyapunov(P, S, n, i)
-        S[n * _D_LYB + i] = lb
-        S[n * _D_LYJ + i] = lj
-        S[n * _D_RES + i] = _norm6(S, n * _RES + 6 * i)
-        tot_b += lb
-        tot_j += lj
-    S[n * _BODY_WIDTH + _T_LYT] = tot_b + tot_j
-
-
-@njit(**_helper)
 def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
-    """One MGC tick in the order of ``ModularGeometricController.step_reference``."""
+    """One MGC tick in the order of ``ModularGeometricController.step_reference``, body by body:
+    for ``i = 0 .. n-1`` the actual pass (measured state, zero base acceleration, ``ddq = 0``)
+    and the desired pass (gravity as base acceleration, ``ddq_d``) of body ``i``, its body module
+    (``V^r``, ``A^r``), its joint module (``dtheta^r``, from the parent's ``V^r``, ``A^r``) and its
+    diagnostics (``ModularGeometricController._update_diagnostics``: ``|eta_i|``, ``|V^r_i -
+    V_i|``, the module Lyapunov functions and their sum, ``|w_i - xi_i dtheta^r_i|``); then the
+    required wrenches and torques tip to base. The parent's (and child's) quantities travel in
+    registers."""
     n = q.shape[0]
     if (P.shape[0] != n + 1 or P.shape[1] != NP or S.shape[0] != n * _BODY_WIDTH + _TAIL_WIDTH
             or dq.shape[0] != n or q_d.shape[0] != n or dq_d.shape[0] != n or ddq_d.shape[0] != n):
@@ -730,24 +687,68 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
         S[n * (_DES + _PQ) + k] = q_d[k]
         S[n * (_DES + _PDQ) + k] = dq_d[k]
         S[n * (_DES + _PDDQ) + k] = ddq_d[k]
-    # 1-2. actual pass (zero base acceleration, ddq = 0) and desired pass (gravity, ddq_d)
-    _forward_pass(P, S, n, n * _ACT, P[n, Z6], P[n, Z6 + 1], P[n, Z6 + 2], P[n, Z6 + 3],
-                  P[n, Z6 + 4], P[n, Z6 + 5], n * _BODY_WIDTH + _T_ATIP)
-    _forward_pass(P, S, n, n * _DES, P[n, A0], P[n, A0 + 1], P[n, A0 + 2], P[n, A0 + 3],
-                  P[n, A0 + 4], P[n, A0 + 5], n * _BODY_WIDTH + _T_DTIP)
-    # 3. body modules: required twist and acceleration
+    # the parents of body 0: identity poses, zero twists, the base accelerations (0 and A_0)
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    ap0 = ap1 = ap2 = 0.0
+    av0 = av1 = av2 = av3 = av4 = av5 = 0.0
+    aa0, aa1, aa2 = P[n, Z6], P[n, Z6 + 1], P[n, Z6 + 2]
+    aa3, aa4, aa5 = P[n, Z6 + 3], P[n, Z6 + 4], P[n, Z6 + 5]
+    d00, d01, d02, d10, d11, d12, d20, d21, d22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    dp0 = dp1 = dp2 = 0.0
+    dv0 = dv1 = dv2 = dv3 = dv4 = dv5 = 0.0
+    da0, da1, da2 = P[n, A0], P[n, A0 + 1], P[n, A0 + 2]
+    da3, da4, da5 = P[n, A0 + 3], P[n, A0 + 4], P[n, A0 + 5]
+    # the parent's required twist and acceleration (V^r_0 = 0, A^r_0 = A_0)
+    pv0 = pv1 = pv2 = pv3 = pv4 = pv5 = 0.0
+    pa0, pa1, pa2, pa3, pa4, pa5 = da0, da1, da2, da3, da4, da5
+    tot_b = 0.0
+    tot_j = 0.0
     for i in range(n):
-        _body_required_motion(P, S, n, i)
-    # 4. joint modules: required joint velocity from adjacent required twists
-    for i in range(n):
-        _joint_required_velocity(P, S, n, i)
-    # 5. required wrenches, tip to base
+        # 1-2. actual and desired pass of body i
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+         a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2,
+         av0, av1, av2, av3, av4, av5, aa0, aa1, aa2, aa3, aa4, aa5) = _pass_body(
+            P, S, n, n * _ACT, i, q[i], dq[i], 0.0, a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2,
+            av0, av1, av2, av3, av4, av5, aa0, aa1, aa2, aa3, aa4, aa5)
+        (_, _, _, _, _, _, _, _, _, _, _, _,
+         d00, d01, d02, d10, d11, d12, d20, d21, d22, dp0, dp1, dp2,
+         dv0, dv1, dv2, dv3, dv4, dv5, da0, da1, da2, da3, da4, da5) = _pass_body(
+            P, S, n, n * _DES, i, q_d[i], dq_d[i], ddq_d[i], d00, d01, d02, d10, d11, d12, d20, d21, d22,
+            dp0, dp1, dp2, dv0, dv1, dv2, dv3, dv4, dv5, da0, da1, da2, da3, da4, da5)
+        # 3. body module: e = T_d^{-1} T (eq. e), required twist and acceleration
+        e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2 = _relative_pose(
+            d00, d01, d02, d10, d11, d12, d20, d21, d22, dp0, dp1, dp2,
+            a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2)
+        (w0, w1, w2, v0, v1, v2, vr0, vr1, vr2, vr3, vr4, vr5, ar0, ar1, ar2, ar3, ar4, ar5) = _body_required_motion(
+            P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
+            dv0, dv1, dv2, dv3, dv4, dv5, da0, da1, da2, da3, da4, da5, av0, av1, av2, av3, av4, av5)
+        # 4. joint module: required joint velocity from the adjacent required twists
+        dth_r, _, res2 = _joint_required_velocity(
+            P, S, n, i, dq[i], r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+            pv0, pv1, pv2, pv3, pv4, pv5, pa0, pa1, pa2, pa3, pa4, pa5,
+            vr0, vr1, vr2, vr3, vr4, vr5, ar0, ar1, ar2, ar3, ar4, ar5)
+        # diagnostics of body i and joint i
+        u0, u1, u2, u3, u4, u5 = vr0 - av0, vr1 - av1, vr2 - av2, vr3 - av3, vr4 - av4, vr5 - av5
+        lb = _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2)
+        ej = dth_r - dq[i]
+        lj = 0.5 * P[i, IM] * ej * ej  # JointController.lyapunov (eq. Va)
+        S[n * _D_ETA + i] = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2 + v0 * v0 + v1 * v1 + v2 * v2)
+        S[n * _D_TWE + i] = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2 + u3 * u3 + u4 * u4 + u5 * u5)
+        S[n * _D_LYB + i] = lb
+        S[n * _D_LYJ + i] = lj
+        S[n * _D_RES + i] = math.sqrt(res2)
+        tot_b += lb
+        tot_j += lj
+        pv0, pv1, pv2, pv3, pv4, pv5 = vr0, vr1, vr2, vr3, vr4, vr5
+        pa0, pa1, pa2, pa3, pa4, pa5 = ar0, ar1, ar2, ar3, ar4, ar5
+    S[n * _BODY_WIDTH + _T_LYT] = tot_b + tot_j
+    _tip_pose(P, S, n, n * _BODY_WIDTH + _T_ATIP, a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2)
+    _tip_pose(P, S, n, n * _BODY_WIDTH + _T_DTIP, d00, d01, d02, d10, d11, d12, d20, d21, d22, dp0, dp1, dp2)
+    # 5-6. required wrenches and joint torques, tip to base
+    c0 = c1 = c2 = c3 = c4 = c5 = 0.0
     for i in range(n - 1, -1, -1):
-        _body_required_wrench(P, S, n, i)
-    # 6. joint torques
-    for i in range(n):
-        _joint_torque(P, S, n, i)
-    _mgc_diagnostics(P, S, n)
+        c0, c1, c2, c3, c4, c5 = _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5)
+        _joint_torque(P, S, n, i, c0, c1, c2, c3, c4, c5)
     return OK
 
 
