@@ -78,7 +78,8 @@ import numpy as np
 from numba import njit, types
 from numpy.lib.stride_tricks import as_strided
 
-from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK, kernel
+from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
+                                NON_FINITE, OK, TICK, kernel)
 from amgc.compiled.dynamics import block, finite, panel
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, bregman_eigvals, congruence_sym,
                                    relative_eigvals, same4, spatial_store, spd_exp_step)
@@ -259,6 +260,11 @@ def set_nominal(P, L0) -> None:
 # LLVM level (``forceinline``, :data:`amgc.compiled.core.HELPER`), not cached themselves (a kernel
 # loaded from the cache needs none of them; caching them would only cost time and files).
 _helper = HELPER
+#: The MGC tick's helpers: numpy's error model (a float division by zero gives inf/nan instead of
+#: raising; every divisor of the tick is nonzero by its branch), so no exception path keeps numba
+#: from pruning the reference counts of the arrays it passes.
+_tick = HELPER_NP
+_tick_ir = dict(fastmath=False, error_model="numpy")
 _f8 = types.float64
 _i8 = types.int64
 _v = types.Array(_f8, 1, "C")
@@ -273,7 +279,7 @@ _Q_C_R = tuple(reversed(_Q_C))
 
 
 # ----------------------------------------------------------------------------- small algebra
-@njit(**_helper)
+@njit(**_tick)
 def _horner(coeffs, x):
     """``sum_k c_k x^k`` with ``coeffs`` highest order first."""
     out = 0.0
@@ -282,7 +288,7 @@ def _horner(coeffs, x):
     return out
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _jl_inv_coeff(theta):
     """``d`` of ``J_l^{SO3}(w)^{-1} = I - w^/2 + d w^2`` (so3.left_jacobian_inv_so3)."""
     if theta < SMALL_ANGLE:
@@ -291,7 +297,7 @@ def _jl_inv_coeff(theta):
     return 1.0 / (theta * theta) - 0.5 / (theta * math.tan(0.5 * theta))
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _jl_inv_apply(d, w0, w1, w2, x0, x1, x2):
     """``J_l^{SO3}(w)^{-1} x = x - w x x / 2 + d w x (w x x)``."""
     c0, c1, c2 = cross(w0, w1, w2, x0, x1, x2)
@@ -299,7 +305,7 @@ def _jl_inv_apply(d, w0, w1, w2, x0, x1, x2):
     return x0 - 0.5 * c0 + d * cc0, x1 - 0.5 * c1 + d * cc1, x2 - 0.5 * c2 + d * cc2
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _q_apply(w0, w1, w2, v0, v1, v2, y0, y1, y2):
     """``Q(v, w) y`` (se3._q_matrix, Barfoot eq. 7.86b) by cross products:
     ``Q = V/2 + a (WV + VW + WVW) + b (W^2 V + V W^2 - 3 WVW) + c (WVW^2 + W^2 VW)``."""
@@ -329,7 +335,7 @@ def _q_apply(w0, w1, w2, v0, v1, v2, y0, y1, y2):
             0.5 * vy2 + a * (wvy2 + vwy2 + wvwy2) + b * (wwvy2 + vwwy2 - 3.0 * wvwy2) + c * (p2 + r2))
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     """Rotation vector of ``R = (e_rc)``, angle in ``[0, pi]`` (so3.log_so3 with its
     small-angle and near-pi branches)."""
@@ -369,7 +375,7 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     return theta * a0, theta * a1, theta * a2
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _x_apply(S, tl, w0, w1, w2, v0, v1, v2):
     """``X W = Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))`` for ``T = (R, p)`` at ``S[tl:tl+16]``."""
     return ad_inv_apply(S[tl], S[tl + 1], S[tl + 2], S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 8],
@@ -382,7 +388,7 @@ def _x_apply(S, tl, w0, w1, w2, v0, v1, v2):
 # keeps each body's quantities in registers (scalars passed between the helpers below, the
 # parent's and the child's carried from one body to the next) and stores every block once.
 
-@njit(**_helper)
+@njit(**_tick)
 def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2,
                pw0, pw1, pw2, pv0, pv1, pv2, aw0, aw1, aw2, av0, av1, av2):
     """Body ``i`` of one pass (``Robot.forward_pass``; eqs. ``Ti``, ``Vi``, ``Ai``) whose blocks
@@ -447,7 +453,7 @@ def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21,
             v0, v1, v2, v3, v4, v5, a0, a1, a2, a3, a4, a5)
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _tip_pose(P, S, n, tip, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2):
     """``T_world[n-1] T_tip`` (the last body's world pose ``(t, tp)``) into ``S[tip:tip+16]``."""
     for r in range(4):
@@ -465,7 +471,7 @@ def _tip_pose(P, S, n, tip, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp
 
 
 # ----------------------------------------------------------------------------- module laws
-@njit(**_helper)
+@njit(**_tick)
 def _relative_pose(d00, d01, d02, d10, d11, d12, d20, d21, d22, q0, q1, q2,
                    a00, a01, a02, a10, a11, a12, a20, a21, a22, p0, p1, p2):
     """``e = T_d^{-1} T`` for ``T_d = (R_d, q)``, ``T = (R_a, p)``: ``R_e = R_d^T R_a``, ``p_e = R_d^T p
@@ -478,7 +484,7 @@ def _relative_pose(d00, d01, d02, d10, d11, d12, d20, d21, d22, q0, q1, q2,
             (d02 * p0 + d12 * p1 + d22 * p2) - (d02 * q0 + d12 * q1 + d22 * q2))
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _body_required_motion(P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
                           hd0, hd1, hd2, hd3, hd4, hd5, ad0, ad1, ad2, ad3, ad4, ad5,
                           va0, va1, va2, va3, va4, va5):
@@ -535,7 +541,7 @@ def _body_required_motion(P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e2
     return w0, w1, w2, v0, v1, v2, r0, r1, r2, r3, r4, r5, s0, s1, s2, s3, s4, s5
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _joint_required_velocity(P, S, n, i, d, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                              pv0, pv1, pv2, pv3, pv4, pv5, pa0, pa1, pa2, pa3, pa4, pa5,
                              vr0, vr1, vr2, vr3, vr4, vr5, ar0, ar1, ar2, ar3, ar4, ar5):
@@ -573,7 +579,7 @@ def _joint_required_velocity(P, S, n, i, d, r00, r01, r02, r10, r11, r12, r20, r
     return dth_r, ddth_r, e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2):
     """``V_i = 1/2 ||V^r_i - V_i||^2_M + 1/2 eta_i^T K_z eta_i`` (``RigidBodyController.lyapunov``,
     eq. ``v_i``) with the module inertia ``M`` (its ten parameters), for ``V^r_i - V_i = u`` and
@@ -600,7 +606,7 @@ def _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2):
     return 0.5 * ks + 0.5 * ke
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     """Body ``i``'s required wrench (``RigidBodyController.required_wrench``; eq. ``Fri``, or
     ``Fr_ad`` when the module inertia ``M`` is AMGC's estimate ``M_hat_i``):
@@ -653,7 +659,7 @@ def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     return F0, F1, F2, F3, F4, F5
 
 
-@njit(**_helper)
+@njit(**_tick)
 def _joint_torque(P, S, n, i, F0, F1, F2, F3, F4, F5):
     """``tau_i = xi_i^T F^r_i + J^r_i``, ``J^r_i = I_m ddtheta^r + k_a (dtheta^r - dtheta)``
     (``JointController.torque``; eqs. ``tau_i``, ``Jri``)."""
@@ -664,7 +670,7 @@ def _joint_torque(P, S, n, i, F0, F1, F2, F3, F4, F5):
     S[n * _TAU + i] = xf + J_r
 
 
-@njit(**_helper)
+@njit(inline="always", **_tick_ir)  # numba-IR inlined: its arrays are the kernel's (no reference counts)
 def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick in the order of ``ModularGeometricController.step_reference``, body by body:
     for ``i = 0 .. n-1`` the actual pass (measured state, zero base acceleration, ``ddq = 0``)
@@ -976,7 +982,7 @@ def _done(S, n):
     return OK
 
 
-@kernel(TICK)
+@kernel(TICK, **KERNEL_NP)
 def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick (``ModularGeometricController.step_reference``): actual pass, desired
     pass with gravity as base acceleration, body modules (``V^r``, ``A^r``), joint modules
