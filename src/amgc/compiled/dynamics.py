@@ -38,6 +38,7 @@ from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
     BAD_SHAPE,
     HELPER,
+    HELPER_NP,
     JIT_ENABLED,
     KERNEL,
     NON_FINITE,
@@ -342,11 +343,11 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
     bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, world)
     if not cholesky(H, L):
         return False
-    cholesky_solve(L, ddq_out, ddq_out)
+    cholesky_solve(L, ddq_out)
     return True
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
         Ic, H, L, qs, vs, kq, kv, tt, acc, have_stage0):
     """Classic RK4 on ``(q, dq)`` in place: ``substeps`` steps of ``dt / substeps`` with ``tau``
@@ -354,19 +355,33 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
     :class:`amgc.sim.plants._RK4Plant`); the very first stage's acceleration is taken from
     ``acc`` when ``have_stage0`` (the compiled loop evaluated it already). ``False`` when a
     stage's ``M(q)`` is not positive definite (``q``, ``dq`` then hold the state after the
-    previous substep)."""
+    previous substep).
+
+    A stage is :func:`fd`'s arithmetic (``world=False``) on ``(qs, vs)`` (the first a copy of
+    ``(q, dq)``), written out instead of calling ``fd``: every array then lives through the whole
+    step, no branch leaves it early (a failed factorization only clears ``ok``; the remaining
+    stages compute on and are discarded), and numba prunes all the reference counts of the 20
+    arrays (~0.6 us per step on four joints when they stay).
+    """
     n = q.shape[0]
     h = dt / substeps
+    ok = True
+    for k in range(n):
+        zdd[k] = 0.0
     for sub in range(substeps):
+        for k in range(n):
+            qs[k] = q[k]
+            vs[k] = dq[k]
         for stage in range(4):
             if not (have_stage0 and sub == 0 and stage == 0):
-                qx = q if stage == 0 else qs
-                vx = dq if stage == 0 else vs
                 for k in range(n):
-                    tt[k] = tau[k] - visc[k] * vx[k]
-                if not fd(C, qx, vx, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
-                           Ic, H, L, acc, False):
-                    return False
+                    tt[k] = tau[k] - visc[k] * vs[k]
+                fk_local(C, qs, T_local)
+                motion(C, A0, vs, zdd, T_local, V, A)
+                bias_and_mass(C, tt, T_local, V, A, F, bias, Ic, H, acc, False)
+                if not cholesky(H, L):
+                    ok = False
+                cholesky_solve(L, acc)
             if stage == 0:
                 for k in range(n):
                     kq[k] = dq[k]
@@ -380,13 +395,13 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
                     kv[k] += 2.0 * acc[k]
                     qs[k] = c * vs[k] + q[k]
                     vs[k] = c * acc[k] + dq[k]
-            else:
+            elif ok:
                 for k in range(n):
                     kq[k] += vs[k]
                     kv[k] += acc[k]
                     q[k] += (h / 6.0) * kq[k]
                     dq[k] += (h / 6.0) * kv[k]
-    return True
+    return ok
 
 
 @njit(**HELPER)

@@ -1,6 +1,6 @@
 """Small linear algebra of the compiled layer (helpers: no signatures, inlined).
 
-- :func:`cholesky` (``H = L L^T``) and :func:`cholesky_solve` (``L L^T x = b``): the one
+- :func:`cholesky` (``H = L L^T``) and :func:`cholesky_solve` (``L L^T x = b`` in place): the one
   Cholesky of the package (forward dynamics ``M(q) ddq = tau - h``, the Lee-Kwon-Park metric);
 - :func:`lower_inverse_T`; :func:`cholesky4` (both for a 4x4, on scalars);
 - symmetric 4x4 matrices (pseudo-inertias, paper §4): :func:`eigh4` (cyclic Jacobi, high
@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-from amgc.compiled.core import HELPER
+from amgc.compiled.core import HELPER, HELPER_NP
 
 #: Jacobi iterations: a rotation is skipped when the off-diagonal entry (or the column inner
 #: product) is below ``JACOBI_TOL`` times the geometric mean of the diagonal entries (column
@@ -38,10 +38,12 @@ def jacobi_rotation(theta):
     return t, c, t * c
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def cholesky(H, L):
     """``H = L L^T`` (``L`` lower triangular, zeros above); ``False`` when ``H`` is not
-    numerically positive definite (``np.linalg.cholesky`` would raise)."""
+    numerically positive definite (``np.linalg.cholesky`` would raise). (numpy's error model, as
+    :func:`cholesky_solve`: every divisor is a checked positive pivot, and no exception path keeps
+    numba from pruning the reference counts of its callers' arrays.)"""
     n = H.shape[0]
     for j in range(n):
         s = H[j, j]
@@ -60,13 +62,14 @@ def cholesky(H, L):
     return True
 
 
-@njit(**HELPER)
-def cholesky_solve(L, b, x):
-    """Solve ``L L^T x = b`` for the factor of :func:`cholesky` (``b`` and ``x`` may be the
-    same array)."""
+@njit(**HELPER_NP)
+def cholesky_solve(L, x):
+    """Solve ``L L^T x = b`` in place (``x`` holds ``b`` on entry) for the factor of :func:`cholesky`.
+    (One array for both: a separate ``b`` would be released after the forward substitution, in
+    the middle of its callers' passes, where numba can no longer prune their reference counts.)"""
     n = L.shape[0]
     for i in range(n):
-        s = b[i]
+        s = x[i]
         for k in range(i):
             s -= L[i, k] * x[k]
         x[i] = s / L[i, i]
