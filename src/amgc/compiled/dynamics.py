@@ -246,6 +246,7 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
         tau[i] = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
                   + C[i, XI + 4] * g4 + C[i, XI + 5] * g5) + C[i, IM] * ddq[i]
         c0, c1, c2, c3, c4, c5 = g0, g1, g2, g3, g4, g5
+    return dq.shape[0]  # (dq's last use: all the arrays are released together, see rk4)
 
 
 @njit(**HELPER)
