@@ -246,7 +246,7 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
         tau[i] = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
                   + C[i, XI + 4] * g4 + C[i, XI + 5] * g5) + C[i, IM] * ddq[i]
         c0, c1, c2, c3, c4, c5 = g0, g1, g2, g3, g4, g5
-    return dq.shape[0]  # (dq's last use: all the arrays are released together, see rk4)
+    return dq.shape[0]  # dq's last use: numba releases the arrays together (see fd)
 
 
 @njit(**HELPER)
@@ -326,13 +326,18 @@ def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_compos
         cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
 
 
-@njit(inline="always", fastmath=False)  # numba-IR inlined into its callers
+@njit(**HELPER_NP)
 def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
     pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X``, the world
     poses ``T_world``, ``T_world_tip`` and the composite inertias ``Ic`` (which the dynamics do
     not read) are filled only if ``world`` (the public pass's workspace). The bias pass's
-    backward sweep and CRBA are one sweep (:func:`bias_and_mass`)."""
+    backward sweep and CRBA are one sweep (:func:`bias_and_mass`).
+
+    Every array's last use is the final statement (``live``): numba releases an array after its
+    last use, and one released in the middle of a pass keeps it from pruning the reference counts
+    of all the others (an atomic increment and decrement per array and call, ~0.15 us of a 0.63 us
+    pass on four joints)."""
     n = q.shape[0]
     fk_local(C, q, T_local)
     if world:
@@ -342,10 +347,13 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
         ddq[k] = 0.0
     motion(C, A0, dq, ddq, T_local, V, A)
     bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, world)
-    if not cholesky(H, L):
-        return False
-    cholesky_solve(L, ddq_out)
-    return True
+    ok = cholesky(H, L)
+    if ok:
+        cholesky_solve(L, ddq_out)
+    live = (C.shape[0] + q.shape[0] + dq.shape[0] + tau_in.shape[0] + T_local.shape[0] + X.shape[0] + T_world.shape[0]
+            + T_world_tip.shape[0] + V.shape[0] + A.shape[0] + F.shape[0] + tau.shape[0] + ddq.shape[0] + Ic.shape[0]
+            + H.shape[0] + L.shape[0] + ddq_out.shape[0])
+    return ok & (live > 0)
 
 
 @njit(**HELPER_NP)
@@ -358,11 +366,10 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
     stage's ``M(q)`` is not positive definite (``q``, ``dq`` then hold the state after the
     previous substep).
 
-    A stage is :func:`fd`'s arithmetic (``world=False``) on ``(qs, vs)`` (the first a copy of
-    ``(q, dq)``), written out instead of calling ``fd``: every array then lives through the whole
-    step, no branch leaves it early (a failed factorization only clears ``ok``; the remaining
-    stages compute on and are discarded), and numba prunes all the reference counts of the 20
-    arrays (~0.6 us per step on four joints when they stay).
+    Every stage is :func:`fd` on ``(qs, vs)`` (the first on a copy of ``(q, dq)``: one array per
+    argument), the step has one exit and no early branch (a failed factorization only clears
+    ``ok``; the remaining stages compute on and are discarded), so numba prunes all the reference
+    counts of the 20 arrays (~0.6 us per step on four joints when they stay).
     """
     n = q.shape[0]
     h = dt / substeps
@@ -377,12 +384,8 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
             if not (have_stage0 and sub == 0 and stage == 0):
                 for k in range(n):
                     tt[k] = tau[k] - visc[k] * vs[k]
-                fk_local(C, qs, T_local)
-                motion(C, A0, vs, zdd, T_local, V, A)
-                bias_and_mass(C, tt, T_local, V, A, F, bias, Ic, H, acc, False)
-                if not cholesky(H, L):
+                if not fd(C, qs, vs, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False):
                     ok = False
-                cholesky_solve(L, acc)
             if stage == 0:
                 for k in range(n):
                     kq[k] = dq[k]
