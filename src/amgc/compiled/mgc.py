@@ -672,6 +672,24 @@ def _joint_torque(P, S, n, i, F0, F1, F2, F3, F4, F5):
 
 @njit(inline="always", **_tick_ir)  # numba-IR inlined: its arrays are the kernel's (no reference counts)
 def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
+    """One MGC tick in the order of ``ModularGeometricController.step_reference``
+    (:func:`_mgc_sweeps`) after the input checks; one exit, so that numba prunes the reference
+    counts of the arrays."""
+    n = q.shape[0]
+    if (P.shape[0] != n + 1 or P.shape[1] != NP or S.shape[0] != n * _BODY_WIDTH + _TAIL_WIDTH
+            or dq.shape[0] != n or q_d.shape[0] != n or dq_d.shape[0] != n or ddq_d.shape[0] != n):
+        status = BAD_SHAPE
+    elif not (finite(q) and finite(dq) and finite(q_d) and finite(dq_d) and finite(ddq_d)):
+        status = NON_FINITE
+    else:
+        status = _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d)
+    # every array's last use after the branches join (dynamics.fd)
+    live = P.shape[0] + S.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live > 0 else BAD_SHAPE
+
+
+@njit(**_tick)
+def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick in the order of ``ModularGeometricController.step_reference``, body by body:
     for ``i = 0 .. n-1`` the actual pass (measured state, zero base acceleration, ``ddq = 0``)
     and the desired pass (gravity as base acceleration, ``ddq_d``) of body ``i``, its body module
@@ -681,11 +699,6 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
     required wrenches and torques tip to base. The parent's (and child's) quantities travel in
     registers."""
     n = q.shape[0]
-    if (P.shape[0] != n + 1 or P.shape[1] != NP or S.shape[0] != n * _BODY_WIDTH + _TAIL_WIDTH
-            or dq.shape[0] != n or q_d.shape[0] != n or dq_d.shape[0] != n or ddq_d.shape[0] != n):
-        return BAD_SHAPE
-    if not (finite(q) and finite(dq) and finite(q_d) and finite(dq_d) and finite(ddq_d)):
-        return NON_FINITE
     for k in range(n):
         S[n * (_ACT + _PQ) + k] = q[k]
         S[n * (_ACT + _PDQ) + k] = dq[k]
@@ -755,7 +768,10 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
     for i in range(n - 1, -1, -1):
         c0, c1, c2, c3, c4, c5 = _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5)
         _joint_torque(P, S, n, i, c0, c1, c2, c3, c4, c5)
-    return OK
+    # the joint vectors' last use: numba releases every array of the tick together and prunes
+    # their reference counts (dynamics.fd)
+    live = q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return OK if live > 0 else BAD_SHAPE
 
 
 # ----------------------------------------------------------------------------- adaptation
