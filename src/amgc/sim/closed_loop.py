@@ -17,6 +17,8 @@ forces it).
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 import weakref
 from typing import Any
@@ -86,6 +88,25 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
     ff.setflags(write=False)
     per_owner[key] = (robot, ff)
     return ff
+
+
+def feedforward_alongside(robot, samples, owner=None) -> threading.Thread | None:
+    """Start :func:`feedforward_torques` in a thread (its kernel releases the GIL) so that it runs
+    while the compiled loop does; ``join()`` it before reading the torques, which the call after the
+    loop then finds in the cache. ``None`` (nothing started) on one core or without the compiled
+    dynamics. An input the thread refuses is left for that later call to raise, where it did."""
+    if (os.cpu_count() or 1) < 2 or robot.compiled_dynamics() is None:
+        return None
+
+    def warm() -> None:
+        try:
+            feedforward_torques(robot, samples, owner)
+        except Exception:  # noqa: BLE001 - raised again, in order, by the call after the loop
+            pass
+
+    worker = threading.Thread(target=warm, name="amgc-feedforward", daemon=True)
+    worker.start()
+    return worker
 
 
 def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
@@ -273,6 +294,7 @@ def simulate(
     wall0 = time.perf_counter()
     status, message, k_end = "ok", "", N
     s_q, s_dq, s_ddq = samples.q, samples.dq, samples.ddq
+    ff_worker = feedforward_alongside(robot, samples, reference) if fast_run is not None else None
     try:
         if fast_run is not None:  # the compiled loop (fills the same records)
             status, message, k_end = fast_run.run(bar, progress_callback, diag_rec)
@@ -336,6 +358,8 @@ def simulate(
                         progress_callback(k + 1, steps)
     finally:
         bar.close()
+        if ff_worker is not None:
+            ff_worker.join()
     sl = slice(0, k_end)
     if fast_run is not None:  # computed along the compiled loop
         T_tip, gravity_torque = fast_run.T_tip[sl], fast_run.gravity_torque[sl]
