@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-from amgc.compiled.core import HELPER
+from amgc.compiled.core import HELPER, HELPER_NP
 
 #: Jacobi iterations: a rotation is skipped when the off-diagonal entry (or the column inner
 #: product) is below ``JACOBI_TOL`` times the geometric mean of the diagonal entries (column
@@ -353,3 +353,127 @@ def spectral4(U, w, inverse, out):
             a0, a1, a2, a3 = U[r, 0] * r0, U[r, 1] * r1, U[r, 2] * r2, U[r, 3] * r3
         for c in range(4):
             out[r, c] = a0 * U[c, 0] + a1 * U[c, 1] + a2 * U[c, 2] + a3 * U[c, 3]
+
+
+# ----------------------------------------------------------------------------- warm extremal eigenvalues
+#: :func:`extremal_eig4`: Rayleigh-quotient steps at most, and the change of the quotient (relative
+#: to the matrix's scale) after which a step is the last one: the error of the new quotient is then of
+#: the order of the cube of the change (Rayleigh-quotient iteration converges cubically).
+RQI_STEPS = 3
+RQI_CONVERGED = 1e-8
+#: Half-width of the certificate of :func:`extremal_eig4`, relative to the eigenvalue; at least
+#: :data:`CERTIFICATE_EPS` rounding units of the scale, which covers the backward error of the
+#: certifying factorisation (a few eps |A|, the accuracy of any backward-stable eigensolver).
+CERTIFICATE_RTOL = 1e-12
+CERTIFICATE_EPS = 32.0
+_EPS = 2.220446049250313e-16
+
+
+@njit(**HELPER_NP)
+def _rayleigh(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3):
+    """``x^T A x / x^T x`` for the symmetric ``A`` given by its ten entries."""
+    y0 = a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3
+    y1 = a01 * x0 + a11 * x1 + a12 * x2 + a13 * x3
+    y2 = a02 * x0 + a12 * x1 + a22 * x2 + a23 * x3
+    y3 = a03 * x0 + a13 * x1 + a23 * x2 + a33 * x3
+    return (x0 * y0 + x1 * y1 + x2 * y2 + x3 * y3) / (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3)
+
+
+@njit(**HELPER_NP)
+def _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x0, x1, x2, x3):
+    """``y = (A - mu I)^{-1} x`` by ``L D L^T`` without pivoting (a pivot of magnitude below
+    ``tiny`` is replaced by ``tiny``: the inverse-iteration step needs a direction, not an exact
+    solve), scaled to ``max |y_i| = 1``."""
+    d0 = a00 - mu
+    if abs(d0) < tiny:
+        d0 = tiny
+    l10, l20, l30 = a01 / d0, a02 / d0, a03 / d0
+    d1 = a11 - mu - l10 * a01
+    if abs(d1) < tiny:
+        d1 = tiny
+    l21, l31 = (a12 - l20 * a01) / d1, (a13 - l30 * a01) / d1
+    d2 = a22 - mu - l20 * a02 - l21 * l21 * d1
+    if abs(d2) < tiny:
+        d2 = tiny
+    l32 = (a23 - l30 * a02 - l31 * l21 * d1) / d2
+    d3 = a33 - mu - l30 * a03 - l31 * l31 * d1 - l32 * l32 * d2
+    if abs(d3) < tiny:
+        d3 = tiny
+    z0 = x0
+    z1 = x1 - l10 * z0
+    z2 = x2 - l20 * z0 - l21 * z1
+    z3 = x3 - l30 * z0 - l31 * z1 - l32 * z2
+    y3 = z3 / d3
+    y2 = z2 / d2 - l32 * y3
+    y1 = z1 / d1 - l21 * y2 - l31 * y3
+    y0 = z0 / d0 - l10 * y1 - l20 * y2 - l30 * y3
+    m = max(max(abs(y0), abs(y1)), max(abs(y2), abs(y3)))
+    return y0 / m, y1 / m, y2 / m, y3 / m
+
+
+@njit(**HELPER_NP)
+def _pd_ldl(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
+    """Whether ``A - s I`` is numerically positive definite: its ``L D L^T`` factorisation has
+    positive pivots (Cholesky's test without its square roots); ``False`` for NaN."""
+    d0 = a00 - s
+    if not d0 > 0.0:
+        return False
+    l10, l20, l30 = a01 / d0, a02 / d0, a03 / d0
+    d1 = a11 - s - l10 * a01
+    if not d1 > 0.0:
+        return False
+    l21, l31 = (a12 - l20 * a01) / d1, (a13 - l30 * a01) / d1
+    d2 = a22 - s - l20 * a02 - l21 * l21 * d1
+    if not d2 > 0.0:
+        return False
+    l32 = (a23 - l30 * a02 - l31 * l21 * d1) / d2
+    return a33 - s - l30 * a03 - l31 * l31 * d1 - l32 * l32 * d2 > 0.0
+
+
+@njit(**HELPER_NP)
+def extremal_eig4(A, sign, x, o):
+    """The smallest (``sign = 1``) or largest (``sign = -1``) eigenvalue of the symmetric 4x4
+    ``A`` (upper triangle read) from the approximate eigenvector ``x[o:o+4]`` (1-D buffer; e.g.
+    the previous tick's), which is replaced by the refined one. Returns ``(value, certified)``.
+
+    Rayleigh-quotient iteration on ``sign A`` (:func:`_shifted_solve`, at most :data:`RQI_STEPS`
+    steps, stopping after the step that changed the quotient by less than :data:`RQI_CONVERGED`
+    of the scale ``sum_i |a_ii|``), then a **certificate**: the quotient ``mu`` of any vector is
+    an upper bound of ``lambda_min``, and ``A - (mu - e) I`` positive definite (:func:`_pd_ldl`)
+    proves ``lambda_min > mu - e``, with ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps
+    scale)``. ``certified = False`` (value NaN) when the iteration went to another eigenvalue, the
+    vector is zero or anything is not finite: the caller then solves the whole problem
+    (:func:`eigh4`) and seeds ``x`` from its eigenvectors."""
+    a00, a11, a22, a33 = sign * A[0, 0], sign * A[1, 1], sign * A[2, 2], sign * A[3, 3]
+    a01, a02, a03 = sign * A[0, 1], sign * A[0, 2], sign * A[0, 3]
+    a12, a13, a23 = sign * A[1, 2], sign * A[1, 3], sign * A[2, 3]
+    x0, x1, x2, x3 = x[o], x[o + 1], x[o + 2], x[o + 3]
+    scale = abs(a00) + abs(a11) + abs(a22) + abs(a33)
+    mu = _rayleigh(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
+    if not (math.isfinite(mu) and scale > 0.0 and math.isfinite(scale)):
+        return math.nan, False
+    tiny = _EPS * scale
+    for _ in range(RQI_STEPS):
+        x0, x1, x2, x3 = _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x0, x1, x2, x3)
+        new = _rayleigh(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
+        change = abs(new - mu)
+        mu = new
+        if not change > RQI_CONVERGED * scale:  # also NaN: the certificate refuses it
+            break
+    e = max(CERTIFICATE_RTOL * abs(mu), CERTIFICATE_EPS * _EPS * scale)
+    if not _pd_ldl(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
+        return math.nan, False
+    x[o], x[o + 1], x[o + 2], x[o + 3] = x0, x1, x2, x3
+    return sign * mu, True
+
+
+@njit(**HELPER_NP)
+def seed_extremal(w, U, sign, x, o):
+    """After :func:`eigh4` with vectors (``w``, ``U``): ``x[o:o+4]`` = the eigenvector of the
+    smallest (``sign = 1``) or largest (``sign = -1``) eigenvalue, which is returned."""
+    k = 0
+    for j in range(1, 4):
+        if sign * w[j] < sign * w[k]:
+            k = j
+    x[o], x[o + 1], x[o + 2], x[o + 3] = U[0, k], U[1, k], U[2, k], U[3, k]
+    return w[k]

@@ -83,7 +83,7 @@ from amgc.compiled.dynamics import block, finite, panel
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, bregman_eigvals, congruence_sym,
                                    relative_eigvals, same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
-from amgc.compiled.linalg import cholesky4, eigh4, eigvals4_pair, mm4, shifted_pd4
+from amgc.compiled.linalg import cholesky4, eigh4, extremal_eig4, mm4, seed_extremal, shifted_pd4
 from amgc.compiled.spatial import ad_inv_apply, bracket, cross, inertia_apply2, screw_exp
 from amgc.lie.inertia_bounds import INSIDE_RTOL
 from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
@@ -146,7 +146,7 @@ BODY_BLOCKS = (
         ("dthetar_residual", 1), ("power_flow", 1), ("Lhat_norm", 1), ("Lhat_min_eig", 1),
         ("bregman", 1), ("riemannian_distance", 1), ("lambda_max_ratio", 1),
         ("L_new", 16), ("projection_distance", 1), ("bound_margin", 1),
-        ("projection_active", 1),
+        ("projection_active", 1), ("eig_vectors", 16),
     )
 )
 #: Blocks after the per-body ones: (name, numbers).
@@ -181,6 +181,7 @@ _D_LN, _D_LMIN, _D_BREG, _D_DR, _D_LMAX = (
     _B[k] for k in ("Lhat_norm", "Lhat_min_eig", "bregman", "riemannian_distance", "lambda_max_ratio"))
 _LN = _B["L_new"]
 _D_PROJ, _D_MARGIN, _D_PACT = _B["projection_distance"], _B["bound_margin"], _B["projection_active"]
+_EIGV = _B["eig_vectors"]  # AMGC: rows 0, 1, 2 the eigenvectors of lambda_min(L_hat), z_min, z_max (warm starts)
 _T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA, _T_W4 = (_T[k] for k, _ in TAIL_BLOCKS)
 
 
@@ -778,49 +779,69 @@ def _pmat4(P, i, c):
 
 
 @njit(**_helper)
-def _adapt_diagnostics_w(P, S, n, i, W):
+def _extremal(A, sign, S, o, U, w):
+    """The smallest (``sign = 1``) or largest (``-1``) eigenvalue of the symmetric ``A``, warm
+    started from the eigenvector at ``S[o:o+4]`` (:func:`~amgc.compiled.linalg.extremal_eig4`,
+    certified); without a certificate (first tick, a crossing of eigenvalues) the cyclic Jacobi
+    solver :func:`~amgc.compiled.linalg.eigh4` (``U``, ``w``: scratch) decides and seeds the vector."""
+    v, certified = extremal_eig4(A, sign, S, o)
+    if certified:
+        return v
+    eigh4(A, w, U, True)
+    return seed_extremal(w, U, sign, S, o)
+
+
+@njit(**_helper)
+def _diagnose(P, S, n, i, W):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
-    ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin`; both eigenvalue problems
-    solved together by :func:`~amgc.compiled.linalg.eigvals4_pair`), no projection yet
-    (``projection_distance`` and ``projection_active`` 0) and, with the true ``L_i`` attached,
-    the Bregman divergence
+    ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin` of the extreme eigenvalues
+    ``z_min``, ``z_max`` of the whitened ``Z = G0^{-1} L_hat G0^{-T}``; the three extremal
+    eigenvalues by :func:`_extremal`, warm started from the previous tick's eigenvectors in
+    ``S``'s ``eig_vectors`` block), no projection yet (``projection_distance`` and
+    ``projection_active`` 0) and, with the true ``L_i`` attached, the Bregman divergence
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
-    (:func:`~amgc.compiled.inertia.relative_eigvals` with the Cholesky factor of ``L_hat``).
-    ``False``: the reference must decide (not finite, or ``lambda_min > 0`` but the Cholesky
-    factorisation fails)."""
+    (:func:`~amgc.compiled.inertia.relative_eigvals` with the Cholesky factor ``G`` of ``L_hat``,
+    left in ``W``'s ``G``, ``Git`` for the step).
+
+    Returns ``(ok, z_min, z_max, factored)``: ``ok = False`` when the reference must decide (not
+    finite, or ``lambda_min > 0`` but the Cholesky factorisation fails); ``factored`` when ``G``,
+    ``Git`` hold ``L_hat``'s factor."""
     lh = n * _LH + 16 * i
     ss = 0.0
     for k in range(16):
         x = S[lh + k]
         ss += x * x
     if not math.isfinite(ss):
-        return False
+        return False, 0.0, 0.0, False
     S4, G, Git, D, A, mu, nu = W
     L = _mat4(S, lh)
     for r in range(4):
         for c in range(4):
             A[r, c] = 0.5 * (L[r, c] + L[c, r])
     _whitened(P, i, L, D, G)
-    eigvals4_pair(A, D, mu, nu)
-    l0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
-    if not math.isfinite(l0 + max(max(mu[0], mu[1]), max(mu[2], mu[3]))):
-        return False  # overflow in the rotations: let the reference decide
+    ov = n * _EIGV + 16 * i
+    U = S4[0]
+    l0 = _extremal(A, 1.0, S, ov, U, mu)
+    z0 = _extremal(D, 1.0, S, ov + 4, U, mu)
+    z3 = _extremal(D, -1.0, S, ov + 8, U, mu)
+    if not math.isfinite(l0 + z0 + z3):
+        return False, 0.0, 0.0, False  # overflow in the rotations: let the reference decide
     S[n * _D_LN + i] = math.sqrt(ss)
     S[n * _D_LMIN + i] = l0
-    S[n * _D_MARGIN + i] = _margin(P, n, nu)
+    S[n * _D_MARGIN + i] = _margin(P, n, z0, z3)
     S[n * _D_PROJ + i] = 0.0
     S[n * _D_PACT + i] = 0.0
     if P[n, _HAS_TRUE] == 0.0:
-        return True
+        return True, z0, z3, False
     if not l0 > 0.0:
         S[n * _D_BREG + i] = math.inf
         S[n * _D_DR + i] = math.inf
         S[n * _D_LMAX + i] = math.inf
-        return True
+        return True, z0, z3, False
     if not cholesky4(L, G, Git):
-        return False
+        return False, 0.0, 0.0, False
     Lt = _pmat4(P, i, _LT)
     relative_eigvals(Lt, Git, S4, mu)
     m0, m1, m2, m3 = mu[0], mu[1], mu[2], mu[3]
@@ -829,18 +850,25 @@ def _adapt_diagnostics_w(P, S, n, i, W):
     g0, g1, g2, g3 = math.log(m0), math.log(m1), math.log(m2), math.log(m3)
     S[n * _D_DR + i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3)
     S[n * _D_LMAX + i] = max(max(m0, m1), max(m2, m3))
-    return True
+    return True, z0, z3, True
 
 
 @njit(**_helper)
-def _adapt_body(P, S, n, i, W):
+def _adapt_diagnostics_w(P, S, n, i, W):
+    """:func:`_diagnose`'s ``ok`` (the port tick's diagnostics)."""
+    return _diagnose(P, S, n, i, W)[0]
+
+
+@njit(**_helper)
+def _adapt_body(P, S, n, i, W, factored):
     """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
 
     ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``
     (:func:`~amgc.compiled.inertia.adaptation_rate`), then ``"exp"``:
     ``L_new = Exp_{L_hat}(dt D)`` by :func:`~amgc.compiled.inertia.spd_exp_step` with the
-    Cholesky factor ``L_hat = G G^T`` and its series while ``|X|_F <= TAYLOR_MAX_NORM``, or
+    Cholesky factor ``L_hat = G G^T`` (already in ``W`` when ``factored``: the diagnostics
+    computed it) and its series while ``|X|_F <= TAYLOR_MAX_NORM``, or
     ``"euler"``: ``L_new = L_hat + dt sym(D)``. ``False``: the reference must take this step
     (Cholesky failure, a large or non-finite step)."""
     lh = n * _LH + 16 * i
@@ -848,14 +876,14 @@ def _adapt_body(P, S, n, i, W):
     L_new = _mat4(S, n * _LN + 16 * i)
     S4, G, Git, D, A, mu, nu = W
     adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
-    adaptation_rate(L, A, _pmat4(P, i, _L0), P[n, _GAMMA], P[n, _SIGMA], G, D)
+    adaptation_rate(L, A, _pmat4(P, i, _L0), P[n, _GAMMA], P[n, _SIGMA], S4[0], D)
     dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
         for r in range(4):
             for c in range(4):
                 L_new[r, c] = L[r, c] + dt * (0.5 * (D[r, c] + D[c, r]))
         return True
-    if not cholesky4(L, G, Git):
+    if not (factored or cholesky4(L, G, Git)):
         return False
     # law="bounded" (#12): no step longer than 2 log c (d_R), the reference takes it
     cap = min(TAYLOR_MAX_NORM, 2.0 * math.log(P[n, _BOUND])) if P[n, _PROJECT] != 0.0 else TAYLOR_MAX_NORM
@@ -890,28 +918,59 @@ def _whitened(P, i, L, Z, T):
 
 
 @njit(**_helper)
-def _margin(P, n, z):
-    """``log c - max_j |log z_j|`` for the eigenvalues ``z`` (4,) of the whitened ``L_hat``
-    (``inertia_bounds.bound_margin``); ``-inf`` unless ``min z > 0``."""
-    z0 = min(min(z[0], z[1]), min(z[2], z[3]))
-    z3 = max(max(z[0], z[1]), max(z[2], z[3]))
+def _margin(P, n, z0, z3):
+    """``log c - max_j |log z_j|`` for the extreme eigenvalues ``z0 <= z3`` of the whitened
+    ``L_hat`` (``inertia_bounds.bound_margin``); ``-inf`` unless ``z0 > 0``."""
     if not z0 > 0.0:
         return -math.inf
     return math.log(P[n, _BOUND]) - max(abs(math.log(z0)), abs(math.log(z3)))
 
 
 @njit(**_helper)
-def _project_body(P, S, n, i, W):
+def _inside_by_weyl(P, S, n, i, z0, z3, T):
+    """Whether ``L_new_i`` is certified inside ``B_c(L0)`` (with the tolerance of
+    ``inertia_bounds``) from the extreme eigenvalues ``z0``, ``z3`` of the whitened ``L_hat_i``
+    (:func:`_diagnose`, this tick): ``Z(L_new) = Z(L_hat) + G0^{-1} (L_new - L_hat) G0^{-T}``, so by
+    Weyl's inequality its eigenvalues lie within ``|dZ|_F`` of ``[z0, z3]``, ``dZ`` the whitened
+    step (``T``: 4x4 scratch). The margin ``1e-12 (4 z3) + 1e-12 |z|`` covers the round-off of
+    both whitenings and the certificates of ``z0``, ``z3``."""
+    lh = n * _LH + 16 * i
+    ln = n * _LN + 16 * i
+    c = P[n, _BOUND]
+    Gi = _pmat4(P, i, _G0IT)  # G0^{-T}: dZ = Gi^T dL Gi, entry by entry on scalars
+    f2 = 0.0
+    for r in range(4):
+        for q in range(4):
+            T[r, q] = S[ln + 4 * r + q] - S[lh + 4 * r + q]
+    for q in range(4):
+        g0, g1, g2, g3 = Gi[0, q], Gi[1, q], Gi[2, q], Gi[3, q]
+        m0 = T[0, 0] * g0 + T[0, 1] * g1 + T[0, 2] * g2 + T[0, 3] * g3
+        m1 = T[1, 0] * g0 + T[1, 1] * g1 + T[1, 2] * g2 + T[1, 3] * g3
+        m2 = T[2, 0] * g0 + T[2, 1] * g1 + T[2, 2] * g2 + T[2, 3] * g3
+        m3 = T[3, 0] * g0 + T[3, 1] * g1 + T[3, 2] * g2 + T[3, 3] * g3
+        for r in range(4):
+            v = Gi[0, r] * m0 + Gi[1, r] * m1 + Gi[2, r] * m2 + Gi[3, r] * m3
+            f2 += v * v
+    f = math.sqrt(f2) + 1e-12 * (4.0 * abs(z3) + abs(z0))
+    return z0 - f >= (1.0 - INSIDE_RTOL) / c and z3 + f <= (1.0 + INSIDE_RTOL) * c
+
+
+@njit(**_helper)
+def _project_body(P, S, n, i, W, z0, z3):
     """``L_new_i <- P(L_new_i)``: clip the eigenvalues of ``Z`` to ``[1/c, c]``
     (``inertia_bounds.project`` for ``"exp"``, ``project_euclidean`` for ``"euler"``); the
-    distance moved into the ``projection_distance`` block.
+    distance moved into the ``projection_distance`` block. ``z0``, ``z3``: the extreme
+    eigenvalues of the whitened ``L_hat_i`` (:func:`_inside_by_weyl`).
     ``False``: non-finite numbers."""
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
     S4, G, Git, D, A, mu, nu = W
+    # the common case, inside: certified from this tick's diagnostics and the step's size
+    if _inside_by_weyl(P, S, n, i, z0, z3, A):
+        return True
     _whitened(P, i, _mat4(S, ln), A, D)
     lo, hi = 1.0 / c, c
-    # the common case, inside: certified by two 4x4 Cholesky factorisations of shifted Z
+    # near the bound: certified by two 4x4 Cholesky factorisations of shifted Z
     # (margin 1e-12 tr Z beyond the tolerance, far above their round-off), no eigensolver
     slack = 1e-12 * abs(A[0, 0] + A[1, 1] + A[2, 2] + A[3, 3])
     if (shifted_pd4(A, 1.0, -((1.0 - INSIDE_RTOL) * lo + slack))
@@ -943,18 +1002,6 @@ def _project_body(P, S, n, i, W):
             L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
     S[n * _D_PROJ + i] = math.sqrt(dist)  # d_R moved ("exp"), |.|_0 moved ("euler")
     S[n * _D_PACT + i] = 1.0
-    return True
-
-
-@njit(**_helper)
-def _bounded_estimates(P, S, n, W):
-    """The bound's part of one AMGC tick after the diagnostics (which hold the margins of
-    ``L_hat``): for law="bounded", the projection of every ``L_new``. ``False``: the reference
-    must finish (it recomputes every body's diagnostics)."""
-    if P[n, _PROJECT] != 0.0:
-        for i in range(n):
-            if not _project_body(P, S, n, i, W):
-                return False
     return True
 
 
@@ -1000,32 +1047,38 @@ def _hold_if_saturated(P, S, n):
 @kernel(TICK)
 def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One AMGC tick (``AdaptiveModularGeometricController.step_reference``): the MGC tick with
-    the module inertias ``M = M_hat`` (eq. ``Fr_ad``), the adaptation diagnostics on the
-    current estimates, then every body's step of eq. ``M_adapt``. The new estimates are
-    committed only when every body's step succeeded; else ``ADAPT_FALLBACK`` (``L_hat``,
-    ``M_hat`` untouched; also when a torque is not finite: the adaptation then refuses the
-    non-finite step). :data:`TORQUE_NOT_FINITE` when the tick completed with one."""
+    the module inertias ``M = M_hat`` (eq. ``Fr_ad``), then body by body the adaptation
+    diagnostics on the current estimate (:func:`_diagnose`), its step of eq. ``M_adapt``
+    (:func:`_adapt_body`, sharing the diagnostics' Cholesky factor of ``L_hat``) and, for
+    law="bounded", the projection (:func:`_project_body`, certified inside from the
+    diagnostics' eigenvalues). The new estimates are committed only when every body's step
+    succeeded; else ``ADAPT_FALLBACK`` (``L_hat``, ``M_hat`` untouched; also when a torque is
+    not finite: the adaptation then refuses the non-finite step). :data:`TORQUE_NOT_FINITE`
+    when the tick completed with one."""
     status = _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
     if status != OK:
         return status
     n = q.shape[0]
     W = _work4(S, n)
+    hold = _hold_if_saturated(P, S, n)  # #11 anti-windup: hold the estimates on a saturated tick
+    project = P[n, _PROJECT] != 0.0
     breg = 0.0
     for i in range(n):
-        if not _adapt_diagnostics_w(P, S, n, i, W):
+        ok, z0, z3, factored = _diagnose(P, S, n, i, W)
+        if not ok:
             return ADAPT_FALLBACK
         breg += S[n * _D_BREG + i]
+        if hold:
+            continue
+        if not _adapt_body(P, S, n, i, W, factored):
+            return ADAPT_FALLBACK
+        if project and not _project_body(P, S, n, i, W, z0, z3):
+            return ADAPT_FALLBACK
     if P[n, _HAS_TRUE] != 0.0:
         S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
-    if _hold_if_saturated(P, S, n):  # #11 anti-windup: hold the estimates on a saturated tick
-        return _done(S, n)
-    for i in range(n):
-        if not _adapt_body(P, S, n, i, W):
-            return ADAPT_FALLBACK
-    if not _bounded_estimates(P, S, n, W):
-        return ADAPT_FALLBACK
-    for i in range(n):
-        _commit_estimate(S, n, i)
+    if not hold:
+        for i in range(n):
+            _commit_estimate(S, n, i)
     return _done(S, n)
 
 

@@ -323,6 +323,8 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
         super().reset()
         self.L_hat[:] = self.L_hat0
         self.M_hat[:] = [p4.spatial_from_pseudo(L) for L in self.L_hat]
+        if self.__dict__.get("_layout") is not None:  # the compiled tick's warm starts: as a new controller's
+            self._view("eig_vectors")[:] = 0.0
 
     def _inertia(self, i: int) -> np.ndarray:
         return self.M_hat[i]
