@@ -161,31 +161,46 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     :data:`EXP_BEYOND_SERIES` (``out`` untouched: the caller hands the step to the reference).
     :data:`EXP_REFUSED` also for a non-finite result."""
     T1, T2, E, P = S4[0], S4[1], S4[2], S4[3]
-    congruence_sym(Git, D, T1, T2)
-    for r in range(4):
-        for c in range(4):
-            T2[r, c] = dt * T1[r, c]
+    congruence_sym(Git, D, T2, T1)  # exactly symmetric, so sym(dt T2) = dt T2
     x2 = 0.0
-    for r in range(4):
-        for c in range(4):
-            T1[r, c] = 0.5 * (T2[r, c] + T2[c, r])
-            x2 += T1[r, c] * T1[r, c]
+    y1 = 0.0  # |X|_1 (max column sum)
+    for c in range(4):
+        col = 0.0
+        for r in range(4):
+            v = dt * T2[r, c]
+            T1[r, c] = v
+            x2 += v * v
+            col += abs(v)
+        y1 = max(y1, col)
     if x2 <= series_max * series_max:
-        # E = expm(X/2) = sum_k (X/2)^k / k!, P the current term
+        # E = expm(X/2) = sum_k (X/2)^k / k!, P the current term; every term is a polynomial in the
+        # symmetric X, so symmetric: its upper triangle is computed and mirrored. The series stops
+        # once the next term's bound |P|_max |X/2|_1 / k is below 1e-17 (it and the rest are not added).
+        big = 0.0
         for r in range(4):
             for c in range(4):
                 P[r, c] = 0.5 * T1[r, c]
                 E[r, c] = (1.0 if r == c else 0.0) + P[r, c]
+                big = max(big, abs(P[r, c]))
+        h1 = 0.5 * y1
         for k in range(2, 40):
-            mm4(P, T1, T2)
-            big = 0.0
-            for r in range(4):
-                for c in range(4):
-                    P[r, c] = T2[r, c] * (0.5 / k)
-                    E[r, c] += P[r, c]
-                    big = max(big, abs(P[r, c]))
-            if big <= 1e-17:
+            if big * h1 <= 1e-17 * k:
                 break
+            big = 0.0
+            f = 0.5 / k
+            for r in range(4):
+                p0, p1, p2, p3 = P[r, 0], P[r, 1], P[r, 2], P[r, 3]
+                for c in range(r, 4):
+                    T2[r, c] = (p0 * T1[0, c] + p1 * T1[1, c] + p2 * T1[2, c] + p3 * T1[3, c]) * f
+            for r in range(4):
+                for c in range(r, 4):
+                    v = T2[r, c]
+                    P[r, c] = v
+                    P[c, r] = v
+                    E[r, c] += v
+                    if c != r:
+                        E[c, r] += v
+                    big = max(big, abs(v))
         mm4(G, E, T2)
     elif not eigen_route:  # also a NaN |X|: the reference decides
         return EXP_BEYOND_SERIES
@@ -200,14 +215,18 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
             e = math.exp(0.5 * mu[c])
             for r in range(4):
                 T2[r, c] *= e
+    # C C^T is exactly symmetric (the same products in the same order): upper triangle, mirrored
     for r in range(4):
-        for c in range(4):
-            T1[r, c] = T2[r, 0] * T2[c, 0] + T2[r, 1] * T2[c, 1] + T2[r, 2] * T2[c, 2] + T2[r, 3] * T2[c, 3]
-            if not math.isfinite(T1[r, c]):
+        c0, c1, c2, c3 = T2[r, 0], T2[r, 1], T2[r, 2], T2[r, 3]
+        for c in range(r, 4):
+            v = c0 * T2[c, 0] + c1 * T2[c, 1] + c2 * T2[c, 2] + c3 * T2[c, 3]
+            if not math.isfinite(v):
                 return EXP_REFUSED
+            T1[r, c] = v
     for r in range(4):
-        for c in range(4):
-            out[r, c] = 0.5 * (T1[r, c] + T1[c, r])
+        for c in range(r, 4):
+            out[r, c] = T1[r, c]
+            out[c, r] = T1[r, c]
     return EXP_OK
 
 
@@ -252,6 +271,34 @@ def bregman_eigvals(gamma, lam):
     (eq. ``d_h lam``)."""
     return gamma * (bregman_term(lam[0]) + bregman_term(lam[1]) + bregman_term(lam[2])
                     + bregman_term(lam[3]))
+
+
+@njit(**HELPER_NP)
+def _log_and_term(lam):
+    """``(log lambda, lambda - 1 - log lambda)`` with one logarithm: ``log1p(lambda - 1)`` for
+    ``lambda >= 1/2`` (``lambda - 1`` is exact on ``[1/2, 2]`` and accurate to its relative rounding
+    above), ``log(lambda)`` below; the term by :func:`bregman_term`'s series near 1."""
+    x = lam - 1.0
+    g = math.log1p(x) if x >= -0.5 else math.log(lam)
+    if abs(x) < SERIES_CUTOFF:
+        acc = 0.0
+        for ck in _BREGMAN_SERIES:
+            acc = acc * x + ck
+        return g, acc * x * x
+    return g, x - g
+
+
+@njit(**HELPER_NP)
+def relative_summary(gamma, lam):
+    """``(d_h, d_R, lambda_max)`` of the relative eigenvalues ``lam`` (4,) of ``L_hat^{-1} L``:
+    :func:`bregman_eigvals` (eq. ``d_h lam``), ``sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and
+    the largest (eq. ``eq:lambda_max_final``), with four logarithms instead of eight."""
+    g0, b0 = _log_and_term(lam[0])
+    g1, b1 = _log_and_term(lam[1])
+    g2, b2 = _log_and_term(lam[2])
+    g3, b3 = _log_and_term(lam[3])
+    return (gamma * (b0 + b1 + b2 + b3), math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3),
+            max(max(lam[0], lam[1]), max(lam[2], lam[3])))
 
 
 @njit(**HELPER_NP)

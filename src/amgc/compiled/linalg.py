@@ -383,32 +383,37 @@ def _rayleigh(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3):
 def _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x0, x1, x2, x3):
     """``y = (A - mu I)^{-1} x`` by ``L D L^T`` without pivoting (a pivot of magnitude below
     ``tiny`` is replaced by ``tiny``: the inverse-iteration step needs a direction, not an exact
-    solve), scaled to ``max |y_i| = 1``."""
+    solve), scaled to ``max |y_i| = 1``. One division per pivot (its reciprocal ``r_j``): the
+    factorisation is a chain of four of them."""
     d0 = a00 - mu
     if abs(d0) < tiny:
         d0 = tiny
-    l10, l20, l30 = a01 / d0, a02 / d0, a03 / d0
+    r0 = 1.0 / d0
+    l10, l20, l30 = a01 * r0, a02 * r0, a03 * r0
     d1 = a11 - mu - l10 * a01
     if abs(d1) < tiny:
         d1 = tiny
-    l21, l31 = (a12 - l20 * a01) / d1, (a13 - l30 * a01) / d1
-    d2 = a22 - mu - l20 * a02 - l21 * l21 * d1
+    r1 = 1.0 / d1
+    b21, b31 = a12 - l20 * a01, a13 - l30 * a01
+    l21, l31 = b21 * r1, b31 * r1
+    d2 = a22 - mu - l20 * a02 - l21 * b21
     if abs(d2) < tiny:
         d2 = tiny
-    l32 = (a23 - l30 * a02 - l31 * l21 * d1) / d2
-    d3 = a33 - mu - l30 * a03 - l31 * l31 * d1 - l32 * l32 * d2
+    r2 = 1.0 / d2
+    b32 = a23 - l30 * a02 - l31 * b21
+    l32 = b32 * r2
+    d3 = a33 - mu - l30 * a03 - l31 * b31 - l32 * b32
     if abs(d3) < tiny:
         d3 = tiny
-    z0 = x0
-    z1 = x1 - l10 * z0
-    z2 = x2 - l20 * z0 - l21 * z1
-    z3 = x3 - l30 * z0 - l31 * z1 - l32 * z2
+    z1 = x1 - l10 * x0
+    z2 = x2 - l20 * x0 - l21 * z1
+    z3 = x3 - l30 * x0 - l31 * z1 - l32 * z2
     y3 = z3 / d3
-    y2 = z2 / d2 - l32 * y3
-    y1 = z1 / d1 - l21 * y2 - l31 * y3
-    y0 = z0 / d0 - l10 * y1 - l20 * y2 - l30 * y3
-    m = max(max(abs(y0), abs(y1)), max(abs(y2), abs(y3)))
-    return y0 / m, y1 / m, y2 / m, y3 / m
+    y2 = z2 * r2 - l32 * y3
+    y1 = z1 * r1 - l21 * y2 - l31 * y3
+    y0 = x0 * r0 - l10 * y1 - l20 * y2 - l30 * y3
+    m = 1.0 / max(max(abs(y0), abs(y1)), max(abs(y2), abs(y3)))
+    return y0 * m, y1 * m, y2 * m, y3 * m
 
 
 @njit(**HELPER_NP)
@@ -418,16 +423,19 @@ def _pd_ldl(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
     d0 = a00 - s
     if not d0 > 0.0:
         return False
-    l10, l20, l30 = a01 / d0, a02 / d0, a03 / d0
+    r0 = 1.0 / d0
+    l10, l20, l30 = a01 * r0, a02 * r0, a03 * r0
     d1 = a11 - s - l10 * a01
     if not d1 > 0.0:
         return False
-    l21, l31 = (a12 - l20 * a01) / d1, (a13 - l30 * a01) / d1
-    d2 = a22 - s - l20 * a02 - l21 * l21 * d1
+    b21, b31 = a12 - l20 * a01, a13 - l30 * a01
+    r1 = 1.0 / d1
+    l21, l31 = b21 * r1, b31 * r1
+    d2 = a22 - s - l20 * a02 - l21 * b21
     if not d2 > 0.0:
         return False
-    l32 = (a23 - l30 * a02 - l31 * l21 * d1) / d2
-    return a33 - s - l30 * a03 - l31 * l31 * d1 - l32 * l32 * d2 > 0.0
+    b32 = a23 - l30 * a02 - l31 * b21
+    return a33 - s - l30 * a03 - l31 * b31 - b32 * b32 / d2 > 0.0
 
 
 @njit(**HELPER_NP)

@@ -80,8 +80,9 @@ from numpy.lib.stride_tricks import as_strided
 
 from amgc.compiled.core import ADAPT_FALLBACK, BAD_SHAPE, HELPER, JIT_ENABLED, KERNEL, NON_FINITE, OK, TICK, kernel
 from amgc.compiled.dynamics import block, finite, panel
-from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, bregman_eigvals, congruence_sym,
-                                   relative_eigvals, same4, spatial_store, spd_exp_step)
+from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_sym,
+                                   relative_eigvals, relative_summary, same4, spatial_store,
+                                   spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import cholesky4, eigh4, extremal_eig4, mm4, seed_extremal, shifted_pd4
 from amgc.compiled.spatial import ad_inv_apply, bracket, cross, inertia_apply2, screw_exp
@@ -844,12 +845,11 @@ def _diagnose(P, S, n, i, W):
         return False, 0.0, 0.0, False
     Lt = _pmat4(P, i, _LT)
     relative_eigvals(Lt, Git, S4, mu)
-    m0, m1, m2, m3 = mu[0], mu[1], mu[2], mu[3]
+    d_h, d_R, l_max = relative_summary(P[n, _GAMMA], mu)
     # exactly 0.0 when L_hat = L (as bregman_logdet)
-    S[n * _D_BREG + i] = 0.0 if same4(Lt, L) else bregman_eigvals(P[n, _GAMMA], mu)
-    g0, g1, g2, g3 = math.log(m0), math.log(m1), math.log(m2), math.log(m3)
-    S[n * _D_DR + i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3)
-    S[n * _D_LMAX + i] = max(max(m0, m1), max(m2, m3))
+    S[n * _D_BREG + i] = 0.0 if same4(Lt, L) else d_h
+    S[n * _D_DR + i] = d_R
+    S[n * _D_LMAX + i] = l_max
     return True, z0, z3, True
 
 
