@@ -131,3 +131,133 @@ def test_a_tick_with_a_non_finite_torque_says_so_and_step_traces_it(name):
     with pytest.raises(InputError) as ref:
         c.step_reference(0.0, q, dq, q, dq_d, ddq)
     assert str(fast.value) == str(ref.value)
+
+
+# ------------------------------------------------------------------ warm extremal eigenvalues (issue 15, 4th round)
+def _perturbed(A: np.ndarray, size: float, seed: int) -> np.ndarray:
+    E = np.random.default_rng(seed).normal(size=(4, 4))
+    return A + size * np.abs(A).max() * 0.5 * (E + E.T)
+
+
+@given(_MATRICES, st.floats(-12, -1), st.integers(0, 2**32 - 1))
+def test_extremal_eig4_from_a_warm_vector_agrees_with_numpy_or_refuses(case, log_size, seed):
+    """The previous matrix's eigenvector, the matrix then perturbed by 10^log_size of its size:
+    when certified, the smallest and largest eigenvalues lie in the certificate's interval
+    (``[value - e, value]`` for the smallest, ``e = max(1e-12 |value|, 32 eps sum |a_ii|)``, up to
+    numpy's own accuracy); refusals leave NaN."""
+    from amgc.compiled.linalg import CERTIFICATE_EPS, CERTIFICATE_RTOL, eigh4, extremal_eig4, seed_extremal
+
+    A0, _ = case
+    w, U, x = np.zeros(4), np.zeros((4, 4)), np.zeros(8)
+    eigh4(A0, w, U, True)
+    seed_extremal(w, U, 1.0, x, 0)
+    seed_extremal(w, U, -1.0, x, 4)
+    A = _perturbed(A0, 10.0 ** log_size, seed)
+    ref = np.linalg.eigvalsh(A)
+    scale = np.abs(ref).max()
+    for sign, o, exact in ((1.0, 0, ref[0]), (-1.0, 4, ref[-1])):
+        value, certified = extremal_eig4(A, sign, x, o)
+        if certified:
+            e = max(CERTIFICATE_RTOL * abs(value), CERTIFICATE_EPS * 2.2e-16 * np.abs(np.diag(A)).sum())
+            slack = 8 * 2.2e-16 * scale
+            assert -slack <= sign * (value - exact) <= e + slack
+            assert abs(np.linalg.norm(x[o:o + 4], np.inf) - 1.0) < 1e-15  # the refined vector, scaled
+        else:
+            assert np.isnan(value)
+
+
+@pytest.mark.parametrize("log_size", [-10, -7, -5])
+def test_extremal_eig4_is_certified_from_the_previous_ticks_vector(log_size):
+    """The common case the tick relies on: a small change of a pseudo-inertia-like SPD matrix
+    (graded, cond 1e4), its new extremal eigenvalues certified from the old eigenvectors."""
+    from amgc.compiled.linalg import eigh4, extremal_eig4, seed_extremal
+
+    A0, _ = _symmetric(3, -2, 2, False, False)
+    w, U, x = np.zeros(4), np.zeros((4, 4)), np.zeros(8)
+    eigh4(A0, w, U, True)
+    seed_extremal(w, U, 1.0, x, 0)
+    seed_extremal(w, U, -1.0, x, 4)
+    for k in range(20):  # a drifting matrix, the vector carried from step to step
+        A = _perturbed(A0, 10.0 ** log_size * (k + 1), k)
+        ref = np.linalg.eigvalsh(A)
+        lo, ok_lo = extremal_eig4(A, 1.0, x, 0)
+        hi, ok_hi = extremal_eig4(A, -1.0, x, 4)
+        assert ok_lo and ok_hi
+        assert abs(lo - ref[0]) <= 1e-12 * abs(ref[0]) and abs(hi - ref[-1]) <= 1e-14 * ref[-1]
+
+
+def test_extremal_eig4_refuses_without_a_vector_or_at_another_eigenvalue():
+    """A zero vector (a fresh controller), NaN entries, and a vector of an interior eigenvalue
+    (the iteration converges there; no certificate can prove it extremal)."""
+    from amgc.compiled.linalg import extremal_eig4
+
+    A = np.diag([1.0, 2.0, 3.0, 4.0])
+    for x in (np.zeros(4), np.array([1.0, np.nan, 0.0, 0.0]), np.array([0.0, 1.0, 0.0, 0.0])):
+        value, certified = extremal_eig4(A, 1.0, x.copy(), 0)
+        assert not certified and np.isnan(value)
+    B = A.copy()
+    B[0, 0] = np.nan
+    assert not extremal_eig4(B, 1.0, np.array([1.0, 0.0, 0.0, 0.0]), 0)[1]
+
+
+@pytest.mark.parametrize("gap", [0.0, 1e-14, 1e-9, 1e-5])
+def test_extremal_eig4_near_repeated_extreme_eigenvalues(gap):
+    """A (near-)double smallest eigenvalue (Z = G0^-1 L_hat G0^-T is ~I on a controller's first
+    ticks): from the smallest eigenvalue's vector (or near it) the value is certified; from the
+    second's, it is certified only when the gap is within the certificate (1e-12), else refused."""
+    from amgc.compiled.linalg import extremal_eig4
+
+    rng = np.random.default_rng(7)
+    Q, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+    lam = np.array([1.0, 1.0 + gap, 1.3, 2.0])
+    A = (Q * lam) @ Q.T
+    A = 0.5 * (A + A.T)
+    exact = np.linalg.eigvalsh(A)[0]
+    for x0, must in ((Q[:, 0], True), (Q[:, 0] + 1e-3 * Q[:, 2], True), (Q[:, 0] + 1e-3 * Q[:, 1], True),
+                     (Q[:, 1], gap <= 1e-12), ((Q[:, 0] + Q[:, 1]) / np.sqrt(2), gap <= 1e-12)):
+        value, certified = extremal_eig4(A, 1.0, x0.copy(), 0)
+        if must:
+            assert certified
+        if certified:
+            assert -1e-15 <= value - exact <= 1e-12 + 1e-15
+        else:
+            assert gap > 1e-12
+
+
+@given(st.integers(0, 2**32 - 1), st.floats(-9, -1))
+def test_spd_exp_step_series_agrees_with_the_reference(seed, log_step):
+    """The compiled exponential map (symmetric series, upper-triangle Gram) against
+    ``pseudo_inertia.spd_exp_step`` (eigen-decompositions), symmetric to the bit."""
+    from amgc.compiled.inertia import EXP_OK, spd_exp_step
+    from amgc.compiled.linalg import cholesky4
+    from amgc.lie import pseudo_inertia as p4
+
+    rng = np.random.default_rng(seed)
+    B = rng.normal(size=(4, 4))
+    L = B @ B.T + 0.1 * np.eye(4)
+    D = rng.normal(size=(4, 4))
+    D = 0.5 * (D + D.T)
+    G, Git, S4, mu, out = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4, 4)), np.zeros(4), np.zeros((4, 4))
+    assert cholesky4(L, G, Git)
+    Y = np.linalg.solve(G, np.linalg.solve(G, D).T)  # G^-1 D G^-T
+    dt = 10.0 ** log_step / np.linalg.norm(Y)  # |dt Y|_F = 10^log_step: the series
+    assert spd_exp_step(G, Git, D, dt, 1.0, False, S4, mu, out) == EXP_OK
+    ref = p4.spd_exp_step(L, D, dt)
+    assert np.array_equal(out, out.T)
+    assert np.abs(out - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
+@given(st.lists(st.floats(1e-3, 1e3), min_size=4, max_size=4), st.floats(1e-3, 1e6))
+def test_relative_summary_agrees_with_the_reference_formulas(lam, gamma):
+    """d_h, d_R and lambda_max from one logarithm per eigenvalue, against ``pseudo_inertia``'s
+    bregman_logdet / affine_invariant_distance / lambda_max_ratio formulas on the same values."""
+    from amgc.compiled.inertia import relative_summary
+    from amgc.lie.pseudo_inertia import _lambda_minus_log_minus_one
+
+    lam = np.array(lam)
+    d_h, d_R, l_max = relative_summary(gamma, lam)
+    ref_h = gamma * float(np.sum(_lambda_minus_log_minus_one(lam)))
+    ref_R = float(np.sqrt(np.sum(np.log(lam) ** 2)))
+    assert abs(d_h - ref_h) <= 1e-13 * ref_h + 1e-300
+    assert abs(d_R - ref_R) <= 1e-14 * ref_R + 1e-300
+    assert l_max == lam.max()
