@@ -370,7 +370,7 @@ _EPS = 2.220446049250313e-16
 
 
 @njit(**HELPER_NP)
-def _rayleigh(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3):
+def rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3):
     """``x^T A x / x^T x`` for the symmetric ``A`` given by its ten entries."""
     y0 = a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3
     y1 = a01 * x0 + a11 * x1 + a12 * x2 + a13 * x3
@@ -417,7 +417,7 @@ def _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x
 
 
 @njit(**HELPER_NP)
-def _pd_ldl(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
+def pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
     """Whether ``A - s I`` is numerically positive definite: its ``L D L^T`` factorisation has
     positive pivots (Cholesky's test without its square roots); ``False`` for NaN."""
     d0 = a00 - s
@@ -447,7 +447,7 @@ def extremal_eig4(A, sign, x, o):
     Rayleigh-quotient iteration on ``sign A`` (:func:`_shifted_solve`, at most :data:`RQI_STEPS`
     steps, stopping after the step that changed the quotient by less than :data:`RQI_CONVERGED`
     of the scale ``sum_i |a_ii|``), then a **certificate**: the quotient ``mu`` of any vector is
-    an upper bound of ``lambda_min``, and ``A - (mu - e) I`` positive definite (:func:`_pd_ldl`)
+    an upper bound of ``lambda_min``, and ``A - (mu - e) I`` positive definite (:func:`pd_shifted4`)
     proves ``lambda_min > mu - e``, with ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps
     scale)``. ``certified = False`` (value NaN) when the iteration went to another eigenvalue, the
     vector is zero or anything is not finite: the caller then solves the whole problem
@@ -457,19 +457,19 @@ def extremal_eig4(A, sign, x, o):
     a12, a13, a23 = sign * A[1, 2], sign * A[1, 3], sign * A[2, 3]
     x0, x1, x2, x3 = x[o], x[o + 1], x[o + 2], x[o + 3]
     scale = abs(a00) + abs(a11) + abs(a22) + abs(a33)
-    mu = _rayleigh(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
+    mu = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
     if not (math.isfinite(mu) and scale > 0.0 and math.isfinite(scale)):
         return math.nan, False
     tiny = _EPS * scale
     for _ in range(RQI_STEPS):
         x0, x1, x2, x3 = _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x0, x1, x2, x3)
-        new = _rayleigh(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
+        new = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
         change = abs(new - mu)
         mu = new
         if not change > RQI_CONVERGED * scale:  # also NaN: the certificate refuses it
             break
     e = max(CERTIFICATE_RTOL * abs(mu), CERTIFICATE_EPS * _EPS * scale)
-    if not _pd_ldl(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
+    if not pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
         return math.nan, False
     x[o], x[o + 1], x[o + 2], x[o + 3] = x0, x1, x2, x3
     return sign * mu, True

@@ -84,7 +84,8 @@ from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate
                                    relative_eigvals, relative_summary, same4, spatial_store,
                                    spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
-from amgc.compiled.linalg import cholesky4, eigh4, extremal_eig4, mm4, seed_extremal, shifted_pd4
+from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, mm4, pd_shifted4, rayleigh4, seed_extremal,
+                                  shifted_pd4)
 from amgc.compiled.spatial import ad_inv_apply, bracket, cross, inertia_apply2, screw_exp
 from amgc.lie.inertia_bounds import INSIDE_RTOL
 from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
@@ -793,7 +794,33 @@ def _extremal(A, sign, S, o, U, w):
 
 
 @njit(**_helper)
-def _diagnose(P, S, n, i, W):
+def _whitened_extremes(Z, S, o, U, w):
+    """``(z_lo, z_hi)``: ``z_lo <= z_min`` and ``z_hi = z_max`` of the whitened ``Z`` when the
+    largest eigenvalue decides the margin (``z_min >= 1 / z_max``, certified by one ``L D L^T`` of
+    ``Z - I / z_max``: then ``max_j |log z_j| = log z_max`` and ``z_lo = 1 / z_max``), or
+    ``z_lo = z_min`` and ``z_hi >= z_max`` the other way round; both extremes (:func:`_extremal`)
+    when neither is certified. Which one to try first: the Rayleigh quotients of the warm vectors
+    ``S[o:o+4]`` (smallest) and ``S[o+4:o+8]`` (largest). The margin of :func:`_margin` is the same
+    either way; the bounds serve :func:`_inside_by_weyl`."""
+    a00, a11, a22, a33 = Z[0, 0], Z[1, 1], Z[2, 2], Z[3, 3]
+    a01, a02, a03, a12, a13, a23 = Z[0, 1], Z[0, 2], Z[0, 3], Z[1, 2], Z[1, 3], Z[2, 3]
+    lo = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, S[o], S[o + 1], S[o + 2], S[o + 3])
+    hi = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, S[o + 4], S[o + 5], S[o + 6], S[o + 7])
+    if lo * hi >= 1.0:  # also False for NaN: both
+        z3 = _extremal(Z, -1.0, S, o + 4, U, w)
+        z0 = (1.0 + _EXTREME_SLACK) / z3
+        if z3 > 0.0 and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, z0):
+            return z0, z3
+        return _extremal(Z, 1.0, S, o, U, w), z3
+    z0 = _extremal(Z, 1.0, S, o, U, w)
+    z3 = (1.0 - _EXTREME_SLACK) / z0
+    if z0 > 0.0 and pd_shifted4(-a00, -a11, -a22, -a33, -a01, -a02, -a03, -a12, -a13, -a23, -z3):
+        return z0, z3
+    return z0, _extremal(Z, -1.0, S, o + 4, U, w)
+
+
+@njit(**_helper)
+def _diagnose(P, S, n, i, W, log_c):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
     ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin` of the extreme eigenvalues
     ``z_min``, ``z_max`` of the whitened ``Z = G0^{-1} L_hat G0^{-T}``; the three extremal
@@ -825,13 +852,12 @@ def _diagnose(P, S, n, i, W):
     ov = n * _EIGV + 16 * i
     U = S4[0]
     l0 = _extremal(A, 1.0, S, ov, U, mu)
-    z0 = _extremal(D, 1.0, S, ov + 4, U, mu)
-    z3 = _extremal(D, -1.0, S, ov + 8, U, mu)
+    z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
     if not math.isfinite(l0 + z0 + z3):
         return False, 0.0, 0.0, False  # overflow in the rotations: let the reference decide
     S[n * _D_LN + i] = math.sqrt(ss)
     S[n * _D_LMIN + i] = l0
-    S[n * _D_MARGIN + i] = _margin(P, n, z0, z3)
+    S[n * _D_MARGIN + i] = _margin(log_c, z0, z3)
     S[n * _D_PROJ + i] = 0.0
     S[n * _D_PACT + i] = 0.0
     if P[n, _HAS_TRUE] == 0.0:
@@ -856,7 +882,7 @@ def _diagnose(P, S, n, i, W):
 @njit(**_helper)
 def _adapt_diagnostics_w(P, S, n, i, W):
     """:func:`_diagnose`'s ``ok`` (the port tick's diagnostics)."""
-    return _diagnose(P, S, n, i, W)[0]
+    return _diagnose(P, S, n, i, W, math.log(P[n, _BOUND]))[0]
 
 
 @njit(**_helper)
@@ -901,47 +927,59 @@ def _commit_estimate(S, n, i):
     spatial_store(_mat4(S, lh), S, n * _M + 36 * i)
 
 
+#: Relative slack of the one-sided certificates of :func:`_whitened_extremes` (far above the
+#: backward error of the 4x4 ``L D L^T`` of the well-conditioned ``Z``, a few eps).
+_EXTREME_SLACK = 1e-12
+
+
 # ----------------------------------------------------------------------------- bounded law (#12)
 # The bound B_c(L0) = {L0/c <= L <= c L0} of amgc.lie.inertia_bounds: the margin of the current
 # estimates (diagnostics) and the projection of the new ones (law="bounded"), in whitened
 # coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T (in P: set_nominal).
 @njit(**_helper)
 def _whitened(P, i, L, Z, T):
-    """``Z = G0^{-1} L G0^{-T}`` (symmetrised) for the symmetric 4x4 ``L`` and body ``i``'s
-    factor ``G0`` (``T``: 4x4 scratch)."""
+    """``Z = G0^{-1} sym(L) G0^{-T}`` (exactly symmetric: :func:`~amgc.compiled.inertia.congruence_sym`)
+    for the 4x4 ``L`` and body ``i``'s factor ``G0`` (``T``: 4x4 scratch)."""
     congruence_sym(_pmat4(P, i, _G0IT), L, Z, T)
-    for r in range(4):
-        for c in range(r + 1, 4):
-            v = 0.5 * (Z[r, c] + Z[c, r])
-            Z[r, c] = v
-            Z[c, r] = v
 
 
 @njit(**_helper)
-def _margin(P, n, z0, z3):
+def _margin(log_c, z0, z3):
     """``log c - max_j |log z_j|`` for the extreme eigenvalues ``z0 <= z3`` of the whitened
-    ``L_hat`` (``inertia_bounds.bound_margin``); ``-inf`` unless ``z0 > 0``."""
+    ``L_hat`` (``inertia_bounds.bound_margin``), with one logarithm (``|log z| = log max(z, 1/z)``);
+    ``-inf`` unless ``z0 > 0``."""
     if not z0 > 0.0:
         return -math.inf
-    return math.log(P[n, _BOUND]) - max(abs(math.log(z0)), abs(math.log(z3)))
+    return log_c - math.log(max(z3, 1.0 / z0))
 
 
 @njit(**_helper)
 def _inside_by_weyl(P, S, n, i, z0, z3, T):
     """Whether ``L_new_i`` is certified inside ``B_c(L0)`` (with the tolerance of
-    ``inertia_bounds``) from the extreme eigenvalues ``z0``, ``z3`` of the whitened ``L_hat_i``
-    (:func:`_diagnose`, this tick): ``Z(L_new) = Z(L_hat) + G0^{-1} (L_new - L_hat) G0^{-T}``, so by
-    Weyl's inequality its eigenvalues lie within ``|dZ|_F`` of ``[z0, z3]``, ``dZ`` the whitened
-    step (``T``: 4x4 scratch). The margin ``1e-12 (4 z3) + 1e-12 |z|`` covers the round-off of
-    both whitenings and the certificates of ``z0``, ``z3``."""
+    ``inertia_bounds``) from bounds ``z0 <= z_min``, ``z3 >= z_max`` of the whitened ``L_hat_i``
+    (:func:`_diagnose`, this tick): ``Z(L_new) = Z(L_hat) + dZ``, ``dZ = G0^{-1} (L_new - L_hat)
+    G0^{-T}``, so by Weyl's inequality its eigenvalues lie within ``|dZ|_2`` of ``[z0, z3]``.
+    First the cheap bound ``|dZ|_2 <= |G0^{-1}|_F^2 |dL|_F``, then ``|dZ|_F`` itself (``T``: 4x4
+    scratch). The margin ``1e-12 (4 z3 + z0)`` covers the round-off of both whitenings and the
+    certificates of ``z0``, ``z3``."""
     lh = n * _LH + 16 * i
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
-    Gi = _pmat4(P, i, _G0IT)  # G0^{-T}: dZ = Gi^T dL Gi, entry by entry on scalars
-    f2 = 0.0
+    lo = (1.0 - INSIDE_RTOL) / c + 1e-12 * (4.0 * abs(z3) + abs(z0))
+    hi = (1.0 + INSIDE_RTOL) * c - 1e-12 * (4.0 * abs(z3) + abs(z0))
+    Gi = _pmat4(P, i, _G0IT)  # G0^{-T}
+    d2 = 0.0
+    g2 = 0.0
     for r in range(4):
         for q in range(4):
-            T[r, q] = S[ln + 4 * r + q] - S[lh + 4 * r + q]
+            v = S[ln + 4 * r + q] - S[lh + 4 * r + q]
+            T[r, q] = v
+            d2 += v * v
+            g2 += Gi[r, q] * Gi[r, q]
+    f = g2 * math.sqrt(d2)
+    if z0 - f >= lo and z3 + f <= hi:
+        return True
+    f2 = 0.0  # dZ = Gi^T dL Gi on scalars, column by column
     for q in range(4):
         g0, g1, g2, g3 = Gi[0, q], Gi[1, q], Gi[2, q], Gi[3, q]
         m0 = T[0, 0] * g0 + T[0, 1] * g1 + T[0, 2] * g2 + T[0, 3] * g3
@@ -951,8 +989,8 @@ def _inside_by_weyl(P, S, n, i, z0, z3, T):
         for r in range(4):
             v = Gi[0, r] * m0 + Gi[1, r] * m1 + Gi[2, r] * m2 + Gi[3, r] * m3
             f2 += v * v
-    f = math.sqrt(f2) + 1e-12 * (4.0 * abs(z3) + abs(z0))
-    return z0 - f >= (1.0 - INSIDE_RTOL) / c and z3 + f <= (1.0 + INSIDE_RTOL) * c
+    f = math.sqrt(f2)
+    return z0 - f >= lo and z3 + f <= hi
 
 
 @njit(**_helper)
@@ -1062,9 +1100,10 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     W = _work4(S, n)
     hold = _hold_if_saturated(P, S, n)  # #11 anti-windup: hold the estimates on a saturated tick
     project = P[n, _PROJECT] != 0.0
+    log_c = math.log(P[n, _BOUND])
     breg = 0.0
     for i in range(n):
-        ok, z0, z3, factored = _diagnose(P, S, n, i, W)
+        ok, z0, z3, factored = _diagnose(P, S, n, i, W, log_c)
         if not ok:
             return ADAPT_FALLBACK
         breg += S[n * _D_BREG + i]
