@@ -115,13 +115,17 @@ def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
 
 @njit(**HELPER_NP)
 def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
-    """``D = L Lcal L / gamma - sigma (L - L0)`` (4, 4), the rate of eq. ``M_adapt``
-    (``T4``: 4x4 scratch)."""
+    """``D = L Lcal L / gamma - sigma (L - L0)`` (4, 4), the rate of eq. ``M_adapt``, for symmetric
+    ``L``, ``Lcal``, ``L0``: symmetric, so its upper triangle is computed and mirrored (``T4``: 4x4
+    scratch)."""
     mm4(L, Lc, T4)
-    mm4(T4, L, D)
+    g = 1.0 / gamma
     for r in range(4):
-        for c in range(4):
-            D[r, c] = D[r, c] / gamma - sigma * (L[r, c] - L0[r, c])
+        t0, t1, t2, t3 = T4[r, 0], T4[r, 1], T4[r, 2], T4[r, 3]
+        for c in range(r, 4):
+            v = (t0 * L[0, c] + t1 * L[1, c] + t2 * L[2, c] + t3 * L[3, c]) * g - sigma * (L[r, c] - L0[r, c])
+            D[r, c] = v
+            D[c, r] = v
 
 
 @njit(**HELPER_NP)

@@ -446,7 +446,8 @@ def extremal_eig4(A, sign, x, o):
 
     Rayleigh-quotient iteration on ``sign A`` (:func:`_shifted_solve`, at most :data:`RQI_STEPS`
     steps, stopping after the step that changed the quotient by less than :data:`RQI_CONVERGED`
-    of the scale ``sum_i |a_ii|``), then a **certificate**: the quotient ``mu`` of any vector is
+    of the scale ``sum_i |a_ii|``, or earlier once the certificate below holds with
+    ``e = CERTIFICATE_RTOL |mu|``), then a **certificate**: the quotient ``mu`` of any vector is
     an upper bound of ``lambda_min``, and ``A - (mu - e) I`` positive definite (:func:`pd_shifted4`)
     proves ``lambda_min > mu - e``, with ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps
     scale)``. ``certified = False`` (value NaN) when the iteration went to another eigenvalue, the
@@ -461,6 +462,7 @@ def extremal_eig4(A, sign, x, o):
     if not (math.isfinite(mu) and scale > 0.0 and math.isfinite(scale)):
         return math.nan, False
     tiny = _EPS * scale
+    floor = CERTIFICATE_EPS * _EPS * scale
     for _ in range(RQI_STEPS):
         x0, x1, x2, x3 = _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x0, x1, x2, x3)
         new = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
@@ -468,7 +470,13 @@ def extremal_eig4(A, sign, x, o):
         mu = new
         if not change > RQI_CONVERGED * scale:  # also NaN: the certificate refuses it
             break
-    e = max(CERTIFICATE_RTOL * abs(mu), CERTIFICATE_EPS * _EPS * scale)
+        # not converged by the change, but maybe already within CERTIFICATE_RTOL: try to prove it
+        # (where that is above the floor, i.e. for well-conditioned matrices)
+        e = CERTIFICATE_RTOL * abs(mu)
+        if e >= floor and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
+            x[o], x[o + 1], x[o + 2], x[o + 3] = x0, x1, x2, x3
+            return sign * mu, True
+    e = max(CERTIFICATE_RTOL * abs(mu), floor)
     if not pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
         return math.nan, False
     x[o], x[o + 1], x[o + 2], x[o + 3] = x0, x1, x2, x3

@@ -886,7 +886,7 @@ def _adapt_diagnostics_w(P, S, n, i, W):
 
 
 @njit(**_helper)
-def _adapt_body(P, S, n, i, W, factored):
+def _adapt_body(P, S, n, i, W, factored, cap):
     """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
 
@@ -894,7 +894,9 @@ def _adapt_body(P, S, n, i, W, factored):
     (:func:`~amgc.compiled.inertia.adaptation_rate`), then ``"exp"``:
     ``L_new = Exp_{L_hat}(dt D)`` by :func:`~amgc.compiled.inertia.spd_exp_step` with the
     Cholesky factor ``L_hat = G G^T`` (already in ``W`` when ``factored``: the diagnostics
-    computed it) and its series while ``|X|_F <= TAYLOR_MAX_NORM``, or
+    computed it) and its series while ``|X|_F <= cap`` (:data:`TAYLOR_MAX_NORM`; law="bounded"
+    (#12): at most ``2 log c``, no step longer than the bound's diameter: the reference takes
+    it), or
     ``"euler"``: ``L_new = L_hat + dt sym(D)``. ``False``: the reference must take this step
     (Cholesky failure, a large or non-finite step)."""
     lh = n * _LH + 16 * i
@@ -911,8 +913,6 @@ def _adapt_body(P, S, n, i, W, factored):
         return True
     if not (factored or cholesky4(L, G, Git)):
         return False
-    # law="bounded" (#12): no step longer than 2 log c (d_R), the reference takes it
-    cap = min(TAYLOR_MAX_NORM, 2.0 * math.log(P[n, _BOUND])) if P[n, _PROJECT] != 0.0 else TAYLOR_MAX_NORM
     return spd_exp_step(G, Git, D, dt, cap, False, S4, mu, L_new) == EXP_OK
 
 
@@ -994,18 +994,14 @@ def _inside_by_weyl(P, S, n, i, z0, z3, T):
 
 
 @njit(**_helper)
-def _project_body(P, S, n, i, W, z0, z3):
+def _project_body(P, S, n, i, W):
     """``L_new_i <- P(L_new_i)``: clip the eigenvalues of ``Z`` to ``[1/c, c]``
     (``inertia_bounds.project`` for ``"exp"``, ``project_euclidean`` for ``"euler"``); the
-    distance moved into the ``projection_distance`` block. ``z0``, ``z3``: the extreme
-    eigenvalues of the whitened ``L_hat_i`` (:func:`_inside_by_weyl`).
-    ``False``: non-finite numbers."""
+    distance moved into the ``projection_distance`` block (the common case, inside, is
+    certified before by :func:`_inside_by_weyl`). ``False``: non-finite numbers."""
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
     S4, G, Git, D, A, mu, nu = W
-    # the common case, inside: certified from this tick's diagnostics and the step's size
-    if _inside_by_weyl(P, S, n, i, z0, z3, A):
-        return True
     _whitened(P, i, _mat4(S, ln), A, D)
     lo, hi = 1.0 / c, c
     # near the bound: certified by two 4x4 Cholesky factorisations of shifted Z
@@ -1101,6 +1097,7 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     hold = _hold_if_saturated(P, S, n)  # #11 anti-windup: hold the estimates on a saturated tick
     project = P[n, _PROJECT] != 0.0
     log_c = math.log(P[n, _BOUND])
+    cap = min(TAYLOR_MAX_NORM, 2.0 * log_c) if project else TAYLOR_MAX_NORM
     breg = 0.0
     for i in range(n):
         ok, z0, z3, factored = _diagnose(P, S, n, i, W, log_c)
@@ -1109,9 +1106,9 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
         breg += S[n * _D_BREG + i]
         if hold:
             continue
-        if not _adapt_body(P, S, n, i, W, factored):
+        if not _adapt_body(P, S, n, i, W, factored, cap):
             return ADAPT_FALLBACK
-        if project and not _project_body(P, S, n, i, W, z0, z3):
+        if project and not (_inside_by_weyl(P, S, n, i, z0, z3, W[4]) or _project_body(P, S, n, i, W)):
             return ADAPT_FALLBACK
     if P[n, _HAS_TRUE] != 0.0:
         S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
