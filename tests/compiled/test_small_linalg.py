@@ -261,3 +261,63 @@ def test_relative_summary_agrees_with_the_reference_formulas(lam, gamma):
     assert abs(d_h - ref_h) <= 1e-13 * ref_h + 1e-300
     assert abs(d_R - ref_R) <= 1e-14 * ref_R + 1e-300
     assert l_max == lam.max()
+
+
+def _amgc_run(c, ticks: int, rng_seed: int = 3) -> list[np.ndarray]:
+    rng = np.random.default_rng(rng_seed)
+    n = c.robot.dof
+    q_d, dq_d, ddq_d = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
+    q, dq = q_d + 0.05 * rng.normal(size=n), dq_d + 0.1 * rng.normal(size=n)
+    out = []
+    for _ in range(ticks):
+        c.step(0.0, q, dq, q_d, dq_d, ddq_d)
+        out.append(np.concatenate([c.tau, c.L_hat.ravel()] + [np.ravel(v) for v in c.diagnostics().values()]))
+        q, q_d, dq_d = q + 1e-3 * dq, q_d + 1e-3 * dq_d, dq_d + 1e-3 * ddq_d
+    return out
+
+
+def test_amgc_reset_clears_the_warm_starts():
+    """After ``reset()`` the compiled tick starts without warm eigenvectors, as a new controller:
+    the same numbers to the bit."""
+    from amgc.control.amgc import AdaptiveModularGeometricController as AMGC
+
+    robot = amgc.robots.heavy_duty_4r()
+    kw = dict(true_robot=robot.with_density_scale(1.1))
+    used = AMGC(robot, **kw)
+    _amgc_run(used, 5, rng_seed=9)
+    assert np.any(used._view("eig_vectors") != 0.0)
+    used.reset()
+    assert np.array_equal(used._view("eig_vectors"), np.zeros_like(used._view("eig_vectors")))
+    for a, b in zip(_amgc_run(used, 5), _amgc_run(AMGC(robot, **kw), 5)):
+        assert np.array_equal(a, b, equal_nan=True)  # (the power flows are NaN: not observed)
+
+
+@pytest.mark.parametrize("garbage", ["random", "nan", "interior"])
+def test_amgc_tick_with_bad_warm_vectors_still_matches_the_reference(garbage):
+    """Whatever the warm eigenvectors hold (random directions, NaN, an interior eigenvector), the
+    diagnostics are the reference's: the certificate refuses what it cannot prove and the Jacobi
+    solver decides."""
+    from amgc.control.amgc import AdaptiveModularGeometricController as AMGC
+
+    robot = amgc.robots.heavy_duty_4r()
+    kw = dict(true_robot=robot.with_density_scale(1.1))
+    fast, ref = AMGC(robot, **kw), AMGC(robot, **kw)
+    _amgc_run(fast, 3)
+    ref.L_hat[:] = fast.L_hat
+    ref.M_hat[:] = fast.M_hat
+    V = fast._view("eig_vectors")
+    if garbage == "random":
+        V[:] = np.random.default_rng(0).normal(size=V.shape)
+    elif garbage == "nan":
+        V[:] = np.nan
+    else:  # the middle eigenvector of L_hat for lambda_min's slot
+        for i, L in enumerate(fast.L_hat):
+            V[i, 0] = np.linalg.eigh(L)[1][:, 1]
+    rng = np.random.default_rng(1)
+    state = tuple(rng.normal(size=robot.dof) for _ in range(5))
+    fast.step(0.0, *state)
+    ref.step_reference(0.0, *state)
+    for k in ("Lhat_min_eig", "bound_margin", "bregman", "riemannian_distance", "lambda_max_ratio"):
+        a, b = fast.diagnostics()[k], ref.diagnostics()[k]
+        assert np.abs(a - b).max() <= 1e-10 * max(np.abs(b).max(), 1e-300), k
+    assert np.abs(fast.L_hat - ref.L_hat).max() <= 1e-10 * np.abs(ref.L_hat).max()

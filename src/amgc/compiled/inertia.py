@@ -11,7 +11,8 @@ of the kernels' buffers); ``S4`` is ``(4, 4, 4)`` scratch.
 - :func:`spd_exp_step`: the affine-invariant exponential map ``Exp_L(dt D)``, the ONE
   algorithm of both adaptive laws on P(4);
 - :func:`relative_eigvals` (of ``L_hat^{-1} L``), :func:`bregman_term`, :func:`bregman`
-  (eqs. ``Bregman``, ``d_h lam``).
+  (eqs. ``Bregman``, ``d_h lam``), :func:`relative_summary` (``d_h``, ``d_R``, ``lambda_max`` of
+  the relative eigenvalues, one logarithm each).
 """
 
 from __future__ import annotations

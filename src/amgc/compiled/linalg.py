@@ -5,7 +5,9 @@
 - :func:`lower_inverse_T`; :func:`cholesky4` (both for a 4x4, on scalars);
 - symmetric 4x4 matrices (pseudo-inertias, paper §4): :func:`eigh4` (cyclic Jacobi, high
   relative accuracy), :func:`eigvals4_pair` (two solves interleaved), :func:`shifted_pd4`
-  (eigenvalue bounds by Cholesky), :func:`mm4`,
+  (eigenvalue bounds by Cholesky), :func:`extremal_eig4` (an extreme eigenvalue from a warm
+  eigenvector: Rayleigh-quotient iteration and an ``L D L^T`` certificate, :func:`pd_shifted4`;
+  :func:`seed_extremal` takes the vector from :func:`eigh4`), :func:`rayleigh4`, :func:`mm4`,
   :func:`mm4_tn`, :func:`spectral4` (``L^{1/2}``, ``L^{-1/2}``).
 """
 

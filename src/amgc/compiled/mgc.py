@@ -17,12 +17,13 @@ fast path                          reference
 :func:`_joint_torque`              ``JointController.torque`` (``tau_i``, ``Jri``)
 :func:`_body_lyapunov`,            ``RigidBodyController.lyapunov`` (``v_i``),
 :func:`_joint_lyapunov`            ``JointController.lyapunov`` (``Va``)
-:func:`_adapt_diagnostics_body`    ``AMGC._adapt_diagnostics`` (``d_h``, ``d_R``, ``lambda_max``,
+:func:`_diagnose`                  ``AMGC._adapt_diagnostics`` (``d_h``, ``d_R``, ``lambda_max``,
                                    the margin to ``B_c(L0)``: ``inertia_bounds.bound_margin``)
 :func:`_adapt_body`                ``AMGC._adapt`` (``M_adapt``: ``adaptation_direction``,
                                    ``spd_exp_step`` or the Euler step, ``M_hat = f^{-1}(L_hat)``)
-:func:`_bounded_estimates`         ``AMGC._adapt`` with law="bounded": the projection onto
-                                   ``B_c(L0)`` (``inertia_bounds.project``)
+:func:`_project_body`              ``AMGC._adapt`` with law="bounded": the projection onto
+                                   ``B_c(L0)`` (``inertia_bounds.project``; inside certified
+                                   first by :func:`_inside_by_weyl`)
 :func:`mgc_step_kernel`            ``ModularGeometricController.step_reference``
 :func:`amgc_step_kernel`           ``AdaptiveModularGeometricController.step_reference``
 :func:`power_flow_kernel`          ``ModularGeometricController.observe_plant_wrench`` (``eq:vpf``)
@@ -53,8 +54,12 @@ of ``L`` (``L = G G^T``), ``G expm(dt G^{-1} D G^{-T}) G^T`` -- the same matrix,
 with ``expm`` of the symmetric ``Y = dt G^{-1} D G^{-T}`` by its Taylor series (used while
 ``|Y|_F <= 1``; larger steps, a non-SPD ``L_hat`` or non-finite numbers go back to the
 reference ``_adapt``, which raises the same :class:`~amgc.lie.pseudo_inertia.InertiaError`
-on overflow). Eigenvalues (``lambda_min(L_hat)``, those of ``L_hat^{-1} L`` through
-``G^{-1} L G^{-T}``) come from a cyclic Jacobi solver for symmetric 4x4 matrices.
+on overflow). The extreme eigenvalues of the diagnostics (``lambda_min(L_hat)``, those of the
+whitened ``G0^{-1} L_hat G0^{-T}`` for the bound's margin) come from Rayleigh-quotient iteration
+warm-started from the previous tick's eigenvectors (``S``'s ``eig_vectors`` block) and certified
+by an ``L D L^T`` factorisation (:func:`amgc.compiled.linalg.extremal_eig4`: the value lies within
+``max(1e-12 |lambda|, 32 eps tr)`` of the true one), the cyclic Jacobi solver where no certificate
+holds; the eigenvalues of ``L_hat^{-1} L`` (through ``G^{-1} L G^{-T}``) from the Jacobi solver.
 
 The kernels inline the shared helpers of :mod:`amgc.compiled.spatial` and bake in constants
 of :mod:`amgc.lie`; the package's one fingerprint (:mod:`amgc.compiled.cache`) keeps their
@@ -141,7 +146,9 @@ _PASS = (("q", 1), ("dq", 1), ("ddq", 1), ("T_local", 16), ("X", 36), ("T_world"
 #: Per-body blocks of ``S``: (name, numbers per body). ``a_*``: the actual pass (measured
 #: state, zero base acceleration), ``d_*``: the desired pass (gravity as base acceleration),
 #: then the module state, the inertia the body module uses (``M``: nominal for MGC,
-#: ``M_hat`` for AMGC), AMGC's ``L_hat``, the per-body diagnostics and the next estimate.
+#: ``M_hat`` for AMGC), AMGC's ``L_hat``, the per-body diagnostics and the next estimate, and
+#: AMGC's warm starts (``eig_vectors``: rows 0, 1, 2 the eigenvectors of ``lambda_min(L_hat)``,
+#: ``z_min``, ``z_max``; zeros: none yet).
 BODY_BLOCKS = (
     tuple(("a_" + k, w) for k, w in _PASS) + tuple(("d_" + k, w) for k, w in _PASS) + (
         ("eta", 6), ("eta_dot", 6), ("V_e", 6), ("V_r", 6), ("A_r", 6), ("F_r", 6), ("residual", 6),
