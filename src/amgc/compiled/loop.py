@@ -1,27 +1,31 @@
 """The compiled closed loop: ticks of :func:`amgc.sim.closed_loop.simulate` for a native
-plant and a controller's compiled tick, in one numba function (:func:`run_ticks`); its Python
-side (planning, fallbacks, progress) is :mod:`amgc.sim.fast_loop`.
+plant and a controller's compiled tick (:func:`run_ticks`); its Python side (planning,
+fallbacks, progress) is :mod:`amgc.sim.fast_loop`.
 
-One loop for every controller: the controller's tick and power-flow kernels are *arguments*
-(numba first-class functions, :data:`amgc.compiled.core.TICK` / ``POWER``: the compiled
-kernels' C entry points, called through a pointer), so the loop neither links nor recompiles
-them. The plant's step is :func:`amgc.compiled.dynamics.rk4` (the arithmetic of
-``rk4_step_kernel``), its first stage shared with the power-flow diagnostic. Explicit
-signatures, compiled when this module is first imported, cached on disk; the package's
-fingerprint (:mod:`amgc.compiled.cache`) keeps the cache consistent with the passes it inlines.
+One loop for every controller and plant: the controller's tick and power-flow kernels and the
+plant's step are *arguments* (numba first-class functions, :data:`amgc.compiled.core.TICK`,
+``POWER``, ``PLANT``: the compiled kernels' C entry points, called through a pointer), so the
+loop neither links nor recompiles them, and it is small: it compiles in about a second, while
+the native plant's step, :func:`native_plant_step` (:func:`amgc.compiled.dynamics.rk4`, the
+arithmetic of ``rk4_step_kernel``, its first stage shared with the power-flow diagnostic),
+compiles on its own, in parallel with the controller's tick on a first run
+(:func:`amgc.compiled.cache.compile_elsewhere`). Explicit signatures, compiled on first use,
+cached on disk; the package's fingerprint (:mod:`amgc.compiled.cache`) keeps the cache
+consistent with the passes they inline.
 """
 
 from __future__ import annotations
 
 import math
-from collections import namedtuple
-
 import numpy as np
 from numba import njit, types
 from numba.core.types.function_type import CompileResultWAP
 
-from amgc.compiled.core import POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec
-from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea
+from numpy.lib.stride_tricks import as_strided
+
+from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
+from amgc.compiled.core import OK, PLANT, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec
+from amgc.compiled.dynamics import block, fd, finite, fk, kinematics_views, panel, rk4, rnea, screened3
 from amgc.compiled.layout import A0
 
 #: Ticks per call of the compiled loop (a multiple of 500: ``progress_callback``'s period).
@@ -39,42 +43,60 @@ PLANT_NONFINITE = 6  # tick k: the plant's state after the RK4 is non-finite
 #: Resume stages of a tick: from its start, after the controller, after the power flows.
 START, AFTER_CONTROLLER, AFTER_WRENCH = 0, 1, 2
 
+#: Flags of a plant step (:data:`amgc.compiled.core.PLANT`): ``WRENCH``, first the plant's
+#: acceleration ``M(q)^-1 (tau - viscous dq - h(q, dq))`` and its joint wrenches at ``(q, dq,
+#: ddq)`` into the work buffer (:func:`plant_wrench`); ``STEP``, then advance ``(q, dq)`` by
+#: the RK4 (its first stage that acceleration when ``WRENCH``). A plant step returns ``DONE``,
+#: ``WRENCH_FALLBACK`` (nothing advanced) or ``PLANT_NOT_PD``.
+WRENCH, STEP = 1, 2
+
 _jit = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 _inl = dict(fastmath=False, error_model="numpy", forceinline=True)
 
 # ----------------------------------------------------------------------------- signatures
-_STEP = types.FunctionType(TICK)   # a controller's compiled tick (amgc.control.base.CompiledTick)
+_STEP = types.FunctionType(TICK)    # a controller's compiled tick (amgc.control.base.CompiledTick)
 _POWER = types.FunctionType(POWER)  # its power-flow kernel
+_PLANT = types.FunctionType(PLANT)  # the plant's step (amgc.sim.plants.CompiledPlant)
 _LOOP = types.UniTuple(i8, 3)(
-    _STEP, _POWER, mat, vec, ivec, ivec, b1,   # step, power, P, S, tau_idx, diag_idx, wrench
+    _STEP, _POWER, _PLANT, mat, vec, ivec, ivec, b1,  # step, power, plant, P, S, tau_idx, diag_idx, wrench
     i8, i8, i8, i8,                            # k0, k1, stage, steps
-    mat, vec, vec, vec, f8, i8, vec,           # Cp, q, dq, visc, dt, substeps, clock
+    mat, vec, vec, vec, vec, f8, i8, vec,      # Cp, W, q, dq, visc, dt, substeps, clock
     min_, min_, min_,                          # s_q, s_dq, s_ddq
     b1, i8, mat, mat,                          # measure, delay, meas_q, meas_dq
     b1, vec, f8,                               # has_limit, limit, bound
     mat, mat, mat, mat, vec)                   # rec_q, rec_dq, rec_tau, rec_diag, tau_k
-_TIP = i8(mat, mat, i8, i8, ten, mat)
+_PATH = i8(mat, mat, mat, mat, i8, i8, i8, ten, mat)
+
+#: Flags of :func:`path_passes`: ``RATES``, the rows of ``DQ``, ``DDQ`` (else zero: ``G(q)``);
+#: ``SCREEN``, refuse a row beyond the public dynamics' screen (non-finite, or past the magnitude
+#: bounds); ``TIP``, write the tip poses.
+RATES, SCREEN, TIP = 1, 2, 4
 
 # ----------------------------------------------------------------------------- work arrays
-#: The plant's RK4 workspace (``rk4_step_kernel``'s carving of its work buffer, as arrays).
-_PlantWork = namedtuple("_PlantWork",
-                        "T_local X T_world T_world_tip V A F bias zdd Ic H L qs vs kq kv tt acc tau")
-#: The controller model's tip pose and gravity pass.
-_ModelWork = namedtuple("_ModelWork", "T_local X T_world T_world_tip V A F zero")
+
+
+def plant_work_size(n: int) -> int:
+    """Floats of :func:`native_plant_step`'s work buffer for ``n`` joints: ``rk4_step_kernel``'s
+    workspace (kinematics ``68 n + 16``, ``V, A, F`` ``18 n``, ``Ic`` ``36 n``, ``H, L`` ``2 n^2``,
+    eight joint vectors), then the joint wrenches of :func:`plant_wrench` (``6 n``) and their
+    joint torques (``n``)."""
+    return 2 * n * n + 137 * n + 16
 
 
 @njit(**_inl)
-def _plant_work(n):
-    return _PlantWork(np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4)), np.zeros((4, 4)),
-                      np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n), np.zeros(n),
-                      np.zeros((n, 6, 6)), np.zeros((n, n)), np.zeros((n, n)), np.zeros(n), np.zeros(n),
-                      np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+def plant_wrench(W, n):
+    """The plant's joint wrenches (n, 6) in the work buffer ``W`` of :func:`native_plant_step`,
+    as a C-ordered array (the power-flow kernel's argument type)."""
+    o = 2 * n * n + 130 * n + 16
+    return W[o:o + 6 * n].reshape((n, 6))
 
 
 @njit(**_inl)
-def _model_work(n):
-    return _ModelWork(np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4)), np.zeros((4, 4)),
-                      np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n))
+def strided(x):
+    """``x`` (1-D) as a strided view (numba's layout ``A``, like the views carved from a work
+    buffer): the robot passes then see one argument type wherever they are called from, and
+    compile once per process (each specialisation of ``rnea`` costs ~1 s on a first run)."""
+    return as_strided(x, shape=x.shape, strides=x.strides)
 
 
 # ----------------------------------------------------------------------------- tick pieces
@@ -141,33 +163,6 @@ def _torque(k, stage, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq,
     return -1
 
 
-@njit(**_inl)
-def _stage0(Cp, q, dq, tau, visc, w):
-    """The first RK4 stage ``w.acc = M(q)^-1 (tau - visc dq - h(q, dq))`` on the plant's
-    constants (also the plant acceleration of the power-flow diagnostic); ``False`` when
-    ``M(q)`` is not numerically positive definite."""
-    for i in range(q.shape[0]):
-        w.tt[i] = tau[i] - visc[i] * dq[i]
-    return fd(Cp, q, dq, w.tt, w.T_local, w.X, w.T_world, w.T_world_tip, w.V, w.A, w.F, w.bias, w.zdd,
-               w.Ic, w.H, w.L, w.acc, False)
-
-
-@njit(**_inl)
-def _finish_tick(k, steps, S, diag_idx, rec_diag, q, dq, tau_k, Cp, visc, dt, substeps, clock, w, have0):
-    """The rest of a tick: the controller's diagnostics, then the plant's step and its checks
-    (a status)."""
-    for j in range(diag_idx.shape[0]):
-        rec_diag[k, j] = S[diag_idx[j]]
-    if k < steps:
-        if not rk4(Cp, q, dq, tau_k, visc, dt, substeps, w.T_local, w.X, w.T_world, w.T_world_tip, w.V,
-                   w.A, w.F, w.bias, w.zdd, w.Ic, w.H, w.L, w.qs, w.vs, w.kq, w.kv, w.tt, w.acc, have0):
-            return PLANT_NOT_PD
-        clock[0] += dt
-        if not _finite_state(q, dq):
-            return PLANT_NONFINITE
-    return DONE
-
-
 def function_pointer(dispatcher):
     """``dispatcher`` (a kernel compiled for its one signature) as the first-class function
     argument ``run_ticks`` takes, its C address looked up once: passed as the dispatcher
@@ -181,29 +176,92 @@ def no_power_flow(S, F):
     return 0
 
 
-@kernel(_TIP, **_jit)
-def tip_and_gravity(Cc, rec_q, k0, k1, rec_T, rec_G):
-    """The controller model's tip poses and ``G(q)`` of the recorded ``q`` of ticks ``k0 ..
-    k1 - 1`` (``rnea_kernel(Cc, True, q, 0, 0)``: what ``simulate`` computes after its Python loop).
-    Runs in a second thread, one chunk behind the loop. Returns 0."""
-    g = _model_work(rec_q.shape[1])
+@kernel(_PATH, **_jit)
+def path_passes(C, Q, DQ, DDQ, flags, k0, k1, T, TAU):
+    """Rows ``k0 .. k1 - 1`` of a joint path ``Q`` (N, n): the tip poses ``T[k]`` (if ``flags &
+    TIP``) and the inverse dynamics with gravity ``TAU[k] = rnea(Q[k], DQ[k], DDQ[k])`` (zero
+    rates unless ``flags & RATES``: ``G(q)``), by the helpers of ``fk_kernel`` and
+    ``rnea_kernel`` (the same numbers). The compiled loop's model pass (tip poses and ``G`` of
+    the recorded ``q``, in a second thread one chunk behind the loop) and the reference's
+    feed-forward torques. Returns ``-1``, or with ``flags & SCREEN`` the first row an input of
+    which the public dynamics' screen refuses (rows from it on not written)."""
+    n = Q.shape[1]
+    work = np.zeros(87 * n + 32)
+    T_local, X, T_world, T_tip, o = kinematics_views(work, 0, n)
+    VAF = block(work, o, 3, n, 6)
+    zero = panel(work, o + 18 * n, 1, n)[0]
+    Tk = panel(work, o + 19 * n, 4, 4)
+    V, A, F = VAF[0], VAF[1], VAF[2]
     for k in range(k0, k1):
-        fk(Cc, rec_q[k], g.T_local, g.X, g.T_world, rec_T[k])
-        rnea(Cc, A0, g.zero, g.zero, g.T_local, g.V, g.A, g.F, rec_G[k])
-    return 0
+        q = strided(Q[k])
+        dq = strided(DQ[k]) if flags & RATES != 0 else zero
+        ddq = strided(DDQ[k]) if flags & RATES != 0 else zero
+        if flags & SCREEN != 0 and screened3(True, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq,
+                                             MAX_JOINT_EFFORT) != OK:
+            return k
+        fk(C, q, T_local, X, T_world, Tk)
+        rnea(C, A0, dq, ddq, T_local, V, A, F, strided(TAU[k]))
+        if flags & TIP != 0:
+            for r in range(4):
+                for c in range(4):
+                    T[k, r, c] = Tk[r, c]
+    return -1
+
+
+# ----------------------------------------------------------------------------- the plant
+@kernel(PLANT, **_jit)
+def native_plant_step(C, W, q, dq, tau, visc, dt, substeps, flags):
+    """The native plant's step (:data:`amgc.compiled.core.PLANT`): with ``flags & WRENCH``, its
+    acceleration ``acc = M(q)^-1 (tau - visc dq - h(q, dq))`` (``WRENCH_FALLBACK``, nothing
+    advanced, if ``M(q)`` is not numerically positive definite or ``acc`` is not finite: what
+    numpy's solve and the Python loop's screen refuse) and its joint wrenches at ``(q, dq,
+    acc)`` (RNEA on its constants ``C``, :func:`plant_wrench`); with ``flags & STEP``, the RK4
+    of ``(q, dq)`` in place, ``substeps`` steps of ``dt / substeps`` with ``tau`` held and the
+    damping force ``-visc dq`` (:func:`amgc.compiled.dynamics.rk4`; ``PLANT_NOT_PD`` when a
+    stage's ``M(q)`` is not positive definite), its first stage ``acc`` when both. ``W``:
+    :func:`plant_work_size` ``(n)`` floats, carved as ``rk4_step_kernel`` carves its own."""
+    n = q.shape[0]
+    T_local, X, T_world, T_world_tip, o = kinematics_views(W, 0, n)
+    VAF = block(W, o, 3, n, 6)
+    o += 18 * n
+    Ic = block(W, o, n, 6, 6)
+    o += 36 * n
+    HL = block(W, o, 2, n, n)
+    o += 2 * n * n
+    vv = panel(W, o, 8, n)
+    V, A, F = VAF[0], VAF[1], VAF[2]
+    H, L = HL[0], HL[1]
+    bias, zdd, qs, vs, kq, kv, tt, acc = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]
+    have0 = flags & WRENCH != 0
+    if have0:  # (the passes called with the argument types the RK4 calls them with: compiled once)
+        for i in range(n):
+            tt[i] = tau[i] - visc[i] * dq[i]
+        qa, va = strided(q), strided(dq)
+        if not (fd(C, qa, va, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False)
+                and finite(acc)):
+            return WRENCH_FALLBACK
+        o += 8 * n
+        wr = panel(W, o, n + 1, 6)  # the joint wrenches (n, 6), then their joint torques
+        rnea(C, A0, va, acc, T_local, V, A, wr[:n], strided(W[o + 6 * n:o + 7 * n]))
+    if flags & STEP != 0:
+        if not rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
+                   Ic, H, L, qs, vs, kq, kv, tt, acc, have0):
+            return PLANT_NOT_PD
+    return DONE
 
 
 # ----------------------------------------------------------------------------- the loop
 @kernel(_LOOP, **_jit)
-def run_ticks(step, power, P, S, tau_idx, diag_idx, wrench, k0, k1, stage, steps,
-          Cp, q, dq, visc, dt, substeps, clock, s_q, s_dq, s_ddq, measure, delay, meas_q, meas_dq,
-          has_limit, limit, bound, rec_q, rec_dq, rec_tau, rec_diag, tau_k):
+def run_ticks(step, power, plant, P, S, tau_idx, diag_idx, wrench, k0, k1, stage, steps,
+              Cp, W, q, dq, visc, dt, substeps, clock, s_q, s_dq, s_ddq, measure, delay, meas_q, meas_dq,
+              has_limit, limit, bound, rec_q, rec_dq, rec_tau, rec_diag, tau_k):
     """Ticks ``k0 .. k1 - 1`` of the controller with kernel ``step`` on its buffers ``P``,
-    ``S`` (and ``power`` for its power flows when ``wrench``) on the native plant with
-    constants ``Cp`` and state ``q``, ``dq`` (integrated in place), the first tick from
-    ``stage``. Returns ``(status, tick, aux)``; ``(DONE, k1, 0)`` at the end of the range."""
+    ``S`` (and ``power`` for its power flows when ``wrench``) on the plant stepped by ``plant``
+    with constants ``Cp``, work buffer ``W`` and state ``q``, ``dq`` (integrated in place), the
+    first tick from ``stage``. Returns ``(status, tick, aux)``; ``(DONE, k1, 0)`` at the end of
+    the range."""
     n = q.shape[0]
-    w = _plant_work(n)
+    F = plant_wrench(W, n)
     for k in range(k0, k1):
         st = stage if k == k0 else START
         if st == START:
@@ -221,17 +279,22 @@ def run_ticks(step, power, P, S, tau_idx, diag_idx, wrench, k0, k1, stage, steps
             j = _torque(k, st, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq, rec_tau)
             if j >= 0:
                 return TAU_NONFINITE, k, j
-        have0 = False
-        if wrench and st <= AFTER_CONTROLLER:
-            # the plant's acceleration, also the first stage of its RK4 step below
-            have0 = _stage0(Cp, q, dq, tau_k, visc, w)
-            if not (have0 and finite(w.acc)):  # numpy's solve, or the error Python raises
-                return WRENCH_FALLBACK, k, 0
-            # the plant's joint wrenches at (q, dq, ddq) (rnea_kernel on its kinematics above)
-            rnea(Cp, A0, dq, w.acc, w.T_local, w.V, w.A, w.F, w.tau)
-            power(S, w.F)
-        status = _finish_tick(k, steps, S, diag_idx, rec_diag, q, dq, tau_k, Cp, visc, dt, substeps, clock, w,
-                              have0)
+        flags = WRENCH if wrench and st <= AFTER_CONTROLLER else 0
+        if k < steps:
+            flags |= STEP
+        # the plant's acceleration and joint wrenches at this tick (for the power flows: they
+        # leave the plant alone), then its step
+        status = plant(Cp, W, q, dq, tau_k, visc, dt, substeps, flags) if flags != 0 else DONE
+        if status == WRENCH_FALLBACK:
+            return WRENCH_FALLBACK, k, 0
+        if flags & WRENCH != 0:
+            power(S, F)
+        for j in range(diag_idx.shape[0]):
+            rec_diag[k, j] = S[diag_idx[j]]
         if status != DONE:
             return status, k, 0
+        if flags & STEP != 0:
+            clock[0] += dt
+            if not _finite_state(q, dq):
+                return PLANT_NONFINITE, k, 0
     return DONE, k1, 0

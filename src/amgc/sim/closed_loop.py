@@ -39,11 +39,12 @@ def tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     T = np.empty((N, 4, 4))
     G = np.empty((N, n))
     fast = robot.compiled_dynamics()
-    if fast is not None:  # one kernel call for the whole path (amgc.compiled.loop.tip_and_gravity)
+    if fast is not None:  # one kernel call for the whole path (amgc.compiled.loop.path_passes)
         from amgc.compiled.cache import import_kernels, ready
 
+        loop = import_kernels("loop")
         qc = np.array(q, dtype=float, order="C")  # a writable C-contiguous copy (the signature)
-        ready(import_kernels("loop").tip_and_gravity)(fast.C, qc, 0, N, T, G)
+        ready(loop.path_passes)(fast.C, qc, qc, qc, loop.TIP, 0, N, T, G)
         bad = ~np.isfinite(qc).all(axis=1)  # as below: a non-finite recorded state has no values
         T[bad], G[bad] = np.nan, np.nan
         return T, G
@@ -76,10 +77,17 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
         return hit[1]
     fast = robot.compiled_dynamics()
     start = 0
-    if fast is not None:  # one kernel call for the whole path
-        ff, start = fast.inverse_dynamics_path(samples.q, samples.dq, samples.ddq)
-    else:
-        ff = np.empty(samples.q.shape)
+    ff = np.empty(np.shape(samples.q))
+    path = [np.array(x, dtype=float, order="C") for x in (samples.q, samples.dq, samples.ddq)]
+    if fast is not None and ff.ndim == 2 and ff.shape[1] == robot.dof and all(x.shape == ff.shape for x in path):
+        # one kernel call for the whole path: the compiled loop's path pass (it shares the robot
+        # passes' compiled helpers with the native plant's step: a first run compiles less);
+        # the same numbers as rnea_kernel row by row
+        from amgc.compiled.cache import import_kernels, ready
+
+        loop = import_kernels("loop")
+        start = ready(loop.path_passes)(fast.C, *path, loop.RATES | loop.SCREEN, 0, ff.shape[0],
+                                        np.empty((1, 4, 4)), ff)
     data = robot.create_data()
     for k in range(start if start >= 0 else ff.shape[0], ff.shape[0]):  # raises naming a refused input
         ff[k] = robot.inverse_dynamics(samples.q[k], samples.dq[k], samples.ddq[k], data)

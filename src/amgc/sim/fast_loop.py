@@ -28,7 +28,7 @@ every field with ``np.array_equal``):
 
 The controller model's tip poses and ``G(q)`` of the recorded ``q`` (what ``simulate``
 computes after the Python loop, by ``rnea_kernel``) are computed by
-:func:`amgc.compiled.loop.tip_and_gravity`
+:func:`amgc.compiled.loop.path_passes`
 in a second thread, one chunk behind the loop (both release the GIL).
 
 Anything the compiled tick does not do itself goes back to Python for that tick, which then
@@ -72,20 +72,24 @@ from amgc.compiled.loop import (  # noqa: E402
     PLANT_NOT_PD,
     START,
     TAU_NONFINITE,
+    TIP,
     WRENCH_FALLBACK,
     function_pointer,
+    native_plant_step,
     no_power_flow,
+    path_passes,
+    plant_work_size,
     run_ticks,
-    tip_and_gravity,
 )
 
 __all__ = ["CHUNK", "PLANT_COVERS", "CompiledRun", "compile_ahead", "plan"]
 
-#: The compiled loop's kernels handed to a second process on a first run: the loop, which takes
-#: longest to compile (it inlines the plant's forward dynamics and RK4: ~12 s on the project's
-#: 2-core machine, more than any controller's tick), then the tip/gravity pass, which shares its
-#: robot passes (compiled after it, 0.6 s; alone, 3.7 s).
-LOOP_KERNELS = ("loop.run_ticks", "loop.tip_and_gravity")
+#: The compiled loop's kernels handed to a second process on a first run, while this one compiles
+#: the controller's tick (~9 s for MGC's) and the loop (~1 s): the native plant's step, which takes
+#: longest (~8 s on the project's 2-core machine: the forward dynamics and RK4), then the path
+#: passes, which share its robot helpers (compiled after it, ~1 s; alone, ~4 s): the model's tip
+#: poses and gravity along the run, and the reference's feed-forward torques.
+LOOP_KERNELS = ("loop.native_plant_step", "loop.path_passes")
 
 
 def compile_ahead() -> list[str]:
@@ -166,11 +170,11 @@ class CompiledRun:
         k0, self._posted = self._posted, max(upto, self._posted)
         if upto <= k0:
             return
-        args = (self.Cc, self.rec_q, k0, upto, self.T_tip, self.gravity_torque)
+        args = (self.Cc, self.rec_q, self.rec_q, self.rec_q, TIP, k0, upto, self.T_tip, self.gravity_torque)
         if self._pool is None:
-            tip_and_gravity(*args)
+            path_passes(*args)
         else:
-            self._jobs.append(self._pool.submit(tip_and_gravity, *args))
+            self._jobs.append(self._pool.submit(path_passes, *args))
 
     def _run(self, bar, progress_callback) -> tuple[str, str, int]:
         from amgc.errors import DivergenceError, InputError
@@ -234,9 +238,9 @@ class CompiledRun:
     def _args(self, k0, k1, stage):
         """The loop's arguments for ticks ``k0 .. k1 - 1`` from ``stage`` (the plant's own
         state arrays are integrated in place)."""
-        return (self.step, self.power, self.P, self.S, self.tau_idx, self.diag_idx, self.wrench,
+        return (self.step, self.power, self.plant_step, self.P, self.S, self.tau_idx, self.diag_idx, self.wrench,
                 k0, k1, stage, self.steps,
-                self.Cp, self.cplant.q, self.cplant.dq, self.visc, self.dt, self.substeps, self.clock,
+                self.Cp, self.W, self.cplant.q, self.cplant.dq, self.visc, self.dt, self.substeps, self.clock,
                 self.s_q, self.s_dq, self.s_ddq, self.measure, self.delay, self.meas_q, self.meas_dq,
                 self.has_limit, self.limit, self.bound, self.rec_q, self.rec_dq, self.rec_tau, self.rec_diag,
                 self.tau_k)
@@ -315,13 +319,16 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
         return no("the controller has no compiled tick (it runs its reference (numpy) step)")
     if not compiled_tick_applies(controller):
         return no(f"{type(controller).__name__} changes the law below its compiled tick")
+    # compiled here in this order, while a second process compiles LOOP_KERNELS (compile_ahead) ...
     step, power, P, S = ready(tick.step), tick.power, tick.P, tick.S
     ready(no_power_flow)
     if power is not None:
         ready(power)
-    fd_model.rnea_batch_kernel  # noqa: B018 -- tau_ff's kernel, ready before waiting for the loop below
-    ready(run_ticks)  # compiled here, or waited for if a second process compiles it (compile_ahead)
-    ready(tip_and_gravity)
+    ready(run_ticks)
+    # ... and waited for (or compiled here, if not handed over)
+    plant_step = ready(cplant.step if cplant.step is not None else native_plant_step)
+    work_size = cplant.work_size if cplant.work_size is not None else plant_work_size
+    ready(path_passes)  # the tip poses and G(q) along the run, and simulate's tau_ff
     if not (P.dtype == np.float64 and P.ndim == 2 and P.flags.c_contiguous and P.flags.writeable
             and S.dtype == np.float64 and S.ndim == 1 and S.flags.c_contiguous and S.flags.writeable):
         return no("the controller's buffers are not C-contiguous float64 arrays")
@@ -351,6 +358,7 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     run = CompiledRun(
         tick=tick, step=function_pointer(step),
         power=function_pointer(power if power is not None else no_power_flow), P=P, S=S,
+        plant_step=function_pointer(plant_step), W=np.zeros(int(work_size(n))),
         controller=controller, plant=plant, cplant=cplant, robot=robot,
         tau_idx=tau_idx, diag_idx=diag_idx, diag_slices=slices, wrench=bool(wants_wrench),
         N=N, steps=int(steps), times=times, dt=float(dt), substeps=cplant.substeps,

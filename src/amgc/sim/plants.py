@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -290,14 +290,19 @@ class CompiledPlant(NamedTuple):
     (:mod:`amgc.sim.fast_loop`) drives a plant: the packed constants ``C`` of its robot
     (:mod:`amgc.compiled.layout`), its live state arrays ``q``, ``dq`` (n,) (writable,
     integrated in place), the viscous coefficients ``viscous`` (n,) [N m s/rad] of the passive
-    force ``-viscous * dq``, and the RK4 ``substeps`` per control tick. After advancing the
-    state, the caller sets the clock with :meth:`Plant.set_time`."""
+    force ``-viscous * dq``, the RK4 ``substeps`` per control tick, and the step kernel
+    ``step`` with its work buffer size ``work_size(n)`` (signature
+    :data:`amgc.compiled.core.PLANT`; the loop calls it through a function pointer, as it calls
+    a controller's tick; default :func:`amgc.compiled.loop.native_plant_step`). After advancing
+    the state, the caller sets the clock with :meth:`Plant.set_time`."""
 
     C: np.ndarray
     q: np.ndarray
     dq: np.ndarray
     viscous: np.ndarray
     substeps: int
+    step: Any = None
+    work_size: Any = None
 
 
 class NativePlant(_RK4Plant):
@@ -324,8 +329,12 @@ class NativePlant(_RK4Plant):
         fd = self.robot.compiled_dynamics()
         if fd is None or np.any(self.friction_coulomb > 0.0):
             return None
+        from amgc.compiled.cache import import_kernels
+
+        loop = import_kernels("loop")  # compiles nothing: the step on first use
         viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=np.float64)
-        return CompiledPlant(fd.C, self._q, self._dq, viscous, int(self.substeps))
+        return CompiledPlant(fd.C, self._q, self._dq, viscous, int(self.substeps), loop.native_plant_step,
+                             loop.plant_work_size)
 
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         """The compiled RK4 (:meth:`FastDynamics.rk4_step`) when the passive forces are
