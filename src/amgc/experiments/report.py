@@ -222,19 +222,30 @@ def _trim(res, horizon: float):
 
 #: The figure groups of :func:`write_figures`, in the order of its files. Each reads its own
 #: runs and writes its own files, so they may run in any order or in other processes.
-FIGURE_GROUPS = ("s1", "animation", "adaptive", "bounded", "fair")
+FIGURE_GROUPS = ("s1", "animation", "adaptive", "bounded", "fair", "contact")
 #: The order the groups are handed to a process pool (longest first: the animation's 60 frames).
-_POOL_ORDER = ("animation", "s1", "adaptive", "bounded", "fair")
+_POOL_ORDER = ("animation", "s1", "adaptive", "bounded", "contact", "fair")
+#: The cases of the runs (on the figures' reference) each group reads: ``amgc reproduce`` draws a
+#: group as soon as they are done, while other runs go on. ``None``: every run of the study (the
+#: fair comparison's tables); ``()``: none (the contact section's figures, from the measured
+#: results file), drawn with the last group.
+FIGURE_INPUTS = {"s1": ("nominal",), "animation": ("nominal",), "adaptive": ("adaptive-minus10", "adaptive-plus10"),
+                 "bounded": ("nominal-minus10", "nominal-plus10"), "fair": None, "contact": ()}
 
 
-def write_figures(doc: dict, out: Path, reference: str = "circle", pool=None) -> list[Path]:
+def write_figures(doc: dict, out: Path, reference: str = "circle", pool=None, started=None) -> list[Path]:
     """One PNG per paper figure (for the default reference) plus module diagnostics; the
     paths written. ``pool``: a ``concurrent.futures`` executor (``amgc reproduce`` passes its
-    worker processes) to draw the :data:`FIGURE_GROUPS` in parallel (the same files)."""
+    worker processes) to draw the :data:`FIGURE_GROUPS` in parallel (the same files);
+    ``started``: group -> future of the groups already submitted to it (drawn from the runs
+    they read while the others ran)."""
     if pool is None:
         parts = {g: figure_group(g, doc, out, reference) for g in FIGURE_GROUPS}
     else:
-        futures = {g: pool.submit(figure_group, g, doc, Path(out), reference) for g in _POOL_ORDER}
+        futures = dict(started or {})
+        for g in _POOL_ORDER:
+            if g not in futures:
+                futures[g] = pool.submit(figure_group, g, doc, Path(out), reference)
         parts = {g: futures[g].result() for g in FIGURE_GROUPS}
     return [path for g in FIGURE_GROUPS for path in parts[g]]
 
@@ -295,6 +306,8 @@ def figure_group(group: str, doc: dict, out: Path, reference: str = "circle") ->
             save(_adaptive_lyapunov_figure(amgc_runs, f"AMGC Lyapunov terms, {reference}{tag}"), "amgc_lyapunov")
     elif group == "bounded":
         write_bounded_figures(doc, out, reference, save, tag)  # #12
+    elif group == "contact":  # the figures of the report's contact section (write_html reuses them)
+        files += contact_figures(out, _contact_results_of(doc))
     else:
         from amgc.experiments import fair
 
@@ -691,8 +704,8 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
     """The report's contact section (HTML) from the measured results file (default the
     package's ``amgc/data/contact_results.json``, written by
     ``python -m amgc.experiments.contact_results SCENARIO``; nothing is simulated here), its
-    figures ``contact_plate_mgc.png`` / ``contact_plate_amgc.png`` (normal force against the
-    desired one, the path on the plate, the tip-port power) and ``contact.md``."""
+    figures (:func:`contact_figures`: normal force against the desired one, the path on the
+    plate, the tip-port power) and ``contact.md``."""
     from amgc.experiments.contact_results import load_results
     from amgc.experiments.contact_tasks import markdown_table
 
@@ -700,13 +713,6 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
     if not results:
         return ("<p>No measured contact results in this installation (run <code>python -m "
                 "amgc.experiments.contact_results plate-press</code>).</p>")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from amgc.sim.contact import plot_contact_signals
-
     parts, md = [], ["# Contact results (measured)", ""]
     for scenario, section in results.items():
         if section.get("power_flows"):  # eq:vpf: rendered after the scenario tables
@@ -724,10 +730,26 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
                                 else r["label"]} for r in section["rows"]]), "",
                *[f"- {s}" for s in contact_findings(section)], ""]
     (out / "contact.md").write_text("\n".join(md))
-    figures = []
-    # the figures depend on the results only: kept from an earlier report of the same results
+    for key, section in results.items():
+        if section.get("power_flows"):
+            parts.append(_power_flow_section(key, section))
+    return "".join(parts) + "".join(_img(p) for p in contact_figures(out, results))
+
+
+def contact_figures(out: Path, results: dict | None = None) -> list[Path]:
+    """The contact section's figures (:data:`CONTACT_FIGURES` and ``contact_power_flows.png``)
+    from the measured ``results`` (default the package's file), drawn into ``out`` unless an
+    earlier call drew them there from the same results (a digest in ``contact_figures.sha256``);
+    the paths. ``amgc reproduce`` draws them on a worker (figure group ``contact``)."""
+    from amgc.experiments.contact_results import load_results
+
+    results = load_results() if results is None else results
+    if not results:
+        return []
     import hashlib
 
+    figures = []
+    # the figures depend on the results only: kept from an earlier report of the same results
     stamp = out / "contact_figures.sha256"
     digest = hashlib.sha256(json.dumps(results, sort_keys=True).encode()).hexdigest()
     fresh = stamp.is_file() and stamp.read_text() == digest
@@ -739,6 +761,13 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
         if fresh and (out / f"{name}.png").is_file():
             figures.append(out / f"{name}.png")
             continue
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from amgc.sim.contact import plot_contact_signals
+
         fig, axes = plt.subplots(len(rows), 3, figsize=(14, 3.6 * len(rows)), squeeze=False)
         for ax, row in zip(axes, rows):
             s = row["series"]
@@ -756,29 +785,27 @@ def write_contact_section(out: Path, results: dict | None = None) -> str:
         figures.append(path)
     for key, section in results.items():
         if section.get("power_flows"):
-            html_part, path = _power_flow_section(out, key, section, fresh)
-            parts.append(html_part)
+            path = _power_flow_figure(out, key, section, fresh)
             if path is not None:
                 figures.append(path)
     stamp.write_text(digest)
-    return "".join(parts) + "".join(_img(p) for p in figures)
+    return figures
 
 
-def _power_flow_section(out: Path, key: str, section: dict, fresh: bool) -> tuple[str, Path | None]:
+def _power_flow_section(key: str, section: dict) -> str:
     """A power-flow section of the results file (eq. ``eq:vpf`` in contact): a table of the
-    flows' work per module and at the port, the modules' sum against the largest flow, and
-    the figure ``contact_power_flows.png`` (``p_i``, ``p_{n+1}`` over time per run)."""
+    flows' work per module and at the port, the modules' sum against the largest flow (its
+    figure: :func:`_power_flow_figure`)."""
     head = ("<tr><th>controller</th><th>plant density</th><th>status</th><th>∫p<sub>i</sub> dt per body module [J]</th>"
             "<th>∫p<sub>n+1</sub> dt, the port [J]</th><th>largest |flow| [W]</th>"
             "<th>largest |Σ balance| [W]</th></tr>")
-    rows, ok = [], []
+    rows = []
     for r in section["rows"]:
         f = r.get("power_flows")
         if f is None:
             rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{r['density']:g}</td>"
                         f"<td>{html.escape(r['status'])}</td><td colspan=4>–</td></tr>")
             continue
-        ok.append(r)
         rows.append(f"<tr><td>{html.escape(r['label'])}</td><td>{r['density']:g}</td><td>{html.escape(r['status'])}</td>"
                     f"<td>{', '.join(f'{x:.3g}' for x in f['module_work'])}</td><td>{f['port_work']:.3g}</td>"
                     f"<td>{f['max_abs_flow']:.3g}</td><td>{f['max_abs_balance']:.2g}</td></tr>")
@@ -790,11 +817,21 @@ def _power_flow_section(out: Path, key: str, section: dict, fresh: bool) -> tupl
             " port's. Summed over the modules the internal flows cancel: Σ⟨dB<sub>i</sub>, dV<sub>i</sub>⟩ +"
             " p<sub>n+1</sub> − (joint ports) − (eq. dthetar residual) = 0 up to round-off (docs/CONTACT.md).</p>"
             f"<table>{head}{''.join(rows)}</table>")
+    return text
+
+
+def _power_flow_figure(out: Path, key: str, section: dict, fresh: bool) -> Path | None:
+    """``contact_power_flows.png``: ``p_i``, ``p_{n+1}`` over time per run of a power-flow
+    section (kept if ``fresh`` and there); ``None`` if no run has flows."""
+    ok = [r for r in section["rows"] if r.get("power_flows") is not None]
     path = out / "contact_power_flows.png"
     if not ok:
-        return text, None
+        return None
     if fresh and path.is_file():
-        return text, path
+        return path
+    import matplotlib
+
+    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(ok), figsize=(4.6 * len(ok), 3.6), squeeze=False, sharex=True)
@@ -813,4 +850,4 @@ def _power_flow_section(out: Path, key: str, section: dict, fresh: bool) -> tupl
     fig.subplots_adjust(left=0.07, right=0.98, top=0.84, bottom=0.14, wspace=0.3)
     fig.savefig(path, dpi=90)
     plt.close(fig)
-    return text, path
+    return path

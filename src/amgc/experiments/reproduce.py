@@ -130,13 +130,25 @@ def _tuned_rows(case: str, ref: str, base: float, plant: str, tuned: dict) -> li
 # ---- end fair benchmark rows ------------------------------------------------------------------
 
 
+#: The progress queue of a worker process of :class:`_Pool` (set by its initializer).
+_WORKER_QUEUE = None
+
+
+def _init_worker(queue) -> None:
+    global _WORKER_QUEUE
+    _WORKER_QUEUE = queue
+
+
 def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> dict[str, Any]:
-    """Simulate one :class:`RunSpec`; return its metrics and where its result was saved."""
+    """Simulate one :class:`RunSpec`; return its metrics and where its result was saved.
+    ``progress_queue`` (default: the worker's, in :class:`_Pool`) receives ``(key, fraction)``."""
     from amgc.control.registry import make_controller
     from amgc.errors import DivergenceError
     from amgc.experiments.tune import benchmark_reference, benchmark_robot
     from amgc.sim.closed_loop import simulate
 
+    if progress_queue is None:
+        progress_queue = _WORKER_QUEUE
     robot = benchmark_robot()  # one model and reference per process: tau_ff is computed once
     scenario = get_scenario(spec.case)
     reference = _study_reference(spec.reference, benchmark_reference)
@@ -233,16 +245,20 @@ def reproduce(out: str | Path = "results", plant: str = "native", quick: bool = 
     out.mkdir(parents=True, exist_ok=True)
     specs = plan(plant, quick)
     workers = workers or min(len(specs), os.cpu_count() or 1)
-    with _Pool(workers) as pool:  # the runs, then the figures, on the same worker processes
+    with _Pool(workers) as pool:  # the runs and the figures, on the same worker processes
         t0 = time.perf_counter()
-        runs = _execute(specs, out, pool, progress)
+        figures = _EarlyFigures(out, quick, pool.executor)
+        runs = _execute(specs, out, pool, progress, figures)
         total = time.perf_counter() - t0
-        return _write_outputs(specs, runs, total, out, plant, quick, contact, workers, progress, pool.executor)
+        return _write_outputs(specs, runs, total, out, plant, quick, contact, workers, progress, pool.executor,
+                              figures.started)
 
 
-def _write_outputs(specs, runs, total, out, plant, quick, contact, workers, progress, executor) -> dict[str, Any]:
-    """``metrics.json``, the tables, the figures (drawn on ``executor`` when given) and the
-    HTML report of the study's ``runs``; returns the metrics document."""
+def _write_outputs(specs, runs, total, out, plant, quick, contact, workers, progress, executor,
+                   started=None) -> dict[str, Any]:
+    """``metrics.json``, the tables, the figures (drawn on ``executor`` when given; ``started``:
+    the groups already submitted there, :class:`_EarlyFigures`) and the HTML report of the
+    study's ``runs``; returns the metrics document."""
     from amgc.experiments import report as report_mod
 
     doc = {
@@ -261,42 +277,108 @@ def _write_outputs(specs, runs, total, out, plant, quick, contact, workers, prog
                                                       command="amgc reproduce --contact", progress=progress))
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=_default))
     report_mod.write_tables(doc, out)
-    report_mod.write_figures(doc, out, pool=executor)
+    report_mod.write_figures(doc, out, pool=executor, started=started)
     report_mod.write_html(doc, out)
     return doc
 
 
+#: Thread counts of the BLAS/OpenMP libraries in the study's workers: two workers on two cores,
+#: each with its own BLAS thread pool, would oversubscribe the cores (OpenBLAS's idle threads
+#: spin). A value the user set is kept.
+WORKER_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 class _Pool:
-    """The study's worker processes (``spawn``) and a queue for their progress, or nothing
-    with one worker (everything runs in this process)."""
+    """The study's worker processes (``spawn``, one BLAS thread each) and a queue for their
+    progress (handed to them at start-up, no manager process), or nothing with one worker
+    (everything runs in this process)."""
 
     def __init__(self, workers: int):
         self.workers = workers
-        self.executor = self.manager = self.queue = None
+        self.executor = self.queue = None
+        self._env: dict[str, str | None] = {}
 
     def __enter__(self):
         if self.workers > 1:
             import multiprocessing as mp
 
             ctx = mp.get_context("spawn")
-            self.manager = ctx.Manager()
-            self.queue = self.manager.Queue()
-            self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+            self.queue = ctx.Queue()
+            # the workers are spawned on the first submissions and inherit this environment
+            self._env = {k: os.environ.get(k) for k in WORKER_THREAD_ENV}
+            for k, v in self._env.items():
+                if v is None:
+                    os.environ[k] = "1"
+            self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
+                                                initargs=(self.queue,))
         return self
 
     def __exit__(self, *exc):
         if self.executor is not None:
             self.executor.shutdown(wait=True)
-            self.manager.shutdown()
+            for k, v in self._env.items():
+                if v is None:
+                    os.environ.pop(k, None)
+            self.queue.close()
         return False
 
 
-def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool) -> list[dict]:
+class _EarlyFigures:
+    """The figure groups drawn on the workers while the runs still go on: a group is submitted
+    as soon as the runs it reads (:data:`amgc.experiments.report.FIGURE_INPUTS`) are done, ahead
+    of the runs not yet submitted; the groups that read every run (and the contact section's)
+    are drawn after the runs. ``started``: group -> future."""
+
+    REFERENCE = "circle"
+
+    def __init__(self, out: Path, quick: bool, executor):
+        self.out, self.quick, self.executor = Path(out), quick, executor
+        self.started: dict[str, Any] = {}
+
+    def ready(self, specs: list[RunSpec], done: list[dict]) -> list[str]:
+        """The groups whose runs are all in ``done`` and that are not started."""
+        from amgc.experiments.report import FIGURE_INPUTS
+
+        if self.executor is None:
+            return []
+        finished = {r["key"] for r in done}
+        groups = []
+        for group, cases in FIGURE_INPUTS.items():
+            if group in self.started or not cases:  # None: every run; (): drawn at the end
+                continue
+            needed = [s.key for s in specs if s.reference == self.REFERENCE and s.case in cases]
+            if needed and all(k in finished for k in needed):
+                groups.append(group)
+        return groups
+
+    def submit(self, group: str, done: list[dict]):
+        from amgc.experiments.report import figure_group
+
+        doc = {"quick": self.quick, "runs": list(done)}
+        future = self.executor.submit(figure_group, group, doc, self.out, self.REFERENCE)
+        self.started[group] = future
+        return future
+
+
+def _cost(spec: RunSpec) -> float:
+    """A run's relative wall time (simulated seconds, the adaptive laws' ticks 1.2-2x MGC's):
+    the runs are handed out longest first, so that the last ones to finish are short."""
+    weight = {"amgc": 2.0, "slotine-li": 1.3, "lee-natural": 1.5}.get(spec.controller, 1.0)
+    return spec.duration * weight
+
+
+def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool,
+             figures: _EarlyFigures | None = None) -> list[dict]:
+    """Run every spec (on the pool when there is one: longest first, ``workers + 1`` tasks in
+    flight, the figure groups whose runs are done submitted ahead of the remaining runs);
+    the run results in completion order."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(specs), desc="amgc reproduce", unit="run", disable=not progress, dynamic_ncols=True)
     running: dict[str, float] = {}
-    results = []
+    results: list[dict] = []
     if pool.executor is None:
         for spec in specs:
             bar.set_postfix_str(spec.key)
@@ -305,24 +387,43 @@ def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool) -> li
         bar.close()
         return results
     queue = pool.queue
-    futures = {pool.executor.submit(run_spec, s, str(out), queue): s for s in specs}
-    pending = set(futures)
-    while pending:
-        done = {f for f in pending if f.done()}
+    todo = sorted(specs, key=_cost, reverse=True)  # stable: report order among equals
+    runs: dict[Any, RunSpec] = {}
+    in_flight: set = set()
+    while todo or runs:
+        while len(in_flight) < pool.workers + 1:
+            group = next(iter(figures.ready(specs, results)), None) if figures is not None else None
+            if group is not None:
+                in_flight.add(figures.submit(group, results))
+                continue
+            if not todo:
+                break
+            spec = todo.pop(0)
+            f = pool.executor.submit(run_spec, spec, str(out))
+            runs[f] = spec
+            in_flight.add(f)
+        done, _ = wait(in_flight, timeout=0.2, return_when=FIRST_COMPLETED)
         for f in done:
+            in_flight.discard(f)
+            spec = runs.pop(f, None)
+            if spec is None:  # a figure group: its result is collected by write_figures
+                continue
             results.append(f.result())
-            running.pop(futures[f].key, None)
+            running.pop(spec.key, None)
             bar.update(1)
-        pending -= done
-        while not queue.empty():
-            key, frac = queue.get_nowait()
+        while True:
+            try:
+                key, frac = queue.get_nowait()
+            except Exception:  # queue.Empty
+                break
             if frac < 1.0:
                 running[key] = frac
             else:
                 running.pop(key, None)
         bar.set_postfix_str("  ".join(f"{k} {100 * v:.0f}%" for k, v in sorted(running.items())))
-        if pending:
-            time.sleep(0.2)
+    if figures is not None:  # groups that became ready with the last runs
+        for group in figures.ready(specs, results):
+            figures.submit(group, results)
     bar.close()
     return results
 

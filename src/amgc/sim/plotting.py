@@ -156,11 +156,16 @@ def animate(result, robot, path, frames: int = 60, fps: int = 12):
     """A GIF of the arm following the reference: links as 3-D segments, the tip's path so far
     and the desired path (matplotlib + Pillow). ``frames`` instants evenly spread over the run.
 
+    Each frame is drawn once, into an RGBA buffer, and the frames are written by Pillow as
+    matplotlib's ``PillowWriter`` writes them (the same file); ``FuncAnimation.save`` drew
+    every frame twice (a ``draw_idle`` after the update, then the writer's ``savefig``).
+
     Returns the written path.
     """
+    from io import BytesIO
     from pathlib import Path
 
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
 
     path = Path(path)
     idx = np.linspace(0, len(result.t) - 1, max(2, frames)).astype(int)
@@ -197,7 +202,17 @@ def animate(result, robot, path, frames: int = 60, fps: int = 12):
         title.set_text(f"{result.meta.get('label', '')}  t = {result.t[k]:.1f} s")
         return arm, trail, title
 
-    anim = FuncAnimation(fig, update, frames=len(idx), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
+    dpi = 80
+    w, h = fig.get_size_inches()
+    size = (int(w * dpi), int(h * dpi))
+    images = []
+    for j in range(len(idx)):
+        update(j)
+        buf = BytesIO()
+        fig.savefig(buf, format="rgba", dpi=dpi)
+        im = Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
+        # opaque frames as RGB (Pillow's palette conversion for the GIF is better from RGB)
+        images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
     plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return path
