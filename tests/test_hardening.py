@@ -204,6 +204,22 @@ def test_load_of_garbage_or_missing_file(saved, tmp_path):
     assert np.isfinite(good.metrics()["e_rms_p"])
 
 
+def test_a_stored_and_a_deflated_file_load_the_same_result(saved, tmp_path):
+    """``save(compress=False)`` (``amgc reproduce``'s run files) and the deflated default are
+    the same ``.npz`` members; numpy reads both."""
+    import zipfile
+
+    a = SimulationResult.load(saved)
+    b = SimulationResult.load(a.save(tmp_path / "stored.npz", compress=False))
+    assert {i.compress_type for i in zipfile.ZipFile(saved).infolist()} == {zipfile.ZIP_DEFLATED}
+    assert {i.compress_type for i in zipfile.ZipFile(tmp_path / "stored.npz").infolist()} == {zipfile.ZIP_STORED}
+    za, zb = np.load(saved), np.load(tmp_path / "stored.npz")
+    assert sorted(za.files) == sorted(zb.files)
+    for k in za.files:
+        assert np.array_equal(za[k], zb[k]), k
+    assert a.meta == b.meta and np.array_equal(a.tau, b.tau)
+
+
 # ---------------------------------------------------------------------------- URDF mimic joints
 MIMIC = """<?xml version="1.0"?>
 <robot name="m">

@@ -297,3 +297,78 @@ def test_compile_elsewhere_keeps_to_one_process_on_a_busy_machine(monkeypatch):
     assert cache.compile_elsewhere(["loop.run_ticks"]) == []
     monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     assert cache._idle_cpu() is ((os.cpu_count() or 1) >= 2)
+
+
+# ----------------------------------------------------------------------------- the loop's kernels
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_the_plant_step_kernel_is_the_plants_own_rk4_and_dynamics_bit_for_bit():
+    """``loop.native_plant_step`` (the compiled loop calls it through a function pointer): with
+    ``STEP`` it is ``rk4_step_kernel``; with ``WRENCH`` its acceleration is the forward dynamics
+    of ``tau - visc dq`` and its joint wrenches the RNEA at that acceleration; with both, the
+    RK4 from that first stage is the same step. ``WRENCH_FALLBACK`` (nothing advanced) for a
+    non-finite acceleration."""
+    from amgc.compiled import loop
+    from amgc.compiled.cache import ready
+    from amgc.compiled.layout import work_size
+    from amgc.model.robots import heavy_duty_4r
+
+    robot = heavy_duty_4r()
+    fast = robot.compiled_dynamics()
+    n, C = robot.dof, robot.compiled_dynamics().C
+    step = ready(loop.native_plant_step)
+    rng = np.random.default_rng(3)
+    q, dq, tau = rng.normal(size=n), rng.normal(size=n), 1e3 * rng.normal(size=n)
+    visc, dt = np.full(n, 0.7), 1e-3
+    W = np.zeros(loop.plant_work_size(n))
+    # STEP: rk4_step_kernel
+    q1, dq1 = q.copy(), dq.copy()
+    assert step(C, W, q1, dq1, tau, visc, dt, 2, loop.STEP) == loop.DONE
+    q2, dq2 = q.copy(), dq.copy()
+    assert fast.rk4_step_kernel(C, np.zeros(work_size(n)), q2, dq2, tau, visc, dt, 2) == 0
+    assert np.array_equal(q1, q2) and np.array_equal(dq1, dq2)
+    # WRENCH: the acceleration and the joint wrenches, the state left alone
+    q3, dq3 = q.copy(), dq.copy()
+    assert step(C, W, q3, dq3, tau, visc, dt, 2, loop.WRENCH) == loop.DONE
+    assert np.array_equal(q3, q) and np.array_equal(dq3, dq)
+    data = robot.create_data()
+    ddq = robot.forward_dynamics(q, dq, tau - visc * dq, data)
+    robot.inverse_dynamics(q, dq, ddq, data)
+    assert np.array_equal(loop.plant_wrench(W, n), data.F)
+    # WRENCH | STEP: the same step as STEP alone
+    q4, dq4 = q.copy(), dq.copy()
+    assert step(C, W, q4, dq4, tau, visc, dt, 2, loop.WRENCH | loop.STEP) == loop.DONE
+    assert np.array_equal(q4, q1) and np.array_equal(dq4, dq1)
+    # a non-finite acceleration: refused before the step
+    q5, dq5 = q.copy(), dq.copy()
+    bad = tau.copy()
+    bad[1] = np.inf
+    assert step(C, W, q5, dq5, bad, visc, dt, 2, loop.WRENCH | loop.STEP) == loop.WRENCH_FALLBACK
+    assert np.array_equal(q5, q) and np.array_equal(dq5, dq)
+
+
+@pytest.mark.skipif(not JIT, reason="the JIT is disabled")
+def test_the_path_passes_are_the_per_row_kernels_bit_for_bit():
+    """``loop.path_passes`` (tip poses and G(q) of the compiled loop; simulate's tau_ff): the
+    rows of ``rnea_batch_kernel`` / ``fk_kernel``; ``SCREEN`` names the first refused row."""
+    from amgc.compiled import loop
+    from amgc.compiled.cache import ready
+    from amgc.model.robots import heavy_duty_4r
+
+    robot = heavy_duty_4r()
+    fast = robot.compiled_dynamics()
+    rng = np.random.default_rng(4)
+    Q, DQ, DDQ = (rng.normal(size=(30, robot.dof)) for _ in range(3))
+    passes = ready(loop.path_passes)
+    T, tau = np.zeros((30, 4, 4)), np.zeros((30, robot.dof))
+    assert passes(fast.C, Q, DQ, DDQ, loop.RATES | loop.TIP | loop.SCREEN, 0, 30, T, tau) == -1
+    ref, k = fast.inverse_dynamics_path(Q, DQ, DDQ)
+    assert k == -1 and np.array_equal(tau, ref)
+    T_ref, _ = fast.tip_jacobians_path(Q)
+    assert np.array_equal(T, T_ref)
+    G = np.zeros((30, robot.dof))
+    assert passes(fast.C, Q, Q, Q, loop.TIP, 10, 20, T, G) == -1  # rates ignored: G(q)
+    zero = np.zeros((30, robot.dof))
+    G_ref, _ = fast.inverse_dynamics_path(Q, zero, zero)
+    assert np.array_equal(G[10:20], G_ref[10:20]) and not G[:10].any() and not G[20:].any()
+    DQ[12, 3] = 1e60  # beyond the public dynamics' screen
+    assert passes(fast.C, Q, DQ, DDQ, loop.RATES | loop.SCREEN, 0, 30, T, tau) == 12

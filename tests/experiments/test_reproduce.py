@@ -135,3 +135,47 @@ def test_the_study_reference_keeps_the_samples_of_every_grid():
             assert np.array_equal(getattr(s, field), getattr(fresh, field)), field
     assert ref.name == own.name and ref.robot is own.robot
     assert ref.sample(a + 1e-3) is not sa  # another grid of the same length
+
+
+def test_a_figure_group_is_ready_when_the_runs_it_reads_are_done():
+    """``reproduce`` draws a figure group on the workers as soon as its runs (its cases, on the
+    figures' reference) are done; the groups that read every run, or none, wait for the end."""
+    from amgc.experiments.reproduce import _EarlyFigures
+
+    class Executor:
+        def __init__(self):
+            self.calls = []
+
+        def submit(self, fn, *args):
+            self.calls.append(args)
+            return args
+
+    specs = plan(quick=True)
+    ex = Executor()
+    figures = _EarlyFigures("out", True, ex)
+    done = [{"key": s.key} for s in specs if s.case != "nominal" or s.reference != "circle"]
+    assert "s1" not in figures.ready(specs, done) and "animation" not in figures.ready(specs, done)
+    assert {"adaptive", "bounded"} <= set(figures.ready(specs, done))
+    nominal = [{"key": s.key} for s in specs if s.case == "nominal" and s.reference == "circle"]
+    ready = figures.ready(specs, done + nominal)
+    assert {"s1", "animation", "adaptive", "bounded"} == set(ready)  # never fair nor contact
+    figures.submit("s1", nominal)
+    assert "s1" not in figures.ready(specs, done + nominal)
+    group, doc, _, reference = ex.calls[0]
+    assert group == "s1" and doc["quick"] and doc["runs"] == nominal and reference == "circle"
+    assert _EarlyFigures("out", True, None).ready(specs, done + nominal) == []  # no pool: none early
+
+
+def test_the_workers_get_one_blas_thread_and_the_parent_keeps_its_environment(monkeypatch):
+    import os
+
+    from amgc.experiments.reproduce import WORKER_THREAD_ENV, _Pool
+
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the user's setting is kept
+    with _Pool(2) as pool:
+        got = pool.executor.submit(os.getenv, "OPENBLAS_NUM_THREADS").result()
+        omp = pool.executor.submit(os.getenv, "OMP_NUM_THREADS").result()
+    assert (got, omp) == ("1", "3")
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["OMP_NUM_THREADS"] == "3"
+    assert "OPENBLAS_NUM_THREADS" in WORKER_THREAD_ENV

@@ -185,8 +185,9 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
     }
     if out_dir is not None:
         path = Path(out_dir) / "runs" / (spec.key.replace("/", "__") + ".npz")
-        # figures need no more than 100 Hz: keep the files small and fast to write
-        out["result_file"] = str(result.decimated(10).save(path))
+        # figures need no more than 100 Hz; stored, not deflated: the 40 files take ~200 MB instead
+        # of ~130 MB and 0.3 s of CPU to write instead of ~4 s (float64 records compress little)
+        out["result_file"] = str(result.decimated(10).save(path, compress=False))
     if progress_queue is not None:
         progress_queue.put((spec.key, 1.0))
     return out

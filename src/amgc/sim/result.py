@@ -181,8 +181,10 @@ class SimulationResult:
         return self.select(idx, decimated_every=int(every))
 
     # ------------------------------------------------------------------ files
-    def save(self, path: str | Path) -> Path:
-        """Write the result to ``path`` (``.npz``: arrays, diagnostics and JSON metadata)."""
+    def save(self, path: str | Path, compress: bool = True) -> Path:
+        """Write the result to ``path`` (``.npz``: arrays, diagnostics and JSON metadata),
+        deflated unless ``compress=False`` (stored: ~1.5x the bytes, written ~15x faster; the
+        float64 records compress little). :meth:`load` reads both."""
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
@@ -190,7 +192,7 @@ class SimulationResult:
         arrays = {k: getattr(self, k) for k in self._present_arrays()}
         arrays.update({f"diag__{k}": v for k, v in self.diagnostics.items()})
         arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
-        _savez_fast(path, arrays)
+        _savez_fast(path, arrays, compress)
         return path
 
     @classmethod
@@ -305,13 +307,15 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def _savez_fast(path: Path, arrays: dict) -> None:
-    """``np.savez_compressed(path, **arrays)`` at zlib level 1 instead of numpy's 6: the same
-    ``.npz`` format (``np.load`` reads it), ~4 % larger files of the float64 records, written
-    2.4x faster (``amgc reproduce`` saves 40 runs: ~10 s of CPU at level 6, ~4 s at 1)."""
+def _savez_fast(path: Path, arrays: dict, compress: bool = True) -> None:
+    """``np.savez_compressed(path, **arrays)`` at zlib level 1 instead of numpy's 6 (or
+    ``np.savez`` when not ``compress``): the same ``.npz`` format (``np.load`` reads it), ~4 %
+    larger files of the float64 records, written 2.4x faster (the 40 decimated runs of ``amgc
+    reproduce``: ~10 s of CPU at level 6, ~4 s at 1, 0.3 s stored)."""
     import zipfile
 
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1, allowZip64=True) as zf:
+    mode = dict(compression=zipfile.ZIP_DEFLATED, compresslevel=1) if compress else dict(compression=zipfile.ZIP_STORED)
+    with zipfile.ZipFile(path, "w", allowZip64=True, **mode) as zf:
         for name, value in arrays.items():
             with zf.open(name + ".npy", "w", force_zip64=True) as f:
                 np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
