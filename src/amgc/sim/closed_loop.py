@@ -17,6 +17,8 @@ forces it).
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 import weakref
 from typing import Any
@@ -39,11 +41,12 @@ def tip_poses_and_gravity(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     T = np.empty((N, 4, 4))
     G = np.empty((N, n))
     fast = robot.compiled_dynamics()
-    if fast is not None:  # one kernel call for the whole path (amgc.compiled.loop.tip_and_gravity)
+    if fast is not None:  # one kernel call for the whole path (amgc.compiled.loop.path_passes)
         from amgc.compiled.cache import import_kernels, ready
 
+        loop = import_kernels("loop")
         qc = np.array(q, dtype=float, order="C")  # a writable C-contiguous copy (the signature)
-        ready(import_kernels("loop").tip_and_gravity)(fast.C, qc, 0, N, T, G)
+        ready(loop.path_passes)(fast.C, qc, qc, qc, loop.TIP, 0, N, T, G)
         bad = ~np.isfinite(qc).all(axis=1)  # as below: a non-finite recorded state has no values
         T[bad], G[bad] = np.nan, np.nan
         return T, G
@@ -76,16 +79,42 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
         return hit[1]
     fast = robot.compiled_dynamics()
     start = 0
-    if fast is not None:  # one kernel call for the whole path
-        ff, start = fast.inverse_dynamics_path(samples.q, samples.dq, samples.ddq)
-    else:
-        ff = np.empty(samples.q.shape)
+    ff = np.empty(np.shape(samples.q))
+    path = [np.array(x, dtype=float, order="C") for x in (samples.q, samples.dq, samples.ddq)]
+    if fast is not None and ff.ndim == 2 and ff.shape[1] == robot.dof and all(x.shape == ff.shape for x in path):
+        # one kernel call for the whole path: the compiled loop's path pass (it shares the robot
+        # passes' compiled helpers with the native plant's step: a first run compiles less);
+        # the same numbers as rnea_kernel row by row
+        from amgc.compiled.cache import import_kernels, ready
+
+        loop = import_kernels("loop")
+        start = ready(loop.path_passes)(fast.C, *path, loop.RATES | loop.SCREEN, 0, ff.shape[0],
+                                        np.empty((1, 4, 4)), ff)
     data = robot.create_data()
     for k in range(start if start >= 0 else ff.shape[0], ff.shape[0]):  # raises naming a refused input
         ff[k] = robot.inverse_dynamics(samples.q[k], samples.dq[k], samples.ddq[k], data)
     ff.setflags(write=False)
     per_owner[key] = (robot, ff)
     return ff
+
+
+def feedforward_alongside(robot, samples, owner=None) -> threading.Thread | None:
+    """Start :func:`feedforward_torques` in a thread (its kernel releases the GIL) so that it runs
+    while the compiled loop does; ``join()`` it before reading the torques, which the call after the
+    loop then finds in the cache. ``None`` (nothing started) on one core or without the compiled
+    dynamics. An input the thread refuses is left for that later call to raise, where it did."""
+    if (os.cpu_count() or 1) < 2 or robot.compiled_dynamics() is None:
+        return None
+
+    def warm() -> None:
+        try:
+            feedforward_torques(robot, samples, owner)
+        except Exception:  # noqa: BLE001 - raised again, in order, by the call after the loop
+            pass
+
+    worker = threading.Thread(target=warm, name="amgc-feedforward", daemon=True)
+    worker.start()
+    return worker
 
 
 def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
@@ -273,6 +302,7 @@ def simulate(
     wall0 = time.perf_counter()
     status, message, k_end = "ok", "", N
     s_q, s_dq, s_ddq = samples.q, samples.dq, samples.ddq
+    ff_worker = feedforward_alongside(robot, samples, reference) if fast_run is not None else None
     try:
         if fast_run is not None:  # the compiled loop (fills the same records)
             status, message, k_end = fast_run.run(bar, progress_callback, diag_rec)
@@ -336,6 +366,8 @@ def simulate(
                         progress_callback(k + 1, steps)
     finally:
         bar.close()
+        if ff_worker is not None:
+            ff_worker.join()
     sl = slice(0, k_end)
     if fast_run is not None:  # computed along the compiled loop
         T_tip, gravity_torque = fast_run.T_tip[sl], fast_run.gravity_torque[sl]
