@@ -17,7 +17,13 @@ written as explicit scalar loops so that a pass allocates nothing:
 
 Products with ``X_i`` use its structure: ``X V = (R^T w, R^T (v - p x w))`` and
 ``X^T F = (R t + p x (R f), R f)`` for ``T_{i-1,i} = (R, p)``; the 6x6 ``X_i`` is still written
-into the workspace, as the reference path does.
+into the workspace, as the reference path does. The recursions carry the parent's (child's)
+quantities in scalars and store each output once; inertia products and the composite inertias
+work on the inertia's ten parameters (:func:`amgc.compiled.spatial.params_apply`,
+``params_to_parent``); the plant's bias sweep and CRBA are one sweep (:func:`bias_and_mass`);
+and :func:`fd`, :func:`rnea`, :func:`rk4` keep every array they receive alive to their last
+statement, so that numba prunes its reference counting (docs/DECISIONS.md, "The robot passes and
+the MGC tick").
 
 Kernels (``*_kernel``) return a status (:mod:`amgc.compiled.core`: ``OK``, ``NON_FINITE``,
 ``BAD_SHAPE``, ``NOT_POSITIVE_DEFINITE``) and never raise; nothing is written unless the

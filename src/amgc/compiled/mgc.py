@@ -9,7 +9,7 @@ order, with the same equations and the same small-angle branches:
 =================================  =====================================================
 fast path                          reference
 =================================  =====================================================
-:func:`_forward_pass`              ``Robot.forward_pass`` (eqs. ``Ti``, ``Vi``, ``Ai``)
+:func:`_pass_body`                ``Robot.forward_pass`` (eqs. ``Ti``, ``Vi``, ``Ai``)
 :func:`_body_required_motion`      ``RigidBodyController.required_motion`` (``e``,
                                    ``eq:log_error``, ``Ve``, ``Vri``, ``A^r``)
 :func:`_joint_required_velocity`   ``JointController.required_joint_velocity`` (``dthetar``)
@@ -384,19 +384,6 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     theta = math.atan2(math.sqrt(s0 * s0 + s1 * s1 + s2 * s2), cos_t)
     return theta * a0, theta * a1, theta * a2
 
-
-@njit(**_tick)
-def _x_apply(S, tl, w0, w1, w2, v0, v1, v2):
-    """``X W = Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))`` for ``T = (R, p)`` at ``S[tl:tl+16]``."""
-    return ad_inv_apply(S[tl], S[tl + 1], S[tl + 2], S[tl + 4], S[tl + 5], S[tl + 6], S[tl + 8],
-                        S[tl + 9], S[tl + 10], S[tl + 3], S[tl + 7], S[tl + 11], w0, w1, w2, v0, v1, v2)
-
-
-# ----------------------------------------------------------------------------- robot passes
-# One tick works on the single buffer ``S``: numba cannot tell two offsets of it apart, so every
-# store into ``S`` forces a reload of whatever the code reads from it next. The tick therefore
-# keeps each body's quantities in registers (scalars passed between the helpers below, the
-# parent's and the child's carried from one body to the next) and stores every block once.
 
 @njit(**_tick)
 def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2,

@@ -11,6 +11,9 @@ passed on as twelve scalars, so nothing allocates. Each operation is written onc
   array-storage forms :func:`X`, :func:`XT`;
 - :func:`screw_exp`: ``T_{i-1,i}(q) = T_{i-1,i}(0) exp(xi^ q)`` in closed form (eq. ``Ti``)
   for the zero-pitch joint screws, from products precomputed in the constants.
+- a spatial inertia on its ten parameters ``(m, h, I_O)``: :func:`inertia_params` (read from
+  a 6x6), :func:`params_apply` (``M x``), :func:`params_to_parent` (the change of frame of
+  composite rigid bodies), :func:`params_store`.
 """
 
 from __future__ import annotations
@@ -134,31 +137,6 @@ def add_child_wrench(T, F, i, g0, g1, g2, g3, g4, g5):
         k0, k1, k2, k3, k4, k5 = XT(T, j, F[j, 0], F[j, 1], F[j, 2], F[j, 3], F[j, 4], F[j, 5])
         return g0 + k0, g1 + k1, g2 + k2, g3 + k3, g4 + k4, g5 + k5
     return g0, g1, g2, g3, g4, g5
-
-
-@njit(**HELPER)
-def inertia_apply(B, o, X, xo):
-    """``M x`` (6 scalars) for the 6x6 ``M`` stored row-major at ``B[o:o+36]`` and the
-    6-vector ``x = X[xo:xo+6]`` (both 1-D), six independent accumulators."""
-    t0 = t1 = t2 = f0 = f1 = f2 = 0.0
-    for k in range(6):
-        x = X[xo + k]
-        t0 += B[o + k] * x
-        t1 += B[o + 6 + k] * x
-        t2 += B[o + 12 + k] * x
-        f0 += B[o + 18 + k] * x
-        f1 += B[o + 24 + k] * x
-        f2 += B[o + 30 + k] * x
-    return t0, t1, t2, f0, f1, f2
-
-
-@njit(**HELPER)
-def inertia_apply2(B, o, X, xo, Y, yo):
-    """``(M x, M y)`` (12 scalars) by :func:`inertia_apply` (``M V`` and ``M A`` of the wrench
-    recursion, eq. ``Fi``)."""
-    t0, t1, t2, f0, f1, f2 = inertia_apply(B, o, X, xo)
-    g0, g1, g2, g3, g4, g5 = inertia_apply(B, o, Y, yo)
-    return t0, t1, t2, f0, f1, f2, g0, g1, g2, g3, g4, g5
 
 
 # ----------------------------------------------------------------------------- inertia parameters
