@@ -346,6 +346,24 @@ def _q_apply(w0, w1, w2, v0, v1, v2, y0, y1, y2):
 
 
 @njit(**_tick)
+def _log_so3_jl(e00, e01, e02, e10, e11, e12, e20, e21, e22):
+    """:func:`_log_so3` of ``R = (e_rc)`` and :func:`_jl_inv_coeff` of its angle, the latter
+    from the log's own ``sin``, ``cos`` on the general branch: ``1 / tan(theta / 2) = (1 + cos) /
+    sin`` (``cos >= 0``) or ``sin / (1 - cos)`` (no cancellation either way), instead of a
+    ``tan``."""
+    cos_t = min(max(0.5 * ((e00 + e11 + e22) - 1.0), -1.0), 1.0)
+    if _COS_NEAR_PI < cos_t < _COS_SMALL:  # the general branch of _log_so3, surely
+        s0, s1, s2 = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
+        sin_t = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        theta = math.atan2(sin_t, cos_t)
+        f = theta / sin_t
+        cot = (1.0 + cos_t) / sin_t if cos_t >= 0.0 else sin_t / (1.0 - cos_t)
+        return f * s0, f * s1, f * s2, 1.0 / (theta * theta) - 0.5 * cot / theta
+    w0, w1, w2 = _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22)
+    return w0, w1, w2, _jl_inv_coeff(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2))
+
+
+@njit(**_tick)
 def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     """Rotation vector of ``R = (e_rc)``, angle in ``[0, pi]`` (so3.log_so3 with its
     small-angle and near-pi branches)."""
@@ -499,8 +517,7 @@ def _body_required_motion(P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e2
     Stores ``eta``, ``V^e``, ``V^r``, ``A^r``, ``eta_dot``; returns ``eta``, ``V^r``, ``A^r``.
     """
     # eta = log(e) = (w, J_l^{SO3}(w)^{-1} p_e) (se3.log)
-    w0, w1, w2 = _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22)
-    dl = _jl_inv_coeff(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2))
+    w0, w1, w2, dl = _log_so3_jl(e00, e01, e02, e10, e11, e12, e20, e21, e22)
     v0, v1, v2 = _jl_inv_apply(dl, w0, w1, w2, pe0, pe1, pe2)
     # Ad_{e^{-1}} V_d = (R_e^T w_d, R_e^T (v_d - p_e x w_d)), likewise A_d
     h0, h1, h2, h3, h4, h5 = ad_inv_apply(e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
