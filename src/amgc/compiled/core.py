@@ -49,10 +49,6 @@ T6 = types.UniTuple(f8, 6)
 TICK = i8(mat, vec, vin, vin, vin, vin, vin)
 #: The power-flow kernel of a controller: ``(state S, plant wrenches F (n, 6)) -> status``.
 POWER = i8(vec, min_)
-#: The signature every compiled plant step shares (:class:`amgc.sim.plants.CompiledPlant`):
-#: ``(constants C, work buffer W, q, dq (advanced in place), tau, viscous, dt, substeps, flags)
-#: -> status``; :mod:`amgc.compiled.loop` names the flags and statuses.
-PLANT = i8(mat, vec, vec, vec, vin, vin, f8, i8, i8)
 
 # ----------------------------------------------------------------------------- options
 #: Kernels: cached on disk.

@@ -17,15 +17,16 @@ consistent with the passes they inline.
 from __future__ import annotations
 
 import math
+
+import numba
 import numpy as np
 from numba import njit, types
+from numba.core.extending import intrinsic
 from numba.core.types.function_type import CompileResultWAP
 
-from numpy.lib.stride_tricks import as_strided
-
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
-from amgc.compiled.core import OK, PLANT, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec
-from amgc.compiled.dynamics import block, fd, finite, fk, kinematics_views, panel, rk4, rnea, screened3
+from amgc.compiled.core import OK, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec, vin
+from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea, screened3
 from amgc.compiled.layout import A0
 
 #: Ticks per call of the compiled loop (a multiple of 500: ``progress_callback``'s period).
@@ -39,13 +40,14 @@ TAU_NONFINITE = 3    # tick k: torque aux is non-finite (nothing recorded)
 WRENCH_FALLBACK = 4  # tick k: power-flow acceleration failed (M(q) not pos. def.) or non-finite
 PLANT_NOT_PD = 5     # tick k: the plant's RK4 met a non positive definite M(q)
 PLANT_NONFINITE = 6  # tick k: the plant's state after the RK4 is non-finite
+PLANT_BAD_WORK = 7   # tick k: the plant step's work buffer has the wrong size (nothing done)
 
 #: Resume stages of a tick: from its start, after the controller, after the power flows.
 START, AFTER_CONTROLLER, AFTER_WRENCH = 0, 1, 2
 
-#: Flags of a plant step (:data:`amgc.compiled.core.PLANT`): ``WRENCH``, first the plant's
+#: Flags of a plant step (:data:`PLANT`): ``WRENCH``, first the plant's
 #: acceleration ``M(q)^-1 (tau - viscous dq - h(q, dq))`` and its joint wrenches at ``(q, dq,
-#: ddq)`` into the work buffer (:func:`plant_wrench`); ``STEP``, then advance ``(q, dq)`` by
+#: ddq)`` into its work buffer (:func:`plant_wrench`); ``STEP``, then advance ``(q, dq)`` by
 #: the RK4 (its first stage that acceleration when ``WRENCH``). A plant step returns ``DONE``,
 #: ``WRENCH_FALLBACK`` (nothing advanced) or ``PLANT_NOT_PD``.
 WRENCH, STEP = 1, 2
@@ -53,7 +55,66 @@ WRENCH, STEP = 1, 2
 _jit = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 _inl = dict(fastmath=False, error_model="numpy", forceinline=True)
 
+# ----------------------------------------------------------------------------- work arrays
+def plant_work_size(n: int) -> int:
+    """Floats of :func:`native_plant_step`'s work buffer for ``n`` joints (:func:`_plant_views`):
+    the RK4's arrays (kinematics ``68 n + 16``, ``V, A, F`` ``18 n``, ``bias, zdd`` ``2 n``,
+    ``Ic`` ``36 n``, ``H, L`` ``2 n^2``, six joint vectors), then the power-flow diagnostic's
+    joint wrenches (``6 n``) and joint torques (``n``)."""
+    return 2 * n * n + 137 * n + 16
+
+
+@intrinsic
+def _f8_pointer(typingctx, address):
+    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
+    sig = types.CPointer(types.float64)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+@njit(**_inl)
+def _view(W, o, shape):
+    """The C-ordered view of ``shape`` of the float64 buffer ``W`` from offset ``o`` (floats),
+    without a reference count or a runtime call (``numba.carray`` on ``W``'s data: ~2 ns; a
+    ``reshape`` calls a runtime helper, ~20 ns, and ``as_strided`` views have numba's layout
+    ``A``, with which the RK4 ran the S1 tick ~15 % slower). The caller keeps ``W`` alive and
+    within its size."""
+    return numba.carray(_f8_pointer(W.ctypes.data + 8 * o), shape)
+
+
+@njit(**_inl)
+def _plant_views(W, n):
+    """The arrays of :func:`native_plant_step` carved from its work buffer ``W``
+    (:func:`plant_work_size`): ``T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L,
+    qs, vs, kq, kv, tt, acc, wrench, wrench_tau``."""
+    o4, o6, ow = 16 * n, 52 * n, 68 * n + 16
+    ov = ow + 18 * n
+    oi = ov + 2 * n
+    oh = oi + 36 * n
+    oj = oh + 2 * n * n
+    ox = oj + 6 * n
+    return (_view(W, 0, (n, 4, 4)), _view(W, o4, (n, 6, 6)), _view(W, o6, (n, 4, 4)), _view(W, 68 * n, (4, 4)),
+            _view(W, ow, (n, 6)), _view(W, ow + 6 * n, (n, 6)), _view(W, ow + 12 * n, (n, 6)),
+            _view(W, ov, (n,)), _view(W, ov + n, (n,)), _view(W, oi, (n, 6, 6)),
+            _view(W, oh, (n, n)), _view(W, oh + n * n, (n, n)),
+            _view(W, oj, (n,)), _view(W, oj + n, (n,)), _view(W, oj + 2 * n, (n,)), _view(W, oj + 3 * n, (n,)),
+            _view(W, oj + 4 * n, (n,)), _view(W, oj + 5 * n, (n,)), _view(W, ox, (n, 6)), _view(W, ox + 6 * n, (n,)))
+
+
+@njit(**_inl)
+def plant_wrench(W, n):
+    """The plant's joint wrenches (n, 6) in the work buffer ``W`` of :func:`native_plant_step`."""
+    return _view(W, 2 * n * n + 130 * n + 16, (n, 6))
+
+
 # ----------------------------------------------------------------------------- signatures
+#: The signature every compiled plant step shares (:class:`amgc.sim.plants.CompiledPlant`):
+#: ``(constants C, work buffer W, q, dq (advanced in place), tau, viscous, dt, substeps, flags)
+#: -> status`` (flags :data:`WRENCH`, :data:`STEP`; ``W`` of :func:`plant_work_size` floats).
+PLANT = i8(mat, vec, vec, vec, vin, vin, f8, i8, i8)
 _STEP = types.FunctionType(TICK)    # a controller's compiled tick (amgc.control.base.CompiledTick)
 _POWER = types.FunctionType(POWER)  # its power-flow kernel
 _PLANT = types.FunctionType(PLANT)  # the plant's step (amgc.sim.plants.CompiledPlant)
@@ -71,33 +132,6 @@ _PATH = i8(mat, mat, mat, mat, i8, i8, i8, ten, mat)
 #: ``SCREEN``, refuse a row beyond the public dynamics' screen (non-finite, or past the magnitude
 #: bounds); ``TIP``, write the tip poses.
 RATES, SCREEN, TIP = 1, 2, 4
-
-# ----------------------------------------------------------------------------- work arrays
-
-
-def plant_work_size(n: int) -> int:
-    """Floats of :func:`native_plant_step`'s work buffer for ``n`` joints: ``rk4_step_kernel``'s
-    workspace (kinematics ``68 n + 16``, ``V, A, F`` ``18 n``, ``Ic`` ``36 n``, ``H, L`` ``2 n^2``,
-    eight joint vectors), then the joint wrenches of :func:`plant_wrench` (``6 n``) and their
-    joint torques (``n``)."""
-    return 2 * n * n + 137 * n + 16
-
-
-@njit(**_inl)
-def plant_wrench(W, n):
-    """The plant's joint wrenches (n, 6) in the work buffer ``W`` of :func:`native_plant_step`,
-    as a C-ordered array (the power-flow kernel's argument type)."""
-    o = 2 * n * n + 130 * n + 16
-    return W[o:o + 6 * n].reshape((n, 6))
-
-
-@njit(**_inl)
-def strided(x):
-    """``x`` (1-D) as a strided view (numba's layout ``A``, like the views carved from a work
-    buffer): the robot passes then see one argument type wherever they are called from, and
-    compile once per process (each specialisation of ``rnea`` costs ~1 s on a first run)."""
-    return as_strided(x, shape=x.shape, strides=x.strides)
-
 
 # ----------------------------------------------------------------------------- tick pieces
 @njit(**_inl)
@@ -186,21 +220,17 @@ def path_passes(C, Q, DQ, DDQ, flags, k0, k1, T, TAU):
     feed-forward torques. Returns ``-1``, or with ``flags & SCREEN`` the first row an input of
     which the public dynamics' screen refuses (rows from it on not written)."""
     n = Q.shape[1]
-    work = np.zeros(87 * n + 32)
-    T_local, X, T_world, T_tip, o = kinematics_views(work, 0, n)
-    VAF = block(work, o, 3, n, 6)
-    zero = panel(work, o + 18 * n, 1, n)[0]
-    Tk = panel(work, o + 19 * n, 4, 4)
-    V, A, F = VAF[0], VAF[1], VAF[2]
+    T_local, X, T_world = np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4))
+    V, A, F, zero, Tk = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n), np.zeros((4, 4))
     for k in range(k0, k1):
-        q = strided(Q[k])
-        dq = strided(DQ[k]) if flags & RATES != 0 else zero
-        ddq = strided(DDQ[k]) if flags & RATES != 0 else zero
+        q = Q[k]
+        dq = DQ[k] if flags & RATES != 0 else zero
+        ddq = DDQ[k] if flags & RATES != 0 else zero
         if flags & SCREEN != 0 and screened3(True, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq,
                                              MAX_JOINT_EFFORT) != OK:
             return k
         fk(C, q, T_local, X, T_world, Tk)
-        rnea(C, A0, dq, ddq, T_local, V, A, F, strided(TAU[k]))
+        rnea(C, A0, dq, ddq, T_local, V, A, F, TAU[k])
         if flags & TIP != 0:
             for r in range(4):
                 for c in range(4):
@@ -211,38 +241,28 @@ def path_passes(C, Q, DQ, DDQ, flags, k0, k1, T, TAU):
 # ----------------------------------------------------------------------------- the plant
 @kernel(PLANT, **_jit)
 def native_plant_step(C, W, q, dq, tau, visc, dt, substeps, flags):
-    """The native plant's step (:data:`amgc.compiled.core.PLANT`): with ``flags & WRENCH``, its
-    acceleration ``acc = M(q)^-1 (tau - visc dq - h(q, dq))`` (``WRENCH_FALLBACK``, nothing
-    advanced, if ``M(q)`` is not numerically positive definite or ``acc`` is not finite: what
-    numpy's solve and the Python loop's screen refuse) and its joint wrenches at ``(q, dq,
-    acc)`` (RNEA on its constants ``C``, :func:`plant_wrench`); with ``flags & STEP``, the RK4
-    of ``(q, dq)`` in place, ``substeps`` steps of ``dt / substeps`` with ``tau`` held and the
-    damping force ``-visc dq`` (:func:`amgc.compiled.dynamics.rk4`; ``PLANT_NOT_PD`` when a
-    stage's ``M(q)`` is not positive definite), its first stage ``acc`` when both. ``W``:
-    :func:`plant_work_size` ``(n)`` floats, carved as ``rk4_step_kernel`` carves its own."""
+    """The native plant's step (:data:`PLANT`): with ``flags & WRENCH``, its acceleration ``acc =
+    M(q)^-1 (tau - visc dq - h(q, dq))`` (``WRENCH_FALLBACK``, nothing advanced, if ``M(q)`` is
+    not numerically positive definite or ``acc`` is not finite: what numpy's solve and the Python
+    loop's screen refuse) and its joint wrenches at ``(q, dq, acc)`` (RNEA on its constants
+    ``C``; :func:`plant_wrench`); with ``flags & STEP``, the RK4 of ``(q, dq)`` in place,
+    ``substeps`` steps of ``dt / substeps`` with ``tau`` held and the damping force ``-visc dq``
+    (:func:`amgc.compiled.dynamics.rk4`, the arithmetic of ``rk4_step_kernel``; ``PLANT_NOT_PD``
+    when a stage's ``M(q)`` is not positive definite), its first stage ``acc`` when both.
+    ``PLANT_BAD_WORK`` (nothing done) unless ``W`` has :func:`plant_work_size` ``(n)`` floats."""
     n = q.shape[0]
-    T_local, X, T_world, T_world_tip, o = kinematics_views(W, 0, n)
-    VAF = block(W, o, 3, n, 6)
-    o += 18 * n
-    Ic = block(W, o, n, 6, 6)
-    o += 36 * n
-    HL = block(W, o, 2, n, n)
-    o += 2 * n * n
-    vv = panel(W, o, 8, n)
-    V, A, F = VAF[0], VAF[1], VAF[2]
-    H, L = HL[0], HL[1]
-    bias, zdd, qs, vs, kq, kv, tt, acc = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]
+    if W.shape[0] != 2 * n * n + 137 * n + 16 or dq.shape[0] != n or tau.shape[0] != n or visc.shape[0] != n:
+        return PLANT_BAD_WORK
+    (T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, wrench,
+     wrench_tau) = _plant_views(W, n)
     have0 = flags & WRENCH != 0
-    if have0:  # (the passes called with the argument types the RK4 calls them with: compiled once)
+    if have0:
         for i in range(n):
             tt[i] = tau[i] - visc[i] * dq[i]
-        qa, va = strided(q), strided(dq)
-        if not (fd(C, qa, va, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False)
+        if not (fd(C, q, dq, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False)
                 and finite(acc)):
             return WRENCH_FALLBACK
-        o += 8 * n
-        wr = panel(W, o, n + 1, 6)  # the joint wrenches (n, 6), then their joint torques
-        rnea(C, A0, va, acc, T_local, V, A, wr[:n], strided(W[o + 6 * n:o + 7 * n]))
+        rnea(C, A0, dq, acc, T_local, V, A, wrench, wrench_tau)
     if flags & STEP != 0:
         if not rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
                    Ic, H, L, qs, vs, kq, kv, tt, acc, have0):
@@ -257,11 +277,11 @@ def run_ticks(step, power, plant, P, S, tau_idx, diag_idx, wrench, k0, k1, stage
               has_limit, limit, bound, rec_q, rec_dq, rec_tau, rec_diag, tau_k):
     """Ticks ``k0 .. k1 - 1`` of the controller with kernel ``step`` on its buffers ``P``,
     ``S`` (and ``power`` for its power flows when ``wrench``) on the plant stepped by ``plant``
-    with constants ``Cp``, work buffer ``W`` and state ``q``, ``dq`` (integrated in place), the
+    with constants ``Cp``, work buffer ``W`` (:func:`plant_work_size`) and state ``q``, ``dq``
+    (integrated in place), the
     first tick from ``stage``. Returns ``(status, tick, aux)``; ``(DONE, k1, 0)`` at the end of
     the range."""
-    n = q.shape[0]
-    F = plant_wrench(W, n)
+    F = plant_wrench(W, q.shape[0])  # (W: checked by the plant step, which runs before F is read)
     for k in range(k0, k1):
         st = stage if k == k0 else START
         if st == START:

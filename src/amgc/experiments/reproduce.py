@@ -352,6 +352,18 @@ class _EarlyFigures:
                 groups.append(group)
         return groups
 
+    def priority(self, spec: RunSpec) -> int:
+        """Where ``spec`` comes in the order runs are handed out: the runs of the largest early
+        group first (S1's: the animation and six figures, ~8 s of drawing), then those of the
+        next ones, then the rest (the groups' own order in ``FIGURE_INPUTS``)."""
+        from amgc.experiments.report import FIGURE_INPUTS
+
+        if self.executor is not None and spec.reference == self.REFERENCE:
+            for i, cases in enumerate(c for c in FIGURE_INPUTS.values() if c):
+                if spec.case in cases:
+                    return i
+        return len(FIGURE_INPUTS)
+
     def submit(self, group: str, done: list[dict]):
         from amgc.experiments.report import figure_group
 
@@ -363,16 +375,17 @@ class _EarlyFigures:
 
 def _cost(spec: RunSpec) -> float:
     """A run's relative wall time (simulated seconds, the adaptive laws' ticks 1.2-2x MGC's):
-    the runs are handed out longest first, so that the last ones to finish are short."""
+    the runs are handed out longest first (after those the early figures read), so that the
+    last ones to finish are short."""
     weight = {"amgc": 2.0, "slotine-li": 1.3, "lee-natural": 1.5}.get(spec.controller, 1.0)
     return spec.duration * weight
 
 
 def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool,
              figures: _EarlyFigures | None = None) -> list[dict]:
-    """Run every spec (on the pool when there is one: longest first, ``workers + 1`` tasks in
-    flight, the figure groups whose runs are done submitted ahead of the remaining runs);
-    the run results in completion order."""
+    """Run every spec (on the pool when there is one: the runs the early figure groups read
+    first, longest first otherwise, ``workers + 1`` tasks in flight, the figure groups whose runs
+    are done submitted ahead of the remaining runs); the run results in completion order."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
     from tqdm.auto import tqdm
@@ -388,7 +401,8 @@ def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool,
         bar.close()
         return results
     queue = pool.queue
-    todo = sorted(specs, key=_cost, reverse=True)  # stable: report order among equals
+    # the runs of the early figure groups first, each block longest first (report order among equals)
+    todo = sorted(specs, key=lambda sp: (figures.priority(sp) if figures is not None else 0, -_cost(sp)))
     runs: dict[Any, RunSpec] = {}
     in_flight: set = set()
     while todo or runs:

@@ -59,7 +59,7 @@ import numpy as np
 from amgc.compiled import jit_disabled_by_environment
 from amgc.compiled.cache import compile_elsewhere, import_kernels, ready
 
-import_kernels("loop")  # compiles nothing: run_ticks / tip_and_gravity on first use
+import_kernels("loop")  # compiles nothing: run_ticks / native_plant_step / path_passes on first use
 from amgc.compiled.core import JIT_ENABLED  # noqa: E402
 from amgc.compiled.loop import (  # noqa: E402
     AFTER_CONTROLLER,
@@ -68,6 +68,7 @@ from amgc.compiled.loop import (  # noqa: E402
     CTRL_FALLBACK,
     DIVERGED_STATE,
     DONE,
+    PLANT_BAD_WORK,
     PLANT_NONFINITE,
     PLANT_NOT_PD,
     START,
@@ -226,6 +227,8 @@ class CompiledRun:
                 k, stage = kk, AFTER_WRENCH
                 continue
             dt, kind = self.dt, self.plant.kind
+            if status == PLANT_BAD_WORK:  # pragma: no cover -- plan sizes the buffer
+                raise RuntimeError("compiled loop: the plant step refused its work buffer")
             if status == PLANT_NOT_PD:
                 exc = (f"{kind} plant: non-finite state in an RK4 stage after t = {self.clock[0]:.6g} s"
                        " (rk4_step: the mass matrix is not numerically positive definite)")
@@ -327,7 +330,6 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     ready(run_ticks)
     # ... and waited for (or compiled here, if not handed over)
     plant_step = ready(cplant.step if cplant.step is not None else native_plant_step)
-    work_size = cplant.work_size if cplant.work_size is not None else plant_work_size
     ready(path_passes)  # the tip poses and G(q) along the run, and simulate's tau_ff
     if not (P.dtype == np.float64 and P.ndim == 2 and P.flags.c_contiguous and P.flags.writeable
             and S.dtype == np.float64 and S.ndim == 1 and S.flags.c_contiguous and S.flags.writeable):
@@ -358,7 +360,7 @@ def plan(controller, plant, *, times, samples, steps: int, dt: float, velocity_b
     run = CompiledRun(
         tick=tick, step=function_pointer(step),
         power=function_pointer(power if power is not None else no_power_flow), P=P, S=S,
-        plant_step=function_pointer(plant_step), W=np.zeros(int(work_size(n))),
+        plant_step=function_pointer(plant_step), W=np.zeros(plant_work_size(n)),
         controller=controller, plant=plant, cplant=cplant, robot=robot,
         tau_idx=tau_idx, diag_idx=diag_idx, diag_slices=slices, wrench=bool(wants_wrench),
         N=N, steps=int(steps), times=times, dt=float(dt), substeps=cplant.substeps,

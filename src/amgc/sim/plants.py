@@ -291,10 +291,10 @@ class CompiledPlant(NamedTuple):
     (:mod:`amgc.compiled.layout`), its live state arrays ``q``, ``dq`` (n,) (writable,
     integrated in place), the viscous coefficients ``viscous`` (n,) [N m s/rad] of the passive
     force ``-viscous * dq``, the RK4 ``substeps`` per control tick, and the step kernel
-    ``step`` with its work buffer size ``work_size(n)`` (signature
-    :data:`amgc.compiled.core.PLANT`; the loop calls it through a function pointer, as it calls
-    a controller's tick; default :func:`amgc.compiled.loop.native_plant_step`). After advancing
-    the state, the caller sets the clock with :meth:`Plant.set_time`."""
+    ``step`` (signature :data:`amgc.compiled.loop.PLANT`; the loop calls it through a function
+    pointer, as it calls a controller's tick; default
+    :func:`amgc.compiled.loop.native_plant_step`). After advancing the state, the caller sets the
+    clock with :meth:`Plant.set_time`."""
 
     C: np.ndarray
     q: np.ndarray
@@ -302,7 +302,6 @@ class CompiledPlant(NamedTuple):
     viscous: np.ndarray
     substeps: int
     step: Any = None
-    work_size: Any = None
 
 
 class NativePlant(_RK4Plant):
@@ -333,8 +332,7 @@ class NativePlant(_RK4Plant):
 
         loop = import_kernels("loop")  # compiles nothing: the step on first use
         viscous = np.ascontiguousarray(self.damping + self.friction_viscous, dtype=np.float64)
-        return CompiledPlant(fd.C, self._q, self._dq, viscous, int(self.substeps), loop.native_plant_step,
-                             loop.plant_work_size)
+        return CompiledPlant(fd.C, self._q, self._dq, viscous, int(self.substeps), loop.native_plant_step)
 
     def _advance(self, tau: np.ndarray, dt: float) -> None:
         """The compiled RK4 (:meth:`FastDynamics.rk4_step`) when the passive forces are
