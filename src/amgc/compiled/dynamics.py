@@ -38,6 +38,7 @@ from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
     BAD_SHAPE,
     HELPER,
+    HELPER_NP,
     JIT_ENABLED,
     KERNEL,
     NON_FINITE,
@@ -245,6 +246,7 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
         tau[i] = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
                   + C[i, XI + 4] * g4 + C[i, XI + 5] * g5) + C[i, IM] * ddq[i]
         c0, c1, c2, c3, c4, c5 = g0, g1, g2, g3, g4, g5
+    return dq.shape[0]  # dq's last use: numba releases the arrays together (see fd)
 
 
 @njit(**HELPER)
@@ -324,13 +326,18 @@ def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_compos
         cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
 
 
-@njit(inline="always", fastmath=False)  # numba-IR inlined into its callers
+@njit(**HELPER_NP)
 def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
     pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X``, the world
     poses ``T_world``, ``T_world_tip`` and the composite inertias ``Ic`` (which the dynamics do
     not read) are filled only if ``world`` (the public pass's workspace). The bias pass's
-    backward sweep and CRBA are one sweep (:func:`bias_and_mass`)."""
+    backward sweep and CRBA are one sweep (:func:`bias_and_mass`).
+
+    Every array's last use is the final statement (``live``): numba releases an array after its
+    last use, and one released in the middle of a pass keeps it from pruning the reference counts
+    of all the others (an atomic increment and decrement per array and call, ~0.15 us of a 0.63 us
+    pass on four joints)."""
     n = q.shape[0]
     fk_local(C, q, T_local)
     if world:
@@ -340,13 +347,16 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
         ddq[k] = 0.0
     motion(C, A0, dq, ddq, T_local, V, A)
     bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, world)
-    if not cholesky(H, L):
-        return False
-    cholesky_solve(L, ddq_out, ddq_out)
-    return True
+    ok = cholesky(H, L)
+    if ok:
+        cholesky_solve(L, ddq_out)
+    live = (C.shape[0] + q.shape[0] + dq.shape[0] + tau_in.shape[0] + T_local.shape[0] + X.shape[0] + T_world.shape[0]
+            + T_world_tip.shape[0] + V.shape[0] + A.shape[0] + F.shape[0] + tau.shape[0] + ddq.shape[0] + Ic.shape[0]
+            + H.shape[0] + L.shape[0] + ddq_out.shape[0])
+    return ok & (live > 0)
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
         Ic, H, L, qs, vs, kq, kv, tt, acc, have_stage0):
     """Classic RK4 on ``(q, dq)`` in place: ``substeps`` steps of ``dt / substeps`` with ``tau``
@@ -354,19 +364,28 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
     :class:`amgc.sim.plants._RK4Plant`); the very first stage's acceleration is taken from
     ``acc`` when ``have_stage0`` (the compiled loop evaluated it already). ``False`` when a
     stage's ``M(q)`` is not positive definite (``q``, ``dq`` then hold the state after the
-    previous substep)."""
+    previous substep).
+
+    Every stage is :func:`fd` on ``(qs, vs)`` (the first on a copy of ``(q, dq)``: one array per
+    argument), the step has one exit and no early branch (a failed factorization only clears
+    ``ok``; the remaining stages compute on and are discarded), so numba prunes all the reference
+    counts of the 20 arrays (~0.6 us per step on four joints when they stay).
+    """
     n = q.shape[0]
     h = dt / substeps
+    ok = True
+    for k in range(n):
+        zdd[k] = 0.0
     for sub in range(substeps):
+        for k in range(n):
+            qs[k] = q[k]
+            vs[k] = dq[k]
         for stage in range(4):
             if not (have_stage0 and sub == 0 and stage == 0):
-                qx = q if stage == 0 else qs
-                vx = dq if stage == 0 else vs
                 for k in range(n):
-                    tt[k] = tau[k] - visc[k] * vx[k]
-                if not fd(C, qx, vx, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
-                           Ic, H, L, acc, False):
-                    return False
+                    tt[k] = tau[k] - visc[k] * vs[k]
+                if not fd(C, qs, vs, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False):
+                    ok = False
             if stage == 0:
                 for k in range(n):
                     kq[k] = dq[k]
@@ -380,13 +399,13 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
                     kv[k] += 2.0 * acc[k]
                     qs[k] = c * vs[k] + q[k]
                     vs[k] = c * acc[k] + dq[k]
-            else:
+            elif ok:
                 for k in range(n):
                     kq[k] += vs[k]
                     kv[k] += acc[k]
                     q[k] += (h / 6.0) * kq[k]
                     dq[k] += (h / 6.0) * kv[k]
-    return True
+    return ok
 
 
 @njit(**HELPER)
