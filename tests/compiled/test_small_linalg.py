@@ -321,3 +321,17 @@ def test_amgc_tick_with_bad_warm_vectors_still_matches_the_reference(garbage):
         a, b = fast.diagnostics()[k], ref.diagnostics()[k]
         assert np.abs(a - b).max() <= 1e-10 * max(np.abs(b).max(), 1e-300), k
     assert np.abs(fast.L_hat - ref.L_hat).max() <= 1e-10 * np.abs(ref.L_hat).max()
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_congruence_upper_is_congruence_sym_for_a_triangular_factor(seed):
+    from amgc.compiled.inertia import congruence_sym, congruence_upper
+
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(4, 4))
+    Git = np.triu(rng.normal(size=(4, 4))) + 3.0 * np.eye(4)
+    T1, T2, T3 = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4))
+    congruence_sym(Git, A, T1, T2)
+    congruence_upper(Git, A, T3)
+    assert np.array_equal(T3, T3.T)
+    assert np.abs(T3 - T1).max() <= 1e-14 * np.abs(T1).max()

@@ -151,6 +151,40 @@ def congruence_sym(Git, A, T1, T2):
 
 
 @njit(**HELPER_NP)
+def congruence_upper(Git, A, T1):
+    """:func:`congruence_sym` for an upper-triangular ``Git`` (a Cholesky factor's ``G^{-T}``):
+    ``T1 = Git^T sym(A) Git``, exactly symmetric, the zeros of ``Git`` below its diagonal skipped
+    (50 multiply-adds instead of 104). With ``m = sym(A) Git``, ``T1[r, c] = sum_{j <= r}
+    Git[j, r] m[j, c]`` for ``r <= c`` needs ``m[j, c]`` for ``j <= c`` only."""
+    s00, s11, s22, s33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
+    s01, s02, s03 = 0.5 * (A[0, 1] + A[1, 0]), 0.5 * (A[0, 2] + A[2, 0]), 0.5 * (A[0, 3] + A[3, 0])
+    s12, s13, s23 = 0.5 * (A[1, 2] + A[2, 1]), 0.5 * (A[1, 3] + A[3, 1]), 0.5 * (A[2, 3] + A[3, 2])
+    a0 = Git[0, 0]
+    b0, b1 = Git[0, 1], Git[1, 1]
+    c0, c1, c2 = Git[0, 2], Git[1, 2], Git[2, 2]
+    d0, d1, d2, d3 = Git[0, 3], Git[1, 3], Git[2, 3], Git[3, 3]
+    m00 = s00 * a0
+    m01, m11 = s00 * b0 + s01 * b1, s01 * b0 + s11 * b1
+    m02 = s00 * c0 + s01 * c1 + s02 * c2
+    m12 = s01 * c0 + s11 * c1 + s12 * c2
+    m22 = s02 * c0 + s12 * c1 + s22 * c2
+    m03 = s00 * d0 + s01 * d1 + s02 * d2 + s03 * d3
+    m13 = s01 * d0 + s11 * d1 + s12 * d2 + s13 * d3
+    m23 = s02 * d0 + s12 * d1 + s22 * d2 + s23 * d3
+    m33 = s03 * d0 + s13 * d1 + s23 * d2 + s33 * d3
+    T1[0, 0] = a0 * m00
+    T1[0, 1] = T1[1, 0] = a0 * m01
+    T1[0, 2] = T1[2, 0] = a0 * m02
+    T1[0, 3] = T1[3, 0] = a0 * m03
+    T1[1, 1] = b0 * m01 + b1 * m11
+    T1[1, 2] = T1[2, 1] = b0 * m02 + b1 * m12
+    T1[1, 3] = T1[3, 1] = b0 * m03 + b1 * m13
+    T1[2, 2] = c0 * m02 + c1 * m12 + c2 * m22
+    T1[2, 3] = T1[3, 2] = c0 * m03 + c1 * m13 + c2 * m23
+    T1[3, 3] = d0 * m03 + d1 * m13 + d2 * m23 + d3 * m33
+
+
+@njit(**HELPER_NP)
 def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     """``out = Exp_L(dt D) = G expm(X) G^T``, ``X = sym(dt G^{-1} sym(D) G^{-T})``, for any
     factor ``L = G G^T`` given with ``Git = G^{-T}`` (AMGC: the Cholesky factor; Lee-Kwon-Park:

@@ -86,8 +86,8 @@ from numpy.lib.stride_tricks import as_strided
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
                                 NON_FINITE, OK, TICK, kernel)
 from amgc.compiled.dynamics import block, finite, panel
-from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_sym,
-                                   relative_eigvals, relative_summary, same4, spatial_store,
+from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_upper,
+                                   relative_summary, same4, spatial_store,
                                    spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, mm4, pd_shifted4, rayleigh4, seed_extremal,
@@ -261,7 +261,8 @@ def set_nominal(P, L0) -> None:
     G0 = np.linalg.cholesky(L0)
     P[:n, _L0:_L0 + 16] = L0.reshape(n, 16)
     P[:n, _G0:_G0 + 16] = G0.reshape(n, 16)
-    P[:n, _G0IT:_G0IT + 16] = np.linalg.inv(G0).transpose(0, 2, 1).reshape(n, 16)
+    # upper triangular exactly (the whitening skips its zeros: inertia.congruence_upper)
+    P[:n, _G0IT:_G0IT + 16] = np.triu(np.linalg.inv(G0).transpose(0, 2, 1)).reshape(n, 16)
 
 
 # ----------------------------------------------------------------------------- signatures
@@ -844,7 +845,7 @@ def _diagnose(P, S, n, i, W, log_c):
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
-    (:func:`~amgc.compiled.inertia.relative_eigvals` with the Cholesky factor ``G`` of ``L_hat``,
+    (as :func:`~amgc.compiled.inertia.relative_eigvals`, with the Cholesky factor ``G`` of ``L_hat``,
     left in ``W``'s ``G``, ``Git`` for the step).
 
     Returns ``(ok, z_min, z_max, factored)``: ``ok = False`` when the reference must decide (not
@@ -884,7 +885,9 @@ def _diagnose(P, S, n, i, W, log_c):
     if not cholesky4(L, G, Git):
         return False, 0.0, 0.0, False
     Lt = _pmat4(P, i, _LT)
-    relative_eigvals(Lt, Git, S4, mu)
+    R = S4[1]
+    congruence_upper(Git, Lt, R)  # G^{-1} sym(L) G^{-T}: the eigenvalues of L_hat^{-1} L (relative_eigvals)
+    eigh4(R, mu, U, False)
     d_h, d_R, l_max = relative_summary(P[n, _GAMMA], mu)
     # exactly 0.0 when L_hat = L (as bregman_logdet)
     S[n * _D_BREG + i] = 0.0 if same4(Lt, L) else d_h
@@ -952,9 +955,9 @@ _EXTREME_SLACK = 1e-12
 # coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T (in P: set_nominal).
 @njit(**_helper)
 def _whitened(P, i, L, Z, T):
-    """``Z = G0^{-1} sym(L) G0^{-T}`` (exactly symmetric: :func:`~amgc.compiled.inertia.congruence_sym`)
-    for the 4x4 ``L`` and body ``i``'s factor ``G0`` (``T``: 4x4 scratch)."""
-    congruence_sym(_pmat4(P, i, _G0IT), L, Z, T)
+    """``Z = G0^{-1} sym(L) G0^{-T}`` (exactly symmetric: :func:`~amgc.compiled.inertia.congruence_upper`,
+    ``G0^{-T}`` is upper triangular) for the 4x4 ``L`` and body ``i``'s factor ``G0`` (``T``: unused)."""
+    congruence_upper(_pmat4(P, i, _G0IT), L, Z)
 
 
 @njit(**_helper)
