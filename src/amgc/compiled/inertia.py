@@ -200,7 +200,14 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     :data:`EXP_BEYOND_SERIES` (``out`` untouched: the caller hands the step to the reference).
     :data:`EXP_REFUSED` also for a non-finite result."""
     T1, T2, E, P = S4[0], S4[1], S4[2], S4[3]
-    congruence_sym(Git, D, T2, T1)  # exactly symmetric, so sym(dt T2) = dt T2
+    # exactly symmetric, so sym(dt T2) = dt T2; a Cholesky factor's Git (AMGC) is upper triangular:
+    # its zeros skipped (the same numbers: the skipped terms are exact zeros)
+    triangular = Git[1, 0] == 0.0 and Git[2, 0] == 0.0 and Git[2, 1] == 0.0 and Git[3, 0] == 0.0 \
+        and Git[3, 1] == 0.0 and Git[3, 2] == 0.0
+    if triangular:
+        congruence_upper(Git, D, T2)
+    else:
+        congruence_sym(Git, D, T2, T1)
     x2 = 0.0
     y1 = 0.0  # |X|_1 (max column sum)
     for c in range(4):
