@@ -1,6 +1,6 @@
 """The 4x4 symmetric algebra of AMGC's compiled tick (:mod:`amgc.compiled.linalg`,
 :mod:`amgc.compiled.inertia`) against numpy, and the kernel statuses the speed work added
-(issue 15): the parallel-order Jacobi solver ``eigh4``, the interleaved pair ``eigvals4_pair``,
+(issue 15): the parallel-order Jacobi solver ``eigh4``,
 the congruence ``G^{-1} sym(A) G^{-T}``, ``L0``'s factor in the constants, and the
 ``TORQUE_NOT_FINITE`` status of a completed tick."""
 
@@ -50,18 +50,6 @@ def test_eigh4_agrees_with_numpy(case):
     w2 = np.zeros(4)
     eigh4(A, w2, U, False)
     assert np.array_equal(w, w2)  # the values do not depend on accumulating vectors
-
-
-@given(_MATRICES, _MATRICES)
-def test_eigvals4_pair_is_two_solves(a, b):
-    from amgc.compiled.linalg import eigh4, eigvals4_pair
-
-    A, B = a[0], b[0]
-    wa, wb, ra, rb, U = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4), np.zeros((4, 4))
-    eigvals4_pair(A, B, wa, wb)
-    eigh4(A, ra, U, False)
-    eigh4(B, rb, U, False)
-    assert np.array_equal(wa, ra) and np.array_equal(wb, rb)
 
 
 def test_eigh4_keeps_the_relative_accuracy_of_small_eigenvalues():

@@ -4,7 +4,7 @@
   Cholesky of the package (forward dynamics ``M(q) ddq = tau - h``, the Lee-Kwon-Park metric);
 - :func:`lower_inverse_T`; :func:`cholesky4` (both for a 4x4, on scalars);
 - symmetric 4x4 matrices (pseudo-inertias, paper §4): :func:`eigh4` (cyclic Jacobi, high
-  relative accuracy), :func:`eigvals4_pair` (two solves interleaved), :func:`shifted_pd4`
+  relative accuracy), :func:`shifted_pd4`
   (eigenvalue bounds by Cholesky), :func:`extremal_eig4` (an extreme eigenvalue from a warm
   eigenvector: Rayleigh-quotient iteration and an ``L D L^T`` certificate, :func:`pd_shifted4`;
   :func:`seed_extremal` takes the vector from :func:`eigh4`), :func:`rayleigh4`, :func:`mm4`,
@@ -276,30 +276,6 @@ def _sweep(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     a00, a33, a03, a11, a22, a12, a01, a02, a13, a23, _, _, ra, _, _, rb = _planes(
         a00, a33, a03, a11, a22, a12, a01, a02, a13, a23)
     return a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, r1 or r2 or ra or rb
-
-
-@njit(**HELPER)
-def eigvals4_pair(A, B, wa, wb):
-    """The eigenvalues ``wa`` of ``A`` and ``wb`` of ``B`` (symmetric 4x4, upper triangles
-    read), exactly those of :func:`eigh4` (values only) on each: the two solves run
-    interleaved, sweep by sweep, so that the processor overlaps their dependent chains of
-    square roots and divisions."""
-    a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
-    a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
-    b00, b11, b22, b33 = B[0, 0], B[1, 1], B[2, 2], B[3, 3]
-    b01, b02, b03, b12, b13, b23 = B[0, 1], B[0, 2], B[0, 3], B[1, 2], B[1, 3], B[2, 3]
-    run_a, run_b = True, True
-    for _ in range(JACOBI_SWEEPS):
-        if run_a:
-            a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, run_a = _sweep(
-                a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
-        if run_b:
-            b00, b11, b22, b33, b01, b02, b03, b12, b13, b23, run_b = _sweep(
-                b00, b11, b22, b33, b01, b02, b03, b12, b13, b23)
-        if not (run_a or run_b):
-            break
-    wa[0], wa[1], wa[2], wa[3] = a00, a11, a22, a33
-    wb[0], wb[1], wb[2], wb[3] = b00, b11, b22, b33
 
 
 @njit(**HELPER)
