@@ -204,6 +204,14 @@ def test_load_of_garbage_or_missing_file(saved, tmp_path):
     assert np.isfinite(good.metrics()["e_rms_p"])
 
 
+@pytest.mark.parametrize("status", ["tripped", "aborted"])
+def test_a_hardware_run_status_loads(status, saved, tmp_path):
+    """``amgc hil`` writes the run its safety layer stopped (``"tripped"``) or whose robot stopped
+    streaming (``"aborted"``): the file loads with its status."""
+    path = _tamper(saved, tmp_path / "hil.npz", meta_json=_meta(saved, status=status))
+    assert SimulationResult.load(path).status == status
+
+
 def test_a_stored_and_a_deflated_file_load_the_same_result(saved, tmp_path):
     """``save(compress=False)`` (``amgc reproduce``'s run files) and the deflated default are
     the same ``.npz`` members; numpy reads both."""

@@ -251,8 +251,10 @@ class SimulationResult:
         return plotting.plot_result(self, kind=kind)
 
 
-#: The run statuses a result may carry.
-STATUSES = ("ok", "diverged")
+#: The run statuses a result may carry: ``"ok"``, ``"diverged"`` (:func:`amgc.sim.closed_loop.simulate`),
+#: and a hardware-style run's ``"tripped"`` (its safety layer stopped it) or ``"aborted"`` (the robot
+#: stopped streaming; :func:`amgc.hardware.run_hil`).
+STATUSES = ("ok", "diverged", "tripped", "aborted")
 
 
 def _member(path: Path, z, key: str) -> np.ndarray:
