@@ -98,25 +98,6 @@ def screened3(bounded, x, bx, y, by, z, bz):
     return OK if finite(x) and finite(y) and finite(z) else NON_FINITE
 
 
-@njit(**HELPER)
-def kin_shapes_ok(n, C, T_local, X, T_world, T_world_tip):
-    return (
-        C.shape[0] == n + 1 and C.shape[1] == NCOL
-        and T_local.shape[0] == n and T_local.shape[1] == 4 and T_local.shape[2] == 4
-        and X.shape[0] == n and X.shape[1] == 6 and X.shape[2] == 6
-        and T_world.shape[0] == n and T_world.shape[1] == 4 and T_world.shape[2] == 4
-        and T_world_tip.shape[0] == 4 and T_world_tip.shape[1] == 4
-    )
-
-
-@njit(**HELPER)
-def body_shapes_ok(n, V, A, F, tau):
-    return (
-        V.shape[0] == n and V.shape[1] == 6 and A.shape[0] == n and A.shape[1] == 6
-        and F.shape[0] == n and F.shape[1] == 6 and tau.shape[0] == n
-    )
-
-
 # ----------------------------------------------------------------------------- passes
 @njit(**HELPER)
 def fk(C, q, T_local, X, T_world, T_world_tip):

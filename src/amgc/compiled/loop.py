@@ -106,8 +106,9 @@ def _plant_views(W, n):
 
 @njit(**_inl)
 def plant_wrench(W, n):
-    """The plant's joint wrenches (n, 6) in the work buffer ``W`` of :func:`native_plant_step`."""
-    return _view(W, 2 * n * n + 130 * n + 16, (n, 6))
+    """The plant's joint wrenches (n, 6) in the work buffer ``W`` of :func:`native_plant_step`
+    (the ``wrench`` of :func:`_plant_views`)."""
+    return _plant_views(W, n)[18]
 
 
 # ----------------------------------------------------------------------------- signatures

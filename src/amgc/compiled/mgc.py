@@ -622,6 +622,13 @@ def _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2):
 
 
 @njit(**_tick)
+def _gain_row(P, i, k, e0, e1, e2, e3, e4, e5):
+    """Row ``P[i, k:k + 6]`` of a 6x6 gain (row-major in ``P``) times ``e``."""
+    return (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
+            + P[i, k + 5] * e5)
+
+
+@njit(**_tick)
 def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     """Body ``i``'s required wrench (``RigidBodyController.required_wrench``; eq. ``Fri``, or
     ``Fr_ad`` when the module inertia ``M`` is AMGC's estimate ``M_hat_i``):
@@ -644,24 +651,12 @@ def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     a0, a1, a2, a3, a4, a5 = ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2)
     # + K_v (V^r - V)
     e0, e1, e2, e3, e4, e5 = y0 - w0, y1 - w1, y2 - w2, y3 - v0, y4 - v1, y5 - v2
-    k = _KV
-    F0 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
-          + P[i, k + 5] * e5) + (g0 - a0)
-    k += 6
-    F1 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
-          + P[i, k + 5] * e5) + (g1 - a1)
-    k += 6
-    F2 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
-          + P[i, k + 5] * e5) + (g2 - a2)
-    k += 6
-    F3 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
-          + P[i, k + 5] * e5) + (g3 - a3)
-    k += 6
-    F4 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
-          + P[i, k + 5] * e5) + (g4 - a4)
-    k += 6
-    F5 = (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
-          + P[i, k + 5] * e5) + (g5 - a5)
+    F0 = _gain_row(P, i, _KV, e0, e1, e2, e3, e4, e5) + (g0 - a0)
+    F1 = _gain_row(P, i, _KV + 6, e0, e1, e2, e3, e4, e5) + (g1 - a1)
+    F2 = _gain_row(P, i, _KV + 12, e0, e1, e2, e3, e4, e5) + (g2 - a2)
+    F3 = _gain_row(P, i, _KV + 18, e0, e1, e2, e3, e4, e5) + (g3 - a3)
+    F4 = _gain_row(P, i, _KV + 24, e0, e1, e2, e3, e4, e5) + (g4 - a4)
+    F5 = _gain_row(P, i, _KV + 30, e0, e1, e2, e3, e4, e5) + (g5 - a5)
     if i + 1 < n:
         # + X_{i+1}^T F^r_{i+1} = (R t + p x (R f), R f), (R, p) = T_local[i+1] (actual)
         tl = n * (_ACT + _PTL) + 16 * (i + 1)
