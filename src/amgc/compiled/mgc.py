@@ -1088,7 +1088,7 @@ def _done(S, n):
     return OK
 
 
-@kernel(TICK, **KERNEL_NP)
+@kernel(TICK, **KERNEL_NP, _nrt=False)
 def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick (``ModularGeometricController.step_reference``): actual pass, desired
     pass with gravity as base acceleration, body modules (``V^r``, ``A^r``), joint modules
@@ -1150,7 +1150,7 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return _done(S, n)
 
 
-@kernel(_i8(_v, _min))
+@kernel(_i8(_v, _min), **KERNEL, _nrt=False)
 def power_flow_kernel(S, F):
     """Virtual power flows (``observe_plant_wrench``, eq. ``eq:vpf``):
     ``p_i = <F^r_i - F_i, V^r_i - V_i>`` and ``sum_i <F^r_i - F_i, w_i - xi_i dtheta^r_i>``
