@@ -113,7 +113,7 @@ class ModularGeometricController(TipPort, Controller):
         self.Gamma, self.Kv, self.Kz, self.k_a = g["Gamma"], g["Kv"], g["Kz"], g["k_a"]
         self.wants_plant_wrench = plant_wrench_diagnostics
         self._layout = None  # where the packed buffers keep what (compiled path only)
-        self._kernel = self._power_kernel = None
+        self._kernel = self._power_kernel = self._fast = None
         fast = _fast_module()
         if fast is None:
             self.bodies = [
@@ -143,7 +143,7 @@ class ModularGeometricController(TipPort, Controller):
     #: Attributes that are views of the packed buffers or compiled objects: not pickled,
     #: rebuilt by :meth:`_bind_buffers` / :meth:`_resolve_kernels`.
     _DERIVED = ("Gamma", "Kv", "Kz", "k_a", "bodies", "joints", "tau", "_actual", "_desired", "state",
-                "_diag", "_kernel", "_power_kernel")
+                "_diag", "_kernel", "_power_kernel", "_fast")
     _KERNEL = "mgc_step_kernel"
 
     def _view(self, name: str) -> np.ndarray:
@@ -184,23 +184,35 @@ class ModularGeometricController(TipPort, Controller):
 
     def _resolve_kernels(self, fast) -> None:
         if fast is None:
-            self._kernel = self._power_kernel = None
+            self._kernel = self._power_kernel = self._fast = None
             return
         from amgc.compiled.cache import ready
 
         self._kernel = ready(getattr(fast, self._KERNEL))  # compiled on first use (once)
         self._power_kernel = ready(fast.power_flow_kernel)
+        self._bind_fast_path()
+
+    def _bind_fast_path(self) -> None:
+        """``_fast``: what :meth:`step`'s common path needs, ``(kernel, P, S, tau)``, in one
+        attribute (each attribute read of the tick costs ~30 ns, about as much as an array
+        argument's dispatch); ``None`` on the reference path and with an environment port."""
+        kernel = self._kernel
+        self._fast = None if kernel is None or self.interaction is not None else (kernel, self._P, self._S, self.tau)
+
+    def set_interaction(self, task) -> None:
+        super().set_interaction(task)
+        self._bind_fast_path()
 
     def __getstate__(self) -> dict:
         """Pickle the model, gains and packed buffers; views and compiled kernels are rebuilt."""
         state = dict(self.__dict__)
-        for k in self._DERIVED if self._layout is not None else ("_kernel", "_power_kernel"):
+        for k in self._DERIVED if self._layout is not None else ("_kernel", "_power_kernel", "_fast"):
             state.pop(k, None)
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._kernel = self._power_kernel = None
+        self._kernel = self._power_kernel = self._fast = None
         if self._layout is not None:
             self._bind_buffers()
             self._resolve_kernels(_fast_module())
@@ -213,17 +225,23 @@ class ModularGeometricController(TipPort, Controller):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
         the compiled tick (:mod:`amgc.compiled.mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
-        kernel = self._kernel
-        if kernel is None or self.interaction is not None:
+        fast = self._fast
+        if fast is None:  # the reference path, or the port tick
             return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
         # the common path: one kernel call (status 0: done, every torque finite; otherwise
         # Controller._checked_step, which traces a refused tick or a non-finite torque)
+        kernel, P, S, tau = fast
         try:
-            status = kernel(self._P, self._S, q, dq, q_d, dq_d, ddq_d)
+            status = kernel(P, S, q, dq, q_d, dq_d, ddq_d)
         except TypeError:  # not C-contiguous float64 arrays: validate and convert
             status = -1
         if status == 0:
-            return self.tau
+            return tau
+        return self._refused(status, t, q, dq, q_d, dq_d, ddq_d)
+
+    def _refused(self, status, t, q, dq, q_d, dq_d, ddq_d):
+        """:meth:`step` after the kernel returned ``status`` != 0 (a closure over ``status``
+        in :meth:`step` itself would cost the common path a cell, ~60 ns)."""
         return self._checked_step(lambda *args: self._settle(status, *args), t, q, dq, q_d, dq_d, ddq_d)
 
     def _settle(self, status, t, q, dq, q_d, dq_d, ddq_d):
