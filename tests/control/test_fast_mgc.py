@@ -187,6 +187,34 @@ def test_mgc_per_body_gains_and_general_kv(rng):
         _assert_agree(_snapshot(fast), _snapshot(ref))
 
 
+def test_gain_structures_are_detected_and_give_the_full_products(rng):
+    """A diagonal Kv/Kz is applied by its diagonal, a spatial-inertia-shaped one by its ten
+    parameters, any other by every entry (P's structure codes); each gives the numbers of the
+    full 6x6 products (the same products of the nonzero entries)."""
+    from amgc.compiled import mgc as fast_mgc
+
+    robot = random_chain(5, 7)
+    n = robot.dof
+    A = rng.normal(size=(n, 6, 6))
+    full = np.einsum("nij,nkj->nik", A, A)
+    inertia = 20.0 * robot.spatial_inertias
+    cases = ((2000.0, fast_mgc.GAIN_DIAGONAL), (np.diag(rng.uniform(1.0, 9.0, size=6)), fast_mgc.GAIN_DIAGONAL),
+             (inertia, fast_mgc.GAIN_INERTIA), (full, fast_mgc.GAIN_FULL))
+    for K, code in cases:
+        ctrl = MGC(robot, Kv=K, Kz=K)
+        cols = [ctrl._layout["P"][k][0] for k in ("Kv_structure", "Kz_structure")]
+        assert np.all(ctrl._P[:n, cols] == code)
+        generic = MGC(robot, Kv=K, Kz=K)
+        generic._P[:n, cols] = fast_mgc.GAIN_FULL
+        for state in _states(robot, rng):
+            ctrl.step(0.0, *state)
+            generic.step(0.0, *state)
+            _assert_agree(_snapshot(ctrl), _snapshot(generic))
+    skew = inertia.copy()
+    skew[:, 0, 1] += 1.0  # not symmetric: no longer a spatial inertia's form
+    assert fast_mgc.gain_structure(skew[0]) == fast_mgc.GAIN_FULL
+
+
 def test_mgc_feedforward_is_exact_on_the_fast_path(rng):
     """q = q_d: tau equals the inverse dynamics and dthetar has no residual (as the reference)."""
     robot = amgc.robots.heavy_duty_4r(armature=25.0)

@@ -36,7 +36,9 @@ kernel ~25 ns, so a step passes seven arrays and indexes flat buffers by offsets
   ``0 .. 58`` are :func:`amgc.compiled.layout.pack_constants` (``T0``, screw, nominal ``M``,
   armature per body; tip pose and ``A0`` in row ``n``), then per body the gains ``Gamma``
   (6), ``Kv`` (36, row-major), ``Kz`` (36), ``k_a``, ``xi^T xi``, AMGC's ``L0`` (16) and the
-  true pseudo-inertia ``L`` (16, diagnostics); row ``n`` holds ``gamma``, ``sigma``, ``dt``,
+  true pseudo-inertia ``L`` (16, diagnostics), the effort limit, ``L0``'s Cholesky factor and its
+  inverse transpose (16 each), and how ``Kv``, ``Kz`` are applied (:func:`gain_structure`: by the
+  diagonal or the ten inertia parameters when they have that form); row ``n`` holds ``gamma``, ``sigma``, ``dt``,
   the update rule (1 = Euler) and whether ``L`` is attached.
 - ``S`` (:func:`state_size` ``(n)``,) float64, the per-tick state: block ``b`` of width ``w``
   holds body ``i``'s ``w`` numbers at ``S[n * b + w * i : ... + w]`` (so every block is a
@@ -129,8 +131,17 @@ _LT = _L0 + 16      # P[i, _LT + 4 r + c] = L_i[r, c] (true pseudo-inertia, diag
 _TLIM = _LT + 16    # P[i, _TLIM] = effort limit of joint i for AMGC's anti-windup (#11); 0: none
 _G0 = _TLIM + 1     # P[i, _G0 + 4 r + c] = G0_i[r, c], the Cholesky factor L0_i = G0_i G0_i^T
 _G0IT = _G0 + 16    # P[i, _G0IT + 4 r + c] = (G0_i^{-T})[r, c] (set_nominal)
+_KVS = _G0IT + 16   # P[i, _KVS] = how Kv_i is applied (GAIN_FULL, GAIN_DIAGONAL, GAIN_INERTIA)
+_KZS = _KVS + 1     # P[i, _KZS] = the same for Kz_i
 #: Number of columns of ``P``.
-NP = _G0IT + 16
+NP = _KZS + 1
+
+#: How a 6x6 gain of ``P`` is applied (:func:`gain_structure`): every entry (``GAIN_FULL``), only
+#: its diagonal (``GAIN_DIAGONAL``: every other entry is zero, the same numbers), or its ten
+#: parameters (``GAIN_INERTIA``: the gain has a spatial inertia's form ``[[I, hat(h)], [hat(h)^T,
+#: m 1]]``, e.g. ``Kv_per_inertia``; the same products of its nonzero entries, summed in
+#: :func:`amgc.compiled.spatial.params_apply`'s order).
+GAIN_FULL, GAIN_DIAGONAL, GAIN_INERTIA = 0.0, 1.0, 2.0
 # row n (after fast.pack_constants' tip pose, A0 and zeros):
 _GAMMA = NCOL      # P[n, _GAMMA] = gamma
 _SIGMA = NCOL + 1  # P[n, _SIGMA] = sigma [1/s]
@@ -209,7 +220,8 @@ def layout(n: int) -> dict[str, dict]:
       ``(n,)`` (width 1), ``(n, 6)``, ``(n, 4, 4)`` or ``(n, 6, 6)``, tail blocks ``(4, 4)``
       or ``(1,)``;
     - ``"P"``: ``name -> (column, shape)`` of the per-body constants in rows ``0 .. n-1`` of
-      ``P`` (``Gamma`` (6,), ``Kv``, ``Kz`` (6, 6), ``k_a`` (), ``L0``, ``L_true`` (4, 4));
+      ``P`` (``Gamma`` (6,), ``Kv``, ``Kz`` (6, 6), ``k_a`` (), ``L0``, ``L_true`` (4, 4), how ``Kv``
+      and ``Kz`` are applied (:func:`gain_structure`));
     - ``"P_row_n"``: ``name -> column`` of the scalars in row ``n`` (``gamma``, ``sigma``,
       ``dt``, ``euler``, ``has_true``).
     """
@@ -219,10 +231,25 @@ def layout(n: int) -> dict[str, dict]:
     S.update({name: (base + _T[name], (4, 4) if w == 16 else (w,)) for name, w in TAIL_BLOCKS})
     P = {"Gamma": (_GAM, (6,)), "Kv": (_KV, (6, 6)), "Kz": (_KZ, (6, 6)), "k_a": (_KA, ()),
          "L0": (_L0, (4, 4)), "L_true": (_LT, (4, 4)), "effort_limit": (_TLIM, ()),
-         "L0_factor": (_G0, (4, 4)), "L0_factor_inv_T": (_G0IT, (4, 4))}
+         "L0_factor": (_G0, (4, 4)), "L0_factor_inv_T": (_G0IT, (4, 4)),
+         "Kv_structure": (_KVS, ()), "Kz_structure": (_KZS, ())}
     row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE,
              "bound": _BOUND, "project": _PROJECT}
     return {"S": S, "P": P, "P_row_n": row_n}
+
+
+def gain_structure(K) -> float:
+    """:data:`GAIN_DIAGONAL` if the 6x6 ``K`` is diagonal, else :data:`GAIN_INERTIA` if it equals
+    the spatial inertia built from its ten parameters (``m = K[3, 3]``, ``h`` from the upper-right
+    block, ``I`` the upper-left; exactly), else :data:`GAIN_FULL`."""
+    K = np.asarray(K, dtype=float)
+    if np.array_equal(K, np.diag(np.diag(K))):
+        return GAIN_DIAGONAL
+    m, (h0, h1, h2) = K[3, 3], (K[2, 4], K[0, 5], K[1, 3])
+    hat = np.array([[0.0, -h2, h1], [h2, 0.0, -h0], [-h1, h0, 0.0]])
+    I = np.triu(K[:3, :3]) + np.triu(K[:3, :3], 1).T
+    form = np.block([[I, hat], [hat.T, m * np.eye(3)]])
+    return GAIN_INERTIA if np.array_equal(K, form) else GAIN_FULL
 
 
 def pack(robot, Gamma, Kv, Kz, k_a) -> tuple[np.ndarray, np.ndarray]:
@@ -237,6 +264,8 @@ def pack(robot, Gamma, Kv, Kz, k_a) -> tuple[np.ndarray, np.ndarray]:
     P[:n, _GAM:_GAM + 6] = Gamma
     P[:n, _KV:_KV + 36] = np.reshape(Kv, (n, 36))
     P[:n, _KZ:_KZ + 36] = np.reshape(Kz, (n, 36))
+    P[:n, _KVS] = [gain_structure(K) for K in np.reshape(Kv, (n, 6, 6))]
+    P[:n, _KZS] = [gain_structure(K) for K in np.reshape(Kz, (n, 6, 6))]
     P[:n, _KA] = k_a
     P[:n, _XX] = [float(xi @ xi) for xi in robot.screws]  # as JointController._screw_norm2
     S = np.zeros(state_size(n))
@@ -602,22 +631,8 @@ def _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2):
     m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(S, n * _M + 36 * i)
     t0, t1, t2, f0, f1, f2 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, u0, u1, u2, u3, u4, u5)
     ks = u0 * t0 + u1 * t1 + u2 * t2 + u3 * f0 + u4 * f1 + u5 * f2
-    ke = 0.0
-    for r in range(6):
-        kz = (P[i, _KZ + 6 * r] * w0 + P[i, _KZ + 6 * r + 1] * w1 + P[i, _KZ + 6 * r + 2] * w2
-              + P[i, _KZ + 6 * r + 3] * v0 + P[i, _KZ + 6 * r + 4] * v1 + P[i, _KZ + 6 * r + 5] * v2)
-        if r == 0:
-            ke += w0 * kz
-        elif r == 1:
-            ke += w1 * kz
-        elif r == 2:
-            ke += w2 * kz
-        elif r == 3:
-            ke += v0 * kz
-        elif r == 4:
-            ke += v1 * kz
-        else:
-            ke += v2 * kz
+    k0, k1, k2, k3, k4, k5 = _gain_apply(P, i, _KZ, P[i, _KZS], w0, w1, w2, v0, v1, v2)
+    ke = w0 * k0 + w1 * k1 + w2 * k2 + v0 * k3 + v1 * k4 + v2 * k5
     return 0.5 * ks + 0.5 * ke
 
 
@@ -626,6 +641,22 @@ def _gain_row(P, i, k, e0, e1, e2, e3, e4, e5):
     """Row ``P[i, k:k + 6]`` of a 6x6 gain (row-major in ``P``) times ``e``."""
     return (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
             + P[i, k + 5] * e5)
+
+
+@njit(**_tick)
+def _gain_apply(P, i, k, structure, e0, e1, e2, e3, e4, e5):
+    """``K e`` for the 6x6 gain ``K`` at ``P[i, k:k + 36]`` (row-major) applied as its
+    ``structure`` says (:data:`GAIN_DIAGONAL`: the diagonal, :data:`GAIN_INERTIA`: the ten
+    parameters, else every row by :func:`_gain_row`)."""
+    if structure == GAIN_DIAGONAL:
+        return (P[i, k] * e0, P[i, k + 7] * e1, P[i, k + 14] * e2, P[i, k + 21] * e3, P[i, k + 28] * e4,
+                P[i, k + 35] * e5)
+    if structure == GAIN_INERTIA:
+        return params_apply(P[i, k + 21], P[i, k + 16], P[i, k + 5], P[i, k + 9], P[i, k], P[i, k + 1],
+                            P[i, k + 2], P[i, k + 7], P[i, k + 8], P[i, k + 14], e0, e1, e2, e3, e4, e5)
+    return (_gain_row(P, i, k, e0, e1, e2, e3, e4, e5), _gain_row(P, i, k + 6, e0, e1, e2, e3, e4, e5),
+            _gain_row(P, i, k + 12, e0, e1, e2, e3, e4, e5), _gain_row(P, i, k + 18, e0, e1, e2, e3, e4, e5),
+            _gain_row(P, i, k + 24, e0, e1, e2, e3, e4, e5), _gain_row(P, i, k + 30, e0, e1, e2, e3, e4, e5))
 
 
 @njit(**_tick)
@@ -651,12 +682,9 @@ def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     a0, a1, a2, a3, a4, a5 = ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2)
     # + K_v (V^r - V)
     e0, e1, e2, e3, e4, e5 = y0 - w0, y1 - w1, y2 - w2, y3 - v0, y4 - v1, y5 - v2
-    F0 = _gain_row(P, i, _KV, e0, e1, e2, e3, e4, e5) + (g0 - a0)
-    F1 = _gain_row(P, i, _KV + 6, e0, e1, e2, e3, e4, e5) + (g1 - a1)
-    F2 = _gain_row(P, i, _KV + 12, e0, e1, e2, e3, e4, e5) + (g2 - a2)
-    F3 = _gain_row(P, i, _KV + 18, e0, e1, e2, e3, e4, e5) + (g3 - a3)
-    F4 = _gain_row(P, i, _KV + 24, e0, e1, e2, e3, e4, e5) + (g4 - a4)
-    F5 = _gain_row(P, i, _KV + 30, e0, e1, e2, e3, e4, e5) + (g5 - a5)
+    k0, k1, k2, k3, k4, k5 = _gain_apply(P, i, _KV, P[i, _KVS], e0, e1, e2, e3, e4, e5)
+    F0, F1, F2 = k0 + (g0 - a0), k1 + (g1 - a1), k2 + (g2 - a2)
+    F3, F4, F5 = k3 + (g3 - a3), k4 + (g4 - a4), k5 + (g5 - a5)
     if i + 1 < n:
         # + X_{i+1}^T F^r_{i+1} = (R t + p x (R f), R f), (R, p) = T_local[i+1] (actual)
         tl = n * (_ACT + _PTL) + 16 * (i + 1)
