@@ -83,7 +83,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     TICK,
     kernel,
 )
-from amgc.compiled.dynamics import block, crba, finite, fk, kinematics_views, panel, rnea
+from amgc.compiled.dynamics import block, crba, finite, fk, kinematics_views, panel, rnea, row
 from amgc.compiled.inertia import (
     EXP_OK,
     adaptation_direction,
@@ -181,7 +181,7 @@ def _xi_dot(K, i, t0, t1, t2, f0, f1, f2):
 @njit(**_inl)
 def _three_vectors(W, o, n):
     """Three consecutive (n,) views of the workspace ``W`` from offset ``o``, and the next offset."""
-    return W[o:o + n], W[o + n:o + 2 * n], W[o + 2 * n:o + 3 * n], o + 3 * n
+    return row(W, o, n), W[o + n:o + 2 * n], W[o + 2 * n:o + 3 * n], o + 3 * n
 
 
 @njit(**_inl)
@@ -197,19 +197,22 @@ def _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d):
     """A benchmark kernel's input check: ``BAD_SHAPE`` unless ``K`` is ``(rows, NCOL)`` and
     ``W`` has ``size`` floats, ``NON_FINITE`` unless the five joint vectors have ``n`` finite
     entries, else ``OK``."""
-    if K.shape[0] != rows or K.shape[1] != NCOL or W.shape[0] != size:
-        return BAD_SHAPE
-    if not _inputs_ok(q.shape[0], q, dq, q_d, dq_d, ddq_d):
-        return NON_FINITE
-    return OK
+    k_rows, k_cols, w_size = K.shape[0], K.shape[1], W.shape[0]
+    if k_rows != rows or k_cols != NCOL or w_size != size:
+        status = BAD_SHAPE
+    else:
+        status = OK if _inputs_ok(q.shape[0], q, dq, q_d, dq_d, ddq_d) else NON_FINITE
+    # one exit, every array's last use after the branches join: numba prunes their reference counts
+    live = q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live >= 0 else BAD_SHAPE
 
 
 @njit(**_inl)
 def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
     """All five joint vectors have ``n`` entries and are finite."""
-    return (q.shape[0] == n and dq.shape[0] == n and q_d.shape[0] == n and dq_d.shape[0] == n
-            and ddq_d.shape[0] == n and finite(q) and finite(dq) and finite(q_d)
-            and finite(dq_d) and finite(ddq_d))
+    shapes = (q.shape[0] == n) & (dq.shape[0] == n) & (q_d.shape[0] == n) & (dq_d.shape[0] == n) & (ddq_d.shape[0] == n)
+    # every vector screened (no short circuit: one path, so that numba prunes the reference counts)
+    return shapes & finite(q) & finite(dq) & finite(q_d) & finite(dq_d) & finite(ddq_d)
 
 
 # ============================================================================= recursions
@@ -430,14 +433,10 @@ def ctc_work_size(n):
     return 3 * n + (68 * n + 16) + 18 * n
 
 
-@kernel(_KERNEL, **_jit)
-def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
-    """Computed torque: ``e = q_d - q``, ``ddq_cmd = ddq_d + (kd (dq_d - dq) + kp e)``,
-    ``tau = RNEA(q, dq, ddq_cmd)`` with gravity (:mod:`amgc.control.computed_torque`)."""
+@njit(**_inl)
+def _ctc_tick(K, W, q, dq, q_d, dq_d, ddq_d):
+    """:func:`ctc_kernel` after its input checks."""
     n = q.shape[0]
-    status = _inputs_status(K, 2 * n + 1, W, ctc_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status != OK:
-        return status
     tau, e, cmd, o = _three_vectors(W, 0, n)
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V, A, F, o = _three_sixes(W, o, n)
@@ -448,6 +447,18 @@ def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     fk(K, q, T_local, X, T_world, T_tip)
     rnea(K, A0, dq, cmd, T_local, V, A, F, tau)
     return OK
+
+
+@kernel(_KERNEL, **_jit)
+def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
+    """Computed torque: ``e = q_d - q``, ``ddq_cmd = ddq_d + (kd (dq_d - dq) + kp e)``,
+    ``tau = RNEA(q, dq, ddq_cmd)`` with gravity (:mod:`amgc.control.computed_torque`)."""
+    n = q.shape[0]
+    status = _inputs_status(K, 2 * n + 1, W, ctc_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status == OK:
+        status = _ctc_tick(K, W, q, dq, q_d, dq_d, ddq_d)
+    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
 
 
 # ============================================================================= VDC
@@ -512,20 +523,17 @@ def vdc_work_size(n):
     return 3 * n + 18 * n + 1 + 2 * n + (68 * n + 16) + 6 * n
 
 
-@kernel(_KERNEL, **_jit)
-def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
-    """VDC, eqs. (VDC1)-(VDC6) of :mod:`amgc.control.vdc`."""
+@njit(**_inl)
+def _vdc_tick(K, W, q, dq, q_d, dq_d, ddq_d):
+    """:func:`vdc_kernel` after its input checks."""
     n = q.shape[0]
-    status = _inputs_status(K, 2 * n + 2, W, vdc_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status != OK:
-        return status
     tau, dq_r, ddq_r, o = _three_vectors(W, 0, n)
     V_r, A_r, F_r, o = _three_sixes(W, o, n)
-    jen = W[o:o + 1]
+    jen = row(W, o, 1)
     o += 1
-    ten = W[o:o + n]
+    ten = row(W, o, n)
     o += n
-    rve = W[o:o + n]
+    rve = row(W, o, n)
     o += n
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V = panel(W, o, n, 6)
@@ -563,6 +571,17 @@ def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
         rve[i] = dq_r[i] - dq[i]
     jen[0] = math.sqrt(e2)
     return OK
+
+
+@kernel(_KERNEL, **_jit)
+def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
+    """VDC, eqs. (VDC1)-(VDC6) of :mod:`amgc.control.vdc`."""
+    n = q.shape[0]
+    status = _inputs_status(K, 2 * n + 2, W, vdc_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status == OK:
+        status = _vdc_tick(K, W, q, dq, q_d, dq_d, ddq_d)
+    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
 
 
 # ============================================================================= GIC
@@ -644,19 +663,15 @@ def gic_work_size(n):
     return n + 3 + 2 * (68 * n + 16) + 54 * n + 36 * n + 3 * n * n + 30 * n + 6 * n + k * k + 7 * n + 60 + 9
 
 
-@kernel(_KERNEL, **_jit)
-def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
-    """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`, and the null-space
-    posture term (G7) when its bandwidth ``K[n + 1, _GIC_KN]`` is positive."""
+@njit(**_inl)
+def _gic_tick(K, W, q, dq, q_d, dq_d, ddq_d):
+    """:func:`gic_kernel` after its input checks."""
     n = q.shape[0]
-    status = _inputs_status(K, n + 2, W, gic_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status != OK:
-        return status
     kk = min(6, n)
     o = 0
-    tau = W[o:o + n]
+    tau = row(W, o, n)
     o += n
-    diag = W[o:o + 3]
+    diag = row(W, o, 3)
     o += 3
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     T_local_d, X_d, T_world_d, T_tip_d, o = kinematics_views(W, o, n)
@@ -764,70 +779,83 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     v6[6, 1] = 0.5 * ((a02 - a20) - (a20 - a02))
     v6[6, 2] = 0.5 * ((a10 - a01) - (a01 - a10))
     # ---- (G5) dynamically consistent inverse J^-1 = L^-T (J_b L^-T)^+, M = L L^T
-    if not cholesky(H, L):
-        return NOT_POSITIVE_DEFINITE
-    lower_inverse_T(L, Lit)
-    for r in range(6):
-        for c in range(n):
+    pd = cholesky(H, L)
+    if pd:  # (one exit: numba prunes the reference counts)
+        lower_inverse_T(L, Lit)
+        for r in range(6):
+            for c in range(n):
+                s = 0.0
+                for k in range(c + 1):  # Lit is upper triangular
+                    s += J[r, k] * Lit[k, c]
+                JL[r, c] = s
+        _pinv(JL, Gs, Vs, Ap)
+        for r in range(n):
+            for c in range(6):
+                s = 0.0
+                for k in range(r, n):
+                    s += Lit[r, k] * Ap[k, c]
+                Jinv[r, c] = s
+        # ---- (G6) w = M J^-1 dV*_d + C J^-1 V*_d - M J^-1 dJ_b J^-1 V*_d
+        _matvec2(Jinv, v6[3], v6[4], u, a1, False)
+        _coriolis_apply(K, T_local, V, dq, u, P, Q, F_c, Cu)
+        _matvec(dJ, u, v6[7])
+        _matvec(Jinv, v6[7], a2)
+        for r in range(n):
+            s1 = 0.0
+            s2 = 0.0
+            for k in range(n):
+                s1 += H[r, k] * a1[k]
+                s2 += H[r, k] * a2[k]
+            w[r] = s1 + Cu[r] - s2
+        # tau = J_b^T (J^-T w) - J_b^T (f_G + K_d e_V) + G
+        for r in range(6):
             s = 0.0
-            for k in range(c + 1):  # Lit is upper triangular
-                s += J[r, k] * Lit[k, c]
-            JL[r, c] = s
-    _pinv(JL, Gs, Vs, Ap)
-    for r in range(n):
-        for c in range(6):
-            s = 0.0
-            for k in range(r, n):
-                s += Lit[r, k] * Ap[k, c]
-            Jinv[r, c] = s
-    # ---- (G6) w = M J^-1 dV*_d + C J^-1 V*_d - M J^-1 dJ_b J^-1 V*_d
-    _matvec2(Jinv, v6[3], v6[4], u, a1, False)
-    _coriolis_apply(K, T_local, V, dq, u, P, Q, F_c, Cu)
-    _matvec(dJ, u, v6[7])
-    _matvec(Jinv, v6[7], a2)
-    for r in range(n):
-        s1 = 0.0
-        s2 = 0.0
+            for k in range(n):
+                s += Jinv[k, r] * w[k]
+            v6[8, r] = s
+        d0, d1, d2, d3, d4, d5 = _K6(K, G, _GIC_KD, v6[5, 0], v6[5, 1], v6[5, 2], v6[5, 3], v6[5, 4], v6[5, 5])
+        v6[9, 0], v6[9, 1], v6[9, 2] = v6[6, 0] + d0, v6[6, 1] + d1, v6[6, 2] + d2
+        v6[9, 3], v6[9, 4], v6[9, 5] = v6[6, 3] + d3, v6[6, 4] + d4, v6[6, 5] + d5
+        _matvec2(J, v6[8], v6[9], a1, a2, True)
         for k in range(n):
-            s1 += H[r, k] * a1[k]
-            s2 += H[r, k] * a2[k]
-        w[r] = s1 + Cu[r] - s2
-    # tau = J_b^T (J^-T w) - J_b^T (f_G + K_d e_V) + G
-    for r in range(6):
+            tau[k] = a1[k] - a2[k] + Gq[k]
+        # ---- (G7) null-space posture torque M N a, N a = a - J^-1 (J_b a),
+        # a = ddq_d + 2 k_n (dq_d - dq) + k_n^2 (q_d - q); on when k_n > 0 (more than 6 joints)
+        kn = K[G, _GIC_KN]
+        if kn > 0.0:
+            for k in range(n):
+                u[k] = ddq_d[k] + 2.0 * kn * (dq_d[k] - dq[k]) + kn * kn * (q_d[k] - q[k])
+            _matvec(J, u, v6[7])
+            _matvec(Jinv, v6[7], a1)
+            for k in range(n):
+                a1[k] = u[k] - a1[k]
+            _matvec(H, a1, a2)
+            for k in range(n):
+                tau[k] += a2[k]
+        # ---- diagnostics
+        diag[0] = math.sqrt(dp0 * dp0 + dp1 * dp1 + dp2 * dp2)
+        for r in range(3):  # R_d^T R = R_e^T
+            for c in range(r + 1, 3):
+                R3[r, c], R3[c, r] = R3[c, r], R3[r, c]
+        diag[1] = _rotation_angle(R3)
         s = 0.0
-        for k in range(n):
-            s += Jinv[k, r] * w[k]
-        v6[8, r] = s
-    d0, d1, d2, d3, d4, d5 = _K6(K, G, _GIC_KD, v6[5, 0], v6[5, 1], v6[5, 2], v6[5, 3], v6[5, 4], v6[5, 5])
-    v6[9, 0], v6[9, 1], v6[9, 2] = v6[6, 0] + d0, v6[6, 1] + d1, v6[6, 2] + d2
-    v6[9, 3], v6[9, 4], v6[9, 5] = v6[6, 3] + d3, v6[6, 4] + d4, v6[6, 5] + d5
-    _matvec2(J, v6[8], v6[9], a1, a2, True)
-    for k in range(n):
-        tau[k] = a1[k] - a2[k] + Gq[k]
-    # ---- (G7) null-space posture torque M N a, N a = a - J^-1 (J_b a),
-    # a = ddq_d + 2 k_n (dq_d - dq) + k_n^2 (q_d - q); on when k_n > 0 (more than 6 joints)
-    kn = K[G, _GIC_KN]
-    if kn > 0.0:
-        for k in range(n):
-            u[k] = ddq_d[k] + 2.0 * kn * (dq_d[k] - dq[k]) + kn * kn * (q_d[k] - q[k])
-        _matvec(J, u, v6[7])
-        _matvec(Jinv, v6[7], a1)
-        for k in range(n):
-            a1[k] = u[k] - a1[k]
-        _matvec(H, a1, a2)
-        for k in range(n):
-            tau[k] += a2[k]
-    # ---- diagnostics
-    diag[0] = math.sqrt(dp0 * dp0 + dp1 * dp1 + dp2 * dp2)
-    for r in range(3):  # R_d^T R = R_e^T
-        for c in range(r + 1, 3):
-            R3[r, c], R3[c, r] = R3[c, r], R3[r, c]
-    diag[1] = _rotation_angle(R3)
-    s = 0.0
-    for r in range(6):
-        s += v6[5, r] * v6[5, r]
-    diag[2] = math.sqrt(s)
-    return OK
+        for r in range(6):
+            s += v6[5, r] * v6[5, r]
+        diag[2] = math.sqrt(s)
+    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return (OK if pd else NOT_POSITIVE_DEFINITE) if live >= 0 else BAD_SHAPE
+
+
+@kernel(_KERNEL, **_jit)
+def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
+    """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`, and the null-space
+    posture term (G7) when its bandwidth ``K[n + 1, _GIC_KN]`` is positive."""
+    n = q.shape[0]
+    status = _inputs_status(K, n + 2, W, gic_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status == OK:
+        status = _gic_tick(K, W, q, dq, q_d, dq_d, ddq_d)
+    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
 
 
 @njit(**_jit)  # no signature: compiled on first use (tests, inspection), not at import
@@ -974,28 +1002,21 @@ def _regressor_T(s, V, V_r, A, out):
                            V_r[0], V_r[1], V_r[2], V_r[3], V_r[4], V_r[5])
 
 
-@kernel(_KERNEL, **_jit)
-def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
-    """Slotine-Li / Lee-Kwon-Park (:mod:`amgc.control.adaptive_baselines`): required
-    motion, regressor wrenches with the current ``L_hat``, joint torques, the diagnostics on
-    ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed), unless
-    the saturation gate holds it (#11: some ``|tau_i|`` above its limit ``K[g + i, _AD_LIM] >
-    0``; :mod:`amgc.control.anti_windup`)."""
+@njit(**_inl)
+def _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d):
+    """:func:`adaptive_kernel` after its input checks."""
     n = q.shape[0]
-    status = _inputs_status(K, 2 * n + 2, W, adaptive_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status != OK:
-        return status
     o = 0
-    tau = W[o:o + n]
+    tau = row(W, o, n)
     o += n
     V_r, A_r, F, o = _three_sixes(W, o, n)
     L_hat = block(W, o, n, 4, 4)
     o += 16 * n
-    min_eig = W[o:o + n]
+    min_eig = row(W, o, n)
     o += n
-    fro = W[o:o + n]
+    fro = row(W, o, n)
     o += n
-    jen = W[o:o + 1]
+    jen = row(W, o, 1)
     o += 1
     breg, dq_r, ddq_r, o = _three_vectors(W, o, n)
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
@@ -1011,7 +1032,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     o += 64
     v4 = panel(W, o, 3, 4)
     o += 12
-    s = W[o:o + 6]
+    s = row(W, o, 6)
     o += 6
     phis = panel(W, o, 3, 10)
     A4, U4, Sq, Si, Lt, Lc, D, T4 = M4[0], M4[1], M4[2], M4[3], M4[4], M4[5], M4[6], M4[7]
@@ -1100,13 +1121,27 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
                 for c in range(4):
                     if not math.isfinite(L_new[i, r, c]):
                         status = ADAPTATION_REFUSED
-    if status != OK or gated:
-        return status
-    for i in range(n):
-        for r in range(4):
-            for c in range(4):
-                L_hat[i, r, c] = L_new[i, r, c]
-    return OK
+    if status == OK and not gated:
+        for i in range(n):
+            for r in range(4):
+                for c in range(4):
+                    L_hat[i, r, c] = L_new[i, r, c]
+    return status
+
+
+@kernel(_KERNEL, **_jit)
+def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
+    """Slotine-Li / Lee-Kwon-Park (:mod:`amgc.control.adaptive_baselines`): required
+    motion, regressor wrenches with the current ``L_hat``, joint torques, the diagnostics on
+    ``L_hat``, then the update of every ``L_hat_i`` (committed only if all succeed), unless
+    the saturation gate holds it (#11: some ``|tau_i|`` above its limit ``K[g + i, _AD_LIM] >
+    0``; :mod:`amgc.control.anti_windup`)."""
+    n = q.shape[0]
+    status = _inputs_status(K, 2 * n + 2, W, adaptive_work_size(n), q, dq, q_d, dq_d, ddq_d)
+    if status == OK:
+        status = _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d)
+    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
 
 
 # ============================================================================= Python side

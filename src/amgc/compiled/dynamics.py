@@ -37,8 +37,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-from numpy.lib.stride_tricks import as_strided
+import numba
+from numba import njit, types
+from numba.core.extending import intrinsic
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
@@ -69,12 +70,18 @@ _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
 
 
 # ----------------------------------------------------------------------------- helpers
+# Helpers that receive arrays have one exit and use every array last after their branches join
+# (``live``): numba then pairs the reference counts it takes on them and prunes both (an atomic
+# runtime call each; docs/DECISIONS.md, "The robot passes and the MGC tick").
+
 @njit(**HELPER)
 def finite(x):
+    """Every entry of ``x`` is finite (``sum_k 0 x_k`` is 0 unless some ``x_k`` is a NaN or an
+    infinity: no early exit, so that the loop has one)."""
+    s = 0.0
     for k in range(x.shape[0]):
-        if not math.isfinite(x[k]):
-            return False
-    return True
+        s += 0.0 * x[k]
+    return s == 0.0
 
 
 @njit(**HELPER)
@@ -83,10 +90,11 @@ def screened(x, bound):
     else ``OK``: the magnitude screen of the public dynamics
     (:func:`amgc._validation.screen_joint_inputs`), done in the kernel so the common path costs
     no Python; the caller builds the error message only when it fails."""
-    for k in range(x.shape[0]):
-        if not abs(x[k]) <= bound:
-            return OUT_OF_RANGE if math.isfinite(x[k]) else NON_FINITE
-    return OK
+    status = OK
+    for k in range(x.shape[0]):  # the first refused entry decides (no early exit: one exit)
+        if status == OK and not abs(x[k]) <= bound:
+            status = OUT_OF_RANGE if math.isfinite(x[k]) else NON_FINITE
+    return status
 
 
 @njit(**HELPER)
@@ -94,8 +102,11 @@ def screened3(bounded, x, bx, y, by, z, bz):
     """The screen of three input vectors: :func:`screened` of each against its bound when
     ``bounded`` (the first refusal's status), else ``NON_FINITE`` unless all are finite."""
     if bounded:
-        return max(screened(x, bx), screened(y, by), screened(z, bz))
-    return OK if finite(x) and finite(y) and finite(z) else NON_FINITE
+        status = max(screened(x, bx), screened(y, by), screened(z, bz))
+    else:
+        status = OK if finite(x) and finite(y) and finite(z) else NON_FINITE
+    live = x.shape[0] + y.shape[0] + z.shape[0]
+    return status if live >= 0 else BAD_SHAPE
 
 
 # ----------------------------------------------------------------------------- passes
@@ -395,17 +406,43 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
     return ok
 
 
+@intrinsic
+def _f8_pointer(typingctx, address):
+    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
+    sig = types.CPointer(types.float64)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+@njit(**HELPER)
+def view(work, o, shape):
+    """The C-ordered view of ``shape`` (a tuple) of the float64 buffer ``work`` from offset ``o``
+    (floats): ``numba.carray`` on its data, without a reference count (a slice or ``as_strided``
+    view increfs the buffer, an atomic runtime call numba keeps in the kernel unless it can pair
+    it; ``reshape`` calls a runtime helper, ~20 ns). The caller keeps ``work`` alive (an
+    argument of the kernel), checks its size and returns no view."""
+    return numba.carray(_f8_pointer(work.ctypes.data + 8 * o), shape)
+
+
 @njit(**HELPER)
 def block(work, o, n, r, c):
-    """The ``(n, r, c)`` C-ordered view of ``work[o:o + n r c]``: ``as_strided`` on the slice,
-    which numba inlines (``reshape`` calls a runtime helper, ~20 ns per view)."""
-    return as_strided(work[o:o + n * r * c], shape=(n, r, c), strides=(8 * r * c, 8 * c, 8))
+    """The ``(n, r, c)`` C-ordered view of ``work[o:o + n r c]`` (:func:`view`)."""
+    return view(work, o, (n, r, c))
 
 
 @njit(**HELPER)
 def panel(work, o, r, c):
-    """The ``(r, c)`` C-ordered view of ``work[o:o + r c]`` (as :func:`block`)."""
-    return as_strided(work[o:o + r * c], shape=(r, c), strides=(8 * c, 8))
+    """The ``(r, c)`` C-ordered view of ``work[o:o + r c]`` (:func:`view`)."""
+    return view(work, o, (r, c))
+
+
+@njit(**HELPER)
+def row(work, o, n):
+    """The ``(n,)`` view of ``work[o:o + n]`` (:func:`view`)."""
+    return view(work, o, (n,))
 
 
 @njit(**HELPER)
@@ -436,8 +473,7 @@ def record(W, o, x):
 def motion_views(W, n):
     """``V, A, F`` (n, 6) and ``tau`` (n,) of the buffer ``W``."""
     o = 71 * n + 16
-    VAF = block(W, o, 3, n, 6)
-    return VAF[0], VAF[1], VAF[2], W[o + 18 * n:o + 19 * n]
+    return panel(W, o, n, 6), panel(W, o + 6 * n, n, 6), panel(W, o + 12 * n, n, 6), row(W, o + 18 * n, n)
 
 
 @njit(**HELPER)
@@ -447,14 +483,15 @@ def mass_views(W, n):
     H = panel(W, o, n, n)
     Ic = block(W, o + n * n, n, 6, 6)
     o += n * n + 36 * n
-    return H, Ic, W[o:o + n], panel(W, o + n, n, n)
+    return H, Ic, row(W, o, n), panel(W, o + n, n, n)
 
 
 @njit(**HELPER)
 def data_shapes_ok(C, W, n):
     """``C`` is an ``(n + 1, NCOL)`` constants array and ``W`` the workspace buffer of ``n``
     joints (``2 n^2 + 127 n + 16`` floats)."""
-    return C.shape[0] == n + 1 and C.shape[1] == NCOL and W.shape[0] == 2 * n * n + 127 * n + 16
+    rows, cols, size = C.shape[0], C.shape[1], W.shape[0]
+    return rows == n + 1 and cols == NCOL and size == 2 * n * n + 127 * n + 16
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -466,15 +503,14 @@ def data_shapes_ok(C, W, n):
 @kernel(_i8(_m, _vin, _v))
 def fk_kernel(C, q, W):
     """Kinematics: ``T_local``, ``X``, ``T_world``, ``T_world_tip`` for ``q``; ``q`` recorded."""
-    if not data_shapes_ok(C, W, q.shape[0]):
-        return BAD_SHAPE
-    if not finite(q):
-        return NON_FINITE
     n = q.shape[0]
-    record(W, 0, q)
-    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
-    fk(C, q, T_local, X, T_world, T_world_tip)
-    return OK
+    status = BAD_SHAPE if not data_shapes_ok(C, W, n) else OK if finite(q) else NON_FINITE
+    if status == OK:
+        record(W, 0, q)
+        T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+        fk(C, q, T_local, X, T_world, T_world_tip)
+    live = C.shape[0] + q.shape[0] + W.shape[0]  # every array's last use after the branches join
+    return status if live > 0 else BAD_SHAPE
 
 
 @kernel(_i8(_m, _i8, _vin, _vin, _vin, _v))
@@ -485,18 +521,19 @@ def rnea_kernel(C, flags, q, dq, ddq, W):
     ``|ddq| > MAX_JOINT_EFFORT``."""
     n = q.shape[0]
     if dq.shape[0] != n or ddq.shape[0] != n or not data_shapes_ok(C, W, n):
-        return BAD_SHAPE
-    status = screened3(flags & BOUNDED != 0, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq, MAX_JOINT_EFFORT)
-    if status != OK:
-        return status
-    record(W, 0, q)
-    record(W, n, dq)
-    record(W, 2 * n, ddq)
-    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
-    V, A, F, tau = motion_views(W, n)
-    fk(C, q, T_local, X, T_world, T_world_tip)
-    rnea(C, A0 if flags & WITH_GRAVITY else Z6, dq, ddq, T_local, V, A, F, tau)
-    return OK
+        status = BAD_SHAPE
+    else:
+        status = screened3(flags & BOUNDED != 0, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE, ddq, MAX_JOINT_EFFORT)
+    if status == OK:
+        record(W, 0, q)
+        record(W, n, dq)
+        record(W, 2 * n, ddq)
+        T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+        V, A, F, tau = motion_views(W, n)
+        fk(C, q, T_local, X, T_world, T_world_tip)
+        rnea(C, A0 if flags & WITH_GRAVITY else Z6, dq, ddq, T_local, V, A, F, tau)
+    live = C.shape[0] + q.shape[0] + dq.shape[0] + ddq.shape[0] + W.shape[0]
+    return status if live > 0 else BAD_SHAPE
 
 
 @kernel(_i8(_m, _b1, _m, _m, _m, _m))  # writable paths: fk/rnea as compiled for the loop's kernels
@@ -668,17 +705,16 @@ def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
 @kernel(_i8(_m, _vin, _v))
 def crba_kernel(C, q, W):
     """Mass matrix ``H = M(q)`` (armature on the diagonal), composite inertias ``Ic``."""
-    if not data_shapes_ok(C, W, q.shape[0]):
-        return BAD_SHAPE
-    if not finite(q):
-        return NON_FINITE
     n = q.shape[0]
-    record(W, 0, q)
-    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
-    H, Ic, _, _ = mass_views(W, n)
-    fk(C, q, T_local, X, T_world, T_world_tip)
-    crba(C, T_local, Ic, H)
-    return OK
+    status = BAD_SHAPE if not data_shapes_ok(C, W, n) else OK if finite(q) else NON_FINITE
+    if status == OK:
+        record(W, 0, q)
+        T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+        H, Ic, _, _ = mass_views(W, n)
+        fk(C, q, T_local, X, T_world, T_world_tip)
+        crba(C, T_local, Ic, H)
+    live = C.shape[0] + q.shape[0] + W.shape[0]
+    return status if live > 0 else BAD_SHAPE
 
 
 @kernel(_i8(_m, _i8, _vin, _vin, _vin, _v))
@@ -687,21 +723,22 @@ def forward_dynamics_kernel(C, flags, q, dq, tau_in, W):
     (left in ``tau``, ``V``, ``A``, ``F``; ``ddq`` zeroed), ``M(q)`` in ``H``, its Cholesky
     factor in ``L``. ``flags & BOUNDED``: refuse (``OUT_OF_RANGE``) ``|tau_in| >
     MAX_JOINT_EFFORT`` or ``|q|, |dq| > MAX_JOINT_STATE``."""
+    # (the screen reads only the inputs, whatever their lengths)
     status = screened3(flags & BOUNDED != 0, tau_in, MAX_JOINT_EFFORT, q, MAX_JOINT_STATE, dq, MAX_JOINT_STATE)
-    if status != OK:  # (reads only the inputs, whatever their lengths)
-        return status
     n = q.shape[0]
-    if dq.shape[0] != n or tau_in.shape[0] != n or not data_shapes_ok(C, W, n):
-        return BAD_SHAPE
-    record(W, 0, q)
-    record(W, n, dq)
-    T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
-    V, A, F, tau = motion_views(W, n)
-    H, Ic, ddq_out, L = mass_views(W, n)
-    if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, W[2 * n:3 * n],
-               Ic, H, L, ddq_out, True):
-        return NOT_POSITIVE_DEFINITE
-    return OK
+    if status == OK and (dq.shape[0] != n or tau_in.shape[0] != n or not data_shapes_ok(C, W, n)):
+        status = BAD_SHAPE
+    if status == OK:
+        record(W, 0, q)
+        record(W, n, dq)
+        T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
+        V, A, F, tau = motion_views(W, n)
+        H, Ic, ddq_out, L = mass_views(W, n)
+        if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, row(W, 2 * n, n),
+                  Ic, H, L, ddq_out, True):
+            status = NOT_POSITIVE_DEFINITE
+    live = C.shape[0] + q.shape[0] + dq.shape[0] + tau_in.shape[0] + W.shape[0]
+    return status if live > 0 else BAD_SHAPE
 
 
 @kernel(_i8(_m, _v, _v, _v, _vin, _vin, _f8, _i8))
@@ -717,21 +754,24 @@ def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
     if (dq.shape[0] != n or tau.shape[0] != n or damping.shape[0] != n
             or C.shape[0] != n + 1 or C.shape[1] != NCOL
             or work.shape[0] != 130 * n + 2 * n * n + 16):  # work_size(n)
-        return BAD_SHAPE
-    if not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):
-        return NON_FINITE
-    T_local, X, T_world, T_world_tip, o = kinematics_views(work, 0, n)
-    VAF = block(work, o, 3, n, 6)
-    o += 18 * n
-    Ic = block(work, o, n, 6, 6)
-    o += 36 * n
-    HL = block(work, o, 2, n, n)
-    o += 2 * n * n
-    vv = panel(work, o, 8, n)
-    V, A, F = VAF[0], VAF[1], VAF[2]
-    H, L = HL[0], HL[1]
-    bias, zdd, qs, vs, kq, kv, tt, acc = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]
-    if not rk4(C, q, dq, tau, damping, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F,
-               bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, False):
-        return NOT_POSITIVE_DEFINITE
-    return OK
+        status = BAD_SHAPE
+    elif not (finite(q) and finite(dq) and finite(tau) and finite(damping)) or not math.isfinite(dt):
+        status = NON_FINITE
+    else:
+        status = OK
+    if status == OK:
+        T_local, X, T_world, T_world_tip, o = kinematics_views(work, 0, n)
+        V, A, F = panel(work, o, n, 6), panel(work, o + 6 * n, n, 6), panel(work, o + 12 * n, n, 6)
+        o += 18 * n
+        Ic = block(work, o, n, 6, 6)
+        o += 36 * n
+        H, L = panel(work, o, n, n), panel(work, o + n * n, n, n)
+        o += 2 * n * n
+        bias, zdd, qs, vs = row(work, o, n), row(work, o + n, n), row(work, o + 2 * n, n), row(work, o + 3 * n, n)
+        o += 4 * n
+        kq, kv, tt, acc = row(work, o, n), row(work, o + n, n), row(work, o + 2 * n, n), row(work, o + 3 * n, n)
+        if not rk4(C, q, dq, tau, damping, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F,
+                   bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, False):
+            status = NOT_POSITIVE_DEFINITE
+    live = C.shape[0] + work.shape[0] + q.shape[0] + dq.shape[0] + tau.shape[0] + damping.shape[0]
+    return status if live > 0 else BAD_SHAPE
