@@ -174,28 +174,51 @@ def _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq):
 def _torque(k, stage, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq, rec_tau):
     """The controller's torque into ``tau_k`` (unless a Python fallback left it there), the
     finiteness check (index of the first non-finite entry, else ``-1``), ``np.clip`` to the
-    limits, and the records of the tick."""
+    limits, and the records of the tick. One exit, and every array's last use in the last
+    statement (``live``), so numba pairs away the reference counts of the array arguments (an
+    early ``return`` kept them: two atomic calls of ~6 ns per array and tick)."""
     n = q.shape[0]
     if stage == START:
         for i in range(n):
             tau_k[i] = S[tau_idx[i]]
+    bad = -1
     for i in range(n):
         if not math.isfinite(tau_k[i]):
-            return i
-    if has_limit:
+            bad = i
+            break
+    if bad < 0:
+        if has_limit:
+            for i in range(n):
+                x = tau_k[i]
+                lo = -limit[i]
+                if x < lo:
+                    x = lo
+                if x > limit[i]:
+                    x = limit[i]
+                tau_k[i] = x
         for i in range(n):
-            x = tau_k[i]
-            lo = -limit[i]
-            if x < lo:
-                x = lo
-            if x > limit[i]:
-                x = limit[i]
-            tau_k[i] = x
-    for i in range(n):
-        rec_q[k, i] = q[i]
-        rec_dq[k, i] = dq[i]
-        rec_tau[k, i] = tau_k[i]
-    return -1
+            rec_q[k, i] = q[i]
+            rec_dq[k, i] = dq[i]
+            rec_tau[k, i] = tau_k[i]
+    live = (S.shape[0] + tau_idx.shape[0] + tau_k.shape[0] + limit.shape[0] + q.shape[0] + dq.shape[0] + rec_q.shape[0]
+            + rec_dq.shape[0] + rec_tau.shape[0])
+    return bad if live >= 0 else bad
+
+
+@njit(**_inl)
+def _row(A, k):
+    """Row ``k`` of the C-ordered float64 matrix ``A`` as a view without a reference count
+    (``A[k]`` increments and decrements ``A``'s, ~12 ns a tick per row); the caller keeps ``A``
+    alive."""
+    m = A.shape[1]
+    return numba.carray(_f8_pointer(A.ctypes.data + 8 * k * m), (m,))
+
+
+@njit(**_inl)
+def _whole(a):
+    """The float64 vector ``a`` as a view without a reference count (the same type as
+    :func:`_row`'s, so either can feed the controller's tick)."""
+    return numba.carray(_f8_pointer(a.ctypes.data), (a.shape[0],))
 
 
 def function_pointer(dispatcher):
@@ -252,23 +275,29 @@ def native_plant_step(C, W, q, dq, tau, visc, dt, substeps, flags):
     when a stage's ``M(q)`` is not positive definite), its first stage ``acc`` when both.
     ``PLANT_BAD_WORK`` (nothing done) unless ``W`` has :func:`plant_work_size` ``(n)`` floats."""
     n = q.shape[0]
+    # one exit and every array alive to the last statement (``live``): numba then pairs away the
+    # reference counts of the array arguments (12 atomic calls a tick otherwise)
+    status = DONE
     if W.shape[0] != 2 * n * n + 137 * n + 16 or dq.shape[0] != n or tau.shape[0] != n or visc.shape[0] != n:
-        return PLANT_BAD_WORK
-    (T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, wrench,
-     wrench_tau) = _plant_views(W, n)
-    have0 = flags & WRENCH != 0
-    if have0:
-        for i in range(n):
-            tt[i] = tau[i] - visc[i] * dq[i]
-        if not (fd(C, q, dq, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False)
-                and finite(acc)):
-            return WRENCH_FALLBACK
-        rnea(C, A0, dq, acc, T_local, V, A, wrench, wrench_tau)
-    if flags & STEP != 0:
-        if not rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
-                   Ic, H, L, qs, vs, kq, kv, tt, acc, have0):
-            return PLANT_NOT_PD
-    return DONE
+        status = PLANT_BAD_WORK
+    else:
+        (T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, wrench,
+         wrench_tau) = _plant_views(W, n)
+        have0 = flags & WRENCH != 0
+        if have0:
+            for i in range(n):
+                tt[i] = tau[i] - visc[i] * dq[i]
+            if fd(C, q, dq, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False) \
+                    and finite(acc):
+                rnea(C, A0, dq, acc, T_local, V, A, wrench, wrench_tau)
+            else:
+                status = WRENCH_FALLBACK
+        if status == DONE and flags & STEP != 0:
+            if not rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
+                       Ic, H, L, qs, vs, kq, kv, tt, acc, have0):
+                status = PLANT_NOT_PD
+    live = C.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + tau.shape[0] + visc.shape[0]
+    return status if live >= 0 else status
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -290,10 +319,10 @@ def run_ticks(step, power, plant, P, S, tau_idx, diag_idx, wrench, k0, k1, stage
                 return DIVERGED_STATE, k, 0
             if measure:
                 _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq)
-                cq, cdq = meas_q[k], meas_dq[k]
+                cq, cdq = _row(meas_q, k), _row(meas_dq, k)
             else:
-                cq, cdq = q, dq
-            cs = step(P, S, cq, cdq, s_q[k], s_dq[k], s_ddq[k])
+                cq, cdq = _whole(q), _whole(dq)
+            cs = step(P, S, cq, cdq, _row(s_q, k), _row(s_dq, k), _row(s_ddq, k))
             if cs != 0:
                 return CTRL_FALLBACK, k, cs
         if st <= AFTER_CONTROLLER:
