@@ -100,3 +100,88 @@ def test_compiled_4r_task_names_the_singular_time_as_the_numpy_batch(monkeypatch
             ref.sample(t)
         messages.append(str(info.value))
     assert messages[0] == messages[1]
+
+
+@requires_jit
+def test_task_rates_screen_decides_as_the_eigenvalues(rng):
+    """The shifted Cholesky certificate only skips the eigensolver: the first refused row, and
+    its ``sigma``, are those of ``sqrt(lambda_min(J_task^T J_task))`` for thresholds right at
+    the rows' singular values."""
+    import amgc
+    from amgc.lie import so3
+
+    fd_model = amgc.robots.heavy_duty_4r().compiled_dynamics()
+    N = 400
+    J = rng.normal(size=(N, 6, 4))
+    J[::7, 3:, 1] = J[::7, 3:, 2]  # some (nearly) singular rows
+    J[::7, 3:, 1] += 1e-9 * rng.normal(size=(J[::7].shape[0], 3))
+    T_tip = np.tile(np.eye(4), (N, 1, 1))
+    T_tip[:, :3, :3] = [so3.exp_so3(w) for w in rng.normal(size=(N, 3))]
+    dP, ddP = rng.normal(size=(N, 3)), rng.normal(size=(N, 3))
+    J_task = np.empty((N, 4, 4))
+    J_task[:, :3, :] = T_tip[:, :3, :3] @ J[:, 3:, :]
+    J_task[:, 3, :] = (0.0, 1.0, 1.0, 1.0)
+    G = J_task.transpose(0, 2, 1) @ J_task
+    sigma_ref = np.sqrt(np.maximum(np.linalg.eigvalsh(G)[:, 0], 0.0))
+    scale = 1e-13 * np.trace(G, axis1=1, axis2=2)  # both eigensolvers' error on lambda = sigma^2
+
+    def close(s, rows):
+        assert np.all(np.abs(s**2 - sigma_ref[rows] ** 2) <= scale[rows])
+
+    for threshold in [0.0, *np.quantile(sigma_ref, [0.05, 0.5, 0.95]), *(sigma_ref[[3, 50]] * (1 + 1e-6))]:
+        dQ, ddQ, sigma, k = fd_model.task4_rates_path(J, T_tip, dP, ddP, threshold)
+        refused = np.flatnonzero(sigma_ref < threshold)
+        assert k == (refused[0] if refused.size else -1)
+        if k >= 0:
+            close(sigma[k], k)
+        done = np.arange(k if k >= 0 else N)
+        computed = done[~np.isnan(sigma[done])]
+        close(sigma[computed], computed)
+        assert np.all(sigma_ref[np.setdiff1d(done, computed)] >= threshold)
+        done = slice(0, done.size)
+        ok = np.arange(N)[done][sigma_ref[done] > 1e-3]  # well-conditioned rows
+        rhs = np.c_[dP, np.zeros(N)][ok]
+        np.testing.assert_allclose(dQ[ok], np.linalg.solve(J_task[ok], rhs[..., None])[..., 0], rtol=1e-8, atol=1e-10)
+
+
+@requires_jit
+def test_a_long_grid_sampled_in_two_halves_equals_one_pass(monkeypatch):
+    """On a grid of ``2 * COMPILED_SAMPLING_MIN`` points the compiled path samples the second
+    half in a thread: the samples are bitwise those of one pass, and a failure in either half
+    is the whole grid's first (the unreachable target before the singularity)."""
+    import os
+
+    import amgc
+    from amgc.errors import WorkspaceError
+
+    robot = amgc.robots.heavy_duty_4r()
+    t = np.linspace(0.0, 60.0, 2 * references.COMPILED_SAMPLING_MIN + 1)
+    split = references.make_reference("circle", robot).sample(t)
+    with monkeypatch.context() as m:
+        m.setattr(os, "cpu_count", lambda: 1)
+        whole = references.make_reference("circle", robot).sample(t)
+    for field in ("q", "dq", "ddq", "T_tip", "p_tip", "zeta"):
+        assert np.array_equal(getattr(split, field), getattr(whole, field)), field
+    messages = []
+    for cores in (2, 1):
+        with monkeypatch.context() as m:
+            m.setattr(os, "cpu_count", lambda: cores)
+            # near-singular everywhere (threshold 50), and "unreachable" from t = 45 s on (the
+            # second half): the whole grid's IK fails first, so the unreachable time is named
+            ref = references.make_reference("circle", robot, singularity_threshold=50.0)
+            ik = ref.inverse_kinematics
+
+            def unreachable_late(p, times, ik=ik, ref=ref):
+                late = np.flatnonzero(times >= 45.0)
+                if late.size:
+                    raise ref._fail(f"unreachable at t = {times[late[0]]:.3f} s")
+                return ik(p, times)
+
+            m.setattr(ref, "inverse_kinematics", unreachable_late)
+            with pytest.raises(WorkspaceError, match="unreachable at t = 45.000 s"):
+                ref.sample(t)
+            ref.inverse_kinematics = ik
+            with pytest.raises(WorkspaceError, match="too close to a singularity") as info:
+                ref.sample(t)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]

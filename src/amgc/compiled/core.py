@@ -11,8 +11,10 @@ compiled only while a kernel that calls them compiles, and inlined into it at th
 
 from __future__ import annotations
 
+import numba
 from numba import config as _numba_config
 from numba import njit, types
+from numba.core.extending import intrinsic
 
 from amgc.compiled import jit_disabled_by_environment
 
@@ -61,6 +63,43 @@ KERNEL_NP = dict(KERNEL, error_model="numpy")
 HELPER = dict(fastmath=False, forceinline=True)
 HELPER_NP = dict(HELPER, error_model="numpy")
 
+
+
+# ----------------------------------------------------------------------------- views
+@intrinsic
+def _f8_pointer(typingctx, address):
+    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
+    sig = types.CPointer(types.float64)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+@njit(**HELPER_NP)
+def view(W, o, shape):
+    """The C-ordered view of ``shape`` of the C-contiguous float64 array ``W`` from flat offset
+    ``o`` (floats), without a reference count or a runtime call (``numba.carray`` on ``W``'s
+    data: ~2 ns). A slice ``W[k]`` or a ``reshape`` increments and decrements ``W``'s reference
+    count (two atomic calls, ~12 ns) or calls a runtime helper (~20 ns); ``as_strided`` views
+    have numba's layout ``A``, with which the RK4 ran the S1 tick ~15 % slower. The caller
+    keeps ``W`` alive and within its size."""
+    return numba.carray(_f8_pointer(W.ctypes.data + 8 * o), shape)
+
+
+@njit(**HELPER_NP)
+def row(A, k):
+    """Row ``k`` (m,) of the C-ordered float64 matrix ``A`` (N, m) as a :func:`view`."""
+    m = A.shape[1]
+    return numba.carray(_f8_pointer(A.ctypes.data + 8 * k * m), (m,))
+
+
+@njit(**HELPER_NP)
+def whole(a):
+    """The float64 vector ``a`` as a :func:`view` (the type of :func:`row`'s, so either can be
+    passed where the other is)."""
+    return numba.carray(_f8_pointer(a.ctypes.data), (a.shape[0],))
 
 
 def kernel(signature, **options):

@@ -56,8 +56,10 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     i8,
     kernel,
     mat,
+    row,
     ten,
     vec,
+    view,
     vin,
 )
 from amgc.compiled.layout import A0, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
@@ -520,23 +522,29 @@ def rnea_batch_kernel(C, bounded, Q, DQ, DDQ, TAU):
     return -1
 
 
-@kernel(_i8(_m, _m, _t, _t))
+@kernel(_i8(_m, _m, _t, _t), **dict(KERNEL, nogil=True))
 def tip_jacobian_batch_kernel(C, Q, T_tip, J):
     """For every row ``k`` of ``Q`` (N, n): the tip pose ``T_tip[k]`` (4, 4) and the tip body
     Jacobian ``J[k]`` (6, n), column ``j`` = ``Ad_{G_j} xi_j`` with ``G_j = T_tip^{-1} T_j``
     [MLS §3.4]: ``(R_G w_j, p_G x R_G w_j + R_G v_j)``, ``R_G = R_tip^T R_j``, ``p_G = R_tip^T
     (p_j - p_tip)``. Returns ``-1``, or the first row with a non-finite entry (rows from it on
-    not written), or ``-2`` for mismatched shapes (nothing written)."""
+    not written), or ``-2`` for mismatched shapes (nothing written). Releases the GIL (a
+    reference samples the halves of a long grid in two threads); one exit and row views without
+    reference counts (:func:`amgc.compiled.core.row`)."""
     N, n = Q.shape
+    out = -1
     if (C.shape[0] != n + 1 or C.shape[1] != NCOL or T_tip.shape[0] != N or T_tip.shape[1] != 4
             or T_tip.shape[2] != 4 or J.shape[0] != N or J.shape[1] != 6 or J.shape[2] != n):
-        return -2
-    T_local, X, T_world = np.zeros((n, 4, 4)), np.zeros((n, 6, 6)), np.zeros((n, 4, 4))
-    for k in range(N):
-        if not finite(Q[k]):
-            return k
-        Tt = T_tip[k]
-        fk(C, Q[k], T_local, X, T_world, Tt)
+        out = -2
+    T_local, T_world = np.zeros((n, 4, 4)), np.zeros((n, 4, 4))
+    for k in range(N if out == -1 else 0):
+        q = row(Q, k)
+        if not finite(q):
+            out = k
+            break
+        Tt = view(T_tip, 16 * k, (4, 4))
+        fk_local(C, q, T_local)
+        world_poses(C, T_local, T_world, Tt)
         for j in range(n):
             d0 = T_world[j, 0, 3] - Tt[0, 3]
             d1 = T_world[j, 1, 3] - Tt[1, 3]
@@ -550,17 +558,18 @@ def tip_jacobian_batch_kernel(C, Q, T_tip, J):
             b0 = T_world[j, 0, 0] * sv0 + T_world[j, 0, 1] * sv1 + T_world[j, 0, 2] * sv2
             b1 = T_world[j, 1, 0] * sv0 + T_world[j, 1, 1] * sv1 + T_world[j, 1, 2] * sv2
             b2 = T_world[j, 2, 0] * sv0 + T_world[j, 2, 1] * sv1 + T_world[j, 2, 2] * sv2
-            for r in range(3):
-                w = Tt[0, r] * a0 + Tt[1, r] * a1 + Tt[2, r] * a2        # (R_tip^T R_j w_j)_r
-                J[k, r, j] = w
-            w0, w1, w2 = J[k, 0, j], J[k, 1, j], J[k, 2, j]
+            w0 = Tt[0, 0] * a0 + Tt[1, 0] * a1 + Tt[2, 0] * a2              # R_tip^T R_j w_j
+            w1 = Tt[0, 1] * a0 + Tt[1, 1] * a1 + Tt[2, 1] * a2
+            w2 = Tt[0, 2] * a0 + Tt[1, 2] * a1 + Tt[2, 2] * a2
             g0 = Tt[0, 0] * d0 + Tt[1, 0] * d1 + Tt[2, 0] * d2          # p_G = R_tip^T (p_j - p_tip)
             g1 = Tt[0, 1] * d0 + Tt[1, 1] * d1 + Tt[2, 1] * d2
             g2 = Tt[0, 2] * d0 + Tt[1, 2] * d1 + Tt[2, 2] * d2
+            J[k, 0, j], J[k, 1, j], J[k, 2, j] = w0, w1, w2
             J[k, 3, j] = Tt[0, 0] * b0 + Tt[1, 0] * b1 + Tt[2, 0] * b2 + (g1 * w2 - g2 * w1)
             J[k, 4, j] = Tt[0, 1] * b0 + Tt[1, 1] * b1 + Tt[2, 1] * b2 + (g2 * w0 - g0 * w2)
             J[k, 5, j] = Tt[0, 2] * b0 + Tt[1, 2] * b1 + Tt[2, 2] * b2 + (g0 * w1 - g1 * w0)
-    return -1
+    live = C.shape[0] + Q.shape[0] + T_tip.shape[0] + J.shape[0]
+    return out if live >= 0 else out
 
 
 @njit(**HELPER)
@@ -594,26 +603,40 @@ def lu_solve_small(A, b):
     return True
 
 
-@kernel(_i8(_t, _t, _m, _m, _m, _m, _v, _f8))
+
+#: The task Jacobian's singularity screen is decided by a shifted Cholesky factorization when it
+#: succeeds: ``G - s I = L L^T`` with ``s = threshold^2 + SHIFT_MARGIN eps tr(G)`` certifies
+#: ``lambda_min(G) > threshold^2`` (the factorization's backward error is below ``4 n eps
+#: ||G||``, [Higham, Accuracy and Stability of Numerical Algorithms, Thm 10.3], and the
+#: eigensolver's error is of the same order), so a row that passes it would pass the
+#: eigenvalue test too; the eigensolver runs only on the rows it does not certify.
+SHIFT_MARGIN = 128.0
+
+
+@kernel(_i8(_t, _t, _m, _m, _m, _m, _v, _f8), **dict(KERNEL, nogil=True))
 def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
     """Joint rates of the benchmark 4R's task ``x = (p_tip, theta_2 + theta_3 + theta_4)`` for
     every row ``k`` (:class:`amgc.sim.references._Benchmark4RTaskReference`): the task Jacobian
     ``J_task = [R_tip J_v; (0, 1, 1, 1)]`` from the tip body Jacobian ``J[k]`` (6, 4) and pose
-    ``T_tip[k]``, ``sigma[k] = sigma_min(J_task) = sqrt(lambda_min(J_task^T J_task))``
-    (:func:`amgc.compiled.linalg.eigh4`), ``dQ[k] = J_task^{-1} (dP[k], 0)`` and ``ddQ[k] =
-    J_task^{-1} (ddP[k] - R_tip (a_v + w x v), 0)`` with ``(w, v) = J dQ`` and ``a = dJ/dt dQ``
-    (the tip bias acceleration, :func:`amgc.sim.references._tip_bias_acceleration`). Returns ``-1``, or the first
-    row with ``sigma < threshold`` (its ``sigma`` written; rows from it on not solved), or
-    ``-2`` for mismatched shapes (nothing written)."""
+    ``T_tip[k]``, the screen ``sigma_min(J_task) >= threshold`` (``sigma_min = sqrt(lambda_min(
+    J_task^T J_task))``, :func:`amgc.compiled.linalg.eigh4`, unless the shifted Cholesky
+    factorization of :data:`SHIFT_MARGIN` certifies it: then ``sigma[k]`` is NaN, not computed),
+    ``dQ[k] = J_task^{-1} (dP[k], 0)`` and ``ddQ[k] = J_task^{-1} (ddP[k] - R_tip (a_v + w x v),
+    0)`` with ``(w, v) = J dQ`` and ``a = dJ/dt dQ`` (the tip bias acceleration,
+    :func:`amgc.sim.references._tip_bias_acceleration`). Returns ``-1``, or the first row with
+    ``sigma < threshold`` (its ``sigma`` written; rows from it on not solved), or ``-2`` for
+    mismatched shapes (nothing written). Releases the GIL; one exit."""
     N = J.shape[0]
+    out = -1
     if (J.shape[1] != 6 or J.shape[2] != 4 or T_tip.shape[0] != N or T_tip.shape[1] != 4 or T_tip.shape[2] != 4
             or dP.shape[0] != N or dP.shape[1] != 3 or ddP.shape[0] != N or ddP.shape[1] != 3
             or dQ.shape[0] != N or dQ.shape[1] != 4 or ddQ.shape[0] != N or ddQ.shape[1] != 4
             or sigma.shape[0] != N):
-        return -2
-    Jt, LU, G = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4))
+        out = -2
+    Jt, LU, G, Gs, L = np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4))
     w4, U4, x = np.zeros(4), np.zeros((4, 4)), np.zeros(4)
-    for k in range(N):
+    eps = 2.220446049250313e-16
+    for k in range(N if out == -1 else 0):
         for c in range(4):
             for r in range(3):
                 Jt[r, c] = T_tip[k, r, 0] * J[k, 3, c] + T_tip[k, r, 1] * J[k, 4, c] + T_tip[k, r, 2] * J[k, 5, c]
@@ -621,16 +644,25 @@ def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
         for r in range(4):
             for c in range(4):
                 G[r, c] = Jt[0, r] * Jt[0, c] + Jt[1, r] * Jt[1, c] + Jt[2, r] * Jt[2, c] + Jt[3, r] * Jt[3, c]
-        eigh4(G, w4, U4, False)
-        sigma[k] = math.sqrt(max(min(w4[0], w4[1], w4[2], w4[3]), 0.0))
-        if not sigma[k] >= threshold:
-            return k
+        shift = threshold * threshold + SHIFT_MARGIN * eps * (G[0, 0] + G[1, 1] + G[2, 2] + G[3, 3])
+        for r in range(4):
+            for c in range(4):
+                Gs[r, c] = G[r, c] - shift if r == c else G[r, c]
+        if cholesky(Gs, L):
+            sigma[k] = np.nan
+        else:
+            eigh4(G, w4, U4, False)
+            sigma[k] = math.sqrt(max(min(w4[0], w4[1], w4[2], w4[3]), 0.0))
+            if not sigma[k] >= threshold:
+                out = k
+                break
         for r in range(4):
             for c in range(4):
                 LU[r, c] = Jt[r, c]
         x[0], x[1], x[2], x[3] = dP[k, 0], dP[k, 1], dP[k, 2], 0.0
         if not lu_solve_small(LU, x):
-            return k
+            out = k
+            break
         for c in range(4):
             dQ[k, c] = x[c]
         # tip twist (w, v) = J dQ and bias a = sum_j dq_j [J_j, S_j], S_j = sum_{k>j} J_k dq_k
@@ -662,7 +694,8 @@ def task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, threshold):
         lu_solve_small(LU, x)
         for c in range(4):
             ddQ[k, c] = x[c]
-    return -1
+    live = J.shape[0] + T_tip.shape[0] + dP.shape[0] + ddP.shape[0] + dQ.shape[0] + ddQ.shape[0] + sigma.shape[0]
+    return out if live >= 0 else out
 
 
 @kernel(_i8(_m, _vin, _v))

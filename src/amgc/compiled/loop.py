@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import njit, types
-from numba.core.extending import intrinsic
 from numba.core.types.function_type import CompileResultWAP
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
-from amgc.compiled.core import OK, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec, vin
+from amgc.compiled.core import OK, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, row, ten, vec, view, vin, whole
 from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea, screened3
 from amgc.compiled.layout import A0
 
@@ -64,27 +62,6 @@ def plant_work_size(n: int) -> int:
     return 2 * n * n + 137 * n + 16
 
 
-@intrinsic
-def _f8_pointer(typingctx, address):
-    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
-    sig = types.CPointer(types.float64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-    return sig, codegen
-
-
-@njit(**_inl)
-def _view(W, o, shape):
-    """The C-ordered view of ``shape`` of the float64 buffer ``W`` from offset ``o`` (floats),
-    without a reference count or a runtime call (``numba.carray`` on ``W``'s data: ~2 ns; a
-    ``reshape`` calls a runtime helper, ~20 ns, and ``as_strided`` views have numba's layout
-    ``A``, with which the RK4 ran the S1 tick ~15 % slower). The caller keeps ``W`` alive and
-    within its size."""
-    return numba.carray(_f8_pointer(W.ctypes.data + 8 * o), shape)
-
-
 @njit(**_inl)
 def _plant_views(W, n):
     """The arrays of :func:`native_plant_step` carved from its work buffer ``W``
@@ -96,12 +73,12 @@ def _plant_views(W, n):
     oh = oi + 36 * n
     oj = oh + 2 * n * n
     ox = oj + 6 * n
-    return (_view(W, 0, (n, 4, 4)), _view(W, o4, (n, 6, 6)), _view(W, o6, (n, 4, 4)), _view(W, 68 * n, (4, 4)),
-            _view(W, ow, (n, 6)), _view(W, ow + 6 * n, (n, 6)), _view(W, ow + 12 * n, (n, 6)),
-            _view(W, ov, (n,)), _view(W, ov + n, (n,)), _view(W, oi, (n, 6, 6)),
-            _view(W, oh, (n, n)), _view(W, oh + n * n, (n, n)),
-            _view(W, oj, (n,)), _view(W, oj + n, (n,)), _view(W, oj + 2 * n, (n,)), _view(W, oj + 3 * n, (n,)),
-            _view(W, oj + 4 * n, (n,)), _view(W, oj + 5 * n, (n,)), _view(W, ox, (n, 6)), _view(W, ox + 6 * n, (n,)))
+    return (view(W, 0, (n, 4, 4)), view(W, o4, (n, 6, 6)), view(W, o6, (n, 4, 4)), view(W, 68 * n, (4, 4)),
+            view(W, ow, (n, 6)), view(W, ow + 6 * n, (n, 6)), view(W, ow + 12 * n, (n, 6)),
+            view(W, ov, (n,)), view(W, ov + n, (n,)), view(W, oi, (n, 6, 6)),
+            view(W, oh, (n, n)), view(W, oh + n * n, (n, n)),
+            view(W, oj, (n,)), view(W, oj + n, (n,)), view(W, oj + 2 * n, (n,)), view(W, oj + 3 * n, (n,)),
+            view(W, oj + 4 * n, (n,)), view(W, oj + 5 * n, (n,)), view(W, ox, (n, 6)), view(W, ox + 6 * n, (n,)))
 
 
 @njit(**_inl)
@@ -205,22 +182,6 @@ def _torque(k, stage, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq,
     return bad if live >= 0 else bad
 
 
-@njit(**_inl)
-def _row(A, k):
-    """Row ``k`` of the C-ordered float64 matrix ``A`` as a view without a reference count
-    (``A[k]`` increments and decrements ``A``'s, ~12 ns a tick per row); the caller keeps ``A``
-    alive."""
-    m = A.shape[1]
-    return numba.carray(_f8_pointer(A.ctypes.data + 8 * k * m), (m,))
-
-
-@njit(**_inl)
-def _whole(a):
-    """The float64 vector ``a`` as a view without a reference count (the same type as
-    :func:`_row`'s, so either can feed the controller's tick)."""
-    return numba.carray(_f8_pointer(a.ctypes.data), (a.shape[0],))
-
-
 def function_pointer(dispatcher):
     """``dispatcher`` (a kernel compiled for its one signature) as the first-class function
     argument ``run_ticks`` takes, its C address looked up once: passed as the dispatcher
@@ -319,10 +280,10 @@ def run_ticks(step, power, plant, P, S, tau_idx, diag_idx, wrench, k0, k1, stage
                 return DIVERGED_STATE, k, 0
             if measure:
                 _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq)
-                cq, cdq = _row(meas_q, k), _row(meas_dq, k)
+                cq, cdq = row(meas_q, k), row(meas_dq, k)
             else:
-                cq, cdq = _whole(q), _whole(dq)
-            cs = step(P, S, cq, cdq, _row(s_q, k), _row(s_dq, k), _row(s_ddq, k))
+                cq, cdq = whole(q), whole(dq)
+            cs = step(P, S, cq, cdq, row(s_q, k), row(s_dq, k), row(s_ddq, k))
             if cs != 0:
                 return CTRL_FALLBACK, k, cs
         if st <= AFTER_CONTROLLER:

@@ -225,14 +225,15 @@ class FastDynamics:
             raise self._failed(BAD_SHAPE, "inverse_dynamics_path")
         return tau, int(k)
 
-    def tip_jacobians_path(self, Q) -> tuple[np.ndarray, np.ndarray]:
+    def tip_jacobians_path(self, Q, out=None) -> tuple[np.ndarray, np.ndarray]:
         """``(T_tip, J)``: the tip poses (N, 4, 4) and tip body Jacobians (N, 6, n) of every row
-        of ``Q`` (N, n) in one kernel call (:func:`amgc.compiled.dynamics.tip_jacobian_batch_kernel`).
+        of ``Q`` (N, n) in one kernel call (:func:`amgc.compiled.dynamics.tip_jacobian_batch_kernel`,
+        which releases the GIL), into ``out = (T_tip, J)`` if given (C-contiguous float64).
         Raises :class:`~amgc.errors.InputError` naming the first non-finite row."""
         Q = np.require(Q, float, ("C", "W"))  # a copy only if needed
         if Q.ndim != 2 or Q.shape[1] != self.dof:
             raise InputError(f"Q: expected an (N, {self.dof}) array of joint positions, got shape {Q.shape}")
-        T_tip, J = np.empty((Q.shape[0], 4, 4)), np.empty((Q.shape[0], 6, self.dof))
+        T_tip, J = (np.empty((Q.shape[0], 4, 4)), np.empty((Q.shape[0], 6, self.dof))) if out is None else out
         k = self.tip_jacobian_batch_kernel(self.C, Q, T_tip, J)
         if k == -2:
             raise self._failed(BAD_SHAPE, "tip_jacobians_path")
@@ -240,15 +241,18 @@ class FastDynamics:
             raise InputError(f"Q[{k}]: expected finite joint positions, got {Q[k]}")
         return T_tip, J
 
-    def task4_rates_path(self, J, T_tip, dP, ddP, threshold: float):
+    def task4_rates_path(self, J, T_tip, dP, ddP, threshold: float, out=None):
         """``(dQ, ddQ, sigma, k)``: the benchmark 4R's task-space joint rates (N, 4) of tip body
         Jacobians ``J`` (N, 6, 4), tip poses ``T_tip`` (N, 4, 4) and task rates ``dP``, ``ddP``
-        (N, 3), ``sigma`` (N,) the smallest singular values of the task Jacobians, in one kernel
-        call (:func:`amgc.compiled.dynamics.task4_rates_batch_kernel`); ``k = -1``, or the first
-        row with ``sigma < threshold`` (rows from it on not solved)."""
+        (N, 3), in one kernel call (:func:`amgc.compiled.dynamics.task4_rates_batch_kernel`,
+        which releases the GIL), into ``out = (dQ, ddQ, sigma)`` if given; ``k = -1``, or the
+        first row with ``sigma_min(J_task) < threshold`` (rows from it on not solved).
+        ``sigma`` (N,) holds the smallest singular values of the task Jacobians where the
+        kernel computed them (always at ``k``), NaN where a shifted Cholesky factorization
+        certified them above ``threshold``."""
         J, T_tip, dP, ddP = (np.require(x, float, ("C", "W")) for x in (J, T_tip, dP, ddP))  # copies only if needed
         N = J.shape[0]
-        dQ, ddQ, sigma = np.empty((N, 4)), np.empty((N, 4)), np.empty(N)
+        dQ, ddQ, sigma = (np.empty((N, 4)), np.empty((N, 4)), np.empty(N)) if out is None else out
         k = self.task4_rates_batch_kernel(J, T_tip, dP, ddP, dQ, ddQ, sigma, float(threshold))
         if k == -2:
             raise InputError(f"J, T_tip, dP, ddP: expected (N, 6, 4), (N, 4, 4), (N, 3), (N, 3) arrays, got"

@@ -105,10 +105,12 @@ def bench_closed_loop(plants=("native", "pinocchio", "mujoco"), duration: float 
     from amgc.control.registry import make_controller
     from amgc.experiments.scenarios import get_scenario
     from amgc.sim.closed_loop import simulate
-    from amgc.sim.references import make_reference
+    from amgc.sim.references import COMPILED_SAMPLING_MIN, make_reference
 
     robot = amgc.robots.heavy_duty_4r()
     q0, dq0 = get_scenario("nominal").initial_state(make_reference("circle", robot))
+    # warm: the long-grid sampling kernels loaded too (the 0.05 s warm-up samples by numpy)
+    make_reference("circle", robot).sample(np.arange(COMPILED_SAMPLING_MIN) * 1e-3)
     out = {}
     for plant in plants:
         warm = make_reference("circle", robot)

@@ -42,6 +42,8 @@ References
 
 from __future__ import annotations
 
+import os
+import threading
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar, Sequence
@@ -526,17 +528,14 @@ class _Benchmark4RTaskReference(Reference):
         w x v), 0)`` with ``J_task = [R_tip J_v; (0, 1, 1, 1)]`` (position and pitch rows), ``(w,
         v) = J_b dQ``, ``a = dJ_b/dt dQ``; compiled in two kernel calls
         (:meth:`~amgc.dynamics.fast.FastDynamics.task4_rates_path`) on a large grid
-        (:data:`COMPILED_SAMPLING_MIN`), else the numpy batch below (the reference)."""
-        P, dP, ddP = self.position(t)
-        Q = self.inverse_kinematics(P, t)
+        (:data:`COMPILED_SAMPLING_MIN`, :meth:`_evaluate_compiled`), else the numpy batch below
+        (the reference)."""
         N = t.shape[0]
         fast = self._kin.compiled(N)
         if fast is not None:
-            T_tip, Jb = fast.tip_jacobians_path(Q)
-            dQ, ddQ, sigma, k = fast.task4_rates_path(Jb, T_tip, dP, ddP, self.singularity_threshold)
-            if k >= 0:
-                raise self._near_singularity(P, t, Q, sigma, k)
-            return ReferenceSamples(t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=T_tip, p_tip=P, zeta=np.full(N, self.pitch))
+            return self._evaluate_compiled(t, fast)
+        P, dP, ddP = self.position(t)
+        Q = self.inverse_kinematics(P, t)
         R_t, p_t, Jb = self._kin.tip_jacobians(Q)  # Jb (N, 6, 4)
         J_task = np.empty((N, 4, 4))
         J_task[:, :3, :] = R_t @ Jb[:, 3:, :]
@@ -558,6 +557,48 @@ class _Benchmark4RTaskReference(Reference):
             t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=_make_poses(R_t, p_t), p_tip=P,
             zeta=np.full(N, self.pitch),
         )
+
+    def _evaluate_compiled(self, t: np.ndarray, fast) -> ReferenceSamples:
+        """:meth:`_evaluate` by the compiled kernels: the task trajectory, the IK, the tip
+        Jacobians and the joint rates of rows ``a .. b - 1`` written into the grid's arrays;
+        on a grid of at least ``2 *`` :data:`COMPILED_SAMPLING_MIN` points with more than one
+        core, the second half in a second thread (numpy's array loops and both kernels release
+        the GIL; every row is computed by the same arithmetic either way). The error raised is
+        the whole grid's: the first unreachable time, else the first one near a singularity."""
+        N = t.shape[0]
+        P, Q, dQ, ddQ = np.empty((N, 3)), np.empty((N, 4)), np.empty((N, 4)), np.empty((N, 4))
+        T_tip, Jb, sigma = np.empty((N, 4, 4)), np.empty((N, 6, 4)), np.empty(N)
+
+        def rows(a: int, b: int, failures: list) -> None:
+            ts = t[a:b]
+            P[a:b], dP, ddP = self.position(ts)
+            try:
+                Q[a:b] = self.inverse_kinematics(P[a:b], ts)
+            except WorkspaceError as exc:
+                failures[0] = exc
+                return
+            fast.tip_jacobians_path(Q[a:b], out=(T_tip[a:b], Jb[a:b]))
+            _, _, _, k = fast.task4_rates_path(Jb[a:b], T_tip[a:b], dP, ddP, self.singularity_threshold,
+                                               out=(dQ[a:b], ddQ[a:b], sigma[a:b]))
+            if k >= 0:
+                failures[1] = self._near_singularity(P[a:b], ts, Q[a:b], sigma[a:b], k)
+
+        m = N // 2 if N >= 2 * COMPILED_SAMPLING_MIN and (os.cpu_count() or 1) > 1 else N
+        first, last = [None, None], [None, None]  # each half's (unreachable, near-singular) error
+        second = None
+        if m < N:
+            second = threading.Thread(target=rows, args=(m, N, last), name="amgc-reference-sampling")
+            second.start()
+        try:
+            rows(0, m, first)
+        finally:
+            if second is not None:
+                second.join()
+        # as on the whole grid: the IK's error (the first unreachable time) before the screen's
+        for exc in (first[0], last[0], first[1], last[1]):
+            if exc is not None:
+                raise exc
+        return ReferenceSamples(t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=T_tip, p_tip=P, zeta=np.full(N, self.pitch))
 
     def _near_singularity(self, P, t, Q, sigma, k: int) -> WorkspaceError:
         """The error for grid point ``k``, where ``sigma_min(J_task) = sigma[k]`` is below the threshold."""
