@@ -323,6 +323,20 @@ def test_make_reference(heavy4r, panda):
         assert name in str(info.value)
 
 
+def test_long_grid_samples_are_read_only_and_own_their_times(heavy4r):
+    """A grid sampled by the kernels (its arrays adopted, not copied) is read-only too, and its
+    times are a copy of the caller's grid."""
+    t = np.linspace(0.0, 60.0, refs.COMPILED_SAMPLING_MIN)
+    s = CircleReference(heavy4r).sample(t)
+    for name in ("t", "q", "dq", "ddq", "T_tip", "p_tip", "zeta"):
+        with pytest.raises(ValueError):
+            getattr(s, name).flat[0] = 1.0
+    t[0] = -1.0
+    assert s.t[0] == 0.0
+    with pytest.raises(TypeError, match="unexpected fields"):
+        ReferenceSamples.adopt(t=t, q=s.q, dq=s.dq, ddq=s.ddq, T_tip=s.T_tip, tip=None)
+
+
 def test_samples_are_read_only_and_times_checked(heavy4r):
     ref = CircleReference(heavy4r)
     s = ref.sample(np.linspace(0.0, 1.0, 5))

@@ -109,6 +109,22 @@ class ReferenceSamples:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
+    @classmethod
+    def adopt(cls, **fields) -> "ReferenceSamples":
+        """Samples from arrays the caller has just computed and keeps no other reference to:
+        made read-only in place instead of copied (S1's 60 001 points: ~8 ms of copies). ``t``
+        is copied all the same (it is the caller's grid)."""
+        self = object.__new__(cls)
+        for name in ("t", "q", "dq", "ddq", "T_tip", "p_tip", "zeta"):
+            value = fields.pop(name, None)
+            if value is not None:
+                value = np.array(value, dtype=float, copy=True) if name == "t" else np.asarray(value, dtype=float)
+                value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if fields:
+            raise TypeError(f"ReferenceSamples.adopt: unexpected fields {sorted(fields)}")
+        return self
+
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
@@ -598,7 +614,7 @@ class _Benchmark4RTaskReference(Reference):
         for exc in (first[0], last[0], first[1], last[1]):
             if exc is not None:
                 raise exc
-        return ReferenceSamples(t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=T_tip, p_tip=P, zeta=np.full(N, self.pitch))
+        return ReferenceSamples.adopt(t=t, q=Q, dq=dQ, ddq=ddQ, T_tip=T_tip, p_tip=P, zeta=np.full(N, self.pitch))
 
     def _near_singularity(self, P, t, Q, sigma, k: int) -> WorkspaceError:
         """The error for grid point ``k``, where ``sigma_min(J_task) = sigma[k]`` is below the threshold."""
