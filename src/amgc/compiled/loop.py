@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import njit, types
-from numba.core.extending import intrinsic
 from numba.core.types.function_type import CompileResultWAP
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
-from amgc.compiled.core import OK, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, ten, vec, vin
+from amgc.compiled.core import OK, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, row, ten, vec, view, vin, whole
 from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea, screened3
 from amgc.compiled.layout import A0
 
@@ -64,27 +62,6 @@ def plant_work_size(n: int) -> int:
     return 2 * n * n + 137 * n + 16
 
 
-@intrinsic
-def _f8_pointer(typingctx, address):
-    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
-    sig = types.CPointer(types.float64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-    return sig, codegen
-
-
-@njit(**_inl)
-def _view(W, o, shape):
-    """The C-ordered view of ``shape`` of the float64 buffer ``W`` from offset ``o`` (floats),
-    without a reference count or a runtime call (``numba.carray`` on ``W``'s data: ~2 ns; a
-    ``reshape`` calls a runtime helper, ~20 ns, and ``as_strided`` views have numba's layout
-    ``A``, with which the RK4 ran the S1 tick ~15 % slower). The caller keeps ``W`` alive and
-    within its size."""
-    return numba.carray(_f8_pointer(W.ctypes.data + 8 * o), shape)
-
-
 @njit(**_inl)
 def _plant_views(W, n):
     """The arrays of :func:`native_plant_step` carved from its work buffer ``W``
@@ -96,12 +73,12 @@ def _plant_views(W, n):
     oh = oi + 36 * n
     oj = oh + 2 * n * n
     ox = oj + 6 * n
-    return (_view(W, 0, (n, 4, 4)), _view(W, o4, (n, 6, 6)), _view(W, o6, (n, 4, 4)), _view(W, 68 * n, (4, 4)),
-            _view(W, ow, (n, 6)), _view(W, ow + 6 * n, (n, 6)), _view(W, ow + 12 * n, (n, 6)),
-            _view(W, ov, (n,)), _view(W, ov + n, (n,)), _view(W, oi, (n, 6, 6)),
-            _view(W, oh, (n, n)), _view(W, oh + n * n, (n, n)),
-            _view(W, oj, (n,)), _view(W, oj + n, (n,)), _view(W, oj + 2 * n, (n,)), _view(W, oj + 3 * n, (n,)),
-            _view(W, oj + 4 * n, (n,)), _view(W, oj + 5 * n, (n,)), _view(W, ox, (n, 6)), _view(W, ox + 6 * n, (n,)))
+    return (view(W, 0, (n, 4, 4)), view(W, o4, (n, 6, 6)), view(W, o6, (n, 4, 4)), view(W, 68 * n, (4, 4)),
+            view(W, ow, (n, 6)), view(W, ow + 6 * n, (n, 6)), view(W, ow + 12 * n, (n, 6)),
+            view(W, ov, (n,)), view(W, ov + n, (n,)), view(W, oi, (n, 6, 6)),
+            view(W, oh, (n, n)), view(W, oh + n * n, (n, n)),
+            view(W, oj, (n,)), view(W, oj + n, (n,)), view(W, oj + 2 * n, (n,)), view(W, oj + 3 * n, (n,)),
+            view(W, oj + 4 * n, (n,)), view(W, oj + 5 * n, (n,)), view(W, ox, (n, 6)), view(W, ox + 6 * n, (n,)))
 
 
 @njit(**_inl)
@@ -174,28 +151,35 @@ def _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq):
 def _torque(k, stage, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq, rec_tau):
     """The controller's torque into ``tau_k`` (unless a Python fallback left it there), the
     finiteness check (index of the first non-finite entry, else ``-1``), ``np.clip`` to the
-    limits, and the records of the tick."""
+    limits, and the records of the tick. One exit, and every array's last use in the last
+    statement (``live``), so numba pairs away the reference counts of the array arguments (an
+    early ``return`` kept them: two atomic calls of ~6 ns per array and tick)."""
     n = q.shape[0]
     if stage == START:
         for i in range(n):
             tau_k[i] = S[tau_idx[i]]
+    bad = -1
     for i in range(n):
         if not math.isfinite(tau_k[i]):
-            return i
-    if has_limit:
+            bad = i
+            break
+    if bad < 0:
+        if has_limit:
+            for i in range(n):
+                x = tau_k[i]
+                lo = -limit[i]
+                if x < lo:
+                    x = lo
+                if x > limit[i]:
+                    x = limit[i]
+                tau_k[i] = x
         for i in range(n):
-            x = tau_k[i]
-            lo = -limit[i]
-            if x < lo:
-                x = lo
-            if x > limit[i]:
-                x = limit[i]
-            tau_k[i] = x
-    for i in range(n):
-        rec_q[k, i] = q[i]
-        rec_dq[k, i] = dq[i]
-        rec_tau[k, i] = tau_k[i]
-    return -1
+            rec_q[k, i] = q[i]
+            rec_dq[k, i] = dq[i]
+            rec_tau[k, i] = tau_k[i]
+    live = (S.shape[0] + tau_idx.shape[0] + tau_k.shape[0] + limit.shape[0] + q.shape[0] + dq.shape[0] + rec_q.shape[0]
+            + rec_dq.shape[0] + rec_tau.shape[0])
+    return bad if live >= 0 else bad
 
 
 def function_pointer(dispatcher):
@@ -252,23 +236,29 @@ def native_plant_step(C, W, q, dq, tau, visc, dt, substeps, flags):
     when a stage's ``M(q)`` is not positive definite), its first stage ``acc`` when both.
     ``PLANT_BAD_WORK`` (nothing done) unless ``W`` has :func:`plant_work_size` ``(n)`` floats."""
     n = q.shape[0]
+    # one exit and every array alive to the last statement (``live``): numba then pairs away the
+    # reference counts of the array arguments (12 atomic calls a tick otherwise)
+    status = DONE
     if W.shape[0] != 2 * n * n + 137 * n + 16 or dq.shape[0] != n or tau.shape[0] != n or visc.shape[0] != n:
-        return PLANT_BAD_WORK
-    (T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, wrench,
-     wrench_tau) = _plant_views(W, n)
-    have0 = flags & WRENCH != 0
-    if have0:
-        for i in range(n):
-            tt[i] = tau[i] - visc[i] * dq[i]
-        if not (fd(C, q, dq, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False)
-                and finite(acc)):
-            return WRENCH_FALLBACK
-        rnea(C, A0, dq, acc, T_local, V, A, wrench, wrench_tau)
-    if flags & STEP != 0:
-        if not rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
-                   Ic, H, L, qs, vs, kq, kv, tt, acc, have0):
-            return PLANT_NOT_PD
-    return DONE
+        status = PLANT_BAD_WORK
+    else:
+        (T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, wrench,
+         wrench_tau) = _plant_views(W, n)
+        have0 = flags & WRENCH != 0
+        if have0:
+            for i in range(n):
+                tt[i] = tau[i] - visc[i] * dq[i]
+            if fd(C, q, dq, tt, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L, acc, False) \
+                    and finite(acc):
+                rnea(C, A0, dq, acc, T_local, V, A, wrench, wrench_tau)
+            else:
+                status = WRENCH_FALLBACK
+        if status == DONE and flags & STEP != 0:
+            if not rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
+                       Ic, H, L, qs, vs, kq, kv, tt, acc, have0):
+                status = PLANT_NOT_PD
+    live = C.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + tau.shape[0] + visc.shape[0]
+    return status if live >= 0 else status
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -290,10 +280,10 @@ def run_ticks(step, power, plant, P, S, tau_idx, diag_idx, wrench, k0, k1, stage
                 return DIVERGED_STATE, k, 0
             if measure:
                 _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq)
-                cq, cdq = meas_q[k], meas_dq[k]
+                cq, cdq = row(meas_q, k), row(meas_dq, k)
             else:
-                cq, cdq = q, dq
-            cs = step(P, S, cq, cdq, s_q[k], s_dq[k], s_ddq[k])
+                cq, cdq = whole(q), whole(dq)
+            cs = step(P, S, cq, cdq, row(s_q, k), row(s_dq, k), row(s_ddq, k))
             if cs != 0:
                 return CTRL_FALLBACK, k, cs
         if st <= AFTER_CONTROLLER:
