@@ -83,7 +83,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     TICK,
     kernel,
 )
-from amgc.compiled.dynamics import block, crba, finite, fk, kinematics_views, panel, rnea, row
+from amgc.compiled.dynamics import block, crba, finite, fk, kinematics_views, panel, rnea, segment
 from amgc.compiled.inertia import (
     EXP_OK,
     adaptation_direction,
@@ -181,7 +181,7 @@ def _xi_dot(K, i, t0, t1, t2, f0, f1, f2):
 @njit(**_inl)
 def _three_vectors(W, o, n):
     """Three consecutive (n,) views of the workspace ``W`` from offset ``o``, and the next offset."""
-    return row(W, o, n), W[o + n:o + 2 * n], W[o + 2 * n:o + 3 * n], o + 3 * n
+    return segment(W, o, n), W[o + n:o + 2 * n], W[o + 2 * n:o + 3 * n], o + 3 * n
 
 
 @njit(**_inl)
@@ -529,11 +529,11 @@ def _vdc_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     n = q.shape[0]
     tau, dq_r, ddq_r, o = _three_vectors(W, 0, n)
     V_r, A_r, F_r, o = _three_sixes(W, o, n)
-    jen = row(W, o, 1)
+    jen = segment(W, o, 1)
     o += 1
-    ten = row(W, o, n)
+    ten = segment(W, o, n)
     o += n
-    rve = row(W, o, n)
+    rve = segment(W, o, n)
     o += n
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     V = panel(W, o, n, 6)
@@ -669,9 +669,9 @@ def _gic_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     n = q.shape[0]
     kk = min(6, n)
     o = 0
-    tau = row(W, o, n)
+    tau = segment(W, o, n)
     o += n
-    diag = row(W, o, 3)
+    diag = segment(W, o, 3)
     o += 3
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
     T_local_d, X_d, T_world_d, T_tip_d, o = kinematics_views(W, o, n)
@@ -1007,16 +1007,16 @@ def _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     """:func:`adaptive_kernel` after its input checks."""
     n = q.shape[0]
     o = 0
-    tau = row(W, o, n)
+    tau = segment(W, o, n)
     o += n
     V_r, A_r, F, o = _three_sixes(W, o, n)
     L_hat = block(W, o, n, 4, 4)
     o += 16 * n
-    min_eig = row(W, o, n)
+    min_eig = segment(W, o, n)
     o += n
-    fro = row(W, o, n)
+    fro = segment(W, o, n)
     o += n
-    jen = row(W, o, 1)
+    jen = segment(W, o, 1)
     o += 1
     breg, dq_r, ddq_r, o = _three_vectors(W, o, n)
     T_local, X, T_world, T_tip, o = kinematics_views(W, o, n)
@@ -1032,7 +1032,7 @@ def _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     o += 64
     v4 = panel(W, o, 3, 4)
     o += 12
-    s = row(W, o, 6)
+    s = segment(W, o, 6)
     o += 6
     phis = panel(W, o, 3, 10)
     A4, U4, Sq, Si, Lt, Lc, D, T4 = M4[0], M4[1], M4[2], M4[3], M4[4], M4[5], M4[6], M4[7]

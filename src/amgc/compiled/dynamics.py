@@ -37,9 +37,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import numba
-from numba import njit, types
-from numba.core.extending import intrinsic
+from numba import njit
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
@@ -408,42 +406,23 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
     return ok
 
 
-@intrinsic
-def _f8_pointer(typingctx, address):
-    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
-    sig = types.CPointer(types.float64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-    return sig, codegen
-
-
-@njit(**HELPER)
-def view(work, o, shape):
-    """The C-ordered view of ``shape`` (a tuple) of the float64 buffer ``work`` from offset ``o``
-    (floats): ``numba.carray`` on its data, without a reference count (a slice or ``as_strided``
-    view increfs the buffer, an atomic runtime call numba keeps in the kernel unless it can pair
-    it; ``reshape`` calls a runtime helper, ~20 ns). The caller keeps ``work`` alive (an
-    argument of the kernel), checks its size and returns no view."""
-    return numba.carray(_f8_pointer(work.ctypes.data + 8 * o), shape)
-
-
 @njit(**HELPER)
 def block(work, o, n, r, c):
-    """The ``(n, r, c)`` C-ordered view of ``work[o:o + n r c]`` (:func:`view`)."""
+    """The ``(n, r, c)`` C-ordered view of ``work[o:o + n r c]``: :func:`amgc.compiled.core.view`,
+    without a reference count (a slice or an ``as_strided`` view increfs ``work``, an atomic
+    runtime call numba keeps unless it can pair it). The caller checks the size of ``work``."""
     return view(work, o, (n, r, c))
 
 
 @njit(**HELPER)
 def panel(work, o, r, c):
-    """The ``(r, c)`` C-ordered view of ``work[o:o + r c]`` (:func:`view`)."""
+    """The ``(r, c)`` C-ordered view of ``work[o:o + r c]`` (as :func:`block`)."""
     return view(work, o, (r, c))
 
 
 @njit(**HELPER)
-def row(work, o, n):
-    """The ``(n,)`` view of ``work[o:o + n]`` (:func:`view`)."""
+def segment(work, o, n):
+    """The ``(n,)`` view of ``work[o:o + n]`` (:func:`amgc.compiled.core.view`)."""
     return view(work, o, (n,))
 
 
@@ -475,7 +454,7 @@ def record(W, o, x):
 def motion_views(W, n):
     """``V, A, F`` (n, 6) and ``tau`` (n,) of the buffer ``W``."""
     o = 71 * n + 16
-    return panel(W, o, n, 6), panel(W, o + 6 * n, n, 6), panel(W, o + 12 * n, n, 6), row(W, o + 18 * n, n)
+    return panel(W, o, n, 6), panel(W, o + 6 * n, n, 6), panel(W, o + 12 * n, n, 6), segment(W, o + 18 * n, n)
 
 
 @njit(**HELPER)
@@ -485,7 +464,7 @@ def mass_views(W, n):
     H = panel(W, o, n, n)
     Ic = block(W, o + n * n, n, 6, 6)
     o += n * n + 36 * n
-    return H, Ic, row(W, o, n), panel(W, o + n, n, n)
+    return H, Ic, segment(W, o, n), panel(W, o + n, n, n)
 
 
 @njit(**HELPER)
@@ -767,7 +746,7 @@ def forward_dynamics_kernel(C, flags, q, dq, tau_in, W):
         T_local, X, T_world, T_world_tip, _ = kinematics_views(W, 3 * n, n)
         V, A, F, tau = motion_views(W, n)
         H, Ic, ddq_out, L = mass_views(W, n)
-        if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, row(W, 2 * n, n),
+        if not fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, segment(W, 2 * n, n),
                   Ic, H, L, ddq_out, True):
             status = NOT_POSITIVE_DEFINITE
     live = C.shape[0] + q.shape[0] + dq.shape[0] + tau_in.shape[0] + W.shape[0]
@@ -800,9 +779,10 @@ def rk4_step_kernel(C, work, q, dq, tau, damping, dt, substeps):
         o += 36 * n
         H, L = panel(work, o, n, n), panel(work, o + n * n, n, n)
         o += 2 * n * n
-        bias, zdd, qs, vs = row(work, o, n), row(work, o + n, n), row(work, o + 2 * n, n), row(work, o + 3 * n, n)
-        o += 4 * n
-        kq, kv, tt, acc = row(work, o, n), row(work, o + n, n), row(work, o + 2 * n, n), row(work, o + 3 * n, n)
+        bias, zdd = segment(work, o, n), segment(work, o + n, n)
+        qs, vs = segment(work, o + 2 * n, n), segment(work, o + 3 * n, n)
+        kq, kv = segment(work, o + 4 * n, n), segment(work, o + 5 * n, n)
+        tt, acc = segment(work, o + 6 * n, n), segment(work, o + 7 * n, n)
         if not rk4(C, q, dq, tau, damping, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F,
                    bias, zdd, Ic, H, L, qs, vs, kq, kv, tt, acc, False):
             status = NOT_POSITIVE_DEFINITE

@@ -101,9 +101,13 @@ from amgc.lie.se3 import Q_SERIES_ANGLE, Q_SERIES_COEFFS
 from amgc.lie.so3 import NEAR_PI, SMALL_ANGLE
 
 _Q_A, _Q_B, _Q_C = Q_SERIES_COEFFS
-# cos_t beyond which _log_so3 evaluates acos: safely inside [cos(2 SMALL_ANGLE), 1] and
+# cos_t beyond which _log_so3 evaluates acos: safely inside [cos(1.05 SMALL_ANGLE), 1] and
 # [-1, cos(pi - 2 NEAR_PI)], where its branch thresholds theta < SMALL_ANGLE, pi - theta <= NEAR_PI lie
-_COS_SMALL = math.cos(2.0 * SMALL_ANGLE)
+# (5 % of SMALL_ANGLE is ~1e-6 rad, the rounding of cos_t moves theta near it by ~1e-12); below
+# 0.95 SMALL_ANGLE (cos_t > _COS_TINY) the small-angle branch surely applies, with theta^2 from
+# 2 (1 - cos_t) (the difference to acos(cos_t)^2 is O(theta^4) ~ 1e-16 theta^2)
+_COS_SMALL = math.cos(1.05 * SMALL_ANGLE)
+_COS_TINY = math.cos(0.95 * SMALL_ANGLE)
 _COS_NEAR_PI = math.cos(math.pi - 2.0 * NEAR_PI)
 _jit = KERNEL
 
@@ -360,19 +364,22 @@ def _q_apply(w0, w1, w2, v0, v1, v2, y0, y1, y2):
         a = (theta - s) / theta**3
         b = (theta * theta + 2.0 * co - 2.0) / (2.0 * theta**4)
         c = (2.0 * theta - 3.0 * s + theta * co) / (2.0 * theta**5)
+    # the terms that start with W collected: Q y = V y / 2 + a V W y + b V W W y
+    #   + W (a V y + (a - 3 b) V W y + b W V y + c (V W W y + W V W y))   (8 cross products, not 10)
     vy0, vy1, vy2 = cross(v0, v1, v2, y0, y1, y2)            # V y
     wy0, wy1, wy2 = cross(w0, w1, w2, y0, y1, y2)            # W y
-    wvy0, wvy1, wvy2 = cross(w0, w1, w2, vy0, vy1, vy2)      # W V y
     vwy0, vwy1, vwy2 = cross(v0, v1, v2, wy0, wy1, wy2)      # V W y
-    wvwy0, wvwy1, wvwy2 = cross(w0, w1, w2, vwy0, vwy1, vwy2)  # W V W y
-    wwvy0, wwvy1, wwvy2 = cross(w0, w1, w2, wvy0, wvy1, wvy2)  # W W V y
     wwy0, wwy1, wwy2 = cross(w0, w1, w2, wy0, wy1, wy2)      # W W y
     vwwy0, vwwy1, vwwy2 = cross(v0, v1, v2, wwy0, wwy1, wwy2)  # V W W y
-    p0, p1, p2 = cross(w0, w1, w2, vwwy0, vwwy1, vwwy2)      # W V W W y
-    r0, r1, r2 = cross(w0, w1, w2, wvwy0, wvwy1, wvwy2)      # W W V W y
-    return (0.5 * vy0 + a * (wvy0 + vwy0 + wvwy0) + b * (wwvy0 + vwwy0 - 3.0 * wvwy0) + c * (p0 + r0),
-            0.5 * vy1 + a * (wvy1 + vwy1 + wvwy1) + b * (wwvy1 + vwwy1 - 3.0 * wvwy1) + c * (p1 + r1),
-            0.5 * vy2 + a * (wvy2 + vwy2 + wvwy2) + b * (wwvy2 + vwwy2 - 3.0 * wvwy2) + c * (p2 + r2))
+    wvy0, wvy1, wvy2 = cross(w0, w1, w2, vy0, vy1, vy2)      # W V y
+    wvwy0, wvwy1, wvwy2 = cross(w0, w1, w2, vwy0, vwy1, vwy2)  # W V W y
+    am3b = a - 3.0 * b
+    u0 = a * vy0 + am3b * vwy0 + b * wvy0 + c * (vwwy0 + wvwy0)
+    u1 = a * vy1 + am3b * vwy1 + b * wvy1 + c * (vwwy1 + wvwy1)
+    u2 = a * vy2 + am3b * vwy2 + b * wvy2 + c * (vwwy2 + wvwy2)
+    k0, k1, k2 = cross(w0, w1, w2, u0, u1, u2)
+    return (0.5 * vy0 + a * vwy0 + b * vwwy0 + k0, 0.5 * vy1 + a * vwy1 + b * vwwy1 + k1,
+            0.5 * vy2 + a * vwy2 + b * vwwy2 + k2)
 
 
 @njit(**_tick)
@@ -399,10 +406,13 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     small-angle and near-pi branches)."""
     cos_t = 0.5 * ((e00 + e11 + e22) - 1.0)
     cos_t = min(max(cos_t, -1.0), 1.0)
+    s0, s1, s2 = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
+    if cos_t > _COS_TINY:  # theta < SMALL_ANGLE surely: the small-angle branch without acos
+        f = 1.0 + (2.0 * (1.0 - cos_t)) / 6.0
+        return f * s0, f * s1, f * s2
     # theta = acos(cos_t) decides the branch; the general branch takes theta from atan2, so
     # acos is evaluated only where cos_t is near a threshold (the same decisions, the same numbers)
     theta = math.acos(cos_t) if (cos_t > _COS_SMALL or cos_t < _COS_NEAR_PI) else 0.5 * math.pi
-    s0, s1, s2 = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
     if theta < SMALL_ANGLE:
         f = 1.0 + theta * theta / 6.0
         return f * s0, f * s1, f * s2

@@ -113,7 +113,7 @@ class ModularGeometricController(TipPort, Controller):
         self.Gamma, self.Kv, self.Kz, self.k_a = g["Gamma"], g["Kv"], g["Kz"], g["k_a"]
         self.wants_plant_wrench = plant_wrench_diagnostics
         self._layout = None  # where the packed buffers keep what (compiled path only)
-        self._kernel = self._power_kernel = self._fast = None
+        self._kernel = self._power_kernel = self._tick_call = None
         fast = _fast_module()
         if fast is None:
             self.bodies = [
@@ -143,7 +143,7 @@ class ModularGeometricController(TipPort, Controller):
     #: Attributes that are views of the packed buffers or compiled objects: not pickled,
     #: rebuilt by :meth:`_bind_buffers` / :meth:`_resolve_kernels`.
     _DERIVED = ("Gamma", "Kv", "Kz", "k_a", "bodies", "joints", "tau", "_actual", "_desired", "state",
-                "_diag", "_kernel", "_power_kernel", "_fast")
+                "_diag", "_kernel", "_power_kernel", "_tick_call")
     _KERNEL = "mgc_step_kernel"
 
     def _view(self, name: str) -> np.ndarray:
@@ -184,7 +184,7 @@ class ModularGeometricController(TipPort, Controller):
 
     def _resolve_kernels(self, fast) -> None:
         if fast is None:
-            self._kernel = self._power_kernel = self._fast = None
+            self._kernel = self._power_kernel = self._tick_call = None
             return
         from amgc.compiled.cache import ready
 
@@ -193,11 +193,12 @@ class ModularGeometricController(TipPort, Controller):
         self._bind_fast_path()
 
     def _bind_fast_path(self) -> None:
-        """``_fast``: what :meth:`step`'s common path needs, ``(kernel, P, S, tau)``, in one
+        """``_tick_call``: what :meth:`step`'s common path needs, ``(kernel, P, S, tau)``, in one
         attribute (each attribute read of the tick costs ~30 ns, about as much as an array
         argument's dispatch); ``None`` on the reference path and with an environment port."""
         kernel = self._kernel
-        self._fast = None if kernel is None or self.interaction is not None else (kernel, self._P, self._S, self.tau)
+        common = kernel is not None and self.interaction is None
+        self._tick_call = (kernel, self._P, self._S, self.tau) if common else None
 
     def set_interaction(self, task) -> None:
         super().set_interaction(task)
@@ -206,13 +207,13 @@ class ModularGeometricController(TipPort, Controller):
     def __getstate__(self) -> dict:
         """Pickle the model, gains and packed buffers; views and compiled kernels are rebuilt."""
         state = dict(self.__dict__)
-        for k in self._DERIVED if self._layout is not None else ("_kernel", "_power_kernel", "_fast"):
+        for k in self._DERIVED if self._layout is not None else ("_kernel", "_power_kernel", "_tick_call"):
             state.pop(k, None)
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._kernel = self._power_kernel = self._fast = None
+        self._kernel = self._power_kernel = self._tick_call = None
         if self._layout is not None:
             self._bind_buffers()
             self._resolve_kernels(_fast_module())
@@ -225,7 +226,7 @@ class ModularGeometricController(TipPort, Controller):
         """Joint torques (n,) for the measured ``q, dq`` and the desired ``q_d, dq_d, ddq_d``:
         the compiled tick (:mod:`amgc.compiled.mgc`), else :meth:`step_reference`.
         Returns ``self.tau`` (overwritten by the next tick)."""
-        fast = self._fast
+        fast = self._tick_call
         if fast is None:  # the reference path, or the port tick
             return self._checked_step(self._step, t, q, dq, q_d, dq_d, ddq_d)
         # the common path: one kernel call (status 0: done, every torque finite; otherwise
