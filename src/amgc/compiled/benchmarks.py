@@ -215,6 +215,18 @@ def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
     return shapes & finite(q) & finite(dq) & finite(q_d) & finite(dq_d) & finite(ddq_d)
 
 
+@njit(**_inl)
+def _checked_tick(tick, rows, size, K, W, q, dq, q_d, dq_d, ddq_d):
+    """A benchmark kernel: ``tick(K, W, q, dq, q_d, dq_d, ddq_d)`` (its body, a helper) after
+    :func:`_inputs_status` (``K`` of ``rows`` rows, ``W`` of ``size`` floats), with one exit and
+    every array's last use after the branches join, so that numba prunes their reference counts."""
+    status = _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d)
+    if status == OK:
+        status = tick(K, W, q, dq, q_d, dq_d, ddq_d)
+    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live >= 0 else BAD_SHAPE
+
+
 # ============================================================================= recursions
 @njit(**_inl)
 def _twist_step(K, T, i, V, r):
@@ -454,11 +466,7 @@ def ctc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Computed torque: ``e = q_d - q``, ``ddq_cmd = ddq_d + (kd (dq_d - dq) + kp e)``,
     ``tau = RNEA(q, dq, ddq_cmd)`` with gravity (:mod:`amgc.control.computed_torque`)."""
     n = q.shape[0]
-    status = _inputs_status(K, 2 * n + 1, W, ctc_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status == OK:
-        status = _ctc_tick(K, W, q, dq, q_d, dq_d, ddq_d)
-    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
-    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
+    return _checked_tick(_ctc_tick, 2 * n + 1, ctc_work_size(n), K, W, q, dq, q_d, dq_d, ddq_d)
 
 
 # ============================================================================= VDC
@@ -577,11 +585,7 @@ def _vdc_tick(K, W, q, dq, q_d, dq_d, ddq_d):
 def vdc_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """VDC, eqs. (VDC1)-(VDC6) of :mod:`amgc.control.vdc`."""
     n = q.shape[0]
-    status = _inputs_status(K, 2 * n + 2, W, vdc_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status == OK:
-        status = _vdc_tick(K, W, q, dq, q_d, dq_d, ddq_d)
-    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
-    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
+    return _checked_tick(_vdc_tick, 2 * n + 2, vdc_work_size(n), K, W, q, dq, q_d, dq_d, ddq_d)
 
 
 # ============================================================================= GIC
@@ -851,11 +855,7 @@ def gic_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     """Geometric impedance control, eqs. (G1)-(G6) of :mod:`amgc.control.gic`, and the null-space
     posture term (G7) when its bandwidth ``K[n + 1, _GIC_KN]`` is positive."""
     n = q.shape[0]
-    status = _inputs_status(K, n + 2, W, gic_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status == OK:
-        status = _gic_tick(K, W, q, dq, q_d, dq_d, ddq_d)
-    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
-    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
+    return _checked_tick(_gic_tick, n + 2, gic_work_size(n), K, W, q, dq, q_d, dq_d, ddq_d)
 
 
 @njit(**_jit)  # no signature: compiled on first use (tests, inspection), not at import
@@ -1137,11 +1137,7 @@ def adaptive_kernel(K, W, q, dq, q_d, dq_d, ddq_d):
     the saturation gate holds it (#11: some ``|tau_i|`` above its limit ``K[g + i, _AD_LIM] >
     0``; :mod:`amgc.control.anti_windup`)."""
     n = q.shape[0]
-    status = _inputs_status(K, 2 * n + 2, W, adaptive_work_size(n), q, dq, q_d, dq_d, ddq_d)
-    if status == OK:
-        status = _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d)
-    live = K.shape[0] + W.shape[0] + q.shape[0] + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
-    return status if live >= 0 else BAD_SHAPE  # one exit (numba prunes the reference counts)
+    return _checked_tick(_adaptive_tick, 2 * n + 2, adaptive_work_size(n), K, W, q, dq, q_d, dq_d, ddq_d)
 
 
 # ============================================================================= Python side
