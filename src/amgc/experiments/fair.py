@@ -428,14 +428,13 @@ def write(doc: dict, out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from amgc.sim.plotting import save_figure
 
     out = Path(out)
     files = []
     tag = " (QUICK run: rings not comparable)" if doc.get("quick") else ""
     fig = pareto_figure(doc=doc, title=tag.strip())
-    fig.savefig(out / "pareto.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "pareto.png", dpi=110)
     files.append(out / "pareto.png")
     (out / "pareto.md").write_text("# Pareto fronts (`amgc tune`)\n\n" + pareto_markdown())
     (out / "headline.md").write_text(f"# Headline{tag}\n\n" + headline_markdown(doc))

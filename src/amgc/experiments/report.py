@@ -255,9 +255,8 @@ def figure_group(group: str, doc: dict, out: Path, reference: str = "circle") ->
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    from amgc.sim.plotting import plot_comparison
+    from amgc.sim.plotting import plot_comparison, save_figure
 
     if group not in FIGURE_GROUPS:
         raise ValueError(f"group: expected one of {FIGURE_GROUPS}, got {group!r}")
@@ -267,8 +266,7 @@ def figure_group(group: str, doc: dict, out: Path, reference: str = "circle") ->
 
     def save(fig, name):
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        save_figure(fig, path, dpi=110)
         files.append(path)
 
     if group in ("s1", "animation"):
@@ -343,17 +341,11 @@ def _circle_figure(results, title):
     return fig
 
 
-def arm_points(robot, q: np.ndarray) -> np.ndarray:
-    """Joint origins and tip of the arm at ``q``: (n + 2, 3) points from the base [m]."""
-    poses = robot.forward_kinematics(q)
-    pts = [np.zeros(3)] + [T[:3, 3] for T in poses.T_world_body] + [poses.T_world_tip[:3, 3]]
-    return np.array(pts)
-
-
 def _snapshots_figure(results, title):
     import matplotlib.pyplot as plt
 
     import amgc
+    from amgc.sim.plotting import arm_points
 
     robot = amgc.robots.heavy_duty_4r()
     fig = plt.figure(figsize=(4.5 * len(results), 5))

@@ -147,6 +147,19 @@ def plot_comparison(results: Sequence, kind: str = "tracking", title: str | None
     return fig
 
 
+def save_figure(fig, path, dpi: float = 110) -> None:
+    """``fig.savefig(path, dpi=dpi)`` and close ``fig``. A figure laid out by ``tight_layout``
+    keeps a placeholder layout engine, for which ``savefig`` first walks the whole figure once
+    more with drawing disabled (ticks, texts, legends) before it draws; the layout is done, so
+    the placeholder is dropped first: the same file, one pass fewer."""
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        fig.set_layout_engine(None)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def plot_result(result, kind: str = "tracking"):
     """One run's figure of ``kind`` (see :func:`plot_comparison`)."""
     return plot_comparison([result], kind=kind)
@@ -156,30 +169,26 @@ def animate(result, robot, path, frames: int = 60, fps: int = 12):
     """A GIF of the arm following the reference: links as 3-D segments, the tip's path so far
     and the desired path (matplotlib + Pillow). ``frames`` instants evenly spread over the run.
 
-    Each frame is drawn once, into an RGBA buffer, and the frames are written by Pillow as
-    matplotlib's ``PillowWriter`` writes them (the same file); ``FuncAnimation.save`` drew
-    every frame twice (a ``draw_idle`` after the update, then the writer's ``savefig``).
+    The static part (axes, panes, ticks, labels, the desired path, the legend) is drawn once; each
+    frame restores it and draws only the moving artists (the arm, the tip's path so far, the
+    title with the time) on Agg (``copy_from_bbox`` / ``restore_region``), so the moving artists
+    lie on top of the legend. The frames share one palette (:func:`_palette_frames`).
 
     Returns the written path.
     """
-    from io import BytesIO
     from pathlib import Path
-
-    from PIL import Image
 
     path = Path(path)
     idx = np.linspace(0, len(result.t) - 1, max(2, frames)).astype(int)
-    pts = []
-    for k in idx:
-        poses = robot.forward_kinematics(result.q[k])
-        pts.append(np.array([np.zeros(3)] + [T[:3, 3] for T in poses.T_world_body] + [poses.T_world_tip[:3, 3]]))
-    pts = np.array(pts)
-    fig = plt.figure(figsize=(6, 5))
+    pts = np.array([arm_points(robot, result.q[k]) for k in idx])
+    dpi = 80
+    fig = plt.figure(figsize=(6, 5), dpi=dpi)
     ax = fig.add_subplot(111, projection="3d")
     pd = result.tip_position_desired
     ax.plot(pd[:, 0], pd[:, 1], pd[:, 2], "k--", lw=1, label="desired tip path")
-    arm, = ax.plot([], [], [], "-o", lw=3, ms=4, color="tab:blue", label=result.meta.get("label", "arm"))
-    trail, = ax.plot([], [], [], lw=1, color="tab:red", label="tip path")
+    arm, = ax.plot([], [], [], "-o", lw=3, ms=4, color="tab:blue", label=result.meta.get("label", "arm"),
+                   animated=True)
+    trail, = ax.plot([], [], [], lw=1, color="tab:red", label="tip path", animated=True)
     lo, hi = pts.reshape(-1, 3).min(axis=0), pts.reshape(-1, 3).max(axis=0)
     span = float((hi - lo).max()) / 2 + 1e-9
     mid = (hi + lo) / 2
@@ -192,27 +201,66 @@ def animate(result, robot, path, frames: int = 60, fps: int = 12):
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.legend(loc="upper left", fontsize=7)
-    title = ax.set_title("")
+    title = ax.set_title("", animated=True)
     tip = result.tip_position
-
-    def update(j):
-        k = idx[j]
+    canvas = fig.canvas
+    canvas.draw()  # the static part, once; the axes' projection (ax.M) stays set for the frames
+    background = canvas.copy_from_bbox(fig.bbox)
+    rgba = []
+    for j, k in enumerate(idx):
         arm.set_data_3d(pts[j][:, 0], pts[j][:, 1], pts[j][:, 2])
         trail.set_data_3d(tip[: k + 1, 0], tip[: k + 1, 1], tip[: k + 1, 2])
         title.set_text(f"{result.meta.get('label', '')}  t = {result.t[k]:.1f} s")
-        return arm, trail, title
-
-    dpi = 80
-    w, h = fig.get_size_inches()
-    size = (int(w * dpi), int(h * dpi))
-    images = []
-    for j in range(len(idx)):
-        update(j)
-        buf = BytesIO()
-        fig.savefig(buf, format="rgba", dpi=dpi)
-        im = Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
-        # opaque frames as RGB (Pillow's palette conversion for the GIF is better from RGB)
-        images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+        canvas.restore_region(background)
+        ax.draw_artist(arm)
+        ax.draw_artist(trail)
+        ax.draw_artist(title)
+        rgba.append(np.array(canvas.buffer_rgba()))  # opaque: the figure's face is white
     plt.close(fig)
+    images = _palette_frames(rgba)
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return path
+
+
+def _palette_frames(frames: list[np.ndarray]) -> list:
+    """Opaque RGBA frames (h, w, 4) uint8 as Pillow "P" images with one palette: Pillow's adaptive
+    palette of the last frame (it holds the most colours: the whole tip path), each colour mapped
+    to its nearest palette entry (exact for the colours in the palette). Only the pixels that
+    differ from the first frame are looked up per frame: what Pillow's GIF writer would do by
+    quantizing every frame on its own, at a fraction of the cost."""
+    from PIL import Image
+
+    pal_image = Image.fromarray(np.ascontiguousarray(frames[-1][..., :3])).convert("P", palette=Image.Palette.ADAPTIVE)
+    palette = np.array(pal_image.getpalette()[: 3 * 256], dtype=np.int64).reshape(-1, 3)
+    lut: dict[int, int] = {}
+
+    def indices(codes: np.ndarray) -> np.ndarray:  # packed RGBA (m,) uint32 -> (m,) palette indices
+        uniq, inverse = np.unique(codes, return_inverse=True)
+        new = np.array([c for c in uniq.tolist() if c not in lut], dtype=np.int64)
+        if new.size:
+            rgb = np.stack([(new >> s) & 255 for s in (0, 8, 16)] if np.little_endian else
+                           [(new >> s) & 255 for s in (24, 16, 8)], axis=1)
+            nearest = ((rgb[:, None, :] - palette[None, :, :]) ** 2).sum(axis=2).argmin(axis=1)
+            lut.update(zip(new.tolist(), nearest.tolist()))
+        return np.array([lut[c] for c in uniq.tolist()], dtype=np.uint8)[inverse.ravel()]
+
+    packed = [np.ascontiguousarray(f).view(np.uint32)[..., 0] for f in frames]
+    first = packed[0]
+    base = indices(first.ravel()).reshape(first.shape)
+    images = []
+    for codes in packed:
+        changed = codes != first
+        idx = base.copy()
+        idx[changed] = indices(codes[changed])
+        im = Image.frombytes("P", (idx.shape[1], idx.shape[0]), idx.tobytes())
+        im.putpalette(pal_image.getpalette())
+        images.append(im)
+    return images
+
+
+def arm_points(robot, q: np.ndarray) -> np.ndarray:
+    """Joint origins and tip of the arm at ``q``: (n + 2, 3) points from the base [m] (the
+    numpy forward kinematics, :meth:`~amgc.model.robot.Robot.kinematics_reference`: a figure
+    needs a few poses, not the compiled kernel)."""
+    data = robot.kinematics_reference(np.asarray(q, dtype=float), robot.create_data())
+    return np.concatenate([np.zeros((1, 3)), data.T_world[:, :3, 3], data.T_world_tip[None, :3, 3]])
