@@ -250,23 +250,32 @@ def write_figures(doc: dict, out: Path, reference: str = "circle", pool=None, st
     return [path for g in FIGURE_GROUPS for path in parts[g]]
 
 
+#: The resolution of the report's PNGs [dots per inch]; the figures are laid out at it too (a
+#: text's extent measured for the layout is then reused by the drawing, not measured again).
+FIGURE_DPI = 110
+
+
 def figure_group(group: str, doc: dict, out: Path, reference: str = "circle") -> list[Path]:
     """Draw one of :data:`FIGURE_GROUPS` into ``out``; the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
-
-    from amgc.sim.plotting import plot_comparison, save_figure
-
     if group not in FIGURE_GROUPS:
         raise ValueError(f"group: expected one of {FIGURE_GROUPS}, got {group!r}")
+    with matplotlib.rc_context({"figure.dpi": FIGURE_DPI}):
+        return _draw_group(group, doc, Path(out), reference)
+
+
+def _draw_group(group: str, doc: dict, out: Path, reference: str) -> list[Path]:
+    from amgc.sim.plotting import plot_comparison, save_figure
+
     files: list[Path] = []
     tag = " (QUICK run)" if doc["quick"] else ""
     horizon = {r["key"]: r["metrics_horizon"] for r in doc["runs"]}
 
     def save(fig, name):
         path = out / f"{name}.png"
-        save_figure(fig, path, dpi=110)
+        save_figure(fig, path, dpi=FIGURE_DPI)
         files.append(path)
 
     if group in ("s1", "animation"):
@@ -607,7 +616,7 @@ pre{{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:11px}}img{{max-wid
 total wall time {doc["wall_time_s"]:.1f} s. Versions: <code>{html.escape(str(doc["versions"]))}</code></p>
 <h2>Scenarios</h2><ul>
 <li>S1 nominal: θ(0) = [−10, 70, −90, −70]°, θ̇(0) = 0, exact model; MGC Γ = diag(30,30,30,20,0.1,10), K<sub>v</sub> = 2000·I, k<sub>a</sub> = 0.</li>
-<li>S2: θ(0) = θ<sup>d</sup>(0), plant densities ×0.9 and ×1.1, controller keeps the nominal model; AMGC γ = 10⁴, σ = 0.1, L̂(0) = L⁰ (runs of 120 s, metrics on the first 60 s), with the paper's adaptation law (eq. M_adapt as printed).</li>
+<li>S2: θ(0) = θ<sup>d</sup>(0), plant densities ×0.9 and ×1.1, controller keeps the nominal model; AMGC γ = 10⁴, σ = 0.1, L̂(0) = L⁰ (runs of 120 s on the circle, the figures' reference, 60 s on paper-literal; metrics on the first 60 s), with the paper's adaptation law (eq. M_adapt as printed).</li>
 <li>S1 start, ±10 % density (not in the paper): S1's θ(0) with S2's plants; AMGC with its default bounded law (eq. M_adapt followed by the log-det Bregman projection onto {{L⁰/c ⪯ L̂ ⪯ c L⁰}}, c = 2; docs/ADAPTATION.md) next to MGC. The paper's law diverges from S1's start.</li></ul>
 <h2>Table <code>tab:controller_metrics</code>: ours, with the paper's value below</h2>
 {"".join(_html_table(doc, r) for r in refs)}
@@ -759,6 +768,7 @@ def contact_figures(out: Path, results: dict | None = None) -> list[Path]:
         import matplotlib.pyplot as plt
 
         from amgc.sim.contact import plot_contact_signals
+        from amgc.sim.plotting import save_figure
 
         fig, axes = plt.subplots(len(rows), 3, figsize=(14, 3.6 * len(rows)), squeeze=False)
         for ax, row in zip(axes, rows):
@@ -772,8 +782,7 @@ def contact_figures(out: Path, results: dict | None = None) -> list[Path]:
         fig.suptitle(f"{scenario} on MuJoCo (measured {results[scenario]['date']}; thinned series of the results file)")
         fig.subplots_adjust(left=0.06, right=0.94, top=0.9, bottom=0.08, wspace=0.35, hspace=0.4)
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
+        save_figure(fig, path, dpi=90)
         figures.append(path)
     for key, section in results.items():
         if section.get("power_flows"):
@@ -826,6 +835,8 @@ def _power_flow_figure(out: Path, key: str, section: dict, fresh: bool) -> Path 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from amgc.sim.plotting import save_figure
+
     fig, axes = plt.subplots(1, len(ok), figsize=(4.6 * len(ok), 3.6), squeeze=False, sharex=True)
     for ax, r in zip(axes[0], ok):
         s = r["series"]
@@ -840,6 +851,5 @@ def _power_flow_figure(out: Path, key: str, section: dict, fresh: bool) -> Path 
     axes[0, 0].set_ylabel("virtual power flow [W]")
     fig.suptitle(f"eq:vpf in {section.get('scenario', key)} (measured {section['date']})", fontsize=10)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.84, bottom=0.14, wspace=0.3)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path

@@ -3,8 +3,10 @@
 Runs, for each reference (``circle``, ``paper-literal``):
 - S1 ``nominal``: MGC, VDC, GIC (paper rows) and computed torque (extra row), exact model;
 - S2 ``adaptive-minus10`` / ``adaptive-plus10``: AMGC with the paper's law and MGC (paper rows),
-  Slotine-Li and the Lee-Kwon-Park natural law (extra rows); AMGC's runs last 120 s for the
-  ``||L_hat_i||`` histories and its metrics are taken on the first 60 s like every other row;
+  Slotine-Li and the Lee-Kwon-Park natural law (extra rows); AMGC's runs on the figures'
+  reference (``circle``) last 120 s for the ``||L_hat_i||`` histories, and its metrics are taken
+  on the first 60 s like every other row (on ``paper-literal``, whose runs no figure draws, they
+  last 60 s: the same metrics);
 - ``nominal-minus10`` / ``nominal-plus10`` (extra rows): S1's start with S2's plants, AMGC with
   its default bounded law (docs/ADAPTATION.md) next to MGC.
 
@@ -40,6 +42,8 @@ PAPER_ROWS = {("nominal", "mgc"), ("nominal", "vdc"), ("nominal", "gic"),
               ("adaptive-minus10", "amgc"), ("adaptive-minus10", "mgc"),
               ("adaptive-plus10", "amgc"), ("adaptive-plus10", "mgc")}
 REFERENCES = ("circle", "paper-literal")
+#: The reference the figures are drawn for (:func:`amgc.experiments.report.write_figures`).
+FIGURE_REFERENCE = "circle"
 QUICK_FACTOR = 10.0
 
 # ============================== #12: bounded adaptation rows ======================================
@@ -105,7 +109,10 @@ def plan(plant: str = "native", quick: bool = False) -> list[RunSpec]:
         for case, controllers in CASE_CONTROLLERS.items():
             base = get_scenario(case).duration * scale
             for name in controllers:
-                horizon = 2 * base if name == "amgc" and case in PAPER_LAW_CASES else base
+                # the 120 s of the L_hat histories only where a figure draws them (the metrics are
+                # on the first 60 s, bitwise the same as a 60 s run's)
+                long = name == "amgc" and case in PAPER_LAW_CASES and ref == FIGURE_REFERENCE
+                horizon = 2 * base if long else base
                 gains = dict(tuned.get(name, {}).get("gains", {})) if name in ("vdc", "gic", "ctc") else {}
                 gains.update(adaptation_gains(case, name))  # #12
                 specs.append(RunSpec(case, name, ref, horizon, base, plant, gains))
@@ -330,7 +337,7 @@ class _EarlyFigures:
     of the runs not yet submitted; the groups that read every run (and the contact section's)
     are drawn after the runs. ``started``: group -> future."""
 
-    REFERENCE = "circle"
+    REFERENCE = FIGURE_REFERENCE
 
     def __init__(self, out: Path, quick: bool, executor):
         self.out, self.quick, self.executor = Path(out), quick, executor
@@ -443,19 +450,34 @@ def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool,
     return results
 
 
-def _versions() -> dict[str, str]:
-    import matplotlib
-    import mujoco
-    import numba
-    import pinocchio
-    import scipy
+def _version(module: str, *distributions: str) -> str:
+    """The version of ``module``: its ``__version__`` if it is imported, else its installed
+    distribution's (``distributions``: the names it is installed under, e.g. Pinocchio as
+    ``pin`` from PyPI, ``pinocchio`` from conda), else imported to ask it (importing Pinocchio
+    and MuJoCo only for their versions costs ~0.5 s after the runs)."""
+    import sys
+    from importlib import metadata
 
+    mod = sys.modules.get(module)
+    if mod is not None and getattr(mod, "__version__", None):
+        return str(mod.__version__)
+    for dist in distributions or (module,):
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            continue
+    import importlib
+
+    return str(importlib.import_module(module).__version__)
+
+
+def _versions() -> dict[str, str]:
     import amgc
 
     return {"amgc": amgc.__version__, "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "pinocchio": pinocchio.__version__, "mujoco": mujoco.__version__,
-            "numba": numba.__version__, "matplotlib": matplotlib.__version__, "machine": platform.machine(),
-            "cpus": str(os.cpu_count())}
+            "scipy": _version("scipy"), "pinocchio": _version("pinocchio", "pin", "pinocchio"),
+            "mujoco": _version("mujoco"), "numba": _version("numba"), "matplotlib": _version("matplotlib"),
+            "machine": platform.machine(), "cpus": str(os.cpu_count())}
 
 
 def _default(o):

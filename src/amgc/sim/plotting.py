@@ -147,16 +147,28 @@ def plot_comparison(results: Sequence, kind: str = "tracking", title: str | None
     return fig
 
 
-def save_figure(fig, path, dpi: float = 110) -> None:
-    """``fig.savefig(path, dpi=dpi)`` and close ``fig``. A figure laid out by ``tight_layout``
-    keeps a placeholder layout engine, for which ``savefig`` first walks the whole figure once
-    more with drawing disabled (ticks, texts, legends) before it draws; the layout is done, so
-    the placeholder is dropped first: the same file, one pass fewer."""
+def save_figure(fig, path, dpi: float = 110, compress_level: int = 3) -> None:
+    """Draw ``fig`` at ``dpi`` into the PNG ``path`` and close it: the pixels ``fig.savefig(path,
+    dpi=dpi)`` writes, stored as RGB (the figures are opaque) at zlib level ``compress_level``
+    (3: ~half the encoding time of matplotlib's RGBA at level 6, files ~5 % smaller). A figure
+    laid out by ``tight_layout`` keeps a placeholder layout engine, for which ``savefig`` walks
+    the whole figure once more with drawing disabled before it draws; the layout is done, so the
+    figure is drawn once."""
     from matplotlib.layout_engine import PlaceHolderLayoutEngine
+    from PIL import Image, PngImagePlugin
 
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
         fig.set_layout_engine(None)
-    fig.savefig(path, dpi=dpi)
+    fig.set_dpi(dpi)
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    if rgba[..., 3].min() == 255:
+        image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]))
+    else:  # a transparent figure keeps its alpha
+        image = Image.fromarray(np.array(rgba))
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
+    image.save(path, format="png", dpi=(dpi, dpi), pnginfo=info, compress_level=compress_level)
     plt.close(fig)
 
 
