@@ -1206,6 +1206,13 @@ def _bind_gain(ctrl, attr: str, view: np.ndarray) -> None:
     setattr(ctrl, attr, view)
 
 
+def _work_size(helper, n: int) -> int:
+    """A kernel's work size by its compiled helper's Python function: calling the helper's
+    dispatcher from Python would compile a Python-callable version of it in every process
+    (~0.2 s each, not cached), e.g. in each of ``amgc reproduce``'s workers."""
+    return int(getattr(helper, "py_func", helper)(n))
+
+
 def bind_ctc(ctrl) -> FastStep:
     """The compiled step of a :class:`~amgc.control.computed_torque.ComputedTorque`."""
     n = ctrl.robot.dof
@@ -1213,7 +1220,7 @@ def bind_ctc(ctrl) -> FastStep:
     K = _constants(ctrl.robot, n)
     _bind_gain(ctrl, "kp", K[g:g + n, _CTC_KP])
     _bind_gain(ctrl, "kd", K[g:g + n, _CTC_KD])
-    W, views = _workspace(ctc_workspace(n), int(ctc_work_size(n)))
+    W, views = _workspace(ctc_workspace(n), _work_size(ctc_work_size, n))
     _adopt(ctrl, views, {"tau": "tau", "_ddq_cmd": "ddq_cmd"}, ("joint_error",))
     return FastStep(ctc_kernel, K, W, views, ctrl.step_reference)
 
@@ -1235,7 +1242,7 @@ def bind_vdc(ctrl) -> FastStep:
         K[g + i, _VDC_COM:_VDC_COM + 3] = (c_hat[2, 1], c_hat[0, 2], c_hat[1, 0])
         K[g + i, _VDC_IC:_VDC_IC + 9] = I_c.ravel()
     K[2 * n + 1, _VDC_LIE] = 1.0 if ctrl.coriolis == "lie" else 0.0
-    W, views = _workspace(vdc_workspace(n), int(vdc_work_size(n)))
+    W, views = _workspace(vdc_workspace(n), _work_size(vdc_work_size, n))
     _adopt(ctrl, views, {a: a for a in ("tau", "dq_r", "ddq_r", "V_r", "A_r", "F_r")},
            ("joint_error_norm", "twist_error_norm", "required_velocity_error"))
     return FastStep(vdc_kernel, K, W, views, ctrl.step_reference)
@@ -1250,7 +1257,7 @@ def bind_gic(ctrl) -> FastStep:
     _bind_gain(ctrl, "K_R", _view(K, G, slice(_GIC_KR, _GIC_KR + 9), (3, 3)))
     _bind_gain(ctrl, "K_d", _view(K, G, slice(_GIC_KD, _GIC_KD + 36), (6, 6)))
     _bind_gain(ctrl, "_posture_gain", K[G, _GIC_KN:_GIC_KN + 1])  # k_n, or 0 (ctrl's posture_gain)
-    W, views = _workspace(gic_workspace(n), int(gic_work_size(n)))
+    W, views = _workspace(gic_workspace(n), _work_size(gic_work_size, n))
     _adopt(ctrl, views, {"tau": "tau"}, ("position_error", "rotation_error", "twist_error_norm"))
     return FastStep(gic_kernel, K, W, views, ctrl.step_reference)
 
@@ -1269,7 +1276,7 @@ def bind_adaptive(ctrl, natural: bool) -> FastStep:
         K[G, _AD_HAS_TRUE] = 1.0
     _bind_gain(ctrl, "Kv", _view(K, G, slice(_AD_KV, _AD_KV + 36), (6, 6)))
     K[G, _AD_NATURAL] = 1.0 if natural else 0.0
-    W, views = _workspace(adaptive_workspace(n), int(adaptive_work_size(n)))
+    W, views = _workspace(adaptive_workspace(n), _work_size(adaptive_work_size, n))
     _adopt(ctrl, views, {a: a for a in ("tau", "V_r", "A_r", "F", "L_hat")},
            ("Lhat_min_eig", "Lhat_norm", "joint_error_norm", "bregman"))
     fast = FastStep(adaptive_kernel, K, W, views, ctrl.step_reference,

@@ -330,16 +330,18 @@ def _circle_figure(results, title):
     r0 = results[0]
     pd = r0.tip_position_desired
     ax.plot(pd[:, 0], pd[:, 1], pd[:, 2], "k--", lw=1.5, label="desired")
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
     for r in results:
         p = r.tip_position
-        line, = ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.0, label=r.meta.get("label"))
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.0, label=r.meta.get("label"))
         idx = np.linspace(0, len(r.t) - 1, 12).astype(int)
-        for k in idx:  # tip frames: x (the tool axis) drawn along the path
-            R = r.T_tip[k, :3, :3]
-            for c, col in zip(range(3), ("r", "g", "b")):
-                v = 0.15 * R[:, c]
-                ax.plot([p[k, 0], p[k, 0] + v[0]], [p[k, 1], p[k, 1] + v[1]], [p[k, 2], p[k, 2] + v[2]],
-                        color=col, lw=0.8, alpha=0.7)
+        # tip frames along the path: the axes x (the tool axis), y, z of T_tip as red, green, blue
+        # segments of 0.15 m, one collection per run (36 artists drawn as one)
+        start = np.repeat(p[idx], 3, axis=0)  # (36, 3): each frame's origin, once per axis
+        axes_ = 0.15 * np.swapaxes(r.T_tip[idx, :3, :3], 1, 2).reshape(-1, 3)  # rows: R[:, 0], R[:, 1], R[:, 2]
+        ax.add_collection3d(Line3DCollection(np.stack([start, start + axes_], axis=1), colors=["r", "g", "b"] * len(idx),
+                                             linewidths=0.8, alpha=0.7))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m] (down)")

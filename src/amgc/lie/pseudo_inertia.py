@@ -59,7 +59,6 @@ References
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from amgc.errors import InputError, InputTypeError
 from amgc.lie.se3 import Ad_inv, ad
@@ -405,6 +404,8 @@ def affine_invariant_distance(L1: np.ndarray, L2: np.ndarray) -> float:
     1/2, whose geodesic distance is this value divided by ``sqrt(2)``. We follow the
     paper's eq. ``d_R lam``.
     """
+    import scipy.linalg  # here, not at import: scipy.linalg costs ~0.45 s to import, amgc itself ~0.15 s
+
     A, _, _ = checked_spd(L1, "L1")
     B, _, _ = checked_spd(L2, "L2")
     lam = scipy.linalg.eigh(B, A, eigvals_only=True)
@@ -414,6 +415,8 @@ def affine_invariant_distance(L1: np.ndarray, L2: np.ndarray) -> float:
 
 def bregman_eigenvalues(L: np.ndarray, L_hat: np.ndarray) -> np.ndarray:
     """The 4 eigenvalues (ascending, > 0) of ``L_hat^-1 L`` for SPD ``L, L_hat`` (4, 4)."""
+    import scipy.linalg  # see affine_invariant_distance
+
     A, _, _ = checked_spd(L, "L")
     B, _, _ = checked_spd(L_hat, "L_hat")
     # L x = lambda L_hat x  <=>  L_hat^-1 L x = lambda x
