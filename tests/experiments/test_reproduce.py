@@ -179,3 +179,31 @@ def test_the_workers_get_one_blas_thread_and_the_parent_keeps_its_environment(mo
     assert (got, omp) == ("1", "3")
     assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["OMP_NUM_THREADS"] == "3"
     assert "OPENBLAS_NUM_THREADS" in WORKER_THREAD_ENV
+
+
+def test_the_long_adaptive_runs_are_on_the_figures_reference_only():
+    """AMGC's paper-law S2 rows run 120 s where the L_hat figure draws them (the circle) and
+    60 s on paper-literal; every row's metrics are on the first 60 s."""
+    from amgc.experiments.reproduce import FIGURE_REFERENCE, PAPER_LAW_CASES
+
+    for quick in (False, True):
+        specs = plan(quick=quick)
+        base = 60.0 / (10.0 if quick else 1.0)
+        for s in specs:
+            long = s.controller == "amgc" and not s.variant and s.case in PAPER_LAW_CASES
+            expected = 2 * base if long and s.reference == FIGURE_REFERENCE else base
+            assert s.duration == pytest.approx(expected), s.key
+            assert s.metrics_horizon == pytest.approx(base), s.key
+        assert sum(s.duration > base for s in specs) == len(PAPER_LAW_CASES)
+
+
+def test_versions_name_the_installed_packages():
+    import matplotlib
+    import scipy
+
+    from amgc.experiments.reproduce import _version, _versions
+
+    v = _versions()
+    assert v["scipy"] == scipy.__version__ and v["matplotlib"] == matplotlib.__version__
+    assert v["pinocchio"] and v["mujoco"] and v["numba"]
+    assert _version("json", "no-such-distribution-amgc") == __import__("json").__version__  # the module's own

@@ -213,7 +213,9 @@ def animate(result, robot, path, frames: int = 60, fps: int = 12):
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.legend(loc="upper left", fontsize=7)
-    title = ax.set_title("", animated=True)
+    # the first frame's text before the static part is drawn: matplotlib places a title above
+    # the axes' decorations only when it has a text (its height is the same in every frame)
+    title = ax.set_title(f"{result.meta.get('label', '')}  t = {result.t[idx[0]]:.1f} s", animated=True)
     tip = result.tip_position
     canvas = fig.canvas
     canvas.draw()  # the static part, once; the axes' projection (ax.M) stays set for the frames
