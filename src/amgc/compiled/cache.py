@@ -26,6 +26,7 @@ cache file).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import os
@@ -69,10 +70,19 @@ def fingerprint(package: Path | None = None, constants: tuple | None = None) -> 
 
 def cache_dir(package: Path | None = None) -> Path | None:
     """Numba's cache directory for the kernels defined in ``package`` (``None`` if numba
-    finds no writable place: then nothing is cached)."""
+    finds no writable place: then nothing is cached). Looked up once per package and numba
+    cache setting (numba's locators create the directory and test-write a file in it: ~5 ms,
+    and every :func:`ready` asks)."""
+    from numba import config
+
+    return _cache_dir(str(_PACKAGE if package is None else Path(package)), str(config.CACHE_DIR))
+
+
+@functools.lru_cache(maxsize=None)
+def _cache_dir(package: str, numba_cache_dir: str) -> Path | None:
     from numba.core import caching
 
-    source = str((_PACKAGE if package is None else Path(package)) / "core.py")
+    source = str(Path(package) / "core.py")
     for cls in caching.CacheImpl._locator_classes:
         try:
             locator = cls.from_function(_probe, source)
