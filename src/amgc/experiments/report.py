@@ -250,25 +250,32 @@ def write_figures(doc: dict, out: Path, reference: str = "circle", pool=None, st
     return [path for g in FIGURE_GROUPS for path in parts[g]]
 
 
+#: The resolution of the report's PNGs [dots per inch]; the figures are laid out at it too (a
+#: text's extent measured for the layout is then reused by the drawing, not measured again).
+FIGURE_DPI = 110
+
+
 def figure_group(group: str, doc: dict, out: Path, reference: str = "circle") -> list[Path]:
     """Draw one of :data:`FIGURE_GROUPS` into ``out``; the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from amgc.sim.plotting import plot_comparison
-
     if group not in FIGURE_GROUPS:
         raise ValueError(f"group: expected one of {FIGURE_GROUPS}, got {group!r}")
+    with matplotlib.rc_context({"figure.dpi": FIGURE_DPI}):
+        return _draw_group(group, doc, Path(out), reference)
+
+
+def _draw_group(group: str, doc: dict, out: Path, reference: str) -> list[Path]:
+    from amgc.sim.plotting import plot_comparison, save_figure
+
     files: list[Path] = []
     tag = " (QUICK run)" if doc["quick"] else ""
     horizon = {r["key"]: r["metrics_horizon"] for r in doc["runs"]}
 
     def save(fig, name):
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        save_figure(fig, path, dpi=FIGURE_DPI)
         files.append(path)
 
     if group in ("s1", "animation"):
@@ -323,16 +330,18 @@ def _circle_figure(results, title):
     r0 = results[0]
     pd = r0.tip_position_desired
     ax.plot(pd[:, 0], pd[:, 1], pd[:, 2], "k--", lw=1.5, label="desired")
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
     for r in results:
         p = r.tip_position
-        line, = ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.0, label=r.meta.get("label"))
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.0, label=r.meta.get("label"))
         idx = np.linspace(0, len(r.t) - 1, 12).astype(int)
-        for k in idx:  # tip frames: x (the tool axis) drawn along the path
-            R = r.T_tip[k, :3, :3]
-            for c, col in zip(range(3), ("r", "g", "b")):
-                v = 0.15 * R[:, c]
-                ax.plot([p[k, 0], p[k, 0] + v[0]], [p[k, 1], p[k, 1] + v[1]], [p[k, 2], p[k, 2] + v[2]],
-                        color=col, lw=0.8, alpha=0.7)
+        # tip frames along the path: the axes x (the tool axis), y, z of T_tip as red, green, blue
+        # segments of 0.15 m, one collection per run (36 artists drawn as one)
+        start = np.repeat(p[idx], 3, axis=0)  # (36, 3): each frame's origin, once per axis
+        axes_ = 0.15 * np.swapaxes(r.T_tip[idx, :3, :3], 1, 2).reshape(-1, 3)  # rows: R[:, 0], R[:, 1], R[:, 2]
+        ax.add_collection3d(Line3DCollection(np.stack([start, start + axes_], axis=1), colors=["r", "g", "b"] * len(idx),
+                                             linewidths=0.8, alpha=0.7))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m] (down)")
@@ -343,17 +352,11 @@ def _circle_figure(results, title):
     return fig
 
 
-def arm_points(robot, q: np.ndarray) -> np.ndarray:
-    """Joint origins and tip of the arm at ``q``: (n + 2, 3) points from the base [m]."""
-    poses = robot.forward_kinematics(q)
-    pts = [np.zeros(3)] + [T[:3, 3] for T in poses.T_world_body] + [poses.T_world_tip[:3, 3]]
-    return np.array(pts)
-
-
 def _snapshots_figure(results, title):
     import matplotlib.pyplot as plt
 
     import amgc
+    from amgc.sim.plotting import arm_points
 
     robot = amgc.robots.heavy_duty_4r()
     fig = plt.figure(figsize=(4.5 * len(results), 5))
@@ -615,7 +618,7 @@ pre{{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:11px}}img{{max-wid
 total wall time {doc["wall_time_s"]:.1f} s. Versions: <code>{html.escape(str(doc["versions"]))}</code></p>
 <h2>Scenarios</h2><ul>
 <li>S1 nominal: θ(0) = [−10, 70, −90, −70]°, θ̇(0) = 0, exact model; MGC Γ = diag(30,30,30,20,0.1,10), K<sub>v</sub> = 2000·I, k<sub>a</sub> = 0.</li>
-<li>S2: θ(0) = θ<sup>d</sup>(0), plant densities ×0.9 and ×1.1, controller keeps the nominal model; AMGC γ = 10⁴, σ = 0.1, L̂(0) = L⁰ (runs of 120 s, metrics on the first 60 s), with the paper's adaptation law (eq. M_adapt as printed).</li>
+<li>S2: θ(0) = θ<sup>d</sup>(0), plant densities ×0.9 and ×1.1, controller keeps the nominal model; AMGC γ = 10⁴, σ = 0.1, L̂(0) = L⁰ (runs of 120 s on the circle, the figures' reference, 60 s on paper-literal; metrics on the first 60 s), with the paper's adaptation law (eq. M_adapt as printed).</li>
 <li>S1 start, ±10 % density (not in the paper): S1's θ(0) with S2's plants; AMGC with its default bounded law (eq. M_adapt followed by the log-det Bregman projection onto {{L⁰/c ⪯ L̂ ⪯ c L⁰}}, c = 2; docs/ADAPTATION.md) next to MGC. The paper's law diverges from S1's start.</li></ul>
 <h2>Table <code>tab:controller_metrics</code>: ours, with the paper's value below</h2>
 {"".join(_html_table(doc, r) for r in refs)}
@@ -767,6 +770,7 @@ def contact_figures(out: Path, results: dict | None = None) -> list[Path]:
         import matplotlib.pyplot as plt
 
         from amgc.sim.contact import plot_contact_signals
+        from amgc.sim.plotting import save_figure
 
         fig, axes = plt.subplots(len(rows), 3, figsize=(14, 3.6 * len(rows)), squeeze=False)
         for ax, row in zip(axes, rows):
@@ -780,8 +784,7 @@ def contact_figures(out: Path, results: dict | None = None) -> list[Path]:
         fig.suptitle(f"{scenario} on MuJoCo (measured {results[scenario]['date']}; thinned series of the results file)")
         fig.subplots_adjust(left=0.06, right=0.94, top=0.9, bottom=0.08, wspace=0.35, hspace=0.4)
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
+        save_figure(fig, path, dpi=90)
         figures.append(path)
     for key, section in results.items():
         if section.get("power_flows"):
@@ -834,6 +837,8 @@ def _power_flow_figure(out: Path, key: str, section: dict, fresh: bool) -> Path 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from amgc.sim.plotting import save_figure
+
     fig, axes = plt.subplots(1, len(ok), figsize=(4.6 * len(ok), 3.6), squeeze=False, sharex=True)
     for ax, r in zip(axes[0], ok):
         s = r["series"]
@@ -848,6 +853,5 @@ def _power_flow_figure(out: Path, key: str, section: dict, fresh: bool) -> Path 
     axes[0, 0].set_ylabel("virtual power flow [W]")
     fig.suptitle(f"eq:vpf in {section.get('scenario', key)} (measured {section['date']})", fontsize=10)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.84, bottom=0.14, wspace=0.3)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
