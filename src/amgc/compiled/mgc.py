@@ -81,17 +81,17 @@ import math
 
 import numpy as np
 from numba import njit, types
-from numpy.lib.stride_tricks import as_strided
 
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
                                 NON_FINITE, OK, TICK, kernel)
-from amgc.compiled.dynamics import block, finite, panel
+from amgc.compiled.dynamics import finite
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_upper,
                                    relative_summary, same4, spatial_store,
                                    spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, mm4, pd_shifted4, rayleigh4, seed_extremal,
                                   shifted_pd4)
+from amgc.compiled.loop import _view
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, cross, inertia_params,
                                    params_apply, screw_exp)
 from amgc.lie.inertia_bounds import INSIDE_RTOL
@@ -787,27 +787,29 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
 # ----------------------------------------------------------------------------- adaptation
 # AMGC's step of eq. ``M_adapt`` on the pseudo-inertia algebra shared with Lee-Kwon-Park
 # (amgc.compiled.inertia); 4x4 matrices are views of ``S`` (``L_hat``, ``L_new``, the scratch
-# block ``work4``) and of ``P`` (``L0``, ``L_true``). The scratch views ``W`` are made once per
-# tick (:func:`_work4`; a view costs ~25 ns) and handed to every helper.
+# block ``work4``) and of ``P`` (``L0``, ``L_true``), made by ``numba.carray`` on the buffers'
+# data (:func:`amgc.compiled.loop._view`: C-ordered, ~2 ns, and without a meminfo, so that no
+# helper they are handed to counts references; the kernel's ``P`` and ``S`` keep them alive).
+# The scratch views ``W`` are made once per tick (:func:`_work4`) and handed to every helper.
 @njit(**_helper)
 def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
     ``Git``, ``D``, ``A`` (4, 4), ``mu`` and ``nu`` (4,)."""
     o = n * _BODY_WIDTH + _T_W4
-    return (block(S, o, 4, 4, 4), panel(S, o + 64, 4, 4), panel(S, o + 80, 4, 4), panel(S, o + 96, 4, 4),
-            panel(S, o + 112, 4, 4), S[o + 128:o + 132], S[o + 132:o + 136])
+    return (_view(S, o, (4, 4, 4)), _view(S, o + 64, (4, 4)), _view(S, o + 80, (4, 4)), _view(S, o + 96, (4, 4)),
+            _view(S, o + 112, (4, 4)), _view(S, o + 128, (4,)), _view(S, o + 132, (4,)))
 
 
 @njit(**_helper)
 def _mat4(X, o):
     """The 4x4 view of the 16 numbers at ``X[o:o+16]`` (1-D ``X``)."""
-    return panel(X, o, 4, 4)
+    return _view(X, o, (4, 4))
 
 
 @njit(**_helper)
 def _pmat4(P, i, c):
-    """The 4x4 view of ``P[i, c:c+16]`` (row-major; ``as_strided``, no runtime reshape)."""
-    return as_strided(P[i, c:c + 16], shape=(4, 4), strides=(32, 8))
+    """The 4x4 view of ``P[i, c:c+16]`` (row-major)."""
+    return _view(P, i * P.shape[1] + c, (4, 4))
 
 
 @njit(**_helper)
