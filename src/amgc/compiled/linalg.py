@@ -17,7 +17,7 @@ import math
 
 from numba import njit
 
-from amgc.compiled.core import HELPER, HELPER_NP
+from amgc.compiled.core import HELPER_NP
 
 #: Jacobi iterations: a rotation is skipped when the off-diagonal entry (or the column inner
 #: product) is below ``JACOBI_TOL`` times the geometric mean of the diagonal entries (column
@@ -27,7 +27,7 @@ JACOBI_SWEEPS = 60
 _JACOBI_TOL2 = JACOBI_TOL * JACOBI_TOL
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def jacobi_rotation(theta):
     """``(t, c, s)`` of the Jacobi rotation for ``theta = (a_qq - a_pp) / (2 a_pq)`` (Golub &
     Van Loan's smaller angle: ``t = sgn(theta) / (|theta| + sqrt(theta^2 + 1))``, ``1 / (2 theta)``
@@ -82,31 +82,35 @@ def cholesky_solve(L, x):
         x[i] = s / L[i, i]
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def cholesky4(H, L, Lit):
     """:func:`cholesky` and :func:`lower_inverse_T` of a 4x4 ``H`` (lower triangle read) on
     scalars, in the same order of operations: ``H = L L^T``, ``Lit = L^{-T}``; ``False`` (and
     ``L``, ``Lit`` untouched) when ``H`` is not numerically positive definite."""
+    ok = False
     s = H[0, 0]
-    if not s > 0.0:
-        return False
-    l00 = math.sqrt(s)
-    l10, l20, l30 = H[1, 0] / l00, H[2, 0] / l00, H[3, 0] / l00
-    s = H[1, 1] - l10 * l10
-    if not s > 0.0:
-        return False
-    l11 = math.sqrt(s)
-    l21 = (H[2, 1] - l20 * l10) / l11
-    l31 = (H[3, 1] - l30 * l10) / l11
-    s = H[2, 2] - l20 * l20 - l21 * l21
-    if not s > 0.0:
-        return False
-    l22 = math.sqrt(s)
-    l32 = (H[3, 2] - l30 * l20 - l31 * l21) / l22
-    s = H[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
-    if not s > 0.0:
-        return False
-    l33 = math.sqrt(s)
+    if s > 0.0:
+        l00 = math.sqrt(s)
+        l10, l20, l30 = H[1, 0] / l00, H[2, 0] / l00, H[3, 0] / l00
+        s = H[1, 1] - l10 * l10
+        if s > 0.0:
+            l11 = math.sqrt(s)
+            l21 = (H[2, 1] - l20 * l10) / l11
+            l31 = (H[3, 1] - l30 * l10) / l11
+            s = H[2, 2] - l20 * l20 - l21 * l21
+            if s > 0.0:
+                l22 = math.sqrt(s)
+                l32 = (H[3, 2] - l30 * l20 - l31 * l21) / l22
+                s = H[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
+                if s > 0.0:
+                    ok = True
+                    _store_factor4(L, Lit, l00, l10, l11, l20, l21, l22, l30, l31, l32, math.sqrt(s))
+    return ok  # one exit (numba then pairs the reference counts of the arrays)
+
+
+@njit(**HELPER_NP)
+def _store_factor4(L, Lit, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33):
+    """:func:`cholesky4`'s outputs: ``L`` and ``Lit = L^{-T}`` from the factor's ten entries."""
     L[0, 0], L[0, 1], L[0, 2], L[0, 3] = l00, 0.0, 0.0, 0.0
     L[1, 0], L[1, 1], L[1, 2], L[1, 3] = l10, l11, 0.0, 0.0
     L[2, 0], L[2, 1], L[2, 2], L[2, 3] = l20, l21, l22, 0.0
@@ -123,10 +127,9 @@ def cholesky4(H, L, Lit):
     Lit[1, 0], Lit[1, 1], Lit[1, 2], Lit[1, 3] = 0.0, m11, m21, m31
     Lit[2, 0], Lit[2, 1], Lit[2, 2], Lit[2, 3] = 0.0, 0.0, m22, m32
     Lit[3, 0], Lit[3, 1], Lit[3, 2], Lit[3, 3] = 0.0, 0.0, 0.0, m33
-    return True
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def lower_inverse_T(L, Lit):
     """``Lit = L^{-T}`` (upper triangular) for a lower-triangular ``L`` by forward
     substitution on the columns of ``L^{-1}`` (``Lit[j, i] = (L^{-1})[i, j]``)."""
@@ -142,7 +145,7 @@ def lower_inverse_T(L, Lit):
             Lit[j, i] = -s / L[i, i]
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def jacobi_pair(app, aqq, apq, akp, akq, alp, alq):
     """One Jacobi rotation of a symmetric 4x4 matrix in the plane ``(p, q)``, on scalars:
     the diagonal pair ``a_pp, a_qq``, the entry ``a_pq`` and the entries ``a_kp, a_kq``,
@@ -156,7 +159,7 @@ def jacobi_pair(app, aqq, apq, akp, akq, alp, alq):
             c * alp - s * alq, s * alp + c * alq, c, s, True)
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def _rotate_columns(U, p, q, c, s):
     """``U[:, p], U[:, q] <- c U_p - s U_q, s U_p + c U_q`` (the accumulated eigenvectors)."""
     for k in range(4):
@@ -165,7 +168,7 @@ def _rotate_columns(U, p, q, c, s):
         U[k, q] = s * ukp + c * ukq
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def _rotation(app, aqq, apq):
     """``(t, c, s, rotated)`` of the Jacobi rotation that zeroes ``a_pq`` of a symmetric
     matrix (the rotation of :func:`jacobi_pair`, ``t = tan``, ``c = cos``, ``s = sin`` of its
@@ -188,7 +191,7 @@ def _rotation(app, aqq, apq):
     return t, c, t * c, True
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def _planes(app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
     """One parallel Jacobi step on scalars: the rotations in the disjoint planes ``(p, q)``
     and ``(r, s)``, both computed from the current entries (they commute): the two diagonal
@@ -203,7 +206,7 @@ def _planes(app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
     return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, c1, s1, rot1, c2, s2, rot2
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def _rotate(t, c, s, rotated, app, aqq, apq, x0, y0, x1, y1):
     """A plane's rotation applied (when ``rotated``): its diagonal pair, its zeroed entry and
     the two entry pairs ``(x_k, y_k) = (a_kp, a_kq)`` of the other plane's rows."""
@@ -213,7 +216,7 @@ def _rotate(t, c, s, rotated, app, aqq, apq, x0, y0, x1, y1):
             s * x1 + c * y1)
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def _two_planes(U, p, q, r, s, app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
     """:func:`_planes`, the rotations accumulated into ``U``'s columns; returns the rotated
     entries and whether either plane rotated."""
@@ -226,7 +229,7 @@ def _two_planes(U, p, q, r, s, app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs)
     return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, rot1 or rot2
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def eigh4(A, w, U, vectors):
     """Eigen-decomposition of the symmetric 4x4 ``A`` (read from its upper triangle, not
     modified) by cyclic Jacobi rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,)
@@ -263,7 +266,7 @@ def eigh4(A, w, U, vectors):
     w[0], w[1], w[2], w[3] = a00, a11, a22, a33
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def _sweep(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     """One sweep of :func:`eigh4` (values only) on the ten entries; returns them and whether it
     rotated."""
@@ -278,7 +281,7 @@ def _sweep(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     return a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, r1 or r2 or ra or rb
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def shifted_pd4(A, a, b):
     """Whether ``a A + b I`` is numerically positive definite, for the symmetric 4x4 ``A``
     (upper triangle read): its Cholesky factorisation, on scalars, succeeds. A cheap
@@ -303,7 +306,7 @@ def shifted_pd4(A, a, b):
     return m > 0.0
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def mm4(A, B, out):
     """``out = A B`` (4x4)."""
     for r in range(4):
@@ -312,7 +315,7 @@ def mm4(A, B, out):
             out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def mm4_tn(A, B, out):
     """``out = A^T B`` (4x4)."""
     for r in range(4):
@@ -321,7 +324,7 @@ def mm4_tn(A, B, out):
             out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
 
 
-@njit(**HELPER)
+@njit(**HELPER_NP)
 def spectral4(U, w, inverse, out):
     """``out = U diag(r) U^T`` with ``r = sqrt(w)`` (``L^{1/2}``) or, if ``inverse``,
     ``U diag(1/r) U^T`` (``L^{-1/2}``), as :func:`amgc.lie.pseudo_inertia.spd_exp_step` forms
@@ -440,28 +443,33 @@ def extremal_eig4(A, sign, x, o):
     x0, x1, x2, x3 = x[o], x[o + 1], x[o + 2], x[o + 3]
     scale = abs(a00) + abs(a11) + abs(a22) + abs(a33)
     mu = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
-    if not (math.isfinite(mu) and scale > 0.0 and math.isfinite(scale)):
-        return math.nan, False
-    tiny = _EPS * scale
-    floor = CERTIFICATE_EPS * _EPS * scale
-    for _ in range(RQI_STEPS):
-        x0, x1, x2, x3 = _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x0, x1, x2, x3)
-        new = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
-        change = abs(new - mu)
-        mu = new
-        if not change > RQI_CONVERGED * scale:  # also NaN: the certificate refuses it
-            break
-        # not converged by the change, but maybe already within CERTIFICATE_RTOL: try to prove it
-        # (where that is above the floor, i.e. for well-conditioned matrices)
-        e = CERTIFICATE_RTOL * abs(mu)
-        if e >= floor and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
-            x[o], x[o + 1], x[o + 2], x[o + 3] = x0, x1, x2, x3
-            return sign * mu, True
-    e = max(CERTIFICATE_RTOL * abs(mu), floor)
-    if not pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
-        return math.nan, False
+    certified = False
+    if math.isfinite(mu) and scale > 0.0 and math.isfinite(scale):
+        tiny = _EPS * scale
+        floor = CERTIFICATE_EPS * _EPS * scale
+        for _ in range(RQI_STEPS):
+            x0, x1, x2, x3 = _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny,
+                                            x0, x1, x2, x3)
+            new = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
+            change = abs(new - mu)
+            mu = new
+            if not change > RQI_CONVERGED * scale:  # also NaN: the certificate refuses it
+                break
+            # not converged by the change, but maybe already within CERTIFICATE_RTOL: try to prove it
+            # (where that is above the floor, i.e. for well-conditioned matrices)
+            e = CERTIFICATE_RTOL * abs(mu)
+            if e >= floor and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
+                certified = True
+                break
+        if not certified:
+            e = max(CERTIFICATE_RTOL * abs(mu), floor)
+            certified = pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e)
+    # the vector stored (when certified) after the branches join, one exit: the arrays' last use
+    # is there, where numba pairs their reference counts
+    if not certified:
+        x0, x1, x2, x3 = x[o], x[o + 1], x[o + 2], x[o + 3]
     x[o], x[o + 1], x[o + 2], x[o + 3] = x0, x1, x2, x3
-    return sign * mu, True
+    return (sign * mu if certified else math.nan), certified
 
 
 @njit(**HELPER_NP)

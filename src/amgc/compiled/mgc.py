@@ -82,7 +82,7 @@ import math
 import numpy as np
 from numba import njit, types
 
-from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
+from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
                                 NON_FINITE, OK, TICK, kernel)
 from amgc.compiled.dynamics import finite
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_upper,
@@ -270,7 +270,9 @@ def set_nominal(P, L0) -> None:
 # ``cache=True``. Helpers: compiled only while a kernel compiles and inlined into it at the
 # LLVM level (``forceinline``, :data:`amgc.compiled.core.HELPER`), not cached themselves (a kernel
 # loaded from the cache needs none of them; caching them would only cost time and files).
-_helper = HELPER
+#: The adaptation's helpers: numpy's error model too (as the MGC tick's, below; a division by zero
+#: shows as a non-finite number, which sends the tick to the reference path).
+_helper = HELPER_NP
 #: The MGC tick's helpers: numpy's error model (a float division by zero gives inf/nan instead of
 #: raising; every divisor of the tick is nonzero by its branch), so no exception path keeps numba
 #: from pruning the reference counts of the arrays it passes.
@@ -819,10 +821,10 @@ def _extremal(A, sign, S, o, U, w):
     certified); without a certificate (first tick, a crossing of eigenvalues) the cyclic Jacobi
     solver :func:`~amgc.compiled.linalg.eigh4` (``U``, ``w``: scratch) decides and seeds the vector."""
     v, certified = extremal_eig4(A, sign, S, o)
-    if certified:
-        return v
-    eigh4(A, w, U, True)
-    return seed_extremal(w, U, sign, S, o)
+    if not certified:
+        eigh4(A, w, U, True)
+        v = seed_extremal(w, U, sign, S, o)
+    return v
 
 
 @njit(**_helper)
@@ -841,14 +843,14 @@ def _whitened_extremes(Z, S, o, U, w):
     if lo * hi >= 1.0:  # also False for NaN: both
         z3 = _extremal(Z, -1.0, S, o + 4, U, w)
         z0 = (1.0 + _EXTREME_SLACK) / z3
-        if z3 > 0.0 and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, z0):
-            return z0, z3
-        return _extremal(Z, 1.0, S, o, U, w), z3
-    z0 = _extremal(Z, 1.0, S, o, U, w)
-    z3 = (1.0 - _EXTREME_SLACK) / z0
-    if z0 > 0.0 and pd_shifted4(-a00, -a11, -a22, -a33, -a01, -a02, -a03, -a12, -a13, -a23, -z3):
-        return z0, z3
-    return z0, _extremal(Z, -1.0, S, o + 4, U, w)
+        if not (z3 > 0.0 and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, z0)):
+            z0 = _extremal(Z, 1.0, S, o, U, w)
+    else:
+        z0 = _extremal(Z, 1.0, S, o, U, w)
+        z3 = (1.0 - _EXTREME_SLACK) / z0
+        if not (z0 > 0.0 and pd_shifted4(-a00, -a11, -a22, -a33, -a01, -a02, -a03, -a12, -a13, -a23, -z3)):
+            z3 = _extremal(Z, -1.0, S, o + 4, U, w)
+    return z0, z3  # one exit (numba then pairs the reference counts of the arrays)
 
 
 @njit(**_helper)
@@ -873,44 +875,50 @@ def _diagnose(P, S, n, i, W, log_c):
     for k in range(16):
         x = S[lh + k]
         ss += x * x
-    if not math.isfinite(ss):
-        return False, 0.0, 0.0, False
-    S4, G, Git, D, A, mu, nu = W
-    L = _mat4(S, lh)
-    for r in range(4):
-        for c in range(4):
-            A[r, c] = 0.5 * (L[r, c] + L[c, r])
-    _whitened(P, i, L, D, G)
-    ov = n * _EIGV + 16 * i
-    U = S4[0]
-    l0 = _extremal(A, 1.0, S, ov, U, mu)
-    z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
-    if not math.isfinite(l0 + z0 + z3):
-        return False, 0.0, 0.0, False  # overflow in the rotations: let the reference decide
-    S[n * _D_LN + i] = math.sqrt(ss)
-    S[n * _D_LMIN + i] = l0
-    S[n * _D_MARGIN + i] = _margin(log_c, z0, z3)
-    S[n * _D_PROJ + i] = 0.0
-    S[n * _D_PACT + i] = 0.0
-    if P[n, _HAS_TRUE] == 0.0:
-        return True, z0, z3, False
-    if not l0 > 0.0:
-        S[n * _D_BREG + i] = math.inf
-        S[n * _D_DR + i] = math.inf
-        S[n * _D_LMAX + i] = math.inf
-        return True, z0, z3, False
-    if not cholesky4(L, G, Git):
-        return False, 0.0, 0.0, False
-    Lt = _pmat4(P, i, _LT)
-    R = S4[1]
-    congruence_upper(Git, Lt, R)  # G^{-1} sym(L) G^{-T}: the eigenvalues of L_hat^{-1} L (relative_eigvals)
-    eigh4(R, mu, U, False)
-    d_h, d_R, l_max = relative_summary(P[n, _GAMMA], mu)
-    # exactly 0.0 when L_hat = L (as bregman_logdet)
-    S[n * _D_BREG + i] = 0.0 if same4(Lt, L) else d_h
-    S[n * _D_DR + i] = d_R
-    S[n * _D_LMAX + i] = l_max
-    return True, z0, z3, True
+    ok = False
+    factored = False
+    z0 = z3 = 0.0
+    if math.isfinite(ss):
+        S4, G, Git, D, A, mu, nu = W
+        L = _mat4(S, lh)
+        for r in range(4):
+            for c in range(4):
+                A[r, c] = 0.5 * (L[r, c] + L[c, r])
+        _whitened(P, i, L, D, G)
+        ov = n * _EIGV + 16 * i
+        U = S4[0]
+        l0 = _extremal(A, 1.0, S, ov, U, mu)
+        z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
+        # not finite: overflow in the rotations, let the reference decide
+        ok = math.isfinite(l0 + z0 + z3)
+        if ok:
+            S[n * _D_LN + i] = math.sqrt(ss)
+            S[n * _D_LMIN + i] = l0
+            S[n * _D_MARGIN + i] = _margin(log_c, z0, z3)
+            S[n * _D_PROJ + i] = 0.0
+            S[n * _D_PACT + i] = 0.0
+            if P[n, _HAS_TRUE] != 0.0:
+                if not l0 > 0.0:
+                    S[n * _D_BREG + i] = math.inf
+                    S[n * _D_DR + i] = math.inf
+                    S[n * _D_LMAX + i] = math.inf
+                elif cholesky4(L, G, Git):
+                    factored = True
+                    Lt = _pmat4(P, i, _LT)
+                    R = S4[1]
+                    # G^{-1} sym(L) G^{-T}: the eigenvalues of L_hat^{-1} L (relative_eigvals)
+                    congruence_upper(Git, Lt, R)
+                    eigh4(R, mu, U, False)
+                    d_h, d_R, l_max = relative_summary(P[n, _GAMMA], mu)
+                    # exactly 0.0 when L_hat = L (as bregman_logdet)
+                    S[n * _D_BREG + i] = 0.0 if same4(Lt, L) else d_h
+                    S[n * _D_DR + i] = d_R
+                    S[n * _D_LMAX + i] = l_max
+                else:
+                    ok = False
+    if not ok:
+        z0 = z3 = 0.0
+    return ok, z0, z3, factored  # one exit (numba then pairs the reference counts of the arrays)
 
 
 @njit(**_helper)
@@ -944,10 +952,11 @@ def _adapt_body(P, S, n, i, W, factored, cap):
         for r in range(4):
             for c in range(4):
                 L_new[r, c] = L[r, c] + dt * (0.5 * (D[r, c] + D[c, r]))
-        return True
-    if not (factored or cholesky4(L, G, Git)):
-        return False
-    return spd_exp_step(G, Git, D, dt, cap, False, S4, mu, L_new) == EXP_OK
+        ok = True
+    else:
+        ok = ((factored or cholesky4(L, G, Git))
+              and spd_exp_step(G, Git, D, dt, cap, False, S4, mu, L_new) == EXP_OK)
+    return ok  # one exit (numba then pairs the reference counts of the arrays)
 
 
 @njit(**_helper)
@@ -1011,20 +1020,21 @@ def _inside_by_weyl(P, S, n, i, z0, z3, T):
             d2 += v * v
             g2 += Gi[r, q] * Gi[r, q]
     f = g2 * math.sqrt(d2)
-    if z0 - f >= lo and z3 + f <= hi:
-        return True
-    f2 = 0.0  # dZ = Gi^T dL Gi on scalars, column by column
-    for q in range(4):
-        g0, g1, g2, g3 = Gi[0, q], Gi[1, q], Gi[2, q], Gi[3, q]
-        m0 = T[0, 0] * g0 + T[0, 1] * g1 + T[0, 2] * g2 + T[0, 3] * g3
-        m1 = T[1, 0] * g0 + T[1, 1] * g1 + T[1, 2] * g2 + T[1, 3] * g3
-        m2 = T[2, 0] * g0 + T[2, 1] * g1 + T[2, 2] * g2 + T[2, 3] * g3
-        m3 = T[3, 0] * g0 + T[3, 1] * g1 + T[3, 2] * g2 + T[3, 3] * g3
-        for r in range(4):
-            v = Gi[0, r] * m0 + Gi[1, r] * m1 + Gi[2, r] * m2 + Gi[3, r] * m3
-            f2 += v * v
-    f = math.sqrt(f2)
-    return z0 - f >= lo and z3 + f <= hi
+    inside = z0 - f >= lo and z3 + f <= hi
+    if not inside:
+        f2 = 0.0  # dZ = Gi^T dL Gi on scalars, column by column
+        for q in range(4):
+            g0, g1, g2, g3 = Gi[0, q], Gi[1, q], Gi[2, q], Gi[3, q]
+            m0 = T[0, 0] * g0 + T[0, 1] * g1 + T[0, 2] * g2 + T[0, 3] * g3
+            m1 = T[1, 0] * g0 + T[1, 1] * g1 + T[1, 2] * g2 + T[1, 3] * g3
+            m2 = T[2, 0] * g0 + T[2, 1] * g1 + T[2, 2] * g2 + T[2, 3] * g3
+            m3 = T[3, 0] * g0 + T[3, 1] * g1 + T[3, 2] * g2 + T[3, 3] * g3
+            for r in range(4):
+                v = Gi[0, r] * m0 + Gi[1, r] * m1 + Gi[2, r] * m2 + Gi[3, r] * m3
+                f2 += v * v
+        f = math.sqrt(f2)
+        inside = z0 - f >= lo and z3 + f <= hi
+    return inside  # one exit (numba then pairs the reference counts of the arrays)
 
 
 @njit(**_helper)
@@ -1041,36 +1051,37 @@ def _project_body(P, S, n, i, W):
     # near the bound: certified by two 4x4 Cholesky factorisations of shifted Z
     # (margin 1e-12 tr Z beyond the tolerance, far above their round-off), no eigensolver
     slack = 1e-12 * abs(A[0, 0] + A[1, 1] + A[2, 2] + A[3, 3])
-    if (shifted_pd4(A, 1.0, -((1.0 - INSIDE_RTOL) * lo + slack))
+    ok = True
+    if not (shifted_pd4(A, 1.0, -((1.0 - INSIDE_RTOL) * lo + slack))
             and shifted_pd4(A, -1.0, (1.0 + INSIDE_RTOL) * hi - slack)):
-        return True
-    U = S4[0]
-    eigh4(A, mu, U, True)
-    z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
-    z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
-    if not math.isfinite(z0 + z3):
-        return False
-    if z0 >= (1.0 - INSIDE_RTOL) * lo and z3 <= (1.0 + INSIDE_RTOL) * hi:
-        return True
-    euler = P[n, _EULER] != 0.0
-    if not (euler or z0 > 0.0):
-        return False  # an exp step is SPD: let the reference decide
-    dist = 0.0
-    for k in range(4):
-        wc = min(max(mu[k], lo), hi)
-        dist += (mu[k] - wc) ** 2 if euler else math.log(mu[k] / wc) ** 2
-        for r in range(4):
-            U[r, k] *= math.sqrt(wc)
-    # C = G0 U sqrt(clip(w)), P(L) = C C^T
-    C = S4[1]
-    mm4(_pmat4(P, i, _G0), U, C)
-    L_new = _mat4(S, ln)
-    for r in range(4):
-        for q in range(4):
-            L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
-    S[n * _D_PROJ + i] = math.sqrt(dist)  # d_R moved ("exp"), |.|_0 moved ("euler")
-    S[n * _D_PACT + i] = 1.0
-    return True
+        U = S4[0]
+        eigh4(A, mu, U, True)
+        z0 = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
+        z3 = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
+        euler = P[n, _EULER] != 0.0
+        if not math.isfinite(z0 + z3):
+            ok = False
+        elif z0 >= (1.0 - INSIDE_RTOL) * lo and z3 <= (1.0 + INSIDE_RTOL) * hi:
+            pass  # inside after all
+        elif not (euler or z0 > 0.0):
+            ok = False  # an exp step is SPD: let the reference decide
+        else:
+            dist = 0.0
+            for k in range(4):
+                wc = min(max(mu[k], lo), hi)
+                dist += (mu[k] - wc) ** 2 if euler else math.log(mu[k] / wc) ** 2
+                for r in range(4):
+                    U[r, k] *= math.sqrt(wc)
+            # C = G0 U sqrt(clip(w)), P(L) = C C^T
+            C = S4[1]
+            mm4(_pmat4(P, i, _G0), U, C)
+            L_new = _mat4(S, ln)
+            for r in range(4):
+                for q in range(4):
+                    L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
+            S[n * _D_PROJ + i] = math.sqrt(dist)  # d_R moved ("exp"), |.|_0 moved ("euler")
+            S[n * _D_PACT + i] = 1.0
+    return ok  # one exit (numba then pairs the reference counts of the arrays)
 
 
 @njit(**_helper)
@@ -1084,10 +1095,11 @@ def _adapt_diagnostics_body(P, S, n, i):
 def _done(S, n):
     """The status of a completed tick: ``OK``, or :data:`TORQUE_NOT_FINITE` when a torque is
     NaN or infinite."""
+    status = OK
     for i in range(n):
         if not math.isfinite(S[n * _TAU + i]):
-            return TORQUE_NOT_FINITE
-    return OK
+            status = TORQUE_NOT_FINITE
+    return status
 
 
 @kernel(TICK, **KERNEL_NP)
@@ -1105,14 +1117,15 @@ def _hold_if_saturated(P, S, n):
     ``tau_i`` exceeds its effort limit ``P[i, _TLIM] > 0`` (0: no limit), i.e. the actuators
     will not apply this tick's torque; the tick then keeps ``L_hat`` (its diagnostics, margin
     included and no projection, are those of :func:`_adapt_diagnostics_w`, as in the reference)."""
+    hold = False
     for i in range(n):
         lim = P[i, _TLIM]
         if lim > 0.0 and abs(S[n * _TAU + i]) > lim:
-            return True
-    return False
+            hold = True
+    return hold
 
 
-@kernel(TICK)
+@kernel(TICK, **KERNEL_NP)
 def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One AMGC tick (``AdaptiveModularGeometricController.step_reference``): the MGC tick with
     the module inertias ``M = M_hat`` (eq. ``Fr_ad``), then body by body the adaptation
@@ -1124,32 +1137,50 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     not finite: the adaptation then refuses the non-finite step). :data:`TORQUE_NOT_FINITE`
     when the tick completed with one."""
     status = _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d)
-    if status != OK:
-        return status
     n = q.shape[0]
+    if status == OK:
+        status = _adapt_tick(P, S, n)
+    # every array's last use after the branches join (numba then pairs their reference counts)
+    live = P.shape[0] + S.shape[0] + n + dq.shape[0] + q_d.shape[0] + dq_d.shape[0] + ddq_d.shape[0]
+    return status if live > 0 else BAD_SHAPE
+
+
+@njit(**_helper)
+def _adapt_tick(P, S, n):
+    """:func:`amgc_step_kernel` after the MGC tick: the adaptation of every body and the
+    commit of the new estimates; the tick's status (one exit: numba then pairs the reference
+    counts of ``P``, ``S``)."""
+    # the helpers get views of P and S without a meminfo (their reference counts are never
+    # touched; P and S keep the memory alive)
+    S = _view(S, 0, (S.shape[0],))
+    P = _view(P, 0, (P.shape[0], P.shape[1]))
     W = _work4(S, n)
     hold = _hold_if_saturated(P, S, n)  # #11 anti-windup: hold the estimates on a saturated tick
     project = P[n, _PROJECT] != 0.0
     log_c = math.log(P[n, _BOUND])
     cap = min(TAYLOR_MAX_NORM, 2.0 * log_c) if project else TAYLOR_MAX_NORM
     breg = 0.0
+    ok = True
     for i in range(n):
         ok, z0, z3, factored = _diagnose(P, S, n, i, W, log_c)
         if not ok:
-            return ADAPT_FALLBACK
+            break
         breg += S[n * _D_BREG + i]
         if hold:
             continue
-        if not _adapt_body(P, S, n, i, W, factored, cap):
-            return ADAPT_FALLBACK
-        if project and not (_inside_by_weyl(P, S, n, i, z0, z3, W[4]) or _project_body(P, S, n, i, W)):
-            return ADAPT_FALLBACK
-    if P[n, _HAS_TRUE] != 0.0:
-        S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
-    if not hold:
-        for i in range(n):
-            _commit_estimate(S, n, i)
-    return _done(S, n)
+        ok = _adapt_body(P, S, n, i, W, factored, cap) and not (
+            project and not (_inside_by_weyl(P, S, n, i, z0, z3, W[4]) or _project_body(P, S, n, i, W)))
+        if not ok:
+            break
+    status = ADAPT_FALLBACK
+    if ok:
+        if P[n, _HAS_TRUE] != 0.0:
+            S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
+        if not hold:
+            for i in range(n):
+                _commit_estimate(S, n, i)
+        status = _done(S, n)
+    return status
 
 
 @kernel(_i8(_v, _min))
