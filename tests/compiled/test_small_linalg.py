@@ -174,6 +174,35 @@ def test_extremal_eig4_is_certified_from_the_previous_ticks_vector(log_size):
         assert abs(lo - ref[0]) <= 1e-12 * abs(ref[0]) and abs(hi - ref[-1]) <= 1e-14 * ref[-1]
 
 
+@pytest.mark.parametrize("log_size", [-10, -7, -5])
+def test_extremal_eig4_warm_certifies_the_vectors_own_quotient(log_size):
+    """``warm`` (the tick's use): the warm vector's quotient is tried first; every value is
+    certified, within the certificate's interval of numpy's (an upper bound of the smallest, a
+    lower bound of the largest), and the stored vector keeps ``max |x_i| = 1``; without ``warm``
+    the same values to within that interval."""
+    from amgc.compiled.linalg import CERTIFICATE_EPS, CERTIFICATE_RTOL, eigh4, extremal_eig4, seed_extremal
+
+    A0, _ = _symmetric(3, -2, 2, False, False)
+    w, U, x = np.zeros(4), np.zeros((4, 4)), np.zeros(8)
+    eigh4(A0, w, U, True)
+    seed_extremal(w, U, 1.0, x, 0)
+    seed_extremal(w, U, -1.0, x, 4)
+    for k in range(20):
+        A = _perturbed(A0, 10.0 ** log_size * (k + 1), k)
+        ref = np.linalg.eigvalsh(A)
+        slack = 8 * 2.2e-16 * np.abs(ref).max()
+        floor = CERTIFICATE_EPS * 2.2e-16 * np.abs(np.diag(A)).sum()
+        cold = x.copy()
+        for sign, o, exact in ((1.0, 0, ref[0]), (-1.0, 4, ref[-1])):
+            value, certified = extremal_eig4(A, sign, x, o, True)
+            assert certified
+            e = max(CERTIFICATE_RTOL * abs(value), floor)
+            assert -slack <= sign * (value - exact) <= e + slack
+            assert abs(np.linalg.norm(x[o:o + 4], np.inf) - 1.0) < 1e-15
+            refined, ok = extremal_eig4(A, sign, cold, o)
+            assert ok and abs(refined - value) <= e + slack
+
+
 def test_extremal_eig4_refuses_without_a_vector_or_at_another_eigenvalue():
     """A zero vector (a fresh controller), NaN entries, and a vector of an interior eigenvalue
     (the iteration converges there; no certificate can prove it extremal)."""

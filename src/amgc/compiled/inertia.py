@@ -185,6 +185,23 @@ def congruence_upper(Git, A, T1):
 
 
 @njit(**HELPER_NP)
+def _sym_times(p00, p01, p02, p03, p11, p12, p13, p22, p23, p33,
+               x00, x01, x02, x03, x11, x12, x13, x22, x23, x33, f):
+    """The upper triangle of ``f P X`` for symmetric, commuting ``P``, ``X`` (ten entries each,
+    row-major upper triangle): row ``r`` of ``P`` times column ``c`` of ``X``, ``r <= c``."""
+    return ((p00 * x00 + p01 * x01 + p02 * x02 + p03 * x03) * f,
+            (p00 * x01 + p01 * x11 + p02 * x12 + p03 * x13) * f,
+            (p00 * x02 + p01 * x12 + p02 * x22 + p03 * x23) * f,
+            (p00 * x03 + p01 * x13 + p02 * x23 + p03 * x33) * f,
+            (p01 * x01 + p11 * x11 + p12 * x12 + p13 * x13) * f,
+            (p01 * x02 + p11 * x12 + p12 * x22 + p13 * x23) * f,
+            (p01 * x03 + p11 * x13 + p12 * x23 + p13 * x33) * f,
+            (p02 * x02 + p12 * x12 + p22 * x22 + p23 * x23) * f,
+            (p02 * x03 + p12 * x13 + p22 * x23 + p23 * x33) * f,
+            (p03 * x03 + p13 * x13 + p23 * x23 + p33 * x33) * f)
+
+
+@njit(**HELPER_NP)
 def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     """``out = Exp_L(dt D) = G expm(X) G^T``, ``X = sym(dt G^{-1} sym(D) G^{-T})``, for any
     factor ``L = G G^T`` given with ``Git = G^{-T}`` (AMGC: the Cholesky factor; Lee-Kwon-Park:
@@ -198,8 +215,10 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     :func:`~amgc.compiled.linalg.eigh4`, :data:`EXP_REFUSED` (``out`` untouched) where the
     reference raises (``|mu| > EXP_LIMIT``), ``C = G V exp(mu / 2)``; without it
     :data:`EXP_BEYOND_SERIES` (``out`` untouched: the caller hands the step to the reference).
-    :data:`EXP_REFUSED` also for a non-finite result."""
-    T1, T2, E, P = S4[0], S4[1], S4[2], S4[3]
+    :data:`EXP_REFUSED` also for a non-finite result. The series and the Gram matrix on scalars
+    (registers; the scratch ``S4`` and the factors may share a buffer, which would make every
+    store reload them)."""
+    T1, T2, E = S4[0], S4[1], S4[2]
     # exactly symmetric, so sym(dt T2) = dt T2; a Cholesky factor's Git (AMGC) is upper triangular:
     # its zeros skipped (the same numbers: the skipped terms are exact zeros)
     triangular = Git[1, 0] == 0.0 and Git[2, 0] == 0.0 and Git[2, 1] == 0.0 and Git[3, 0] == 0.0 \
@@ -208,72 +227,92 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
         congruence_upper(Git, D, T2)
     else:
         congruence_sym(Git, D, T2, T1)
-    x2 = 0.0
-    y1 = 0.0  # |X|_1 (max column sum)
-    for c in range(4):
-        col = 0.0
-        for r in range(4):
-            v = dt * T2[r, c]
-            T1[r, c] = v
-            x2 += v * v
-            col += abs(v)
-        y1 = max(y1, col)
+    # X's ten distinct entries, |X|_F^2 and |X|_1 (max column sum) on scalars
+    x00, x01, x02, x03 = dt * T2[0, 0], dt * T2[0, 1], dt * T2[0, 2], dt * T2[0, 3]
+    x11, x12, x13 = dt * T2[1, 1], dt * T2[1, 2], dt * T2[1, 3]
+    x22, x23, x33 = dt * T2[2, 2], dt * T2[2, 3], dt * T2[3, 3]
+    x2 = (x00 * x00 + x11 * x11 + x22 * x22 + x33 * x33
+          + 2.0 * (x01 * x01 + x02 * x02 + x03 * x03 + x12 * x12 + x13 * x13 + x23 * x23))
+    y1 = max(max(abs(x00) + abs(x01) + abs(x02) + abs(x03), abs(x01) + abs(x11) + abs(x12) + abs(x13)),
+             max(abs(x02) + abs(x12) + abs(x22) + abs(x23), abs(x03) + abs(x13) + abs(x23) + abs(x33)))
+    status = EXP_OK
     if x2 <= series_max * series_max:
-        # E = expm(X/2) = sum_k (X/2)^k / k!, P the current term; every term is a polynomial in the
-        # symmetric X, so symmetric: its upper triangle is computed and mirrored. The series stops
-        # once the next term's bound |P|_max |X/2|_1 / k is below 1e-17 (it and the rest are not added).
-        big = 0.0
-        for r in range(4):
-            for c in range(4):
-                P[r, c] = 0.5 * T1[r, c]
-                E[r, c] = (1.0 if r == c else 0.0) + P[r, c]
-                big = max(big, abs(P[r, c]))
+        # E = expm(X/2) = sum_k (X/2)^k / k!, P the current term, on the ten entries of each (every
+        # term is a polynomial in the symmetric X: symmetric, and P X = X P, :func:`_sym_times`). The
+        # series stops once the next term's bound |P|_max |X/2|_1 / k is below 1e-17 (it and the rest
+        # are not added).
+        p00, p01, p02, p03 = 0.5 * x00, 0.5 * x01, 0.5 * x02, 0.5 * x03
+        p11, p12, p13 = 0.5 * x11, 0.5 * x12, 0.5 * x13
+        p22, p23, p33 = 0.5 * x22, 0.5 * x23, 0.5 * x33
+        e00, e01, e02, e03 = 1.0 + p00, p01, p02, p03
+        e11, e12, e13 = 1.0 + p11, p12, p13
+        e22, e23, e33 = 1.0 + p22, p23, 1.0 + p33
+        big = max(max(max(abs(p00), abs(p01)), max(abs(p02), abs(p03))),
+                  max(max(abs(p11), abs(p12)), max(abs(p13), abs(p22))))
+        big = max(big, max(abs(p23), abs(p33)))
         h1 = 0.5 * y1
         for k in range(2, 40):
             if big * h1 <= 1e-17 * k:
                 break
-            big = 0.0
-            f = 0.5 / k
-            for r in range(4):
-                p0, p1, p2, p3 = P[r, 0], P[r, 1], P[r, 2], P[r, 3]
-                for c in range(r, 4):
-                    T2[r, c] = (p0 * T1[0, c] + p1 * T1[1, c] + p2 * T1[2, c] + p3 * T1[3, c]) * f
-            for r in range(4):
-                for c in range(r, 4):
-                    v = T2[r, c]
-                    P[r, c] = v
-                    P[c, r] = v
-                    E[r, c] += v
-                    if c != r:
-                        E[c, r] += v
-                    big = max(big, abs(v))
-        mm4(G, E, T2)
-    elif not eigen_route:  # also a NaN |X|: the reference decides
-        return EXP_BEYOND_SERIES
+            p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = _sym_times(
+                p00, p01, p02, p03, p11, p12, p13, p22, p23, p33,
+                x00, x01, x02, x03, x11, x12, x13, x22, x23, x33, 0.5 / k)
+            e00, e01, e02, e03 = e00 + p00, e01 + p01, e02 + p02, e03 + p03
+            e11, e12, e13 = e11 + p11, e12 + p12, e13 + p13
+            e22, e23, e33 = e22 + p22, e23 + p23, e33 + p33
+            big = max(max(max(abs(p00), abs(p01)), max(abs(p02), abs(p03))),
+                      max(max(abs(p11), abs(p12)), max(abs(p13), abs(p22))))
+            big = max(big, max(abs(p23), abs(p33)))
+        # C = G E
+        for r in range(4):
+            g0, g1, g2, g3 = G[r, 0], G[r, 1], G[r, 2], G[r, 3]
+            T2[r, 0] = g0 * e00 + g1 * e01 + g2 * e02 + g3 * e03
+            T2[r, 1] = g0 * e01 + g1 * e11 + g2 * e12 + g3 * e13
+            T2[r, 2] = g0 * e02 + g1 * e12 + g2 * e22 + g3 * e23
+            T2[r, 3] = g0 * e03 + g1 * e13 + g2 * e23 + g3 * e33
+    elif not eigen_route:
+        status = EXP_BEYOND_SERIES
     else:
+        for r in range(4):
+            for c in range(4):
+                T1[r, c] = dt * T2[r, c]
         eigh4(T1, mu, E, True)
         lo = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
         hi = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
         if lo < -EXP_LIMIT or hi > EXP_LIMIT:
-            return EXP_REFUSED
-        mm4(G, E, T2)
-        for c in range(4):
-            e = math.exp(0.5 * mu[c])
-            for r in range(4):
-                T2[r, c] *= e
-    # C C^T is exactly symmetric (the same products in the same order): upper triangle, mirrored
-    for r in range(4):
-        c0, c1, c2, c3 = T2[r, 0], T2[r, 1], T2[r, 2], T2[r, 3]
-        for c in range(r, 4):
-            v = c0 * T2[c, 0] + c1 * T2[c, 1] + c2 * T2[c, 2] + c3 * T2[c, 3]
-            if not math.isfinite(v):
-                return EXP_REFUSED
-            T1[r, c] = v
-    for r in range(4):
-        for c in range(r, 4):
-            out[r, c] = T1[r, c]
-            out[c, r] = T1[r, c]
-    return EXP_OK
+            status = EXP_REFUSED
+        else:
+            mm4(G, E, T2)
+            for c in range(4):
+                e = math.exp(0.5 * mu[c])
+                for r in range(4):
+                    T2[r, c] *= e
+    if status == EXP_OK:
+        # out = C C^T, exactly symmetric (the upper triangle, mirrored); one exit
+        c00, c01, c02, c03 = T2[0, 0], T2[0, 1], T2[0, 2], T2[0, 3]
+        c10, c11, c12, c13 = T2[1, 0], T2[1, 1], T2[1, 2], T2[1, 3]
+        c20, c21, c22, c23 = T2[2, 0], T2[2, 1], T2[2, 2], T2[2, 3]
+        c30, c31, c32, c33 = T2[3, 0], T2[3, 1], T2[3, 2], T2[3, 3]
+        o00 = c00 * c00 + c01 * c01 + c02 * c02 + c03 * c03
+        o01 = c00 * c10 + c01 * c11 + c02 * c12 + c03 * c13
+        o02 = c00 * c20 + c01 * c21 + c02 * c22 + c03 * c23
+        o03 = c00 * c30 + c01 * c31 + c02 * c32 + c03 * c33
+        o11 = c10 * c10 + c11 * c11 + c12 * c12 + c13 * c13
+        o12 = c10 * c20 + c11 * c21 + c12 * c22 + c13 * c23
+        o13 = c10 * c30 + c11 * c31 + c12 * c32 + c13 * c33
+        o22 = c20 * c20 + c21 * c21 + c22 * c22 + c23 * c23
+        o23 = c20 * c30 + c21 * c31 + c22 * c32 + c23 * c33
+        o33 = c30 * c30 + c31 * c31 + c32 * c32 + c33 * c33
+        if (math.isfinite(o00) and math.isfinite(o01) and math.isfinite(o02) and math.isfinite(o03)
+                and math.isfinite(o11) and math.isfinite(o12) and math.isfinite(o13) and math.isfinite(o22)
+                and math.isfinite(o23) and math.isfinite(o33)):
+            out[0, 0], out[0, 1], out[0, 2], out[0, 3] = o00, o01, o02, o03
+            out[1, 0], out[1, 1], out[1, 2], out[1, 3] = o01, o11, o12, o13
+            out[2, 0], out[2, 1], out[2, 2], out[2, 3] = o02, o12, o22, o23
+            out[3, 0], out[3, 1], out[3, 2], out[3, 3] = o03, o13, o23, o33
+        else:
+            status = EXP_REFUSED
+    return status
 
 
 @njit(**HELPER_NP)

@@ -423,7 +423,7 @@ def pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
 
 
 @njit(**HELPER_NP)
-def extremal_eig4(A, sign, x, o):
+def extremal_eig4(A, sign, x, o, warm=False):
     """The smallest (``sign = 1``) or largest (``sign = -1``) eigenvalue of the symmetric 4x4
     ``A`` (upper triangle read) from the approximate eigenvector ``x[o:o+4]`` (1-D buffer; e.g.
     the previous tick's), which is replaced by the refined one. Returns ``(value, certified)``.
@@ -431,11 +431,14 @@ def extremal_eig4(A, sign, x, o):
     Rayleigh-quotient iteration on ``sign A`` (:func:`_shifted_solve`, at most :data:`RQI_STEPS`
     steps, stopping after the step that changed the quotient by less than :data:`RQI_CONVERGED`
     of the scale ``sum_i |a_ii|``, or earlier once the certificate below holds with
-    ``e = CERTIFICATE_RTOL |mu|``), then a **certificate**: the quotient ``mu`` of any vector is
-    an upper bound of ``lambda_min``, and ``A - (mu - e) I`` positive definite (:func:`pd_shifted4`)
-    proves ``lambda_min > mu - e``, with ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps
-    scale)``. ``certified = False`` (value NaN) when the iteration went to another eigenvalue, the
-    vector is zero or anything is not finite: the caller then solves the whole problem
+    ``e = CERTIFICATE_RTOL |mu|``; with ``warm``, that is tried first on the vector's own
+    quotient, which for the next tick's matrix usually passes: no step then, the value within the
+    certificate instead of refined), then a **certificate**: the
+    quotient ``mu`` of any vector is an upper bound of ``lambda_min``, and ``A - (mu - e) I``
+    positive definite (:func:`pd_shifted4`) proves ``lambda_min > mu - e``, with
+    ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps scale)``. ``certified = False`` (value
+    NaN) when the iteration went to another eigenvalue, the vector is zero or anything is not
+    finite: the caller then solves the whole problem
     (:func:`eigh4`) and seeds ``x`` from its eigenvectors."""
     a00, a11, a22, a33 = sign * A[0, 0], sign * A[1, 1], sign * A[2, 2], sign * A[3, 3]
     a01, a02, a03 = sign * A[0, 1], sign * A[0, 2], sign * A[0, 3]
@@ -447,7 +450,14 @@ def extremal_eig4(A, sign, x, o):
     if math.isfinite(mu) and scale > 0.0 and math.isfinite(scale):
         tiny = _EPS * scale
         floor = CERTIFICATE_EPS * _EPS * scale
-        for _ in range(RQI_STEPS):
+        # a slowly changing matrix (the next tick's): the warm vector's own quotient is often within
+        # CERTIFICATE_RTOL already; then no step (the vector only rescaled to max |x_i| = 1)
+        e = CERTIFICATE_RTOL * abs(mu)
+        if warm and e >= floor and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
+            certified = True
+            m = 1.0 / max(max(abs(x0), abs(x1)), max(abs(x2), abs(x3)))
+            x0, x1, x2, x3 = x0 * m, x1 * m, x2 * m, x3 * m
+        for _ in range(0 if certified else RQI_STEPS):
             x0, x1, x2, x3 = _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny,
                                             x0, x1, x2, x3)
             new = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)

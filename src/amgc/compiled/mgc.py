@@ -818,9 +818,10 @@ def _pmat4(P, i, c):
 def _extremal(A, sign, S, o, U, w):
     """The smallest (``sign = 1``) or largest (``-1``) eigenvalue of the symmetric ``A``, warm
     started from the eigenvector at ``S[o:o+4]`` (:func:`~amgc.compiled.linalg.extremal_eig4`,
-    certified); without a certificate (first tick, a crossing of eigenvalues) the cyclic Jacobi
-    solver :func:`~amgc.compiled.linalg.eigh4` (``U``, ``w``: scratch) decides and seeds the vector."""
-    v, certified = extremal_eig4(A, sign, S, o)
+    certified, first from that vector's own Rayleigh quotient: ``L_hat`` moves little per tick);
+    without a certificate (first tick, a crossing of eigenvalues) the cyclic Jacobi solver
+    :func:`~amgc.compiled.linalg.eigh4` (``U``, ``w``: scratch) decides and seeds the vector."""
+    v, certified = extremal_eig4(A, sign, S, o, True)
     if not certified:
         eigh4(A, w, U, True)
         v = seed_extremal(w, U, sign, S, o)
