@@ -83,7 +83,7 @@ import numpy as np
 from numba import njit, types
 
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
-                                NON_FINITE, OK, TICK, kernel)
+                                NON_FINITE, OK, TICK, kernel, view)
 from amgc.compiled.dynamics import finite
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_upper,
                                    relative_summary, same4, spatial_store,
@@ -91,7 +91,6 @@ from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, mm4, pd_shifted4, rayleigh4, seed_extremal,
                                   shifted_pd4)
-from amgc.compiled.loop import _view
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, cross, inertia_params,
                                    params_apply, screw_exp)
 from amgc.lie.inertia_bounds import INSIDE_RTOL
@@ -790,7 +789,7 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
 # AMGC's step of eq. ``M_adapt`` on the pseudo-inertia algebra shared with Lee-Kwon-Park
 # (amgc.compiled.inertia); 4x4 matrices are views of ``S`` (``L_hat``, ``L_new``, the scratch
 # block ``work4``) and of ``P`` (``L0``, ``L_true``), made by ``numba.carray`` on the buffers'
-# data (:func:`amgc.compiled.loop._view`: C-ordered, ~2 ns, and without a meminfo, so that no
+# data (:func:`amgc.compiled.core.view`: C-ordered, ~2 ns, and without a meminfo, so that no
 # helper they are handed to counts references; the kernel's ``P`` and ``S`` keep them alive).
 # The scratch views ``W`` are made once per tick (:func:`_work4`) and handed to every helper.
 @njit(**_helper)
@@ -798,20 +797,20 @@ def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
     ``Git``, ``D``, ``A`` (4, 4), ``mu`` and ``nu`` (4,)."""
     o = n * _BODY_WIDTH + _T_W4
-    return (_view(S, o, (4, 4, 4)), _view(S, o + 64, (4, 4)), _view(S, o + 80, (4, 4)), _view(S, o + 96, (4, 4)),
-            _view(S, o + 112, (4, 4)), _view(S, o + 128, (4,)), _view(S, o + 132, (4,)))
+    return (view(S, o, (4, 4, 4)), view(S, o + 64, (4, 4)), view(S, o + 80, (4, 4)), view(S, o + 96, (4, 4)),
+            view(S, o + 112, (4, 4)), view(S, o + 128, (4,)), view(S, o + 132, (4,)))
 
 
 @njit(**_helper)
 def _mat4(X, o):
     """The 4x4 view of the 16 numbers at ``X[o:o+16]`` (1-D ``X``)."""
-    return _view(X, o, (4, 4))
+    return view(X, o, (4, 4))
 
 
 @njit(**_helper)
 def _pmat4(P, i, c):
     """The 4x4 view of ``P[i, c:c+16]`` (row-major)."""
-    return _view(P, i * P.shape[1] + c, (4, 4))
+    return view(P, i * P.shape[1] + c, (4, 4))
 
 
 @njit(**_helper)
@@ -1153,8 +1152,8 @@ def _adapt_tick(P, S, n):
     counts of ``P``, ``S``)."""
     # the helpers get views of P and S without a meminfo (their reference counts are never
     # touched; P and S keep the memory alive)
-    S = _view(S, 0, (S.shape[0],))
-    P = _view(P, 0, (P.shape[0], P.shape[1]))
+    S = view(S, 0, (S.shape[0],))
+    P = view(P, 0, (P.shape[0], P.shape[1]))
     W = _work4(S, n)
     hold = _hold_if_saturated(P, S, n)  # #11 anti-windup: hold the estimates on a saturated tick
     project = P[n, _PROJECT] != 0.0
