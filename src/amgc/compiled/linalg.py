@@ -350,6 +350,9 @@ RQI_CONVERGED = 1e-8
 #: certifying factorisation (a few eps |A|, the accuracy of any backward-stable eigensolver).
 CERTIFICATE_RTOL = 1e-12
 CERTIFICATE_EPS = 32.0
+#: :func:`extremal_eig4` with ``warm``: the warm vector's own quotient is accepted when certified
+#: within this relative width (the certificate's, or its floor where that is wider, up to 1e-11).
+WARM_RTOL = 1e-11
 _EPS = 2.220446049250313e-16
 
 
@@ -431,9 +434,10 @@ def extremal_eig4(A, sign, x, o, warm=False):
     Rayleigh-quotient iteration on ``sign A`` (:func:`_shifted_solve`, at most :data:`RQI_STEPS`
     steps, stopping after the step that changed the quotient by less than :data:`RQI_CONVERGED`
     of the scale ``sum_i |a_ii|``, or earlier once the certificate below holds with
-    ``e = CERTIFICATE_RTOL |mu|``; with ``warm``, that is tried first on the vector's own
-    quotient, which for the next tick's matrix usually passes: no step then, the value within the
-    certificate instead of refined), then a **certificate**: the
+    ``e = CERTIFICATE_RTOL |mu|``; with ``warm``, the certificate below is tried first on the
+    vector's own quotient where its width is at most :data:`WARM_RTOL` ``|mu|``, which for the
+    next tick's matrix usually passes: no step then, the value within the certificate instead of
+    refined), then a **certificate**: the
     quotient ``mu`` of any vector is an upper bound of ``lambda_min``, and ``A - (mu - e) I``
     positive definite (:func:`pd_shifted4`) proves ``lambda_min > mu - e``, with
     ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps scale)``. ``certified = False`` (value
@@ -452,8 +456,9 @@ def extremal_eig4(A, sign, x, o, warm=False):
         floor = CERTIFICATE_EPS * _EPS * scale
         # a slowly changing matrix (the next tick's): the warm vector's own quotient is often within
         # CERTIFICATE_RTOL already; then no step (the vector only rescaled to max |x_i| = 1)
-        e = CERTIFICATE_RTOL * abs(mu)
-        if warm and e >= floor and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e):
+        e = max(CERTIFICATE_RTOL * abs(mu), floor)
+        if warm and e <= WARM_RTOL * abs(mu) and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23,
+                                                              mu - e):
             certified = True
             m = 1.0 / max(max(abs(x0), abs(x1)), max(abs(x2), abs(x3)))
             x0, x1, x2, x3 = x0 * m, x1 * m, x2 * m, x3 * m
