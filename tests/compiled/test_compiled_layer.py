@@ -293,10 +293,10 @@ def test_compile_elsewhere_keeps_to_one_process_on_a_busy_machine(monkeypatch):
     share one core, and the second's imports and typing make the whole slower."""
     monkeypatch.delenv("AMGC_COMPILE_ELSEWHERE", raising=False)
     monkeypatch.setattr(os, "getloadavg", lambda: (float(os.cpu_count() or 1), 0.0, 0.0))
-    assert cache._idle_cpu() is False
+    assert cache.idle_cpu() is False
     assert cache.compile_elsewhere(["loop.run_ticks"]) == []
     monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
-    assert cache._idle_cpu() is ((os.cpu_count() or 1) >= 2)
+    assert cache.idle_cpu() is ((os.cpu_count() or 1) >= 2)
 
 
 # ----------------------------------------------------------------------------- the loop's kernels

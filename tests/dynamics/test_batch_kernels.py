@@ -149,23 +149,29 @@ def test_a_long_grid_sampled_in_two_halves_equals_one_pass(monkeypatch):
     """On a grid of ``2 * COMPILED_SAMPLING_MIN`` points the compiled path samples the second
     half in a thread: the samples are bitwise those of one pass, and a failure in either half
     is the whole grid's first (the unreachable target before the singularity)."""
-    import os
-
     import amgc
     from amgc.errors import WorkspaceError
 
     robot = amgc.robots.heavy_duty_4r()
     t = np.linspace(0.0, 60.0, 2 * references.COMPILED_SAMPLING_MIN + 1)
+    calls = []
+    position = references.CircleReference.position
+    monkeypatch.setattr(references.CircleReference, "position", lambda self, ts: calls.append(len(ts))
+                        or position(self, ts))
+    monkeypatch.setattr(references, "idle_cpu", lambda: True)
     split = references.make_reference("circle", robot).sample(t)
+    assert sorted(calls) == [t.size // 2, t.size - t.size // 2]  # two halves
+    calls.clear()
     with monkeypatch.context() as m:
-        m.setattr(os, "cpu_count", lambda: 1)
+        m.setattr(references, "idle_cpu", lambda: False)
         whole = references.make_reference("circle", robot).sample(t)
+    assert calls == [t.size]
     for field in ("q", "dq", "ddq", "T_tip", "p_tip", "zeta"):
         assert np.array_equal(getattr(split, field), getattr(whole, field)), field
     messages = []
-    for cores in (2, 1):
+    for free in (True, False):
         with monkeypatch.context() as m:
-            m.setattr(os, "cpu_count", lambda: cores)
+            m.setattr(references, "idle_cpu", lambda free=free: free)
             # near-singular everywhere (threshold 50), and "unreachable" from t = 45 s on (the
             # second half): the whole grid's IK fails first, so the unreachable time is named
             ref = references.make_reference("circle", robot, singularity_threshold=50.0)

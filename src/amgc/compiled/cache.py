@@ -240,8 +240,8 @@ class _Job:
             return self.done[name]
 
 
-def _idle_cpu() -> bool:
-    """Whether a CPU is free for a second process: more than one, and the 1-minute load average
+def idle_cpu() -> bool:
+    """Whether a CPU is free for a second process or thread: more than one, and the 1-minute load average
     below ``cpus - 1`` (on a loaded machine the two processes would share one core, and the
     second's own imports and typing of the shared helpers make the whole slower than one)."""
     cpus = os.cpu_count() or 1
@@ -270,7 +270,7 @@ def compile_elsewhere(names) -> list[str]:
         if module not in KERNEL_MODULES or not fn:
             raise ValueError(f"names: expected 'module.kernel' with module one of {KERNEL_MODULES}, got {name!r}")
     setting = os.environ.get(SECOND_PROCESS_ENV, "auto").strip().lower()
-    if jit_disabled_by_environment() or setting in _FALSY or (setting == "auto" and not _idle_cpu()):
+    if jit_disabled_by_environment() or setting in _FALSY or (setting == "auto" and not idle_cpu()):
         return []
     from amgc.compiled.core import JIT_ENABLED
 

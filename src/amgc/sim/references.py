@@ -42,7 +42,6 @@ References
 
 from __future__ import annotations
 
-import os
 import threading
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -51,6 +50,7 @@ from typing import Any, ClassVar, Sequence
 import numpy as np
 
 from amgc._validation import as_array, nonnegative_scalar, positive_scalar
+from amgc.compiled.cache import idle_cpu
 from amgc.errors import InputError, InputTypeError, UnknownNameError, WorkspaceError
 from amgc.lie import batch, se3
 from amgc.model.robot import Robot
@@ -577,8 +577,10 @@ class _Benchmark4RTaskReference(Reference):
     def _evaluate_compiled(self, t: np.ndarray, fast) -> ReferenceSamples:
         """:meth:`_evaluate` by the compiled kernels: the task trajectory, the IK, the tip
         Jacobians and the joint rates of rows ``a .. b - 1`` written into the grid's arrays;
-        on a grid of at least ``2 *`` :data:`COMPILED_SAMPLING_MIN` points with more than one
-        core, the second half in a second thread (numpy's array loops and both kernels release
+        on a grid of at least ``2 *`` :data:`COMPILED_SAMPLING_MIN` points with a core free
+        (:func:`amgc.compiled.cache.idle_cpu`: more than one, and the load average below ``cpus -
+        1``; with both busy, as in ``amgc reproduce``'s two workers, a second thread only shares
+        a core), the second half in a second thread (numpy's array loops and both kernels release
         the GIL; every row is computed by the same arithmetic either way). The error raised is
         the whole grid's: the first unreachable time, else the first one near a singularity."""
         N = t.shape[0]
@@ -599,7 +601,7 @@ class _Benchmark4RTaskReference(Reference):
             if k >= 0:
                 failures[1] = self._near_singularity(P[a:b], ts, Q[a:b], sigma[a:b], k)
 
-        m = N // 2 if N >= 2 * COMPILED_SAMPLING_MIN and (os.cpu_count() or 1) > 1 else N
+        m = N // 2 if N >= 2 * COMPILED_SAMPLING_MIN and idle_cpu() else N
         first, last = [None, None], [None, None]  # each half's (unreachable, near-singular) error
         second = None
         if m < N:
