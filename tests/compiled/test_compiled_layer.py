@@ -297,6 +297,10 @@ def test_compile_elsewhere_keeps_to_one_process_on_a_busy_machine(monkeypatch):
     assert cache.compile_elsewhere(["loop.run_ticks"]) == []
     monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     assert cache.idle_cpu() is ((os.cpu_count() or 1) >= 2)
+    # a caller busy itself counts its own ~1: free below the number of cores
+    monkeypatch.setattr(os, "getloadavg", lambda: ((os.cpu_count() or 1) - 0.5, 0.0, 0.0))
+    assert cache.idle_cpu() is False
+    assert cache.idle_cpu(counting_self=True) is ((os.cpu_count() or 1) >= 2)
 
 
 # ----------------------------------------------------------------------------- the loop's kernels

@@ -158,12 +158,12 @@ def test_a_long_grid_sampled_in_two_halves_equals_one_pass(monkeypatch):
     position = references.CircleReference.position
     monkeypatch.setattr(references.CircleReference, "position", lambda self, ts: calls.append(len(ts))
                         or position(self, ts))
-    monkeypatch.setattr(references, "idle_cpu", lambda: True)
+    monkeypatch.setattr(references, "idle_cpu", lambda counting_self=False: True)
     split = references.make_reference("circle", robot).sample(t)
     assert sorted(calls) == [t.size // 2, t.size - t.size // 2]  # two halves
     calls.clear()
     with monkeypatch.context() as m:
-        m.setattr(references, "idle_cpu", lambda: False)
+        m.setattr(references, "idle_cpu", lambda counting_self=False: False)
         whole = references.make_reference("circle", robot).sample(t)
     assert calls == [t.size]
     for field in ("q", "dq", "ddq", "T_tip", "p_tip", "zeta"):
@@ -171,7 +171,7 @@ def test_a_long_grid_sampled_in_two_halves_equals_one_pass(monkeypatch):
     messages = []
     for free in (True, False):
         with monkeypatch.context() as m:
-            m.setattr(references, "idle_cpu", lambda free=free: free)
+            m.setattr(references, "idle_cpu", lambda counting_self=False, free=free: free)
             # near-singular everywhere (threshold 50), and "unreachable" from t = 45 s on (the
             # second half): the whole grid's IK fails first, so the unreachable time is named
             ref = references.make_reference("circle", robot, singularity_threshold=50.0)

@@ -240,16 +240,18 @@ class _Job:
             return self.done[name]
 
 
-def idle_cpu() -> bool:
-    """Whether a CPU is free for a second process or thread: more than one, and the 1-minute load average
-    below ``cpus - 1`` (on a loaded machine the two processes would share one core, and the
-    second's own imports and typing of the shared helpers make the whole slower than one)."""
+def idle_cpu(counting_self: bool = False) -> bool:
+    """Whether a CPU is free for a second process or thread: more than one, and the 1-minute
+    load average below ``cpus - 1`` (on a loaded machine the two processes would share one core,
+    and the second's own imports and typing of the shared helpers make the whole slower than
+    one); ``counting_self``: the caller has been busy itself (its own ~1 counted in the load
+    average), so below ``cpus``."""
     cpus = os.cpu_count() or 1
     try:
         load = os.getloadavg()[0]
     except (OSError, AttributeError):
         load = 0.0
-    return cpus >= 2 and load < cpus - 1
+    return cpus >= 2 and load < cpus - (0 if counting_self else 1)
 
 
 def compile_elsewhere(names) -> list[str]:

@@ -578,8 +578,8 @@ class _Benchmark4RTaskReference(Reference):
         """:meth:`_evaluate` by the compiled kernels: the task trajectory, the IK, the tip
         Jacobians and the joint rates of rows ``a .. b - 1`` written into the grid's arrays;
         on a grid of at least ``2 *`` :data:`COMPILED_SAMPLING_MIN` points with a core free
-        (:func:`amgc.compiled.cache.idle_cpu`: more than one, and the load average below ``cpus -
-        1``; with both busy, as in ``amgc reproduce``'s two workers, a second thread only shares
+        (:func:`amgc.compiled.cache.idle_cpu`: more than one, and the load average, this process
+        counted, below ``cpus``; with both busy, as in ``amgc reproduce``'s two workers, a second thread only shares
         a core), the second half in a second thread (numpy's array loops and both kernels release
         the GIL; every row is computed by the same arithmetic either way). The error raised is
         the whole grid's: the first unreachable time, else the first one near a singularity."""
@@ -601,7 +601,7 @@ class _Benchmark4RTaskReference(Reference):
             if k >= 0:
                 failures[1] = self._near_singularity(P[a:b], ts, Q[a:b], sigma[a:b], k)
 
-        m = N // 2 if N >= 2 * COMPILED_SAMPLING_MIN and idle_cpu() else N
+        m = N // 2 if N >= 2 * COMPILED_SAMPLING_MIN and idle_cpu(counting_self=True) else N
         first, last = [None, None], [None, None]  # each half's (unreachable, near-singular) error
         second = None
         if m < N:
