@@ -100,12 +100,19 @@ class ReferenceSamples:
     p_tip: np.ndarray | None = None
     zeta: np.ndarray | None = None
 
+    _ARRAYS = ("t", "q", "dq", "ddq", "T_tip", "p_tip", "zeta")  # (not a dataclass field)
+
     def __post_init__(self) -> None:
-        for name in ("t", "q", "dq", "ddq", "T_tip", "p_tip", "zeta"):
+        self._freeze(copied=self._ARRAYS)
+
+    def _freeze(self, copied) -> None:
+        """Every array field as float64 and read-only: a copy for the fields in ``copied``,
+        else the array itself."""
+        for name in self._ARRAYS:
             value = getattr(self, name)
             if value is None:
                 continue
-            arr = np.array(value, dtype=float, copy=True)
+            arr = np.array(value, dtype=float, copy=True) if name in copied else np.asarray(value, dtype=float)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
@@ -114,15 +121,13 @@ class ReferenceSamples:
         """Samples from arrays the caller has just computed and keeps no other reference to:
         made read-only in place instead of copied (S1's 60 001 points: ~8 ms of copies). ``t``
         is copied all the same (it is the caller's grid)."""
+        unexpected = sorted(set(fields) - set(cls._ARRAYS))
+        if unexpected:
+            raise TypeError(f"ReferenceSamples.adopt: unexpected fields {unexpected}")
         self = object.__new__(cls)
-        for name in ("t", "q", "dq", "ddq", "T_tip", "p_tip", "zeta"):
-            value = fields.pop(name, None)
-            if value is not None:
-                value = np.array(value, dtype=float, copy=True) if name == "t" else np.asarray(value, dtype=float)
-                value.setflags(write=False)
-            object.__setattr__(self, name, value)
-        if fields:
-            raise TypeError(f"ReferenceSamples.adopt: unexpected fields {sorted(fields)}")
+        for name in cls._ARRAYS:
+            object.__setattr__(self, name, fields.get(name))
+        self._freeze(copied=("t",))
         return self
 
     def __len__(self) -> int:
