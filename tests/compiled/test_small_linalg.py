@@ -203,6 +203,67 @@ def test_extremal_eig4_warm_certifies_the_vectors_own_quotient(log_size):
             assert ok and abs(refined - value) <= e + slack
 
 
+@given(_MATRICES, st.floats(-12, -1), st.integers(0, 2**32 - 1))
+def test_min_eig_factored_from_a_warm_vector_agrees_with_numpy_or_refuses(case, log_size, seed):
+    """The tick's lambda_min(L_hat) (issue 15, 6th round): one inverse-iteration step with the
+    Cholesky factor from the previous matrix's eigenvector; when certified, the value lies in the
+    certificate's interval ``[value - e, value]`` of numpy's (up to numpy's own accuracy) and the
+    stored vector is scaled to ``max |x_i| = 1``; refusals leave NaN and the vector untouched
+    (matrices that are not SPD have no factor: only the SPD cases are drawn)."""
+    from amgc.compiled.linalg import (CERTIFICATE_EPS, CERTIFICATE_RTOL, cholesky4, eigh4, min_eig_factored,
+                                      seed_extremal)
+
+    A0, lam = case
+    w, U, x = np.zeros(4), np.zeros((4, 4)), np.zeros(4)
+    eigh4(A0, w, U, True)
+    seed_extremal(w, U, 1.0, x, 0)
+    A = _perturbed(A0, 10.0 ** log_size, seed)
+    G, Git = np.zeros((4, 4)), np.zeros((4, 4))
+    if not cholesky4(A, G, Git):
+        return
+    ref = np.linalg.eigvalsh(A)
+    before = x.copy()
+    value, certified = min_eig_factored(A, Git, x, 0)
+    if certified:
+        e = max(CERTIFICATE_RTOL * abs(value), CERTIFICATE_EPS * 2.2e-16 * np.abs(np.diag(A)).sum())
+        slack = 8 * 2.2e-16 * np.abs(ref).max()
+        assert -slack <= value - ref[0] <= e + slack
+        assert abs(np.linalg.norm(x, np.inf) - 1.0) < 1e-15
+    else:
+        assert np.isnan(value) and np.array_equal(x, before)
+
+
+@pytest.mark.parametrize("log_size", [-12, -10, -8])  # up to 20 x 1e-8 |A|: still SPD (lambda_min 1e-6)
+def test_min_eig_factored_follows_a_drifting_ill_conditioned_matrix(log_size):
+    """The Panda's case: a drifting graded SPD matrix (cond ~1e6, lambda_min << lambda_2), the
+    vector carried from step to step; every value certified and within 1e-12 of numpy's relative to
+    the largest eigenvalue (numpy's accuracy), and agreeing with ``extremal_eig4``'s
+    Rayleigh-quotient iteration to its certificate; a zero vector (a fresh controller) is refused."""
+    from amgc.compiled.linalg import (CERTIFICATE_EPS, CERTIFICATE_RTOL, cholesky4, eigh4, extremal_eig4,
+                                      min_eig_factored, seed_extremal)
+
+    rng = np.random.default_rng(5)
+    Q, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+    A0 = (Q * np.array([1e-6, 3e-3, 3e-2, 0.7])) @ Q.T
+    A0 = 0.5 * (A0 + A0.T)
+    w, U, x = np.zeros(4), np.zeros((4, 4)), np.zeros(4)
+    G, Git = np.zeros((4, 4)), np.zeros((4, 4))
+    assert cholesky4(A0, G, Git)
+    assert min_eig_factored(A0, Git, x, 0) == (pytest.approx(np.nan, nan_ok=True), False)
+    eigh4(A0, w, U, True)
+    seed_extremal(w, U, 1.0, x, 0)
+    for k in range(20):
+        A = _perturbed(A0, 10.0 ** log_size * (k + 1), k)
+        assert cholesky4(A, G, Git)
+        ref = np.linalg.eigvalsh(A)
+        cold = x.copy()
+        value, certified = min_eig_factored(A, Git, x, 0)
+        assert certified and abs(value - ref[0]) <= 1e-12 * ref[-1]
+        refined, ok = extremal_eig4(A, 1.0, cold, 0)
+        e = max(CERTIFICATE_RTOL * abs(value), CERTIFICATE_EPS * 2.2e-16 * np.abs(np.diag(A)).sum())
+        assert ok and abs(refined - value) <= e
+
+
 def test_extremal_eig4_refuses_without_a_vector_or_at_another_eigenvalue():
     """A zero vector (a fresh controller), NaN entries, and a vector of an interior eigenvalue
     (the iteration converges there; no certificate can prove it extremal)."""

@@ -497,3 +497,43 @@ def seed_extremal(w, U, sign, x, o):
             k = j
     x[o], x[o + 1], x[o + 2], x[o + 3] = U[0, k], U[1, k], U[2, k], U[3, k]
     return w[k]
+
+
+@njit(**HELPER_NP)
+def min_eig_factored(A, Git, x, o):
+    """The smallest eigenvalue of the symmetric 4x4 ``A = G G^T`` (upper triangle read) given
+    its Cholesky factor's ``Git = G^{-T}`` (upper triangular, :func:`cholesky4`), from the
+    approximate eigenvector ``x[o:o+4]`` (1-D buffer; the previous tick's), which is replaced
+    by the refined one. Returns ``(value, certified)``.
+
+    One step of inverse iteration: ``y = A^{-1} x = Git (Git^T x)``, two triangular products
+    without a division (the factor is the one the exponential step needs anyway), which for
+    the ill-conditioned pseudo-inertias of light links (``lambda_min << lambda_2``) converges
+    by ``(lambda_min / lambda_2)^2`` a step in the quotient; then ``y``'s Rayleigh quotient
+    ``mu >= lambda_min`` and :func:`extremal_eig4`'s certificate ``A - (mu - e) I`` positive
+    definite (:func:`pd_shifted4`), ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps
+    scale)``: the value lies within ``e`` of ``lambda_min``, the guarantee of
+    :func:`extremal_eig4`. ``certified = False`` (value NaN, ``x`` untouched) when the
+    certificate fails (the vector was far from the eigenvector, e.g. zero on the first tick,
+    or anything is not finite): the caller then takes :func:`extremal_eig4` or :func:`eigh4`."""
+    a00, a11, a22, a33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
+    a01, a02, a03, a12, a13, a23 = A[0, 1], A[0, 2], A[0, 3], A[1, 2], A[1, 3], A[2, 3]
+    x0, x1, x2, x3 = x[o], x[o + 1], x[o + 2], x[o + 3]
+    # u = Git^T x (lower triangular), y = Git u (upper triangular)
+    u0 = Git[0, 0] * x0
+    u1 = Git[0, 1] * x0 + Git[1, 1] * x1
+    u2 = Git[0, 2] * x0 + Git[1, 2] * x1 + Git[2, 2] * x2
+    u3 = Git[0, 3] * x0 + Git[1, 3] * x1 + Git[2, 3] * x2 + Git[3, 3] * x3
+    y3 = Git[3, 3] * u3
+    y2 = Git[2, 2] * u2 + Git[2, 3] * u3
+    y1 = Git[1, 1] * u1 + Git[1, 2] * u2 + Git[1, 3] * u3
+    y0 = Git[0, 0] * u0 + Git[0, 1] * u1 + Git[0, 2] * u2 + Git[0, 3] * u3
+    mu = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, y0, y1, y2, y3)
+    scale = abs(a00) + abs(a11) + abs(a22) + abs(a33)
+    e = max(CERTIFICATE_RTOL * abs(mu), CERTIFICATE_EPS * _EPS * scale)
+    certified = (math.isfinite(mu) and math.isfinite(scale)
+                 and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu - e))
+    if certified:
+        m = 1.0 / max(max(abs(y0), abs(y1)), max(abs(y2), abs(y3)))
+        x[o], x[o + 1], x[o + 2], x[o + 3] = y0 * m, y1 * m, y2 * m, y3 * m
+    return (mu if certified else math.nan), certified

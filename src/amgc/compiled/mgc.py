@@ -92,8 +92,8 @@ from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate
                                    relative_summary, same4, spatial_store,
                                    spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
-from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, mm4, pd_shifted4, rayleigh4, seed_extremal,
-                                  shifted_pd4)
+from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, min_eig_factored, mm4, pd_shifted4, rayleigh4,
+                                  seed_extremal, shifted_pd4)
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, cross, inertia_params,
                                    params_apply, screw_exp)
 from amgc.lie.inertia_bounds import INSIDE_RTOL
@@ -920,18 +920,20 @@ def _diagnose(P, S, n, i, W, log_c):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
     ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin` of the extreme eigenvalues
     ``z_min``, ``z_max`` of the whitened ``Z = G0^{-1} L_hat G0^{-T}``; the three extremal
-    eigenvalues by :func:`_extremal`, warm started from the previous tick's eigenvectors in
-    ``S``'s ``eig_vectors`` block), no projection yet (``projection_distance`` and
+    eigenvalues warm started from the previous tick's eigenvectors in ``S``'s ``eig_vectors``
+    block: ``lambda_min`` by one inverse-iteration step with the Cholesky factor ``G`` of
+    ``L_hat``, :func:`~amgc.compiled.linalg.min_eig_factored`, the others and any uncertified one
+    by :func:`_extremal`), no projection yet (``projection_distance`` and
     ``projection_active`` 0) and, with the true ``L_i`` attached, the Bregman divergence
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
-    (as :func:`~amgc.compiled.inertia.relative_eigvals`, with the Cholesky factor ``G`` of ``L_hat``,
-    left in ``W``'s ``G``, ``Git`` for the step).
+    (as :func:`~amgc.compiled.inertia.relative_eigvals`, with ``G``). ``G`` and ``G^{-T}`` are
+    left in ``W``'s ``G``, ``Git`` for the step.
 
     Returns ``(ok, z_min, z_max, factored)``: ``ok = False`` when the reference must decide (not
-    finite, or ``lambda_min > 0`` but the Cholesky factorisation fails); ``factored`` when ``G``,
-    ``Git`` hold ``L_hat``'s factor."""
+    finite, or, with the true ``L_i``, ``lambda_min > 0`` but the Cholesky factorisation fails);
+    ``factored`` when ``G``, ``Git`` hold ``L_hat``'s factor."""
     lh = n * _LH + 16 * i
     ss = 0.0
     for k in range(16):
@@ -949,7 +951,15 @@ def _diagnose(P, S, n, i, W, log_c):
         _whitened(P, i, L, D, G)
         ov = n * _EIGV + 16 * i
         U = S4[0]
-        l0 = _extremal(A, 1.0, S, ov, U, mu)
+        # L_hat's Cholesky factor (the exponential step's too): lambda_min by one inverse-iteration
+        # step with it, certified; else (not SPD, no warm vector yet) the general route
+        factored = cholesky4(L, G, Git)
+        l0 = math.nan
+        certified = False
+        if factored:
+            l0, certified = min_eig_factored(A, Git, S, ov)
+        if not certified:
+            l0 = _extremal(A, 1.0, S, ov, U, mu)
         z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
         # not finite: overflow in the rotations, let the reference decide
         ok = math.isfinite(l0 + z0 + z3)
@@ -964,8 +974,7 @@ def _diagnose(P, S, n, i, W, log_c):
                     S[n * _D_BREG + i] = math.inf
                     S[n * _D_DR + i] = math.inf
                     S[n * _D_LMAX + i] = math.inf
-                elif cholesky4(L, G, Git):
-                    factored = True
+                elif factored:
                     Lt = _mat_at(P, i * P.shape[1] + _LT)
                     R = S4[1]
                     # G^{-1} sym(L) G^{-T}: the eigenvalues of L_hat^{-1} L (relative_eigvals)
