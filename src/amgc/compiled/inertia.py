@@ -6,8 +6,9 @@ of the kernels' buffers); ``S4`` is ``(4, 4, 4)`` scratch.
 - :func:`inertia_from_pseudo`: ``M = f^{-1}(L)``'s parameters (``I_O = tr(Sigma) 1 - Sigma``,
   ``h``, ``m``; :func:`amgc.lie.pseudo_inertia.spatial_from_pseudo`), :func:`spatial_apply`
   (``M x``) and :func:`spatial_store` (the 6x6);
-- :func:`adaptation_direction` (``Lcal``, :func:`amgc.control.amgc.adaptation_direction`) and
-  :func:`adaptation_rate` (``D = L Lcal L / gamma - sigma (L - L0)``, eq. ``M_adapt``);
+- :func:`adaptation_direction` (``Lcal``, :func:`amgc.control.amgc.adaptation_direction`; its ten
+  entries :func:`lcal_entries`) and :func:`adaptation_rate` (``D = L Lcal L / gamma - sigma (L - L0)``,
+  eq. ``M_adapt``; from the ten entries :func:`rate_from_entries`);
 - :func:`spd_exp_step`: the affine-invariant exponential map ``Exp_L(dt D)``, the ONE
   algorithm of both adaptive laws on P(4);
 - :func:`relative_eigvals` (of ``L_hat^{-1} L``), :func:`bregman_term`, :func:`bregman`
@@ -92,12 +93,12 @@ def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
 
 
 @njit(**HELPER_NP)
-def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
-    """``out = Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)`` (4, 4), ``s = V_r - V``, the
-    symmetric matrix with ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)``
-    (:func:`amgc.control.amgc.adaptation_direction`), for the 6-vectors at ``V[vo:]``,
-    ``V_r[ro:]``, ``A[ao:]`` (1-D buffers), on scalars (:func:`_sym_hat_product`; ``S4``:
-    unused, kept for the callers' scratch layout)."""
+def lcal_entries(V, vo, V_r, ro, A, ao):
+    """The ten entries ``(00, 11, 22, 33, 01, 02, 03, 12, 13, 23)`` of
+    ``Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)``, ``s = V_r - V``, the symmetric matrix with
+    ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)`` (:func:`amgc.control.amgc.adaptation_direction`),
+    for the 6-vectors at ``V[vo:]``, ``V_r[ro:]``, ``A[ao:]`` (1-D buffers), on scalars
+    (:func:`_sym_hat_product`)."""
     s0, s1, s2 = V_r[ro] - V[vo], V_r[ro + 1] - V[vo + 1], V_r[ro + 2] - V[vo + 2]
     s3, s4, s5 = V_r[ro + 3] - V[vo + 3], V_r[ro + 4] - V[vo + 4], V_r[ro + 5] - V[vo + 5]
     p = _sym_hat_product(s0, s1, s2, s3, s4, s5, A[ao], A[ao + 1], A[ao + 2], A[ao + 3], A[ao + 4], A[ao + 5])
@@ -105,28 +106,66 @@ def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
                                      s0, s1, s2, s3, s4, s5)
     m = _sym_hat_product(u0, u1, u2, u3, u4, u5, V_r[ro], V_r[ro + 1], V_r[ro + 2], V_r[ro + 3], V_r[ro + 4],
                          V_r[ro + 5])
-    out[0, 0], out[1, 1], out[2, 2], out[3, 3] = p[0] - m[0], p[1] - m[1], p[2] - m[2], p[3] - m[3]
-    out[0, 1] = out[1, 0] = p[4] - m[4]
-    out[0, 2] = out[2, 0] = p[5] - m[5]
-    out[0, 3] = out[3, 0] = p[6] - m[6]
-    out[1, 2] = out[2, 1] = p[7] - m[7]
-    out[1, 3] = out[3, 1] = p[8] - m[8]
-    out[2, 3] = out[3, 2] = p[9] - m[9]
+    return (p[0] - m[0], p[1] - m[1], p[2] - m[2], p[3] - m[3], p[4] - m[4], p[5] - m[5], p[6] - m[6],
+            p[7] - m[7], p[8] - m[8], p[9] - m[9])
+
+
+@njit(**HELPER_NP)
+def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
+    """``out = Lcal`` (4, 4) of :func:`lcal_entries` (``S4``: unused, kept for the callers'
+    scratch layout)."""
+    c00, c11, c22, c33, c01, c02, c03, c12, c13, c23 = lcal_entries(V, vo, V_r, ro, A, ao)
+    out[0, 0], out[1, 1], out[2, 2], out[3, 3] = c00, c11, c22, c33
+    out[0, 1] = out[1, 0] = c01
+    out[0, 2] = out[2, 0] = c02
+    out[0, 3] = out[3, 0] = c03
+    out[1, 2] = out[2, 1] = c12
+    out[1, 3] = out[3, 1] = c13
+    out[2, 3] = out[3, 2] = c23
+
+
+@njit(**HELPER_NP)
+def _times_sym(a0, a1, a2, a3, c):
+    """The row ``a`` times the symmetric 4x4 given by its ten entries ``c`` (the order of
+    :func:`lcal_entries`), each entry summed over ``k = 0 .. 3`` in order (as :func:`mm4`)."""
+    c00, c11, c22, c33, c01, c02, c03, c12, c13, c23 = c
+    return (a0 * c00 + a1 * c01 + a2 * c02 + a3 * c03, a0 * c01 + a1 * c11 + a2 * c12 + a3 * c13,
+            a0 * c02 + a1 * c12 + a2 * c22 + a3 * c23, a0 * c03 + a1 * c13 + a2 * c23 + a3 * c33)
+
+
+@njit(**HELPER_NP)
+def _rate_row(t0, t1, t2, t3, L, r, L0, g, sigma, D):
+    """Row ``r`` of :func:`rate_from_entries`' ``D`` from row ``r`` ``t`` of ``L Lcal``: its upper
+    part, mirrored."""
+    for c in range(r, 4):
+        v = (t0 * L[0, c] + t1 * L[1, c] + t2 * L[2, c] + t3 * L[3, c]) * g - sigma * (L[r, c] - L0[r, c])
+        D[r, c] = v
+        D[c, r] = v
+
+
+@njit(**HELPER_NP)
+def rate_from_entries(L, lc, L0, gamma, sigma, D):
+    """``D = L Lcal L / gamma - sigma (L - L0)`` (4, 4), the rate of eq. ``M_adapt``, for symmetric
+    ``L``, ``L0`` and ``Lcal`` given by its ten entries ``lc`` (:func:`lcal_entries`): symmetric, so
+    its upper triangle is computed and mirrored; ``L Lcal`` on scalars (no store and reload of a
+    scratch matrix the compiler must assume aliases ``L``)."""
+    g = 1.0 / gamma
+    t00, t01, t02, t03 = _times_sym(L[0, 0], L[0, 1], L[0, 2], L[0, 3], lc)
+    t10, t11, t12, t13 = _times_sym(L[1, 0], L[1, 1], L[1, 2], L[1, 3], lc)
+    t20, t21, t22, t23 = _times_sym(L[2, 0], L[2, 1], L[2, 2], L[2, 3], lc)
+    t30, t31, t32, t33 = _times_sym(L[3, 0], L[3, 1], L[3, 2], L[3, 3], lc)
+    _rate_row(t00, t01, t02, t03, L, 0, L0, g, sigma, D)
+    _rate_row(t10, t11, t12, t13, L, 1, L0, g, sigma, D)
+    _rate_row(t20, t21, t22, t23, L, 2, L0, g, sigma, D)
+    _rate_row(t30, t31, t32, t33, L, 3, L0, g, sigma, D)
 
 
 @njit(**HELPER_NP)
 def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
-    """``D = L Lcal L / gamma - sigma (L - L0)`` (4, 4), the rate of eq. ``M_adapt``, for symmetric
-    ``L``, ``Lcal``, ``L0``: symmetric, so its upper triangle is computed and mirrored (``T4``: 4x4
-    scratch)."""
-    mm4(L, Lc, T4)
-    g = 1.0 / gamma
-    for r in range(4):
-        t0, t1, t2, t3 = T4[r, 0], T4[r, 1], T4[r, 2], T4[r, 3]
-        for c in range(r, 4):
-            v = (t0 * L[0, c] + t1 * L[1, c] + t2 * L[2, c] + t3 * L[3, c]) * g - sigma * (L[r, c] - L0[r, c])
-            D[r, c] = v
-            D[c, r] = v
+    """:func:`rate_from_entries` for the symmetric ``Lcal`` as a 4x4 ``Lc`` (``T4``: unused, kept
+    for the callers' scratch layout)."""
+    rate_from_entries(L, (Lc[0, 0], Lc[1, 1], Lc[2, 2], Lc[3, 3], Lc[0, 1], Lc[0, 2], Lc[0, 3], Lc[1, 2],
+                          Lc[1, 3], Lc[2, 3]), L0, gamma, sigma, D)
 
 
 @njit(**HELPER_NP)
@@ -151,11 +190,12 @@ def congruence_sym(Git, A, T1, T2):
 
 
 @njit(**HELPER_NP)
-def congruence_upper(Git, A, T1):
-    """:func:`congruence_sym` for an upper-triangular ``Git`` (a Cholesky factor's ``G^{-T}``):
-    ``T1 = Git^T sym(A) Git``, exactly symmetric, the zeros of ``Git`` below its diagonal skipped
-    (50 multiply-adds instead of 104). With ``m = sym(A) Git``, ``T1[r, c] = sum_{j <= r}
-    Git[j, r] m[j, c]`` for ``r <= c`` needs ``m[j, c]`` for ``j <= c`` only."""
+def congruence_upper_entries(Git, A):
+    """The ten entries ``(00, 01, 02, 03, 11, 12, 13, 22, 23, 33)`` (upper triangle, row-major) of
+    :func:`congruence_sym` for an upper-triangular ``Git`` (a Cholesky factor's ``G^{-T}``):
+    ``Git^T sym(A) Git``, the zeros of ``Git`` below its diagonal skipped (50 multiply-adds instead
+    of 104). With ``m = sym(A) Git``, entry ``(r, c) = sum_{j <= r} Git[j, r] m[j, c]`` for
+    ``r <= c`` needs ``m[j, c]`` for ``j <= c`` only."""
     s00, s11, s22, s33 = A[0, 0], A[1, 1], A[2, 2], A[3, 3]
     s01, s02, s03 = 0.5 * (A[0, 1] + A[1, 0]), 0.5 * (A[0, 2] + A[2, 0]), 0.5 * (A[0, 3] + A[3, 0])
     s12, s13, s23 = 0.5 * (A[1, 2] + A[2, 1]), 0.5 * (A[1, 3] + A[3, 1]), 0.5 * (A[2, 3] + A[3, 2])
@@ -172,16 +212,61 @@ def congruence_upper(Git, A, T1):
     m13 = s01 * d0 + s11 * d1 + s12 * d2 + s13 * d3
     m23 = s02 * d0 + s12 * d1 + s22 * d2 + s23 * d3
     m33 = s03 * d0 + s13 * d1 + s23 * d2 + s33 * d3
-    T1[0, 0] = a0 * m00
-    T1[0, 1] = T1[1, 0] = a0 * m01
-    T1[0, 2] = T1[2, 0] = a0 * m02
-    T1[0, 3] = T1[3, 0] = a0 * m03
-    T1[1, 1] = b0 * m01 + b1 * m11
-    T1[1, 2] = T1[2, 1] = b0 * m02 + b1 * m12
-    T1[1, 3] = T1[3, 1] = b0 * m03 + b1 * m13
-    T1[2, 2] = c0 * m02 + c1 * m12 + c2 * m22
-    T1[2, 3] = T1[3, 2] = c0 * m03 + c1 * m13 + c2 * m23
-    T1[3, 3] = d0 * m03 + d1 * m13 + d2 * m23 + d3 * m33
+    return (a0 * m00, a0 * m01, a0 * m02, a0 * m03, b0 * m01 + b1 * m11, b0 * m02 + b1 * m12, b0 * m03 + b1 * m13,
+            c0 * m02 + c1 * m12 + c2 * m22, c0 * m03 + c1 * m13 + c2 * m23,
+            d0 * m03 + d1 * m13 + d2 * m23 + d3 * m33)
+
+
+@njit(**HELPER_NP)
+def congruence_upper(Git, A, T1):
+    """``T1 = Git^T sym(A) Git`` for an upper-triangular ``Git``, exactly symmetric
+    (:func:`congruence_upper_entries`, mirrored)."""
+    t00, t01, t02, t03, t11, t12, t13, t22, t23, t33 = congruence_upper_entries(Git, A)
+    T1[0, 0], T1[0, 1], T1[0, 2], T1[0, 3] = t00, t01, t02, t03
+    T1[1, 0], T1[1, 1], T1[1, 2], T1[1, 3] = t01, t11, t12, t13
+    T1[2, 0], T1[2, 1], T1[2, 2], T1[2, 3] = t02, t12, t22, t23
+    T1[3, 0], T1[3, 1], T1[3, 2], T1[3, 3] = t03, t13, t23, t33
+
+
+@njit(**HELPER_NP)
+def _load16(T):
+    """The 16 entries of the 4x4 ``T``, row-major."""
+    return (T[0, 0], T[0, 1], T[0, 2], T[0, 3], T[1, 0], T[1, 1], T[1, 2], T[1, 3],
+            T[2, 0], T[2, 1], T[2, 2], T[2, 3], T[3, 0], T[3, 1], T[3, 2], T[3, 3])
+
+
+@njit(**HELPER_NP)
+def _row_times_sym(g0, g1, g2, g3, e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
+    """The row ``g`` times the symmetric ``E`` (ten entries), each entry summed over ``k`` in order."""
+    return (g0 * e00 + g1 * e01 + g2 * e02 + g3 * e03, g0 * e01 + g1 * e11 + g2 * e12 + g3 * e13,
+            g0 * e02 + g1 * e12 + g2 * e22 + g3 * e23, g0 * e03 + g1 * e13 + g2 * e23 + g3 * e33)
+
+
+@njit(**HELPER_NP)
+def _factor_times_sym(G, lower, e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
+    """``C = G E`` (16 entries, row-major) for the symmetric ``E`` (ten entries); for a lower-triangular
+    ``G`` (``lower``: its entries above the diagonal are zeros) those zeros skipped (the same numbers:
+    the skipped terms are exact zeros)."""
+    if lower:
+        g00 = G[0, 0]
+        g10, g11 = G[1, 0], G[1, 1]
+        g20, g21, g22 = G[2, 0], G[2, 1], G[2, 2]
+        g30, g31, g32, g33 = G[3, 0], G[3, 1], G[3, 2], G[3, 3]
+        return (g00 * e00, g00 * e01, g00 * e02, g00 * e03,
+                g10 * e00 + g11 * e01, g10 * e01 + g11 * e11, g10 * e02 + g11 * e12, g10 * e03 + g11 * e13,
+                g20 * e00 + g21 * e01 + g22 * e02, g20 * e01 + g21 * e11 + g22 * e12,
+                g20 * e02 + g21 * e12 + g22 * e22, g20 * e03 + g21 * e13 + g22 * e23,
+                g30 * e00 + g31 * e01 + g32 * e02 + g33 * e03, g30 * e01 + g31 * e11 + g32 * e12 + g33 * e13,
+                g30 * e02 + g31 * e12 + g32 * e22 + g33 * e23, g30 * e03 + g31 * e13 + g32 * e23 + g33 * e33)
+    c00, c01, c02, c03 = _row_times_sym(G[0, 0], G[0, 1], G[0, 2], G[0, 3], e00, e01, e02, e03, e11, e12, e13,
+                                        e22, e23, e33)
+    c10, c11, c12, c13 = _row_times_sym(G[1, 0], G[1, 1], G[1, 2], G[1, 3], e00, e01, e02, e03, e11, e12, e13,
+                                        e22, e23, e33)
+    c20, c21, c22, c23 = _row_times_sym(G[2, 0], G[2, 1], G[2, 2], G[2, 3], e00, e01, e02, e03, e11, e12, e13,
+                                        e22, e23, e33)
+    c30, c31, c32, c33 = _row_times_sym(G[3, 0], G[3, 1], G[3, 2], G[3, 3], e00, e01, e02, e03, e11, e12, e13,
+                                        e22, e23, e33)
+    return c00, c01, c02, c03, c10, c11, c12, c13, c20, c21, c22, c23, c30, c31, c32, c33
 
 
 @njit(**HELPER_NP)
@@ -220,17 +305,22 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     store reload them)."""
     T1, T2, E = S4[0], S4[1], S4[2]
     # exactly symmetric, so sym(dt T2) = dt T2; a Cholesky factor's Git (AMGC) is upper triangular:
-    # its zeros skipped (the same numbers: the skipped terms are exact zeros)
+    # its zeros skipped (the same numbers: the skipped terms are exact zeros), on scalars; and so are
+    # those of a lower-triangular G in C = G E
     triangular = Git[1, 0] == 0.0 and Git[2, 0] == 0.0 and Git[2, 1] == 0.0 and Git[3, 0] == 0.0 \
         and Git[3, 1] == 0.0 and Git[3, 2] == 0.0
+    lower = G[0, 1] == 0.0 and G[0, 2] == 0.0 and G[0, 3] == 0.0 and G[1, 2] == 0.0 and G[1, 3] == 0.0 \
+        and G[2, 3] == 0.0
     if triangular:
-        congruence_upper(Git, D, T2)
+        t00, t01, t02, t03, t11, t12, t13, t22, t23, t33 = congruence_upper_entries(Git, D)
     else:
         congruence_sym(Git, D, T2, T1)
+        t00, t01, t02, t03, t11, t12, t13, t22, t23, t33 = (T2[0, 0], T2[0, 1], T2[0, 2], T2[0, 3], T2[1, 1],
+                                                            T2[1, 2], T2[1, 3], T2[2, 2], T2[2, 3], T2[3, 3])
     # X's ten distinct entries, |X|_F^2 and |X|_1 (max column sum) on scalars
-    x00, x01, x02, x03 = dt * T2[0, 0], dt * T2[0, 1], dt * T2[0, 2], dt * T2[0, 3]
-    x11, x12, x13 = dt * T2[1, 1], dt * T2[1, 2], dt * T2[1, 3]
-    x22, x23, x33 = dt * T2[2, 2], dt * T2[2, 3], dt * T2[3, 3]
+    x00, x01, x02, x03 = dt * t00, dt * t01, dt * t02, dt * t03
+    x11, x12, x13 = dt * t11, dt * t12, dt * t13
+    x22, x23, x33 = dt * t22, dt * t23, dt * t33
     x2 = (x00 * x00 + x11 * x11 + x22 * x22 + x33 * x33
           + 2.0 * (x01 * x01 + x02 * x02 + x03 * x03 + x12 * x12 + x13 * x13 + x23 * x23))
     y1 = max(max(abs(x00) + abs(x01) + abs(x02) + abs(x03), abs(x01) + abs(x11) + abs(x12) + abs(x13)),
@@ -263,19 +353,16 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
             big = max(max(max(abs(p00), abs(p01)), max(abs(p02), abs(p03))),
                       max(max(abs(p11), abs(p12)), max(abs(p13), abs(p22))))
             big = max(big, max(abs(p23), abs(p33)))
-        # C = G E
-        for r in range(4):
-            g0, g1, g2, g3 = G[r, 0], G[r, 1], G[r, 2], G[r, 3]
-            T2[r, 0] = g0 * e00 + g1 * e01 + g2 * e02 + g3 * e03
-            T2[r, 1] = g0 * e01 + g1 * e11 + g2 * e12 + g3 * e13
-            T2[r, 2] = g0 * e02 + g1 * e12 + g2 * e22 + g3 * e23
-            T2[r, 3] = g0 * e03 + g1 * e13 + g2 * e23 + g3 * e33
+        # C = G E (on scalars)
+        C = _factor_times_sym(G, lower, e00, e01, e02, e03, e11, e12, e13, e22, e23, e33)
     elif not eigen_route:
         status = EXP_BEYOND_SERIES
+        C = _load16(T2)  # (not used)
     else:
-        for r in range(4):
-            for c in range(4):
-                T1[r, c] = dt * T2[r, c]
+        T1[0, 0], T1[0, 1], T1[0, 2], T1[0, 3] = x00, x01, x02, x03
+        T1[1, 0], T1[1, 1], T1[1, 2], T1[1, 3] = x01, x11, x12, x13
+        T1[2, 0], T1[2, 1], T1[2, 2], T1[2, 3] = x02, x12, x22, x23
+        T1[3, 0], T1[3, 1], T1[3, 2], T1[3, 3] = x03, x13, x23, x33
         eigh4(T1, mu, E, True)
         lo = min(min(mu[0], mu[1]), min(mu[2], mu[3]))
         hi = max(max(mu[0], mu[1]), max(mu[2], mu[3]))
@@ -287,12 +374,10 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
                 e = math.exp(0.5 * mu[c])
                 for r in range(4):
                     T2[r, c] *= e
+        C = _load16(T2)
     if status == EXP_OK:
         # out = C C^T, exactly symmetric (the upper triangle, mirrored); one exit
-        c00, c01, c02, c03 = T2[0, 0], T2[0, 1], T2[0, 2], T2[0, 3]
-        c10, c11, c12, c13 = T2[1, 0], T2[1, 1], T2[1, 2], T2[1, 3]
-        c20, c21, c22, c23 = T2[2, 0], T2[2, 1], T2[2, 2], T2[2, 3]
-        c30, c31, c32, c33 = T2[3, 0], T2[3, 1], T2[3, 2], T2[3, 3]
+        c00, c01, c02, c03, c10, c11, c12, c13, c20, c21, c22, c23, c30, c31, c32, c33 = C
         o00 = c00 * c00 + c01 * c01 + c02 * c02 + c03 * c03
         o01 = c00 * c10 + c01 * c11 + c02 * c12 + c03 * c13
         o02 = c00 * c20 + c01 * c21 + c02 * c22 + c03 * c23

@@ -88,9 +88,8 @@ from numba.core.extending import intrinsic
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
                                 NON_FINITE, OK, TICK, kernel)
 from amgc.compiled.dynamics import finite
-from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_upper,
-                                   relative_summary, same4, spatial_store,
-                                   spd_exp_step)
+from amgc.compiled.inertia import (EXP_OK, congruence_upper, lcal_entries, rate_from_entries, relative_summary,
+                                   same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, min_eig_factored, mm4, pd_shifted4, rayleigh4,
                                   seed_extremal, shifted_pd4)
@@ -1004,7 +1003,8 @@ def _adapt_body(P, S, n, i, W, factored, cap):
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
 
     ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``
-    (:func:`~amgc.compiled.inertia.adaptation_rate`), then ``"exp"``:
+    (:func:`~amgc.compiled.inertia.rate_from_entries` of the ten entries of ``Lcal_hat``,
+    :func:`~amgc.compiled.inertia.lcal_entries`), then ``"exp"``:
     ``L_new = Exp_{L_hat}(dt D)`` by :func:`~amgc.compiled.inertia.spd_exp_step` with the
     Cholesky factor ``L_hat = G G^T`` (already in ``W`` when ``factored``: the diagnostics
     computed it) and its series while ``|X|_F <= cap`` (:data:`TAYLOR_MAX_NORM`; law="bounded"
@@ -1016,8 +1016,8 @@ def _adapt_body(P, S, n, i, W, factored, cap):
     L = _mat_at(S, lh)
     L_new = _mat_at(S, n * _LN + 16 * i)
     S4, G, Git, D, A, mu, nu = W
-    adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
-    adaptation_rate(L, A, _mat_at(P, i * P.shape[1] + _L0), P[n, _GAMMA], P[n, _SIGMA], S4[0], D)
+    lc = lcal_entries(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i)
+    rate_from_entries(L, lc, _mat_at(P, i * P.shape[1] + _L0), P[n, _GAMMA], P[n, _SIGMA], D)
     dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
         for r in range(4):
