@@ -77,6 +77,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     HELPER_NP,
     JIT_ENABLED,
     KERNEL_NP,
+    helper,
     NON_FINITE,
     NOT_POSITIVE_DEFINITE,
     OK,
@@ -139,7 +140,7 @@ _SMALL_ANGLE = 1e-4
 
 
 # ============================================================================= small helpers
-@njit(**_inl)
+@helper(**_inl)
 def _X_tip(K, n, w0, w1, w2, v0, v1, v2):
     """``X_tip W = Ad_{T_tip^{-1}} W`` for the constant tip offset ``T_tip = K[n, TIP:]``."""
     o = TIP
@@ -148,13 +149,13 @@ def _X_tip(K, n, w0, w1, w2, v0, v1, v2):
                         w0, w1, w2, v0, v1, v2)
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _M(K, i, x0, x1, x2, x3, x4, x5):
     """``M_i x`` with the model's spatial inertia ``M_i = K[i, MI:MI + 36]`` (6x6)."""
     return _K6(K, i, MI, x0, x1, x2, x3, x4, x5)
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
     """``G x`` for a 6x6 gain stored row-major in ``K[r, c:c + 36]``."""
     return ((K[r, c] * x0 + K[r, c + 1] * x1 + K[r, c + 2] * x2
@@ -171,20 +172,20 @@ def _K6(K, r, c, x0, x1, x2, x3, x4, x5):
              + K[r, c + 33] * x3 + K[r, c + 34] * x4 + K[r, c + 35] * x5))
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _xi_dot(K, i, t0, t1, t2, f0, f1, f2):
     """``xi_i^T F`` (the joint's share of a wrench, eq. ``Ji``)."""
     return (K[i, XI] * t0 + K[i, XI + 1] * t1 + K[i, XI + 2] * t2 + K[i, XI + 3] * f0
             + K[i, XI + 4] * f1 + K[i, XI + 5] * f2)
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _three_vectors(W, o, n):
     """Three consecutive (n,) views of the workspace ``W`` from offset ``o``, and the next offset."""
     return segment(W, o, n), W[o + n:o + 2 * n], W[o + 2 * n:o + 3 * n], o + 3 * n
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _three_sixes(W, o, n):
     """Three consecutive (n, 6) views of ``W`` from offset ``o`` (twists or wrenches per
     body), and the next offset."""
@@ -192,7 +193,7 @@ def _three_sixes(W, o, n):
             panel(W, o + 12 * n, n, 6), o + 18 * n)
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d):
     """A benchmark kernel's input check: ``BAD_SHAPE`` unless ``K`` is ``(rows, NCOL)`` and
     ``W`` has ``size`` floats, ``NON_FINITE`` unless the five joint vectors have ``n`` finite
@@ -207,7 +208,7 @@ def _inputs_status(K, rows, W, size, q, dq, q_d, dq_d, ddq_d):
     return status if live >= 0 else BAD_SHAPE
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
     """All five joint vectors have ``n`` entries and are finite."""
     shapes = (q.shape[0] == n) & (dq.shape[0] == n) & (q_d.shape[0] == n) & (dq_d.shape[0] == n) & (ddq_d.shape[0] == n)
@@ -215,7 +216,7 @@ def _inputs_ok(n, q, dq, q_d, dq_d, ddq_d):
     return shapes & finite(q) & finite(dq) & finite(q_d) & finite(dq_d) & finite(ddq_d)
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _checked_tick(tick, rows, size, K, W, q, dq, q_d, dq_d, ddq_d):
     """A benchmark kernel: ``tick(K, W, q, dq, q_d, dq_d, ddq_d)`` (its body, a helper) after
     :func:`_inputs_status` (``K`` of ``rows`` rows, ``W`` of ``size`` floats), with one exit and
@@ -228,7 +229,7 @@ def _checked_tick(tick, rows, size, K, W, q, dq, q_d, dq_d, ddq_d):
 
 
 # ============================================================================= recursions
-@njit(**_inl)
+@helper(**_inl)
 def _twist_step(K, T, i, V, r):
     """``V_i = X_i V_{i-1} + xi_i r`` (``V_0 = xi_0 r``) into ``V[i]``; returns ``X_i V_{i-1}``."""
     if i == 0:
@@ -245,14 +246,14 @@ def _twist_step(K, T, i, V, r):
     return x0, x1, x2, x3, x4, x5
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _twists(K, T, dq, V):
     """Body twists (eq. ``Vi``): ``V_i = X_i V_{i-1} + xi_i dq_i``, ``V_0 = 0``."""
     for i in range(dq.shape[0]):
         _twist_step(K, T, i, V, dq[i])
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _required_joint_rates(K, g, col, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r):
     """``dq_r = dq_d + Lambda (q_d - q)``, ``ddq_r = ddq_d + Lambda (dq_d - dq)`` with
     ``Lambda_k = K[g + k, col]`` (VDC and the Slotine-Li structure); returns ``|q_d - q|^2``."""
@@ -266,7 +267,7 @@ def _required_joint_rates(K, g, col, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r):
     return e2
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
     """Required twists and their exact derivatives (eqs. ``Vi``, ``Ai`` driven by ``dq_r``,
     ``ddq_r``; (VDC2)-(VDC3)), ``X_i`` moving with the actual ``dq``::
@@ -297,7 +298,7 @@ def _required(K, a0, T, dq, dq_r, ddq_r, V_r, A_r):
         A_r[i, 5] = y5 - b5 + K[i, XI + 5] * rr
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
     """``out = C(q, dq) u`` for the Christoffel-consistent Coriolis matrix (the one of
     Pinocchio's ``computeCoriolisMatrix``), in body frames::
@@ -342,7 +343,7 @@ def _coriolis_apply(K, T, V, dq, u, P, Q, F, out):
 
 
 # ============================================================================= linear algebra
-@njit(**_inl)
+@helper(**_inl)
 def _pinv(A, G, Vs, out):
     """``out = A^+`` (n, 6), the Moore-Penrose inverse of ``A`` (6, n) with
     ``np.linalg.pinv``'s cutoff (singular values ``<= 1e-15 * max`` dropped).
@@ -412,7 +413,7 @@ def _pinv(A, G, Vs, out):
                     out[r, c] += a * G[c, k]
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _rotation_angle(R):
     """``|log_so3(R)|`` (rad) by the branches of :func:`amgc.lie.so3.log_so3`: the Taylor
     branch below ``SMALL_ANGLE``, ``atan2(|skew|, cos)`` elsewhere."""
@@ -439,13 +440,13 @@ def ctc_workspace(n: int) -> list:
             ("V", (n, 6)), ("A", (n, 6)), ("F", (n, 6))]
 
 
-@njit(**_inl)
+@helper(**_inl)
 def ctc_work_size(n):
     """Length of :func:`ctc_kernel`'s ``W`` (the sizes of :func:`ctc_workspace`)."""
     return 3 * n + (68 * n + 16) + 18 * n
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _ctc_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     """:func:`ctc_kernel` after its input checks."""
     n = q.shape[0]
@@ -477,7 +478,7 @@ _VDC_LAM, _VDC_KA, _VDC_KV, _VDC_MASS, _VDC_COM, _VDC_IC = 0, 1, 2, 38, 39, 42
 _VDC_LIE = 0
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
     """[Zhu]'s ``C(omega) x`` (:func:`amgc.control.vdc.zhu_coriolis`), by its blocks::
 
@@ -505,7 +506,7 @@ def _zhu_coriolis_apply(K, r, w0, w1, w2, x0, x1, x2, x3, x4, x5):
             -m * e0 + m * g0, -m * e1 + m * g1, -m * e2 + m * g2)
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _lie_coriolis_apply(K, i, w0, w1, w2, v0, v1, v2, x0, x1, x2, x3, x4, x5):
     """``C(V) x = (M ad_V - ad_V^T M) x = M [V, x] - ad_V^T (M x)``
     (:func:`amgc.control.vdc.lie_coriolis`)."""
@@ -525,13 +526,13 @@ def vdc_workspace(n: int) -> list:
             ("V", (n, 6))]
 
 
-@njit(**_inl)
+@helper(**_inl)
 def vdc_work_size(n):
     """Length of :func:`vdc_kernel`'s ``W`` (the sizes of :func:`vdc_workspace`)."""
     return 3 * n + 18 * n + 1 + 2 * n + (68 * n + 16) + 6 * n
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _vdc_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     """:func:`vdc_kernel` after its input checks."""
     n = q.shape[0]
@@ -595,7 +596,7 @@ _GIC_KP, _GIC_KR, _GIC_KD = 0, 9, 18
 _GIC_KN = 54
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _tip_jacobians(K, T, dq, J, dJ):
     """Tip body Jacobian ``J`` (6, n) and its time derivative ``dJ`` (6, n) (eq. G1).
 
@@ -635,7 +636,7 @@ def gic_workspace(n: int) -> list:
                ("Cu", (n,)), ("w", (n,)), ("vec6", (10, 6)), ("R3", (3, 3))])
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _matvec(A, x, out):
     """``out = A x``."""
     for r in range(A.shape[0]):
@@ -645,7 +646,7 @@ def _matvec(A, x, out):
         out[r] = s
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _matvec2(A, x, y, ax, ay, transposed):
     """``ax = A x``, ``ay = A y`` (``A^T`` when ``transposed``), one pass over ``A``."""
     rows, cols = (A.shape[1], A.shape[0]) if transposed else (A.shape[0], A.shape[1])
@@ -660,14 +661,14 @@ def _matvec2(A, x, y, ax, ay, transposed):
         ay[r] = s2
 
 
-@njit(**_inl)
+@helper(**_inl)
 def gic_work_size(n):
     """Length of :func:`gic_kernel`'s ``W`` (the sizes of :func:`gic_workspace`)."""
     k = min(6, n)
     return n + 3 + 2 * (68 * n + 16) + 54 * n + 36 * n + 3 * n * n + 30 * n + 6 * n + k * k + 7 * n + 60 + 9
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _gic_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     """:func:`gic_kernel` after its input checks."""
     n = q.shape[0]
@@ -904,7 +905,7 @@ _AD_LIM = 33
 _AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE = 0, 36, 37, 38, 39, 40
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _spd_exp_step(S, Si, D, dt, S4, mu, out):
     """Lee-Kwon-Park's exponential-map step: :func:`amgc.compiled.inertia.spd_exp_step` with
     ``G = S = L^{1/2}``, ``G^{-T} = Si = L^{-1/2}``, the Taylor series up to
@@ -923,13 +924,13 @@ def adaptive_workspace(n: int) -> list:
             ("mat4", (8, 4, 4)), ("scratch4", (4, 4, 4)), ("vec4", (3, 4)), ("s", (6,)), ("phi", (3, 10))]
 
 
-@njit(**_inl)
+@helper(**_inl)
 def adaptive_work_size(n):
     """Length of :func:`adaptive_kernel`'s ``W`` (the sizes of :func:`adaptive_workspace`)."""
     return n + 18 * n + 16 * n + 3 * n + 1 + 2 * n + (68 * n + 16) + 12 * n + 16 * n + 128 + 64 + 12 + 6 + 30
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _K4(K, r, c, out):
     """``out`` (4, 4) from ``K[r, c:c + 16]`` (row-major)."""
     for a in range(4):
@@ -937,7 +938,7 @@ def _K4(K, r, c, out):
             out[a, b] = K[r, c + 4 * a + b]
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _params(L, phi):
     """``phi`` (10,) of the symmetrised ``L`` (4, 4), Pinocchio order
     (:func:`amgc.lie.pseudo_inertia.params_from_pseudo`): ``I_O = tr(Sigma) 1 - Sigma``."""
@@ -955,7 +956,7 @@ def _params(L, phi):
     phi[9] = tr - s22
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _pseudo(phi, L):
     """``L`` (4, 4) of ``phi`` (:func:`amgc.lie.pseudo_inertia.pseudo_from_params`):
     ``Sigma = 1/2 tr(I_O) 1 - I_O``."""
@@ -970,7 +971,7 @@ def _pseudo(phi, L):
     L[3, 3] = phi[0]
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4, x5):
     """``out += sign K(x)^T a`` (10,): ``K(x)`` the momentum regressor, ``K(x) phi = M(phi) x``
     (:func:`amgc.lie.pseudo_inertia._momentum_regressor`), so ``K(x)^T a`` is the gradient
@@ -990,7 +991,7 @@ def _add_momentum_gradient(out, sign, a0, a1, a2, a3, a4, a5, x0, x1, x2, x3, x4
     out[9] += sign * (x2 * a2)
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _regressor_T(s, V, V_r, A, out):
     """``out = Y^T s`` (10,) for ``Y = wrench_regressor(A, V, V_r) = K(A) - ad_V^T K(V_r)``
     (:func:`amgc.lie.pseudo_inertia.wrench_regressor`): ``Y^T s = K(A)^T s - K(V_r)^T [V, s]``."""
@@ -1002,7 +1003,7 @@ def _regressor_T(s, V, V_r, A, out):
                            V_r[0], V_r[1], V_r[2], V_r[3], V_r[4], V_r[5])
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     """:func:`adaptive_kernel` after its input checks."""
     n = q.shape[0]

@@ -11,10 +11,13 @@ compiled only while a kernel that calls them compiles, and inlined into it at th
 
 from __future__ import annotations
 
+import inspect
+
 import numba
 from numba import config as _numba_config
 from numba import njit, types
 from numba.core.extending import intrinsic
+from numba.core.registry import CPUDispatcher
 
 from amgc.compiled import jit_disabled_by_environment
 
@@ -57,11 +60,65 @@ POWER = i8(vec, min_)
 KERNEL = dict(cache=True, fastmath=False)
 #: Kernels that must not raise on a float division by zero (numpy semantics: inf/nan).
 KERNEL_NP = dict(KERNEL, error_model="numpy")
-#: Helpers: compiled with the kernel that calls them, inlined at the LLVM level. (A call
-#: between separately compiled numba functions costs an NRT incref/decref pair per array
-#: argument; inlining at numba-IR level, ``inline="always"``, triples the compile time.)
+#: Helpers (:func:`helper`): compiled with the kernel that calls them, inlined at the LLVM
+#: level. (A call between separately compiled numba functions costs an NRT incref/decref pair
+#: per array argument; inlining at numba-IR level, ``inline="always"``, triples the compile time.)
 HELPER = dict(fastmath=False, forceinline=True)
 HELPER_NP = dict(HELPER, error_model="numpy")
+
+
+# ----------------------------------------------------------------------------- helpers
+class HelperDispatcher(CPUDispatcher):
+    """The dispatcher of a helper: a function compiled only as a part of the kernels that call
+    it (inlined into them by LLVM), so two things a dispatcher normally builds with every
+    specialisation are left out, and a first run compiles ~12 % less (the MGC tick, the plant's
+    step and the loop: 25.8 → 22.6 s of CPU; docs/PERFORMANCE.md, "First run"):
+
+    * the Python and C wrappers (numba's ``no_cpython_wrapper``/``no_cfunc_wrapper``): a call
+      from Python instead compiles, once, a wrapped twin that calls the helper (:meth:`__call__`;
+      tests and inspection do this), so the helper stays callable from Python with the same
+      numbers;
+    * specialisations on literal arguments: a kernel that calls ``view(W, 0, (n, 4, 4))`` and
+      ``view(W, o, (n, 6, 6))`` would compile ``view`` twice (for ``Literal[int](0)`` and
+      ``Literal[int](4)`` against ``int64``); the arguments are typed as their non-literal
+      types (:meth:`get_call_template`). LLVM still folds the constants after inlining.
+    """
+
+    def get_call_template(self, args, kws):
+        args = tuple(types.unliteral(a) for a in args)
+        kws = {k: types.unliteral(v) for k, v in kws.items()}
+        return super().get_call_template(args, kws)
+
+    def __call__(self, *args, **kwargs):
+        twin = self.__dict__.get("_python_twin")
+        if twin is None:
+            twin = self._python_twin = _wrapped_twin(self)
+        return twin(*args, **kwargs)
+
+
+def _wrapped_twin(dispatcher: HelperDispatcher):
+    """A numba function with the helper's parameters (and defaults) that returns the helper's
+    result, compiled with the Python wrapper the helper goes without."""
+    parameters = inspect.signature(dispatcher.py_func).parameters.values()
+    plain = inspect.Signature([p.replace(annotation=inspect.Parameter.empty) for p in parameters])
+    names = ", ".join(plain.parameters)
+    namespace = {"helper": dispatcher}
+    exec(f"def twin{plain}:\n    return helper({names})\n", namespace)  # noqa: S102 (names from the helper's own signature)
+    options = {k: v for k, v in dispatcher.targetoptions.items()
+               if k not in ("nopython", "no_cpython_wrapper", "no_cfunc_wrapper", "forceinline")}
+    return njit(**options)(namespace["twin"])
+
+
+def helper(**options):
+    """Decorator of a helper (``options``, default :data:`HELPER`): a :class:`HelperDispatcher`
+    compiled when a kernel that calls it compiles, or the plain function under numba's
+    ``NUMBA_DISABLE_JIT``."""
+    def wrap(py_func):
+        if _numba_config.DISABLE_JIT:
+            return py_func
+        targetoptions = dict(options or HELPER, nopython=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+        return HelperDispatcher(py_func, targetoptions=targetoptions)
+    return wrap
 
 
 
@@ -77,7 +134,7 @@ def _f8_pointer(typingctx, address):
     return sig, codegen
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def view(W, o, shape):
     """The C-ordered view of ``shape`` of the C-contiguous float64 array ``W`` from flat offset
     ``o`` (floats), without a reference count or a runtime call (``numba.carray`` on ``W``'s
@@ -88,14 +145,14 @@ def view(W, o, shape):
     return numba.carray(_f8_pointer(W.ctypes.data + 8 * o), shape)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def row(A, k):
     """Row ``k`` (m,) of the C-ordered float64 matrix ``A`` (N, m) as a :func:`view`."""
     m = A.shape[1]
     return numba.carray(_f8_pointer(A.ctypes.data + 8 * k * m), (m,))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def whole(a):
     """The float64 vector ``a`` as a :func:`view` (the type of :func:`row`'s, so either can be
     passed where the other is)."""

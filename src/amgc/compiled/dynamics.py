@@ -37,7 +37,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
 from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status codes re-exported)
@@ -52,6 +51,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     OUT_OF_RANGE,
     b1,
     f8,
+    helper,
     i8,
     kernel,
     mat,
@@ -74,7 +74,7 @@ _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
 # (``live``): numba then pairs the reference counts it takes on them and prunes both (an atomic
 # runtime call each; docs/DECISIONS.md, "The robot passes and the MGC tick").
 
-@njit(**HELPER)
+@helper(**HELPER)
 def finite(x):
     """Every entry of ``x`` is finite (``sum_k 0 x_k`` is 0 unless some ``x_k`` is a NaN or an
     infinity: no early exit, so that the loop has one)."""
@@ -84,7 +84,7 @@ def finite(x):
     return s == 0.0
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def screened(x, bound):
     """``NON_FINITE`` if ``x`` holds a NaN or inf, else ``OUT_OF_RANGE`` if some ``|x_k| > bound``,
     else ``OK``: the magnitude screen of the public dynamics
@@ -97,7 +97,7 @@ def screened(x, bound):
     return status
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def screened3(bounded, x, bx, y, by, z, bz):
     """The screen of three input vectors: :func:`screened` of each against its bound when
     ``bounded`` (the first refusal's status), else ``NON_FINITE`` unless all are finite."""
@@ -110,7 +110,7 @@ def screened3(bounded, x, bx, y, by, z, bz):
 
 
 # ----------------------------------------------------------------------------- passes
-@njit(**HELPER)
+@helper(**HELPER)
 def fk(C, q, T_local, X, T_world, T_world_tip):
     """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`fk_local`), ``X[i] = Ad_inv(T_local[i])``
     (:func:`adjoint_inverses`), ``T_world``, tip (:func:`world_poses`)."""
@@ -119,7 +119,7 @@ def fk(C, q, T_local, X, T_world, T_world_tip):
     world_poses(C, T_local, T_world, T_world_tip)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def fk_local(C, q, T_local):
     """``T_local[i] = T0_i exp(xi_i q_i)`` (:func:`~amgc.compiled.spatial.screw_exp`): all the
     dynamics passes read (the plant's RK4 stages stop here)."""
@@ -133,7 +133,7 @@ def fk_local(C, q, T_local):
         T_local[i, 3, 3] = 1.0
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def adjoint_inverses(T_local, X):
     """``X[i] = Ad_{T_local[i]^{-1}} = [[R^T, 0], [-R^T p^, R^T]]`` (6x6) for every body."""
     for i in range(T_local.shape[0]):
@@ -150,7 +150,7 @@ def adjoint_inverses(T_local, X):
             X[i, 3 + r, 2] = p0 * c1 - p1 * c0
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def world_poses(C, T_local, T_world, T_world_tip):
     """``T_world[i] = T_world[i-1] T_local[i]`` and the tip pose ``T_world[n-1] T_last_tip``."""
     n = T_local.shape[0]
@@ -172,7 +172,7 @@ def world_poses(C, T_local, T_world, T_world_tip):
             T_world_tip[r, k] = s4
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def motion(C, a0, dq, ddq, T_local, V, A):
     """Twist and acceleration recursions (eqs. ``Vi``, ``Ai``) on the kinematics in ``T_local``,
     base acceleration ``C[n, a0:a0 + 6]``: ``V_i = X_i V_{i-1} + xi_i dq_i``, ``A_i = X_i A_{i-1}
@@ -203,7 +203,7 @@ def motion(C, a0, dq, ddq, T_local, V, A):
         A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = aw0, aw1, aw2, av0, av1, av2
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def body_wrench(C, i, V, A):
     """``M_i A_i - ad_{V_i}^T (M_i V_i)`` (eq. ``Fi`` without the child's wrench), ``M_i`` on its
     ten parameters (:func:`~amgc.compiled.spatial.params_apply`)."""
@@ -216,7 +216,7 @@ def body_wrench(C, i, V, A):
     return g0 - a0, g1 - a1, g2 - a2, g3 - a3, g4 - a4, g5 - a5
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def local_pose(T_local, j):
     """``(R, p)`` of ``T_local[j]`` as twelve scalars (``R`` row by row, then ``p``)."""
     return (T_local[j, 0, 0], T_local[j, 0, 1], T_local[j, 0, 2], T_local[j, 1, 0], T_local[j, 1, 1],
@@ -224,7 +224,7 @@ def local_pose(T_local, j):
             T_local[j, 0, 3], T_local[j, 1, 3], T_local[j, 2, 3])
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
     """Twist/acceleration recursions (:func:`motion`) and the wrench recursion ``F_i = M_i A_i -
     ad_{V_i}^T (M_i V_i) + X_{i+1}^T F_{i+1}``, ``tau_i = xi_i^T F_i + I_m ddq_i`` (eq. ``Fi``) on
@@ -247,7 +247,7 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
     return dq.shape[0]  # dq's last use: numba releases the arrays together (see fd)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
     """Row and column ``i`` of ``H = M(q)`` up to the diagonal from the composite inertia ``Ic_i``
     (its parameters): ``H[i, i] = xi_i^T Ic_i xi_i + I_m,i``, ``H[i, j] = H[j, i] = xi_j^T
@@ -265,7 +265,7 @@ def mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
         H[j, i] = h
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def crba(C, T_local, Ic, H):
     """Composite inertias ``Ic`` (n, 6, 6) and ``H = M(q)`` (n, n) from ``fk``'s ``T_local``.
 
@@ -290,7 +290,7 @@ def crba(C, T_local, Ic, H):
         cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_composite):
     """The backward half of the bias pass fused with :func:`crba` (one sweep tip to base, the
     child's wrench and composite inertia in registers): ``F``, ``tau = h(q, dq)`` (``V``, ``A`` from
@@ -324,7 +324,7 @@ def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_compos
         cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
     pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X``, the world
@@ -354,7 +354,7 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
     return ok & (live > 0)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, A, F, bias, zdd,
         Ic, H, L, qs, vs, kq, kv, tt, acc, have_stage0):
     """Classic RK4 on ``(q, dq)`` in place: ``substeps`` steps of ``dt / substeps`` with ``tau``
@@ -406,7 +406,7 @@ def rk4(C, q, dq, tau, visc, dt, substeps, T_local, X, T_world, T_world_tip, V, 
     return ok
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def block(work, o, n, r, c):
     """The ``(n, r, c)`` C-ordered view of ``work[o:o + n r c]``: :func:`amgc.compiled.core.view`,
     without a reference count (a slice or an ``as_strided`` view increfs ``work``, an atomic
@@ -414,19 +414,19 @@ def block(work, o, n, r, c):
     return view(work, o, (n, r, c))
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def panel(work, o, r, c):
     """The ``(r, c)`` C-ordered view of ``work[o:o + r c]`` (as :func:`block`)."""
     return view(work, o, (r, c))
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def segment(work, o, n):
     """The ``(n,)`` view of ``work[o:o + n]`` (:func:`amgc.compiled.core.view`)."""
     return view(work, o, (n,))
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def kinematics_views(work, o, n):
     """``T_local`` (n, 4, 4), ``X`` (n, 6, 6), ``T_world`` (n, 4, 4), ``T_world_tip`` (4, 4)
     carved from the flat ``work`` buffer from offset ``o`` (``68 n + 16`` floats), and the
@@ -443,21 +443,21 @@ def kinematics_views(work, o, n):
 # ``H`` (n^2), ``Ic`` (36n), ``ddq_out`` (n), ``L`` (n^2). A kernel carves only the views its
 # pass writes (each view costs ~20 ns).
 
-@njit(**HELPER)
+@helper(**HELPER)
 def record(W, o, x):
     """``W[o:o + len(x)] = x`` (the recorded joint vectors, without a view)."""
     for k in range(x.shape[0]):
         W[o + k] = x[k]
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def motion_views(W, n):
     """``V, A, F`` (n, 6) and ``tau`` (n,) of the buffer ``W``."""
     o = 71 * n + 16
     return panel(W, o, n, 6), panel(W, o + 6 * n, n, 6), panel(W, o + 12 * n, n, 6), segment(W, o + 18 * n, n)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def mass_views(W, n):
     """``H`` (n, n), ``Ic`` (n, 6, 6), ``ddq_out`` (n,) and ``L`` (n, n) of the buffer ``W``."""
     o = 90 * n + 16
@@ -467,7 +467,7 @@ def mass_views(W, n):
     return H, Ic, segment(W, o, n), panel(W, o + n, n, n)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def data_shapes_ok(C, W, n):
     """``C`` is an ``(n + 1, NCOL)`` constants array and ``W`` the workspace buffer of ``n``
     joints (``2 n^2 + 127 n + 16`` floats)."""
@@ -588,7 +588,7 @@ def tip_jacobian_batch_kernel(C, Q, T_tip, J):
     return out if live >= 0 else out
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def lu_solve_small(A, b):
     """Solve ``A x = b`` in place (``A`` (m, m) overwritten by its LU factors, ``b`` (m,) by
     ``x``) by Gaussian elimination with partial pivoting (LAPACK ``gesv``'s algorithm, which

@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
-from amgc.compiled.core import HELPER_NP
+from amgc.compiled.core import HELPER_NP, helper
 from amgc.compiled.linalg import eigh4, mm4
 from amgc.compiled.spatial import bracket, cross
 from amgc.lie.pseudo_inertia import EXP_LIMIT, SERIES_CUTOFF
@@ -33,7 +32,7 @@ EXP_OK, EXP_REFUSED, EXP_BEYOND_SERIES = 0, 1, 2
 _BREGMAN_SERIES = tuple(((-1.0) ** k) / k for k in range(13, 1, -1))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def inertia_from_pseudo(L):
     """``(I00, I01, I02, I11, I12, I22, h0, h1, h2, m)`` of ``M = f^{-1}(L)`` for the
     (symmetrised) pseudo-inertia ``L`` (4, 4): ``I_O = tr(Sigma) 1 - Sigma``, ``h = L[:3, 3]``,
@@ -47,7 +46,7 @@ def inertia_from_pseudo(L):
             0.5 * (L[0, 3] + L[3, 0]), 0.5 * (L[1, 3] + L[3, 1]), 0.5 * (L[2, 3] + L[3, 2]), L[3, 3])
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def spatial_apply(L, x0, x1, x2, x3, x4, x5):
     """``f^{-1}(L) x = (I_O x_w + h x x_v, m x_v - h x x_w)`` without forming the 6x6."""
     i00, i01, i02, i11, i12, i22, h0, h1, h2, m = inertia_from_pseudo(L)
@@ -57,7 +56,7 @@ def spatial_apply(L, x0, x1, x2, x3, x4, x5):
             i02 * x0 + i12 * x1 + i22 * x2 + a2, m * x3 - b0, m * x4 - b1, m * x5 - b2)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def spatial_store(L, out, o):
     """``out[o:o+36] = f^{-1}(L)`` (6x6 row-major): ``[[I_O, h^], [h^T, m 1]]``."""
     i00, i01, i02, i11, i12, i22, h0, h1, h2, m = inertia_from_pseudo(L)
@@ -76,7 +75,7 @@ def spatial_store(L, out, o):
             out[o + 6 * (3 + r) + 3 + c] = m if r == c else 0.0
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
     """The ten entries ``(00, 11, 22, 33, 01, 02, 03, 12, 13, 23)`` of ``sym(a_hat^T b_hat)`` for
     twists ``a = (w_a, v_a)``, ``b = (w_b, v_b)`` and ``x_hat = [[w^, v], [0, 0]]``: with
@@ -91,7 +90,7 @@ def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
             -0.5 * (b1 * a2 + a1 * b2), -0.5 * (c1 + e1), -0.5 * (c2 + e2))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
     """``out = Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)`` (4, 4), ``s = V_r - V``, the
     symmetric matrix with ``tr(L Lcal) = s^T Y(V, V_r, A) phi(L)``
@@ -114,7 +113,7 @@ def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
     out[2, 3] = out[3, 2] = p[9] - m[9]
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
     """``D = L Lcal L / gamma - sigma (L - L0)`` (4, 4), the rate of eq. ``M_adapt``, for symmetric
     ``L``, ``Lcal``, ``L0``: symmetric, so its upper triangle is computed and mirrored (``T4``: 4x4
@@ -129,7 +128,7 @@ def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
             D[c, r] = v
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def congruence_sym(Git, A, T1, T2):
     """``T1 = Git^T sym(A) Git`` (= ``G^{-1} sym(A) G^{-T}`` for ``Git = G^{-T}``), exactly
     symmetric: ``sym(A)`` on scalars, then column by column ``m = sym(A) Git[:, c]`` and the
@@ -150,7 +149,7 @@ def congruence_sym(Git, A, T1, T2):
             T1[c, r] = v
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def congruence_upper(Git, A, T1):
     """:func:`congruence_sym` for an upper-triangular ``Git`` (a Cholesky factor's ``G^{-T}``):
     ``T1 = Git^T sym(A) Git``, exactly symmetric, the zeros of ``Git`` below its diagonal skipped
@@ -184,7 +183,7 @@ def congruence_upper(Git, A, T1):
     T1[3, 3] = d0 * m03 + d1 * m13 + d2 * m23 + d3 * m33
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _sym_times(p00, p01, p02, p03, p11, p12, p13, p22, p23, p33,
                x00, x01, x02, x03, x11, x12, x13, x22, x23, x33, f):
     """The upper triangle of ``f P X`` for symmetric, commuting ``P``, ``X`` (ten entries each,
@@ -201,7 +200,7 @@ def _sym_times(p00, p01, p02, p03, p11, p12, p13, p22, p23, p33,
             (p03 * x03 + p13 * x13 + p23 * x23 + p33 * x33) * f)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     """``out = Exp_L(dt D) = G expm(X) G^T``, ``X = sym(dt G^{-1} sym(D) G^{-T})``, for any
     factor ``L = G G^T`` given with ``Git = G^{-T}`` (AMGC: the Cholesky factor; Lee-Kwon-Park:
@@ -315,7 +314,7 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     return status
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def relative_eigvals(Lt, Git, S4, lam):
     """``lam`` (4,): the eigenvalues (unsorted) of ``L_hat^{-1} L`` for ``L = Lt`` and
     ``L_hat = G G^T``, ``Git = G^{-T}``: those of the symmetric ``G^{-1} sym(Lt) G^{-T}``."""
@@ -327,7 +326,7 @@ def relative_eigvals(Lt, Git, S4, lam):
     eigh4(T2, lam, U, False)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def bregman_term(lam):
     """``lambda - 1 - log(lambda)``, with the series of
     :func:`amgc.lie.pseudo_inertia.bregman_eigenvalues` for ``|lambda - 1| < SERIES_CUTOFF``."""
@@ -340,7 +339,7 @@ def bregman_term(lam):
     return x - math.log1p(x)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def same4(A, B):
     """Whether the 4x4 ``A`` and ``B`` are equal entry by entry."""
     for r in range(4):
@@ -350,7 +349,7 @@ def same4(A, B):
     return True
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def bregman_eigvals(gamma, lam):
     """``gamma sum_j (lambda_j - 1 - log lambda_j)`` for the relative eigenvalues ``lam`` (4,)
     (eq. ``d_h lam``)."""
@@ -358,7 +357,7 @@ def bregman_eigvals(gamma, lam):
                     + bregman_term(lam[3]))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _log_and_term(lam):
     """``(log lambda, lambda - 1 - log lambda)`` with one logarithm: ``log1p(lambda - 1)`` for
     ``lambda >= 1/2`` (``lambda - 1`` is exact on ``[1/2, 2]`` and accurate to its relative rounding
@@ -373,7 +372,7 @@ def _log_and_term(lam):
     return g, x - g
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def relative_summary(gamma, lam):
     """``(d_h, d_R, lambda_max)`` of the relative eigenvalues ``lam`` (4,) of ``L_hat^{-1} L``:
     :func:`bregman_eigvals` (eq. ``d_h lam``), ``sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and
@@ -386,7 +385,7 @@ def relative_summary(gamma, lam):
             max(max(lam[0], lam[1]), max(lam[2], lam[3])))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def bregman(Lt, Lh, Git, gamma, S4, lam):
     """Log-det Bregman divergence ``gamma sum_j (lambda_j - 1 - log lambda_j)`` over the
     eigenvalues of ``Lh^{-1} Lt`` (:func:`relative_eigvals`, left in ``lam``), exactly 0.0 for

@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
-from amgc.compiled.core import HELPER_NP
+from amgc.compiled.core import HELPER_NP, helper
 
 #: Jacobi iterations: a rotation is skipped when the off-diagonal entry (or the column inner
 #: product) is below ``JACOBI_TOL`` times the geometric mean of the diagonal entries (column
@@ -27,7 +26,7 @@ JACOBI_SWEEPS = 60
 _JACOBI_TOL2 = JACOBI_TOL * JACOBI_TOL
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def jacobi_rotation(theta):
     """``(t, c, s)`` of the Jacobi rotation for ``theta = (a_qq - a_pp) / (2 a_pq)`` (Golub &
     Van Loan's smaller angle: ``t = sgn(theta) / (|theta| + sqrt(theta^2 + 1))``, ``1 / (2 theta)``
@@ -40,7 +39,7 @@ def jacobi_rotation(theta):
     return t, c, t * c
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def cholesky(H, L):
     """``H = L L^T`` (``L`` lower triangular, zeros above); ``False`` when ``H`` is not
     numerically positive definite (``np.linalg.cholesky`` would raise). (numpy's error model, as
@@ -64,7 +63,7 @@ def cholesky(H, L):
     return True
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def cholesky_solve(L, x):
     """Solve ``L L^T x = b`` in place (``x`` holds ``b`` on entry) for the factor of :func:`cholesky`.
     (One array for both: a separate ``b`` would be released after the forward substitution, in
@@ -82,7 +81,7 @@ def cholesky_solve(L, x):
         x[i] = s / L[i, i]
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def cholesky4(H, L, Lit):
     """:func:`cholesky` and :func:`lower_inverse_T` of a 4x4 ``H`` (lower triangle read) on
     scalars, in the same order of operations: ``H = L L^T``, ``Lit = L^{-T}``; ``False`` (and
@@ -108,7 +107,7 @@ def cholesky4(H, L, Lit):
     return ok  # one exit (numba then pairs the reference counts of the arrays)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _store_factor4(L, Lit, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33):
     """:func:`cholesky4`'s outputs: ``L`` and ``Lit = L^{-T}`` from the factor's ten entries."""
     L[0, 0], L[0, 1], L[0, 2], L[0, 3] = l00, 0.0, 0.0, 0.0
@@ -129,7 +128,7 @@ def _store_factor4(L, Lit, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33):
     Lit[3, 0], Lit[3, 1], Lit[3, 2], Lit[3, 3] = 0.0, 0.0, 0.0, m33
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def lower_inverse_T(L, Lit):
     """``Lit = L^{-T}`` (upper triangular) for a lower-triangular ``L`` by forward
     substitution on the columns of ``L^{-1}`` (``Lit[j, i] = (L^{-1})[i, j]``)."""
@@ -145,7 +144,7 @@ def lower_inverse_T(L, Lit):
             Lit[j, i] = -s / L[i, i]
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def jacobi_pair(app, aqq, apq, akp, akq, alp, alq):
     """One Jacobi rotation of a symmetric 4x4 matrix in the plane ``(p, q)``, on scalars:
     the diagonal pair ``a_pp, a_qq``, the entry ``a_pq`` and the entries ``a_kp, a_kq``,
@@ -159,7 +158,7 @@ def jacobi_pair(app, aqq, apq, akp, akq, alp, alq):
             c * alp - s * alq, s * alp + c * alq, c, s, True)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _rotate_columns(U, p, q, c, s):
     """``U[:, p], U[:, q] <- c U_p - s U_q, s U_p + c U_q`` (the accumulated eigenvectors)."""
     for k in range(4):
@@ -168,7 +167,7 @@ def _rotate_columns(U, p, q, c, s):
         U[k, q] = s * ukp + c * ukq
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _rotation(app, aqq, apq):
     """``(t, c, s, rotated)`` of the Jacobi rotation that zeroes ``a_pq`` of a symmetric
     matrix (the rotation of :func:`jacobi_pair`, ``t = tan``, ``c = cos``, ``s = sin`` of its
@@ -191,7 +190,7 @@ def _rotation(app, aqq, apq):
     return t, c, t * c, True
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _planes(app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
     """One parallel Jacobi step on scalars: the rotations in the disjoint planes ``(p, q)``
     and ``(r, s)``, both computed from the current entries (they commute): the two diagonal
@@ -206,7 +205,7 @@ def _planes(app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
     return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, c1, s1, rot1, c2, s2, rot2
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _rotate(t, c, s, rotated, app, aqq, apq, x0, y0, x1, y1):
     """A plane's rotation applied (when ``rotated``): its diagonal pair, its zeroed entry and
     the two entry pairs ``(x_k, y_k) = (a_kp, a_kq)`` of the other plane's rows."""
@@ -216,7 +215,7 @@ def _rotate(t, c, s, rotated, app, aqq, apq, x0, y0, x1, y1):
             s * x1 + c * y1)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _two_planes(U, p, q, r, s, app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs):
     """:func:`_planes`, the rotations accumulated into ``U``'s columns; returns the rotated
     entries and whether either plane rotated."""
@@ -229,7 +228,7 @@ def _two_planes(U, p, q, r, s, app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs)
     return app, aqq, apq, arr, ass, ars, apr, aps, aqr, aqs, rot1 or rot2
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def eigh4(A, w, U, vectors):
     """Eigen-decomposition of the symmetric 4x4 ``A`` (read from its upper triangle, not
     modified) by cyclic Jacobi rotations: ``A = U diag(w) U^T``, eigenvalues ``w`` (4,)
@@ -266,7 +265,7 @@ def eigh4(A, w, U, vectors):
     w[0], w[1], w[2], w[3] = a00, a11, a22, a33
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _sweep(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     """One sweep of :func:`eigh4` (values only) on the ten entries; returns them and whether it
     rotated."""
@@ -281,7 +280,7 @@ def _sweep(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     return a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, r1 or r2 or ra or rb
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def shifted_pd4(A, a, b):
     """Whether ``a A + b I`` is numerically positive definite, for the symmetric 4x4 ``A``
     (upper triangle read): its Cholesky factorisation, on scalars, succeeds. A cheap
@@ -306,7 +305,7 @@ def shifted_pd4(A, a, b):
     return m > 0.0
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def mm4(A, B, out):
     """``out = A B`` (4x4)."""
     for r in range(4):
@@ -315,7 +314,7 @@ def mm4(A, B, out):
             out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def mm4_tn(A, B, out):
     """``out = A^T B`` (4x4)."""
     for r in range(4):
@@ -324,7 +323,7 @@ def mm4_tn(A, B, out):
             out[r, c] = a0 * B[0, c] + a1 * B[1, c] + a2 * B[2, c] + a3 * B[3, c]
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def spectral4(U, w, inverse, out):
     """``out = U diag(r) U^T`` with ``r = sqrt(w)`` (``L^{1/2}``) or, if ``inverse``,
     ``U diag(1/r) U^T`` (``L^{-1/2}``), as :func:`amgc.lie.pseudo_inertia.spd_exp_step` forms
@@ -356,7 +355,7 @@ WARM_RTOL = 1e-11
 _EPS = 2.220446049250313e-16
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3):
     """``x^T A x / x^T x`` for the symmetric ``A`` given by its ten entries."""
     y0 = a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3
@@ -366,7 +365,7 @@ def rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3):
     return (x0 * y0 + x1 * y1 + x2 * y2 + x3 * y3) / (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x0, x1, x2, x3):
     """``y = (A - mu I)^{-1} x`` by ``L D L^T`` without pivoting (a pivot of magnitude below
     ``tiny`` is replaced by ``tiny``: the inverse-iteration step needs a direction, not an exact
@@ -403,7 +402,7 @@ def _shifted_solve(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, mu, tiny, x
     return y0 * m, y1 * m, y2 * m, y3 * m
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
     """Whether ``A - s I`` is numerically positive definite: its ``L D L^T`` factorisation has
     positive pivots (Cholesky's test without its square roots); ``False`` for NaN."""
@@ -425,7 +424,7 @@ def pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
     return a33 - s - l30 * a03 - l31 * b31 - b32 * b32 / d2 > 0.0
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def extremal_eig4(A, sign, x, o, warm=False):
     """The smallest (``sign = 1``) or largest (``sign = -1``) eigenvalue of the symmetric 4x4
     ``A`` (upper triangle read) from the approximate eigenvector ``x[o:o+4]`` (1-D buffer; e.g.
@@ -487,7 +486,7 @@ def extremal_eig4(A, sign, x, o, warm=False):
     return (sign * mu if certified else math.nan), certified
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def seed_extremal(w, U, sign, x, o):
     """After :func:`eigh4` with vectors (``w``, ``U``): ``x[o:o+4]`` = the eigenvector of the
     smallest (``sign = 1``) or largest (``sign = -1``) eigenvalue, which is returned."""

@@ -19,11 +19,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.core.types.function_type import CompileResultWAP
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
-from amgc.compiled.core import OK, POWER, TICK, b1, f8, i8, ivec, kernel, mat, min_, row, ten, vec, view, vin, whole
+from amgc.compiled.core import (OK, POWER, TICK, b1, f8, helper, i8, ivec, kernel, mat, min_, row, ten, vec, view, vin,
+                                whole)
 from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea, screened3
 from amgc.compiled.layout import A0
 
@@ -62,7 +63,7 @@ def plant_work_size(n: int) -> int:
     return 2 * n * n + 137 * n + 16
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _plant_views(W, n):
     """The arrays of :func:`native_plant_step` carved from its work buffer ``W``
     (:func:`plant_work_size`): ``T_local, X, T_world, T_world_tip, V, A, F, bias, zdd, Ic, H, L,
@@ -81,7 +82,7 @@ def _plant_views(W, n):
             view(W, oj + 4 * n, (n,)), view(W, oj + 5 * n, (n,)), view(W, ox, (n, 6)), view(W, ox + 6 * n, (n,)))
 
 
-@njit(**_inl)
+@helper(**_inl)
 def plant_wrench(W, n):
     """The plant's joint wrenches (n, 6) in the work buffer ``W`` of :func:`native_plant_step`
     (the ``wrench`` of :func:`_plant_views`)."""
@@ -112,7 +113,7 @@ _PATH = i8(mat, mat, mat, mat, i8, i8, i8, ten, mat)
 RATES, SCREEN, TIP = 1, 2, 4
 
 # ----------------------------------------------------------------------------- tick pieces
-@njit(**_inl)
+@helper(**_inl)
 def _state_ok(q, dq, bound):
     """The Python loop's screen: finite ``q``, ``dq`` and ``max |dq| <= bound`` (not ``>``)."""
     n = q.shape[0]
@@ -125,7 +126,7 @@ def _state_ok(q, dq, bound):
     return True
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _finite_state(q, dq):
     for j in range(q.shape[0]):
         if not (math.isfinite(q[j]) and math.isfinite(dq[j])):
@@ -133,7 +134,7 @@ def _finite_state(q, dq):
     return True
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq):
     """The measured state of tick ``k``, in place in ``meas_q[k]``, ``meas_dq[k]`` (the Python
     loop's ``q_c += q if j == k else rec_q[j]``, ``j = max(k - delay, 0)``)."""
@@ -147,7 +148,7 @@ def _measure(k, delay, q, dq, rec_q, rec_dq, meas_q, meas_dq):
             meas_dq[k, i] += rec_dq[j, i]
 
 
-@njit(**_inl)
+@helper(**_inl)
 def _torque(k, stage, S, tau_idx, tau_k, has_limit, limit, q, dq, rec_q, rec_dq, rec_tau):
     """The controller's torque into ``tau_k`` (unless a Python fallback left it there), the
     finiteness check (index of the first non-finite entry, else ``-1``), ``np.clip`` to the

@@ -85,7 +85,7 @@ import numpy as np
 from numba import njit, types
 
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
-                                NON_FINITE, OK, TICK, kernel, view)
+                                NON_FINITE, OK, TICK, helper, kernel, view)
 from amgc.compiled.dynamics import finite
 from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_upper,
                                    relative_summary, same4, spatial_store,
@@ -324,7 +324,7 @@ _Q_C_R = tuple(reversed(_Q_C))
 
 
 # ----------------------------------------------------------------------------- small algebra
-@njit(**_tick)
+@helper(**_tick)
 def _horner(coeffs, x):
     """``sum_k c_k x^k`` with ``coeffs`` highest order first."""
     out = 0.0
@@ -333,7 +333,7 @@ def _horner(coeffs, x):
     return out
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _jl_inv_coeff(theta):
     """``d`` of ``J_l^{SO3}(w)^{-1} = I - w^/2 + d w^2`` (so3.left_jacobian_inv_so3)."""
     if theta < SMALL_ANGLE:
@@ -342,7 +342,7 @@ def _jl_inv_coeff(theta):
     return 1.0 / (theta * theta) - 0.5 / (theta * math.tan(0.5 * theta))
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _jl_inv_apply(d, w0, w1, w2, x0, x1, x2):
     """``J_l^{SO3}(w)^{-1} x = x - w x x / 2 + d w x (w x x)``."""
     c0, c1, c2 = cross(w0, w1, w2, x0, x1, x2)
@@ -350,7 +350,7 @@ def _jl_inv_apply(d, w0, w1, w2, x0, x1, x2):
     return x0 - 0.5 * c0 + d * cc0, x1 - 0.5 * c1 + d * cc1, x2 - 0.5 * c2 + d * cc2
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _q_apply(w0, w1, w2, v0, v1, v2, y0, y1, y2):
     """``Q(v, w) y`` (se3._q_matrix, Barfoot eq. 7.86b) by cross products:
     ``Q = V/2 + a (WV + VW + WVW) + b (W^2 V + V W^2 - 3 WVW) + c (WVW^2 + W^2 VW)``."""
@@ -383,7 +383,7 @@ def _q_apply(w0, w1, w2, v0, v1, v2, y0, y1, y2):
             0.5 * vy2 + a * vwy2 + b * vwwy2 + k2)
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _log_so3_jl(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     """:func:`_log_so3` of ``R = (e_rc)`` and :func:`_jl_inv_coeff` of its angle, the latter
     from the log's own ``sin``, ``cos`` on the general branch: ``1 / tan(theta / 2) = (1 + cos) /
@@ -401,7 +401,7 @@ def _log_so3_jl(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     return w0, w1, w2, _jl_inv_coeff(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2))
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     """Rotation vector of ``R = (e_rc)``, angle in ``[0, pi]`` (so3.log_so3 with its
     small-angle and near-pi branches)."""
@@ -444,7 +444,7 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
     return theta * a0, theta * a1, theta * a2
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2,
                pw0, pw1, pw2, pv0, pv1, pv2, aw0, aw1, aw2, av0, av1, av2):
     """Body ``i`` of one pass (``Robot.forward_pass``; eqs. ``Ti``, ``Vi``, ``Ai``) whose blocks
@@ -509,7 +509,7 @@ def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21,
             v0, v1, v2, v3, v4, v5, a0, a1, a2, a3, a4, a5)
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _tip_pose(P, S, n, tip, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2):
     """``T_world[n-1] T_tip`` (the last body's world pose ``(t, tp)``) into ``S[tip:tip+16]``."""
     for r in range(4):
@@ -527,7 +527,7 @@ def _tip_pose(P, S, n, tip, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp
 
 
 # ----------------------------------------------------------------------------- module laws
-@njit(**_tick)
+@helper(**_tick)
 def _relative_pose(d00, d01, d02, d10, d11, d12, d20, d21, d22, q0, q1, q2,
                    a00, a01, a02, a10, a11, a12, a20, a21, a22, p0, p1, p2):
     """``e = T_d^{-1} T`` for ``T_d = (R_d, q)``, ``T = (R_a, p)``: ``R_e = R_d^T R_a``, ``p_e = R_d^T p
@@ -540,7 +540,7 @@ def _relative_pose(d00, d01, d02, d10, d11, d12, d20, d21, d22, q0, q1, q2,
             (d02 * p0 + d12 * p1 + d22 * p2) - (d02 * q0 + d12 * q1 + d22 * q2))
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _body_required_motion(P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
                           hd0, hd1, hd2, hd3, hd4, hd5, ad0, ad1, ad2, ad3, ad4, ad5,
                           va0, va1, va2, va3, va4, va5):
@@ -596,7 +596,7 @@ def _body_required_motion(P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e2
     return w0, w1, w2, v0, v1, v2, r0, r1, r2, r3, r4, r5, s0, s1, s2, s3, s4, s5
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _joint_required_velocity(P, S, n, i, d, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                              pv0, pv1, pv2, pv3, pv4, pv5, pa0, pa1, pa2, pa3, pa4, pa5,
                              vr0, vr1, vr2, vr3, vr4, vr5, ar0, ar1, ar2, ar3, ar4, ar5):
@@ -634,7 +634,7 @@ def _joint_required_velocity(P, S, n, i, d, r00, r01, r02, r10, r11, r12, r20, r
     return dth_r, ddth_r, e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2):
     """``V_i = 1/2 ||V^r_i - V_i||^2_M + 1/2 eta_i^T K_z eta_i`` (``RigidBodyController.lyapunov``,
     eq. ``v_i``) with the module inertia ``M`` (its ten parameters), for ``V^r_i - V_i = u`` and
@@ -647,14 +647,14 @@ def _body_lyapunov(P, S, n, i, u0, u1, u2, u3, u4, u5, w0, w1, w2, v0, v1, v2):
     return 0.5 * ks + 0.5 * ke
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _gain_row(P, i, k, e0, e1, e2, e3, e4, e5):
     """Row ``P[i, k:k + 6]`` of a 6x6 gain (row-major in ``P``) times ``e``."""
     return (P[i, k] * e0 + P[i, k + 1] * e1 + P[i, k + 2] * e2 + P[i, k + 3] * e3 + P[i, k + 4] * e4
             + P[i, k + 5] * e5)
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _gain_apply(P, i, k, structure, e0, e1, e2, e3, e4, e5):
     """``K e`` for the 6x6 gain ``K`` at ``P[i, k:k + 36]`` (row-major) applied as its
     ``structure`` says (:data:`GAIN_DIAGONAL`: the diagonal, :data:`GAIN_INERTIA`: the ten
@@ -670,7 +670,7 @@ def _gain_apply(P, i, k, structure, e0, e1, e2, e3, e4, e5):
             _gain_row(P, i, k + 24, e0, e1, e2, e3, e4, e5), _gain_row(P, i, k + 30, e0, e1, e2, e3, e4, e5))
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     """Body ``i``'s required wrench (``RigidBodyController.required_wrench``; eq. ``Fri``, or
     ``Fr_ad`` when the module inertia ``M`` is AMGC's estimate ``M_hat_i``):
@@ -708,7 +708,7 @@ def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
     return F0, F1, F2, F3, F4, F5
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _joint_torque(P, S, n, i, F0, F1, F2, F3, F4, F5):
     """``tau_i = xi_i^T F^r_i + J^r_i``, ``J^r_i = I_m ddtheta^r + k_a (dtheta^r - dtheta)``
     (``JointController.torque``; eqs. ``tau_i``, ``Jri``)."""
@@ -737,7 +737,7 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
     return status if live > 0 else BAD_SHAPE
 
 
-@njit(**_tick)
+@helper(**_tick)
 def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick in the order of ``ModularGeometricController.step_reference``, body by body:
     for ``i = 0 .. n-1`` the actual pass (measured state, zero base acceleration, ``ddq = 0``)
@@ -830,7 +830,7 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
 # data (:func:`amgc.compiled.core.view`: C-ordered, ~2 ns, and without a meminfo, so that no
 # helper they are handed to counts references; the kernel's ``P`` and ``S`` keep them alive).
 # The scratch views ``W`` are made once per tick (:func:`_work4`) and handed to every helper.
-@njit(**_helper)
+@helper(**_helper)
 def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
     ``Git``, ``D``, ``A`` (4, 4), ``mu`` and ``nu`` (4,)."""
@@ -839,19 +839,19 @@ def _work4(S, n):
             view(S, o + 112, (4, 4)), view(S, o + 128, (4,)), view(S, o + 132, (4,)))
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _mat4(X, o):
     """The 4x4 view of the 16 numbers at ``X[o:o+16]`` (1-D ``X``)."""
     return view(X, o, (4, 4))
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _pmat4(P, i, c):
     """The 4x4 view of ``P[i, c:c+16]`` (row-major)."""
     return view(P, i * P.shape[1] + c, (4, 4))
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _extremal(A, sign, S, o, U, w):
     """The smallest (``sign = 1``) or largest (``-1``) eigenvalue of the symmetric ``A``, warm
     started from the eigenvector at ``S[o:o+4]`` (:func:`~amgc.compiled.linalg.extremal_eig4`,
@@ -865,7 +865,7 @@ def _extremal(A, sign, S, o, U, w):
     return v
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _whitened_extremes(Z, S, o, U, w):
     """``(z_lo, z_hi)``: ``z_lo <= z_min`` and ``z_hi = z_max`` of the whitened ``Z`` when the
     largest eigenvalue decides the margin (``z_min >= 1 / z_max``, certified by one ``L D L^T`` of
@@ -891,7 +891,7 @@ def _whitened_extremes(Z, S, o, U, w):
     return z0, z3  # one exit (numba then pairs the reference counts of the arrays)
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _diagnose(P, S, n, i, W, log_c):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
     ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin` of the extreme eigenvalues
@@ -959,13 +959,13 @@ def _diagnose(P, S, n, i, W, log_c):
     return ok, z0, z3, factored  # one exit (numba then pairs the reference counts of the arrays)
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _adapt_diagnostics_w(P, S, n, i, W):
     """:func:`_diagnose`'s ``ok`` (the port tick's diagnostics)."""
     return _diagnose(P, S, n, i, W, math.log(P[n, _BOUND]))[0]
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _adapt_body(P, S, n, i, W, factored, cap):
     """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
@@ -997,7 +997,7 @@ def _adapt_body(P, S, n, i, W, factored, cap):
     return ok  # one exit (numba then pairs the reference counts of the arrays)
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _commit_estimate(S, n, i):
     """``L_hat_i <- L_new`` and ``M_hat_i = f^{-1}(L_hat_i)``
     (:func:`~amgc.compiled.inertia.spatial_store`; paper §4)."""
@@ -1017,14 +1017,14 @@ _EXTREME_SLACK = 1e-12
 # The bound B_c(L0) = {L0/c <= L <= c L0} of amgc.lie.inertia_bounds: the margin of the current
 # estimates (diagnostics) and the projection of the new ones (law="bounded"), in whitened
 # coordinates Z = G0^{-1} L G0^{-T} with the Cholesky factor L0 = G0 G0^T (in P: set_nominal).
-@njit(**_helper)
+@helper(**_helper)
 def _whitened(P, i, L, Z, T):
     """``Z = G0^{-1} sym(L) G0^{-T}`` (exactly symmetric: :func:`~amgc.compiled.inertia.congruence_upper`,
     ``G0^{-T}`` is upper triangular) for the 4x4 ``L`` and body ``i``'s factor ``G0`` (``T``: unused)."""
     congruence_upper(_pmat4(P, i, _G0IT), L, Z)
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _margin(log_c, z0, z3):
     """``log c - max_j |log z_j|`` for the extreme eigenvalues ``z0 <= z3`` of the whitened
     ``L_hat`` (``inertia_bounds.bound_margin``), with one logarithm (``|log z| = log max(z, 1/z)``);
@@ -1034,7 +1034,7 @@ def _margin(log_c, z0, z3):
     return log_c - math.log(max(z3, 1.0 / z0))
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _inside_by_weyl(P, S, n, i, z0, z3, T):
     """Whether ``L_new_i`` is certified inside ``B_c(L0)`` (with the tolerance of
     ``inertia_bounds``) from bounds ``z0 <= z_min``, ``z3 >= z_max`` of the whitened ``L_hat_i``
@@ -1075,7 +1075,7 @@ def _inside_by_weyl(P, S, n, i, z0, z3, T):
     return inside  # one exit (numba then pairs the reference counts of the arrays)
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _project_body(P, S, n, i, W):
     """``L_new_i <- P(L_new_i)``: clip the eigenvalues of ``Z`` to ``[1/c, c]``
     (``inertia_bounds.project`` for ``"exp"``, ``project_euclidean`` for ``"euler"``); the
@@ -1122,14 +1122,14 @@ def _project_body(P, S, n, i, W):
     return ok  # one exit (numba then pairs the reference counts of the arrays)
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _adapt_diagnostics_body(P, S, n, i):
     """:func:`_adapt_diagnostics_w` with its own scratch views (for AMGC's port tick)."""
     return _adapt_diagnostics_w(P, S, n, i, _work4(S, n))
 
 
 # ----------------------------------------------------------------------------- kernels
-@njit(**_helper)
+@helper(**_helper)
 def _done(S, n):
     """The status of a completed tick: ``OK``, or :data:`TORQUE_NOT_FINITE` when a torque is
     NaN or infinite."""
@@ -1149,7 +1149,7 @@ def mgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return _done(S, q.shape[0]) if status == OK else status
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _hold_if_saturated(P, S, n):
     """#11, AMGC's anti-windup (``AMGC._saturation_gate``): ``True`` when a commanded torque
     ``tau_i`` exceeds its effort limit ``P[i, _TLIM] > 0`` (0: no limit), i.e. the actuators
@@ -1183,7 +1183,7 @@ def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     return status if live > 0 else BAD_SHAPE
 
 
-@njit(**_helper)
+@helper(**_helper)
 def _adapt_tick(P, S, n):
     """:func:`amgc_step_kernel` after the MGC tick: the adaptation of every body and the
     commit of the new estimates; the tick's status (one exit: numba then pairs the reference

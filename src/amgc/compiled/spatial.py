@@ -21,19 +21,18 @@ from __future__ import annotations
 import math
 import sys
 
-from numba import njit
 
-from amgc.compiled.core import HELPER
+from amgc.compiled.core import HELPER, helper
 from amgc.compiled.layout import E1, E2, OMEGA, T0
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def cross(a0, a1, a2, b0, b1, b2):
     """``a x b`` as three scalars."""
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2):
     """``[V, W] = ad_V W = (w x x, w x y - x x v)`` for ``V = (w, v)``, ``W = (x, y)``
     (:func:`amgc.lie.se3.bracket`)."""
@@ -43,7 +42,7 @@ def bracket(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2):
     return a0, a1, a2, b0 - c0, b1 - c1, b2 - c2
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2):
     """``ad_V^T F = (t x w + f x v, f x w)`` for ``V = (w, v)``, ``F = (t, f)``."""
     a0, a1, a2 = cross(t0, t1, t2, w0, w1, w2)
@@ -52,7 +51,7 @@ def ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2):
     return a0 + b0, a1 + b1, a2 + b2, c0, c1, c2
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, w0, w1, w2, v0, v1, v2):
     """``Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))`` for ``T = (R, p)``, ``W = (w, v)``."""
     y0 = v0 - (p1 * w2 - p2 * w1)
@@ -63,7 +62,7 @@ def ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, w0, w1
             r01 * y0 + r11 * y1 + r21 * y2, r02 * y0 + r12 * y1 + r22 * y2)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, t0, t1, t2, f0, f1, f2):
     """``Ad_{T^{-1}}^T F = (R t + p x (R f), R f)`` for ``T = (R, p)``: a child's wrench
     ``F = (t, f)`` expressed in the parent's frame."""
@@ -76,7 +75,7 @@ def ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, t0, 
             rf0, rf1, rf2)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def X(T, i, w0, w1, w2, v0, v1, v2):
     """``X_i W = Ad_{T_i^{-1}} W`` for ``(R, p) = T[i]`` (``T``: (n, 4, 4))."""
     return ad_inv_apply(T[i, 0, 0], T[i, 0, 1], T[i, 0, 2], T[i, 1, 0], T[i, 1, 1], T[i, 1, 2],
@@ -84,7 +83,7 @@ def X(T, i, w0, w1, w2, v0, v1, v2):
                         w0, w1, w2, v0, v1, v2)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def XT(T, i, t0, t1, t2, f0, f1, f2):
     """``X_i^T F`` for ``(R, p) = T[i]`` (a child wrench in the parent's frame)."""
     return ad_inv_T_apply(T[i, 0, 0], T[i, 0, 1], T[i, 0, 2], T[i, 1, 0], T[i, 1, 1], T[i, 1, 2],
@@ -96,7 +95,7 @@ def XT(T, i, t0, t1, t2, f0, f1, f2):
 EXP_OVERFLOW = math.sqrt(sys.float_info.max)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def screw_exp(C, i, qi):
     """``T_{i-1,i}(q_i) = T_{i-1,i}(0) exp(xi_i^ q_i)`` (eq. ``Ti``) from the packed constants
     ``C`` (:mod:`amgc.compiled.layout`), as its top three rows (12 scalars, row-major).
@@ -127,7 +126,7 @@ def screw_exp(C, i, qi):
             C[i, T0 + 11] + a * C[i, E1 + 11] + b * C[i, E2 + 11])
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def add_child_wrench(T, F, i, g0, g1, g2, g3, g4, g5):
     """``G + X_{i+1}^T F_{i+1}`` when body ``i`` has a child (``i + 1 < n``, ``F``: (n, 6)
     wrenches, ``T``: (n, 4, 4) local poses), else ``G``: the wrench recursion's (eq. ``Fi``)
@@ -144,7 +143,7 @@ def add_child_wrench(T, F, i, g0, g1, g2, g3, g4, g5):
 # order ``(w, v)``) is ten numbers ``(m, h, I_O)``; the passes work on them instead of its 6x6
 # (docs/DECISIONS.md, "Compiled layer": every inertia of the model has that form).
 
-@njit(**HELPER)
+@helper(**HELPER)
 def inertia_params(B, o):
     """``(m, h0, h1, h2, I00, I01, I02, I11, I12, I22)`` of the 6x6 spatial inertia stored
     row-major at ``B[o:o+36]`` (1-D): ``m = M[3, 3]``, ``h`` from ``hat(h)`` (upper-right
@@ -153,7 +152,7 @@ def inertia_params(B, o):
             B[o], B[o + 1], B[o + 2], B[o + 7], B[o + 8], B[o + 14])
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, w0, w1, w2, v0, v1, v2):
     """``M x = (I_O w + h x v, m v - h x w)`` for ``x = (w, v)`` (6 scalars)."""
     a0, a1, a2 = cross(h0, h1, h2, v0, v1, v2)
@@ -162,7 +161,7 @@ def params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, w0, w1, w2, v0, v1
             I02 * w0 + I12 * w1 + I22 * w2 + a2, m * v0 - b0, m * v1 - b1, m * v2 - b2)
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def params_to_parent(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                      m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
     """The parameters ``(m, h', I_O')`` of the inertia ``(m, h, I_O)`` of a frame at ``T = (R, p)``
@@ -192,7 +191,7 @@ def params_to_parent(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
     return m, g0 + m * p0, g1 + m * p1, g2 + m * p2, J00, J01, J02, J11, J12, J22
 
 
-@njit(**HELPER)
+@helper(**HELPER)
 def params_store(Ic, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
     """The 6x6 ``[[I_O, hat(h)], [hat(h)^T, m 1]]`` into ``Ic[i]`` (``Ic``: (n, 6, 6))."""
     Ic[i, 0, 0], Ic[i, 0, 1], Ic[i, 0, 2], Ic[i, 0, 3], Ic[i, 0, 4], Ic[i, 0, 5] = I00, I01, I02, 0.0, -h2, h1

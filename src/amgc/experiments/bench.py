@@ -1,11 +1,13 @@
 """``amgc bench``: speed measured against Pinocchio in the same run (never asserted in tests).
 
 For the benchmark 4R and Panda (7 joints, from example-robot-data when installed) it times,
-with warm-up and repeats (median and spread over ``repeats`` batches, µs per call):
+with warm-up and repeats (median and spread over ``repeats`` rounds, µs per call):
 Pinocchio's ``rnea`` and ``aba`` (the yardstick), our ``inverse_dynamics`` and
 ``forward_dynamics``, one control step of each controller, then the closed loop (S1 with MGC
 for 60 s on each plant, as a real-time factor) and, optionally, the full ``amgc reproduce``.
-Ratios to ``pin.rnea`` are reported beside the absolute numbers.
+Ratios to ``pin.rnea`` are reported beside the absolute numbers: each round times one batch of
+every call back to back, and a ratio is the median over the rounds of the round's ratio, so a
+slower or faster minute of a shared machine moves both sides of it.
 """
 
 from __future__ import annotations
@@ -25,12 +27,30 @@ import numpy as np
 CONTROLLERS = ("mgc", "amgc", "vdc", "gic", "ctc", "slotine-li", "lee-natural")
 
 
-def _time(fn: Callable[[], object], repeats: int = 7, target_s: float = 0.05) -> dict[str, float]:
-    """Median and spread (min, max) of the per-call time [µs] over ``repeats`` batches."""
-    fn()  # warm-up (compilation, caches)
-    n = max(1, int(target_s / max(timeit.timeit(fn, number=1), 1e-7)))
-    per = np.array(timeit.repeat(fn, number=n, repeat=repeats)) / n * 1e6
-    return {"median_us": float(np.median(per)), "min_us": float(per.min()), "max_us": float(per.max()), "calls": n}
+def _calls_per_batch(fn: Callable[[], object], target_s: float, timer=timeit.timeit) -> int:
+    """How many calls of ``fn`` (warmed up: compiled, caches filled) take about ``target_s``."""
+    fn()
+    return max(1, int(target_s / max(timer(fn, number=1), 1e-7)))
+
+
+def time_rounds(fns: dict[str, Callable[[], object]], reference: str, repeats: int = 7,
+                target_s: float = 0.05, timer=timeit.timeit) -> dict[str, dict]:
+    """Per-call times [µs] of every callable of ``fns`` in ``repeats`` rounds; each round times
+    one batch (~``target_s``) of each callable, back to back, so the ratio to ``reference``
+    is taken within a round and a slower or faster minute of the machine moves both sides.
+    Each entry: median, min, max over the rounds, calls per batch, and ``ratio``: the median
+    over the rounds of the round's time over ``reference``'s. ``timer(fn, number=N)``: seconds
+    for ``N`` calls (:func:`timeit.timeit`)."""
+    if reference not in fns:
+        raise ValueError(f"reference: expected one of {sorted(fns)}, got {reference!r}")
+    calls = {name: _calls_per_batch(fn, target_s, timer) for name, fn in fns.items()}
+    per = {name: np.empty(repeats) for name in fns}
+    for r in range(repeats):
+        for name, fn in fns.items():
+            per[name][r] = timer(fn, number=calls[name]) / calls[name] * 1e6
+    return {name: {"median_us": float(np.median(t)), "min_us": float(t.min()), "max_us": float(t.max()),
+                   "calls": calls[name], "ratio": float(np.median(t / per[reference]))}
+            for name, t in per.items()}
 
 
 def _panda():
@@ -74,10 +94,12 @@ def bench_robot(robot, repeats: int = 7) -> dict:
     pdata = model.createData()
     data = robot.create_data()
     out: dict = {"robot": robot.name, "dof": n}
-    out["pin_rnea"] = _time(lambda: pin.rnea(model, pdata, q, dq, ddq), repeats)
-    out["pin_aba"] = _time(lambda: pin.aba(model, pdata, q, dq, tau), repeats)
-    out["inverse_dynamics"] = _time(lambda: robot.inverse_dynamics(q, dq, ddq, data), repeats)
-    out["forward_dynamics"] = _time(lambda: robot.forward_dynamics(q, dq, tau, data), repeats)
+    fns: dict[str, Callable[[], object]] = {
+        "pin_rnea": lambda: pin.rnea(model, pdata, q, dq, ddq),
+        "pin_aba": lambda: pin.aba(model, pdata, q, dq, tau),
+        "inverse_dynamics": lambda: robot.inverse_dynamics(q, dq, ddq, data),
+        "forward_dynamics": lambda: robot.forward_dynamics(q, dq, tau, data),
+    }
     # Small tracking errors keep the adaptive estimates bounded over thousands of repeated calls.
     q_d, dq_d = q + 1e-4, dq.copy()
     for name in CONTROLLERS:
@@ -87,10 +109,10 @@ def bench_robot(robot, repeats: int = 7) -> dict:
             out[f"{name}_step"] = {"error": str(exc)}
             continue
         ctrl.reset()
-        out[f"{name}_step"] = _time(lambda: ctrl.step(0.0, q, dq, q_d, dq_d, ddq), repeats)
-    rnea = out["pin_rnea"]["median_us"]
-    out["ratios_to_pin_rnea"] = {k: v["median_us"] / rnea for k, v in out.items()
-                                 if isinstance(v, dict) and "median_us" in v}
+        fns[f"{name}_step"] = (lambda c: lambda: c.step(0.0, q, dq, q_d, dq_d, ddq))(ctrl)
+    timed = time_rounds(fns, "pin_rnea", repeats)
+    out.update((name, {k: v for k, v in t.items() if k != "ratio"}) for name, t in timed.items())
+    out["ratios_to_pin_rnea"] = {name: t["ratio"] for name, t in timed.items()}
     return out
 
 
@@ -183,13 +205,13 @@ def format_table(doc: dict) -> str:
     """A readable table of ``bench``'s output."""
     lines = []
     for r in doc["robots"]:
-        rnea = r["pin_rnea"]["median_us"]
+        ratios = r["ratios_to_pin_rnea"]
         lines.append(f"{r['robot']} ({r['dof']} joints)")
         lines.append(f"  {'what':<22} {'median µs':>10} {'min':>8} {'max':>8} {'× pin.rnea':>11}")
         for k, v in r.items():
             if isinstance(v, dict) and "median_us" in v:
                 lines.append(f"  {k:<22} {v['median_us']:>10.2f} {v['min_us']:>8.2f} {v['max_us']:>8.2f}"
-                             f" {v['median_us'] / rnea:>11.1f}")
+                             f" {ratios[k]:>11.2f}")
     lines.append("closed loop, S1 with MGC (heavy 4R):")
     for p, v in doc["closed_loop"].items():
         lines.append(f"  {p:<10} {v['duration_s']:.0f} s simulated: loop {v['loop_wall_s']:.2f} s (real-time factor"
