@@ -376,3 +376,46 @@ def test_the_path_passes_are_the_per_row_kernels_bit_for_bit():
     assert np.array_equal(G[10:20], G_ref[10:20]) and not G[:10].any() and not G[20:].any()
     DQ[12, 3] = 1e60  # beyond the public dynamics' screen
     assert passes(fast.C, Q, DQ, DDQ, loop.RATES | loop.SCREEN, 0, 30, T, tau) == 12
+
+
+# ----------------------------------------------------------------------------- helpers
+@pytest.mark.skipif(not JIT, reason="compiled path disabled")
+def test_every_helper_is_a_helper_dispatcher_without_wrappers():
+    from amgc.compiled import core, dynamics, inertia, linalg, mgc, spatial
+
+    found = 0
+    for module in (core, spatial, linalg, inertia, dynamics, mgc):
+        for name, obj in vars(module).items():
+            if isinstance(obj, core.HelperDispatcher) and obj.py_func.__module__ == module.__name__:
+                found += 1
+                options = obj.targetoptions
+                assert options["no_cpython_wrapper"] and options["no_cfunc_wrapper"], name
+                assert options["forceinline"], name
+    assert found > 50
+
+
+@pytest.mark.skipif(not JIT, reason="compiled path disabled")
+def test_a_helper_called_from_python_goes_through_its_wrapped_twin():
+    from numba import njit
+
+    from amgc.compiled.core import HELPER, helper
+
+    @helper(**HELPER)
+    def scaled(a, k, offset=1.0):
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += k * a[i]
+        return s + offset
+
+    a = np.arange(4.0)
+    assert scaled(a, 2.0) == scaled.py_func(a, 2.0) == 13.0  # the default kept
+    assert scaled(a, 2.0, 0.5) == 12.5
+
+    @njit
+    def caller(a):
+        return scaled(a, 3, 0.0) + scaled(a, 4, 0.0)  # literal 3 and 4: one int64 specialisation
+
+    assert caller(a) == 42.0
+    int_signatures = [sig for sig in scaled.signatures if "Literal" in str(sig)]
+    assert int_signatures == []
+    assert len([sig for sig in scaled.signatures if "int64" in str(sig[1])]) == 1
