@@ -4,7 +4,8 @@ For the benchmark 4R and Panda (7 joints, from example-robot-data when installed
 with warm-up and repeats (median and spread over ``repeats`` rounds, µs per call):
 Pinocchio's ``rnea`` and ``aba`` (the yardstick), our ``inverse_dynamics`` and
 ``forward_dynamics``, one control step of each controller, then the closed loop (S1 with MGC
-for 60 s on each plant, as a real-time factor) and, optionally, the full ``amgc reproduce``.
+for 60 s on each plant, as a real-time factor: the median of three runs on the native plant) and,
+optionally, the full ``amgc reproduce``.
 Ratios to ``pin.rnea`` are reported beside the absolute numbers: each round times one batch of
 every call back to back, and a ratio is the median over the rounds of the round's ratio, so a
 slower or faster minute of a shared machine moves both sides of it.
@@ -116,8 +117,10 @@ def bench_robot(robot, repeats: int = 7) -> dict:
     return out
 
 
-def bench_closed_loop(plants=("native", "pinocchio", "mujoco"), duration: float = 60.0) -> dict:
-    """Real-time factors of S1 (MGC, paper gains, circle) for ``duration`` s on each plant.
+def bench_closed_loop(plants=("native", "pinocchio", "mujoco"), duration: float = 60.0, runs: int = 3) -> dict:
+    """Real-time factors of S1 (MGC, paper gains, circle) for ``duration`` s on each plant: the
+    median of ``runs`` runs on the native plant (a 60 s run takes ~0.3 s there, so one run is a
+    noisy sample on a shared machine), one run on the others (~10 s each).
 
     ``rtf`` counts the closed loop (controller, plant, recording) as ``simulate`` reports it in
     ``meta["wall_time_s"]``; ``rtf_end_to_end`` also counts building the controller, sampling
@@ -137,14 +140,18 @@ def bench_closed_loop(plants=("native", "pinocchio", "mujoco"), duration: float 
     for plant in plants:
         warm = make_reference("circle", robot)
         simulate(make_controller("mgc", robot), warm, duration=0.05, plant=plant, q0=q0, dq0=dq0, progress=False)
-        ref = make_reference("circle", robot)  # a fresh reference: no cached samples
-        t0 = time.perf_counter()
-        res = simulate(make_controller("mgc", robot), ref, duration=duration, plant=plant, q0=q0, dq0=dq0,
-                       progress=False)
-        wall = time.perf_counter() - t0
-        loop = res.meta["wall_time_s"]
+        walls, loops = [], []
+        for _ in range(runs if plant == "native" else 1):
+            ref = make_reference("circle", robot)  # a fresh reference: no cached samples
+            t0 = time.perf_counter()
+            res = simulate(make_controller("mgc", robot), ref, duration=duration, plant=plant, q0=q0, dq0=dq0,
+                           progress=False)
+            walls.append(time.perf_counter() - t0)
+            loops.append(res.meta["wall_time_s"])
+        wall, loop = float(np.median(walls)), float(np.median(loops))
         out[plant] = {"duration_s": duration, "wall_s": wall, "loop_wall_s": loop, "rtf": duration / loop,
-                      "rtf_end_to_end": duration / wall}
+                      "rtf_end_to_end": duration / wall, "runs": len(walls),
+                      "rtf_runs": [duration / t for t in loops], "rtf_end_to_end_runs": [duration / t for t in walls]}
     return out
 
 
