@@ -20,9 +20,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
-from amgc.compiled.core import HELPER_NP
+from amgc.compiled.core import HELPER_NP, helper
 from amgc.compiled.linalg import eigh4, mm4
 from amgc.compiled.spatial import bracket, cross
 from amgc.lie.pseudo_inertia import EXP_LIMIT, SERIES_CUTOFF
@@ -34,7 +33,7 @@ EXP_OK, EXP_REFUSED, EXP_BEYOND_SERIES = 0, 1, 2
 _BREGMAN_SERIES = tuple(((-1.0) ** k) / k for k in range(13, 1, -1))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def inertia_from_pseudo(L):
     """``(I00, I01, I02, I11, I12, I22, h0, h1, h2, m)`` of ``M = f^{-1}(L)`` for the
     (symmetrised) pseudo-inertia ``L`` (4, 4): ``I_O = tr(Sigma) 1 - Sigma``, ``h = L[:3, 3]``,
@@ -48,7 +47,7 @@ def inertia_from_pseudo(L):
             0.5 * (L[0, 3] + L[3, 0]), 0.5 * (L[1, 3] + L[3, 1]), 0.5 * (L[2, 3] + L[3, 2]), L[3, 3])
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def spatial_apply(L, x0, x1, x2, x3, x4, x5):
     """``f^{-1}(L) x = (I_O x_w + h x x_v, m x_v - h x x_w)`` without forming the 6x6."""
     i00, i01, i02, i11, i12, i22, h0, h1, h2, m = inertia_from_pseudo(L)
@@ -58,7 +57,7 @@ def spatial_apply(L, x0, x1, x2, x3, x4, x5):
             i02 * x0 + i12 * x1 + i22 * x2 + a2, m * x3 - b0, m * x4 - b1, m * x5 - b2)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def spatial_store(L, out, o):
     """``out[o:o+36] = f^{-1}(L)`` (6x6 row-major): ``[[I_O, h^], [h^T, m 1]]``."""
     i00, i01, i02, i11, i12, i22, h0, h1, h2, m = inertia_from_pseudo(L)
@@ -77,7 +76,7 @@ def spatial_store(L, out, o):
             out[o + 6 * (3 + r) + 3 + c] = m if r == c else 0.0
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
     """The ten entries ``(00, 11, 22, 33, 01, 02, 03, 12, 13, 23)`` of ``sym(a_hat^T b_hat)`` for
     twists ``a = (w_a, v_a)``, ``b = (w_b, v_b)`` and ``x_hat = [[w^, v], [0, 0]]``: with
@@ -92,7 +91,7 @@ def _sym_hat_product(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
             -0.5 * (b1 * a2 + a1 * b2), -0.5 * (c1 + e1), -0.5 * (c2 + e2))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def lcal_entries(V, vo, V_r, ro, A, ao):
     """The ten entries ``(00, 11, 22, 33, 01, 02, 03, 12, 13, 23)`` of
     ``Lcal = sym(s^ ^T A^) - sym((ad_V s)^ ^T V_r^)``, ``s = V_r - V``, the symmetric matrix with
@@ -110,7 +109,7 @@ def lcal_entries(V, vo, V_r, ro, A, ao):
             p[7] - m[7], p[8] - m[8], p[9] - m[9])
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
     """``out = Lcal`` (4, 4) of :func:`lcal_entries` (``S4``: unused, kept for the callers'
     scratch layout)."""
@@ -124,7 +123,7 @@ def adaptation_direction(V, vo, V_r, ro, A, ao, S4, out):
     out[2, 3] = out[3, 2] = c23
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _times_sym(a0, a1, a2, a3, c):
     """The row ``a`` times the symmetric 4x4 given by its ten entries ``c`` (the order of
     :func:`lcal_entries`), each entry summed over ``k = 0 .. 3`` in order (as :func:`mm4`)."""
@@ -133,7 +132,7 @@ def _times_sym(a0, a1, a2, a3, c):
             a0 * c02 + a1 * c12 + a2 * c22 + a3 * c23, a0 * c03 + a1 * c13 + a2 * c23 + a3 * c33)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _rate_row(t0, t1, t2, t3, L, r, L0, g, sigma, D):
     """Row ``r`` of :func:`rate_from_entries`' ``D`` from row ``r`` ``t`` of ``L Lcal``: its upper
     part, mirrored."""
@@ -143,7 +142,7 @@ def _rate_row(t0, t1, t2, t3, L, r, L0, g, sigma, D):
         D[c, r] = v
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def rate_from_entries(L, lc, L0, gamma, sigma, D):
     """``D = L Lcal L / gamma - sigma (L - L0)`` (4, 4), the rate of eq. ``M_adapt``, for symmetric
     ``L``, ``L0`` and ``Lcal`` given by its ten entries ``lc`` (:func:`lcal_entries`): symmetric, so
@@ -160,7 +159,7 @@ def rate_from_entries(L, lc, L0, gamma, sigma, D):
     _rate_row(t30, t31, t32, t33, L, 3, L0, g, sigma, D)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
     """:func:`rate_from_entries` for the symmetric ``Lcal`` as a 4x4 ``Lc`` (``T4``: unused, kept
     for the callers' scratch layout)."""
@@ -168,7 +167,7 @@ def adaptation_rate(L, Lc, L0, gamma, sigma, T4, D):
                           Lc[1, 3], Lc[2, 3]), L0, gamma, sigma, D)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def congruence_sym(Git, A, T1, T2):
     """``T1 = Git^T sym(A) Git`` (= ``G^{-1} sym(A) G^{-T}`` for ``Git = G^{-T}``), exactly
     symmetric: ``sym(A)`` on scalars, then column by column ``m = sym(A) Git[:, c]`` and the
@@ -189,7 +188,7 @@ def congruence_sym(Git, A, T1, T2):
             T1[c, r] = v
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def congruence_upper_entries(Git, A):
     """The ten entries ``(00, 01, 02, 03, 11, 12, 13, 22, 23, 33)`` (upper triangle, row-major) of
     :func:`congruence_sym` for an upper-triangular ``Git`` (a Cholesky factor's ``G^{-T}``):
@@ -217,7 +216,7 @@ def congruence_upper_entries(Git, A):
             d0 * m03 + d1 * m13 + d2 * m23 + d3 * m33)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def congruence_upper(Git, A, T1):
     """``T1 = Git^T sym(A) Git`` for an upper-triangular ``Git``, exactly symmetric
     (:func:`congruence_upper_entries`, mirrored)."""
@@ -228,21 +227,21 @@ def congruence_upper(Git, A, T1):
     T1[3, 0], T1[3, 1], T1[3, 2], T1[3, 3] = t03, t13, t23, t33
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _load16(T):
     """The 16 entries of the 4x4 ``T``, row-major."""
     return (T[0, 0], T[0, 1], T[0, 2], T[0, 3], T[1, 0], T[1, 1], T[1, 2], T[1, 3],
             T[2, 0], T[2, 1], T[2, 2], T[2, 3], T[3, 0], T[3, 1], T[3, 2], T[3, 3])
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _row_times_sym(g0, g1, g2, g3, e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
     """The row ``g`` times the symmetric ``E`` (ten entries), each entry summed over ``k`` in order."""
     return (g0 * e00 + g1 * e01 + g2 * e02 + g3 * e03, g0 * e01 + g1 * e11 + g2 * e12 + g3 * e13,
             g0 * e02 + g1 * e12 + g2 * e22 + g3 * e23, g0 * e03 + g1 * e13 + g2 * e23 + g3 * e33)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _factor_times_sym(G, lower, e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
     """``C = G E`` (16 entries, row-major) for the symmetric ``E`` (ten entries); for a lower-triangular
     ``G`` (``lower``: its entries above the diagonal are zeros) those zeros skipped (the same numbers:
@@ -269,7 +268,7 @@ def _factor_times_sym(G, lower, e00, e01, e02, e03, e11, e12, e13, e22, e23, e33
     return c00, c01, c02, c03, c10, c11, c12, c13, c20, c21, c22, c23, c30, c31, c32, c33
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _sym_times(p00, p01, p02, p03, p11, p12, p13, p22, p23, p33,
                x00, x01, x02, x03, x11, x12, x13, x22, x23, x33, f):
     """The upper triangle of ``f P X`` for symmetric, commuting ``P``, ``X`` (ten entries each,
@@ -286,7 +285,7 @@ def _sym_times(p00, p01, p02, p03, p11, p12, p13, p22, p23, p33,
             (p03 * x03 + p13 * x13 + p23 * x23 + p33 * x33) * f)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     """``out = Exp_L(dt D) = G expm(X) G^T``, ``X = sym(dt G^{-1} sym(D) G^{-T})``, for any
     factor ``L = G G^T`` given with ``Git = G^{-T}`` (AMGC: the Cholesky factor; Lee-Kwon-Park:
@@ -400,7 +399,7 @@ def spd_exp_step(G, Git, D, dt, series_max, eigen_route, S4, mu, out):
     return status
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def relative_eigvals(Lt, Git, S4, lam):
     """``lam`` (4,): the eigenvalues (unsorted) of ``L_hat^{-1} L`` for ``L = Lt`` and
     ``L_hat = G G^T``, ``Git = G^{-T}``: those of the symmetric ``G^{-1} sym(Lt) G^{-T}``."""
@@ -412,7 +411,7 @@ def relative_eigvals(Lt, Git, S4, lam):
     eigh4(T2, lam, U, False)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def bregman_term(lam):
     """``lambda - 1 - log(lambda)``, with the series of
     :func:`amgc.lie.pseudo_inertia.bregman_eigenvalues` for ``|lambda - 1| < SERIES_CUTOFF``."""
@@ -425,7 +424,7 @@ def bregman_term(lam):
     return x - math.log1p(x)
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def same4(A, B):
     """Whether the 4x4 ``A`` and ``B`` are equal entry by entry."""
     for r in range(4):
@@ -435,7 +434,7 @@ def same4(A, B):
     return True
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def bregman_eigvals(gamma, lam):
     """``gamma sum_j (lambda_j - 1 - log lambda_j)`` for the relative eigenvalues ``lam`` (4,)
     (eq. ``d_h lam``)."""
@@ -443,7 +442,7 @@ def bregman_eigvals(gamma, lam):
                     + bregman_term(lam[3]))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def _log_and_term(lam):
     """``(log lambda, lambda - 1 - log lambda)`` with one logarithm: ``log1p(lambda - 1)`` for
     ``lambda >= 1/2`` (``lambda - 1`` is exact on ``[1/2, 2]`` and accurate to its relative rounding
@@ -458,7 +457,7 @@ def _log_and_term(lam):
     return g, x - g
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def relative_summary(gamma, lam):
     """``(d_h, d_R, lambda_max)`` of the relative eigenvalues ``lam`` (4,) of ``L_hat^{-1} L``:
     :func:`bregman_eigvals` (eq. ``d_h lam``), ``sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and
@@ -471,7 +470,7 @@ def relative_summary(gamma, lam):
             max(max(lam[0], lam[1]), max(lam[2], lam[3])))
 
 
-@njit(**HELPER_NP)
+@helper(**HELPER_NP)
 def bregman(Lt, Lh, Git, gamma, S4, lam):
     """Log-det Bregman divergence ``gamma sum_j (lambda_j - 1 - log lambda_j)`` over the
     eigenvalues of ``Lh^{-1} Lt`` (:func:`relative_eigvals`, left in ``lam``), exactly 0.0 for
