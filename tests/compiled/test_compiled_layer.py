@@ -383,15 +383,24 @@ def test_the_path_passes_are_the_per_row_kernels_bit_for_bit():
 def test_every_helper_is_a_helper_dispatcher_without_wrappers():
     from amgc.compiled import core, dynamics, inertia, linalg, mgc, spatial
 
+    from numba.core.registry import CPUDispatcher
+
+    from amgc.compiled import benchmarks, loop
+
     found = 0
-    for module in (core, spatial, linalg, inertia, dynamics, mgc):
+    for module in (core, spatial, linalg, inertia, dynamics, mgc, loop, benchmarks):
         for name, obj in vars(module).items():
-            if isinstance(obj, core.HelperDispatcher) and obj.py_func.__module__ == module.__name__:
+            if not isinstance(obj, CPUDispatcher) or obj.py_func.__module__ != module.__name__:
+                continue
+            if isinstance(obj, core.HelperDispatcher):
                 found += 1
                 options = obj.targetoptions
                 assert options["no_cpython_wrapper"] and options["no_cfunc_wrapper"], name
                 assert options["forceinline"], name
-    assert found > 50
+            else:  # a kernel, inlined at numba-IR level, or called from Python without a signature
+                assert (hasattr(obj, "amgc_signature") or obj.targetoptions.get("inline") == "always"
+                        or name == "coriolis_matrix_kernel"), f"{module.__name__}.{name}: not declared by helper()"
+    assert found > 100
 
 
 @pytest.mark.skipif(not JIT, reason="compiled path disabled")
