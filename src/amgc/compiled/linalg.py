@@ -426,6 +426,12 @@ def pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, s):
 
 @helper(**HELPER_NP)
 def extremal_eig4(A, sign, x, o, warm=False):
+    """:func:`extremal_eig4_from` with the quotient computed here (see there)."""
+    return extremal_eig4_from(A, sign, x, o, warm, math.nan)
+
+
+@helper(**HELPER_NP)
+def extremal_eig4_from(A, sign, x, o, warm, quotient):
     """The smallest (``sign = 1``) or largest (``sign = -1``) eigenvalue of the symmetric 4x4
     ``A`` (upper triangle read) from the approximate eigenvector ``x[o:o+4]`` (1-D buffer; e.g.
     the previous tick's), which is replaced by the refined one. Returns ``(value, certified)``.
@@ -442,13 +448,18 @@ def extremal_eig4(A, sign, x, o, warm=False):
     ``e = max(CERTIFICATE_RTOL |mu|, CERTIFICATE_EPS eps scale)``. ``certified = False`` (value
     NaN) when the iteration went to another eigenvalue, the vector is zero or anything is not
     finite: the caller then solves the whole problem
-    (:func:`eigh4`) and seeds ``x`` from its eigenvectors."""
+    (:func:`eigh4`) and seeds ``x`` from its eigenvectors. ``quotient``: the caller's Rayleigh
+    quotient of ``A`` at ``x[o:o+4]`` (:func:`rayleigh4`), when it has it (NaN: computed here;
+    the same number either way, a negation being exact)."""
     a00, a11, a22, a33 = sign * A[0, 0], sign * A[1, 1], sign * A[2, 2], sign * A[3, 3]
     a01, a02, a03 = sign * A[0, 1], sign * A[0, 2], sign * A[0, 3]
     a12, a13, a23 = sign * A[1, 2], sign * A[1, 3], sign * A[2, 3]
     x0, x1, x2, x3 = x[o], x[o + 1], x[o + 2], x[o + 3]
     scale = abs(a00) + abs(a11) + abs(a22) + abs(a33)
-    mu = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
+    if math.isnan(quotient):
+        mu = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, x0, x1, x2, x3)
+    else:
+        mu = sign * quotient
     certified = False
     if math.isfinite(mu) and scale > 0.0 and math.isfinite(scale):
         tiny = _EPS * scale

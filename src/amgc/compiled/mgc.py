@@ -57,11 +57,13 @@ with ``expm`` of the symmetric ``Y = dt G^{-1} D G^{-T}`` by its Taylor series (
 ``|Y|_F <= 1``; larger steps, a non-SPD ``L_hat`` or non-finite numbers go back to the
 reference ``_adapt``, which raises the same :class:`~amgc.lie.pseudo_inertia.InertiaError`
 on overflow). The extreme eigenvalues of the diagnostics (``lambda_min(L_hat)``, those of the
-whitened ``G0^{-1} L_hat G0^{-T}`` for the bound's margin) come from Rayleigh-quotient iteration
-warm-started from the previous tick's eigenvectors (``S``'s ``eig_vectors`` block) and certified
-by an ``L D L^T`` factorisation (:func:`amgc.compiled.linalg.extremal_eig4`: the value lies within
-``max(1e-12 |lambda|, 32 eps tr)`` of the true one), the cyclic Jacobi solver where no certificate
-holds; the eigenvalues of ``L_hat^{-1} L`` (through ``G^{-1} L G^{-T}``) from the Jacobi solver.
+whitened ``G0^{-1} L_hat G0^{-T}`` for the bound's margin) are warm-started from the previous
+tick's eigenvectors (``S``'s ``eig_vectors`` block) and certified by an ``L D L^T`` factorisation
+(the value lies within ``max(1e-12 |lambda|, 32 eps tr)`` of the true one): ``lambda_min(L_hat)``
+by one inverse-iteration step with ``L_hat``'s Cholesky factor ``G`` (the one the exponential step
+uses; :func:`amgc.compiled.linalg.min_eig_factored`), the others by the warm vector's own
+quotient or Rayleigh-quotient iteration (:func:`amgc.compiled.linalg.extremal_eig4_from`), the
+cyclic Jacobi solver where no certificate holds; the eigenvalues of ``L_hat^{-1} L`` (through ``G^{-1} L G^{-T}``) from the Jacobi solver.
 
 The kernels inline the shared helpers of :mod:`amgc.compiled.spatial` and bake in constants
 of :mod:`amgc.lie`; the package's one fingerprint (:mod:`amgc.compiled.cache`) keeps their
@@ -91,7 +93,7 @@ from amgc.compiled.dynamics import finite
 from amgc.compiled.inertia import (EXP_OK, congruence_upper, lcal_entries, rate_from_entries, relative_summary,
                                    same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
-from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, min_eig_factored, mm4, pd_shifted4, rayleigh4,
+from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4_from, min_eig_factored, mm4, pd_shifted4, rayleigh4,
                                   seed_extremal, shifted_pd4)
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, cross, inertia_params,
                                    params_apply, screw_exp)
@@ -875,13 +877,14 @@ def _work4(S, n):
 
 
 @helper(**_helper)
-def _extremal(A, sign, S, o, U, w):
+def _extremal(A, sign, S, o, U, w, quotient):
     """The smallest (``sign = 1``) or largest (``-1``) eigenvalue of the symmetric ``A``, warm
-    started from the eigenvector at ``S[o:o+4]`` (:func:`~amgc.compiled.linalg.extremal_eig4`,
-    certified, first from that vector's own Rayleigh quotient: ``L_hat`` moves little per tick);
+    started from the eigenvector at ``S[o:o+4]`` (:func:`~amgc.compiled.linalg.extremal_eig4_from`,
+    certified, first from that vector's own Rayleigh quotient, ``quotient`` when the caller has
+    computed it, else NaN: ``L_hat`` moves little per tick);
     without a certificate (first tick, a crossing of eigenvalues) the cyclic Jacobi solver
     :func:`~amgc.compiled.linalg.eigh4` (``U``, ``w``: scratch) decides and seeds the vector."""
-    v, certified = extremal_eig4(A, sign, S, o, True)
+    v, certified = extremal_eig4_from(A, sign, S, o, True, quotient)
     if not certified:
         eigh4(A, w, U, True)
         v = seed_extremal(w, U, sign, S, o)
@@ -902,15 +905,15 @@ def _whitened_extremes(Z, S, o, U, w):
     lo = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, S[o], S[o + 1], S[o + 2], S[o + 3])
     hi = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, S[o + 4], S[o + 5], S[o + 6], S[o + 7])
     if lo * hi >= 1.0:  # also False for NaN: both
-        z3 = _extremal(Z, -1.0, S, o + 4, U, w)
+        z3 = _extremal(Z, -1.0, S, o + 4, U, w, hi)
         z0 = (1.0 + _EXTREME_SLACK) / z3
         if not (z3 > 0.0 and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, z0)):
-            z0 = _extremal(Z, 1.0, S, o, U, w)
+            z0 = _extremal(Z, 1.0, S, o, U, w, lo)
     else:
-        z0 = _extremal(Z, 1.0, S, o, U, w)
+        z0 = _extremal(Z, 1.0, S, o, U, w, lo)
         z3 = (1.0 - _EXTREME_SLACK) / z0
         if not (z0 > 0.0 and pd_shifted4(-a00, -a11, -a22, -a33, -a01, -a02, -a03, -a12, -a13, -a23, -z3)):
-            z3 = _extremal(Z, -1.0, S, o + 4, U, w)
+            z3 = _extremal(Z, -1.0, S, o + 4, U, w, hi)
     return z0, z3  # one exit (numba then pairs the reference counts of the arrays)
 
 
@@ -958,7 +961,7 @@ def _diagnose(P, S, n, i, W, log_c):
         if factored:
             l0, certified = min_eig_factored(A, Git, S, ov)
         if not certified:
-            l0 = _extremal(A, 1.0, S, ov, U, mu)
+            l0 = _extremal(A, 1.0, S, ov, U, mu, math.nan)
         z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
         # not finite: overflow in the rotations, let the reference decide
         ok = math.isfinite(l0 + z0 + z3)
