@@ -950,19 +950,20 @@ def _diagnose(P, S, n, i, W, log_c):
         for r in range(4):
             for c in range(4):
                 A[r, c] = 0.5 * (L[r, c] + L[c, r])
+        # L_hat's Cholesky factor (the exponential step's too; first, so that the whitened extremes,
+        # which do not need it, overlap its chain of square roots and divisions): lambda_min by one
+        # inverse-iteration step with it, certified; else (not SPD, no warm vector yet) the general route
+        factored = cholesky4(L, G, Git)
         _whitened(P, i, L, D, G)
         ov = n * _EIGV + 16 * i
         U = S4[0]
-        # L_hat's Cholesky factor (the exponential step's too): lambda_min by one inverse-iteration
-        # step with it, certified; else (not SPD, no warm vector yet) the general route
-        factored = cholesky4(L, G, Git)
+        z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
         l0 = math.nan
         certified = False
         if factored:
             l0, certified = min_eig_factored(A, Git, S, ov)
         if not certified:
             l0 = _extremal(A, 1.0, S, ov, U, mu, math.nan)
-        z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
         # not finite: overflow in the rotations, let the reference decide
         ok = math.isfinite(l0 + z0 + z3)
         if ok:
