@@ -173,12 +173,14 @@ def world_poses(C, T_local, T_world, T_world_tip):
 
 
 @njit(**HELPER)
-def motion(C, a0, dq, ddq, T_local, V, A):
+def motion(C, a0, dq, ddq, T_local, V, A, accel):
     """Twist and acceleration recursions (eqs. ``Vi``, ``Ai``) on the kinematics in ``T_local``,
     base acceleration ``C[n, a0:a0 + 6]``: ``V_i = X_i V_{i-1} + xi_i dq_i``, ``A_i = X_i A_{i-1}
     - [xi_i dq_i, X_i V_{i-1}] + xi_i ddq_i``. The parent's twist and acceleration travel in
     registers; each body's are stored once (numba cannot tell the workspace arrays apart, so a
-    store between two reads of ``T_local`` would force the second to reload)."""
+    store between two reads of ``T_local`` would force the second to reload). ``accel`` (a
+    constant at every call) ``False``: ``ddq`` is zero and its terms are left out (the bias pass
+    of :func:`fd`; ``x + 0 xi`` is ``x`` up to the sign of a zero)."""
     n = dq.shape[0]
     pw0 = pw1 = pw2 = pv0 = pv1 = pv2 = 0.0
     aw0, aw1, aw2 = C[n, a0], C[n, a0 + 1], C[n, a0 + 2]
@@ -197,8 +199,11 @@ def motion(C, a0, dq, ddq, T_local, V, A):
         s0, s1, s2, s3, s4, s5 = x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d
         b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, o0, o1, o2, o3, o4, o5)
         pw0, pw1, pw2, pv0, pv1, pv2 = o0 + s0, o1 + s1, o2 + s2, o3 + s3, o4 + s4, o5 + s5
-        aw0, aw1, aw2 = g0 - b0 + x0 * dd, g1 - b1 + x1 * dd, g2 - b2 + x2 * dd
-        av0, av1, av2 = g3 - b3 + x3 * dd, g4 - b4 + x4 * dd, g5 - b5 + x5 * dd
+        if accel:
+            aw0, aw1, aw2 = g0 - b0 + x0 * dd, g1 - b1 + x1 * dd, g2 - b2 + x2 * dd
+            av0, av1, av2 = g3 - b3 + x3 * dd, g4 - b4 + x4 * dd, g5 - b5 + x5 * dd
+        else:  # ddq = 0 (the bias pass): the same numbers but for the sign of a zero
+            aw0, aw1, aw2, av0, av1, av2 = g0 - b0, g1 - b1, g2 - b2, g3 - b3, g4 - b4, g5 - b5
         V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = pw0, pw1, pw2, pv0, pv1, pv2
         A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = aw0, aw1, aw2, av0, av1, av2
 
@@ -231,7 +236,7 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
     the kinematics in ``T_local``; the base acceleration is ``C[n, a0:a0 + 6]``. The child's
     wrench travels in registers."""
     n = dq.shape[0]
-    motion(C, a0, dq, ddq, T_local, V, A)
+    motion(C, a0, dq, ddq, T_local, V, A, True)
     c0 = c1 = c2 = c3 = c4 = c5 = 0.0
     for i in range(n - 1, -1, -1):
         g0, g1, g2, g3, g4, g5 = body_wrench(C, i, V, A)
@@ -325,6 +330,62 @@ def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_compos
 
 
 @njit(**HELPER_NP)
+def factor_solve(H, L, x):
+    """``H = L L^T`` (:func:`amgc.compiled.linalg.cholesky`) and ``x = H^{-1} x`` in place
+    (:func:`~amgc.compiled.linalg.cholesky_solve`); ``False`` (``x`` unsolved) when ``H`` is not
+    numerically positive definite. Four joints on scalars (:func:`_factor_solve4`: the same
+    operations in the same order, without the loops' index arithmetic)."""
+    if H.shape[0] == 4:
+        ok = _factor_solve4(H, L, x)
+    else:
+        ok = cholesky(H, L)
+        if ok:
+            cholesky_solve(L, x)
+    live = H.shape[0] + L.shape[0] + x.shape[0]
+    return ok & (live > 0)
+
+
+@njit(**HELPER_NP)
+def _factor_solve4(H, L, x):
+    """:func:`factor_solve` of a 4x4 ``H`` (lower triangle read): :func:`~amgc.compiled.linalg.cholesky`'s
+    and :func:`~amgc.compiled.linalg.cholesky_solve`'s arithmetic, bit for bit; ``L`` written
+    only when ``H`` is positive definite."""
+    ok = False
+    s = H[0, 0]
+    if s > 0.0:
+        l00 = math.sqrt(s)
+        l10, l20, l30 = H[1, 0] / l00, H[2, 0] / l00, H[3, 0] / l00
+        s = H[1, 1] - l10 * l10
+        if s > 0.0:
+            l11 = math.sqrt(s)
+            l21 = (H[2, 1] - l20 * l10) / l11
+            l31 = (H[3, 1] - l30 * l10) / l11
+            s = H[2, 2] - l20 * l20 - l21 * l21
+            if s > 0.0:
+                l22 = math.sqrt(s)
+                l32 = (H[3, 2] - l30 * l20 - l31 * l21) / l22
+                s = H[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
+                if s > 0.0:
+                    ok = True
+                    l33 = math.sqrt(s)
+                    L[0, 0], L[0, 1], L[0, 2], L[0, 3] = l00, 0.0, 0.0, 0.0
+                    L[1, 0], L[1, 1], L[1, 2], L[1, 3] = l10, l11, 0.0, 0.0
+                    L[2, 0], L[2, 1], L[2, 2], L[2, 3] = l20, l21, l22, 0.0
+                    L[3, 0], L[3, 1], L[3, 2], L[3, 3] = l30, l31, l32, l33
+                    y0 = x[0] / l00
+                    y1 = (x[1] - l10 * y0) / l11
+                    y2 = (x[2] - l20 * y0 - l21 * y1) / l22
+                    y3 = (x[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+                    z3 = y3 / l33
+                    z2 = (y2 - l32 * z3) / l22
+                    z1 = (y1 - l21 * z2 - l31 * z3) / l11
+                    x[0] = (y0 - l10 * z1 - l20 * z2 - l30 * z3) / l00
+                    x[1], x[2], x[3] = z1, z2, z3
+    live = H.shape[0] + L.shape[0] + x.shape[0]  # every array's last use after the branches join
+    return ok & (live > 0)
+
+
+@njit(**HELPER_NP)
 def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
     pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X``, the world
@@ -343,11 +404,9 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
         world_poses(C, T_local, T_world, T_world_tip)
     for k in range(n):
         ddq[k] = 0.0
-    motion(C, A0, dq, ddq, T_local, V, A)
+    motion(C, A0, dq, ddq, T_local, V, A, False)
     bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, world)
-    ok = cholesky(H, L)
-    if ok:
-        cholesky_solve(L, ddq_out)
+    ok = factor_solve(H, L, ddq_out)
     live = (C.shape[0] + q.shape[0] + dq.shape[0] + tau_in.shape[0] + T_local.shape[0] + X.shape[0] + T_world.shape[0]
             + T_world_tip.shape[0] + V.shape[0] + A.shape[0] + F.shape[0] + tau.shape[0] + ddq.shape[0] + Ic.shape[0]
             + H.shape[0] + L.shape[0] + ddq_out.shape[0])
