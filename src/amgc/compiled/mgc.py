@@ -445,14 +445,15 @@ def _log_so3(e00, e01, e02, e10, e11, e12, e20, e21, e22):
 
 
 @njit(**_tick)
-def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2,
+def _pass_body(P, S, n, g, i, accel, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2,
                pw0, pw1, pw2, pv0, pv1, pv2, aw0, aw1, aw2, av0, av1, av2):
     """Body ``i`` of one pass (``Robot.forward_pass``; eqs. ``Ti``, ``Vi``, ``Ai``) whose blocks
     start at ``S[g]`` (``g = n * _ACT`` or ``n * _DES``), from joint ``i``'s ``(q, dq, ddq) = (qi,
     d, dd)`` and the parent's world pose ``(t, tp)``, twist ``(pw, pv)`` and acceleration ``(aw,
     av)`` (for ``i = 0``: the identity, zero, the base acceleration): stores ``T_local``, ``X``,
     ``T_world``, ``V``, ``A`` of the body and returns ``T_local``'s ``(R, p)``, ``T_world``'s
-    ``(R, p)``, ``V`` and ``A`` (36 scalars). The same helpers as
+    ``(R, p)``, ``V`` and ``A`` (36 scalars); ``accel`` (a constant at each call) ``False`` when
+    ``dd`` is zero (its terms left out, :func:`amgc.compiled.dynamics.motion`). The same helpers as
     :func:`amgc.compiled.dynamics.fk` and :func:`amgc.compiled.dynamics.motion`."""
     r00, r01, r02, p0, r10, r11, r12, p1, r20, r21, r22, p2 = screw_exp(P, i, qi)
     tl = g + n * _PTL + 16 * i
@@ -498,8 +499,11 @@ def _pass_body(P, S, n, g, i, qi, d, dd, t00, t01, t02, t10, t11, t12, t20, t21,
     s0, s1, s2, s3, s4, s5 = x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d
     b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, o0, o1, o2, o3, o4, o5)
     v0, v1, v2, v3, v4, v5 = o0 + s0, o1 + s1, o2 + s2, o3 + s3, o4 + s4, o5 + s5
-    a0, a1, a2 = e0 - b0 + x0 * dd, e1 - b1 + x1 * dd, e2 - b2 + x2 * dd
-    a3, a4, a5 = e3 - b3 + x3 * dd, e4 - b4 + x4 * dd, e5 - b5 + x5 * dd
+    if accel:
+        a0, a1, a2 = e0 - b0 + x0 * dd, e1 - b1 + x1 * dd, e2 - b2 + x2 * dd
+        a3, a4, a5 = e3 - b3 + x3 * dd, e4 - b4 + x4 * dd, e5 - b5 + x5 * dd
+    else:  # ddq = 0 (the actual pass): the same numbers but for the sign of a zero
+        a0, a1, a2, a3, a4, a5 = e0 - b0, e1 - b1, e2 - b2, e3 - b3, e4 - b4, e5 - b5
     vo = g + n * _PV + 6 * i
     ao = g + n * _PA + 6 * i
     S[vo], S[vo + 1], S[vo + 2], S[vo + 3], S[vo + 4], S[vo + 5] = v0, v1, v2, v3, v4, v5
@@ -776,12 +780,12 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
         (r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
          a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2,
          av0, av1, av2, av3, av4, av5, aa0, aa1, aa2, aa3, aa4, aa5) = _pass_body(
-            P, S, n, n * _ACT, i, q[i], dq[i], 0.0, a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2,
+            P, S, n, n * _ACT, i, False, q[i], dq[i], 0.0, a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2,
             av0, av1, av2, av3, av4, av5, aa0, aa1, aa2, aa3, aa4, aa5)
         (_, _, _, _, _, _, _, _, _, _, _, _,
          d00, d01, d02, d10, d11, d12, d20, d21, d22, dp0, dp1, dp2,
          dv0, dv1, dv2, dv3, dv4, dv5, da0, da1, da2, da3, da4, da5) = _pass_body(
-            P, S, n, n * _DES, i, q_d[i], dq_d[i], ddq_d[i], d00, d01, d02, d10, d11, d12, d20, d21, d22,
+            P, S, n, n * _DES, i, True, q_d[i], dq_d[i], ddq_d[i], d00, d01, d02, d10, d11, d12, d20, d21, d22,
             dp0, dp1, dp2, dv0, dv1, dv2, dv3, dv4, dv5, da0, da1, da2, da3, da4, da5)
         # 3. body module: e = T_d^{-1} T (eq. e), required twist and acceleration
         e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2 = _relative_pose(
