@@ -139,7 +139,8 @@ def test_the_study_reference_keeps_the_samples_of_every_grid():
 
 def test_a_figure_group_is_ready_when_the_runs_it_reads_are_done():
     """``reproduce`` draws a figure group on the workers as soon as its runs (its cases, on the
-    figures' reference) are done; the groups that read every run, or none, wait for the end."""
+    figures' reference; the Pareto figure's S1 rows on every reference) are done; a group that
+    reads none (the contact section's) at once."""
     from amgc.experiments.reproduce import _EarlyFigures
 
     class Executor:
@@ -153,17 +154,25 @@ def test_a_figure_group_is_ready_when_the_runs_it_reads_are_done():
     specs = plan(quick=True)
     ex = Executor()
     figures = _EarlyFigures("out", True, ex)
+    assert figures.ready(specs, []) == ["contact"]
     done = [{"key": s.key} for s in specs if s.case != "nominal" or s.reference != "circle"]
     assert "s1" not in figures.ready(specs, done) and "animation" not in figures.ready(specs, done)
-    assert {"adaptive", "bounded"} <= set(figures.ready(specs, done))
+    assert {"adaptive", "bounded", "contact"} == set(figures.ready(specs, done))  # fair: S1 of the circle too
     nominal = [{"key": s.key} for s in specs if s.case == "nominal" and s.reference == "circle"]
-    ready = figures.ready(specs, done + nominal)
-    assert {"s1", "animation", "adaptive", "bounded"} == set(ready)  # never fair nor contact
+    assert {"s1", "animation", "adaptive", "bounded", "contact"} == set(figures.ready(specs, done + nominal)) - {"fair"}
+    assert {"s1", "animation", "contact"} == set(figures.ready(specs, nominal))
+    literal = [{"key": s.key} for s in specs if s.case == "nominal" and s.reference == "paper-literal"]
+    assert "fair" in figures.ready(specs, nominal + literal) and "fair" not in figures.ready(specs, literal)
     figures.submit("s1", nominal)
     assert "s1" not in figures.ready(specs, done + nominal)
     group, doc, _, reference = ex.calls[0]
     assert group == "s1" and doc["quick"] and doc["runs"] == nominal and reference == "circle"
     assert _EarlyFigures("out", True, None).ready(specs, done + nominal) == []  # no pool: none early
+    # the runs are handed out by the first group that reads them: S1 of the circle, ..., then the rest
+    order = sorted(specs, key=lambda s: figures.priority(s, specs))
+    blocks = [figures.priority(s, specs) for s in order]
+    assert blocks == sorted(blocks) and order[0].key.startswith("circle/nominal/")
+    assert {s.key for s in order if figures.priority(s, specs) == 4} == {x["key"] for x in literal}
 
 
 def test_the_workers_get_one_blas_thread_and_the_parent_keeps_its_environment(monkeypatch):

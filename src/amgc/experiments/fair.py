@@ -425,21 +425,38 @@ def _md_to_html(md: str) -> str:
 
 def write(doc: dict, out: Path) -> list[Path]:
     """``pareto.png``, ``pareto.md`` and ``headline.md`` into ``out``."""
+    return write_pareto(doc, out) + write_headline(doc, out)
+
+
+def _quick_tag(doc: dict) -> str:
+    return " (QUICK run: rings not comparable)" if doc.get("quick") else ""
+
+
+#: The runs :func:`write_pareto` reads: the S1 rows (case ``nominal``) of every reference (its
+#: rings); ``amgc reproduce`` draws it as soon as they are done.
+PARETO_CASES = ("nominal",)
+
+
+def write_pareto(doc: dict, out: Path) -> list[Path]:
+    """``pareto.png`` and ``pareto.md`` into ``out``: the committed fronts and this run's tuned
+    rows, which ``doc`` needs only for the cases :data:`PARETO_CASES`."""
     import matplotlib
 
     matplotlib.use("Agg")
     from amgc.sim.plotting import save_figure
 
     out = Path(out)
-    files = []
-    tag = " (QUICK run: rings not comparable)" if doc.get("quick") else ""
-    fig = pareto_figure(doc=doc, title=tag.strip())
+    fig = pareto_figure(doc=doc, title=_quick_tag(doc).strip())
     save_figure(fig, out / "pareto.png", dpi=110)
-    files.append(out / "pareto.png")
     (out / "pareto.md").write_text("# Pareto fronts (`amgc tune`)\n\n" + pareto_markdown())
-    (out / "headline.md").write_text(f"# Headline{tag}\n\n" + headline_markdown(doc))
-    files += [out / "pareto.md", out / "headline.md"]
-    return files
+    return [out / "pareto.png", out / "pareto.md"]
+
+
+def write_headline(doc: dict, out: Path) -> list[Path]:
+    """``headline.md`` into ``out`` (from every run of ``doc``)."""
+    path = Path(out) / "headline.md"
+    path.write_text(f"# Headline{_quick_tag(doc)}\n\n" + headline_markdown(doc))
+    return [path]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -473,6 +490,9 @@ __all__: list[Any] = [
     "pareto_markdown",
     "row_label",
     "write",
+    "write_headline",
+    "write_pareto",
+    "PARETO_CASES",
 ]
 
 

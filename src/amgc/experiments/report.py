@@ -6,11 +6,13 @@ import base64
 import csv
 import html
 import json
+from itertools import islice
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from amgc.experiments import fair as fair_mod
 from amgc.sim.metrics import METRIC_KEYS, METRIC_UNITS
 
 CASE_TITLES = {"nominal": "Non-adaptive (S1)", "adaptive-minus10": "Adaptive, −10 % density (S2)",
@@ -225,20 +227,31 @@ def _trim(res, horizon: float):
 FIGURE_GROUPS = ("s1", "animation", "adaptive", "bounded", "fair", "contact")
 #: The order the groups are handed to a process pool (longest first: the animation's 60 frames).
 _POOL_ORDER = ("animation", "s1", "adaptive", "bounded", "contact", "fair")
-#: The cases of the runs (on the figures' reference) each group reads: ``amgc reproduce`` draws a
-#: group as soon as they are done, while other runs go on. ``None``: every run of the study (the
-#: fair comparison's tables); ``()``: none (the contact section's figures, from the measured
-#: results file), drawn with the last group.
+#: The cases of the runs each group reads, on the figures' reference or, for the groups in
+#: :data:`EVERY_REFERENCE`, on every reference of the study: ``amgc reproduce`` draws a group as
+#: soon as they are done, while other runs go on. ``()``: none (the contact section's figures,
+#: from the measured results file), drawn at once. The fair comparison's tables
+#: (``headline.md``), which read every run, are written by :func:`write_figures` itself.
 FIGURE_INPUTS = {"s1": ("nominal",), "animation": ("nominal",), "adaptive": ("adaptive-minus10", "adaptive-plus10"),
-                 "bounded": ("nominal-minus10", "nominal-plus10"), "fair": None, "contact": ()}
+                 "bounded": ("nominal-minus10", "nominal-plus10"), "fair": fair_mod.PARETO_CASES, "contact": ()}
+#: The groups that read their cases on every reference (the Pareto figure's rings).
+EVERY_REFERENCE = ("fair",)
+
+
+def figure_inputs(group: str, specs, reference: str = "circle") -> list[str]:
+    """The keys of the runs among ``specs`` (:class:`~amgc.experiments.reproduce.RunSpec`) that
+    ``group`` reads when drawn for ``reference`` (:data:`FIGURE_INPUTS`)."""
+    cases = FIGURE_INPUTS[group]
+    every = group in EVERY_REFERENCE
+    return [s.key for s in specs if s.case in cases and (every or s.reference == reference)]
 
 
 def write_figures(doc: dict, out: Path, reference: str = "circle", pool=None, started=None) -> list[Path]:
-    """One PNG per paper figure (for the default reference) plus module diagnostics; the
-    paths written. ``pool``: a ``concurrent.futures`` executor (``amgc reproduce`` passes its
-    worker processes) to draw the :data:`FIGURE_GROUPS` in parallel (the same files);
-    ``started``: group -> future of the groups already submitted to it (drawn from the runs
-    they read while the others ran)."""
+    """One PNG per paper figure (for the default reference) plus module diagnostics, and the
+    fair comparison's ``headline.md``; the paths written. ``pool``: a ``concurrent.futures``
+    executor (``amgc reproduce`` passes its worker processes) to draw the :data:`FIGURE_GROUPS`
+    in parallel (the same files); ``started``: group -> future of the groups already submitted
+    to it (drawn from the runs they read while the others ran)."""
     if pool is None:
         parts = {g: figure_group(g, doc, out, reference) for g in FIGURE_GROUPS}
     else:
@@ -247,6 +260,7 @@ def write_figures(doc: dict, out: Path, reference: str = "circle", pool=None, st
             if g not in futures:
                 futures[g] = pool.submit(figure_group, g, doc, Path(out), reference)
         parts = {g: futures[g].result() for g in FIGURE_GROUPS}
+    parts["fair"] = parts["fair"] + fair_mod.write_headline(doc, Path(out))  # every run: here, at the end
     return [path for g in FIGURE_GROUPS for path in parts[g]]
 
 
@@ -279,8 +293,9 @@ def _draw_group(group: str, doc: dict, out: Path, reference: str) -> list[Path]:
         files.append(path)
 
     if group in ("s1", "animation"):
-        s1 = [r for r in (_load(doc, reference, "nominal", c) for c in ("mgc", "mgc@tuned", "vdc", "gic", "ctc"))
-              if r is not None]
+        loaded = (r for r in (_load(doc, reference, "nominal", c) for c in ("mgc", "mgc@tuned", "vdc", "gic", "ctc"))
+                  if r is not None)
+        s1 = list(loaded if group == "s1" else islice(loaded, 1))  # the animation shows the first run only
         if s1 and group == "animation":
             import amgc
             from amgc.sim.plotting import animate
@@ -316,9 +331,7 @@ def _draw_group(group: str, doc: dict, out: Path, reference: str) -> list[Path]:
     elif group == "contact":  # the figures of the report's contact section (write_html reuses them)
         files += contact_figures(out, _contact_results_of(doc))
     else:
-        from amgc.experiments import fair
-
-        files += fair.write(doc, out)  # pareto.png, pareto.md, headline.md
+        files += fair_mod.write_pareto(doc, out)  # pareto.png, pareto.md (headline.md: write_figures)
     return files
 
 

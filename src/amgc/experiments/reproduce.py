@@ -142,8 +142,29 @@ _WORKER_QUEUE = None
 
 
 def _init_worker(queue) -> None:
+    """A worker's set-up: its progress queue, and its exit without the interpreter's teardown
+    (:func:`_exit_now`, registered first among its exit hooks, so it runs after the others)."""
+    import atexit
+
     global _WORKER_QUEUE
     _WORKER_QUEUE = queue
+    atexit.register(_exit_now)
+
+
+def _exit_now() -> None:
+    """End a worker process once the pool has shut it down and its exit hooks ran: what it made
+    is handed over by then (results returned, files closed, the progress queue flushed by
+    ``multiprocessing`` before the process exits), so the teardown of its modules (numba's LLVM,
+    matplotlib; ~0.7-1 s of CPU per worker at the end of every study, measured) has nothing to
+    give and only delays the end of ``reproduce``."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # closed or broken: nothing to flush
+            pass
+    os._exit(0)
 
 
 def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> dict[str, Any]:
@@ -333,9 +354,9 @@ class _Pool:
 
 class _EarlyFigures:
     """The figure groups drawn on the workers while the runs still go on: a group is submitted
-    as soon as the runs it reads (:data:`amgc.experiments.report.FIGURE_INPUTS`) are done, ahead
-    of the runs not yet submitted; the groups that read every run (and the contact section's)
-    are drawn after the runs. ``started``: group -> future."""
+    as soon as the runs it reads (:func:`amgc.experiments.report.figure_inputs`) are done, ahead
+    of the runs not yet submitted (a group that reads none at once); only the fair comparison's
+    ``headline.md``, which reads every run, is left for the end. ``started``: group -> future."""
 
     REFERENCE = FIGURE_REFERENCE
 
@@ -343,33 +364,30 @@ class _EarlyFigures:
         self.out, self.quick, self.executor = Path(out), quick, executor
         self.started: dict[str, Any] = {}
 
+    def _inputs(self, specs: list[RunSpec]) -> dict[str, list[str]]:
+        """group -> the keys of the runs among ``specs`` it reads."""
+        from amgc.experiments.report import FIGURE_INPUTS, figure_inputs
+
+        return {g: figure_inputs(g, specs, self.REFERENCE) for g in FIGURE_INPUTS}
+
     def ready(self, specs: list[RunSpec], done: list[dict]) -> list[str]:
         """The groups whose runs are all in ``done`` and that are not started."""
-        from amgc.experiments.report import FIGURE_INPUTS
-
         if self.executor is None:
             return []
         finished = {r["key"] for r in done}
-        groups = []
-        for group, cases in FIGURE_INPUTS.items():
-            if group in self.started or not cases:  # None: every run; (): drawn at the end
-                continue
-            needed = [s.key for s in specs if s.reference == self.REFERENCE and s.case in cases]
-            if needed and all(k in finished for k in needed):
-                groups.append(group)
-        return groups
+        return [group for group, needed in self._inputs(specs).items()
+                if group not in self.started and all(k in finished for k in needed)]
 
-    def priority(self, spec: RunSpec) -> int:
-        """Where ``spec`` comes in the order runs are handed out: the runs of the largest early
-        group first (S1's: the animation and six figures, ~8 s of drawing), then those of the
-        next ones, then the rest (the groups' own order in ``FIGURE_INPUTS``)."""
-        from amgc.experiments.report import FIGURE_INPUTS
-
-        if self.executor is not None and spec.reference == self.REFERENCE:
-            for i, cases in enumerate(c for c in FIGURE_INPUTS.values() if c):
-                if spec.case in cases:
+    def priority(self, spec: RunSpec, specs: list[RunSpec]) -> int:
+        """Where ``spec`` (one of ``specs``) comes in the order runs are handed out: the runs of
+        the largest early group first (S1's: the animation and six figures, ~3.5 s of drawing),
+        then those of the next ones, then the rest (the groups' own order in ``FIGURE_INPUTS``)."""
+        inputs = [keys for keys in self._inputs(specs).values() if keys]
+        if self.executor is not None:
+            for i, keys in enumerate(inputs):
+                if spec.key in keys:
                     return i
-        return len(FIGURE_INPUTS)
+        return len(inputs)
 
     def submit(self, group: str, done: list[dict]):
         from amgc.experiments.report import figure_group
@@ -409,7 +427,7 @@ def _execute(specs: list[RunSpec], out: Path, pool: _Pool, progress: bool,
         return results
     queue = pool.queue
     # the runs of the early figure groups first, each block longest first (report order among equals)
-    todo = sorted(specs, key=lambda sp: (figures.priority(sp) if figures is not None else 0, -_cost(sp)))
+    todo = sorted(specs, key=lambda sp: (figures.priority(sp, specs) if figures is not None else 0, -_cost(sp)))
     runs: dict[Any, RunSpec] = {}
     in_flight: set = set()
     while todo or runs:
