@@ -190,6 +190,21 @@ def test_the_workers_get_one_blas_thread_and_the_parent_keeps_its_environment(mo
     assert "OPENBLAS_NUM_THREADS" in WORKER_THREAD_ENV
 
 
+def test_a_worker_runs_the_exit_hooks_of_its_tasks_before_it_ends(tmp_path):
+    """The workers end by ``os._exit`` (no interpreter teardown) from their first exit hook,
+    which runs last: a hook a task registered still runs."""
+    import atexit
+    import pathlib
+
+    from amgc.experiments.reproduce import _Pool
+
+    marks = [tmp_path / f"hook{i}" for i in range(2)]
+    with _Pool(2) as pool:
+        for mark in marks:  # a hook in at least one worker (maybe both in one)
+            assert pool.executor.submit(atexit.register, pathlib.Path.touch, mark).result() is pathlib.Path.touch
+    assert all(mark.is_file() for mark in marks)
+
+
 def test_the_long_adaptive_runs_are_on_the_figures_reference_only():
     """AMGC's paper-law S2 rows run 120 s where the L_hat figure draws them (the circle) and
     60 s on paper-literal; every row's metrics are on the first 60 s."""
