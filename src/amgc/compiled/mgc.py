@@ -63,7 +63,8 @@ tick's eigenvectors (``S``'s ``eig_vectors`` block) and certified by an ``L D L^
 by one inverse-iteration step with ``L_hat``'s Cholesky factor ``G`` (the one the exponential step
 uses; :func:`amgc.compiled.linalg.min_eig_factored`), the others by the warm vector's own
 quotient or Rayleigh-quotient iteration (:func:`amgc.compiled.linalg.extremal_eig4_from`), the
-cyclic Jacobi solver where no certificate holds; the eigenvalues of ``L_hat^{-1} L`` (through ``G^{-1} L G^{-T}``) from the Jacobi solver.
+cyclic Jacobi solver where no certificate holds; the eigenvalues of ``L_hat^{-1} L`` (through
+``G^{-1} L G^{-T}``) from the Jacobi solver.
 
 The kernels inline the shared helpers of :mod:`amgc.compiled.spatial` and bake in constants
 of :mod:`amgc.lie`; the package's one fingerprint (:mod:`amgc.compiled.cache`) keeps their
