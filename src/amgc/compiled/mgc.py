@@ -959,10 +959,11 @@ def _diagnose(P, S, n, i, W, log_c):
         # which do not need it, overlap its chain of square roots and divisions): lambda_min by one
         # inverse-iteration step with it, certified; else (not SPD, no warm vector yet) the general route
         factored = cholesky4(L, G, Git)
-        _whitened(P, i, L, D, G)
+        Z = S4[3]  # (not D: the tick computes the rate before the diagnostics)
+        _whitened(P, i, L, Z, G)
         ov = n * _EIGV + 16 * i
         U = S4[0]
-        z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
+        z0, z3 = _whitened_extremes(Z, S, ov + 4, U, mu)
         l0 = math.nan
         certified = False
         if factored:
@@ -1007,13 +1008,23 @@ def _adapt_diagnostics_w(P, S, n, i, W):
 
 
 @helper(**_helper)
-def _adapt_body(P, S, n, i, W, factored, cap):
-    """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
-    ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
-
+def _adapt_rate(P, S, n, i, W):
+    """Body ``i``'s rate of eq. ``M_adapt`` into ``W``'s ``D``:
     ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``
     (:func:`~amgc.compiled.inertia.rate_from_entries` of the ten entries of ``Lcal_hat``,
-    :func:`~amgc.compiled.inertia.lcal_entries`), then ``"exp"``:
+    :func:`~amgc.compiled.inertia.lcal_entries`). It needs neither the diagnostics nor the
+    Cholesky factor: the tick computes it first, so that the CPU overlaps it with the
+    factorisation's chain of square roots and divisions."""
+    lc = lcal_entries(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i)
+    rate_from_entries(_mat_at(S, n * _LH + 16 * i), lc, _mat_at(P, i * P.shape[1] + _L0), P[n, _GAMMA],
+                      P[n, _SIGMA], W[3])
+
+
+@helper(**_helper)
+def _adapt_body(P, S, n, i, W, factored, cap):
+    """Body ``i``'s step of eq. ``M_adapt`` (``AMGC._adapt``), the new estimate into the
+    ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded), from the
+    rate ``D`` in ``W`` (:func:`_adapt_rate`): ``"exp"``:
     ``L_new = Exp_{L_hat}(dt D)`` by :func:`~amgc.compiled.inertia.spd_exp_step` with the
     Cholesky factor ``L_hat = G G^T`` (already in ``W`` when ``factored``: the diagnostics
     computed it) and its series while ``|X|_F <= cap`` (:data:`TAYLOR_MAX_NORM`; law="bounded"
@@ -1025,8 +1036,6 @@ def _adapt_body(P, S, n, i, W, factored, cap):
     L = _mat_at(S, lh)
     L_new = _mat_at(S, n * _LN + 16 * i)
     S4, G, Git, D, A, mu, nu = W
-    lc = lcal_entries(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i)
-    rate_from_entries(L, lc, _mat_at(P, i * P.shape[1] + _L0), P[n, _GAMMA], P[n, _SIGMA], D)
     dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
         for r in range(4):
@@ -1238,6 +1247,8 @@ def _adapt_tick(P, S, n):
     breg = 0.0
     ok = True
     for i in range(n):
+        if not hold:
+            _adapt_rate(P, S, n, i, W)
         ok, z0, z3, factored = _diagnose(P, S, n, i, W, log_c)
         if not ok:
             break
