@@ -57,11 +57,14 @@ with ``expm`` of the symmetric ``Y = dt G^{-1} D G^{-T}`` by its Taylor series (
 ``|Y|_F <= 1``; larger steps, a non-SPD ``L_hat`` or non-finite numbers go back to the
 reference ``_adapt``, which raises the same :class:`~amgc.lie.pseudo_inertia.InertiaError`
 on overflow). The extreme eigenvalues of the diagnostics (``lambda_min(L_hat)``, those of the
-whitened ``G0^{-1} L_hat G0^{-T}`` for the bound's margin) come from Rayleigh-quotient iteration
-warm-started from the previous tick's eigenvectors (``S``'s ``eig_vectors`` block) and certified
-by an ``L D L^T`` factorisation (:func:`amgc.compiled.linalg.extremal_eig4`: the value lies within
-``max(1e-12 |lambda|, 32 eps tr)`` of the true one), the cyclic Jacobi solver where no certificate
-holds; the eigenvalues of ``L_hat^{-1} L`` (through ``G^{-1} L G^{-T}``) from the Jacobi solver.
+whitened ``G0^{-1} L_hat G0^{-T}`` for the bound's margin) are warm-started from the previous
+tick's eigenvectors (``S``'s ``eig_vectors`` block) and certified by an ``L D L^T`` factorisation
+(the value lies within ``max(1e-12 |lambda|, 32 eps tr)`` of the true one): ``lambda_min(L_hat)``
+by one inverse-iteration step with ``L_hat``'s Cholesky factor ``G`` (the one the exponential step
+uses; :func:`amgc.compiled.linalg.min_eig_factored`), the others by the warm vector's own
+quotient or Rayleigh-quotient iteration (:func:`amgc.compiled.linalg.extremal_eig4_from`), the
+cyclic Jacobi solver where no certificate holds; the eigenvalues of ``L_hat^{-1} L`` (through
+``G^{-1} L G^{-T}``) from the Jacobi solver.
 
 The kernels inline the shared helpers of :mod:`amgc.compiled.spatial` and bake in constants
 of :mod:`amgc.lie`; the package's one fingerprint (:mod:`amgc.compiled.cache`) keeps their
@@ -83,16 +86,16 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numba.core.extending import intrinsic
 
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
-                                NON_FINITE, OK, TICK, helper, kernel, view)
+                                NON_FINITE, OK, TICK, helper, kernel)
 from amgc.compiled.dynamics import finite
-from amgc.compiled.inertia import (EXP_OK, adaptation_direction, adaptation_rate, congruence_upper,
-                                   relative_summary, same4, spatial_store,
-                                   spd_exp_step)
+from amgc.compiled.inertia import (EXP_OK, congruence_upper, lcal_entries, rate_from_entries, relative_summary,
+                                   same4, spatial_store, spd_exp_step)
 from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
-from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4, mm4, pd_shifted4, rayleigh4, seed_extremal,
-                                  shifted_pd4)
+from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4_from, min_eig_factored, mm4, pd_shifted4, rayleigh4,
+                                  seed_extremal, shifted_pd4)
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, cross, inertia_params,
                                    params_apply, screw_exp)
 from amgc.lie.inertia_bounds import INSIDE_RTOL
@@ -830,39 +833,63 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
 # ----------------------------------------------------------------------------- adaptation
 # AMGC's step of eq. ``M_adapt`` on the pseudo-inertia algebra shared with Lee-Kwon-Park
 # (amgc.compiled.inertia); 4x4 matrices are views of ``S`` (``L_hat``, ``L_new``, the scratch
-# block ``work4``) and of ``P`` (``L0``, ``L_true``), made by ``numba.carray`` on the buffers'
-# data (:func:`amgc.compiled.core.view`: C-ordered, ~2 ns, and without a meminfo, so that no
-# helper they are handed to counts references; the kernel's ``P`` and ``S`` keep them alive).
-# The scratch views ``W`` are made once per tick (:func:`_work4`) and handed to every helper.
+# block ``work4``) and of ``P`` (``L0``, ``L_true``). ``amgc_step_kernel`` is compiled without
+# numba's runtime (``_nrt=False``, as ``mgc_step_kernel``: no meminfo per array argument at
+# dispatch), and numba refuses a function without the runtime that returns an array it was not
+# given, so the views are made by intrinsics (``_mat_at``, ``_at1``, ``_at3``), expanded in place
+# (no function boundary): a C-ordered view of the buffer's data without a meminfo
+# (~2 ns; as :func:`amgc.compiled.core.view`, whose ``numba.carray`` is such a function). The
+# scratch views ``W`` are made once per tick (:func:`_work4`: a tuple of views, which numba
+# accepts) and handed to every helper.
+def _at_codegen(context, builder, signature, args):
+    """``args = (W, o)``: the view of ``signature.return_type`` at flat offset ``o`` of ``W``'s data."""
+    from numba.np.arrayobj import make_array, np_cfarray
+
+    retty = signature.return_type
+    ary = make_array(signature.args[0])(context, builder, args[0])
+    ptr = builder.gep(ary.data, [args[1]])
+    shape = context.make_tuple(builder, types.UniTuple(types.intp, retty.ndim),
+                               [context.get_constant(types.intp, k) for k in _AT_SHAPES[retty.ndim]])
+    return np_cfarray(context, builder, retty(types.CPointer(_f8), types.UniTuple(types.intp, retty.ndim)),
+                      (ptr, shape))
+
+
+#: The shapes of :func:`_at`'s views by their number of dimensions (the adaptation's: vectors of 4,
+#: 4x4 matrices, a stack of four of them).
+_AT_SHAPES = {1: (4,), 2: (4, 4), 3: (4, 4, 4)}
+
+
+def _at_intrinsic(ndim):
+    """The intrinsic ``(W, o) -> `` the C-ordered view of shape ``_AT_SHAPES[ndim]`` of the
+    C-contiguous float64 ``W`` from flat offset ``o`` (the caller keeps ``W`` alive and within
+    its size)."""
+    @intrinsic
+    def at(typingctx, W, o):
+        return types.Array(_f8, ndim, "C")(W, types.intp), _at_codegen
+    return at
+
+
+_at1, _mat_at, _at3 = _at_intrinsic(1), _at_intrinsic(2), _at_intrinsic(3)
+
+
 @helper(**_helper)
 def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
     ``Git``, ``D``, ``A`` (4, 4), ``mu`` and ``nu`` (4,)."""
     o = n * _BODY_WIDTH + _T_W4
-    return (view(S, o, (4, 4, 4)), view(S, o + 64, (4, 4)), view(S, o + 80, (4, 4)), view(S, o + 96, (4, 4)),
-            view(S, o + 112, (4, 4)), view(S, o + 128, (4,)), view(S, o + 132, (4,)))
+    return (_at3(S, o), _mat_at(S, o + 64), _mat_at(S, o + 80), _mat_at(S, o + 96),
+            _mat_at(S, o + 112), _at1(S, o + 128), _at1(S, o + 132))
 
 
 @helper(**_helper)
-def _mat4(X, o):
-    """The 4x4 view of the 16 numbers at ``X[o:o+16]`` (1-D ``X``)."""
-    return view(X, o, (4, 4))
-
-
-@helper(**_helper)
-def _pmat4(P, i, c):
-    """The 4x4 view of ``P[i, c:c+16]`` (row-major)."""
-    return view(P, i * P.shape[1] + c, (4, 4))
-
-
-@helper(**_helper)
-def _extremal(A, sign, S, o, U, w):
+def _extremal(A, sign, S, o, U, w, quotient):
     """The smallest (``sign = 1``) or largest (``-1``) eigenvalue of the symmetric ``A``, warm
-    started from the eigenvector at ``S[o:o+4]`` (:func:`~amgc.compiled.linalg.extremal_eig4`,
-    certified, first from that vector's own Rayleigh quotient: ``L_hat`` moves little per tick);
+    started from the eigenvector at ``S[o:o+4]`` (:func:`~amgc.compiled.linalg.extremal_eig4_from`,
+    certified, first from that vector's own Rayleigh quotient, ``quotient`` when the caller has
+    computed it, else NaN: ``L_hat`` moves little per tick);
     without a certificate (first tick, a crossing of eigenvalues) the cyclic Jacobi solver
     :func:`~amgc.compiled.linalg.eigh4` (``U``, ``w``: scratch) decides and seeds the vector."""
-    v, certified = extremal_eig4(A, sign, S, o, True)
+    v, certified = extremal_eig4_from(A, sign, S, o, True, quotient)
     if not certified:
         eigh4(A, w, U, True)
         v = seed_extremal(w, U, sign, S, o)
@@ -883,15 +910,15 @@ def _whitened_extremes(Z, S, o, U, w):
     lo = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, S[o], S[o + 1], S[o + 2], S[o + 3])
     hi = rayleigh4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, S[o + 4], S[o + 5], S[o + 6], S[o + 7])
     if lo * hi >= 1.0:  # also False for NaN: both
-        z3 = _extremal(Z, -1.0, S, o + 4, U, w)
+        z3 = _extremal(Z, -1.0, S, o + 4, U, w, hi)
         z0 = (1.0 + _EXTREME_SLACK) / z3
         if not (z3 > 0.0 and pd_shifted4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23, z0)):
-            z0 = _extremal(Z, 1.0, S, o, U, w)
+            z0 = _extremal(Z, 1.0, S, o, U, w, lo)
     else:
-        z0 = _extremal(Z, 1.0, S, o, U, w)
+        z0 = _extremal(Z, 1.0, S, o, U, w, lo)
         z3 = (1.0 - _EXTREME_SLACK) / z0
         if not (z0 > 0.0 and pd_shifted4(-a00, -a11, -a22, -a33, -a01, -a02, -a03, -a12, -a13, -a23, -z3)):
-            z3 = _extremal(Z, -1.0, S, o + 4, U, w)
+            z3 = _extremal(Z, -1.0, S, o + 4, U, w, hi)
     return z0, z3  # one exit (numba then pairs the reference counts of the arrays)
 
 
@@ -900,18 +927,20 @@ def _diagnose(P, S, n, i, W, log_c):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
     ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin` of the extreme eigenvalues
     ``z_min``, ``z_max`` of the whitened ``Z = G0^{-1} L_hat G0^{-T}``; the three extremal
-    eigenvalues by :func:`_extremal`, warm started from the previous tick's eigenvectors in
-    ``S``'s ``eig_vectors`` block), no projection yet (``projection_distance`` and
+    eigenvalues warm started from the previous tick's eigenvectors in ``S``'s ``eig_vectors``
+    block: ``lambda_min`` by one inverse-iteration step with the Cholesky factor ``G`` of
+    ``L_hat``, :func:`~amgc.compiled.linalg.min_eig_factored`, the others and any uncertified one
+    by :func:`_extremal`), no projection yet (``projection_distance`` and
     ``projection_active`` 0) and, with the true ``L_i`` attached, the Bregman divergence
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
-    (as :func:`~amgc.compiled.inertia.relative_eigvals`, with the Cholesky factor ``G`` of ``L_hat``,
-    left in ``W``'s ``G``, ``Git`` for the step).
+    (as :func:`~amgc.compiled.inertia.relative_eigvals`, with ``G``). ``G`` and ``G^{-T}`` are
+    left in ``W``'s ``G``, ``Git`` for the step.
 
     Returns ``(ok, z_min, z_max, factored)``: ``ok = False`` when the reference must decide (not
-    finite, or ``lambda_min > 0`` but the Cholesky factorisation fails); ``factored`` when ``G``,
-    ``Git`` hold ``L_hat``'s factor."""
+    finite, or, with the true ``L_i``, ``lambda_min > 0`` but the Cholesky factorisation fails);
+    ``factored`` when ``G``, ``Git`` hold ``L_hat``'s factor."""
     lh = n * _LH + 16 * i
     ss = 0.0
     for k in range(16):
@@ -922,14 +951,22 @@ def _diagnose(P, S, n, i, W, log_c):
     z0 = z3 = 0.0
     if math.isfinite(ss):
         S4, G, Git, D, A, mu, nu = W
-        L = _mat4(S, lh)
+        L = _mat_at(S, lh)
         for r in range(4):
             for c in range(4):
                 A[r, c] = 0.5 * (L[r, c] + L[c, r])
         _whitened(P, i, L, D, G)
         ov = n * _EIGV + 16 * i
         U = S4[0]
-        l0 = _extremal(A, 1.0, S, ov, U, mu)
+        # L_hat's Cholesky factor (the exponential step's too): lambda_min by one inverse-iteration
+        # step with it, certified; else (not SPD, no warm vector yet) the general route
+        factored = cholesky4(L, G, Git)
+        l0 = math.nan
+        certified = False
+        if factored:
+            l0, certified = min_eig_factored(A, Git, S, ov)
+        if not certified:
+            l0 = _extremal(A, 1.0, S, ov, U, mu, math.nan)
         z0, z3 = _whitened_extremes(D, S, ov + 4, U, mu)
         # not finite: overflow in the rotations, let the reference decide
         ok = math.isfinite(l0 + z0 + z3)
@@ -944,9 +981,8 @@ def _diagnose(P, S, n, i, W, log_c):
                     S[n * _D_BREG + i] = math.inf
                     S[n * _D_DR + i] = math.inf
                     S[n * _D_LMAX + i] = math.inf
-                elif cholesky4(L, G, Git):
-                    factored = True
-                    Lt = _pmat4(P, i, _LT)
+                elif factored:
+                    Lt = _mat_at(P, i * P.shape[1] + _LT)
                     R = S4[1]
                     # G^{-1} sym(L) G^{-T}: the eigenvalues of L_hat^{-1} L (relative_eigvals)
                     congruence_upper(Git, Lt, R)
@@ -975,7 +1011,8 @@ def _adapt_body(P, S, n, i, W, factored, cap):
     ``L_new`` block (committed by :func:`_commit_estimate` once every body succeeded):
 
     ``D = L_hat Lcal_hat L_hat / gamma - sigma (L_hat - L0)``
-    (:func:`~amgc.compiled.inertia.adaptation_rate`), then ``"exp"``:
+    (:func:`~amgc.compiled.inertia.rate_from_entries` of the ten entries of ``Lcal_hat``,
+    :func:`~amgc.compiled.inertia.lcal_entries`), then ``"exp"``:
     ``L_new = Exp_{L_hat}(dt D)`` by :func:`~amgc.compiled.inertia.spd_exp_step` with the
     Cholesky factor ``L_hat = G G^T`` (already in ``W`` when ``factored``: the diagnostics
     computed it) and its series while ``|X|_F <= cap`` (:data:`TAYLOR_MAX_NORM`; law="bounded"
@@ -984,11 +1021,11 @@ def _adapt_body(P, S, n, i, W, factored, cap):
     ``"euler"``: ``L_new = L_hat + dt sym(D)``. ``False``: the reference must take this step
     (Cholesky failure, a large or non-finite step)."""
     lh = n * _LH + 16 * i
-    L = _mat4(S, lh)
-    L_new = _mat4(S, n * _LN + 16 * i)
+    L = _mat_at(S, lh)
+    L_new = _mat_at(S, n * _LN + 16 * i)
     S4, G, Git, D, A, mu, nu = W
-    adaptation_direction(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i, S4, A)
-    adaptation_rate(L, A, _pmat4(P, i, _L0), P[n, _GAMMA], P[n, _SIGMA], S4[0], D)
+    lc = lcal_entries(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i)
+    rate_from_entries(L, lc, _mat_at(P, i * P.shape[1] + _L0), P[n, _GAMMA], P[n, _SIGMA], D)
     dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
         for r in range(4):
@@ -1009,7 +1046,7 @@ def _commit_estimate(S, n, i):
     ln = n * _LN + 16 * i
     for k in range(16):
         S[lh + k] = S[ln + k]
-    spatial_store(_mat4(S, lh), S, n * _M + 36 * i)
+    spatial_store(_mat_at(S, lh), S, n * _M + 36 * i)
 
 
 #: Relative slack of the one-sided certificates of :func:`_whitened_extremes` (far above the
@@ -1025,7 +1062,7 @@ _EXTREME_SLACK = 1e-12
 def _whitened(P, i, L, Z, T):
     """``Z = G0^{-1} sym(L) G0^{-T}`` (exactly symmetric: :func:`~amgc.compiled.inertia.congruence_upper`,
     ``G0^{-T}`` is upper triangular) for the 4x4 ``L`` and body ``i``'s factor ``G0`` (``T``: unused)."""
-    congruence_upper(_pmat4(P, i, _G0IT), L, Z)
+    congruence_upper(_mat_at(P, i * P.shape[1] + _G0IT), L, Z)
 
 
 @helper(**_helper)
@@ -1052,7 +1089,7 @@ def _inside_by_weyl(P, S, n, i, z0, z3, T):
     c = P[n, _BOUND]
     lo = (1.0 - INSIDE_RTOL) / c + 1e-12 * (4.0 * abs(z3) + abs(z0))
     hi = (1.0 + INSIDE_RTOL) * c - 1e-12 * (4.0 * abs(z3) + abs(z0))
-    Gi = _pmat4(P, i, _G0IT)  # G0^{-T}
+    Gi = _mat_at(P, i * P.shape[1] + _G0IT)  # G0^{-T}
     d2 = 0.0
     g2 = 0.0
     for r in range(4):
@@ -1088,7 +1125,7 @@ def _project_body(P, S, n, i, W):
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
     S4, G, Git, D, A, mu, nu = W
-    _whitened(P, i, _mat4(S, ln), A, D)
+    _whitened(P, i, _mat_at(S, ln), A, D)
     lo, hi = 1.0 / c, c
     # near the bound: certified by two 4x4 Cholesky factorisations of shifted Z
     # (margin 1e-12 tr Z beyond the tolerance, far above their round-off), no eigensolver
@@ -1116,8 +1153,8 @@ def _project_body(P, S, n, i, W):
                     U[r, k] *= math.sqrt(wc)
             # C = G0 U sqrt(clip(w)), P(L) = C C^T
             C = S4[1]
-            mm4(_pmat4(P, i, _G0), U, C)
-            L_new = _mat4(S, ln)
+            mm4(_mat_at(P, i * P.shape[1] + _G0), U, C)
+            L_new = _mat_at(S, ln)
             for r in range(4):
                 for q in range(4):
                     L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
@@ -1167,7 +1204,7 @@ def _hold_if_saturated(P, S, n):
     return hold
 
 
-@kernel(TICK, **KERNEL_NP)
+@kernel(TICK, **KERNEL_NP, _nrt=False)
 def amgc_step_kernel(P, S, q, dq, q_d, dq_d, ddq_d):
     """One AMGC tick (``AdaptiveModularGeometricController.step_reference``): the MGC tick with
     the module inertias ``M = M_hat`` (eq. ``Fr_ad``), then body by body the adaptation
@@ -1192,10 +1229,6 @@ def _adapt_tick(P, S, n):
     """:func:`amgc_step_kernel` after the MGC tick: the adaptation of every body and the
     commit of the new estimates; the tick's status (one exit: numba then pairs the reference
     counts of ``P``, ``S``)."""
-    # the helpers get views of P and S without a meminfo (their reference counts are never
-    # touched; P and S keep the memory alive)
-    S = view(S, 0, (S.shape[0],))
-    P = view(P, 0, (P.shape[0], P.shape[1]))
     W = _work4(S, n)
     hold = _hold_if_saturated(P, S, n)  # #11 anti-windup: hold the estimates on a saturated tick
     project = P[n, _PROJECT] != 0.0
