@@ -239,7 +239,7 @@ def test_other_plants_and_reference_controllers_run_the_python_loop(robot, ref):
 def test_default_is_the_compiled_loop(robot, ref, monkeypatch):
     used = []
     real = fast_loop.CompiledRun.run
-    monkeypatch.setattr(fast_loop.CompiledRun, "run", lambda self, *a: used.append(1) or real(self, *a))
+    monkeypatch.setattr(fast_loop.CompiledRun, "run", lambda self, *a, **k: used.append(1) or real(self, *a, **k))
     simulate(make_controller("mgc", robot), ref, duration=0.01, progress=False)
     assert used
 

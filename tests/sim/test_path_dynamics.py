@@ -70,25 +70,27 @@ def test_tip_poses_and_gravity_equal_the_per_sample_passes_with_nan_for_a_blown_
 
 
 def test_feedforward_alongside_fills_the_cache_with_the_same_torques():
-    """The thread started beside the compiled loop leaves exactly what the synchronous call
+    """The job the compiled loop's worker thread runs leaves exactly what the synchronous call
     computes in the cache, and a refused sample is left to that call to raise."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from amgc.sim.closed_loop import feedforward_alongside
 
     s = _path(seed=3)
-    worker = feedforward_alongside(ROBOT, s)
-    if worker is None:
+    job = feedforward_alongside(ROBOT, s)
+    if job is None:
         pytest.skip("one core or no compiled dynamics: nothing runs alongside")
-    worker.join()
+    with ThreadPoolExecutor(max_workers=1) as worker:  # as the loop's worker runs it
+        assert worker.submit(job).result() is None
     from amgc.sim import closed_loop
 
-    assert len(closed_loop._FEEDFORWARD_CACHE.get(s, {})) == 1  # filled by the thread
-    ff = feedforward_torques(ROBOT, s)  # the cached array from the thread
+    assert len(closed_loop._FEEDFORWARD_CACHE.get(s, {})) == 1  # filled by the job
+    ff = feedforward_torques(ROBOT, s)  # the cached array from the job
     assert ff is feedforward_torques(ROBOT, s)
     loop = np.array([ROBOT.inverse_dynamics(s.q[k], s.dq[k], s.ddq[k]) for k in range(len(s.t))])
     assert np.array_equal(ff, loop)
     bad = _path(seed=4)
     bad.dq[9, 1] = np.nan
-    worker = feedforward_alongside(ROBOT, bad)
-    worker.join()
-    with pytest.raises(InputError, match="dq"):
+    feedforward_alongside(ROBOT, bad)()  # refuses quietly ...
+    with pytest.raises(InputError, match="dq"):  # ... and the call after the loop says why
         feedforward_torques(ROBOT, bad)

@@ -18,10 +18,9 @@ forces it).
 from __future__ import annotations
 
 import os
-import threading
 import time
 import weakref
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -98,11 +97,14 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
     return ff
 
 
-def feedforward_alongside(robot, samples, owner=None) -> threading.Thread | None:
-    """Start :func:`feedforward_torques` in a thread (its kernel releases the GIL) so that it runs
-    while the compiled loop does; ``join()`` it before reading the torques, which the call after the
-    loop then finds in the cache. ``None`` (nothing started) on one core or without the compiled
-    dynamics. An input the thread refuses is left for that later call to raise, where it did."""
+def feedforward_alongside(robot, samples, owner=None) -> Callable[[], None] | None:
+    """A job computing :func:`feedforward_torques` that the compiled loop runs in its worker
+    thread (the kernel releases the GIL) ahead of the path passes, while the loop runs on this
+    one: the call after the loop then finds the torques in the cache. One worker for both keeps
+    the loop's core to itself on a 2-core machine (a separate thread for the torques made three
+    threads on two cores while they ran: the 60 s S1 loop ~10 % slower). ``None`` on one core or
+    without the compiled dynamics. An input the job refuses is left for that later call to raise,
+    where it did."""
     if (os.cpu_count() or 1) < 2 or robot.compiled_dynamics() is None:
         return None
 
@@ -112,9 +114,7 @@ def feedforward_alongside(robot, samples, owner=None) -> threading.Thread | None
         except Exception:  # noqa: BLE001 - raised again, in order, by the call after the loop
             pass
 
-    worker = threading.Thread(target=warm, name="amgc-feedforward", daemon=True)
-    worker.start()
-    return worker
+    return warm
 
 
 def plant_wrench_failure(controller, plant, plant_data, q, dq, tau) -> str:
@@ -302,10 +302,10 @@ def simulate(
     wall0 = time.perf_counter()
     status, message, k_end = "ok", "", N
     s_q, s_dq, s_ddq = samples.q, samples.dq, samples.ddq
-    ff_worker = feedforward_alongside(robot, samples, reference) if fast_run is not None else None
     try:
         if fast_run is not None:  # the compiled loop (fills the same records)
-            status, message, k_end = fast_run.run(bar, progress_callback, diag_rec)
+            status, message, k_end = fast_run.run(bar, progress_callback, diag_rec,
+                                                  alongside=feedforward_alongside(robot, samples, reference))
         for k in range(N if fast_run is None else 0):  # the Python loop
             t = times[k]
             q, dq = plant.q, plant.dq
@@ -366,8 +366,6 @@ def simulate(
                         progress_callback(k + 1, steps)
     finally:
         bar.close()
-        if ff_worker is not None:
-            ff_worker.join()
     sl = slice(0, k_end)
     if fast_run is not None:  # computed along the compiled loop
         T_tip, gravity_torque = fast_run.T_tip[sl], fast_run.gravity_torque[sl]

@@ -149,10 +149,14 @@ class CompiledRun:
         self.__dict__.update(kw)
 
     # ---------------------------------------------------------------- the run
-    def run(self, bar, progress_callback, diag_rec: dict) -> tuple[str, str, int]:
+    def run(self, bar, progress_callback, diag_rec: dict, alongside=None) -> tuple[str, str, int]:
+        """The compiled loop over the run; ``alongside``: a job (no arguments) for the worker
+        thread before the path passes (``None``, or no worker on one core: not run)."""
         k_end = 0
         self._posted, self._jobs = 0, []
         self._pool = ThreadPoolExecutor(max_workers=1) if (os.cpu_count() or 1) > 1 else None
+        if alongside is not None and self._pool is not None:
+            self._jobs.append(self._pool.submit(alongside))
         try:
             status, message, k_end = self._run(bar, progress_callback)
             self._post(k_end)
