@@ -86,12 +86,12 @@ from amgc.compiled.loop import (  # noqa: E402
 __all__ = ["CHUNK", "PLANT_COVERS", "CompiledRun", "compile_ahead", "plan"]
 
 #: The compiled loop's kernels handed to a second process on a first run, while this one compiles
-#: the controller's tick (~10-12 s for MGC's): the native plant's step, which takes longest there
-#: (~9-11 s on the project's 2-core machine: the forward dynamics and RK4), the loop (~2-3 s
-#: after it; ~4 s on this process's critical path after the tick), then the path passes, which
-#: share the plant's robot helpers (compiled after it, ~2 s; alone, ~4 s): the model's tip poses
-#: and gravity along the run, and the reference's feed-forward torques.
-LOOP_KERNELS = ("loop.native_plant_step", "loop.run_ticks", "loop.path_passes")
+#: the controller's tick (~9-10 s for MGC's on the project's 2-core machine) and then the loop
+#: itself (``run_ticks``, ~2.7 s): the native plant's step (~9 s: the forward dynamics and RK4),
+#: then the path passes, which share the plant's robot helpers (compiled after it, ~2 s; alone,
+#: ~4 s): the model's tip poses and gravity along the run, and the reference's feed-forward
+#: torques. This split balances the two processes (docs/PERFORMANCE.md, "First run").
+LOOP_KERNELS = ("loop.native_plant_step", "loop.path_passes")
 
 
 def compile_ahead() -> list[str]:
