@@ -62,7 +62,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     vin,
 )
 from amgc.compiled.layout import A0, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
-from amgc.compiled.linalg import cholesky, cholesky_solve, eigh4
+from amgc.compiled.linalg import cholesky, cholesky_solve, eigh4, factor4_entries
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, inertia_params, params_apply,
                                    params_store, params_to_parent, screw_exp)
 
@@ -350,37 +350,21 @@ def _factor_solve4(H, L, x):
     """:func:`factor_solve` of a 4x4 ``H`` (lower triangle read): :func:`~amgc.compiled.linalg.cholesky`'s
     and :func:`~amgc.compiled.linalg.cholesky_solve`'s arithmetic, bit for bit; ``L`` written
     only when ``H`` is positive definite."""
-    ok = False
-    s = H[0, 0]
-    if s > 0.0:
-        l00 = math.sqrt(s)
-        l10, l20, l30 = H[1, 0] / l00, H[2, 0] / l00, H[3, 0] / l00
-        s = H[1, 1] - l10 * l10
-        if s > 0.0:
-            l11 = math.sqrt(s)
-            l21 = (H[2, 1] - l20 * l10) / l11
-            l31 = (H[3, 1] - l30 * l10) / l11
-            s = H[2, 2] - l20 * l20 - l21 * l21
-            if s > 0.0:
-                l22 = math.sqrt(s)
-                l32 = (H[3, 2] - l30 * l20 - l31 * l21) / l22
-                s = H[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
-                if s > 0.0:
-                    ok = True
-                    l33 = math.sqrt(s)
-                    L[0, 0], L[0, 1], L[0, 2], L[0, 3] = l00, 0.0, 0.0, 0.0
-                    L[1, 0], L[1, 1], L[1, 2], L[1, 3] = l10, l11, 0.0, 0.0
-                    L[2, 0], L[2, 1], L[2, 2], L[2, 3] = l20, l21, l22, 0.0
-                    L[3, 0], L[3, 1], L[3, 2], L[3, 3] = l30, l31, l32, l33
-                    y0 = x[0] / l00
-                    y1 = (x[1] - l10 * y0) / l11
-                    y2 = (x[2] - l20 * y0 - l21 * y1) / l22
-                    y3 = (x[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
-                    z3 = y3 / l33
-                    z2 = (y2 - l32 * z3) / l22
-                    z1 = (y1 - l21 * z2 - l31 * z3) / l11
-                    x[0] = (y0 - l10 * z1 - l20 * z2 - l30 * z3) / l00
-                    x[1], x[2], x[3] = z1, z2, z3
+    ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33 = factor4_entries(H)
+    if ok:
+        L[0, 0], L[0, 1], L[0, 2], L[0, 3] = l00, 0.0, 0.0, 0.0
+        L[1, 0], L[1, 1], L[1, 2], L[1, 3] = l10, l11, 0.0, 0.0
+        L[2, 0], L[2, 1], L[2, 2], L[2, 3] = l20, l21, l22, 0.0
+        L[3, 0], L[3, 1], L[3, 2], L[3, 3] = l30, l31, l32, l33
+        y0 = x[0] / l00
+        y1 = (x[1] - l10 * y0) / l11
+        y2 = (x[2] - l20 * y0 - l21 * y1) / l22
+        y3 = (x[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+        z3 = y3 / l33
+        z2 = (y2 - l32 * z3) / l22
+        z1 = (y1 - l21 * z2 - l31 * z3) / l11
+        x[0] = (y0 - l10 * z1 - l20 * z2 - l30 * z3) / l00
+        x[1], x[2], x[3] = z1, z2, z3
     live = H.shape[0] + L.shape[0] + x.shape[0]  # every array's last use after the branches join
     return ok & (live > 0)
 

@@ -82,11 +82,13 @@ def cholesky_solve(L, x):
 
 
 @helper(**HELPER_NP)
-def cholesky4(H, L, Lit):
-    """:func:`cholesky` and :func:`lower_inverse_T` of a 4x4 ``H`` (lower triangle read) on
-    scalars, in the same order of operations: ``H = L L^T``, ``Lit = L^{-T}``; ``False`` (and
-    ``L``, ``Lit`` untouched) when ``H`` is not numerically positive definite."""
+def factor4_entries(H):
+    """The Cholesky factor of a 4x4 ``H`` (lower triangle read) on scalars, in :func:`cholesky`'s
+    order of operations: ``(ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33)``; ``ok`` is
+    ``False`` when ``H`` is not numerically positive definite (the entries are then not a factor).
+    Returns no array, so ``_nrt=False`` kernels may reach it."""
     ok = False
+    l00 = l10 = l11 = l20 = l21 = l22 = l30 = l31 = l32 = l33 = 0.0
     s = H[0, 0]
     if s > 0.0:
         l00 = math.sqrt(s)
@@ -103,7 +105,18 @@ def cholesky4(H, L, Lit):
                 s = H[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
                 if s > 0.0:
                     ok = True
-                    _store_factor4(L, Lit, l00, l10, l11, l20, l21, l22, l30, l31, l32, math.sqrt(s))
+                    l33 = math.sqrt(s)
+    return ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33
+
+
+@helper(**HELPER_NP)
+def cholesky4(H, L, Lit):
+    """:func:`cholesky` and :func:`lower_inverse_T` of a 4x4 ``H`` (lower triangle read) on
+    scalars, in the same order of operations: ``H = L L^T``, ``Lit = L^{-T}``; ``False`` (and
+    ``L``, ``Lit`` untouched) when ``H`` is not numerically positive definite."""
+    ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33 = factor4_entries(H)
+    if ok:
+        _store_factor4(L, Lit, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33)
     return ok  # one exit (numba then pairs the reference counts of the arrays)
 
 
