@@ -71,8 +71,8 @@ HELPER_NP = dict(HELPER, error_model="numpy")
 class HelperDispatcher(CPUDispatcher):
     """The dispatcher of a helper: a function compiled only as a part of the kernels that call
     it (inlined into them by LLVM), so two things a dispatcher normally builds with every
-    specialisation are left out, and a first run compiles ~12 % less (the MGC tick, the plant's
-    step and the loop: 25.8 → 22.6 s of CPU; docs/PERFORMANCE.md, "First run"):
+    specialisation are left out, and a first run compiles ~20 % less (the MGC tick, the plant's
+    step and the loop: 25.8 → 20.4 s of CPU; docs/PERFORMANCE.md, "First run"):
 
     * the Python and C wrappers (numba's ``no_cpython_wrapper``/``no_cfunc_wrapper``): a call
       from Python instead compiles, once, a wrapped twin that calls the helper (:meth:`__call__`;

@@ -100,9 +100,9 @@ def feedforward_torques(robot, samples, owner=None) -> np.ndarray:
 def feedforward_alongside(robot, samples, owner=None) -> Callable[[], None] | None:
     """A job computing :func:`feedforward_torques` that the compiled loop runs in its worker
     thread (the kernel releases the GIL) ahead of the path passes, while the loop runs on this
-    one: the call after the loop then finds the torques in the cache. One worker for both keeps
-    the loop's core to itself on a 2-core machine (a separate thread for the torques made three
-    threads on two cores while they ran: the 60 s S1 loop ~10 % slower). ``None`` on one core or
+    one: the call after the loop then finds the torques in the cache. One worker for both: two
+    threads on a 2-core machine (a thread of its own for the torques made three while they ran).
+    ``None`` on one core or
     without the compiled dynamics. An input the job refuses is left for that later call to raise,
     where it did."""
     if (os.cpu_count() or 1) < 2 or robot.compiled_dynamics() is None:
