@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import inspect
 
-import numba
 from numba import config as _numba_config
 from numba import njit, types
 from numba.core.extending import intrinsic
@@ -123,40 +122,47 @@ def helper(**options):
 
 
 # ----------------------------------------------------------------------------- views
+def _view_codegen(context, builder, signature, args):
+    from numba.np.arrayobj import make_array, np_cfarray
+
+    W_type, o_type, shape_type = signature.args
+    ndim = signature.return_type.ndim
+    data = make_array(W_type)(context, builder, args[0]).data
+    ptr = builder.gep(data, [context.cast(builder, args[1], o_type, types.intp)])
+    dims = [context.cast(builder, builder.extract_value(args[2], k), shape_type[k], types.intp) for k in range(ndim)]
+    shape = context.make_tuple(builder, types.UniTuple(types.intp, ndim), dims)
+    return np_cfarray(context, builder,
+                      signature.return_type(types.CPointer(types.float64), types.UniTuple(types.intp, ndim)),
+                      (ptr, shape))
+
+
 @intrinsic
-def _f8_pointer(typingctx, address):
-    """The integer ``address`` as a float64 pointer (for ``numba.carray``)."""
-    sig = types.CPointer(types.float64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-    return sig, codegen
-
-
-@helper(**HELPER_NP)
-def view(W, o, shape):
+def view(typingctx, W, o, shape):
     """The C-ordered view of ``shape`` of the C-contiguous float64 array ``W`` from flat offset
-    ``o`` (floats), without a reference count or a runtime call (``numba.carray`` on ``W``'s
-    data: ~2 ns). A slice ``W[k]`` or a ``reshape`` increments and decrements ``W``'s reference
-    count (two atomic calls, ~12 ns) or calls a runtime helper (~20 ns); ``as_strided`` views
-    have numba's layout ``A``, with which the RK4 ran the S1 tick ~15 % slower. The caller
-    keeps ``W`` alive and within its size."""
-    return numba.carray(_f8_pointer(W.ctypes.data + 8 * o), shape)
+    ``o`` (floats), without a reference count or a runtime call (``numba.carray``'s lowering on
+    ``W``'s data, expanded in place: ~2 ns). A slice ``W[k]`` or a ``reshape`` increments and
+    decrements ``W``'s reference count (two atomic calls, ~12 ns) or calls a runtime helper
+    (~20 ns); ``as_strided`` views have numba's layout ``A``, with which the RK4 ran the S1 tick
+    ~15 % slower. An intrinsic, not a helper: no function boundary, so a kernel compiled without
+    numba's runtime (``_nrt=False``, which refuses a called function returning an array it was not
+    given) may make views too. The caller keeps ``W`` alive and within its size."""
+    if not (isinstance(W, types.Array) and W.dtype == types.float64 and isinstance(shape, types.BaseTuple)):
+        return None
+    return types.Array(types.float64, len(shape), "C")(W, o, shape), _view_codegen
 
 
 @helper(**HELPER_NP)
 def row(A, k):
     """Row ``k`` (m,) of the C-ordered float64 matrix ``A`` (N, m) as a :func:`view`."""
     m = A.shape[1]
-    return numba.carray(_f8_pointer(A.ctypes.data + 8 * k * m), (m,))
+    return view(A, k * m, (m,))
 
 
 @helper(**HELPER_NP)
 def whole(a):
     """The float64 vector ``a`` as a :func:`view` (the type of :func:`row`'s, so either can be
     passed where the other is)."""
-    return numba.carray(_f8_pointer(a.ctypes.data), (a.shape[0],))
+    return view(a, 0, (a.shape[0],))
 
 
 def kernel(signature, **options):

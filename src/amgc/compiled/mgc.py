@@ -86,10 +86,9 @@ import math
 
 import numpy as np
 from numba import njit, types
-from numba.core.extending import intrinsic
 
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
-                                NON_FINITE, OK, TICK, helper, kernel)
+                                NON_FINITE, OK, TICK, helper, kernel, view)
 from amgc.compiled.dynamics import finite
 from amgc.compiled.inertia import (EXP_OK, congruence_upper, lcal_entries, rate_from_entries, relative_summary,
                                    same4, spatial_store, spd_exp_step)
@@ -836,49 +835,17 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
 # block ``work4``) and of ``P`` (``L0``, ``L_true``). ``amgc_step_kernel`` is compiled without
 # numba's runtime (``_nrt=False``, as ``mgc_step_kernel``: no meminfo per array argument at
 # dispatch), and numba refuses a function without the runtime that returns an array it was not
-# given, so the views are made by intrinsics (``_mat_at``, ``_at1``, ``_at3``), expanded in place
-# (no function boundary): a C-ordered view of the buffer's data without a meminfo
-# (~2 ns; as :func:`amgc.compiled.core.view`, whose ``numba.carray`` is such a function). The
+# given, so the views are made by :func:`amgc.compiled.core.view`, an intrinsic expanded in place
+# (no function boundary): a C-ordered view of the buffer's data without a meminfo. The
 # scratch views ``W`` are made once per tick (:func:`_work4`: a tuple of views, which numba
 # accepts) and handed to every helper.
-def _at_codegen(context, builder, signature, args):
-    """``args = (W, o)``: the view of ``signature.return_type`` at flat offset ``o`` of ``W``'s data."""
-    from numba.np.arrayobj import make_array, np_cfarray
-
-    retty = signature.return_type
-    ary = make_array(signature.args[0])(context, builder, args[0])
-    ptr = builder.gep(ary.data, [args[1]])
-    shape = context.make_tuple(builder, types.UniTuple(types.intp, retty.ndim),
-                               [context.get_constant(types.intp, k) for k in _AT_SHAPES[retty.ndim]])
-    return np_cfarray(context, builder, retty(types.CPointer(_f8), types.UniTuple(types.intp, retty.ndim)),
-                      (ptr, shape))
-
-
-#: The shapes of :func:`_at`'s views by their number of dimensions (the adaptation's: vectors of 4,
-#: 4x4 matrices, a stack of four of them).
-_AT_SHAPES = {1: (4,), 2: (4, 4), 3: (4, 4, 4)}
-
-
-def _at_intrinsic(ndim):
-    """The intrinsic ``(W, o) -> `` the C-ordered view of shape ``_AT_SHAPES[ndim]`` of the
-    C-contiguous float64 ``W`` from flat offset ``o`` (the caller keeps ``W`` alive and within
-    its size)."""
-    @intrinsic
-    def at(typingctx, W, o):
-        return types.Array(_f8, ndim, "C")(W, types.intp), _at_codegen
-    return at
-
-
-_at1, _mat_at, _at3 = _at_intrinsic(1), _at_intrinsic(2), _at_intrinsic(3)
-
-
 @helper(**_helper)
 def _work4(S, n):
     """The scratch of the adaptation in ``S``'s ``work4`` block: ``S4`` (4, 4, 4), ``G``,
     ``Git``, ``D``, ``A`` (4, 4), ``mu`` and ``nu`` (4,)."""
     o = n * _BODY_WIDTH + _T_W4
-    return (_at3(S, o), _mat_at(S, o + 64), _mat_at(S, o + 80), _mat_at(S, o + 96),
-            _mat_at(S, o + 112), _at1(S, o + 128), _at1(S, o + 132))
+    return (view(S, o, (4, 4, 4)), view(S, o + 64, (4, 4)), view(S, o + 80, (4, 4)), view(S, o + 96, (4, 4)),
+            view(S, o + 112, (4, 4)), view(S, o + 128, (4,)), view(S, o + 132, (4,)))
 
 
 @helper(**_helper)
@@ -951,7 +918,7 @@ def _diagnose(P, S, n, i, W, log_c):
     z0 = z3 = 0.0
     if math.isfinite(ss):
         S4, G, Git, D, A, mu, nu = W
-        L = _mat_at(S, lh)
+        L = view(S, lh, (4, 4))
         for r in range(4):
             for c in range(4):
                 A[r, c] = 0.5 * (L[r, c] + L[c, r])
@@ -984,7 +951,7 @@ def _diagnose(P, S, n, i, W, log_c):
                     S[n * _D_DR + i] = math.inf
                     S[n * _D_LMAX + i] = math.inf
                 elif factored:
-                    Lt = _mat_at(P, i * P.shape[1] + _LT)
+                    Lt = view(P, i * P.shape[1] + _LT, (4, 4))
                     R = S4[1]
                     # G^{-1} sym(L) G^{-T}: the eigenvalues of L_hat^{-1} L (relative_eigvals)
                     congruence_upper(Git, Lt, R)
@@ -1016,7 +983,7 @@ def _adapt_rate(P, S, n, i, W):
     Cholesky factor: the tick computes it first, so that the CPU overlaps it with the
     factorisation's chain of square roots and divisions."""
     lc = lcal_entries(S, n * (_ACT + _PV) + 6 * i, S, n * _VR + 6 * i, S, n * _AR + 6 * i)
-    rate_from_entries(_mat_at(S, n * _LH + 16 * i), lc, _mat_at(P, i * P.shape[1] + _L0), P[n, _GAMMA],
+    rate_from_entries(view(S, n * _LH + 16 * i, (4, 4)), lc, view(P, i * P.shape[1] + _L0, (4, 4)), P[n, _GAMMA],
                       P[n, _SIGMA], W[3])
 
 
@@ -1033,8 +1000,8 @@ def _adapt_body(P, S, n, i, W, factored, cap):
     ``"euler"``: ``L_new = L_hat + dt sym(D)``. ``False``: the reference must take this step
     (Cholesky failure, a large or non-finite step)."""
     lh = n * _LH + 16 * i
-    L = _mat_at(S, lh)
-    L_new = _mat_at(S, n * _LN + 16 * i)
+    L = view(S, lh, (4, 4))
+    L_new = view(S, n * _LN + 16 * i, (4, 4))
     S4, G, Git, D, A, mu, nu = W
     dt = P[n, _DT]
     if P[n, _EULER] != 0.0:
@@ -1056,7 +1023,7 @@ def _commit_estimate(S, n, i):
     ln = n * _LN + 16 * i
     for k in range(16):
         S[lh + k] = S[ln + k]
-    spatial_store(_mat_at(S, lh), S, n * _M + 36 * i)
+    spatial_store(view(S, lh, (4, 4)), S, n * _M + 36 * i)
 
 
 #: Relative slack of the one-sided certificates of :func:`_whitened_extremes` (far above the
@@ -1072,7 +1039,7 @@ _EXTREME_SLACK = 1e-12
 def _whitened(P, i, L, Z, T):
     """``Z = G0^{-1} sym(L) G0^{-T}`` (exactly symmetric: :func:`~amgc.compiled.inertia.congruence_upper`,
     ``G0^{-T}`` is upper triangular) for the 4x4 ``L`` and body ``i``'s factor ``G0`` (``T``: unused)."""
-    congruence_upper(_mat_at(P, i * P.shape[1] + _G0IT), L, Z)
+    congruence_upper(view(P, i * P.shape[1] + _G0IT, (4, 4)), L, Z)
 
 
 @helper(**_helper)
@@ -1099,7 +1066,7 @@ def _inside_by_weyl(P, S, n, i, z0, z3, T):
     c = P[n, _BOUND]
     lo = (1.0 - INSIDE_RTOL) / c + 1e-12 * (4.0 * abs(z3) + abs(z0))
     hi = (1.0 + INSIDE_RTOL) * c - 1e-12 * (4.0 * abs(z3) + abs(z0))
-    Gi = _mat_at(P, i * P.shape[1] + _G0IT)  # G0^{-T}
+    Gi = view(P, i * P.shape[1] + _G0IT, (4, 4))  # G0^{-T}
     d2 = 0.0
     g2 = 0.0
     for r in range(4):
@@ -1135,7 +1102,7 @@ def _project_body(P, S, n, i, W):
     ln = n * _LN + 16 * i
     c = P[n, _BOUND]
     S4, G, Git, D, A, mu, nu = W
-    _whitened(P, i, _mat_at(S, ln), A, D)
+    _whitened(P, i, view(S, ln, (4, 4)), A, D)
     lo, hi = 1.0 / c, c
     # near the bound: certified by two 4x4 Cholesky factorisations of shifted Z
     # (margin 1e-12 tr Z beyond the tolerance, far above their round-off), no eigensolver
@@ -1163,8 +1130,8 @@ def _project_body(P, S, n, i, W):
                     U[r, k] *= math.sqrt(wc)
             # C = G0 U sqrt(clip(w)), P(L) = C C^T
             C = S4[1]
-            mm4(_mat_at(P, i * P.shape[1] + _G0), U, C)
-            L_new = _mat_at(S, ln)
+            mm4(view(P, i * P.shape[1] + _G0, (4, 4)), U, C)
+            L_new = view(S, ln, (4, 4))
             for r in range(4):
                 for q in range(4):
                     L_new[r, q] = C[r, 0] * C[q, 0] + C[r, 1] * C[q, 1] + C[r, 2] * C[q, 2] + C[r, 3] * C[q, 3]
