@@ -24,11 +24,11 @@ def _loops(H, b):
     return ok, L, x
 
 
-def _fused(H, b):
+def _fused(H, b, store=True):
     from amgc.compiled.dynamics import factor_solve
 
     L, x = np.zeros_like(H), b.copy()
-    return bool(factor_solve(H, L, x)), L, x
+    return bool(factor_solve(H, L, x, store)), L, x
 
 
 @settings(max_examples=60, deadline=None)
@@ -43,6 +43,10 @@ def test_factor_solve_equals_the_loops_bit_for_bit(seed, n, scale):
     assert ok0 and ok1
     assert np.array_equal(L0, L1) and np.array_equal(x0, x1)
     np.testing.assert_allclose(H @ x1, b, rtol=1e-6, atol=1e-9 * np.abs(b).max() * max(scale, 1.0))
+    ok2, L2, x2 = _fused(H, b, store=False)  # the plant's stages: the same solution, L not needed
+    assert ok2 and np.array_equal(x2, x0)
+    if n == 4:
+        assert not L2.any()  # on scalars the factor is not written
 
 
 @pytest.mark.parametrize("k", range(4))

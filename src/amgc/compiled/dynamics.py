@@ -61,7 +61,7 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     view,
     vin,
 )
-from amgc.compiled.layout import A0, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
+from amgc.compiled.layout import A0, AXIS, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
 from amgc.compiled.linalg import cholesky, cholesky_solve, eigh4, factor4_entries
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, inertia_params, params_apply,
                                    params_store, params_to_parent, screw_exp)
@@ -107,6 +107,100 @@ def screened3(bounded, x, bx, y, by, z, bz):
         status = OK if finite(x) and finite(y) and finite(z) else NON_FINITE
     live = x.shape[0] + y.shape[0] + z.shape[0]
     return status if live >= 0 else BAD_SHAPE
+
+
+# ----------------------------------------------------------------------------- joint axes
+# A joint whose screw is the unit rotation ``(e_k, 0)`` about its body's ``k``-th axis
+# (``C[i, AXIS] = k``, :func:`amgc.compiled.layout.screw_axis`; every joint of the benchmark 4R
+# and the Panda) needs none of the general products with ``xi_i``: for finite operands they give
+# ``F[k]`` and the ``k``-th column of ``M`` exactly (their other terms are ``+-0``), up to the sign
+# of a zero. Other screws take the general products.
+
+@helper(**HELPER)
+def joint_dot(C, i, t0, t1, t2, f0, f1, f2):
+    """``xi_i^T F`` for ``F = (t, f)``: ``F[k]`` when ``xi_i = (e_k, 0)``."""
+    k = C[i, AXIS]
+    if k == 0.0:
+        s = t0
+    elif k == 1.0:
+        s = t1
+    elif k == 2.0:
+        s = t2
+    else:
+        s = (C[i, XI] * t0 + C[i, XI + 1] * t1 + C[i, XI + 2] * t2 + C[i, XI + 3] * f0
+             + C[i, XI + 4] * f1 + C[i, XI + 5] * f2)
+    return s
+
+
+@helper(**HELPER)
+def inertia_screw(C, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
+    """``M xi_i`` (:func:`~amgc.compiled.spatial.params_apply` of the inertia ``(m, h, I_O)``):
+    ``(I_O e_k, -h x e_k)`` when ``xi_i = (e_k, 0)``."""
+    k = C[i, AXIS]
+    if k == 0.0:
+        out = I00, I01, I02, 0.0, -h2, h1
+    elif k == 1.0:
+        out = I01, I11, I12, h2, 0.0, -h0
+    elif k == 2.0:
+        out = I02, I12, I22, -h1, h0, 0.0
+    else:
+        out = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22,
+                           C[i, XI], C[i, XI + 1], C[i, XI + 2], C[i, XI + 3], C[i, XI + 4], C[i, XI + 5])
+    return out
+
+
+@helper(**HELPER)
+def axis_cross(k, d, x0, x1, x2):
+    """``(d e_k) x x`` (``k`` = 0, 1, 2): what :func:`~amgc.compiled.spatial.cross` gives for
+    ``(e_k d, x)``, its ``+-0`` terms left out."""
+    if k == 0.0:
+        out = 0.0, -(d * x2), d * x1
+    elif k == 1.0:
+        out = d * x2, 0.0, -(d * x0)
+    else:
+        out = -(d * x1), d * x0, 0.0
+    return out
+
+
+@helper(**HELPER)
+def axis_add(k, d, x0, x1, x2):
+    """``x + d e_k`` (``k`` = 0, 1, 2)."""
+    if k == 0.0:
+        out = x0 + d, x1, x2
+    elif k == 1.0:
+        out = x0, x1 + d, x2
+    else:
+        out = x0, x1, x2 + d
+    return out
+
+
+@helper(**HELPER)
+def joint_rates(C, i, d, dd, accel, o0, o1, o2, o3, o4, o5, g0, g1, g2, g3, g4, g5):
+    """Body ``i``'s twist and acceleration from the parent's, ``O = X_i V_{i-1}`` and ``G = X_i
+    A_{i-1}``: ``V_i = O + xi_i d``, ``A_i = G - [xi_i d, O] + xi_i dd`` (eqs. ``Vi``, ``Ai``;
+    :func:`~amgc.compiled.spatial.bracket`), 12 scalars; ``accel`` ``False``: ``dd`` is zero and
+    its term left out. When ``xi_i = (e_k, 0)``: ``[xi d, O] = ((d e_k) x o_w, (d e_k) x o_v)``
+    (:func:`axis_cross`, :func:`axis_add`)."""
+    k = C[i, AXIS]
+    if k == 0.0 or k == 1.0 or k == 2.0:
+        a0, a1, a2 = axis_cross(k, d, o0, o1, o2)
+        b0, b1, b2 = axis_cross(k, d, o3, o4, o5)
+        w0, w1, w2 = axis_add(k, d, o0, o1, o2)
+        e0, e1, e2 = g0 - a0, g1 - a1, g2 - a2
+        if accel:
+            e0, e1, e2 = axis_add(k, dd, e0, e1, e2)
+        out = w0, w1, w2, o3, o4, o5, e0, e1, e2, g3 - b0, g4 - b1, g5 - b2
+    else:
+        x0, x1, x2, x3, x4, x5 = C[i, XI], C[i, XI + 1], C[i, XI + 2], C[i, XI + 3], C[i, XI + 4], C[i, XI + 5]
+        s0, s1, s2, s3, s4, s5 = x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d
+        b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, o0, o1, o2, o3, o4, o5)
+        if accel:
+            e0, e1, e2 = g0 - b0 + x0 * dd, g1 - b1 + x1 * dd, g2 - b2 + x2 * dd
+            e3, e4, e5 = g3 - b3 + x3 * dd, g4 - b4 + x4 * dd, g5 - b5 + x5 * dd
+        else:  # ddq = 0 (the bias pass): the same numbers but for the sign of a zero
+            e0, e1, e2, e3, e4, e5 = g0 - b0, g1 - b1, g2 - b2, g3 - b3, g4 - b4, g5 - b5
+        out = o0 + s0, o1 + s1, o2 + s2, o3 + s3, o4 + s4, o5 + s5, e0, e1, e2, e3, e4, e5
+    return out
 
 
 # ----------------------------------------------------------------------------- passes
@@ -189,21 +283,13 @@ def motion(C, a0, dq, ddq, T_local, V, A, accel):
         r00, r01, r02, p0 = T_local[i, 0, 0], T_local[i, 0, 1], T_local[i, 0, 2], T_local[i, 0, 3]
         r10, r11, r12, p1 = T_local[i, 1, 0], T_local[i, 1, 1], T_local[i, 1, 2], T_local[i, 1, 3]
         r20, r21, r22, p2 = T_local[i, 2, 0], T_local[i, 2, 1], T_local[i, 2, 2], T_local[i, 2, 3]
-        d, dd = dq[i], ddq[i]
-        x0, x1, x2, x3, x4, x5 = C[i, XI], C[i, XI + 1], C[i, XI + 2], C[i, XI + 3], C[i, XI + 4], C[i, XI + 5]
         # X W = (R^T w, R^T (v - p x w)) of the parent's twist and acceleration
         o0, o1, o2, o3, o4, o5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                                               pw0, pw1, pw2, pv0, pv1, pv2)
         g0, g1, g2, g3, g4, g5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                                               aw0, aw1, aw2, av0, av1, av2)
-        s0, s1, s2, s3, s4, s5 = x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d
-        b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, o0, o1, o2, o3, o4, o5)
-        pw0, pw1, pw2, pv0, pv1, pv2 = o0 + s0, o1 + s1, o2 + s2, o3 + s3, o4 + s4, o5 + s5
-        if accel:
-            aw0, aw1, aw2 = g0 - b0 + x0 * dd, g1 - b1 + x1 * dd, g2 - b2 + x2 * dd
-            av0, av1, av2 = g3 - b3 + x3 * dd, g4 - b4 + x4 * dd, g5 - b5 + x5 * dd
-        else:  # ddq = 0 (the bias pass): the same numbers but for the sign of a zero
-            aw0, aw1, aw2, av0, av1, av2 = g0 - b0, g1 - b1, g2 - b2, g3 - b3, g4 - b4, g5 - b5
+        (pw0, pw1, pw2, pv0, pv1, pv2, aw0, aw1, aw2, av0, av1, av2) = joint_rates(
+            C, i, dq[i], ddq[i], accel, o0, o1, o2, o3, o4, o5, g0, g1, g2, g3, g4, g5)
         V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = pw0, pw1, pw2, pv0, pv1, pv2
         A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = aw0, aw1, aw2, av0, av1, av2
 
@@ -246,28 +332,26 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
                                                     c0, c1, c2, c3, c4, c5)
             g0, g1, g2, g3, g4, g5 = g0 + k0, g1 + k1, g2 + k2, g3 + k3, g4 + k4, g5 + k5
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
-        tau[i] = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
-                  + C[i, XI + 4] * g4 + C[i, XI + 5] * g5) + C[i, IM] * ddq[i]
+        tau[i] = joint_dot(C, i, g0, g1, g2, g3, g4, g5) + C[i, IM] * ddq[i]
         c0, c1, c2, c3, c4, c5 = g0, g1, g2, g3, g4, g5
     return dq.shape[0]  # dq's last use: numba releases the arrays together (see fd)
 
 
 @helper(**HELPER)
-def mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
-    """Row and column ``i`` of ``H = M(q)`` up to the diagonal from the composite inertia ``Ic_i``
-    (its parameters): ``H[i, i] = xi_i^T Ic_i xi_i + I_m,i``, ``H[i, j] = H[j, i] = xi_j^T
-    X_{j+1}^T ... X_i^T Ic_i xi_i`` for ``j < i``."""
-    x0, x1, x2, x3, x4, x5 = C[i, XI], C[i, XI + 1], C[i, XI + 2], C[i, XI + 3], C[i, XI + 4], C[i, XI + 5]
-    t0, t1, t2, f0, f1, f2 = params_apply(m, h0, h1, h2, I00, I01, I02, I11, I12, I22, x0, x1, x2, x3, x4, x5)
-    H[i, i] = (x0 * t0 + x1 * t1 + x2 * t2 + x3 * f0 + x4 * f1 + x5 * f2) + C[i, IM]
+def mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22, upper):
+    """Row ``i`` of ``H = M(q)`` up to the diagonal (and column ``i`` if ``upper``) from the
+    composite inertia ``Ic_i`` (its parameters): ``H[i, i] = xi_i^T Ic_i xi_i + I_m,i``, ``H[i, j]
+    = H[j, i] = xi_j^T X_{j+1}^T ... X_i^T Ic_i xi_i`` for ``j < i``."""
+    t0, t1, t2, f0, f1, f2 = inertia_screw(C, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+    H[i, i] = joint_dot(C, i, t0, t1, t2, f0, f1, f2) + C[i, IM]
     for j in range(i - 1, -1, -1):
         r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, j + 1)
         t0, t1, t2, f0, f1, f2 = ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                                                 t0, t1, t2, f0, f1, f2)
-        h = (C[j, XI] * t0 + C[j, XI + 1] * t1 + C[j, XI + 2] * t2 + C[j, XI + 3] * f0
-             + C[j, XI + 4] * f1 + C[j, XI + 5] * f2)
+        h = joint_dot(C, j, t0, t1, t2, f0, f1, f2)
         H[i, j] = h
-        H[j, i] = h
+        if upper:
+            H[j, i] = h
 
 
 @helper(**HELPER)
@@ -291,16 +375,17 @@ def crba(C, T_local, Ic, H):
             m, h0, h1, h2 = m + dm, h0 + d0, h1 + d1, h2 + d2
             I00, I01, I02, I11, I12, I22 = I00 + J00, I01 + J01, I02 + J02, I11 + J11, I12 + J12, I22 + J22
         params_store(Ic, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
-        mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+        mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22, True)
         cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
 
 
 @helper(**HELPER)
-def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_composite):
+def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, full):
     """The backward half of the bias pass fused with :func:`crba` (one sweep tip to base, the
     child's wrench and composite inertia in registers): ``F``, ``tau = h(q, dq)`` (``V``, ``A`` from
-    :func:`motion` with ``ddq = 0``), ``H = M(q)``, ``ddq_out = tau_in - h``; ``Ic`` written only if
-    ``store_composite``."""
+    :func:`motion` with ``ddq = 0``), ``H = M(q)``, ``ddq_out = tau_in - h``. Only if ``full`` (the
+    public pass; the plant's RK4 stages read ``ddq_out`` and the lower triangle of ``H`` alone):
+    ``F``, ``tau``, ``Ic`` and the upper triangle of ``H``."""
     n = H.shape[0]
     c0 = c1 = c2 = c3 = c4 = c5 = 0.0
     cm = ch0 = ch1 = ch2 = cI00 = cI01 = cI02 = cI11 = cI12 = cI22 = 0.0
@@ -317,26 +402,25 @@ def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, store_compos
                 cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22)
             m, h0, h1, h2 = m + dm, h0 + d0, h1 + d1, h2 + d2
             I00, I01, I02, I11, I12, I22 = I00 + J00, I01 + J01, I02 + J02, I11 + J11, I12 + J12, I22 + J22
-        F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
-        b = (C[i, XI] * g0 + C[i, XI + 1] * g1 + C[i, XI + 2] * g2 + C[i, XI + 3] * g3
-             + C[i, XI + 4] * g4 + C[i, XI + 5] * g5)
-        tau[i] = b
+        b = joint_dot(C, i, g0, g1, g2, g3, g4, g5)
         ddq_out[i] = tau_in[i] - b
-        if store_composite:
+        if full:
+            F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
+            tau[i] = b
             params_store(Ic, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
-        mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+        mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22, full)
         c0, c1, c2, c3, c4, c5 = g0, g1, g2, g3, g4, g5
         cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22 = m, h0, h1, h2, I00, I01, I02, I11, I12, I22
 
 
 @helper(**HELPER_NP)
-def factor_solve(H, L, x):
+def factor_solve(H, L, x, store):
     """``H = L L^T`` (:func:`amgc.compiled.linalg.cholesky`) and ``x = H^{-1} x`` in place
     (:func:`~amgc.compiled.linalg.cholesky_solve`); ``False`` (``x`` unsolved) when ``H`` is not
     numerically positive definite. Four joints on scalars (:func:`_factor_solve4`: the same
     operations in the same order, without the loops' index arithmetic)."""
     if H.shape[0] == 4:
-        ok = _factor_solve4(H, L, x)
+        ok = _factor_solve4(H, L, x, store)
     else:
         ok = cholesky(H, L)
         if ok:
@@ -346,16 +430,17 @@ def factor_solve(H, L, x):
 
 
 @helper(**HELPER_NP)
-def _factor_solve4(H, L, x):
+def _factor_solve4(H, L, x, store):
     """:func:`factor_solve` of a 4x4 ``H`` (lower triangle read): :func:`~amgc.compiled.linalg.cholesky`'s
     and :func:`~amgc.compiled.linalg.cholesky_solve`'s arithmetic, bit for bit; ``L`` written
-    only when ``H`` is positive definite."""
+    only when ``H`` is positive definite and ``store``."""
     ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33 = factor4_entries(H)
-    if ok:
+    if ok and store:
         L[0, 0], L[0, 1], L[0, 2], L[0, 3] = l00, 0.0, 0.0, 0.0
         L[1, 0], L[1, 1], L[1, 2], L[1, 3] = l10, l11, 0.0, 0.0
         L[2, 0], L[2, 1], L[2, 2], L[2, 3] = l20, l21, l22, 0.0
         L[3, 0], L[3, 1], L[3, 2], L[3, 3] = l30, l31, l32, l33
+    if ok:
         y0 = x[0] / l00
         y1 = (x[1] - l10 * y0) / l11
         y2 = (x[2] - l20 * y0 - l21 * y1) / l22
@@ -373,8 +458,10 @@ def _factor_solve4(H, L, x):
 def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic, H, L, ddq_out, world):
     """``ddq_out = M(q)^{-1} (tau_in - h(q, dq))`` with gravity; ``ddq`` zeroed (the bias
     pass's); ``False`` if ``M(q)`` is not numerically positive definite. ``X``, the world
-    poses ``T_world``, ``T_world_tip`` and the composite inertias ``Ic`` (which the dynamics do
-    not read) are filled only if ``world`` (the public pass's workspace). The bias pass's
+    poses ``T_world``, ``T_world_tip``, the composite inertias ``Ic``, the bias pass's wrenches
+    ``F`` and torques ``tau``, the upper triangle of ``H`` and the factor ``L`` (which the
+    acceleration does not read) are filled only if ``world`` (the public pass's workspace; the
+    plant's RK4 stages skip them). The bias pass's
     backward sweep and CRBA are one sweep (:func:`bias_and_mass`).
 
     Every array's last use is the final statement (``live``): numba releases an array after its
@@ -390,7 +477,7 @@ def fd(C, q, dq, tau_in, T_local, X, T_world, T_world_tip, V, A, F, tau, ddq, Ic
         ddq[k] = 0.0
     motion(C, A0, dq, ddq, T_local, V, A, False)
     bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, world)
-    ok = factor_solve(H, L, ddq_out)
+    ok = factor_solve(H, L, ddq_out, world)
     live = (C.shape[0] + q.shape[0] + dq.shape[0] + tau_in.shape[0] + T_local.shape[0] + X.shape[0] + T_world.shape[0]
             + T_world_tip.shape[0] + V.shape[0] + A.shape[0] + F.shape[0] + tau.shape[0] + ddq.shape[0] + Ic.shape[0]
             + H.shape[0] + L.shape[0] + ddq_out.shape[0])

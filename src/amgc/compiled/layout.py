@@ -8,7 +8,8 @@ array (numba's dispatcher costs ~60 ns per array argument and a reshape inside a
 - row ``i < n``: ``T_{i-1,i}(0)`` (4x4, row-major) | ``xi_i`` (6) | ``M_i`` (6x6, row-major)
   | ``I_m,i`` | the joint's exponential precomputed (:func:`amgc.compiled.spatial.screw_exp`):
   ``omega_i = |w_i|`` (0 for a prismatic joint), the top three rows of ``E1 = T0 xi^ / omega``
-  and ``E2 = T0 xi^2 / omega^2`` (12 each; prismatic: ``E1 = T0 xi^``, ``E2 = 0``);
+  and ``E2 = T0 xi^2 / omega^2`` (12 each; prismatic: ``E1 = T0 xi^``, ``E2 = 0``) | the
+  joint's axis ``k`` when ``xi_i = (e_k, 0)``, else ``-1`` (:func:`screw_axis`);
 - row ``n``: ``T_last_tip`` (4x4) | ``A_0 = (0, -g)`` (6) | zeros (6, the base acceleration
   without gravity) | unused.
 
@@ -33,11 +34,12 @@ import numpy as np
 #: ``C[i, MI + 6 r + c] = M_i[r, c]``, ``C[i, IM] = I_m,i``; in row ``n``:
 #: ``C[n, TIP + 4 r + c] = T_last_tip[r, c]``, ``C[n, A0 + k] = A_0[k]``, ``C[n, Z6 + k] = 0``.
 #: ``C[i, OMEGA] = omega_i``, ``C[i, E1 + 4 r + c] = E1_i[r, c]``, ``C[i, E2 + 4 r + c] = E2_i[r, c]``
-#: (``r < 3``).
-RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6 OMEGA E1 E2")
-ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=84, TIP=0, A0=16, Z6=22, OMEGA=59, E1=60, E2=72)
+#: (``r < 3``), ``C[i, AXIS] = k`` if ``xi_i = (e_k, 0)`` else ``-1``.
+RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6 OMEGA E1 E2 AXIS")
+ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=85, TIP=0, A0=16, Z6=22, OMEGA=59, E1=60, E2=72,
+                             AXIS=84)
 
-T0, XI, MI, IM, NCOL, TIP, A0, Z6, OMEGA, E1, E2 = ROBOT_COLUMNS
+T0, XI, MI, IM, NCOL, TIP, A0, Z6, OMEGA, E1, E2, AXIS = ROBOT_COLUMNS
 
 #: Bits of the ``flags`` argument of the robot-pass kernels (an integer: numba dispatches a
 #: bool argument ~50 ns slower): :data:`WITH_GRAVITY` the base acceleration is ``A_0``
@@ -63,9 +65,23 @@ def pack_constants(robot) -> np.ndarray:
         C[i, MI:MI + 36] = robot.spatial_inertias[i].ravel()
         C[i, IM] = robot.armature[i]
         C[i, OMEGA:E2 + 12] = exponential_columns(body.T_parent_body_zero, robot.screws[i])
+        C[i, AXIS] = screw_axis(robot.screws[i])
     C[n, TIP:TIP + 16] = np.asarray(robot.T_last_tip, dtype=float).ravel()
     C[n, A0:A0 + 6] = robot.base_acceleration
     return C
+
+
+def screw_axis(screw) -> float:
+    """``k`` (0, 1 or 2) if the joint screw is exactly the unit rotation ``(e_k, 0)`` about its
+    body's ``k``-th axis (every joint of the benchmark 4R and the Panda), else ``-1``: the passes
+    then read ``xi^T F`` as ``F[k]`` and ``M xi`` as the ``k``-th column of ``M``
+    (:func:`amgc.compiled.dynamics.joint_dot`, ``inertia_column``), the numbers the general
+    products give for finite operands, up to the sign of a zero (``0 x = +-0``, ``y +- 0 = y``)."""
+    screw = np.asarray(screw, dtype=float)
+    for k in range(3):
+        if np.array_equal(screw, np.eye(6)[k]):
+            return float(k)
+    return -1.0
 
 
 def exponential_columns(T0_i, screw) -> np.ndarray:
