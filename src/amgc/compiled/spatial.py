@@ -23,7 +23,7 @@ import sys
 
 
 from amgc.compiled.core import HELPER, helper
-from amgc.compiled.layout import E1, E2, OMEGA, T0
+from amgc.compiled.layout import AXIS, E1, E2, OMEGA, T0
 
 
 @helper(**HELPER)
@@ -107,7 +107,9 @@ def screw_exp(C, i, qi):
     (``omega = 0``) gives ``T0 + q E1``. (The same map as :func:`amgc.lie.se3.exp`, which
     handles general twists.) A revolute angle with ``|omega q| > sqrt(DBL_MAX)`` gives a NaN
     pose, as the general formula does (its ``|omega q|^2`` overflows): a pass on such a state
-    is non-finite, and the caller's screen names the input."""
+    is non-finite, and the caller's screen names the input. A joint with ``xi = (e_k, 0)``
+    (``C[i, AXIS] = k``) keeps ``T0``'s column ``k`` and translation, the general sums' values
+    (their other terms are ``+-0``) up to the sign of a zero."""
     omega = C[i, OMEGA]
     if omega > 0.0 and not omega * abs(qi) <= EXP_OVERFLOW:
         a = b = math.nan
@@ -117,13 +119,34 @@ def screw_exp(C, i, qi):
     else:
         a = qi
         b = 0.0
-    return (C[i, T0] + a * C[i, E1] + b * C[i, E2], C[i, T0 + 1] + a * C[i, E1 + 1] + b * C[i, E2 + 1],
-            C[i, T0 + 2] + a * C[i, E1 + 2] + b * C[i, E2 + 2], C[i, T0 + 3] + a * C[i, E1 + 3] + b * C[i, E2 + 3],
-            C[i, T0 + 4] + a * C[i, E1 + 4] + b * C[i, E2 + 4], C[i, T0 + 5] + a * C[i, E1 + 5] + b * C[i, E2 + 5],
-            C[i, T0 + 6] + a * C[i, E1 + 6] + b * C[i, E2 + 6], C[i, T0 + 7] + a * C[i, E1 + 7] + b * C[i, E2 + 7],
-            C[i, T0 + 8] + a * C[i, E1 + 8] + b * C[i, E2 + 8], C[i, T0 + 9] + a * C[i, E1 + 9] + b * C[i, E2 + 9],
-            C[i, T0 + 10] + a * C[i, E1 + 10] + b * C[i, E2 + 10],
-            C[i, T0 + 11] + a * C[i, E1 + 11] + b * C[i, E2 + 11])
+    k = C[i, AXIS]
+    if (k == 0.0 or k == 1.0 or k == 2.0) and math.isfinite(a):
+        # xi = (e_k, 0): E1, E2 are zero in column k and in the translation column (T0 xi^ and
+        # T0 xi^2 have (xi^)[:, k] = (xi^)[:, 3] = 0), where the pose is T0's
+        if k == 0.0:
+            out = (C[i, T0], _exp_entry(C, i, 1, a, b), _exp_entry(C, i, 2, a, b), C[i, T0 + 3],
+                   C[i, T0 + 4], _exp_entry(C, i, 5, a, b), _exp_entry(C, i, 6, a, b), C[i, T0 + 7],
+                   C[i, T0 + 8], _exp_entry(C, i, 9, a, b), _exp_entry(C, i, 10, a, b), C[i, T0 + 11])
+        elif k == 1.0:
+            out = (_exp_entry(C, i, 0, a, b), C[i, T0 + 1], _exp_entry(C, i, 2, a, b), C[i, T0 + 3],
+                   _exp_entry(C, i, 4, a, b), C[i, T0 + 5], _exp_entry(C, i, 6, a, b), C[i, T0 + 7],
+                   _exp_entry(C, i, 8, a, b), C[i, T0 + 9], _exp_entry(C, i, 10, a, b), C[i, T0 + 11])
+        else:
+            out = (_exp_entry(C, i, 0, a, b), _exp_entry(C, i, 1, a, b), C[i, T0 + 2], C[i, T0 + 3],
+                   _exp_entry(C, i, 4, a, b), _exp_entry(C, i, 5, a, b), C[i, T0 + 6], C[i, T0 + 7],
+                   _exp_entry(C, i, 8, a, b), _exp_entry(C, i, 9, a, b), C[i, T0 + 10], C[i, T0 + 11])
+    else:
+        out = (_exp_entry(C, i, 0, a, b), _exp_entry(C, i, 1, a, b), _exp_entry(C, i, 2, a, b),
+               _exp_entry(C, i, 3, a, b), _exp_entry(C, i, 4, a, b), _exp_entry(C, i, 5, a, b),
+               _exp_entry(C, i, 6, a, b), _exp_entry(C, i, 7, a, b), _exp_entry(C, i, 8, a, b),
+               _exp_entry(C, i, 9, a, b), _exp_entry(C, i, 10, a, b), _exp_entry(C, i, 11, a, b))
+    return out
+
+
+@helper(**HELPER)
+def _exp_entry(C, i, j, a, b):
+    """Entry ``j`` (row-major, top three rows) of ``T0 + a E1 + b E2`` of joint ``i``."""
+    return C[i, T0 + j] + a * C[i, E1 + j] + b * C[i, E2 + j]
 
 
 @helper(**HELPER)
