@@ -108,7 +108,6 @@ agree to ~1e-13 (tests/control/test_fast_benchmarks.py). ``tau``, the gains ``K_
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from amgc._validation import as_array, nonnegative_scalar
 from amgc.control.base import CompiledStep, Controller
@@ -116,7 +115,6 @@ from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet
 from amgc.lie import se3
 from amgc.lie.so3 import log_so3, vee3
-from amgc.model.pinocchio_bridge import to_pinocchio
 from amgc.model.robot import Robot
 
 #: Default translational stiffness ``K_p = k_p 1_3`` [N/m].
@@ -191,9 +189,7 @@ class GeometricImpedanceController(CompiledStep, Controller):
         self._posture_gain = np.zeros(1)  # k_n where (G7) acts, else 0 (the kernel's constant)
         self.k_n = float(g["k_n"])
         self._posture_data = robot.create_data()
-        self.pin_model = to_pinocchio(robot)
-        self.pin_data = self.pin_model.createData()
-        self._tip = self.pin_model.getFrameId("tip")
+        self._pinocchio: tuple | None = None  # (model, data, tip frame id): built on the reference path's first use
         self._des = robot.create_data()
         self._zero6 = np.zeros(6)
         self._diag = {
@@ -241,9 +237,27 @@ class GeometricImpedanceController(CompiledStep, Controller):
         return M @ Na
 
     # ------------------------------------------------------------------ model terms
+    @property
+    def pin_model(self):
+        """Pinocchio's model of the controller's robot (:func:`~amgc.model.pinocchio_bridge.to_pinocchio`),
+        which the reference path evaluates; built, and Pinocchio imported, on first use (the
+        compiled path never needs it: ~0.2 s of a study worker's start)."""
+        return self._pinocchio_model()[0]
+
+    def _pinocchio_model(self) -> tuple:
+        """``(model, data, tip frame id)`` of :attr:`pin_model`."""
+        if self._pinocchio is None:
+            from amgc.model.pinocchio_bridge import to_pinocchio
+
+            model = to_pinocchio(self.robot)
+            self._pinocchio = (model, model.createData(), model.getFrameId("tip"))
+        return self._pinocchio
+
     def _actual_terms(self, q: np.ndarray, dq: np.ndarray):
         """Tip pose (4, 4), ``J_b``, ``dJ_b`` (6, n) in our order, ``M``, ``C`` (n, n), ``G`` (n,)."""
-        m, d, f = self.pin_model, self.pin_data, self._tip
+        import pinocchio as pin
+
+        m, d, f = self._pinocchio_model()
         pin.computeJointJacobiansTimeVariation(m, d, q, dq)  # also forward kinematics
         pin.updateFramePlacement(m, d, f)
         J = pin.getFrameJacobian(m, d, f, pin.LOCAL).reshape(6, -1)  # (6,) for one joint
