@@ -428,3 +428,21 @@ def test_a_helper_called_from_python_goes_through_its_wrapped_twin():
     int_signatures = [sig for sig in scaled.signatures if "Literal" in str(sig)]
     assert int_signatures == []
     assert len([sig for sig in scaled.signatures if "int64" in str(sig[1])]) == 1
+
+
+@pytest.mark.skipif(not JIT, reason="compiled path disabled")
+def test_a_function_pointer_is_typed_and_addressed_once():
+    import numba
+    from numba.core.types.function_type import CompileResultWAP
+    from numba.core.typing.typeof import Purpose
+
+    from amgc.compiled import cache, loop
+
+    kernel = cache.ready(loop.no_power_flow)
+    pointer = loop.function_pointer(kernel)
+    assert isinstance(pointer, CompileResultWAP)  # still numba's protocol for first-class functions
+    plain = CompileResultWAP(kernel.overloads[kernel.signatures[0]])
+    # numba's own typeof builds a new FunctionType each call; ours hands back the one it made
+    assert numba.typeof(pointer, Purpose.argument) is pointer.numba_type
+    assert pointer.numba_type == numba.typeof(plain, Purpose.argument)
+    assert pointer.__wrapper_address__() == plain.__wrapper_address__() != 0

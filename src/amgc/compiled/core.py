@@ -17,6 +17,8 @@ from numba import config as _numba_config
 from numba import njit, types
 from numba.core.extending import intrinsic
 from numba.core.registry import CPUDispatcher
+from numba.core.types.function_type import CompileResultWAP
+from numba.core.typing.typeof import typeof_impl
 
 from amgc.compiled import jit_disabled_by_environment
 
@@ -183,3 +185,25 @@ def kernel(signature, **options):
 from amgc.compiled import cache  # noqa: E402
 
 cache.ensure_fresh()
+
+
+# ----------------------------------------------------------------------------- function pointers
+class FunctionPointer(CompileResultWAP):
+    """A compiled kernel's one specialisation ``cres`` as a first-class function argument of
+    another kernel (the loop's controller tick, power flow and plant step), with its numba type
+    and address computed once: numba types such an argument anew on every call
+    (``FunctionType(sig)``) and looks its address up in LLVM's symbol table as it unboxes it, and
+    the compiled loop calls ``run_ticks`` with three of them every chunk (112 -> 58 µs a call)."""
+
+    def __init__(self, cres):
+        super().__init__(cres)
+        self.numba_type = types.FunctionType(cres.signature)
+        self._address = super().__wrapper_address__()
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+
+@typeof_impl.register(FunctionPointer)
+def _typeof_function_pointer(val, c):
+    return val.numba_type

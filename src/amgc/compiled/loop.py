@@ -20,11 +20,10 @@ import math
 
 import numpy as np
 from numba import types
-from numba.core.types.function_type import CompileResultWAP
 
 from amgc._validation import MAX_JOINT_EFFORT, MAX_JOINT_STATE
-from amgc.compiled.core import (OK, POWER, TICK, b1, f8, helper, i8, ivec, kernel, mat, min_, row, ten, vec, view, vin,
-                                whole)
+from amgc.compiled.core import (OK, POWER, TICK, FunctionPointer, b1, f8, helper, i8, ivec, kernel, mat, min_, row,
+                                ten, vec, view, vin, whole)
 from amgc.compiled.dynamics import fd, finite, fk, rk4, rnea, screened3
 from amgc.compiled.layout import A0
 
@@ -187,7 +186,7 @@ def function_pointer(dispatcher):
     """``dispatcher`` (a kernel compiled for its one signature) as the first-class function
     argument ``run_ticks`` takes, its C address looked up once: passed as the dispatcher
     itself, numba looks the address up again on every call (~1 ms per chunk and kernel)."""
-    return CompileResultWAP(dispatcher.overloads[dispatcher.signatures[0]])
+    return FunctionPointer(dispatcher.overloads[dispatcher.signatures[0]])
 
 
 @kernel(POWER, **_jit)
