@@ -431,8 +431,9 @@ def test_a_helper_called_from_python_goes_through_its_wrapped_twin():
 
 
 @pytest.mark.skipif(not JIT, reason="compiled path disabled")
-def test_a_function_pointer_is_typed_and_addressed_once():
+def test_a_function_pointer_is_typed_and_addressed_once(monkeypatch):
     import numba
+    import numba.experimental.function_type as numba_function_type
     from numba.core.types.function_type import CompileResultWAP
     from numba.core.typing.typeof import Purpose
 
@@ -440,9 +441,18 @@ def test_a_function_pointer_is_typed_and_addressed_once():
 
     kernel = cache.ready(loop.no_power_flow)
     pointer = loop.function_pointer(kernel)
-    assert isinstance(pointer, CompileResultWAP)  # still numba's protocol for first-class functions
     plain = CompileResultWAP(kernel.overloads[kernel.signatures[0]])
-    # numba's own typeof builds a new FunctionType each call; ours hands back the one it made
-    assert numba.typeof(pointer, Purpose.argument) is pointer.numba_type
+    assert isinstance(pointer, CompileResultWAP)  # still numba's protocol for first-class functions
     assert pointer.numba_type == numba.typeof(plain, Purpose.argument)
     assert pointer.__wrapper_address__() == plain.__wrapper_address__() != 0
+
+    def no_new_type(*args):
+        raise AssertionError("a FunctionType built at dispatch")
+
+    monkeypatch.setattr(numba_function_type, "FunctionType", no_new_type)  # what numba's typeof builds
+    with pytest.raises(AssertionError, match="at dispatch"):  # the check can fail: numba's own path
+        numba.typeof(plain, Purpose.argument)
+    assert numba.typeof(pointer, Purpose.argument) is pointer.numba_type
+    monkeypatch.setattr(plain.cres.library, "get_pointer_to_function", no_new_type)
+    monkeypatch.setattr(kernel.overloads[kernel.signatures[0]].library, "get_pointer_to_function", no_new_type)
+    assert pointer.__wrapper_address__() != 0  # no symbol lookup either
