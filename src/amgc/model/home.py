@@ -17,6 +17,8 @@ every existing result with it is unchanged.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from amgc.model.robot import Robot
@@ -43,12 +45,26 @@ def reach(robot: Robot) -> float:
 
 def is_benchmark_4r(robot: Robot) -> bool:
     """Whether ``robot`` has the kinematics and gravity of the benchmark heavy-duty 4R (any link
-    densities, any base pose): such a robot keeps the paper's gains and its historical defaults."""
-    if robot.dof != 4:
-        return False
+    densities, any base pose): such a robot keeps the paper's gains and its historical defaults.
+    Cached on the (immutable) robot."""
+    cached = robot.__dict__.get("_is_benchmark_4r")
+    if cached is not None:
+        return cached
+    value = robot.dof == 4 and _same_kinematics_and_gravity(robot, _benchmark_4r())
+    object.__setattr__(robot, "_is_benchmark_4r", value)
+    return value
+
+
+@functools.lru_cache(maxsize=1)
+def _benchmark_4r() -> Robot:
     from amgc.model.robots import heavy_duty_4r
 
-    ref = heavy_duty_4r()
+    return heavy_duty_4r()
+
+
+def _same_kinematics_and_gravity(robot: Robot, ref: Robot) -> bool:
+    """Whether ``robot`` and ``ref`` (of the same dof) have the same joint screws, placements
+    (but the first: the base pose), tip offset and gravity in the first body's frame."""
     R0 = robot.bodies[0].T_parent_body_zero[:3, :3]
     same = np.allclose(robot.T_last_tip, ref.T_last_tip) and np.allclose(R0.T @ robot.gravity, ref.gravity)
     for k, (b, rb) in enumerate(zip(robot.bodies, ref.bodies)):
