@@ -153,6 +153,32 @@ def test_fast_port_path_equals_the_reference(robot, rng, cls):
             np.testing.assert_allclose(a.L_hat, b.L_hat, rtol=1e-12, atol=1e-12 * np.abs(b.L_hat).max())
 
 
+@pytest.mark.parametrize("cls", [MGC, AMGC])
+def test_assigning_interaction_connects_the_port_like_set_interaction(robot, rng, cls):
+    """``controller.interaction = task`` is ``set_interaction(task)``: the compiled common path
+    (which has no port) is left for the port tick, and taken again when the port is removed."""
+    by_attribute, by_method, free = cls(robot), cls(robot), cls(robot)
+    task_a, task_m = (TipForceTask(NORMAL, 3000.0, mode="hybrid", select_motion=False) for _ in range(2))
+    by_attribute.interaction = task_a
+    by_method.set_interaction(task_m)
+    assert by_attribute.interaction is task_a
+    q, dq, qd, dqd, ddqd = _random_tick(rng)
+    W = 500 * rng.normal(size=6)
+    for c in (by_attribute, by_method):
+        c.observe_tip_wrench(W)
+    tau_a = by_attribute.step(0.0, q, dq, qd, dqd, ddqd).copy()
+    tau_m = by_method.step(0.0, q, dq, qd, dqd, ddqd).copy()
+    tau_free = free.step(0.0, q, dq, qd, dqd, ddqd).copy()
+    np.testing.assert_array_equal(tau_a, tau_m)
+    assert np.abs(tau_a - tau_free).max() > 1.0  # the port acted
+    by_attribute.interaction = None
+    by_method.set_interaction(None)
+    assert by_attribute._tick_call is not None  # the compiled common path again
+    np.testing.assert_array_equal(by_attribute.step(0.0, q, dq, qd, dqd, ddqd), by_method.step(0.0, q, dq, qd, dqd, ddqd))
+    with pytest.raises(InputError, match="interaction"):
+        by_attribute.interaction = "press"
+
+
 def test_motion_selection_removes_only_the_normal_translation_of_the_tip(robot):
     task = TipForceTask(NORMAL, 0.0)
     T = robot.forward_kinematics(Q_TOUCH).T_world_tip

@@ -201,15 +201,25 @@ class TipForceTask:
 
 class TipPort:
     """Mixin: a controller with an environment port at its tip (``interaction`` a
-    :class:`TipForceTask` or ``None``). ``set_interaction(task)`` connects it,
-    ``observe_tip_wrench(W)`` hands it the sensor reading each tick (the closed loop does)."""
+    :class:`TipForceTask` or ``None``). ``set_interaction(task)`` connects it (assigning
+    ``interaction`` does the same), ``observe_tip_wrench(W)`` hands it the sensor reading each
+    tick (the closed loop does)."""
 
-    interaction: TipForceTask | None = None
+    _interaction: TipForceTask | None = None
+
+    @property
+    def interaction(self) -> TipForceTask | None:
+        """The environment port's task, or ``None``; assigning it is :meth:`set_interaction`."""
+        return self._interaction
+
+    @interaction.setter
+    def interaction(self, task: TipForceTask | None) -> None:
+        self.set_interaction(task)
 
     def set_interaction(self, task: TipForceTask | None) -> None:
         if task is not None and not isinstance(task, TipForceTask):
             raise InputError(f"interaction: expected a TipForceTask or None, got {type(task).__name__}")
-        self.interaction = task
+        self._interaction = task
         d = self._diag
         if task is not None:
             for k in ("desired_normal_force", "commanded_normal_force", "measured_normal_force"):
