@@ -174,7 +174,8 @@ def test_assigning_interaction_connects_the_port_like_set_interaction(robot, rng
     by_attribute.interaction = None
     by_method.set_interaction(None)
     assert by_attribute._tick_call is not None  # the compiled common path again
-    np.testing.assert_array_equal(by_attribute.step(0.0, q, dq, qd, dqd, ddqd), by_method.step(0.0, q, dq, qd, dqd, ddqd))
+    tick = (0.0, q, dq, qd, dqd, ddqd)
+    np.testing.assert_array_equal(by_attribute.step(*tick), by_method.step(*tick))
     with pytest.raises(InputError, match="interaction"):
         by_attribute.interaction = "press"
 
