@@ -15,6 +15,11 @@ written as explicit scalar loops so that a pass allocates nothing:
 - classic RK4 on ``(q, dq)`` with ``tau`` held and a generalized damping force ``-d dq``
   (:func:`rk4`, also the plant step of the compiled loop).
 
+A joint whose screw is the unit rotation ``(e_k, 0)`` (``C[i, AXIS] = k``: every joint of the
+benchmark 4R and the Panda) takes ``xi^T F = F[k]``, ``M xi`` = the ``k``-th column of ``M`` and a
+sparse bracket (:func:`joint_dot`, :func:`inertia_screw`, :func:`joint_rates`): the general
+products' numbers for finite operands, bit for bit up to the sign of a zero.
+
 Products with ``X_i`` use its structure: ``X V = (R^T w, R^T (v - p x w))`` and
 ``X^T F = (R t + p x (R f), R f)`` for ``T_{i-1,i} = (R, p)``; the 6x6 ``X_i`` is still written
 into the workspace, as the reference path does. The recursions carry the parent's (child's)
