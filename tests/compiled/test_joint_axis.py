@@ -1,9 +1,10 @@
-"""The joint-axis shortcuts of the robot passes (amgc.compiled.layout.screw_axis, C[:, AXIS]): a
-joint whose screw is the unit rotation (e_k, 0) takes F[k] for xi^T F, the k-th column of M for
-M xi, the sparse bracket and T0's fixed entries of the exponential. They must give the numbers of
-the general products (the same passes with C[:, AXIS] = -1) bit for bit, in every pass that
-reads them: the kinematics, RNEA, CRBA, forward dynamics and the plant's RK4 step (with its
-wrench pass)."""
+"""The joint-axis shortcuts of the robot passes (amgc.compiled.layout.screw_axis, C[:, AXIS], and
+rotation_axis, C[:, ROT]): a joint whose screw is the unit rotation (e_k, 0) takes F[k] for
+xi^T F, the k-th column of M for M xi, the sparse bracket and T0's fixed entries of the
+exponential; if its zero pose does not rotate, its rotation is applied on four entries. They must
+give the numbers of the general products (the same passes with C[:, AXIS] = C[:, ROT] = -1) bit
+for bit, in every pass that reads them: the kinematics, RNEA, CRBA, forward dynamics and the
+plant's RK4 step (with its wrench pass)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from hypothesis import strategies as st
 
 import amgc
 from amgc.compiled import jit_disabled_by_environment
-from amgc.compiled.layout import AXIS, pass_flags, robot_data_size, screw_axis
+from amgc.compiled.layout import AXIS, ROT, pass_flags, robot_data_size, rotation_axis, screw_axis
 
 pytestmark = pytest.mark.skipif(jit_disabled_by_environment(), reason="compiled path disabled")
 
@@ -36,9 +37,19 @@ def test_screw_axis_names_only_exact_unit_rotations():
         assert screw_axis(screw) == -1
 
 
-@pytest.mark.parametrize("name", list(ROBOTS))
-def test_the_benchmark_arms_take_the_shortcuts(name):
-    C = ROBOTS[name]().compiled_dynamics().C
+def test_rotation_axis_needs_a_zero_pose_without_rotation():
+    T = np.eye(4)
+    T[:3, 3] = [1.0, 2.0, 3.0]
+    assert rotation_axis(T, np.eye(6)[1]) == 1
+    assert rotation_axis(T, [0.6, 0.8, 0.0, 0.0, 0.0, 0.0]) == -1
+    T[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]
+    assert rotation_axis(T, np.eye(6)[1]) == -1
+
+
+def test_the_benchmark_arms_take_the_shortcuts():
+    C = ROBOTS["heavy4r"]().compiled_dynamics().C
+    assert np.all(C[:-1, AXIS] >= 0) and np.array_equal(C[:-1, ROT], C[:-1, AXIS])
+    C = ROBOTS["panda"]().compiled_dynamics().C
     assert np.all(C[:-1, AXIS] >= 0)
 
 
@@ -68,7 +79,7 @@ def test_shortcuts_equal_the_general_products_bit_for_bit(name, seed, scale):
     robot = ROBOTS[name]()
     C = robot.compiled_dynamics().C
     general = C.copy()
-    general[:, AXIS] = -1.0
+    general[:, AXIS] = general[:, ROT] = -1.0
     rng = np.random.default_rng(seed)
     n = robot.dof
     q, dq, tau = scale * rng.normal(size=n), scale * rng.normal(size=n), 10 * scale * rng.normal(size=n)

@@ -66,10 +66,10 @@ from amgc.compiled.core import (  # noqa: F401  (JIT_ENABLED and the status code
     view,
     vin,
 )
-from amgc.compiled.layout import A0, AXIS, BOUNDED, IM, MI, NCOL, TIP, WITH_GRAVITY, XI, Z6
+from amgc.compiled.layout import A0, AXIS, BOUNDED, IM, MI, NCOL, ROT, TIP, WITH_GRAVITY, XI, Z6
 from amgc.compiled.linalg import cholesky, cholesky_solve, eigh4, factor4_entries
-from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, inertia_params, params_apply,
-                                   params_store, params_to_parent, screw_exp)
+from amgc.compiled.spatial import (ad_inv_apply_k, ad_inv_T_apply_k, ad_T, bracket, inertia_params, params_apply,
+                                   params_store, params_to_parent_k, screw_exp)
 
 _f8, _i8, _b1, _v, _m, _t, _vin = f8, i8, b1, vec, mat, ten, vin
 
@@ -289,10 +289,11 @@ def motion(C, a0, dq, ddq, T_local, V, A, accel):
         r10, r11, r12, p1 = T_local[i, 1, 0], T_local[i, 1, 1], T_local[i, 1, 2], T_local[i, 1, 3]
         r20, r21, r22, p2 = T_local[i, 2, 0], T_local[i, 2, 1], T_local[i, 2, 2], T_local[i, 2, 3]
         # X W = (R^T w, R^T (v - p x w)) of the parent's twist and acceleration
-        o0, o1, o2, o3, o4, o5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
-                                              pw0, pw1, pw2, pv0, pv1, pv2)
-        g0, g1, g2, g3, g4, g5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
-                                              aw0, aw1, aw2, av0, av1, av2)
+        kind = C[i, ROT]
+        o0, o1, o2, o3, o4, o5 = ad_inv_apply_k(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                pw0, pw1, pw2, pv0, pv1, pv2)
+        g0, g1, g2, g3, g4, g5 = ad_inv_apply_k(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                aw0, aw1, aw2, av0, av1, av2)
         (pw0, pw1, pw2, pv0, pv1, pv2, aw0, aw1, aw2, av0, av1, av2) = joint_rates(
             C, i, dq[i], ddq[i], accel, o0, o1, o2, o3, o4, o5, g0, g1, g2, g3, g4, g5)
         V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = pw0, pw1, pw2, pv0, pv1, pv2
@@ -333,8 +334,9 @@ def rnea(C, a0, dq, ddq, T_local, V, A, F, tau):
         g0, g1, g2, g3, g4, g5 = body_wrench(C, i, V, A)
         if i + 1 < n:
             r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, i + 1)
-            k0, k1, k2, k3, k4, k5 = ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
-                                                    c0, c1, c2, c3, c4, c5)
+            kind = C[i + 1, ROT]
+            k0, k1, k2, k3, k4, k5 = ad_inv_T_apply_k(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                      c0, c1, c2, c3, c4, c5)
             g0, g1, g2, g3, g4, g5 = g0 + k0, g1 + k1, g2 + k2, g3 + k3, g4 + k4, g5 + k5
         F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5] = g0, g1, g2, g3, g4, g5
         tau[i] = joint_dot(C, i, g0, g1, g2, g3, g4, g5) + C[i, IM] * ddq[i]
@@ -351,8 +353,8 @@ def mass_row(C, T_local, H, i, m, h0, h1, h2, I00, I01, I02, I11, I12, I22, uppe
     H[i, i] = joint_dot(C, i, t0, t1, t2, f0, f1, f2) + C[i, IM]
     for j in range(i - 1, -1, -1):
         r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, j + 1)
-        t0, t1, t2, f0, f1, f2 = ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
-                                                t0, t1, t2, f0, f1, f2)
+        t0, t1, t2, f0, f1, f2 = ad_inv_T_apply_k(C[j + 1, ROT], r00, r01, r02, r10, r11, r12, r20, r21, r22,
+                                                  p0, p1, p2, t0, t1, t2, f0, f1, f2)
         h = joint_dot(C, j, t0, t1, t2, f0, f1, f2)
         H[i, j] = h
         if upper:
@@ -374,8 +376,8 @@ def crba(C, T_local, Ic, H):
         m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(C[i], MI)
         if i + 1 < n:
             r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, i + 1)
-            dm, d0, d1, d2, J00, J01, J02, J11, J12, J22 = params_to_parent(
-                r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+            dm, d0, d1, d2, J00, J01, J02, J11, J12, J22 = params_to_parent_k(
+                C[i + 1, ROT], r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                 cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22)
             m, h0, h1, h2 = m + dm, h0 + d0, h1 + d1, h2 + d2
             I00, I01, I02, I11, I12, I22 = I00 + J00, I01 + J01, I02 + J02, I11 + J11, I12 + J12, I22 + J22
@@ -399,11 +401,12 @@ def bias_and_mass(C, tau_in, T_local, V, A, F, tau, Ic, H, ddq_out, full):
         m, h0, h1, h2, I00, I01, I02, I11, I12, I22 = inertia_params(C[i], MI)
         if i + 1 < n:
             r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = local_pose(T_local, i + 1)
-            k0, k1, k2, k3, k4, k5 = ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
-                                                    c0, c1, c2, c3, c4, c5)
+            kind = C[i + 1, ROT]
+            k0, k1, k2, k3, k4, k5 = ad_inv_T_apply_k(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                                                      c0, c1, c2, c3, c4, c5)
             g0, g1, g2, g3, g4, g5 = g0 + k0, g1 + k1, g2 + k2, g3 + k3, g4 + k4, g5 + k5
-            dm, d0, d1, d2, J00, J01, J02, J11, J12, J22 = params_to_parent(
-                r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+            dm, d0, d1, d2, J00, J01, J02, J11, J12, J22 = params_to_parent_k(
+                kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                 cm, ch0, ch1, ch2, cI00, cI01, cI02, cI11, cI12, cI22)
             m, h0, h1, h2 = m + dm, h0 + d0, h1 + d1, h2 + d2
             I00, I01, I02, I11, I12, I22 = I00 + J00, I01 + J01, I02 + J02, I11 + J11, I12 + J12, I22 + J22

@@ -9,7 +9,8 @@ array (numba's dispatcher costs ~60 ns per array argument and a reshape inside a
   | ``I_m,i`` | the joint's exponential precomputed (:func:`amgc.compiled.spatial.screw_exp`):
   ``omega_i = |w_i|`` (0 for a prismatic joint), the top three rows of ``E1 = T0 xi^ / omega``
   and ``E2 = T0 xi^2 / omega^2`` (12 each; prismatic: ``E1 = T0 xi^``, ``E2 = 0``) | the
-  joint's axis ``k`` when ``xi_i = (e_k, 0)``, else ``-1`` (:func:`screw_axis`);
+  joint's axis ``k`` when ``xi_i = (e_k, 0)``, else ``-1`` (:func:`screw_axis`) | ``k`` again when
+  moreover ``T_{i-1,i}(0)`` does not rotate, else ``-1`` (:func:`rotation_axis`);
 - row ``n``: ``T_last_tip`` (4x4) | ``A_0 = (0, -g)`` (6) | zeros (6, the base acceleration
   without gravity) | unused.
 
@@ -34,12 +35,13 @@ import numpy as np
 #: ``C[i, MI + 6 r + c] = M_i[r, c]``, ``C[i, IM] = I_m,i``; in row ``n``:
 #: ``C[n, TIP + 4 r + c] = T_last_tip[r, c]``, ``C[n, A0 + k] = A_0[k]``, ``C[n, Z6 + k] = 0``.
 #: ``C[i, OMEGA] = omega_i``, ``C[i, E1 + 4 r + c] = E1_i[r, c]``, ``C[i, E2 + 4 r + c] = E2_i[r, c]``
-#: (``r < 3``), ``C[i, AXIS] = k`` if ``xi_i = (e_k, 0)`` else ``-1``.
-RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6 OMEGA E1 E2 AXIS")
-ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=85, TIP=0, A0=16, Z6=22, OMEGA=59, E1=60, E2=72,
-                             AXIS=84)
+#: (``r < 3``), ``C[i, AXIS] = k`` if ``xi_i = (e_k, 0)`` else ``-1``, ``C[i, ROT] = k`` if moreover
+#: ``T_{i-1,i}(0)`` does not rotate, else ``-1``.
+RobotColumns = namedtuple("RobotColumns", "T0 XI MI IM NCOL TIP A0 Z6 OMEGA E1 E2 AXIS ROT")
+ROBOT_COLUMNS = RobotColumns(T0=0, XI=16, MI=22, IM=58, NCOL=86, TIP=0, A0=16, Z6=22, OMEGA=59, E1=60, E2=72,
+                             AXIS=84, ROT=85)
 
-T0, XI, MI, IM, NCOL, TIP, A0, Z6, OMEGA, E1, E2, AXIS = ROBOT_COLUMNS
+T0, XI, MI, IM, NCOL, TIP, A0, Z6, OMEGA, E1, E2, AXIS, ROT = ROBOT_COLUMNS
 
 #: Bits of the ``flags`` argument of the robot-pass kernels (an integer: numba dispatches a
 #: bool argument ~50 ns slower): :data:`WITH_GRAVITY` the base acceleration is ``A_0``
@@ -66,6 +68,8 @@ def pack_constants(robot) -> np.ndarray:
         C[i, IM] = robot.armature[i]
         C[i, OMEGA:E2 + 12] = exponential_columns(body.T_parent_body_zero, robot.screws[i])
         C[i, AXIS] = screw_axis(robot.screws[i])
+        C[i, ROT] = rotation_axis(body.T_parent_body_zero, robot.screws[i])
+    C[n, AXIS] = C[n, ROT] = -1.0  # (row n is no joint)
     C[n, TIP:TIP + 16] = np.asarray(robot.T_last_tip, dtype=float).ravel()
     C[n, A0:A0 + 6] = robot.base_acceleration
     return C
@@ -82,6 +86,16 @@ def screw_axis(screw) -> float:
         if np.array_equal(screw, np.eye(6)[k]):
             return float(k)
     return -1.0
+
+
+def rotation_axis(T0_i, screw) -> float:
+    """``k`` when the joint's screw is ``(e_k, 0)`` (:func:`screw_axis`) and its zero pose
+    ``T0_i`` has no rotation (exactly ``1``), so that ``T_{i-1,i}(q)``'s rotation is the elementary
+    rotation about ``e_k`` (every joint of the benchmark 4R), else ``-1``: the passes then apply it
+    on its four entries (:func:`amgc.compiled.spatial.rotate`; its others are exactly ``0`` and
+    ``1``), else on nine."""
+    k = screw_axis(screw)
+    return k if k >= 0 and np.array_equal(np.asarray(T0_i, dtype=float)[:3, :3], np.eye(3)) else -1.0
 
 
 def exponential_columns(T0_i, screw) -> np.ndarray:

@@ -52,26 +52,57 @@ def ad_T(w0, w1, w2, v0, v1, v2, t0, t1, t2, f0, f1, f2):
 
 
 @helper(**HELPER)
+def rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, x0, x1, x2):
+    """``R x``. ``kind`` ``k`` (0, 1, 2): ``R`` is an elementary rotation about ``e_k`` (row and
+    column ``k`` exactly ``e_k``: :func:`amgc.compiled.layout.rotation_axis`), applied on its four
+    other entries, the general sums' values up to the sign of a zero; ``-1``: general."""
+    if kind == 0.0:
+        out = x0, r11 * x1 + r12 * x2, r21 * x1 + r22 * x2
+    elif kind == 1.0:
+        out = r00 * x0 + r02 * x2, x1, r20 * x0 + r22 * x2
+    elif kind == 2.0:
+        out = r00 * x0 + r01 * x1, r10 * x0 + r11 * x1, x2
+    else:
+        out = (r00 * x0 + r01 * x1 + r02 * x2, r10 * x0 + r11 * x1 + r12 * x2, r20 * x0 + r21 * x1 + r22 * x2)
+    return out
+
+
+@helper(**HELPER)
+def rotate_T(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, x0, x1, x2):
+    """``R^T x`` (``kind`` as in :func:`rotate`)."""
+    return rotate(kind, r00, r10, r20, r01, r11, r21, r02, r12, r22, x0, x1, x2)
+
+
+@helper(**HELPER)
 def ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, w0, w1, w2, v0, v1, v2):
     """``Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))`` for ``T = (R, p)``, ``W = (w, v)``."""
+    return ad_inv_apply_k(-1.0, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, w0, w1, w2, v0, v1, v2)
+
+
+@helper(**HELPER)
+def ad_inv_apply_k(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, w0, w1, w2, v0, v1, v2):
+    """:func:`ad_inv_apply` with ``R`` of ``kind`` (:func:`rotate`)."""
     y0 = v0 - (p1 * w2 - p2 * w1)
     y1 = v1 - (p2 * w0 - p0 * w2)
     y2 = v2 - (p0 * w1 - p1 * w0)
-    return (r00 * w0 + r10 * w1 + r20 * w2, r01 * w0 + r11 * w1 + r21 * w2,
-            r02 * w0 + r12 * w1 + r22 * w2, r00 * y0 + r10 * y1 + r20 * y2,
-            r01 * y0 + r11 * y1 + r21 * y2, r02 * y0 + r12 * y1 + r22 * y2)
+    a0, a1, a2 = rotate_T(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, w0, w1, w2)
+    b0, b1, b2 = rotate_T(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, y0, y1, y2)
+    return a0, a1, a2, b0, b1, b2
 
 
 @helper(**HELPER)
 def ad_inv_T_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, t0, t1, t2, f0, f1, f2):
     """``Ad_{T^{-1}}^T F = (R t + p x (R f), R f)`` for ``T = (R, p)``: a child's wrench
     ``F = (t, f)`` expressed in the parent's frame."""
-    rf0 = r00 * f0 + r01 * f1 + r02 * f2
-    rf1 = r10 * f0 + r11 * f1 + r12 * f2
-    rf2 = r20 * f0 + r21 * f1 + r22 * f2
-    return (r00 * t0 + r01 * t1 + r02 * t2 + (p1 * rf2 - p2 * rf1),
-            r10 * t0 + r11 * t1 + r12 * t2 + (p2 * rf0 - p0 * rf2),
-            r20 * t0 + r21 * t1 + r22 * t2 + (p0 * rf1 - p1 * rf0),
+    return ad_inv_T_apply_k(-1.0, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, t0, t1, t2, f0, f1, f2)
+
+
+@helper(**HELPER)
+def ad_inv_T_apply_k(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2, t0, t1, t2, f0, f1, f2):
+    """:func:`ad_inv_T_apply` with ``R`` of ``kind`` (:func:`rotate`)."""
+    rf0, rf1, rf2 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, f0, f1, f2)
+    rt0, rt1, rt2 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2)
+    return (rt0 + (p1 * rf2 - p2 * rf1), rt1 + (p2 * rf0 - p0 * rf2), rt2 + (p0 * rf1 - p1 * rf0),
             rf0, rf1, rf2)
 
 
@@ -191,26 +222,29 @@ def params_to_parent(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
     expressed in the parent's frame, ``Ad_{T^{-1}}^T M Ad_{T^{-1}}`` [Featherstone, RBDA §2.13]:
     ``h' = R h + m p``, ``I_O' = R I_O R^T - (p g^T + g p^T) + (2 g.p + m |p|^2) 1 - m p p^T``
     with ``g = R h``."""
-    g0 = r00 * h0 + r01 * h1 + r02 * h2
-    g1 = r10 * h0 + r11 * h1 + r12 * h2
-    g2 = r20 * h0 + r21 * h1 + r22 * h2
+    return params_to_parent_k(-1.0, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                              m, h0, h1, h2, I00, I01, I02, I11, I12, I22)
+
+
+@helper(**HELPER)
+def params_to_parent_k(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
+                       m, h0, h1, h2, I00, I01, I02, I11, I12, I22):
+    """:func:`params_to_parent` with ``R`` of ``kind`` (:func:`rotate`): ``B = R I_O`` by columns,
+    then ``(R I_O R^T)[r, c] = (R B[r])[c]``."""
+    g0, g1, g2 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, h0, h1, h2)
     diag = 2.0 * (g0 * p0 + g1 * p1 + g2 * p2) + m * (p0 * p0 + p1 * p1 + p2 * p2)
-    # B = R I_O (rows), then (R I_O R^T)[r, c] = B[r] . R[c]
-    b00 = r00 * I00 + r01 * I01 + r02 * I02
-    b01 = r00 * I01 + r01 * I11 + r02 * I12
-    b02 = r00 * I02 + r01 * I12 + r02 * I22
-    b10 = r10 * I00 + r11 * I01 + r12 * I02
-    b11 = r10 * I01 + r11 * I11 + r12 * I12
-    b12 = r10 * I02 + r11 * I12 + r12 * I22
-    b20 = r20 * I00 + r21 * I01 + r22 * I02
-    b21 = r20 * I01 + r21 * I11 + r22 * I12
-    b22 = r20 * I02 + r21 * I12 + r22 * I22
-    J00 = b00 * r00 + b01 * r01 + b02 * r02 - (p0 * g0 + g0 * p0 + m * (p0 * p0)) + diag
-    J01 = b00 * r10 + b01 * r11 + b02 * r12 - (p0 * g1 + g0 * p1 + m * (p0 * p1))
-    J02 = b00 * r20 + b01 * r21 + b02 * r22 - (p0 * g2 + g0 * p2 + m * (p0 * p2))
-    J11 = b10 * r10 + b11 * r11 + b12 * r12 - (p1 * g1 + g1 * p1 + m * (p1 * p1)) + diag
-    J12 = b10 * r20 + b11 * r21 + b12 * r22 - (p1 * g2 + g1 * p2 + m * (p1 * p2))
-    J22 = b20 * r20 + b21 * r21 + b22 * r22 - (p2 * g2 + g2 * p2 + m * (p2 * p2)) + diag
+    b00, b10, b20 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, I00, I01, I02)
+    b01, b11, b21 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, I01, I11, I12)
+    b02, b12, b22 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, I02, I12, I22)
+    c00, c01, c02 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, b00, b01, b02)
+    _, c11, c12 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, b10, b11, b12)
+    _, _, c22 = rotate(kind, r00, r01, r02, r10, r11, r12, r20, r21, r22, b20, b21, b22)
+    J00 = c00 - (p0 * g0 + g0 * p0 + m * (p0 * p0)) + diag
+    J01 = c01 - (p0 * g1 + g0 * p1 + m * (p0 * p1))
+    J02 = c02 - (p0 * g2 + g0 * p2 + m * (p0 * p2))
+    J11 = c11 - (p1 * g1 + g1 * p1 + m * (p1 * p1)) + diag
+    J12 = c12 - (p1 * g2 + g1 * p2 + m * (p1 * p2))
+    J22 = c22 - (p2 * g2 + g2 * p2 + m * (p2 * p2)) + diag
     return m, g0 + m * p0, g1 + m * p1, g2 + m * p2, J00, J01, J02, J11, J12, J22
 
 
