@@ -6,14 +6,16 @@ passed on as twelve scalars, so nothing allocates. Each operation is written onc
 
 - :func:`cross`, :func:`bracket` (``[V, W] = ad_V W``, :func:`amgc.lie.se3.bracket`),
   :func:`ad_T` (``ad_V^T F``);
+- :func:`rotate`, :func:`rotate_T` (``R x``, ``R^T x``; on four entries when ``R`` is an
+  elementary rotation about ``e_k``, ``kind = k``: the general sums' values);
 - :func:`ad_inv_apply` (``Ad_{T^{-1}} W = (R^T w, R^T (v - p x w))``) and
-  :func:`ad_inv_T_apply` (``Ad_{T^{-1}}^T F = (R t + p x (R f), R f)``), with the
-  array-storage forms :func:`X`, :func:`XT`;
+  :func:`ad_inv_T_apply` (``Ad_{T^{-1}}^T F = (R t + p x (R f), R f)``), their ``_k`` forms for a
+  rotation of ``kind``, with the array-storage forms :func:`X`, :func:`XT`;
 - :func:`screw_exp`: ``T_{i-1,i}(q) = T_{i-1,i}(0) exp(xi^ q)`` in closed form (eq. ``Ti``)
   for the zero-pitch joint screws, from products precomputed in the constants.
 - a spatial inertia on its ten parameters ``(m, h, I_O)``: :func:`inertia_params` (read from
   a 6x6), :func:`params_apply` (``M x``), :func:`params_to_parent` (the change of frame of
-  composite rigid bodies), :func:`params_store`.
+  composite rigid bodies; :func:`params_to_parent_k`), :func:`params_store`.
 """
 
 from __future__ import annotations
