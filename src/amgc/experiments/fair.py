@@ -346,6 +346,8 @@ def pareto_figure(pareto: dict | None = None, doc: dict | None = None, title: st
     this run's tuned rows (``doc``) by circles."""
     import matplotlib.pyplot as plt
 
+    from amgc.sim.plotting import log_axis
+
     pareto = pareto_data() if pareto is None else pareto
     refs = list(pareto.get("paper_gain_targets", {})) or ["circle"]
     fig, axes = plt.subplots(len(ERROR_KEYS), len(refs), figsize=(6.2 * len(refs), 3.2 * len(ERROR_KEYS)),
@@ -374,7 +376,7 @@ def pareto_figure(pareto: dict | None = None, doc: dict | None = None, title: st
                 if r and r["status"] == "ok" and "tau_fb_rms" in r["metrics"]:
                     ax.plot([r["metrics"]["tau_fb_rms"]], [r["metrics"][key]], "o", mfc="none", ms=8,
                             color=colours.get(row.partition("@")[0]))
-            ax.set_yscale("log")
+            log_axis(ax)
             ax.set_xlabel("feedback effort bound τ_fb,rms [kN·m]")
             ax.set_ylabel(f"best {key}")
             ax.grid(True, alpha=0.3, which="both")
@@ -385,7 +387,7 @@ def pareto_figure(pareto: dict | None = None, doc: dict | None = None, title: st
     cmd = pareto.get("command", "no committed fronts")
     fig.suptitle((title + "\n" if title else "") + f"Pareto fronts at matched feedback effort (from `{cmd}`;"
                  " rings: this run's tuned rows)", fontsize=9)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
     return fig
 
 

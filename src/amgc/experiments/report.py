@@ -58,7 +58,7 @@ def _bounds_figure(runs, title):
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7, ncol=4)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
     return fig
 
 
@@ -361,7 +361,7 @@ def _circle_figure(results, title):
     ax.invert_zaxis()
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
     return fig
 
 
@@ -393,12 +393,14 @@ def _snapshots_figure(results, title):
         if j == 0:
             ax.legend(fontsize=7, loc="upper left")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
     return fig
 
 
 def _module_diagnostics_figure(res, title):
     import matplotlib.pyplot as plt
+
+    from amgc.sim.plotting import log_axis
 
     d = res.diagnostics
     panels = [("eta_norm", "‖η_i‖"), ("twist_error_norm", "‖V^r_i − V_i‖ [m/s, rad/s]"),
@@ -416,12 +418,12 @@ def _module_diagnostics_figure(res, title):
                 ax.plot(res.t[: len(v)], v[:, i], lw=0.9, label=f"module {i + 1}")
             ax.legend(fontsize=7, ncol=4)
         if k in ("lyapunov_total", "lyapunov_body", "eta_norm") and np.nanmin(v) > 0:
-            ax.set_yscale("log")
+            log_axis(ax)
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(True, alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
     return fig
 
 
@@ -439,12 +441,14 @@ def _lhat_figure(runs, title):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
     return fig
 
 
 def _adaptive_lyapunov_figure(runs, title):
     import matplotlib.pyplot as plt
+
+    from amgc.sim.plotting import log_axis
 
     fig, axes = plt.subplots(2, len(runs), figsize=(6 * len(runs), 6), squeeze=False, sharex=True)
     for j, (case, r) in enumerate(runs):
@@ -455,7 +459,7 @@ def _adaptive_lyapunov_figure(runs, title):
         ax.plot(r.t, d["lyapunov_total"][:, 0], label="tracking Σ V_i")
         if "bregman" in d:
             ax.plot(r.t, d["bregman"].sum(axis=1), label="Σ d_h(L_i‖L̂_i)")
-        ax.set_yscale("log")
+        log_axis(ax)
         ax.legend(fontsize=7)
         ax.set_title(CASE_TITLES[case], fontsize=10)
         ax.grid(True, alpha=0.3)
@@ -467,7 +471,7 @@ def _adaptive_lyapunov_figure(runs, title):
         ax2.grid(True, alpha=0.3)
         ax2.legend(fontsize=7)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
     return fig
 
 

@@ -17,7 +17,99 @@ if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo") and no
 import matplotlib.pyplot as plt
 import numpy as np
 
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag  # noqa: E402
+from matplotlib.font_manager import fontManager, get_font  # noqa: E402
+from matplotlib.ticker import LogFormatterSciNotation  # noqa: E402
+
 KINDS = ("tracking", "errors", "torques", "diagnostics")
+
+
+# ------------------------------------------------------------------ drawing: a renderer with caches
+#: Process-wide caches of :class:`CachedRendererAgg` (text extents, font height metrics, glyph
+#: layouts). Their values are pure functions of their keys, so a figure's pixels do not depend on
+#: what was drawn before in the process; bounded (cleared when full).
+_TEXT_CACHES: dict[str, dict] = {"extent": {}, "height": {}, "layout": {}}
+_CACHE_SIZE = 20_000
+#: The private matplotlib API :meth:`CachedRendererAgg.draw_text` reuses (matplotlib 3.11's Agg
+#: text path); without it the renderer draws text as Agg does, uncached.
+_LAYOUT_API = hasattr(RendererAgg, "_draw_text_glyphs_and_boxes") and hasattr(RendererAgg, "_prepare_font")
+
+
+#: The font tables ``Text._get_layout`` reads a font's height metrics from, in its order.
+_HEIGHT_TABLES = (("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"), ("hhea", "lineGap", "ascent", "descent"))
+
+
+def _cached(kind: str, key, compute):
+    cache = _TEXT_CACHES[kind]
+    try:
+        return cache[key]
+    except KeyError:
+        pass
+    if len(cache) >= _CACHE_SIZE:
+        cache.clear()
+    value = cache[key] = compute()
+    return value
+
+
+class CachedRendererAgg(RendererAgg):
+    """Matplotlib's Agg renderer with process-wide caches of what a text costs before its glyphs
+    are drawn: its extent (``get_text_width_height_descent``: matplotlib caches it per renderer
+    only, so each figure measured "0", "t [s]", ... again), its font's height metrics (read
+    from the font's tables on every text layout) and its glyph layout (redone on every draw).
+    The same numbers as Agg's, so the same pixels (``tests/sim/test_plotting.py``)."""
+
+    def get_text_width_height_descent(self, s, prop, ismath):
+        if ismath:  # mathtext: matplotlib caches its parses
+            return super().get_text_width_height_descent(s, prop, ismath)
+        return _cached("extent", (s, prop.copy(), self.dpi, get_hinting_flag()),
+                       lambda: super(CachedRendererAgg, self).get_text_width_height_descent(s, prop, ismath))
+
+    def _get_font_height_metrics(self, prop):
+        """``(ascent, descent, line gap)`` [px] of ``prop``'s font from its OS/2 (else hhea)
+        table, as ``Text._get_layout`` computes them when a renderer has no such method;
+        ``(None, None, None)`` without either table (``Text`` then measures "lp")."""
+        def compute():
+            font = get_font(fontManager._find_fonts_by_props(prop))
+            for table_name, gap_key, ascent_key, descent_key in _HEIGHT_TABLES:
+                table = font.get_sfnt_table(table_name)
+                if table is None:
+                    continue
+                scale = 1 / font.get_sfnt_table("head")["unitsPerEm"] * prop.get_size_in_points() * self.dpi / 72
+                return table[ascent_key] * scale, -table[descent_key] * scale, table[gap_key] * scale
+            return None, None, None
+
+        return _cached("height", (prop.copy(), self.dpi), compute)
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        features = mtext.get_fontfeatures() if mtext is not None else None
+        language = mtext.get_language() if mtext is not None else None
+        if ismath or not _LAYOUT_API or not isinstance(language, (str, type(None))):
+            return super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+        flags = get_hinting_flag()
+
+        def layout():
+            return self._prepare_font(prop)._layout(s, flags=flags, features=features, language=language)
+
+        items = _cached("layout", (s, prop.copy(), self.dpi, flags, None if features is None else tuple(features),
+                                   language), layout)
+        size = prop.get_size_in_points()
+        self._draw_text_glyphs_and_boxes(
+            gc, x, y, angle, ((item.ft_object, size, item.glyph_index, 0, 1, item.x, item.y) for item in items), [])
+
+
+class CachedCanvasAgg(FigureCanvasAgg):
+    """An Agg canvas drawing with :class:`CachedRendererAgg` (``CachedCanvasAgg(fig)`` attaches
+    it to ``fig``; :func:`save_figure` does)."""
+
+    def get_renderer(self):
+        w, h = self.get_width_height(physical=True)
+        key = w, h, self.figure.dpi
+        if self._lastKey != key:
+            self.renderer = CachedRendererAgg(w, h, self.figure.dpi)
+            self._lastKey = key
+        return self.renderer
+
+
 
 #: Panel labels with units of the controllers' diagnostics (mixed twists: angular part in
 #: rad, rad/s; linear part in m, m/s).
@@ -44,6 +136,39 @@ DIAGNOSTIC_LABELS = {
     "riemannian_distance": "d_R(L_i, L̂_i) [1]",
     "lambda_max_ratio": "λ_max ratio [1]",
 }
+
+
+_SUPERSCRIPT = str.maketrans("0123456789-.", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻·")
+
+
+class UnicodeLogFormatter(LogFormatterSciNotation):
+    """Matplotlib's default log-axis labels (the same ticks labelled, e.g. ``10⁻²``, ``2×10⁻¹``)
+    as plain text with Unicode superscripts instead of mathtext (``$\\mathdefault{10^{-2}}$``):
+    the same reading, without parsing mathtext (its parser is built once per process, ~0.2 s,
+    and each new label is parsed)."""
+
+    def __call__(self, x, pos=None):
+        return mathtext_to_unicode(super().__call__(x, pos))
+
+
+def mathtext_to_unicode(label: str) -> str:
+    """A log formatter's ``$\\mathdefault{...}$`` label as plain text: ``^{...}`` as superscripts,
+    ``\\times`` as ×, a leading ``-`` as the minus sign mathtext draws; other text unchanged."""
+    if not (label.startswith("$\\mathdefault{") and label.endswith("}$")):
+        return label
+    body = label[len("$\\mathdefault{"):-2].replace("\\times", "\u2009×\u2009")
+    base, _, exponent = body.partition("^{")
+    text = base + exponent.rstrip("}").translate(_SUPERSCRIPT)
+    return "−" + text[1:] if text.startswith("-") else text
+
+
+def log_axis(ax, which: str = "y") -> None:
+    """Put ``ax``'s ``which`` axis ("x" or "y") on a log scale with :class:`UnicodeLogFormatter`
+    labels (the major and minor formatters matplotlib's log scale sets, as plain text)."""
+    axis = {"x": ax.xaxis, "y": ax.yaxis}[which]
+    (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    axis.set_major_formatter(UnicodeLogFormatter())
+    axis.set_minor_formatter(UnicodeLogFormatter(labelOnlyBase=False))
 
 
 def diagnostic_label(name: str) -> str:
@@ -143,33 +268,58 @@ def plot_comparison(results: Sequence, kind: str = "tracking", title: str | None
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.suptitle(title or f"{kind} — {r0.meta.get('reference', '')} on {r0.meta.get('plant', '')} plant")
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out when drawn (save_figure: on the drawing renderer)
     return fig
 
 
 def save_figure(fig, path, dpi: float = 110, compress_level: int = 3) -> None:
     """Draw ``fig`` at ``dpi`` into the PNG ``path`` and close it: the pixels ``fig.savefig(path,
-    dpi=dpi)`` writes, stored as RGB (the figures are opaque) at zlib level ``compress_level``
-    (3: ~half the encoding time of matplotlib's RGBA at level 6, files ~5 % smaller). A figure
-    laid out by ``tight_layout`` keeps a placeholder layout engine, for which ``savefig`` walks
-    the whole figure once more with drawing disabled before it draws; the layout is done, so the
-    figure is drawn once."""
+    dpi=dpi)`` writes, drawn once on :class:`CachedCanvasAgg` (the figure's layout engine, e.g.
+    ``fig.set_layout_engine("tight")``, runs inside that draw, on the same renderer) and stored
+    as RGB (the figures are opaque) by :func:`write_png` at zlib level ``compress_level``. A
+    figure laid out by ``tight_layout`` keeps a placeholder layout engine, for which ``savefig``
+    walks the whole figure once more with drawing disabled before it draws; the layout is done,
+    so the figure is drawn once."""
     from matplotlib.layout_engine import PlaceHolderLayoutEngine
-    from PIL import Image, PngImagePlugin
 
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
         fig.set_layout_engine(None)
+    if not isinstance(fig.canvas, CachedCanvasAgg):
+        CachedCanvasAgg(fig)  # attaches itself to the figure
     fig.set_dpi(dpi)
     fig.canvas.draw()
     rgba = np.asarray(fig.canvas.buffer_rgba())
-    if rgba[..., 3].min() == 255:
-        image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]))
-    else:  # a transparent figure keeps its alpha
-        image = Image.fromarray(np.array(rgba))
-    info = PngImagePlugin.PngInfo()
-    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
-    image.save(path, format="png", dpi=(dpi, dpi), pnginfo=info, compress_level=compress_level)
+    write_png(path, rgba[..., :3] if rgba[..., 3].min() == 255 else rgba, dpi, compress_level)
     plt.close(fig)
+
+
+def write_png(path, pixels: np.ndarray, dpi: float, compress_level: int = 3) -> None:
+    """``pixels`` (h, w, 3) RGB or (h, w, 4) RGBA uint8 as the PNG ``path`` (8 bits per channel,
+    ``dpi`` in its pHYs chunk, matplotlib's Software text): every row unfiltered and the whole
+    deflated at zlib level ``compress_level``. On the report's figures (large flat areas) that
+    is ~3x faster than Pillow's adaptive row filters for a file within ~5 % of its size."""
+    import struct
+    import zlib
+
+    h, w, c = pixels.shape
+    if c not in (3, 4) or pixels.dtype != np.uint8:
+        raise ValueError(f"pixels: expected (h, w, 3|4) uint8, got {pixels.shape} {pixels.dtype}")
+    rows = np.empty((h, 1 + w * c), np.uint8)
+    rows[:, 0] = 0  # filter type 0 (none) on every row
+    rows[:, 1:] = pixels.reshape(h, w * c)
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+    ppm = int(dpi / 0.0254 + 0.5)  # pixels per metre, as Pillow writes it
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+    with open(path, "wb") as fh:
+        fh.write(b"\x89PNG\r\n\x1a\n"
+                 + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if c == 3 else 6, 0, 0, 0))
+                 + chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1))
+                 + chunk(b"tEXt", b"Software\0" + software.encode("latin-1"))
+                 + chunk(b"IDAT", zlib.compress(rows, compress_level))
+                 + chunk(b"IEND", b""))
 
 
 def plot_result(result, kind: str = "tracking"):
