@@ -387,7 +387,7 @@ def pareto_figure(pareto: dict | None = None, doc: dict | None = None, title: st
     cmd = pareto.get("command", "no committed fronts")
     fig.suptitle((title + "\n" if title else "") + f"Pareto fronts at matched feedback effort (from `{cmd}`;"
                  " rings: this run's tuned rows)", fontsize=9)
-    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure)
     return fig
 
 

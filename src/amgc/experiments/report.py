@@ -58,7 +58,7 @@ def _bounds_figure(runs, title):
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7, ncol=4)
     fig.suptitle(title)
-    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure)
     return fig
 
 
@@ -361,7 +361,7 @@ def _circle_figure(results, title):
     ax.invert_zaxis()
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
-    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure)
     return fig
 
 
@@ -393,7 +393,7 @@ def _snapshots_figure(results, title):
         if j == 0:
             ax.legend(fontsize=7, loc="upper left")
     fig.suptitle(title)
-    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure)
     return fig
 
 
@@ -423,7 +423,7 @@ def _module_diagnostics_figure(res, title):
         ax.grid(True, alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure)
     return fig
 
 
@@ -441,7 +441,7 @@ def _lhat_figure(runs, title):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(title)
-    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure)
     return fig
 
 
@@ -471,7 +471,7 @@ def _adaptive_lyapunov_figure(runs, title):
         ax2.grid(True, alpha=0.3)
         ax2.legend(fontsize=7)
     fig.suptitle(title)
-    fig.set_layout_engine("tight")  # laid out in the draw (save_figure)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure)
     return fig
 
 

@@ -268,7 +268,7 @@ def plot_comparison(results: Sequence, kind: str = "tracking", title: str | None
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.suptitle(title or f"{kind} — {r0.meta.get('reference', '')} on {r0.meta.get('plant', '')} plant")
-    fig.set_layout_engine("tight")  # laid out when drawn (save_figure: on the drawing renderer)
+    fig.set_layout_engine("tight", rect=None)  # = tight_layout(), done in the draw (save_figure: its renderer)
     return fig
 
 
