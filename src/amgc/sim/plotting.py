@@ -19,7 +19,7 @@ import numpy as np
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag  # noqa: E402
 from matplotlib.font_manager import fontManager, get_font  # noqa: E402
-from matplotlib.ticker import LogFormatterSciNotation  # noqa: E402
+from matplotlib.ticker import Locator, LogFormatterSciNotation, NullLocator  # noqa: E402
 
 KINDS = ("tracking", "errors", "torques", "diagnostics")
 
@@ -284,6 +284,7 @@ def save_figure(fig, path, dpi: float = 110, compress_level: int = 3) -> None:
 
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
         fig.set_layout_engine(None)
+    _prepare_draw(fig)
     if not isinstance(fig.canvas, CachedCanvasAgg):
         CachedCanvasAgg(fig)  # attaches itself to the figure
     fig.set_dpi(dpi)
@@ -291,6 +292,61 @@ def save_figure(fig, path, dpi: float = 110, compress_level: int = 3) -> None:
     rgba = np.asarray(fig.canvas.buffer_rgba())
     write_png(path, rgba[..., :3] if rgba[..., 3].min() == 255 else rgba, dpi, compress_level)
     plt.close(fig)
+
+
+class InViewLocator(Locator):
+    """``locator``'s ticks that the axis draws: those in its view interval (within the tolerance
+    ``Axis._update_ticks`` keeps them by). Matplotlib makes a tick object (~0.8 ms: three lines,
+    two texts) and positions and labels it on every update for each location its locator gives,
+    then draws only those in view; MaxNLocator gives one beyond each end, a log axis's minor
+    locator whole decades beyond."""
+
+    def __init__(self, locator: Locator):
+        self.locator = locator
+
+    def set_axis(self, axis):
+        super().set_axis(axis)
+        self.locator.set_axis(axis)
+
+    def __call__(self):
+        locs = np.asarray(self.locator(), dtype=float)
+        if self.axis is None or locs.size == 0:
+            return locs
+        transform = self.axis.get_transform()
+        lo, hi = transform.transform(sorted(self.axis.get_view_interval()))
+        tol = 1e-10 * (hi - lo)  # the tolerance of matplotlib's transforms._interval_contains_close
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = transform.transform(locs)
+        return locs[(t >= lo - tol) & (t <= hi + tol)]
+
+    def tick_values(self, vmin, vmax):
+        return self.locator.tick_values(vmin, vmax)
+
+    def view_limits(self, vmin, vmax):
+        return self.locator.view_limits(vmin, vmax)
+
+    def nonsingular(self, v0, v1):
+        return self.locator.nonsingular(v0, v1)
+
+
+def _prepare_draw(fig) -> None:
+    """What :func:`save_figure` changes before it draws, none of it visible: the tick locators of
+    the 2-D axes give only the ticks in view (:class:`InViewLocator`), and a legend anchored to
+    its axes (inside them) is left out of the figure's layout, which then does not search the
+    lines' vertices for its "best" place (the draw does, once: 26 ms for 4 lines of 12 000
+    points)."""
+    for ax in fig.axes:
+        if ax.name != "rectilinear":  # 3-D axes keep ticks of their own margins
+            continue
+        for axis in (ax.xaxis, ax.yaxis):
+            for get, put in ((axis.get_major_locator, axis.set_major_locator),
+                             (axis.get_minor_locator, axis.set_minor_locator)):
+                locator = get()
+                if not isinstance(locator, (InViewLocator, NullLocator)):
+                    put(InViewLocator(locator))
+        legend = ax.get_legend()
+        if legend is not None and legend.get_bbox_to_anchor() is ax.bbox:
+            legend.set_in_layout(False)
 
 
 def write_png(path, pixels: np.ndarray, dpi: float, compress_level: int = 3) -> None:
