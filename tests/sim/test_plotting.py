@@ -121,3 +121,92 @@ def test_animation_frames_are_the_full_redraws_of_each_instant(tmp_path, monkeyp
     for j, (blit, whole) in enumerate(zip(frames["blit"], frames["full"])):
         assert np.array_equal(blit[away], whole[away]), j
         assert not np.array_equal(blit, frames["blit"][0]) or j == 0
+
+
+def _log_figure(layout: str):
+    """Log and linear panels, a 'best' legend, mathtext and Unicode labels; laid out by
+    ``tight_layout()`` now (``"now"``) or by the tight layout engine in the draw (``"draw"``)."""
+    t = np.linspace(0.0, 120.0, 12001)
+    fig, axes = plt.subplots(2, 2, figsize=(8, 5), sharex="col", dpi=90)
+    for j in range(2):
+        for k in range(4):
+            axes[0, j].plot(t, np.exp(-t / (5 + 10 * k)) + 1e-9, lw=0.9, label=f"body {k + 1} (‖L̂(0)‖ = {k:.3g})")
+            axes[1, j].plot(t, 1.1 + 0.004 * np.sin(t / (k + 1)), lw=0.9, label=f"λ_max, body {k + 1}")
+        plotting.log_axis(axes[0, j])
+        axes[0, j].legend(fontsize=7)
+        axes[1, j].legend(fontsize=7, loc="best")
+        axes[1, j].set_xlabel("t [s]")
+        axes[0, j].set_ylabel("$e^o$ [deg]")
+    fig.suptitle("a log comparison")
+    if layout == "now":
+        fig.tight_layout()
+    else:
+        fig.set_layout_engine("tight", rect=None)
+    return fig
+
+
+def test_save_figure_lays_out_and_draws_once_what_tight_layout_and_savefig_draw(tmp_path):
+    """The layout done in save_figure's single draw (cached text metrics, in-view tick locators,
+    legends inside their axes left out of the layout) gives savefig's pixels of the figure laid
+    out by tight_layout(); drawn again once the caches are warm, the same bytes."""
+    fig = _log_figure("now")
+    fig.savefig(tmp_path / "theirs.png", dpi=90)
+    plt.close(fig)
+    for name in ("ours.png", "again.png"):
+        plotting.save_figure(_log_figure("draw"), tmp_path / name, dpi=90)
+    ours, theirs = np.asarray(Image.open(tmp_path / "ours.png")), np.asarray(Image.open(tmp_path / "theirs.png"))
+    assert np.array_equal(ours, theirs[..., :3])
+    assert (tmp_path / "ours.png").read_bytes() == (tmp_path / "again.png").read_bytes()
+    assert plotting._TEXT_CACHES["extent"] and plotting._TEXT_CACHES["layout"]
+
+
+def test_in_view_locator_gives_the_ticks_the_axis_draws():
+    fig, axes = plt.subplots(1, 3)
+    axes[0].plot([-3.0, 63.0], [1e-11, 2.0])
+    plotting.log_axis(axes[0])
+    axes[1].plot([0.0, 1.0], [0.101, 0.1043])
+    axes[2].plot([1e-3, 5.0], [1.0, 2.0])
+    plotting.log_axis(axes[2], "x")
+    fig.canvas.draw()
+    for ax in axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            drawn = sorted(tick.get_loc() for tick in axis._update_ticks())
+            plain = (axis.get_majorticklocs(), axis.get_minorticklocs())
+            for get, put in ((axis.get_major_locator, axis.set_major_locator),
+                             (axis.get_minor_locator, axis.set_minor_locator)):
+                put(plotting.InViewLocator(get()))
+            inview = (axis.get_majorticklocs(), axis.get_minorticklocs())
+            assert sum(len(x) for x in inview) == len(drawn) < sum(len(x) for x in plain)
+            assert sorted(tick.get_loc() for tick in axis._update_ticks()) == drawn
+    plt.close(fig)
+
+
+def test_unicode_log_labels_read_as_the_mathtext_ones():
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    fig, ax = plt.subplots()
+    ax.set_yscale("log")
+    ax.set_ylim(0.09, 0.21)  # few decades: the minor ticks are labelled too
+    ours, theirs = plotting.UnicodeLogFormatter(labelOnlyBase=False), LogFormatterSciNotation(labelOnlyBase=False)
+    for f in (ours, theirs):
+        f.set_axis(ax.yaxis)
+        f.set_locs()
+    values = [1e-11, 0.01, 0.1, 0.2, 1.0, 1e3, 3e5]
+    times = "\u2009×\u2009"  # mathtext's spacing around a binary operator
+    assert [ours(v) for v in values] == ["10⁻¹¹", "10⁻²", "10⁻¹", f"2{times}10⁻¹", "10⁰", "10³", f"3{times}10⁵"]
+    assert all(theirs(v).startswith("$") for v in values)
+    assert plotting.mathtext_to_unicode("$\\mathdefault{-10^{3}}$") == "−10³"
+    assert plotting.mathtext_to_unicode("t [s]") == "t [s]"
+    plt.close(fig)
+
+
+def test_write_png_round_trips_rgb_and_rgba(tmp_path):
+    rng = np.random.default_rng(0)
+    for c in (3, 4):
+        pixels = rng.integers(0, 256, size=(17, 23, c), dtype=np.uint8)
+        plotting.write_png(tmp_path / f"p{c}.png", pixels, dpi=110)
+        im = Image.open(tmp_path / f"p{c}.png")
+        assert im.mode == ("RGB" if c == 3 else "RGBA") and np.array_equal(np.asarray(im), pixels)
+        assert im.info["dpi"] == pytest.approx((110, 110), abs=0.01)
+    with pytest.raises(ValueError, match="pixels"):
+        plotting.write_png(tmp_path / "bad.png", np.zeros((4, 4, 2), np.uint8), dpi=110)
