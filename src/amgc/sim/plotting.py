@@ -303,21 +303,31 @@ class InViewLocator(Locator):
 
     def __init__(self, locator: Locator):
         self.locator = locator
+        self._last: tuple | None = None
 
     def set_axis(self, axis):
         super().set_axis(axis)
         self.locator.set_axis(axis)
+        self._last = None
 
     def __call__(self):
+        if self.axis is None:
+            return self.locator()
+        # what matplotlib's locators read of their axis: the view interval and (nbins or numticks
+        # "auto") the tick space; one draw asks ~9 times per axis (layout, labels, spines, titles)
+        key = (*self.axis.get_view_interval(), self.axis.get_tick_space())
+        if self._last is not None and self._last[0] == key:
+            return self._last[1].copy()
         locs = np.asarray(self.locator(), dtype=float)
-        if self.axis is None or locs.size == 0:
-            return locs
-        transform = self.axis.get_transform()
-        lo, hi = transform.transform(sorted(self.axis.get_view_interval()))
-        tol = 1e-10 * (hi - lo)  # the tolerance of matplotlib's transforms._interval_contains_close
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = transform.transform(locs)
-        return locs[(t >= lo - tol) & (t <= hi + tol)]
+        if locs.size:
+            transform = self.axis.get_transform()
+            lo, hi = transform.transform(sorted(self.axis.get_view_interval()))
+            tol = 1e-10 * (hi - lo)  # the tolerance of matplotlib's transforms._interval_contains_close
+            with np.errstate(invalid="ignore", divide="ignore"):
+                t = transform.transform(locs)
+            locs = locs[(t >= lo - tol) & (t <= hi + tol)]
+        self._last = (key, locs)
+        return locs.copy()
 
     def tick_values(self, vmin, vmax):
         return self.locator.tick_values(vmin, vmax)
