@@ -898,11 +898,12 @@ def coriolis_matrix(robot, q, dq) -> np.ndarray:
 # ============================================================================= adaptive
 # K rows n + 1 + i: Lambda_i, L0_i (4x4 row-major), L_true,i (4x4 row-major, zeros if unknown).
 # K row 2n + 1: K_v (6x6 row-major), gamma, sigma, dt, 1.0 for the natural (Lee-Kwon-Park)
-# update (0.0: Slotine-Li), 1.0 when L_true is known.
+# update (0.0: Slotine-Li), 1.0 when L_true is known, the period k of the bregman diagnostic
+# (every k-th tick, held in between: control.base.TrueDiagnosticsPeriod; W's true_countdown).
 _AD_LAM, _AD_L0, _AD_LTRUE = 0, 1, 17
 #: Per-joint column of the saturation gate's effort limit (0: no limit, or the gate off; #11).
 _AD_LIM = 33
-_AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE = 0, 36, 37, 38, 39, 40
+_AD_KV, _AD_GAMMA, _AD_SIGMA, _AD_DT, _AD_NATURAL, _AD_HAS_TRUE, _AD_TRUE_EVERY = 0, 36, 37, 38, 39, 40, 41
 
 
 @helper(**_inl)
@@ -921,13 +922,14 @@ def adaptive_workspace(n: int) -> list:
             ("dq_r", (n,)), ("ddq_r", (n,)),
             ("T_local", (n, 4, 4)), ("X", (n, 6, 6)), ("T_world", (n, 4, 4)), ("T_world_tip", (4, 4)),
             ("V", (n, 6)), ("A_eff", (n, 6)), ("L_new", (n, 4, 4)),
-            ("mat4", (8, 4, 4)), ("scratch4", (4, 4, 4)), ("vec4", (3, 4)), ("s", (6,)), ("phi", (3, 10))]
+            ("mat4", (8, 4, 4)), ("scratch4", (4, 4, 4)), ("vec4", (3, 4)), ("s", (6,)), ("phi", (3, 10)),
+            ("true_countdown", (1,))]
 
 
 @helper(**_inl)
 def adaptive_work_size(n):
     """Length of :func:`adaptive_kernel`'s ``W`` (the sizes of :func:`adaptive_workspace`)."""
-    return n + 18 * n + 16 * n + 3 * n + 1 + 2 * n + (68 * n + 16) + 12 * n + 16 * n + 128 + 64 + 12 + 6 + 30
+    return n + 18 * n + 16 * n + 3 * n + 1 + 2 * n + (68 * n + 16) + 12 * n + 16 * n + 128 + 64 + 12 + 6 + 30 + 1
 
 
 @helper(**_inl)
@@ -1036,13 +1038,16 @@ def _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d):
     s = segment(W, o, 6)
     o += 6
     phis = panel(W, o, 3, 10)
+    o += 30
+    countdown = segment(W, o, 1)
     A4, U4, Sq, Si, Lt, Lc, D, T4 = M4[0], M4[1], M4[2], M4[3], M4[4], M4[5], M4[6], M4[7]
     wL, mu, lam = v4[0], v4[1], v4[2]
     phi, phi0, grad = phis[0], phis[1], phis[2]
     g, G = n + 1, 2 * n + 1
     gamma, sigma, dt = K[G, _AD_GAMMA], K[G, _AD_SIGMA], K[G, _AD_DT]
     natural = K[G, _AD_NATURAL] != 0.0
-    has_true = K[G, _AD_HAS_TRUE] != 0.0
+    # the distance to the true model on this tick (every K[G, _AD_TRUE_EVERY]-th; held in between)
+    has_true = K[G, _AD_HAS_TRUE] != 0.0 and countdown[0] <= 0.0
     # required joint velocity and acceleration
     e2 = _required_joint_rates(K, g, _AD_LAM, q, dq, q_d, dq_d, ddq_d, dq_r, ddq_r)
     fk(K, q, T_local, X, T_world, T_tip)
@@ -1082,12 +1087,13 @@ def _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d):
                 A4[r, c] = 0.5 * (Lh[r, c] + Lh[c, r])
                 f2s += Lh[r, c] * Lh[r, c]
         fro[i] = math.sqrt(f2s)
-        eigh4(A4, wL, U4, natural or has_true)
+        eigh4(A4, wL, U4, natural or has_true)  # (the same eigenvalues with or without the vectors)
         lo = min(min(wL[0], wL[1]), min(wL[2], wL[3]))
         min_eig[i] = lo
         spd = lo > 0.0
-        if spd and (natural or has_true):
+        if spd and natural:
             spectral4(U4, wL, False, Sq)
+        if spd and (natural or has_true):
             spectral4(U4, wL, True, Si)
         if has_true:
             if spd:
@@ -1127,6 +1133,8 @@ def _adaptive_tick(K, W, q, dq, q_d, dq_d, ddq_d):
             for r in range(4):
                 for c in range(4):
                     L_hat[i, r, c] = L_new[i, r, c]
+    if status == OK:  # (a refused tick is redone by the reference, which counts it)
+        countdown[0] = K[G, _AD_TRUE_EVERY] - 1.0 if countdown[0] <= 0.0 else countdown[0] - 1.0
     return status
 
 
@@ -1309,10 +1317,11 @@ def bind_adaptive(ctrl, natural: bool) -> FastStep:
     _bind_gain(ctrl, "Kv", _view(K, G, slice(_AD_KV, _AD_KV + 36), (6, 6)))
     K[G, _AD_NATURAL] = 1.0 if natural else 0.0
     W, views = _workspace(adaptive_workspace(n), _work_size(adaptive_work_size, n))
-    _adopt(ctrl, views, {a: a for a in ("tau", "V_r", "A_r", "F", "L_hat")},
+    _adopt(ctrl, views, {**{a: a for a in ("tau", "V_r", "A_r", "F", "L_hat")}, "_true_countdown": "true_countdown"},
            ("Lhat_min_eig", "Lhat_norm", "joint_error_norm", "bregman"))
     fast = FastStep(adaptive_kernel, K, W, views, ctrl.step_reference,
-                    scalars={"gamma": (G, _AD_GAMMA), "sigma": (G, _AD_SIGMA), "dt": (G, _AD_DT)})
+                    scalars={"gamma": (G, _AD_GAMMA), "sigma": (G, _AD_SIGMA), "dt": (G, _AD_DT),
+                             "true_diagnostics_every": (G, _AD_TRUE_EVERY)})
     fast.sync(ctrl)
     set_adaptive_effort_limits(K, ctrl.kernel_effort_limits())
     return fast

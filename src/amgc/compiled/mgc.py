@@ -39,7 +39,8 @@ kernel ~25 ns, so a step passes seven arrays and indexes flat buffers by offsets
   true pseudo-inertia ``L`` (16, diagnostics), the effort limit, ``L0``'s Cholesky factor and its
   inverse transpose (16 each), and how ``Kv``, ``Kz`` are applied (:func:`gain_structure`: by the
   diagonal or the ten inertia parameters when they have that form); row ``n`` holds ``gamma``, ``sigma``, ``dt``,
-  the update rule (1 = Euler) and whether ``L`` is attached.
+  the update rule (1 = Euler), whether ``L`` is attached, the bound and law, and the period ``k`` of the
+  distances to ``L`` (evaluated every ``k``-th tick, :func:`true_due`; the tail's ``true_countdown``).
 - ``S`` (:func:`state_size` ``(n)``,) float64, the per-tick state: block ``b`` of width ``w``
   holds body ``i``'s ``w`` numbers at ``S[n * b + w * i : ... + w]`` (so every block is a
   C-contiguous ``(n, ...)`` array and the controller's public arrays are views of it:
@@ -155,6 +156,9 @@ _EULER = NCOL + 3  # P[n, _EULER] = 1.0 for update="euler", 0.0 for "exp"
 _HAS_TRUE = NCOL + 4  # P[n, _HAS_TRUE] = 1.0 when the true pseudo-inertias are attached
 _BOUND = NCOL + 5  # P[n, _BOUND] = bound factor c of B_c(L0) (amgc.lie.inertia_bounds)
 _PROJECT = NCOL + 6  # P[n, _PROJECT] = 1.0 for law="bounded" (project onto B_c(L0)), 0.0 "paper"
+#: P[n, _TRUE_EVERY] = k: AMGC's distance diagnostics against the true model on every k-th tick
+#: (``true_countdown`` in ``S``: ticks until the next one, 0: this tick), held in between
+_TRUE_EVERY = NCOL + 7
 
 # ----------------------------------------------------------------------------- layout of S
 _PASS = (("q", 1), ("dq", 1), ("ddq", 1), ("T_local", 16), ("X", 36), ("T_world", 16), ("V", 6), ("A", 6))
@@ -178,7 +182,7 @@ BODY_BLOCKS = (
 )
 #: Blocks after the per-body ones: (name, numbers).
 TAIL_BLOCKS = (("a_T_world_tip", 16), ("d_T_world_tip", 16), ("lyapunov_total", 1),
-               ("power_residual", 1), ("lyapunov_adaptive_total", 1), ("work4", 136))
+               ("power_residual", 1), ("lyapunov_adaptive_total", 1), ("work4", 136), ("true_countdown", 1))
 
 def _offsets(blocks) -> tuple[dict[str, int], int]:
     """``name -> offset`` of consecutive ``(name, width)`` blocks, and their total width."""
@@ -209,7 +213,7 @@ _D_LN, _D_LMIN, _D_BREG, _D_DR, _D_LMAX = (
 _LN = _B["L_new"]
 _D_PROJ, _D_MARGIN, _D_PACT = _B["projection_distance"], _B["bound_margin"], _B["projection_active"]
 _EIGV = _B["eig_vectors"]  # AMGC: rows 0, 1, 2 the eigenvectors of lambda_min(L_hat), z_min, z_max (warm starts)
-_T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA, _T_W4 = (_T[k] for k, _ in TAIL_BLOCKS)
+_T_ATIP, _T_DTIP, _T_LYT, _T_PRES, _T_LYA, _T_W4, _T_TCD = (_T[k] for k, _ in TAIL_BLOCKS)
 
 
 def state_size(n: int) -> int:
@@ -239,7 +243,7 @@ def layout(n: int) -> dict[str, dict]:
          "L0_factor": (_G0, (4, 4)), "L0_factor_inv_T": (_G0IT, (4, 4)),
          "Kv_structure": (_KVS, ()), "Kz_structure": (_KZS, ())}
     row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE,
-             "bound": _BOUND, "project": _PROJECT}
+             "bound": _BOUND, "project": _PROJECT, "true_every": _TRUE_EVERY}
     return {"S": S, "P": P, "P_row_n": row_n}
 
 
@@ -273,6 +277,7 @@ def pack(robot, Gamma, Kv, Kz, k_a) -> tuple[np.ndarray, np.ndarray]:
     P[:n, _KZS] = [gain_structure(K) for K in np.reshape(Kz, (n, 6, 6))]
     P[:n, _KA] = k_a
     P[:n, _XX] = [float(xi @ xi) for xi in robot.screws]  # as JointController._screw_norm2
+    P[n, _TRUE_EVERY] = 1.0  # AMGC: the true model's distances on every tick
     S = np.zeros(state_size(n))
     views = {name: S[o:o + int(np.prod(shape))].reshape(shape) for name, (o, shape) in layout(n)["S"].items()}
     for pre in ("a_", "d_"):
@@ -890,7 +895,7 @@ def _whitened_extremes(Z, S, o, U, w):
 
 
 @helper(**_helper)
-def _diagnose(P, S, n, i, W, log_c):
+def _diagnose(P, S, n, i, W, log_c, true_now):
     """Body ``i``'s part of ``AMGC._adapt_diagnostics`` on the current ``L_hat_i``: ``|L_hat|_F``,
     ``lambda_min(L_hat)``, the margin to the bound (:func:`_margin` of the extreme eigenvalues
     ``z_min``, ``z_max`` of the whitened ``Z = G0^{-1} L_hat G0^{-T}``; the three extremal
@@ -898,7 +903,8 @@ def _diagnose(P, S, n, i, W, log_c):
     block: ``lambda_min`` by one inverse-iteration step with the Cholesky factor ``G`` of
     ``L_hat``, :func:`~amgc.compiled.linalg.min_eig_factored`, the others and any uncertified one
     by :func:`_extremal`), no projection yet (``projection_distance`` and
-    ``projection_active`` 0) and, with the true ``L_i`` attached, the Bregman divergence
+    ``projection_active`` 0) and, with the true ``L_i`` attached and ``true_now`` (:func:`true_due`: this
+    tick evaluates them; else they keep their values), the Bregman divergence
     ``d_h = gamma sum_j (lambda_j - 1 - log lambda_j)`` (eqs. ``Bregman``, ``d_h lam``),
     ``d_R = sqrt(sum_j log^2 lambda_j)`` (eq. ``d_R lam``) and ``lambda_max`` (eq.
     ``eq:lambda_max_final``) over the eigenvalues ``lambda_j`` of ``L_hat^{-1} L``
@@ -945,7 +951,7 @@ def _diagnose(P, S, n, i, W, log_c):
             S[n * _D_MARGIN + i] = _margin(log_c, z0, z3)
             S[n * _D_PROJ + i] = 0.0
             S[n * _D_PACT + i] = 0.0
-            if P[n, _HAS_TRUE] != 0.0:
+            if true_now:
                 if not l0 > 0.0:
                     S[n * _D_BREG + i] = math.inf
                     S[n * _D_DR + i] = math.inf
@@ -969,9 +975,25 @@ def _diagnose(P, S, n, i, W, log_c):
 
 
 @helper(**_helper)
+def true_due(P, S, n):
+    """Whether this tick evaluates the distance diagnostics against the true model (attached, and
+    the ``true_countdown`` at 0: every ``P[n, _TRUE_EVERY]``-th tick; in between they hold their
+    values)."""
+    return P[n, _HAS_TRUE] != 0.0 and S[n * _BODY_WIDTH + _T_TCD] <= 0.0
+
+
+@helper(**_helper)
+def count_tick(P, S, n):
+    """Advance the ``true_countdown`` by one tick (back to ``P[n, _TRUE_EVERY] - 1`` after a tick
+    that evaluated the distances)."""
+    o = n * _BODY_WIDTH + _T_TCD
+    S[o] = P[n, _TRUE_EVERY] - 1.0 if S[o] <= 0.0 else S[o] - 1.0
+
+
+@helper(**_helper)
 def _adapt_diagnostics_w(P, S, n, i, W):
     """:func:`_diagnose`'s ``ok`` (the port tick's diagnostics)."""
-    return _diagnose(P, S, n, i, W, math.log(P[n, _BOUND]))[0]
+    return _diagnose(P, S, n, i, W, math.log(P[n, _BOUND]), true_due(P, S, n))[0]
 
 
 @helper(**_helper)
@@ -1211,12 +1233,13 @@ def _adapt_tick(P, S, n):
     project = P[n, _PROJECT] != 0.0
     log_c = math.log(P[n, _BOUND])
     cap = min(TAYLOR_MAX_NORM, 2.0 * log_c) if project else TAYLOR_MAX_NORM
+    true_now = true_due(P, S, n)
     breg = 0.0
     ok = True
     for i in range(n):
         if not hold:
             _adapt_rate(P, S, n, i, W)
-        ok, z0, z3, factored = _diagnose(P, S, n, i, W, log_c)
+        ok, z0, z3, factored = _diagnose(P, S, n, i, W, log_c, true_now)
         if not ok:
             break
         breg += S[n * _D_BREG + i]
@@ -1230,6 +1253,7 @@ def _adapt_tick(P, S, n):
     if ok:
         if P[n, _HAS_TRUE] != 0.0:
             S[n * _BODY_WIDTH + _T_LYA] = S[n * _BODY_WIDTH + _T_LYT] + breg
+        count_tick(P, S, n)
         if not hold:
             for i in range(n):
                 _commit_estimate(S, n, i)

@@ -44,7 +44,7 @@ import numpy as np
 
 from amgc.control.amgc import adaptation_direction
 from amgc.control.anti_windup import SaturationGate
-from amgc.control.base import CompiledStep, Controller, ScalarGain
+from amgc.control.base import CompiledStep, Controller, ScalarGain, TrueDiagnosticsPeriod
 from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, GainSet, scalar_validator
 from amgc.dynamics.recursions import twist_recursion
@@ -54,7 +54,7 @@ from amgc.lie.se3 import bracket
 from amgc.model.robot import Robot
 
 
-class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
+class _JointSpaceAdaptive(SaturationGate, TrueDiagnosticsPeriod, CompiledStep, Controller):
     """Shared Slotine-Li structure; subclasses define the parameter update.
 
     While saturated (#11, :mod:`amgc.control.anti_windup`): with effort limits known
@@ -100,6 +100,8 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
         self.A_r = np.zeros((n, 6))
         self.F = np.zeros((n, 6))
         self.L_true = None
+        self._true_every = 1  # control.base.TrueDiagnosticsPeriod
+        self._true_countdown = np.zeros(1)
         self._diag = {"Lhat_min_eig": np.zeros(n), "Lhat_norm": np.zeros(n), "joint_error_norm": np.zeros(1)}
         self.summaries = {"min_eig_Lhat": ("Lhat_min_eig", "min")}
         # -- optional bound B_c(L0) (#12, docs/ADAPTATION.md): the same set as AMGC's bounded law
@@ -146,6 +148,11 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
 
     def reset(self) -> None:
         self.L_hat[:] = self.L0
+        self._true_countdown[0] = 0.0  # the distance on the next tick
+
+    def _sync_true_every(self) -> None:
+        if self.__dict__.get("_fast") is not None:
+            self._fast.sync(self)
 
     def compiled_tick(self):  # this class's kernel computes its step (control.base.CompiledTick)
         """The kernel's tick (the saturation gate included: its limits are in the kernel's
@@ -213,10 +220,11 @@ class _JointSpaceAdaptive(SaturationGate, CompiledStep, Controller):
         self._diag["joint_error_norm"][0] = float(np.linalg.norm(e))
         if self.bound is not None:
             self._diag["bound_margin"][:] = [ib.bound_margin(L, L0, self.bound) for L, L0 in zip(self.L_hat, self.L0)]
-        if self.L_true is not None:
+        if self._true_due():  # (true_diagnostics_every)
             for i in range(self.robot.dof):
                 self._diag["bregman"][i] = (p4.bregman_logdet(self.L_true[i], self.L_hat[i], self.gamma)
                                             if eig[i, 0] > 0 else np.inf)
+        self._count_tick()
 
     def _update(self, i: int, Y: np.ndarray, s: np.ndarray) -> None:
         raise NotImplementedError

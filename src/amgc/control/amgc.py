@@ -46,7 +46,7 @@ import numpy as np
 
 from amgc._validation import nonnegative_scalar
 from amgc.control.anti_windup import SaturationGate
-from amgc.control.base import ScalarGain
+from amgc.control.base import ScalarGain, TrueDiagnosticsPeriod
 from amgc.control.defaults import robot_scaled
 from amgc.control.gains import Gain, as_real, scalar_validator, show
 from amgc.control.mgc import ModularGeometricController
@@ -98,7 +98,7 @@ def _robot_argument(name: str, value, robot) -> Robot:
     return value
 
 
-class AdaptiveModularGeometricController(SaturationGate, ModularGeometricController):
+class AdaptiveModularGeometricController(SaturationGate, TrueDiagnosticsPeriod, ModularGeometricController):
     """AMGC: MGC gains plus ``gamma`` (one for the whole manipulator), leakage ``sigma`` [1/s],
     nominal ``L0`` (default: the controller model's pseudo-inertias) and ``L_hat(0) = L0``;
     ``law`` (``"bounded"`` default, or ``"paper"``) and ``bound`` (``c > 1``, default 2).
@@ -204,6 +204,9 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
             self.L_hat[:] = self.L_hat0
             self.M_hat[:] = [p4.spatial_from_pseudo(L) for L in self.L_hat]
         self.L_true = None
+        if self._layout is None:
+            self._true_countdown = np.zeros(1)
+        self.true_diagnostics_every = 1
         if true_robot is not None:
             self._set_true(true_robot.pseudo_inertias)
         if self.law == "bounded" and not all(ib.in_bounds(L, L0i, self.bound) for L, L0i in zip(self.L_hat0, L0)):
@@ -224,6 +227,10 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
     gamma = ScalarGain(scalar_validator("positive"), "Adaptation gain ``gamma`` (> 0; one for the whole manipulator).")
     sigma = ScalarGain(scalar_validator("nonnegative"), "Leakage ``sigma`` [1/s] (>= 0).")
     dt = ScalarGain(scalar_validator("positive"), "Period of the discrete adaptation step [s] (the control period).")
+
+    def _sync_true_every(self) -> None:
+        if self.__dict__.get("_layout") is not None:
+            self._P[self.robot.dof, self._layout["P_row_n"]["true_every"]] = float(self._true_every)
 
     # -- the bounded law (docs/ADAPTATION.md) ------------------------------------------------
     @property
@@ -266,7 +273,7 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
             self._P[self.robot.dof, self._layout["P_row_n"][column]] = 1.0 if value == (flag or choices[0]) else 0.0
 
     # ------------------------------------------------------------------ packed buffers
-    _DERIVED = ModularGeometricController._DERIVED + ("L_hat", "M_hat", "L0", "L_true")
+    _DERIVED = ModularGeometricController._DERIVED + ("L_hat", "M_hat", "L0", "L_true", "_true_countdown")
     _KERNEL = "amgc_step_kernel"
 
     def _bind_buffers(self) -> None:
@@ -274,6 +281,7 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
         self.L_hat = self._view("L_hat")
         self.M_hat = self._view("M")
         self.L0 = self._constant("L0")
+        self._true_countdown = self._view("true_countdown")
         has_true = self._P[self.robot.dof, self._layout["P_row_n"]["has_true"]] != 0.0
         self.L_true = self._constant("L_true") if has_true else None
         if "_update" in self.__dict__:  # unpickling: the diagnostics of __init__
@@ -323,6 +331,7 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
         super().reset()
         self.L_hat[:] = self.L_hat0
         self.M_hat[:] = [p4.spatial_from_pseudo(L) for L in self.L_hat]
+        self._true_countdown[0] = 0.0  # the distances on the next tick
         if self.__dict__.get("_layout") is not None:  # the compiled tick's warm starts: as a new controller's
             self._view("eig_vectors")[:] = 0.0
 
@@ -352,6 +361,7 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
             d = self._diag  # margins included, no projection yet (as the kernel does)
             if self.L_true is not None:
                 d["lyapunov_adaptive_total"][0] = d["lyapunov_total"][0] + d["bregman"].sum()
+            self._count_tick()
         else:
             self._adapt_diagnostics()
         self._adapt(lean=True)
@@ -430,7 +440,7 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
         d["bound_margin"][:] = [ib.bound_margin(L, L0, self.bound) for L, L0 in zip(self.L_hat, self.L0)]
         d["projection_distance"][:] = 0.0
         d["projection_active"][:] = 0.0
-        if self.L_true is not None:
+        if self._true_due():
             for i, (L, Lh) in enumerate(zip(self.L_true, self.L_hat)):
                 if eig[i, 0] > 0:
                     d["bregman"][i] = p4.bregman_logdet(L, Lh, self.gamma)
@@ -438,7 +448,9 @@ class AdaptiveModularGeometricController(SaturationGate, ModularGeometricControl
                     d["lambda_max_ratio"][i] = p4.lambda_max_ratio(L, Lh)
                 else:
                     d["bregman"][i] = d["riemannian_distance"][i] = d["lambda_max_ratio"][i] = np.inf
+        if self.L_true is not None:
             d["lyapunov_adaptive_total"][0] = d["lyapunov_total"][0] + d["bregman"].sum()
+        self._count_tick()
 
     def gains(self) -> dict:
         g = super().gains()

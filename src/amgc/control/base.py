@@ -158,6 +158,47 @@ class ScalarGain:
         obj._set_scalar(self.name, self.validator(self.name, value))
 
 
+class TrueDiagnosticsPeriod:
+    """The period of an adaptive controller's distance diagnostics against the true model
+    (``bregman`` and, for AMGC, ``riemannian_distance``, ``lambda_max_ratio``): evaluated on ticks
+    ``0, k, 2k, ...`` since ``reset`` (a countdown ``_true_countdown`` (1,), in the compiled
+    tick's buffers where there are some) and held in between. The subclass keeps the kernel's
+    copy of ``k`` (:meth:`_sync_true_every`)."""
+
+    @property
+    def true_diagnostics_every(self) -> int:
+        """``k`` (integer >= 1, default 1: every tick). A record kept at every ``m``-th tick
+        (``SimulationResult.decimated(m)``) holds the same numbers for any ``k`` that divides ``m``
+        (but for a last sample off that grid); the estimates, the law and every other diagnostic
+        do not depend on it. ``amgc reproduce`` sets it to the decimation of the runs it saves
+        (docs/DECISIONS.md, "Distances against the true model in the study")."""
+        return self._true_every
+
+    @true_diagnostics_every.setter
+    def true_diagnostics_every(self, value) -> None:
+        from amgc.errors import InputError, InputTypeError
+
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise InputTypeError(f"true_diagnostics_every: expected an integer number of ticks, "
+                                 f"got {type(value).__name__}")
+        if value < 1:
+            raise InputError(f"true_diagnostics_every: expected an integer >= 1, got {value}")
+        self.__dict__["_true_every"] = int(value)
+        self._sync_true_every()
+
+    def _sync_true_every(self) -> None:
+        """Copy ``k`` into the compiled tick's constants (if any)."""
+
+    def _true_due(self) -> bool:
+        """Whether this tick evaluates the distances (a true model attached, the countdown at 0)."""
+        return self.L_true is not None and self._true_countdown[0] <= 0.0
+
+    def _count_tick(self) -> None:
+        """One tick on the countdown (the compiled ticks count alike: ``mgc.count_tick``)."""
+        c = self._true_countdown
+        c[0] = self._true_every - 1.0 if c[0] <= 0.0 else c[0] - 1.0
+
+
 class CompiledStep:
     """Mixin for controllers with a compiled step: ``step`` runs the kernel bound by
     :meth:`_bind_fast` (derived state, rebuilt after unpickling, absent when the JIT is disabled

@@ -45,6 +45,10 @@ REFERENCES = ("circle", "paper-literal")
 #: The reference the figures are drawn for (:func:`amgc.experiments.report.write_figures`).
 FIGURE_REFERENCE = "circle"
 QUICK_FACTOR = 10.0
+#: Every how many ticks a run's saved record keeps a sample (``SimulationResult.decimated``); the
+#: adaptive controllers' distances against the true model are evaluated at that rate
+#: (``true_diagnostics_every``: the saved records hold the same numbers, docs/DECISIONS.md).
+RECORD_EVERY = 10
 
 # ============================== #12: bounded adaptation rows ======================================
 #: S1's start with S2's plants (not in the paper): AMGC with its default, bounded law, next to MGC.
@@ -170,6 +174,7 @@ def _exit_now() -> None:
 def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> dict[str, Any]:
     """Simulate one :class:`RunSpec`; return its metrics and where its result was saved.
     ``progress_queue`` (default: the worker's, in :class:`_Pool`) receives ``(key, fraction)``."""
+    from amgc.control.base import TrueDiagnosticsPeriod
     from amgc.control.registry import make_controller
     from amgc.errors import DivergenceError
     from amgc.experiments.tune import benchmark_reference, benchmark_robot
@@ -182,6 +187,8 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
     reference = _study_reference(spec.reference, benchmark_reference)
     plant_robot = robot.with_density_scale(scenario.density_scale)
     controller = make_controller(spec.controller, robot, **spec.gains)
+    if isinstance(controller, TrueDiagnosticsPeriod):
+        controller.true_diagnostics_every = RECORD_EVERY  # (only the saved, decimated record reads them)
     q0, dq0 = scenario.initial_state(reference)
 
     def report(k, total):
@@ -215,7 +222,7 @@ def run_spec(spec: RunSpec, out_dir: str | None = None, progress_queue=None) -> 
         path = Path(out_dir) / "runs" / (spec.key.replace("/", "__") + ".npz")
         # figures need no more than 100 Hz; stored, not deflated: the 40 files take ~200 MB instead
         # of ~130 MB and 0.3 s of CPU to write instead of ~4 s (float64 records compress little)
-        out["result_file"] = str(result.decimated(10).save(path, compress=False))
+        out["result_file"] = str(result.decimated(RECORD_EVERY).save(path, compress=False))
     if progress_queue is not None:
         progress_queue.put((spec.key, 1.0))
     return out
