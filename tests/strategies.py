@@ -159,3 +159,16 @@ def bodies(draw: st.DrawFn) -> tuple[float, np.ndarray, np.ndarray]:
 def params_vectors(bound: float = 2.0) -> st.SearchStrategy[np.ndarray]:
     """Arbitrary (not necessarily consistent) parameter vectors (10,)."""
     return vectors(10, bound)
+
+
+def smooth_trajectory(robot, rng: np.random.Generator, ticks: int, dt: float = 1e-3, error: float = 0.05) -> list:
+    """Consecutive ``(q, dq, q_d, dq_d, ddq_d)`` controller inputs (n,) of a smooth motion with a
+    tracking error (``rng`` draws the start; ``dt`` [s] apart)."""
+    n = robot.dof
+    q_d, dq_d, ddq_d = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
+    q, dq = q_d + error * rng.normal(size=n), dq_d + 0.1 * rng.normal(size=n)
+    out = []
+    for _ in range(ticks):
+        out.append((q.copy(), dq.copy(), q_d.copy(), dq_d.copy(), ddq_d.copy()))
+        q, q_d, dq_d = q + dt * dq, q_d + dt * dq_d, dq_d + dt * ddq_d
+    return out

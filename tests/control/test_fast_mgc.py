@@ -29,6 +29,7 @@ from amgc.lie import pseudo_inertia as p4
 from amgc.lie.pseudo_inertia import InertiaError
 from amgc.model.robot import _jit_disabled_by_environment
 from amgc.model.robots import random_chain
+from strategies import smooth_trajectory
 
 RTOL = 1e-10
 
@@ -228,16 +229,7 @@ def test_mgc_feedforward_is_exact_on_the_fast_path(rng):
 
 
 # ------------------------------------------------------------------ AMGC
-def _trajectory(robot: amgc.Robot, rng: np.random.Generator, ticks: int, dt: float = 1e-3, error: float = 0.05):
-    """Consecutive (q, dq, q_d, dq_d, ddq_d) samples of a smooth motion with a tracking error."""
-    n = robot.dof
-    q_d, dq_d, ddq_d = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
-    q, dq = q_d + error * rng.normal(size=n), dq_d + 0.1 * rng.normal(size=n)
-    out = []
-    for _ in range(ticks):
-        out.append((q.copy(), dq.copy(), q_d.copy(), dq_d.copy(), ddq_d.copy()))
-        q, q_d, dq_d = q + dt * dq, q_d + dt * dq_d, dq_d + dt * ddq_d
-    return out
+_trajectory = smooth_trajectory
 
 
 def _no_fallback():

@@ -12,23 +12,13 @@ from amgc.control.registry import make_controller
 from amgc.errors import InputError, InputTypeError
 from amgc.sim.closed_loop import simulate
 from amgc.sim.references import make_reference
+from strategies import smooth_trajectory
 
 #: The distances against the true model, per controller.
 TRUE_DIAGNOSTICS = {"amgc": ("bregman", "riemannian_distance", "lambda_max_ratio"),
                     "slotine-li": ("bregman",), "lee-natural": ("bregman",)}
 #: AMGC's Lyapunov total adds the (held) Bregman terms.
 ADDS_HELD = ("lyapunov_adaptive_total",)
-
-
-def _trajectory(robot, rng, ticks, dt=1e-3, error=0.05):
-    n = robot.dof
-    q_d, dq_d, ddq_d = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
-    q, dq = q_d + error * rng.normal(size=n), dq_d + 0.1 * rng.normal(size=n)
-    out = []
-    for _ in range(ticks):
-        out.append((q.copy(), dq.copy(), q_d.copy(), dq_d.copy(), ddq_d.copy()))
-        q, q_d, dq_d = q + dt * dq, q_d + dt * dq_d, dq_d + dt * ddq_d
-    return out
 
 
 def _controller(name, robot, every):
@@ -55,7 +45,7 @@ def test_distances_every_kth_tick_and_held_between(name, path, rng):
     every, sparse = _controller(name, robot, 1), _controller(name, robot, k)
     assert sparse.true_diagnostics_every == k and every.true_diagnostics_every == 1
     held = None
-    for tick, state in enumerate(_trajectory(robot, rng, 20)):
+    for tick, state in enumerate(smooth_trajectory(robot, rng, 20)):
         for c in (every, sparse):
             (c.step if path == "compiled" else c.step_reference)(0.0, *state)
         a, b = _snapshot(every), _snapshot(sparse)
@@ -79,7 +69,7 @@ def test_distances_every_kth_tick_and_held_between(name, path, rng):
 @pytest.mark.parametrize("name", list(TRUE_DIAGNOSTICS))
 def test_reset_restarts_the_countdown(name, rng):
     robot = amgc.robots.heavy_duty_4r()
-    states = _trajectory(robot, rng, 4)
+    states = smooth_trajectory(robot, rng, 4)
     ref, c = _controller(name, robot, 1), _controller(name, robot, 5)
     for state in states[:2]:
         c.step(0.0, *state)
