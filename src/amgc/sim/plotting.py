@@ -372,7 +372,7 @@ def write_png(path, pixels: np.ndarray, dpi: float, compress_level: int = 3) -> 
         raise ValueError(f"pixels: expected (h, w, 3|4) uint8, got {pixels.shape} {pixels.dtype}")
     rows = np.empty((h, 1 + w * c), np.uint8)
     rows[:, 0] = 0  # filter type 0 (none) on every row
-    rows[:, 1:] = pixels.reshape(h, w * c)
+    rows[:, 1:].reshape(h, w, c)[...] = pixels  # one copy, also from a strided view (RGB of RGBA)
 
     def chunk(tag: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
