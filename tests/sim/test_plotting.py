@@ -160,6 +160,38 @@ def test_save_figure_lays_out_and_draws_once_what_tight_layout_and_savefig_draw(
     assert plotting._TEXT_CACHES["extent"] and plotting._TEXT_CACHES["layout"]
 
 
+def test_a_changed_private_text_path_falls_back_to_aggs_own(tmp_path, monkeypatch):
+    """The cached text path repeats matplotlib's Agg text drawing on its private functions; with a
+    release whose private glyph function takes another signature (and whose Agg ``draw_text``
+    calls it so), the renderer draws text by Agg's ``draw_text`` (the same pixels) from then on."""
+    import types
+
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    original, agg_draw_text = RendererAgg._draw_text_glyphs_and_boxes, RendererAgg.draw_text
+
+    def changed(self, gc, x, y, angle, glyphs, boxes, *, new_argument):
+        return original(self, gc, x, y, angle, glyphs, boxes)
+
+    def new_agg_draw_text(self, *args, **kwargs):  # the release's own draw_text, which knows its function
+        self._draw_text_glyphs_and_boxes = types.MethodType(original, self)
+        try:
+            return agg_draw_text(self, *args, **kwargs)
+        finally:
+            del self._draw_text_glyphs_and_boxes
+
+    monkeypatch.setattr(RendererAgg, "_draw_text_glyphs_and_boxes", changed)
+    monkeypatch.setattr(RendererAgg, "draw_text", new_agg_draw_text)
+    monkeypatch.setitem(plotting._LAYOUT_API, "on", True)
+    ours, theirs = tmp_path / "ours.png", tmp_path / "theirs.png"
+    plotting.save_figure(_figure(), ours, dpi=90)
+    assert plotting._LAYOUT_API["on"] is False
+    fig = _figure()
+    fig.savefig(theirs, dpi=90)
+    plt.close(fig)
+    assert np.array_equal(np.asarray(Image.open(ours)), np.asarray(Image.open(theirs).convert("RGB")))
+
+
 def test_in_view_locator_gives_the_ticks_the_axis_draws():
     fig, axes = plt.subplots(1, 3)
     axes[0].plot([-3.0, 63.0], [1e-11, 2.0])

@@ -30,9 +30,10 @@ KINDS = ("tracking", "errors", "torques", "diagnostics")
 #: what was drawn before in the process; bounded (cleared when full).
 _TEXT_CACHES: dict[str, dict] = {"extent": {}, "height": {}, "layout": {}}
 _CACHE_SIZE = 20_000
-#: The private matplotlib API :meth:`CachedRendererAgg.draw_text` reuses (matplotlib 3.11's Agg
-#: text path); without it the renderer draws text as Agg does, uncached.
-_LAYOUT_API = hasattr(RendererAgg, "_draw_text_glyphs_and_boxes") and hasattr(RendererAgg, "_prepare_font")
+#: Whether :meth:`CachedRendererAgg.draw_text` uses the private matplotlib API it reuses (matplotlib
+#: 3.11's Agg text path); without it, or once a call into it fails (another matplotlib's private
+#: path), the renderer draws text as Agg does, uncached.
+_LAYOUT_API = {"on": hasattr(RendererAgg, "_draw_text_glyphs_and_boxes") and hasattr(RendererAgg, "_prepare_font")}
 
 
 #: The font tables ``Text._get_layout`` reads a font's height metrics from, in its order.
@@ -81,10 +82,21 @@ class CachedRendererAgg(RendererAgg):
         return _cached("height", (prop.copy(), self.dpi), compute)
 
     def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if not ismath and _LAYOUT_API["on"]:
+            try:
+                if self._draw_text_cached(gc, x, y, s, prop, angle, mtext):
+                    return None
+            except (AttributeError, TypeError):  # another matplotlib's private text path: Agg's from now on
+                _LAYOUT_API["on"] = False
+        return super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+
+    def _draw_text_cached(self, gc, x, y, s, prop, angle, mtext) -> bool:
+        """Agg's plain-text path with the glyph layout cached; ``False`` (nothing drawn) for a
+        text this path does not cover (a language given as ranges)."""
         features = mtext.get_fontfeatures() if mtext is not None else None
         language = mtext.get_language() if mtext is not None else None
-        if ismath or not _LAYOUT_API or not isinstance(language, (str, type(None))):
-            return super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+        if not isinstance(language, (str, type(None))):
+            return False
         flags = get_hinting_flag()
 
         def layout():
@@ -95,6 +107,7 @@ class CachedRendererAgg(RendererAgg):
         size = prop.get_size_in_points()
         self._draw_text_glyphs_and_boxes(
             gc, x, y, angle, ((item.ft_object, size, item.glyph_index, 0, 1, item.x, item.y) for item in items), [])
+        return True
 
 
 class CachedCanvasAgg(FigureCanvasAgg):
