@@ -70,7 +70,10 @@ class CachedRendererAgg(RendererAgg):
         table, as ``Text._get_layout`` computes them when a renderer has no such method;
         ``(None, None, None)`` without either table (``Text`` then measures "lp")."""
         def compute():
-            font = get_font(fontManager._find_fonts_by_props(prop))
+            find = getattr(fontManager, "_find_fonts_by_props", None)  # private: absent, Text measures "lp"
+            if find is None:
+                return None, None, None
+            font = get_font(find(prop))
             for table_name, gap_key, ascent_key, descent_key in _HEIGHT_TABLES:
                 table = font.get_sfnt_table(table_name)
                 if table is None:
