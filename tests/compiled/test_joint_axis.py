@@ -56,8 +56,11 @@ def test_the_benchmark_arms_take_the_shortcuts():
 def _passes(C, n, q, dq, tau):
     """Every pass's outputs on the constants ``C``: kinematics, RNEA, CRBA, forward dynamics
     (their RobotData buffers) and two plant steps (wrench + RK4, two substeps)."""
-    from amgc.compiled import dynamics, loop
+    from amgc.compiled import cache, dynamics, loop
 
+    for kernel in (dynamics.fk_kernel, dynamics.rnea_kernel, dynamics.crba_kernel, dynamics.forward_dynamics_kernel,
+                   loop.native_plant_step):
+        cache.ready(kernel)  # the declared signature (a direct call would compile another one)
     out = []
     for kernel, args in ((dynamics.fk_kernel, (q,)), (dynamics.rnea_kernel, (pass_flags(True, False), q, dq, tau)),
                          (dynamics.crba_kernel, (q,)),
