@@ -90,10 +90,10 @@ from numba import njit, types
 
 from amgc.compiled.core import (ADAPT_FALLBACK, BAD_SHAPE, HELPER_NP, JIT_ENABLED, KERNEL, KERNEL_NP,
                                 NON_FINITE, OK, TICK, helper, kernel, view)
-from amgc.compiled.dynamics import finite
+from amgc.compiled.dynamics import axis_add, axis_cross, finite, joint_dot, joint_rates
 from amgc.compiled.inertia import (EXP_OK, congruence_upper, lcal_entries, rate_from_entries, relative_summary,
                                    same4, spatial_store, spd_exp_step)
-from amgc.compiled.layout import A0, IM, NCOL, TIP, XI, Z6, pack_constants
+from amgc.compiled.layout import A0, AXIS, IM, NCOL, TIP, XI, Z6, pack_constants
 from amgc.compiled.linalg import (cholesky4, eigh4, extremal_eig4_from, min_eig_factored, mm4, pd_shifted4, rayleigh4,
                                   seed_extremal, shifted_pd4)
 from amgc.compiled.spatial import (ad_inv_apply, ad_inv_T_apply, ad_T, bracket, cross, inertia_params,
@@ -502,15 +502,9 @@ def _pass_body(P, S, n, g, i, accel, qi, d, dd, t00, t01, t02, t10, t11, t12, t2
                                           pw0, pw1, pw2, pv0, pv1, pv2)
     e0, e1, e2, e3, e4, e5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                                           aw0, aw1, aw2, av0, av1, av2)
-    x0, x1, x2, x3, x4, x5 = P[i, XI], P[i, XI + 1], P[i, XI + 2], P[i, XI + 3], P[i, XI + 4], P[i, XI + 5]
-    s0, s1, s2, s3, s4, s5 = x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d
-    b0, b1, b2, b3, b4, b5 = bracket(s0, s1, s2, s3, s4, s5, o0, o1, o2, o3, o4, o5)
-    v0, v1, v2, v3, v4, v5 = o0 + s0, o1 + s1, o2 + s2, o3 + s3, o4 + s4, o5 + s5
-    if accel:
-        a0, a1, a2 = e0 - b0 + x0 * dd, e1 - b1 + x1 * dd, e2 - b2 + x2 * dd
-        a3, a4, a5 = e3 - b3 + x3 * dd, e4 - b4 + x4 * dd, e5 - b5 + x5 * dd
-    else:  # ddq = 0 (the actual pass): the same numbers but for the sign of a zero
-        a0, a1, a2, a3, a4, a5 = e0 - b0, e1 - b1, e2 - b2, e3 - b3, e4 - b4, e5 - b5
+    # (joint_rates: a joint with xi = (e_k, 0) skips the products with xi's zeros and ones)
+    v0, v1, v2, v3, v4, v5, a0, a1, a2, a3, a4, a5 = joint_rates(P, i, d, dd, accel, o0, o1, o2, o3, o4, o5,
+                                                                 e0, e1, e2, e3, e4, e5)
     vo = g + n * _PV + 6 * i
     ao = g + n * _PA + 6 * i
     S[vo], S[vo + 1], S[vo + 2], S[vo + 3], S[vo + 4], S[vo + 5] = v0, v1, v2, v3, v4, v5
@@ -522,19 +516,35 @@ def _pass_body(P, S, n, g, i, accel, qi, d, dd, t00, t01, t02, t10, t11, t12, t2
 
 @helper(**_tick)
 def _tip_pose(P, S, n, tip, t00, t01, t02, t10, t11, t12, t20, t21, t22, tp0, tp1, tp2):
-    """``T_world[n-1] T_tip`` (the last body's world pose ``(t, tp)``) into ``S[tip:tip+16]``."""
-    for r in range(4):
-        if r == 0:
-            a, b, c, e = t00, t01, t02, tp0
-        elif r == 1:
-            a, b, c, e = t10, t11, t12, tp1
-        elif r == 2:
-            a, b, c, e = t20, t21, t22, tp2
-        else:
-            a, b, c, e = 0.0, 0.0, 0.0, 1.0
-        for k in range(4):
-            S[tip + 4 * r + k] = (a * P[n, TIP + k] + b * P[n, TIP + 4 + k] + c * P[n, TIP + 8 + k]
-                                  + e * P[n, TIP + 12 + k])
+    """``T_world[n-1] T_tip`` (the last body's world pose ``(t, tp)``) into ``S[tip:tip+16]``.
+    ``T_tip``'s last row is ``(0, 0, 0, 1)`` (a pose, :class:`amgc.model.robot.Robot` checks it):
+    its products with those zeros and that one are left out (the general sums' numbers up to the
+    sign of a zero); any other last row takes the general sums."""
+    if P[n, TIP + 12] == 0.0 and P[n, TIP + 13] == 0.0 and P[n, TIP + 14] == 0.0 and P[n, TIP + 15] == 1.0:
+        for r in range(3):
+            if r == 0:
+                a, b, c, e = t00, t01, t02, tp0
+            elif r == 1:
+                a, b, c, e = t10, t11, t12, tp1
+            else:
+                a, b, c, e = t20, t21, t22, tp2
+            for k in range(3):
+                S[tip + 4 * r + k] = a * P[n, TIP + k] + b * P[n, TIP + 4 + k] + c * P[n, TIP + 8 + k]
+            S[tip + 4 * r + 3] = a * P[n, TIP + 3] + b * P[n, TIP + 7] + c * P[n, TIP + 11] + e
+        S[tip + 12], S[tip + 13], S[tip + 14], S[tip + 15] = 0.0, 0.0, 0.0, 1.0
+    else:
+        for r in range(4):
+            if r == 0:
+                a, b, c, e = t00, t01, t02, tp0
+            elif r == 1:
+                a, b, c, e = t10, t11, t12, tp1
+            elif r == 2:
+                a, b, c, e = t20, t21, t22, tp2
+            else:
+                a, b, c, e = 0.0, 0.0, 0.0, 1.0
+            for k in range(4):
+                S[tip + 4 * r + k] = (a * P[n, TIP + k] + b * P[n, TIP + 4 + k] + c * P[n, TIP + 8 + k]
+                                      + e * P[n, TIP + 12 + k])
 
 
 # ----------------------------------------------------------------------------- module laws
@@ -625,19 +635,31 @@ def _joint_required_velocity(P, S, n, i, d, r00, r01, r02, r10, r11, r12, r20, r
                                                 pv0, pv1, pv2, pv3, pv4, pv5)
     xa0, xa1, xa2, xa3, xa4, xa5 = ad_inv_apply(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
                                                 pa0, pa1, pa2, pa3, pa4, pa5)
-    x0, x1, x2 = P[i, XI], P[i, XI + 1], P[i, XI + 2]
-    x3, x4, x5 = P[i, XI + 3], P[i, XI + 4], P[i, XI + 5]
     w0, w1, w2 = vr0 - xv0, vr1 - xv1, vr2 - xv2
     w3, w4, w5 = vr3 - xv3, vr4 - xv4, vr5 - xv5
-    xx = P[i, _XX]
-    dth_r = (x0 * w0 + x1 * w1 + x2 * w2 + x3 * w3 + x4 * w4 + x5 * w5) / xx
-    b0, b1, b2, b3, b4, b5 = bracket(x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d,
-                                      xv0, xv1, xv2, xv3, xv4, xv5)
-    z0, z1, z2 = ar0 - xa0 + b0, ar1 - xa1 + b1, ar2 - xa2 + b2
-    z3, z4, z5 = ar3 - xa3 + b3, ar4 - xa4 + b4, ar5 - xa5 + b5
-    ddth_r = (x0 * z0 + x1 * z1 + x2 * z2 + x3 * z3 + x4 * z4 + x5 * z5) / xx
-    e0, e1, e2 = w0 - x0 * dth_r, w1 - x1 * dth_r, w2 - x2 * dth_r
-    e3, e4, e5 = w3 - x3 * dth_r, w4 - x4 * dth_r, w5 - x5 * dth_r
+    k = P[i, AXIS]
+    if k == 0.0 or k == 1.0 or k == 2.0:
+        # xi = (e_k, 0), xi^T xi = 1: the general products' numbers up to the sign of a zero
+        # (amgc.compiled.dynamics.joint_dot, axis_cross, axis_add)
+        dth_r = joint_dot(P, i, w0, w1, w2, w3, w4, w5)
+        b0, b1, b2 = axis_cross(k, d, xv0, xv1, xv2)
+        b3, b4, b5 = axis_cross(k, d, xv3, xv4, xv5)
+        z0, z1, z2 = ar0 - xa0 + b0, ar1 - xa1 + b1, ar2 - xa2 + b2
+        ddth_r = joint_dot(P, i, z0, z1, z2, 0.0, 0.0, 0.0)
+        e0, e1, e2 = axis_add(k, -dth_r, w0, w1, w2)
+        e3, e4, e5 = w3, w4, w5
+    else:
+        x0, x1, x2 = P[i, XI], P[i, XI + 1], P[i, XI + 2]
+        x3, x4, x5 = P[i, XI + 3], P[i, XI + 4], P[i, XI + 5]
+        xx = P[i, _XX]
+        dth_r = (x0 * w0 + x1 * w1 + x2 * w2 + x3 * w3 + x4 * w4 + x5 * w5) / xx
+        b0, b1, b2, b3, b4, b5 = bracket(x0 * d, x1 * d, x2 * d, x3 * d, x4 * d, x5 * d,
+                                          xv0, xv1, xv2, xv3, xv4, xv5)
+        z0, z1, z2 = ar0 - xa0 + b0, ar1 - xa1 + b1, ar2 - xa2 + b2
+        z3, z4, z5 = ar3 - xa3 + b3, ar4 - xa4 + b4, ar5 - xa5 + b5
+        ddth_r = (x0 * z0 + x1 * z1 + x2 * z2 + x3 * z3 + x4 * z4 + x5 * z5) / xx
+        e0, e1, e2 = w0 - x0 * dth_r, w1 - x1 * dth_r, w2 - x2 * dth_r
+        e3, e4, e5 = w3 - x3 * dth_r, w4 - x4 * dth_r, w5 - x5 * dth_r
     S[n * _DTHR + i] = dth_r
     S[n * _DDTHR + i] = ddth_r
     re = n * _RES + 6 * i
@@ -723,8 +745,7 @@ def _body_required_wrench(P, S, n, i, c0, c1, c2, c3, c4, c5):
 def _joint_torque(P, S, n, i, F0, F1, F2, F3, F4, F5):
     """``tau_i = xi_i^T F^r_i + J^r_i``, ``J^r_i = I_m ddtheta^r + k_a (dtheta^r - dtheta)``
     (``JointController.torque``; eqs. ``tau_i``, ``Jri``)."""
-    xf = (P[i, XI] * F0 + P[i, XI + 1] * F1 + P[i, XI + 2] * F2 + P[i, XI + 3] * F3 + P[i, XI + 4] * F4
-          + P[i, XI + 5] * F5)
+    xf = joint_dot(P, i, F0, F1, F2, F3, F4, F5)
     dth_r = S[n * _DTHR + i]
     J_r = P[i, IM] * S[n * _DDTHR + i] + P[i, _KA] * (dth_r - S[n * (_ACT + _PDQ) + i])
     S[n * _TAU + i] = xf + J_r
