@@ -770,6 +770,23 @@ def _mgc_tick(P, S, q, dq, q_d, dq_d, ddq_d):
 
 
 @helper(**_tick)
+def _parent_required(P, S, n, i):
+    """The parent's required twist and acceleration for joint ``i``'s module: ``V^r_0 = 0``,
+    ``A^r_0 = A_0`` for ``i = 0``, else body ``i - 1``'s, read back from ``S`` where its body
+    module stored them (the same numbers; carried in registers across the whole body loop
+    they only spill)."""
+    if i == 0:
+        out = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+               P[n, A0], P[n, A0 + 1], P[n, A0 + 2], P[n, A0 + 3], P[n, A0 + 4], P[n, A0 + 5])
+    else:
+        vr = n * _VR + 6 * (i - 1)
+        ar = n * _AR + 6 * (i - 1)
+        out = (S[vr], S[vr + 1], S[vr + 2], S[vr + 3], S[vr + 4], S[vr + 5],
+               S[ar], S[ar + 1], S[ar + 2], S[ar + 3], S[ar + 4], S[ar + 5])
+    return out
+
+
+@helper(**_tick)
 def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
     """One MGC tick in the order of ``ModularGeometricController.step_reference``, body by body:
     for ``i = 0 .. n-1`` the actual pass (measured state, zero base acceleration, ``ddq = 0``)
@@ -777,8 +794,9 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
     (``V^r``, ``A^r``), its joint module (``dtheta^r``, from the parent's ``V^r``, ``A^r``) and its
     diagnostics (``ModularGeometricController._update_diagnostics``: ``|eta_i|``, ``|V^r_i -
     V_i|``, the module Lyapunov functions and their sum, ``|w_i - xi_i dtheta^r_i|``); then the
-    required wrenches and torques tip to base. The parent's (and child's) quantities travel in
-    registers."""
+    required wrenches and torques tip to base. The parent's pose, twist and acceleration of
+    both passes and the child's wrench travel in registers, the parent's required twist and
+    acceleration are read back from ``S`` (:func:`_parent_required`)."""
     n = q.shape[0]
     for k in range(n):
         S[n * (_ACT + _PQ) + k] = q[k]
@@ -798,9 +816,6 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
     dv0 = dv1 = dv2 = dv3 = dv4 = dv5 = 0.0
     da0, da1, da2 = P[n, A0], P[n, A0 + 1], P[n, A0 + 2]
     da3, da4, da5 = P[n, A0 + 3], P[n, A0 + 4], P[n, A0 + 5]
-    # the parent's required twist and acceleration (V^r_0 = 0, A^r_0 = A_0)
-    pv0 = pv1 = pv2 = pv3 = pv4 = pv5 = 0.0
-    pa0, pa1, pa2, pa3, pa4, pa5 = da0, da1, da2, da3, da4, da5
     tot_b = 0.0
     tot_j = 0.0
     for i in range(n):
@@ -823,6 +838,7 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
             P, S, n, i, e00, e01, e02, e10, e11, e12, e20, e21, e22, pe0, pe1, pe2,
             dv0, dv1, dv2, dv3, dv4, dv5, da0, da1, da2, da3, da4, da5, av0, av1, av2, av3, av4, av5)
         # 4. joint module: required joint velocity from the adjacent required twists
+        pv0, pv1, pv2, pv3, pv4, pv5, pa0, pa1, pa2, pa3, pa4, pa5 = _parent_required(P, S, n, i)
         dth_r, _, res2 = _joint_required_velocity(
             P, S, n, i, dq[i], r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2,
             pv0, pv1, pv2, pv3, pv4, pv5, pa0, pa1, pa2, pa3, pa4, pa5,
@@ -839,8 +855,6 @@ def _mgc_sweeps(P, S, q, dq, q_d, dq_d, ddq_d):
         S[n * _D_RES + i] = math.sqrt(res2)
         tot_b += lb
         tot_j += lj
-        pv0, pv1, pv2, pv3, pv4, pv5 = vr0, vr1, vr2, vr3, vr4, vr5
-        pa0, pa1, pa2, pa3, pa4, pa5 = ar0, ar1, ar2, ar3, ar4, ar5
     S[n * _BODY_WIDTH + _T_LYT] = tot_b + tot_j
     _tip_pose(P, S, n, n * _BODY_WIDTH + _T_ATIP, a00, a01, a02, a10, a11, a12, a20, a21, a22, ap0, ap1, ap2)
     _tip_pose(P, S, n, n * _BODY_WIDTH + _T_DTIP, d00, d01, d02, d10, d11, d12, d20, d21, d22, dp0, dp1, dp2)
