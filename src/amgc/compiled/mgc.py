@@ -243,7 +243,7 @@ def layout(n: int) -> dict[str, dict]:
          "L0_factor": (_G0, (4, 4)), "L0_factor_inv_T": (_G0IT, (4, 4)),
          "Kv_structure": (_KVS, ()), "Kz_structure": (_KZS, ())}
     row_n = {"gamma": _GAMMA, "sigma": _SIGMA, "dt": _DT, "euler": _EULER, "has_true": _HAS_TRUE,
-             "bound": _BOUND, "project": _PROJECT, "true_every": _TRUE_EVERY}
+             "bound": _BOUND, "project": _PROJECT, "true_diagnostics_every": _TRUE_EVERY}
     return {"S": S, "P": P, "P_row_n": row_n}
 
 

@@ -100,7 +100,7 @@ class _JointSpaceAdaptive(SaturationGate, TrueDiagnosticsPeriod, CompiledStep, C
         self.A_r = np.zeros((n, 6))
         self.F = np.zeros((n, 6))
         self.L_true = None
-        self._true_every = 1  # control.base.TrueDiagnosticsPeriod
+        self.true_diagnostics_every = 1  # control.base.TrueDiagnosticsPeriod
         self._true_countdown = np.zeros(1)
         self._diag = {"Lhat_min_eig": np.zeros(n), "Lhat_norm": np.zeros(n), "joint_error_norm": np.zeros(1)}
         self.summaries = {"min_eig_Lhat": ("Lhat_min_eig", "min")}
@@ -149,10 +149,6 @@ class _JointSpaceAdaptive(SaturationGate, TrueDiagnosticsPeriod, CompiledStep, C
     def reset(self) -> None:
         self.L_hat[:] = self.L0
         self._true_countdown[0] = 0.0  # the distance on the next tick
-
-    def _sync_true_every(self) -> None:
-        if self.__dict__.get("_fast") is not None:
-            self._fast.sync(self)
 
     def compiled_tick(self):  # this class's kernel computes its step (control.base.CompiledTick)
         """The kernel's tick (the saturation gate included: its limits are in the kernel's

@@ -228,10 +228,6 @@ class AdaptiveModularGeometricController(SaturationGate, TrueDiagnosticsPeriod, 
     sigma = ScalarGain(scalar_validator("nonnegative"), "Leakage ``sigma`` [1/s] (>= 0).")
     dt = ScalarGain(scalar_validator("positive"), "Period of the discrete adaptation step [s] (the control period).")
 
-    def _sync_true_every(self) -> None:
-        if self.__dict__.get("_layout") is not None:
-            self._P[self.robot.dof, self._layout["P_row_n"]["true_every"]] = float(self._true_every)
-
     # -- the bounded law (docs/ADAPTATION.md) ------------------------------------------------
     @property
     def law(self) -> str:

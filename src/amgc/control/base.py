@@ -158,36 +158,31 @@ class ScalarGain:
         obj._set_scalar(self.name, self.validator(self.name, value))
 
 
+def tick_period(name: str, value) -> int:
+    """A :class:`ScalarGain` validator: ``value`` as a whole number of ticks ``>= 1``."""
+    from amgc.errors import InputError, InputTypeError
+
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputTypeError(f"{name}: expected an integer number of ticks, got {type(value).__name__}")
+    if value < 1:
+        raise InputError(f"{name}: expected an integer >= 1, got {value}")
+    return int(value)
+
+
 class TrueDiagnosticsPeriod:
     """The period of an adaptive controller's distance diagnostics against the true model
     (``bregman`` and, for AMGC, ``riemannian_distance``, ``lambda_max_ratio``): evaluated on ticks
     ``0, k, 2k, ...`` since ``reset`` (a countdown ``_true_countdown`` (1,), in the compiled
-    tick's buffers where there are some) and held in between. The subclass keeps the kernel's
-    copy of ``k`` (:meth:`_sync_true_every`)."""
+    tick's buffers where there are some) and held in between. ``k`` is a :class:`ScalarGain`: the
+    subclass's ``_set_scalar`` keeps the kernel's copy."""
 
-    @property
-    def true_diagnostics_every(self) -> int:
+    true_diagnostics_every = ScalarGain(
+        tick_period,
         """``k`` (integer >= 1, default 1: every tick). A record kept at every ``m``-th tick
         (``SimulationResult.decimated(m)``) holds the same numbers for any ``k`` that divides ``m``
         (but for a last sample off that grid); the estimates, the law and every other diagnostic
         do not depend on it. ``amgc reproduce`` sets it to the decimation of the runs it saves
-        (docs/DECISIONS.md, "Distances against the true model in the study")."""
-        return self._true_every
-
-    @true_diagnostics_every.setter
-    def true_diagnostics_every(self, value) -> None:
-        from amgc.errors import InputError, InputTypeError
-
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            raise InputTypeError(f"true_diagnostics_every: expected an integer number of ticks, "
-                                 f"got {type(value).__name__}")
-        if value < 1:
-            raise InputError(f"true_diagnostics_every: expected an integer >= 1, got {value}")
-        self.__dict__["_true_every"] = int(value)
-        self._sync_true_every()
-
-    def _sync_true_every(self) -> None:
-        """Copy ``k`` into the compiled tick's constants (if any)."""
+        (docs/DECISIONS.md, "Distances against the true model in the study").""")
 
     def _true_due(self) -> bool:
         """Whether this tick evaluates the distances (a true model attached, the countdown at 0)."""
@@ -196,7 +191,7 @@ class TrueDiagnosticsPeriod:
     def _count_tick(self) -> None:
         """One tick on the countdown (the compiled ticks count alike: ``mgc.count_tick``)."""
         c = self._true_countdown
-        c[0] = self._true_every - 1.0 if c[0] <= 0.0 else c[0] - 1.0
+        c[0] = self._true_diagnostics_every - 1.0 if c[0] <= 0.0 else c[0] - 1.0
 
 
 class CompiledStep:
